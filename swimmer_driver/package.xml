@@ -1,0 +1,25 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>swimmer_driver</name>
+  <version>0.1.0</version>
+  <description>Hardware protocols of the swimmer stack (MULTI serial for the RF transmitter, NatNet for OptiTrack), the servo_driver and mocap_bridge nodes, and the simulated transmitter, servos and pool.</description>
+  <maintainer email="swimmer-stack@example.com">Swimmer stack developers</maintainer>
+  <license>BSD-3-Clause</license>
+
+  <exec_depend>rclpy</exec_depend>
+  <exec_depend>swimmer_msgs</exec_depend>
+  <exec_depend>swimmer_model</exec_depend>
+  <exec_depend>std_srvs</exec_depend>
+  <exec_depend>sensor_msgs</exec_depend>
+  <exec_depend>geometry_msgs</exec_depend>
+  <exec_depend>diagnostic_msgs</exec_depend>
+  <exec_depend>python3-serial</exec_depend>
+  <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-yaml</exec_depend>
+  <test_depend>python3-pytest</test_depend>
+
+  <export>
+    <build_type>ament_python</build_type>
+  </export>
+</package>

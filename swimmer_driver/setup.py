@@ -1,0 +1,23 @@
+from setuptools import find_packages, setup
+
+PACKAGE = 'swimmer_driver'
+
+setup(
+    name=PACKAGE,
+    version='0.1.0',
+    packages=find_packages(exclude=['test']),
+    data_files=[
+        ('share/ament_index/resource_index/packages', [f'resource/{PACKAGE}']),
+        (f'share/{PACKAGE}', ['package.xml']),
+    ],
+    install_requires=['setuptools'],
+    zip_safe=True,
+    maintainer='Swimmer stack developers',
+    maintainer_email='swimmer-stack@example.com',
+    description='Servo and mocap protocols, drivers and simulated hardware.',
+    license='BSD-3-Clause',
+    entry_points={
+        'console_scripts': [
+        ],
+    },
+)
