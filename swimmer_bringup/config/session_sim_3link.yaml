@@ -1,0 +1,36 @@
+# A 3-link pool session on simulated hardware: the paper's run eps = 0.78 rad, phi = 0.25 rad.
+# Paths are relative to this file. `session` and pool.launch.py both read this description.
+session:
+  name: sim_3link
+  robot: robot_3link.yaml
+  servos: servos_3link.yaml
+  mocap: mocap_3link.yaml
+  hardware:
+    kind: sim                  # sim: simulated transmitter, servos and pool in one process
+    sim:
+      pool_delta: 0.05         # the simulated water's added-mass factor
+      natnet_version: "4.1"
+      mocap_rate: 100.0        # [Hz]
+      marker_noise: 0.0        # [m], standard deviation per marker
+      occlusion_rate: 0.0      # fraction of link-frames reported untracked
+      drop_rate: 0.0           # fraction of frames never sent
+      drag: 0.0                # unmodelled linear drag [1/s], 0 = perfect fluid
+      start_pose: [2.0, 0.755, 0.0]  # [m, m, rad] in the pool frame: the pool's centre
+  gait:
+    family: harmonic_3link
+    amplitude: 0.78            # [rad]
+    phase: 0.25                # [rad]
+    offset: 0.0                # [rad]
+    frequency: 0.25            # [Hz]
+    ramp_cycles: 1
+    cycles: 10
+  nodes:                       # parameters per node, on top of what the session derives
+    gait_generator: {rate: 50.0}
+    servo_driver: {frame_period: 0.011, watchdog_timeout: 0.5, arm_on_start: true}
+    mocap_bridge: {smoothing_window: 25}
+    model: {delta: 0.05}
+  recording:
+    enabled: true
+    directory: runs            # relative to the working directory
+    topics: []                 # empty: every topic in the graph
+    split_size_mb: 0           # 0: one file

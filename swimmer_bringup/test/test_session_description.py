@@ -1,0 +1,97 @@
+"""The session description: loading, overrides, validation, and the nodes it starts."""
+
+from pathlib import Path
+
+import pytest
+
+from swimmer_bringup.session_description import (
+    START_ORDER,
+    Endpoints,
+    SessionError,
+    launch_plan,
+    load,
+)
+
+CONFIG = Path(__file__).resolve().parents[1] / 'config'
+SESSIONS = sorted(CONFIG.glob('session_*.yaml'))
+ENDPOINTS = Endpoints(serial_port='/dev/pts/9', natnet_server='127.0.0.1',
+                      natnet_command_port=4000)
+
+
+def test_the_four_shipped_sessions_load():
+    names = {path.stem for path in SESSIONS}
+    assert names == {'session_sim_3link', 'session_sim_5link', 'session_real_3link',
+                     'session_real_5link'}
+    for path in SESSIONS:
+        session = load(path)
+        assert session.simulated == ('_sim_' in path.name)
+        assert session.robot.is_file() and session.servos.is_file() and session.mocap.is_file()
+
+
+def test_sim_3link_is_the_papers_run_and_lasts_its_cycles():
+    session = load(CONFIG / 'session_sim_3link.yaml')
+    assert session.gait['amplitude'] == 0.78 and session.gait['phase'] == 0.25
+    # 10 cycles plus one ramp-in and one ramp-out cycle at 0.25 Hz.
+    assert session.gait_duration() == pytest.approx(12 / 0.25)
+
+
+def test_node_specs_in_start_order_with_derived_parameters():
+    session = load(CONFIG / 'session_sim_3link.yaml')
+    specs = session.node_specs(ENDPOINTS, Path('/tmp/x.mcap'))
+    assert [s.name for s in specs] == list(START_ORDER)
+    by_name = {s.name: s for s in specs}
+    assert by_name['servo_driver'].parameters['port'] == '/dev/pts/9'
+    assert by_name['servo_driver'].parameters['frame_period'] == 0.011
+    assert by_name['mocap_bridge'].parameters['command_port'] == 4000
+    assert by_name['gait_generator'].parameters['amplitude'] == 0.78
+    assert by_name['gait_generator'].parameters['family'] == 'harmonic_3link'
+    assert by_name['recorder'].parameters['output'] == '/tmp/x.mcap'
+    assert by_name['model'].package == 'swimmer_model'
+    assert all(isinstance(v, (bool, int, float, str, list)) for s in specs
+               for v in s.parameters.values())
+
+
+def test_overrides_are_parsed_as_yaml_and_applied():
+    session = load(CONFIG / 'session_sim_3link.yaml',
+                   ['gait.amplitude=0.5', 'nodes.model.delta=1', 'recording.enabled=false'])
+    assert session.gait['amplitude'] == 0.5
+    assert session.nodes['model']['delta'] == 1
+    assert 'recorder' not in session.enabled_nodes
+
+
+@pytest.mark.parametrize('text,reason', [
+    ('session: [1, 2', 'not valid YAML'),
+    ('other: {}', '"session" key'),
+    (f'session: {{robot: {CONFIG}/robot_3link.yaml}}', "missing session key 'servos'"),
+])
+def test_broken_descriptions_are_rejected_with_the_reason(tmp_path, text, reason):
+    path = tmp_path / 's.yaml'
+    path.write_text(text)
+    with pytest.raises(SessionError, match=reason):
+        load(path)
+
+
+def test_unknown_family_node_and_missing_file_are_rejected(tmp_path):
+    text = (CONFIG / 'session_sim_3link.yaml').read_text()
+    for bad, reason in ((text.replace('harmonic_3link', 'wiggle'), 'family must be one of'),
+                        (text.replace('    model: {', '    modle: {'), 'unknown node'),
+                        (text.replace('servos_3link', 'nope'), 'does not exist')):
+        path = CONFIG / '_test_bad_session.yaml'
+        try:
+            path.write_text(bad)
+            with pytest.raises(SessionError, match=reason):
+                load(path)
+        finally:
+            path.unlink()
+
+
+def test_launch_plan_uses_the_same_description_with_loopback_sim_endpoints():
+    plan = launch_plan(CONFIG / 'session_sim_3link.yaml', ['gait.amplitude=0.6'])
+    assert plan.hardware_command[:2] == ['--session', str(CONFIG / 'session_sim_3link.yaml')]
+    assert '--set=gait.amplitude=0.6' in plan.hardware_command
+    by_name = {s.name: s for s in plan.nodes}
+    assert by_name['servo_driver'].parameters['port'].startswith('socket://127.0.0.1:')
+    assert by_name['gait_generator'].parameters['amplitude'] == 0.6
+    real = launch_plan(CONFIG / 'session_real_3link.yaml')
+    assert real.hardware_command == []
+    assert {s.name: s for s in real.nodes}['servo_driver'].parameters['port'] == '/dev/ttyUSB0'

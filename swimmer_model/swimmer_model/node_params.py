@@ -1,0 +1,61 @@
+"""Node parameters declared once, as data: the same specs declare them and print --help."""
+
+from dataclasses import dataclass
+
+from rcl_interfaces.msg import (
+    FloatingPointRange,
+    IntegerRange,
+    ParameterDescriptor,
+    SetParametersResult,
+)
+from rclpy.node import Node
+
+
+@dataclass(frozen=True)
+class ParamSpec:
+    """One ROS parameter: name, default, description, and an optional inclusive range."""
+
+    name: str
+    default: bool | int | float | str | list
+    description: str
+    low: float | None = None
+    high: float | None = None
+    read_only: bool = False
+
+    def descriptor(self) -> ParameterDescriptor:
+        """The ParameterDescriptor with the range in the type ROS expects."""
+        descriptor = ParameterDescriptor(description=self.description, read_only=self.read_only)
+        if self.low is not None and self.high is not None:
+            if isinstance(self.default, bool):
+                raise ValueError(f'{self.name}: a bool parameter has no range')
+            if isinstance(self.default, int):
+                descriptor.integer_range = [
+                    IntegerRange(from_value=int(self.low), to_value=int(self.high), step=1)]
+            else:
+                descriptor.floating_point_range = [
+                    FloatingPointRange(from_value=float(self.low), to_value=float(self.high))]
+        return descriptor
+
+    def help_line(self) -> str:
+        """One line of --help: name, default, range, description."""
+        bounds = f' [{self.low}, {self.high}]' if self.low is not None else ''
+        return f'  {self.name} (default {self.default!r}){bounds}: {self.description}'
+
+
+def declare(node: Node, specs: tuple[ParamSpec, ...]) -> dict:
+    """Declare every spec on node; return the current values by name."""
+    for spec in specs:
+        node.declare_parameter(spec.name, spec.default, spec.descriptor())
+    return {spec.name: node.get_parameter(spec.name).value for spec in specs}
+
+
+def help_text(description: str, specs: tuple[ParamSpec, ...]) -> str:
+    """The parameter section of a node's --help."""
+    lines = [description, '', 'parameters (set with --ros-args -p NAME:=VALUE):']
+    lines += [spec.help_line() for spec in specs]
+    return '\n'.join(lines)
+
+
+def reject(reason: str) -> SetParametersResult:
+    """A failed parameter-set result with its reason."""
+    return SetParametersResult(successful=False, reason=reason)
