@@ -18,6 +18,7 @@ setup(
     license='BSD-3-Clause',
     entry_points={
         'console_scripts': [
+            'gait_generator = swimmer_model.gait_generator:main',
         ],
     },
 )
