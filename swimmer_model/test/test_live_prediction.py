@@ -1,0 +1,94 @@
+"""The model node's core against the library: cycle summaries, re-anchoring, invalid frames."""
+
+import math
+
+import numpy as np
+import pytest
+
+from swimmer_model.gaits import ThreeLinkHarmonic
+from swimmer_model.geometry import Swimmer
+from swimmer_model.live_prediction import MAX_GAP, LivePrediction, Sample
+from swimmer_model.simulate import net_motion, predict_history
+
+FREQUENCY = 0.5   # Hz
+RATE = 100.0      # Hz, the mocap rate
+
+
+def measured_run(swimmer, gait, cycles, start=(1.0, 0.5, 0.3)):
+    t = np.arange(0.0, cycles / FREQUENCY + 1e-9, 1.0 / RATE)
+    truth = predict_history(swimmer, t, gait.theta(t), gait.theta_dot(t), pose0=start)
+    return t, truth.pose, gait.theta(t), gait.theta_dot(t)
+
+
+def feed(core, t, poses, theta, theta_dot, valid=None):
+    predictions, cycles = [], []
+    for i in range(t.size):
+        core.cycle_started(t[i], int(t[i] * FREQUENCY + 1e-9), 'g-1')
+        ok = True if valid is None else bool(valid[i])
+        p, c = core.update(Sample(t[i], poses[i], theta[i], theta_dot[i], ok))
+        predictions.append(p)
+        if c is not None:
+            cycles.append(c)
+    return predictions, cycles
+
+
+def test_cycle_summaries_match_the_net_motion_when_the_model_is_the_truth():
+    swimmer = Swimmer.prototype_three_link(delta=0.05)
+    gait = ThreeLinkHarmonic(0.78, 0.25, omega=2 * math.pi * FREQUENCY)
+    t, poses, theta, theta_dot = measured_run(swimmer, gait, 4)
+    _, cycles = feed(LivePrediction(swimmer), t, poses, theta, theta_dot)
+    assert [c.cycle for c in cycles] == [0, 1, 2, 3]   # the last sample starts cycle 4
+    expected = net_motion(swimmer, gait)
+    for c in cycles:
+        np.testing.assert_allclose(c.predicted, c.measured, atol=1e-9)
+        assert c.measured[0] == pytest.approx(expected.X, rel=1e-3)
+        assert c.samples == int(RATE / FREQUENCY) and c.invalid_samples == 0
+
+
+def test_a_different_delta_overestimates_and_open_loop_drifts_while_cycles_reanchor():
+    pool = Swimmer.prototype_three_link(delta=0.05)
+    gait = ThreeLinkHarmonic(0.78, 0.25, omega=2 * math.pi * FREQUENCY)
+    t, poses, theta, theta_dot = measured_run(pool, gait, 4)
+    predictions, cycles = feed(LivePrediction(pool.with_delta(1.0)), t, poses, theta, theta_dot)
+    ratio = np.mean([c.predicted[0] / c.measured[0] for c in cycles])
+    assert ratio > 1.2   # the paper: full added mass overestimates the floating swimmer
+    last = predictions[-1]
+    cycle_error = np.hypot(*last.error[:2])
+    open_loop_error = np.hypot(*(last.open_loop - last.measured)[:2])
+    assert open_loop_error > 2 * cycle_error
+
+
+def test_invalid_frames_are_flagged_and_not_integrated_through():
+    swimmer = Swimmer.prototype_three_link(delta=0.05)
+    gait = ThreeLinkHarmonic(0.78, 0.25, omega=2 * math.pi * FREQUENCY)
+    t, poses, theta, theta_dot = measured_run(swimmer, gait, 3)
+    valid = np.ones(t.size, bool)
+    valid[250:260] = False                                  # a short occlusion: 0.1 s
+    garbage = theta.copy()
+    garbage[250:260] = 9.0                                  # what an invalid frame might carry
+    predictions, cycles = feed(LivePrediction(swimmer), t, poses, garbage, theta_dot, valid)
+    assert [p.valid for p in predictions[248:262]] == [True] * 2 + [False] * 10 + [True] * 2
+    held = predictions[251].predicted
+    np.testing.assert_array_equal(predictions[259].predicted, held)
+    assert cycles[1].invalid_samples == 10
+    # Hermite across 0.1 s of a 2 s cycle: the cycle's prediction stays close to the truth.
+    np.testing.assert_allclose(cycles[1].predicted[:2], cycles[1].measured[:2], atol=2e-4)
+
+
+def test_long_gap_reanchors_at_the_measured_pose():
+    swimmer = Swimmer.prototype_three_link(delta=0.05)
+    gait = ThreeLinkHarmonic(0.78, 0.25, omega=2 * math.pi * FREQUENCY)
+    t, poses, theta, theta_dot = measured_run(swimmer, gait, 2)
+    valid = np.ones(t.size, bool)
+    gap = int(2 * MAX_GAP * RATE)
+    valid[20:20 + gap] = False
+    predictions, _ = feed(LivePrediction(swimmer), t, poses, theta, theta_dot, valid)
+    back = predictions[20 + gap]
+    np.testing.assert_allclose(back.predicted, back.measured, atol=1e-12)
+
+
+def test_nothing_before_the_first_valid_sample():
+    swimmer = Swimmer.prototype_three_link()
+    core = LivePrediction(swimmer)
+    p, c = core.update(Sample(0.0, np.zeros(3), np.zeros(2), np.zeros(2), False))
+    assert p is None and c is None
