@@ -22,6 +22,8 @@ setup(
     license='BSD-3-Clause',
     entry_points={
         'console_scripts': [
+            'session = swimmer_bringup.session:main',
+            'sweep = swimmer_bringup.sweep:main',
         ],
     },
 )

@@ -19,6 +19,7 @@ setup(
     entry_points={
         'console_scripts': [
             'gait_generator = swimmer_model.gait_generator:main',
+            'model = swimmer_model.model_node:main',
         ],
     },
 )
