@@ -1,0 +1,221 @@
+"""Servo driver core with a fake clock: arming, rate limits, watchdog, clamping, drops."""
+
+import math
+
+import pytest
+
+from swimmer_driver.calibration import calibration_from_mapping
+from swimmer_driver.servo_core import DropReason, ServoDriverCore
+from swimmer_driver.watchdog import SetpointWatchdog
+
+PERIOD = 0.011
+RATE = 6.0
+STEP = RATE * PERIOD  # 0.066 rad per frame
+TIMEOUT = 0.2
+
+
+class FakeClock:
+    def __init__(self, t: float = 0.0) -> None:
+        self.t = t
+
+    def __call__(self) -> float:
+        return self.t
+
+
+def joint(name, channel, counts_per_rad=587.0):
+    return {"name": name, "channel": channel, "neutral": 1024, "counts_per_rad": counts_per_rad,
+            "lower": -1.2, "upper": 1.2, "max_rate": RATE}
+
+
+CALIBRATION = calibration_from_mapping(
+    {"servo_calibration": {"joints": [joint("joint_1", 0), joint("joint_2", 1, -587.0)]}}
+)
+
+
+@pytest.fixture
+def clock():
+    return FakeClock()
+
+
+@pytest.fixture
+def core(clock):
+    return ServoDriverCore(CALIBRATION, watchdog_timeout=TIMEOUT, frame_period=PERIOD, clock=clock)
+
+
+def run_frames(core, clock, count, setpoint=None):
+    """`count` frames one period apart, submitting `setpoint` before each if given;
+    returns the last FrameCommand."""
+    for _ in range(count):
+        clock.t += PERIOD
+        if setpoint is not None:
+            core.submit(setpoint)
+        command = core.next_frame(clock.t)
+    return command
+
+
+def test_starts_disarmed_at_neutral_and_ignores_setpoints(core, clock):
+    assert core.next_frame(clock.t) == ((1024,) * 16, (0.0, 0.0), False)
+    assert core.submit([0.5, 0.5]).accepted
+    command = run_frames(core, clock, 10)
+    assert command == ((1024,) * 16, (0.0, 0.0), False)
+
+
+def test_arming_moves_from_neutral_at_the_rate_limit(core, clock):
+    core.next_frame(clock.t)
+    core.submit([1.0, -0.2])
+    core.arm()
+    angles = [core.next_frame(clock.t + PERIOD * k).commanded_angles for k in range(1, 5)]
+    assert [a[0] for a in angles] == pytest.approx([STEP, 2 * STEP, 3 * STEP, 4 * STEP])
+    assert [a[1] for a in angles] == pytest.approx([-STEP, -2 * STEP, -3 * STEP, -0.2])
+    channels, commanded, armed = core.next_frame(clock.t + PERIOD * 5)
+    assert armed
+    assert channels[0] == round(1024 + 587.0 * 5 * STEP)
+    assert channels[1] == round(1024 + 587.0 * 0.2)  # negative counts/rad, negative angle
+    assert channels[2:] == (1024,) * 14
+
+
+def test_rate_limit_follows_elapsed_time_but_never_jumps(core, clock):
+    core.next_frame(0.0)
+    core.arm()
+    core.submit([1.0, 1.0])
+    assert core.next_frame(0.005).commanded_angles[0] == pytest.approx(RATE * 0.005)
+    # A stalled loop: one second late, the step is capped at two periods' worth.
+    clock.t = 0.1
+    core.submit([1.0, 1.0])
+    assert core.next_frame(0.1).commanded_angles[0] == pytest.approx(
+        RATE * 0.005 + 2 * STEP
+    )
+
+
+def test_watchdog_holds_then_returns_to_neutral_and_counts_trips(core, clock):
+    core.next_frame(clock.t)
+    core.arm()
+    core.submit([0.3, 0.0])
+    run_frames(core, clock, 10)
+    assert core.next_frame(clock.t).commanded_angles[0] == pytest.approx(0.3)
+    clock.t = TIMEOUT  # hold the last pose up to the timeout
+    assert core.next_frame(clock.t).commanded_angles[0] == pytest.approx(0.3)
+    assert core.counters.watchdog_trips == 0
+    clock.t = TIMEOUT + 0.001  # then go back to neutral, rate-limited
+    assert core.next_frame(clock.t).commanded_angles[0] == pytest.approx(0.3 - RATE * 0.001)
+    assert core.counters.watchdog_trips == 1
+    command = run_frames(core, clock, 3)
+    assert command.commanded_angles[0] == pytest.approx(0.3 - RATE * 0.001 - 3 * STEP)
+    command = run_frames(core, clock, 3)
+    assert command == ((1024,) * 16, (0.0, 0.0), True)
+    assert core.counters.watchdog_trips == 1  # one trip per stop, however long
+    # Setpoints resume: follow again; stop again: second trip.
+    core.submit([0.1, 0.0])
+    assert run_frames(core, clock, 2).commanded_angles[0] == pytest.approx(0.1)
+    clock.t += TIMEOUT + 0.01
+    core.next_frame(clock.t)
+    assert core.counters.watchdog_trips == 2
+
+
+def test_out_of_range_setpoints_are_clamped_and_counted(core, clock):
+    core.next_frame(clock.t)
+    core.arm()
+    result = core.submit([2.0, -3.0])
+    assert (result.accepted, result.clamped) == (True, 2)
+    result = core.submit([1.0, -3.0])
+    assert result.clamped == 1
+    assert core.counters.clamps == 3
+    command = run_frames(core, clock, 40, setpoint=[1.0, -3.0])
+    assert command.commanded_angles == pytest.approx((1.0, -1.2))
+    assert command.channels[1] == 1728  # -1.2 rad at -587 counts/rad
+
+
+@pytest.mark.parametrize(
+    ("positions", "reason"),
+    [
+        ([float("nan"), 0.0], DropReason.NON_FINITE),
+        ([0.0, float("inf")], DropReason.NON_FINITE),
+        ([0.1], DropReason.WRONG_LENGTH),
+        ([0.1, 0.2, 0.3], DropReason.WRONG_LENGTH),
+        ([[0.1, 0.2]], DropReason.WRONG_LENGTH),
+        (0.1, DropReason.WRONG_LENGTH),
+    ],
+)
+def test_invalid_setpoints_are_dropped_and_counted(core, clock, positions, reason):
+    core.next_frame(clock.t)
+    core.arm()
+    core.submit([0.2, 0.2])
+    result = core.submit(positions)
+    assert (result.accepted, result.reason) == (False, reason)
+    assert core.counters.drops == {reason: 1}
+    assert core.counters.as_dict()["drops"] == 1
+    assert run_frames(core, clock, 10).commanded_angles == pytest.approx((0.2, 0.2))
+
+
+def test_stale_and_out_of_order_stamps_are_dropped(core, clock):
+    clock.t = 10.0
+    core.next_frame(clock.t)
+    core.arm()
+    assert core.submit([0.1, 0.1], stamp=9.95).accepted
+    assert core.submit([0.2, 0.2], stamp=9.9).reason is DropReason.OUT_OF_ORDER
+    assert core.submit([0.2, 0.2], stamp=10.0 - TIMEOUT - 0.01).reason is DropReason.OUT_OF_ORDER
+    assert core.submit([0.2, 0.2], stamp=float("nan")).reason is DropReason.NON_FINITE
+    clock.t = 11.0
+    assert core.submit([0.3, 0.3], stamp=10.7).reason is DropReason.STALE
+    counts = core.counters.as_dict()
+    assert (counts["drops_out_of_order"], counts["drops_stale"], counts["drops_non_finite"]) == (
+        2, 1, 1
+    )
+    assert counts["setpoints"] == 1
+
+
+def test_watchdog_runs_from_the_stamp_and_a_future_stamp_buys_no_time(core, clock):
+    core.next_frame(clock.t)
+    core.arm()
+    core.submit([0.1, 0.1], stamp=-0.15)  # 0.15 s old on arrival
+    core.next_frame(0.04)
+    assert core.counters.watchdog_trips == 0
+    core.next_frame(0.06)
+    assert core.counters.watchdog_trips == 1
+    clock.t = 1.0
+    core.submit([0.1, 0.1], stamp=5.0)
+    core.next_frame(1.0 + TIMEOUT + 0.001)
+    assert core.counters.watchdog_trips == 2
+    assert core.setpoint_age(1.5) == pytest.approx(0.5)
+
+
+def test_disarm_returns_to_neutral_rate_limited(core, clock):
+    core.next_frame(clock.t)
+    core.arm()
+    core.submit([0.5, 0.0])
+    run_frames(core, clock, 10)
+    core.disarm()
+    command = run_frames(core, clock, 1)
+    assert command.armed is False
+    assert command.commanded_angles[0] == pytest.approx(0.5 - STEP)
+    assert run_frames(core, clock, 8).channels == (1024,) * 16
+
+
+def test_counters_frames_write_errors(core, clock):
+    run_frames(core, clock, 3)
+    core.record_write(True)
+    core.record_write(False)
+    counts = core.counters.as_dict()
+    assert (counts["frames"], counts["write_errors"]) == (3, 1)
+
+
+def test_bad_calls(core, clock):
+    core.next_frame(1.0)
+    with pytest.raises(ValueError, match="backwards"):
+        core.next_frame(0.5)
+    with pytest.raises(TypeError):
+        core.submit(["left", "right"])
+    with pytest.raises(ValueError):
+        ServoDriverCore(CALIBRATION, frame_period=0.0)
+    with pytest.raises(ValueError):
+        ServoDriverCore(CALIBRATION, watchdog_timeout=-1.0)
+
+
+def test_watchdog_alone():
+    watchdog = SetpointWatchdog(0.1)
+    assert watchdog.check(0.0) and watchdog.trips == 0  # never fed: expired, no trip
+    assert watchdog.age(0.0) == math.inf
+    watchdog.feed(1.0)
+    assert not watchdog.check(1.09)
+    assert watchdog.check(1.1001) and watchdog.check(5.0)
+    assert watchdog.trips == 1
