@@ -1,0 +1,330 @@
+"""A poll-driven NatNet client: handshake, model definitions, frames, recovery.
+
+Drive it from one thread: `connect()` once (optional: `poll()` handshakes by itself), then
+`poll(timeout)` in a loop. The client re-handshakes by itself when frames stop for
+`frame_timeout`, when `max_decode_errors` frames in a row fail to decode (the server changed
+its bitstream), or when frame numbers go backwards (the server restarted); frames are always
+decoded with the NatNet version the server last announced. Malformed datagrams are counted
+in `stats` and logged, never raised.
+
+Multicast: frames arrive on a data socket bound to `data_port` and joined to the group.
+Unicast: the server sends frames to the command socket the client connected from, and the
+client sends keep-alives.
+"""
+
+from __future__ import annotations
+
+import enum
+import logging
+import select
+import socket
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+from .errors import NatNetError
+from .frame import Frame
+from .messages import (
+    Connect,
+    Disconnect,
+    KeepAlive,
+    Message,
+    MessageId,
+    RequestModelDef,
+    ServerInfo,
+)
+from .model_def import ModelDefinitions
+from .packet import decode_packet, encode_packet, peek_message_id
+from .sockets import (
+    ANY_ADDRESS,
+    DEFAULT_COMMAND_PORT,
+    DEFAULT_DATA_PORT,
+    DEFAULT_MULTICAST_GROUP,
+    MAX_DATAGRAM,
+    join_multicast,
+    udp_socket,
+)
+from .version import Version, layout_of
+
+log = logging.getLogger(__name__)
+
+CLIENT_NAME = "swimmer_driver"
+CLIENT_NATNET_VERSION = Version(4, 1)  # the newest bitstream this client decodes
+MAX_PACKETS_PER_DRAIN = 1000  # bound the work of one poll under a flood
+
+
+class ClientState(enum.Enum):
+    """Where the client is in its handshake."""
+
+    CLOSED = "closed"
+    CONNECTING = "connecting"  # sending NAT_CONNECT until NAT_SERVERINFO arrives
+    DESCRIBING = "describing"  # sending NAT_REQUEST_MODELDEF until NAT_MODELDEF arrives
+    STREAMING = "streaming"
+
+
+_RECEIVING = (ClientState.DESCRIBING, ClientState.STREAMING)  # where silence means trouble
+
+
+def _connect_message() -> Connect:
+    return Connect(CLIENT_NAME, CLIENT_NATNET_VERSION, CLIENT_NATNET_VERSION)
+
+
+@dataclass(frozen=True)
+class ClientConfig:
+    """Where the server is and how patient to be with it (times in seconds)."""
+
+    server_address: str = "127.0.0.1"
+    command_port: int = DEFAULT_COMMAND_PORT
+    data_port: int = DEFAULT_DATA_PORT  # multicast only; 0 picks a free port
+    multicast: bool = True
+    multicast_group: str = DEFAULT_MULTICAST_GROUP
+    local_address: str = ANY_ADDRESS  # interface to bind and to join the group on
+    retry_interval: float = 0.5  # between NAT_CONNECT / NAT_REQUEST_MODELDEF attempts
+    keepalive_interval: float = 1.0  # unicast
+    frame_timeout: float = 2.0  # no frames for this long: handshake again
+    max_decode_errors: int = 5  # consecutive undecodable frames: handshake again
+
+
+@dataclass
+class ClientStats:
+    """What the client has seen since it was created."""
+
+    packets: int = 0  # datagrams received
+    frames: int = 0  # frames decoded
+    decode_errors: int = 0  # datagrams that failed to decode
+    dropped_frames: int = 0  # frame numbers missing from the stream
+    ignored: int = 0  # datagrams not used: foreign senders, frames before any server info
+    handshakes: int = 0  # server infos adopted
+    reconnects: int = 0  # handshakes restarted after the stream stopped, broke or restarted
+    socket_errors: int = 0
+    last_error: str = ""
+
+
+class NatNetClient:
+    """Receives frames from Motive (or `NatNetServer`) over NatNet/UDP."""
+
+    def __init__(self, config: ClientConfig = ClientConfig()) -> None:
+        self.config = config
+        self.stats = ClientStats()
+        self.server_info: ServerInfo | None = None
+        self.model_definitions: ModelDefinitions | None = None
+        self.state = ClientState.CLOSED
+        self._command: socket.socket | None = None
+        self._data: socket.socket | None = None
+        self._server_ip = ""
+        self._pending: list[Frame] = []
+        self._next_request = 0.0
+        self._next_keepalive = 0.0
+        self._last_frame_time = 0.0
+        self._last_frame_number: int | None = None
+        self._consecutive_errors = 0
+
+    @property
+    def version(self) -> Version | None:
+        """The bitstream version frames are decoded with (from the last server info)."""
+        return self.server_info.natnet_version if self.server_info else None
+
+    @property
+    def data_port(self) -> int:
+        """The bound multicast data port (useful when configured as 0); opens the sockets."""
+        self.open()
+        return self._data.getsockname()[1] if self._data else 0
+
+    def open(self) -> None:
+        """Create the sockets (idempotent); OSError if they cannot be bound."""
+        if self._command is not None:
+            return
+        config = self.config
+        self._server_ip = socket.gethostbyname(config.server_address)
+        self._command = udp_socket(config.local_address, 0)
+        if config.multicast:
+            try:
+                self._data = udp_socket(ANY_ADDRESS, config.data_port, reuse=True)
+                join_multicast(self._data, config.multicast_group, config.local_address)
+            except OSError:
+                self.close()
+                raise
+
+    def connect(self, timeout: float = 5.0) -> ServerInfo:
+        """Handshake now: return once server info and model definitions have arrived.
+
+        Frames received meanwhile are kept for the next `poll`. TimeoutError if the server
+        does not answer within `timeout` seconds (the client keeps trying on later polls).
+        """
+        self.open()
+        self._begin_handshake("connect requested")
+        self._pump(time.monotonic() + timeout, lambda: self.state is ClientState.STREAMING)
+        if self.state is not ClientState.STREAMING:
+            raise TimeoutError(f"no NatNet handshake with {self.config.server_address}:"
+                               f"{self.config.command_port} within {timeout} s "
+                               f"(state {self.state.value})")
+        return self.server_info
+
+    def poll(self, timeout: float = 0.0) -> list[Frame]:
+        """Frames received so far, waiting up to `timeout` seconds for the first one."""
+        self.open()
+        if self.state is ClientState.CLOSED:
+            self._begin_handshake("first poll")
+        self._pump(time.monotonic() + timeout, lambda: bool(self._pending))
+        frames, self._pending = self._pending, []
+        return frames
+
+    def close(self) -> None:
+        """Say goodbye (unicast) and close the sockets."""
+        if self._command is not None and self.server_info is not None:
+            self._send(Disconnect())
+        for sock in (self._command, self._data):
+            if sock is not None:
+                sock.close()
+        self._command = self._data = None
+        self.state = ClientState.CLOSED
+
+    def __enter__(self) -> NatNetClient:
+        self.open()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def _pump(self, deadline: float, done: Callable[[], bool]) -> None:
+        sockets = [s for s in (self._command, self._data) if s is not None]
+        while True:
+            self._run_timers(time.monotonic())
+            for sock in sockets:
+                self._drain(sock)
+            now = time.monotonic()
+            if done() or now >= deadline:
+                return
+            select.select(sockets, [], [], max(0.0, min(deadline, self._next_timer()) - now))
+
+    def _drain(self, sock: socket.socket) -> None:
+        for _ in range(MAX_PACKETS_PER_DRAIN):
+            try:
+                data, (ip, _port) = sock.recvfrom(MAX_DATAGRAM)
+            except BlockingIOError:
+                return
+            except OSError as err:
+                self._error("socket_errors", f"receive failed: {err}")
+                return
+            self.stats.packets += 1
+            if sock is self._command and ip != self._server_ip:
+                self.stats.ignored += 1
+            else:
+                self._handle(data)
+
+    def _handle(self, data: bytes) -> None:
+        is_frame = peek_message_id(data) == MessageId.FRAME_OF_DATA
+        if is_frame and self.version is None:
+            # Nothing decodes frames before the server has said which bitstream it streams.
+            self.stats.ignored += 1
+            return
+        try:
+            message = decode_packet(data, self.version or CLIENT_NATNET_VERSION)
+        except NatNetError as err:
+            self._error("decode_errors", str(err))
+            if is_frame:
+                self._consecutive_errors += 1
+                if (self._consecutive_errors >= self.config.max_decode_errors
+                        and self.state is not ClientState.CONNECTING):
+                    self._begin_handshake(f"{self._consecutive_errors} frames failed to decode")
+            return
+        self._dispatch(message)
+
+    def _dispatch(self, message: Message) -> None:
+        now = time.monotonic()
+        if isinstance(message, Frame):
+            self._on_frame(message, now)
+        elif isinstance(message, ServerInfo):
+            self._on_server_info(message, now)
+        elif isinstance(message, ModelDefinitions) and self.state is not ClientState.CONNECTING:
+            self.model_definitions = message
+            if self.state is ClientState.DESCRIBING:
+                self.state = ClientState.STREAMING
+                log.info("NatNet streaming: %d rigid bodies defined",
+                         len(message.rigid_bodies))
+        else:
+            self.stats.ignored += 1
+
+    def _on_server_info(self, info: ServerInfo, now: float) -> None:
+        if info == self.server_info and self.state is not ClientState.CONNECTING:
+            return
+        try:
+            layout_of(info.natnet_version)
+        except NatNetError as err:
+            if self.stats.last_error != str(err):
+                log.warning("NatNet server %s: %s", info.app_name, err)
+            self._error("decode_errors", str(err))
+            return
+        log.info("NatNet server %s %s streaming NatNet %s", info.app_name, info.app_version,
+                 info.natnet_version)
+        self.server_info = info
+        self.stats.handshakes += 1
+        self._consecutive_errors = 0
+        self.state = ClientState.DESCRIBING
+        self._last_frame_time = now
+        self._request(RequestModelDef(), now)
+
+    def _on_frame(self, frame: Frame, now: float) -> None:
+        self._consecutive_errors = 0
+        self._last_frame_time = now
+        last = self._last_frame_number
+        if last is not None and frame.frame_number < last:
+            self._begin_handshake(f"frame number went back from {last} to {frame.frame_number}")
+        elif last is not None and frame.frame_number > last + 1:
+            self.stats.dropped_frames += frame.frame_number - last - 1
+        if frame.tracked_models_changed and self.state is ClientState.STREAMING:
+            self.state = ClientState.DESCRIBING
+            self._request(RequestModelDef(), now)
+        self._last_frame_number = frame.frame_number
+        self.stats.frames += 1
+        self._pending.append(frame)
+
+    def _begin_handshake(self, reason: str) -> None:
+        """Start over with NAT_CONNECT; frame numbers are not compared across the restart."""
+        if self.state is not ClientState.CLOSED:
+            self.stats.reconnects += 1
+            log.warning("NatNet handshake again: %s", reason)
+        self.state = ClientState.CONNECTING
+        self._last_frame_number = None
+        self._request(_connect_message(), time.monotonic())
+
+    def _run_timers(self, now: float) -> None:
+        config = self.config
+        if self.state is ClientState.CONNECTING and now >= self._next_request:
+            self._request(_connect_message(), now)
+        elif self.state is ClientState.DESCRIBING and now >= self._next_request:
+            self._request(RequestModelDef(), now)
+        if self.state in _RECEIVING and now - self._last_frame_time > config.frame_timeout:
+            self._begin_handshake(f"no frames for {config.frame_timeout} s")
+        if self._keeps_alive() and now >= self._next_keepalive:
+            self._send(KeepAlive())
+            self._next_keepalive = now + config.keepalive_interval
+
+    def _next_timer(self) -> float:
+        due = []
+        if self.state in (ClientState.CONNECTING, ClientState.DESCRIBING):
+            due.append(self._next_request)
+        if self.state in _RECEIVING:
+            due.append(self._last_frame_time + self.config.frame_timeout)
+        if self._keeps_alive():
+            due.append(self._next_keepalive)
+        return min(due, default=float("inf"))
+
+    def _keeps_alive(self) -> bool:
+        return not self.config.multicast and self.version is not None
+
+    def _request(self, message: Message, now: float) -> None:
+        self._send(message)
+        self._next_request = now + self.config.retry_interval
+
+    def _send(self, message: Message) -> None:
+        packet = encode_packet(message, self.version or CLIENT_NATNET_VERSION)
+        try:
+            self._command.sendto(packet, (self._server_ip, self.config.command_port))
+        except OSError as err:
+            self._error("socket_errors", f"send {type(message).__name__} failed: {err}")
+
+    def _error(self, counter: str, message: str) -> None:
+        setattr(self.stats, counter, getattr(self.stats, counter) + 1)
+        self.stats.last_error = message
+        log.debug("NatNet client: %s", message)
