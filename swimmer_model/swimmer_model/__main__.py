@@ -1,0 +1,5 @@
+"""`python -m swimmer_model`: the command line (cli.py)."""
+
+from .cli import main
+
+raise SystemExit(main())
