@@ -35,6 +35,8 @@ from swimmer_bringup.session_description import (
 
 SIM_EXECUTABLE = ('swimmer_driver', 'sim_hardware')
 SIM_READY_TIMEOUT = 30.0    # s for the simulated hardware to report its endpoints
+NODE_READY_TIMEOUT = 30.0   # s for a node to be constructed (imports on a loaded machine)
+READY = 'ready'             # what swimmer_model.node_main prints once a node is constructed
 STOP_GRACE = (8.0, 4.0)     # s after SIGINT, then after SIGTERM, before SIGKILL
 GAIT_END_MARGIN = 2.0       # s after the gait's ramp-out before the session stops
 POLL_PERIOD = 0.1           # s between liveness checks
@@ -135,14 +137,7 @@ class SessionRunner:
             str(exe), '--session', str(self.run_dir / 'session.yaml'),
             '--truth', str(self.run_dir / 'truth.csv')])
         threading.Thread(target=sim.pump, args=(self.echo,), daemon=True).start()
-        deadline = time.monotonic() + SIM_READY_TIMEOUT
-        while not any(line.startswith('READY') for line in sim.lines):
-            if sim.proc.poll() is not None:
-                raise SessionFailure('sim_hardware exited before it was ready: '
-                                     + ''.join(sim.lines[-5:]).strip())
-            if time.monotonic() > deadline:
-                raise SessionFailure(f'sim_hardware not ready within {SIM_READY_TIMEOUT} s')
-            time.sleep(POLL_PERIOD / 10)
+        self._wait_for(sim, 'READY', SIM_READY_TIMEOUT)
         announced = (line.split() for line in sim.lines if line.strip())
         values = {word: rest for word, *rest in announced}
         try:
@@ -160,6 +155,20 @@ class SessionRunner:
         node = self._spawn(spec.name, [str(exe), '--ros-args', '-r', f'__node:={spec.name}',
                                        '--params-file', str(params)])
         threading.Thread(target=node.pump, args=(self.echo,), daemon=True).start()
+        # In start order, each node is up (subscribed) before the next one publishes.
+        self._wait_for(node, f'{spec.name}: {READY}', NODE_READY_TIMEOUT)
+
+    def _wait_for(self, child: Managed, line: str, timeout: float) -> None:
+        deadline = time.monotonic() + timeout
+        while not any(text.startswith(line) for text in child.lines):
+            if child.proc.poll() is not None:
+                raise SessionFailure(f'{child.name} exited with code {child.proc.returncode} '
+                                     'while starting: ' + ''.join(child.lines[-5:]).strip())
+            if time.monotonic() > deadline:
+                raise SessionFailure(f'{child.name} not ready within {timeout} s')
+            if self.stop_requested.is_set():
+                raise SessionFailure(f'stopped while {child.name} was starting')
+            time.sleep(POLL_PERIOD / 10)
 
     def _supervise(self) -> str | None:
         """Wait for the end, Ctrl-C or a death; return why it failed, or None."""

@@ -110,6 +110,8 @@ class LivePrediction:
     def update(self, sample: Sample) -> tuple[Prediction | None, CycleResult | None]:
         """Process one sample: its prediction (None before the first valid one) and the
         summary of the cycle it closed, if any."""
+        if sample.valid and self._last_valid is not None and sample.t <= self._last_valid:
+            return None, None  # a repeated (or older) stamp: no interval to integrate
         current = self.cycle_at(sample.t)
         finished = None
         if sample.valid and self._open_loop is None:
@@ -134,7 +136,7 @@ class LivePrediction:
             self._cycle_model.step(sample.t, sample.theta, sample.theta_dot)
             self._open_loop.step(sample.t, sample.theta, sample.theta_dot)
             self._last_valid = sample.t
-        elif self._last_valid is None or sample.t > self._last_valid:
+        elif sample.t > self._last_valid:
             self._cycle_model.step(sample.t, sample.theta, sample.theta_dot)
             self._open_loop.step(sample.t, sample.theta, sample.theta_dot)
             self._last_valid = sample.t

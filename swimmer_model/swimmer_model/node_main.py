@@ -16,6 +16,8 @@ from rclpy.utilities import remove_ros_args
 
 from swimmer_model.node_params import ParamSpec, help_text
 
+READY = 'ready'  # printed on stdout once the node is constructed
+
 
 def run(make_node: Callable[[], Node], prog: str, description: str,
         params: tuple[ParamSpec, ...] = (), argv: Sequence[str] | None = None,
@@ -31,6 +33,8 @@ def run(make_node: Callable[[], Node], prog: str, description: str,
     code = 0
     try:
         node = make_node()
+        # The session runner starts the next node only after this line.
+        print(f'{prog}: {READY}', flush=True)
         executor = MultiThreadedExecutor(threads) if threads > 1 else None
         rclpy.spin(node, executor=executor)
     except (KeyboardInterrupt, ExternalShutdownException):

@@ -87,8 +87,10 @@ def read_recording(path: Path, robot: Path | None = None) -> Recording:
     states = [s for s in states if len(s.joint_angles) == n and len(s.joint_rates) == n]
     t = np.array([stamp(s.header) for s in states])
     order = np.argsort(t, kind='stable')
-    states = [states[i] for i in order]
-    t = t[order]
+    # The model integrates between samples: a repeated stamp carries no new interval.
+    keep = order[np.r_[True, np.diff(t[order]) > 0]]
+    states = [states[i] for i in keep]
+    t = t[keep]
     set_t = np.array([stamp(s.header) for s in setpoints])
     set_cycle = np.array([s.cycle for s in setpoints], dtype=int)
     set_gait = np.array([s.gait_id for s in setpoints], dtype=object)

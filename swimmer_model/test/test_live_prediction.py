@@ -92,3 +92,14 @@ def test_nothing_before_the_first_valid_sample():
     core = LivePrediction(swimmer)
     p, c = core.update(Sample(0.0, np.zeros(3), np.zeros(2), np.zeros(2), False))
     assert p is None and c is None
+
+
+def test_a_repeated_stamp_is_skipped_not_fatal():
+    swimmer = Swimmer.prototype_three_link(delta=0.05)
+    core = LivePrediction(swimmer)
+    theta = np.array([0.1, -0.1])
+    core.update(Sample(0.0, np.zeros(3), theta, np.zeros(2), True))
+    first, _ = core.update(Sample(0.01, np.zeros(3), theta + 0.01, np.ones(2), True))
+    again, _ = core.update(Sample(0.01, np.zeros(3), theta + 0.02, np.ones(2), True))
+    later, _ = core.update(Sample(0.02, np.zeros(3), theta + 0.02, np.ones(2), True))
+    assert first is not None and again is None and later is not None
