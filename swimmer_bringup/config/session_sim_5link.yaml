@@ -26,7 +26,10 @@ session:
   nodes:                       # parameters per node, on top of what the session derives
     gait_generator: {rate: 50.0}
     servo_driver: {frame_period: 0.011, watchdog_timeout: 0.5, arm_on_start: true}
-    mocap_bridge: {smoothing_window: 25}
+    # The simulated markers are noise-free here: raw values. A causal 25-sample average (the
+    # paper's, right for real noisy markers) shrinks the joint amplitudes of a 0.25-0.5 Hz
+    # gait by 0.7-2.6 %, and the prediction from those angles by twice that.
+    mocap_bridge: {smoothing_window: 1}
     model: {delta: 0.05}
   recording:
     enabled: true
