@@ -20,6 +20,7 @@ DEFAULT_NATNET_DATA_PORT = 1511
 # consumers, the driver, and the gait last. Stopping runs the order of STOP_ORDER.
 START_ORDER = ('recorder', 'model', 'mocap_bridge', 'servo_driver', 'gait_generator')
 STOP_ORDER = ('gait_generator', 'servo_driver', 'mocap_bridge', 'model', 'recorder')
+SETPOINT_SUBSCRIBERS = ('servo_driver', 'model', 'recorder')  # who must see the first setpoint
 PACKAGE_OF = {
     'gait_generator': 'swimmer_model',
     'model': 'swimmer_model',
@@ -104,6 +105,8 @@ class Session:
         """Every node to start, in start order, with its complete parameters."""
         derived = {
             'gait_generator': {'robot_config': str(self.robot), 'autostart': True,
+                               'autostart_subscribers': len(
+                                   set(SETPOINT_SUBSCRIBERS) & set(self.enabled_nodes)),
                                **_gait_parameters(self.gait)},
             'servo_driver': {'port': endpoints.serial_port, 'calibration': str(self.servos)},
             'mocap_bridge': {

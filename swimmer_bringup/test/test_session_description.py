@@ -45,6 +45,8 @@ def test_node_specs_in_start_order_with_derived_parameters():
     assert by_name['mocap_bridge'].parameters['command_port'] == 4000
     assert by_name['gait_generator'].parameters['amplitude'] == 0.78
     assert by_name['gait_generator'].parameters['family'] == 'harmonic_3link'
+    # Driver, model and recorder must all have matched before the gait starts.
+    assert by_name['gait_generator'].parameters['autostart_subscribers'] == 3
     assert by_name['recorder'].parameters['output'] == '/tmp/x.mcap'
     assert by_name['model'].package == 'swimmer_model'
     assert all(isinstance(v, (bool, int, float, str, list)) for s in specs
@@ -57,6 +59,8 @@ def test_overrides_are_parsed_as_yaml_and_applied():
     assert session.gait['amplitude'] == 0.5
     assert session.nodes['model']['delta'] == 1
     assert 'recorder' not in session.enabled_nodes
+    gait = session.node_specs(ENDPOINTS)[-1]
+    assert gait.name == 'gait_generator' and gait.parameters['autostart_subscribers'] == 2
 
 
 @pytest.mark.parametrize('text,reason', [

@@ -13,7 +13,13 @@ from rclpy.parameter import Parameter
 from swimmer_msgs.msg import Gait, JointSetpoints
 from swimmer_msgs.srv import SetGait
 
-from swimmer_model.gait_schedule import FAMILIES, GaitRefused, GaitSchedule, GaitSpec
+from swimmer_model.gait_schedule import (
+    FAMILIES,
+    GaitRefused,
+    GaitSchedule,
+    GaitSpec,
+    check_feasible,
+)
 from swimmer_model.node_main import NodeStartError, run
 from swimmer_model.node_params import ParamSpec, declare
 from swimmer_model.qos import DATA_QOS
@@ -24,6 +30,9 @@ PARAMS = (
               read_only=True),
     ParamSpec('rate', 50.0, 'setpoint rate [Hz]', 1.0, 200.0, read_only=True),
     ParamSpec('autostart', False, 'start the gait of the parameters at once', read_only=True),
+    ParamSpec('autostart_subscribers', 0, 'with autostart, wait until this many subscribers '
+              '(driver, model, recorder) have matched, so none misses the first cycle', 0, 100,
+              read_only=True),
     ParamSpec('family', 'harmonic_3link', f'gait family, one of {", ".join(FAMILIES)}'),
     ParamSpec('amplitude', 0.78, 'eps or A [rad]', 0.0, 3.14159),
     ParamSpec('frequency', 0.25, 'gait frequency [Hz]', 0.01, 5.0),
@@ -78,15 +87,29 @@ class GaitGenerator(Node):
         self.pub = self.create_publisher(JointSetpoints, TOPIC, DATA_QOS)
         self.create_service(SetGait, '/swimmer/set_gait', self.on_set_gait)
         self.add_on_set_parameters_callback(self.on_parameters)
+        self.pending_start = None
         if self.values['autostart']:
+            self.pending_start = spec_from_values(self.values)
             try:
-                gait_id = self.schedule.start(spec_from_values(self.values))
+                check_feasible(self.pending_start, self.robot)
             except GaitRefused as error:
                 raise NodeStartError(f'gait refused: {error}') from None
-            self.get_logger().info(f'started {gait_id}')
         self.create_timer(1.0 / self.values['rate'], self.on_timer)
 
+    def start_when_subscribed(self) -> None:
+        """Start the autostart gait once enough subscribers have matched."""
+        wanted = self.values['autostart_subscribers']
+        if self.pub.get_subscription_count() < wanted:
+            self.get_logger().info(f'waiting for {wanted} subscribers to start the gait',
+                                   throttle_duration_sec=5.0)
+            return
+        gait_id = self.schedule.start(self.pending_start)
+        self.pending_start = None
+        self.get_logger().info(f'started {gait_id}')
+
     def on_timer(self) -> None:
+        if self.pending_start is not None:
+            self.start_when_subscribed()
         now = self.get_clock().now()
         point = self.schedule.step(now.nanoseconds * 1e-9)
         msg = JointSetpoints(name=list(self.robot.joint_names),

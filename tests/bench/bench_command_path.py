@@ -1,0 +1,197 @@
+"""Benchmark of the command path: setpoint publish -> servo_driver -> bytes on a pty.
+
+    python tests/bench/bench_command_path.py [--duration S] [--rate HZ]
+
+(inside the environment, with ROS_DOMAIN_ID and ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST set).
+A peer process publishes setpoints with distinct positions at --rate, stamped with their
+publish time (system clock); servo_driver runs as its own process at its default frame
+period; this process holds the pty master (the simulated transmitter's reader thread
+stamps each decoded frame's arrival) and listens to /swimmer/joint_setpoints and
+/swimmer/servo_frames. Prints one JSON object; times in ms:
+
+- latency: publish -> first frame on the wire carrying the new channels. Includes the wait
+  for the next frame, up to one frame period by design (frames go out on a fixed period,
+  whatever the setpoint rate).
+- publish_to_write / write_to_wire: the same split at the driver's write stamp (ServoFrame).
+- delivery: publish -> receipt by this process's subscriber (DDS, as the driver sees it).
+- wait: publish_to_write - delivery, the time a setpoint waits in the core for its frame.
+- latency_minus_wait: delivery + write_to_wire, the path's own latency.
+- jitter: |frame interval - frame period|, from the driver's write stamps and as the
+  reader saw the frames arrive.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import rclpy
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from swimmer_msgs.msg import JointSetpoints, ServoFrame
+
+from swimmer_driver.calibration import load_calibration
+from swimmer_driver.multi import FRAME_PERIOD
+from swimmer_driver.sim.transmitter import SimTransmitter
+
+ROOT = Path(__file__).resolve().parents[2]
+SERVOS = ROOT / 'swimmer_bringup' / 'config' / 'servos_3link.yaml'
+PEER = Path(__file__).with_name('setpoint_stream_peer.py')
+LATENCY_TARGET_MS = 5.0  # p99
+JITTER_TARGET_MS = 2.0   # p99
+SWITCH_INTERVAL = 0.0005  # [s] so the reader thread gets the GIL promptly from the listener
+TIMEOUT = 30.0
+MATCH_WINDOW = 2.0  # setpoint periods after its publish in which a setpoint's frame is sought
+KEEP_ALL = QoSProfile(depth=10000, reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+def stamp_seconds(msg) -> float:
+    return msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+
+
+def summary(values_s) -> dict[str, float]:
+    """p50, p99 and max in ms."""
+    ms = np.asarray(values_s) * 1e3
+    return {'p50': round(float(np.percentile(ms, 50)), 3),
+            'p99': round(float(np.percentile(ms, 99)), 3), 'max': round(float(ms.max()), 3)}
+
+
+class Listener:
+    """Setpoints with their receipt time and servo frames, every one of them."""
+
+    def __init__(self) -> None:
+        rclpy.init()
+        self.node = Node('bench_command_path')
+        self.setpoints: list[tuple[JointSetpoints, float]] = []
+        self.frames: list[ServoFrame] = []
+        self.node.create_subscription(
+            JointSetpoints, '/swimmer/joint_setpoints',
+            lambda m: self.setpoints.append((m, time.time())), KEEP_ALL)
+        self.node.create_subscription(ServoFrame, '/swimmer/servo_frames', self.frames.append,
+                                      KEEP_ALL)
+        self.executor = SingleThreadedExecutor()
+        self.executor.add_node(self.node)
+        threading.Thread(target=self.executor.spin, daemon=True).start()
+
+    def close(self) -> None:
+        self.executor.shutdown()
+        self.node.destroy_node()
+        rclpy.try_shutdown()
+
+
+def wait_until(condition, what: str) -> None:
+    deadline = time.monotonic() + TIMEOUT
+    while not condition():
+        if time.monotonic() > deadline:
+            sys.exit(f'timed out waiting for {what}')
+        time.sleep(0.01)
+
+
+def run(duration: float, rate: float) -> dict:
+    calibration = load_calibration(SERVOS)
+    wire: list[tuple[float, tuple[int, ...]]] = []
+    transmitter = SimTransmitter(calibration, clock=time.time,
+                                 on_frame=lambda frame, t: wire.append((t, frame.channels)))
+    port = transmitter.start()
+    listener = Listener()
+    driver = subprocess.Popen(
+        [sys.executable, '-m', 'swimmer_driver.servo_driver', '--ros-args',
+         '-p', f'calibration:={SERVOS}', '-p', f'port:={port}', '-p', 'arm_on_start:=true',
+         '-p', 'watchdog_timeout:=0.5'], stdout=subprocess.PIPE, stderr=subprocess.DEVNULL,
+        text=True)
+    try:
+        wait_until(lambda: listener.frames, 'the first servo frame')
+        peer = subprocess.run([sys.executable, str(PEER), str(rate), str(duration), '2'],
+                              capture_output=True, text=True, timeout=duration + TIMEOUT)
+        if peer.returncode:
+            sys.exit(f'setpoint peer failed: {peer.stderr.strip()}')
+        sent = int(peer.stdout.split()[-1])
+        wait_until(lambda: len(listener.setpoints) >= sent, f'{sent} setpoints')
+        # Stop while the last setpoints are still fresh: the later frames hold the pose.
+        driver.send_signal(signal.SIGINT)
+        out, _ = driver.communicate(timeout=TIMEOUT)
+        published = int(out.split()[-4])  # servo_driver: published N messages on ...
+        wait_until(lambda: len(listener.frames) >= published, f'{published} servo frames')
+    finally:
+        if driver.poll() is None:
+            driver.kill()
+        listener.close()
+        transmitter.stop()
+    return analyse(calibration, listener, wire, rate)
+
+
+def analyse(calibration, listener: Listener, wire, rate: float) -> dict:
+    frames = list(listener.frames)
+    # The echo is frame-for-frame what the reader decoded: frame i carries sequence i + 1.
+    echo_ok = all(tuple(f.channels) == wire[f.sequence - 1][1] for f in frames)
+    write_times = np.array([stamp_seconds(f) for f in frames])
+    arrivals = np.array([t for t, _ in wire[:len(frames)]])
+    channels = [tuple(f.channels) for f in frames]
+    latency, publish_to_write, write_to_wire, delivery = [], [], [], []
+    for msg, received in listener.setpoints:
+        published = stamp_seconds(msg)
+        target = calibration.angles_to_channels(msg.position).channels
+        # Its frame comes before the next setpoint's (one setpoint period) plus a margin.
+        start, end = np.searchsorted(write_times, [published, published + MATCH_WINDOW / rate])
+        index = next((i for i in range(start, end) if channels[i] == target), None)
+        if index is None:
+            continue
+        latency.append(arrivals[index] - published)
+        publish_to_write.append(write_times[index] - published)
+        write_to_wire.append(arrivals[index] - write_times[index])
+        delivery.append(received - published)
+    latency, publish_to_write = np.array(latency), np.array(publish_to_write)
+    write_to_wire, delivery = np.array(write_to_wire), np.array(delivery)
+    write_jitter = np.abs(np.diff(write_times) - FRAME_PERIOD)
+    wire_jitter = np.abs(np.diff(arrivals) - FRAME_PERIOD)
+    path = delivery + write_to_wire
+    result = {
+        'load_average_1min': round(os.getloadavg()[0], 2),  # other work on the machine
+        'setpoint_rate_hz': rate,
+        'frame_period_ms': FRAME_PERIOD * 1e3,
+        'setpoints': len(listener.setpoints),
+        'matched': len(latency),
+        'frames': len(frames),
+        'echo_equals_wire': echo_ok,
+        'latency': summary(latency),
+        'publish_to_write': summary(publish_to_write),
+        'write_to_wire': summary(write_to_wire),
+        'delivery': summary(delivery),
+        'wait': summary(publish_to_write - delivery),
+        'latency_minus_wait': summary(path),
+        'mean_frame_period_ms': round(float(np.mean(np.diff(write_times))) * 1e3, 4),
+        'jitter': {'write_stamps': summary(write_jitter), 'wire': summary(wire_jitter)},
+    }
+    result['targets'] = {
+        'latency_p99_under_5ms': result['latency']['p99'] < LATENCY_TARGET_MS,
+        'latency_minus_wait_p99_under_5ms': result['latency_minus_wait']['p99']
+        < LATENCY_TARGET_MS,
+        'jitter_p99_under_2ms': result['jitter']['write_stamps']['p99'] < JITTER_TARGET_MS,
+    }
+    return result
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument('--duration', type=float, default=10.0, help='seconds of setpoints')
+    parser.add_argument('--rate', type=float, default=50.0, help='setpoint rate [Hz]')
+    args = parser.parse_args()
+    if os.environ.get('ROS_AUTOMATIC_DISCOVERY_RANGE') != 'LOCALHOST' or not os.environ.get(
+            'ROS_DOMAIN_ID'):
+        sys.exit('set ROS_DOMAIN_ID and ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST first')
+    sys.setswitchinterval(SWITCH_INTERVAL)
+    print(json.dumps(run(args.duration, args.rate), indent=2))
+
+
+if __name__ == '__main__':
+    main()

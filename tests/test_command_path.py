@@ -1,0 +1,178 @@
+"""The command path end to end: gait_generator -> servo_driver -> simulated transmitter on a
+real pseudo-terminal, three processes, with this test's node listening on DDS.
+
+What reached the wire (the transmitter's servo log) is exactly what the driver says it wrote
+(/swimmer/servo_frames), frame by frame; the simulated servos follow the gait within what
+the servo lag and the sampling delays of the path allow; frames come at the set period.
+"""
+
+import cmath
+import math
+import signal
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import rclpy
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from swimmer_msgs.msg import JointSetpoints, ServoFrame
+
+from swimmer_driver.calibration import load_calibration
+from swimmer_driver.sim.servos import DEFAULT_DEADBAND, DEFAULT_TIME_CONSTANT
+
+pytestmark = [pytest.mark.ros, pytest.mark.slow]
+
+CONFIG = Path(__file__).resolve().parents[1] / 'swimmer_bringup' / 'config'
+SERVOS = CONFIG / 'servos_3link.yaml'
+ROBOT = CONFIG / 'robot_3link.yaml'
+CALIBRATION = load_calibration(SERVOS)
+AMPLITUDE = 0.78   # [rad] the paper's eps
+PHASE = 0.25       # [rad] the paper's phi
+FREQUENCY = 0.5    # [Hz]
+SETPOINT_RATE = 50.0  # [Hz] the gait generator's default
+FRAME_PERIOD = 0.011  # [s] the driver's default
+RUNNING_TIME = 3.0    # [s] of full-amplitude gait to judge (1.5 cycles)
+LATENCY_ALLOWANCE = 0.005  # [s] DDS delivery and scheduling, on top of the sampling delays
+PERIOD_TOLERANCE = 0.02    # mean frame period within 2 % of the parameter
+TIMEOUT = 30.0
+DRIVER = ('-m', 'swimmer_driver.servo_driver')
+# `-c main()`: gait_generator.py has no __main__ guard for `python -m` (yet).
+GAIT = ('-c', 'from swimmer_model.gait_generator import main; main()')
+KEEP_ALL = QoSProfile(depth=5000, reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+def tracking_error_bounds() -> tuple[float, float]:
+    """RMS error [rad] between a sinusoidal joint path and the servo angle, both ends.
+
+    The servo model is a first-order lag (time constant tau) below its rate limit, which
+    this gait never reaches (A*w = 2.45 rad/s < 6 rad/s). The path adds a pure delay: the
+    setpoint is held until the next one (at most 1/rate), then until the next frame (at
+    most one frame period), plus delivery. For theta = A cos(w t) the error of a response
+    H(w) = exp(-i w D) / (1 + i w tau) has RMS A/sqrt(2) * |1 - H|. Upper: the longest
+    delay plus the deadband; lower: the lag alone, no delay, minus the deadband.
+    """
+    w, tau = 2 * math.pi * FREQUENCY, DEFAULT_TIME_CONSTANT
+    delay = 1 / SETPOINT_RATE + FRAME_PERIOD + LATENCY_ALLOWANCE
+    rms = AMPLITUDE / math.sqrt(2)
+    upper = rms * abs(1 - cmath.exp(-1j * w * delay) / (1 + 1j * w * tau)) + DEFAULT_DEADBAND
+    lower = rms * abs(1 - 1 / (1 + 1j * w * tau)) - DEFAULT_DEADBAND
+    return lower, upper
+
+
+class Listener:
+    """This test's node: every setpoint and every servo frame, from the first."""
+
+    def __init__(self) -> None:
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context)
+        self.node = Node('command_path_test', context=self.context)
+        self.setpoints: list[JointSetpoints] = []
+        self.frames: list[ServoFrame] = []
+        self.node.create_subscription(JointSetpoints, '/swimmer/joint_setpoints',
+                                      self.setpoints.append, KEEP_ALL)
+        self.node.create_subscription(ServoFrame, '/swimmer/servo_frames', self.frames.append,
+                                      KEEP_ALL)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        threading.Thread(target=self.executor.spin, daemon=True).start()
+
+    def close(self) -> None:
+        self.executor.shutdown()
+        self.node.destroy_node()
+        rclpy.shutdown(context=self.context)
+
+
+@pytest.fixture
+def listener():
+    listener = Listener()
+    yield listener
+    listener.close()
+
+
+def wait_until(condition, what: str) -> None:
+    deadline = time.monotonic() + TIMEOUT
+    while not condition():
+        assert time.monotonic() < deadline, f'timed out waiting for {what}'
+        time.sleep(0.02)
+
+
+def stamp_seconds(msg) -> float:
+    return msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+
+
+def stop(proc) -> str:
+    """SIGINT a process, check it exits cleanly, return its output."""
+    proc.send_signal(signal.SIGINT)
+    out, _ = proc.communicate(timeout=TIMEOUT)
+    assert proc.returncode == 0, out
+    return out
+
+
+def test_gait_to_servos_through_a_pty(tmp_path, spawn, python, listener):
+    log = tmp_path / 'servos.csv'
+    transmitter = spawn(python, '-m', 'swimmer_driver.sim.transmitter_main',
+                        '--calibration', str(SERVOS), '--log', str(log))
+    port = transmitter.stdout.readline().split()
+    assert port[0] == 'PORT', port
+    driver = spawn(python, *DRIVER, '--ros-args',
+                   '-p', f'calibration:={SERVOS}', '-p', f'port:={port[1]}',
+                   '-p', 'arm_on_start:=true', '-p', 'watchdog_timeout:=0.5')
+    gait = spawn(python, *GAIT, '--ros-args',
+                 '-p', f'robot_config:={ROBOT}', '-p', 'autostart:=true',
+                 '-p', f'amplitude:={AMPLITUDE}', '-p', f'phase:={PHASE}',
+                 '-p', f'frequency:={FREQUENCY}', '-p', f'rate:={SETPOINT_RATE}')
+
+    def running_time() -> float:
+        running = [stamp_seconds(s) for s in list(listener.setpoints)
+                   if s.state == JointSetpoints.STATE_RUNNING]
+        return running[-1] - running[0] if running else 0.0
+
+    wait_until(lambda: running_time() >= RUNNING_TIME, f'{RUNNING_TIME} s of running gait')
+    assert 'gait_generator: published' in stop(gait)
+    published = int(stop(driver).split('servo_driver: published ')[1].split()[0])
+    stop(transmitter)
+    wait_until(lambda: len(listener.frames) >= published, f'{published} servo frames')
+
+    # Frame by frame, the wire carries exactly the echo (the log holds the joints' angles
+    # the receiver decoded; channel = neutral + counts_per_rad * angle inverts exactly).
+    frames = listener.frames
+    assert [f.sequence for f in frames] == list(range(1, published + 1))
+    rows = np.loadtxt(log, delimiter=',', skiprows=1, ndmin=2)
+    assert len(rows) >= published
+    joints = CALIBRATION.joints
+    n = len(joints)
+    wire = np.rint(rows[:published, 1 + n:] * [j.counts_per_rad for j in joints]
+                   + [j.neutral for j in joints]).astype(int)
+    echo = np.array([[f.channels[j.channel] for j in joints] for f in frames])
+    np.testing.assert_array_equal(wire, echo)
+    used = {j.channel for j in joints}
+    assert {c for f in frames for i, c in enumerate(f.channels) if i not in used} == {1024}
+    assert all(f.armed for f in frames)
+
+    # Frames came at the period, on average within 2 %, as the receiver saw them.
+    arrivals = rows[:published, 0]
+    mean_period = (arrivals[-1] - arrivals[0]) / (published - 1)
+    assert abs(mean_period - FRAME_PERIOD) <= PERIOD_TOLERANCE * FRAME_PERIOD
+
+    # The servos follow the gait within the lag: servo angles at each frame's arrival
+    # (monotonic clock, shared across processes) against the setpoints (system clock).
+    offset = time.time() - time.monotonic()
+    running = [s for s in listener.setpoints if s.state == JointSetpoints.STATE_RUNNING]
+    stamps = np.array([stamp_seconds(s) for s in running])
+    reference = np.array([s.position for s in running])
+    times = arrivals + offset
+    window = (times >= stamps[0]) & (times <= stamps[-1])
+    assert window.sum() >= RUNNING_TIME / FRAME_PERIOD * 0.9
+    angles = rows[:published, 1:1 + n][window]
+    expected = np.column_stack([np.interp(times[window], stamps, reference[:, k])
+                                for k in range(n)])
+    rms = np.sqrt(np.mean((angles - expected) ** 2, axis=0))
+    lower, upper = tracking_error_bounds()
+    assert np.all(rms <= upper), (rms, upper)
+    assert np.all(rms >= lower), (rms, lower)  # the servo model's lag is really in the loop
+    assert np.ptp(angles, axis=0) == pytest.approx(2 * AMPLITUDE, rel=0.05)
