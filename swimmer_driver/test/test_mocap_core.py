@@ -1,0 +1,374 @@
+"""The mocap bridge's pure core: frames, mapping, unwrapping, smoothing, tracking, sync."""
+
+import logging
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from swimmer_driver.mocap_diagnostics import ERROR, OK, WARN, BridgeHealth
+from swimmer_driver.mocap_mapping import MocapConfigError, load_mocap, mapping_from_dict
+from swimmer_driver.natnet.frame import Frame, RigidBody
+from swimmer_driver.natnet.model_def import ModelDefinitions, RigidBodyDescription
+from swimmer_driver.natnet_input import FrameConverter, receipt_stamps
+from swimmer_driver.planar import PlanarPose, planar_pose, unwrap, wrap, yaw_quaternion
+from swimmer_driver.pose_sync import PoseFrameAssembler
+from swimmer_driver.smoothing import FrameWindow
+from swimmer_driver.swimmer_tracker import MocapSample, SwimmerTracker
+from swimmer_model import se2
+from swimmer_model.geometry import Swimmer
+from swimmer_model.kinematics import link_poses
+
+CONFIG = Path(__file__).resolve().parents[2] / 'swimmer_bringup' / 'config'
+# Motive axes of pool vectors for Motive's default Y-up: pool (x, y, z) -> Motive (x, z, -y).
+POOL_TO_MOTIVE = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, -1.0, 0.0]])
+
+
+def motive_quaternion(pool_rotation: Rotation) -> tuple[float, ...]:
+    """(qx, qy, qz, qw) in Motive's Y-up axes of a rotation given in pool axes."""
+    matrix = POOL_TO_MOTIVE @ pool_rotation.as_matrix() @ POOL_TO_MOTIVE.T
+    return tuple(Rotation.from_matrix(matrix).as_quat())
+
+
+# ---- Y-up to z-up, plane projection, yaw ----------------------------------------------------
+
+@pytest.mark.parametrize('beta', [0.0, 0.4, -1.3, 3.1, -3.1, math.pi / 2])
+def test_rotation_about_motive_y_is_pool_yaw(beta):
+    quaternion = (0.0, math.sin(beta / 2), 0.0, math.cos(beta / 2))
+    pose = planar_pose((1.5, 0.02, -0.7), quaternion, 'y')
+    assert pose.x == pytest.approx(1.5) and pose.y == pytest.approx(0.7)
+    assert wrap(pose.yaw - beta) == pytest.approx(0.0, abs=1e-12)
+
+
+def test_yaw_is_the_heading_of_a_tilted_link():
+    # Heading 0.8 rad, then pitched 0.3 rad and rolled 0.2 rad about the link's own axes:
+    # the major axis still points along 0.8 rad in the plane.
+    rotation = Rotation.from_euler('ZYX', [0.8, 0.3, 0.2])
+    assert planar_pose((0, 0, 0), motive_quaternion(rotation), 'y').yaw == pytest.approx(0.8)
+    # Motive's z is the pool's -y: a rotation about it only tilts the link.
+    tilt = (0.0, 0.0, math.sin(0.15), math.cos(0.15))
+    assert planar_pose((0, 0, 0), tilt, 'y').yaw == pytest.approx(0.0, abs=1e-12)
+
+
+def test_z_up_is_the_pool_frame_and_scale_does_not_matter():
+    quaternion = tuple(2.0 * q for q in (0.0, 0.0, math.sin(-1.1), math.cos(-1.1)))
+    assert planar_pose((0.3, -0.4, 0.05), quaternion, 'z') == pytest.approx(
+        PlanarPose(0.3, -0.4, -2.2))
+    assert planar_pose((0.3, -0.4, 0.05), yaw_quaternion(2.5), 'z').yaw == pytest.approx(2.5)
+
+
+def test_poses_without_numbers_are_refused():
+    assert planar_pose((0, 0, 0), (0, 0, 0, 0), 'y') is None
+    assert planar_pose((math.nan, 0, 0), (0, 0, 0, 1), 'y') is None
+    assert planar_pose((0, 0, 0), (math.nan, 0, 0, 1), 'z') is None
+    with pytest.raises(ValueError, match='up axis'):
+        planar_pose((0, 0, 0), (0, 0, 0, 1), 'x')
+
+
+def test_wrap_and_unwrap_across_pi():
+    assert wrap(math.pi) == pytest.approx(-math.pi)
+    assert wrap(1.5 * math.pi) == pytest.approx(-0.5 * math.pi)
+    assert wrap(-7.0) == pytest.approx(-7.0 + 2 * math.pi)
+    assert unwrap(3.1, -3.1) == pytest.approx(2 * math.pi - 3.1)
+    assert unwrap(-3.1, 3.1) == pytest.approx(3.1 - 2 * math.pi)
+    assert unwrap(20.0, wrap(20.1)) == pytest.approx(20.1)
+
+
+# ---- mapping by name and id, config errors --------------------------------------------------
+
+def test_prototype_mappings_load():
+    for n_links in (3, 5):
+        mapping = load_mocap(CONFIG / f'mocap_{n_links}link.yaml', n_links)
+        assert mapping.up_axis == 'y'
+        assert mapping.resolve(None).link_of_id == {k + 1: k for k in range(n_links)}
+        assert mapping.names() == tuple(f'link_{k + 1}' for k in range(n_links))
+
+
+def mapping_of(*entries, up_axis='y', n_links=3):
+    return mapping_from_dict({'mocap': {'up_axis': up_axis, 'rigid_bodies': list(entries)}},
+                             n_links)
+
+
+def test_names_resolve_through_the_servers_definitions():
+    mapping = mapping_of({'link': 2, 'name': 'tail'}, {'link': 0, 'name': 'head'},
+                         {'link': 1, 'id': 12})
+    assert mapping.resolve(None).link_of_id == {12: 1}  # names wait for the definitions
+    resolution = mapping.resolve({'head': 31, 'tail': 33, 'wand': 40})
+    assert resolution.link_of_id == {31: 0, 12: 1, 33: 2}
+    assert resolution.warnings == ()
+
+
+def test_a_name_wins_over_a_stale_id_and_missing_names_fall_back_or_untrack():
+    mapping = mapping_of({'link': 0, 'name': 'head', 'id': 1}, {'link': 1, 'name': 'mid', 'id': 2},
+                         {'link': 2, 'name': 'tail'})
+    resolution = mapping.resolve({'head': 7})
+    assert resolution.link_of_id == {7: 0, 2: 1}
+    assert len(resolution.warnings) == 3
+    assert "'head'" in resolution.warnings[0] and 'id 7, not 1' in resolution.warnings[0]
+    assert 'using id 2' in resolution.warnings[1]
+    assert 'untracked' in resolution.warnings[2] and 'link 2' in resolution.warnings[2]
+
+
+@pytest.mark.parametrize('entries, message', [
+    ([{'link': 0, 'id': 1}, {'link': 1, 'id': 2}], r'no rigid body for link\(s\) \[2\]'),
+    ([{'link': 0, 'id': 1}, {'link': 0, 'id': 2}, {'link': 2, 'id': 3}], 'link 0 appears twice'),
+    ([{'link': 0, 'id': 1}, {'link': 1, 'id': 1}, {'link': 2, 'id': 3}], 'id 1 appears twice'),
+    ([{'link': 0, 'name': 'a'}, {'link': 1, 'name': 'a'}, {'link': 2, 'id': 3}], "'a' appears"),
+    ([{'link': 3, 'id': 1}], r'link must be an index in \[0, 2\]'),
+    ([{'link': 0}], 'needs a name or an id'),
+    ([{'link': 0, 'id': '1'}], 'id must be an integer'),
+    (['link_1'], 'expected a mapping'),
+])
+def test_bad_mappings_are_refused_with_the_entry(entries, message):
+    with pytest.raises(MocapConfigError, match=message):
+        mapping_of(*entries)
+
+
+def test_bad_files_are_refused_with_the_file(tmp_path):
+    with pytest.raises(MocapConfigError, match='must be one of'):
+        mapping_of({'link': 0, 'id': 1}, up_axis='x', n_links=1)
+    path = tmp_path / 'mocap.yaml'
+    path.write_text('mocap: [1, 2')
+    with pytest.raises(MocapConfigError, match=f'{path}: not valid YAML'):
+        load_mocap(path, 3)
+    with pytest.raises(MocapConfigError, match='cannot read'):
+        load_mocap(tmp_path / 'absent.yaml', 3)
+    with pytest.raises(MocapConfigError, match=r'need names here: link 1 \(rigid body id 2\)'):
+        mapping_of({'link': 0, 'name': 'a'}, {'link': 1, 'id': 2}, n_links=2).names()
+
+
+# ---- NatNet frames to samples: unknown rigid bodies, tracking flags, latency ---------------
+
+def body(body_id, beta=0.0, x=0.0, valid=True):
+    return RigidBody(body_id, (x, 0.0, 0.0), (0.0, math.sin(beta / 2), 0.0, math.cos(beta / 2)),
+                     0.0, valid)
+
+
+def test_frames_map_by_name_unknown_bodies_are_reported_once(caplog):
+    mapping = mapping_of({'link': 0, 'name': 'head'}, {'link': 1, 'id': 2},
+                         {'link': 2, 'name': 'tail'})
+    converter = FrameConverter(mapping, 3)
+    frame = Frame(5, rigid_bodies=(body(11, 0.5, x=1.0), body(2, 0.2), body(13, valid=False),
+                                   body(99)), timestamp=0.05)
+    assert converter.convert(frame) is None  # names need the server's definitions
+    assert converter.early == 1
+    converter.set_definitions(ModelDefinitions((RigidBodyDescription('head', 11),
+                                                RigidBodyDescription('tail', 13),
+                                                RigidBodyDescription('wand', 99))))
+    with caplog.at_level(logging.WARNING):
+        for frame_number in (6, 7):
+            sample = converter.convert(Frame(frame_number, rigid_bodies=frame.rigid_bodies,
+                                             timestamp=0.01 * frame_number))
+    assert sample.frame_number == 7 and sample.time == pytest.approx(0.07)
+    assert sample.links[0] == pytest.approx(PlanarPose(1.0, 0.0, 0.5))
+    assert sample.links[2] is None  # tracking_valid false
+    assert converter.unknown_ids == {99} and converter.early == 1
+    assert sample.links[1] == pytest.approx(PlanarPose(0.0, 0.0, 0.2))  # by id
+    assert [r.message for r in caplog.records if 'no link' in r.message] == [
+        'rigid body id 99 is no link of the mocap mapping: ignored']
+    # Motive re-created 'head' under a new id: the mapping follows the new definitions.
+    converter.set_definitions(ModelDefinitions((RigidBodyDescription('head', 21),
+                                                RigidBodyDescription('tail', 13))))
+    sample = converter.convert(Frame(8, rigid_bodies=(body(21, -0.4), body(11, 0.5))))
+    assert sample.links[0].yaw == pytest.approx(-0.4) and converter.unknown_ids == {11}
+
+
+def test_unusable_poses_are_counted_and_latency_comes_from_the_tick_stamps():
+    converter = FrameConverter(mapping_of({'link': 0, 'id': 1}, n_links=1), 1)  # ids: no wait
+    broken = RigidBody(1, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0, 0.0))
+    frame = Frame(1, rigid_bodies=(broken,), camera_mid_exposure=1_000,
+                  transmit=1_000 + 2_500_000)
+    sample = converter.convert(frame, clock_frequency_hz=1_000_000_000)
+    assert sample.links == (None,) and converter.unusable == 1
+    assert sample.latency == pytest.approx(0.0025)
+    assert converter.convert(Frame(2), 1_000_000_000).latency == 0.0  # no tick stamps
+
+
+def test_frames_received_together_get_increasing_stamps():
+    ms = 1_000_000
+    assert receipt_stamps(100 * ms, [1.00], 50 * ms) == [100 * ms]
+    # Three frames 10 ms apart in one read: back-dated by Motive's spacing.
+    assert receipt_stamps(100 * ms, [1.00, 1.01, 1.02], 50 * ms) == [80 * ms, 90 * ms, 100 * ms]
+    # ... but never to or before the stamp already given.
+    assert receipt_stamps(100 * ms, [1.00, 1.01, 1.02], 85 * ms) == [85 * ms + 1, 90 * ms,
+                                                                   100 * ms]
+    assert receipt_stamps(100 * ms, [1.0, 1.0], 100 * ms) == [100 * ms + 1, 100 * ms + 2]
+
+
+# ---- moving average and rates ---------------------------------------------------------------
+
+def test_moving_average_is_the_causal_mean_of_the_last_frames():
+    rng = np.random.default_rng(3)
+    values = rng.normal(size=(200, 2))
+    window = FrameWindow(2, 25)
+    means = []
+    for frame, value in enumerate(values):
+        window.push(frame, frame * 0.01, value)
+        means.append(window.mean())
+    expected = np.array([values[max(0, f - 24):f + 1].mean(axis=0) for f in range(200)])
+    np.testing.assert_allclose(means, expected, rtol=0, atol=1e-12)
+
+
+def test_window_counts_frames_and_skips_missing_values():
+    window = FrameWindow(2, 25)
+    for frame in range(10):
+        window.push(frame, frame * 0.01, np.array([frame, np.nan if frame % 2 else 1.0]))
+    np.testing.assert_allclose(window.mean(), [4.5, 1.0])
+    window.push(30, 0.30, np.array([100.0, np.nan]))  # frames 10..29 never came
+    np.testing.assert_allclose(window.mean(), [np.mean([6, 7, 8, 9, 100]), 1.0])
+    window.push(60, 0.60, np.array([5.0, np.nan]))
+    assert window.mean()[0] == 5.0 and math.isnan(window.mean()[1])
+    assert np.isnan(window.rate()).all()  # one sample left: no rate
+    window.clear()
+    assert np.isnan(window.mean()).all()
+
+
+@pytest.mark.parametrize('length', [1, 25])
+def test_rate_is_exact_on_a_ramp_with_uneven_times(length):
+    window = FrameWindow(1, length)
+    times = np.cumsum(np.random.default_rng(1).uniform(0.008, 0.012, 40))
+    for frame, time in enumerate(times):
+        window.push(frame, time, np.array([0.3 * time - 2.0]))
+    assert window.rate()[0] == pytest.approx(0.3, rel=1e-9)
+    assert window.mean()[0] == pytest.approx(0.3 * times[-length:].mean() - 2.0)
+
+
+# ---- the tracker: joint angles, unwrapping, body pose and velocity, loss -------------------
+
+def sample_of(frame, poses, time=None, missing=()):
+    links = tuple(None if k in missing else PlanarPose(*map(float, pose))
+                  for k, pose in enumerate(poses))
+    return MocapSample(frame, frame * 0.01 if time is None else time, links)
+
+
+def test_joint_angles_body_pose_and_body_velocity_from_link_poses():
+    swimmer = Swimmer.prototype_three_link()
+    tracker = SwimmerTracker(3, 1, window=25)
+    heading, velocity = 0.7, np.array([0.1, 0.05])  # a rigid shape gliding [rad, m/s]
+    theta = np.array([0.4, -0.6])
+    for frame in range(40):
+        t = frame * 0.01
+        base = np.array([2.0 + velocity[0] * t, 0.7 + velocity[1] * t, heading])
+        state = tracker.update(sample_of(frame, se2.compose(base, link_poses(swimmer, theta))))
+    assert state.valid and state.link_valid.all()
+    np.testing.assert_allclose(state.joint_angles, theta, atol=1e-12)
+    np.testing.assert_allclose(state.joint_rates, 0.0, atol=1e-9)
+    centre = (39 - 12) * 0.01  # the 25-frame average describes the window's centre
+    np.testing.assert_allclose(state.body_pose, [2.0 + 0.1 * centre, 0.7 + 0.05 * centre, 0.7])
+    cos, sin = math.cos(heading), math.sin(heading)
+    np.testing.assert_allclose(state.body_velocity, [cos * 0.1 + sin * 0.05,
+                                                     -sin * 0.1 + cos * 0.05, 0.0], atol=1e-9)
+    np.testing.assert_allclose(state.links_raw[1], base)
+
+
+def test_angles_stay_continuous_across_pi():
+    tracker = SwimmerTracker(2, 0, window=1)
+    yaws, joints = [], []
+    for frame in range(40):
+        spin = 2.9 + 0.05 * frame  # link 0 heads through +pi; link 1 leads it by more than pi
+        state = tracker.update(sample_of(frame, [(0, 0, wrap(spin)),
+                                                 (0, 0, wrap(spin + 3.0 + 0.01 * frame))]))
+        yaws.append(state.links_raw[:, 2].copy())
+        joints.append(state.joint_angles[0])
+    np.testing.assert_allclose(np.array(yaws)[:, 0], 2.9 + 0.05 * np.arange(40), atol=1e-12)
+    np.testing.assert_allclose(joints, 3.0 + 0.01 * np.arange(40), atol=1e-12)
+    assert state.joint_rates[0] == pytest.approx(1.0)  # 0.01 rad per 10 ms frame
+
+
+def test_smoothing_averages_unwrapped_angles():
+    tracker = SwimmerTracker(2, 0, window=5)
+    for frame in range(5):  # yaw 3.04, 3.09, ..., 3.24: crosses +pi
+        state = tracker.update(sample_of(frame, [(0, 0, wrap(3.04 + 0.05 * frame)), (0, 0, 0)]))
+    assert state.links[0, 2] == pytest.approx(3.14)  # the mean of wrapped values is near 0.6
+    assert state.joint_angles[0] == pytest.approx(-3.14)
+
+
+def test_untracked_links_are_nan_and_flagged_never_held():
+    tracker = SwimmerTracker(3, 1, window=25)
+    poses = [(0, 0, 0.1), (0.3, 0, 0.2), (0.6, 0, 0.3)]
+    for frame in range(5):
+        tracker.update(sample_of(frame, poses))
+    state = tracker.update(sample_of(5, poses, missing=(2,)))
+    assert not state.valid and state.link_valid.tolist() == [True, True, False]
+    assert np.isnan(state.links[2]).all() and np.isnan(state.links_raw[2]).all()
+    assert state.joint_angles[0] == pytest.approx(0.1) and math.isnan(state.joint_angles[1])
+    assert state.body_pose == pytest.approx([0.3, 0, 0.2])
+    state = tracker.update(sample_of(6, poses, missing=(1,)))
+    assert np.isnan(state.body_pose).all() and np.isnan(state.body_velocity).all()
+    assert np.isnan(state.joint_angles).all()
+    state = tracker.update(sample_of(7, poses))
+    assert state.valid
+    assert tracker.stats.untracked == [0, 1, 1]
+
+
+def test_gaps_are_counted_and_a_restart_clears_the_history():
+    tracker = SwimmerTracker(2, 0, window=1)
+    first = tracker.update(sample_of(10, [(0, 0, 0), (0, 0, 0)]))
+    assert not first.valid and math.isnan(first.joint_rates[0])  # no rate from one sample
+    for frame in (11, 12, 14, 15, 17):  # one frame missing: the rate still has two samples
+        assert tracker.update(sample_of(frame, [(0, 0, 0), (0, 0, 0)])).valid
+    assert not tracker.update(sample_of(20, [(0, 0, 0), (0, 0, 0)])).valid  # two missing
+    assert tracker.stats.dropped_frames == 1 + 1 + 2
+    state = tracker.update(sample_of(3, [(1, 0, 0), (0, 0, 0)]))  # the server restarted
+    assert tracker.stats.restarts == 1 and tracker.stats.dropped_frames == 4
+    assert not state.valid and state.links[0, 0] == 1.0
+    tracker.update(sample_of(4, [(1, 0, 0), (0, 0, 0)], time=0.0))  # time went back
+    assert tracker.stats.restarts == 2
+
+
+# ---- pose topics: frames from per-link messages --------------------------------------------
+
+def test_pose_messages_group_into_frames_by_stamp():
+    assembler = PoseFrameAssembler(3, tolerance=0.002, timeout=0.05)
+    pose = PlanarPose(0.0, 0.0, 0.0)
+    ms = 1_000_000
+    assert assembler.add(2, 1000 * ms, pose) == []
+    assert assembler.add(0, 1000 * ms + 1000, pose) == []  # 1 us apart: the same frame
+    [(sample, stamp)] = assembler.add(1, 1000 * ms - 1000, pose)
+    assert stamp == 1000 * ms and sample.frame_number == 0 and sample.links == (pose,) * 3
+    assert sample.time == pytest.approx(1.0)
+    # Link 1 misses the frame at 1010 ms: it leaves incomplete once link 1's next frame is
+    # complete, and still before it.
+    assert assembler.add(0, 1010 * ms, pose) == [] and assembler.add(2, 1010 * ms, pose) == []
+    ready = [assembler.add(k, 1020 * ms, pose) for k in range(3)]
+    assert ready[:2] == [[], []]
+    assert [(s.frame_number, s.links, t) for s, t in ready[2]] == [
+        (1, (pose, None, pose), 1010 * ms), (2, (pose,) * 3, 1020 * ms)]
+    assert assembler.add(1, 1010 * ms, pose) == []  # too late for its frame
+    # A link that stops altogether: frames leave after the timeout.
+    out = [assembler.add(0, (1030 + 10 * i) * ms, pose) for i in range(7)]
+    assert [[s.frame_number for s, _ in o] for o in out] == [[], [], [], [], [], [], [3]]
+    assert assembler.stats.incomplete == 2 and assembler.stats.late == 1
+
+
+# ---- diagnostics ------------------------------------------------------------------------------
+
+def test_health_reports_each_interval():
+    now = [0.0]
+    health = BridgeHealth(('link_1', 'link_2'), clock=lambda: now[0])
+    tracker = SwimmerTracker(2, 0, window=1)
+    for frame in range(100):
+        state = tracker.update(sample_of(frame + (frame >= 50) * 3, [(0, 0, 0), (0, 0, 0)],
+                                         missing=(1,) if frame % 10 == 5 else ()))
+        health.record(state, 0.001 * (frame % 3))
+    now[0] = 2.0
+    report = health.report(tracker.stats, {'input': 'test'})
+    values = dict(report.values)
+    assert report.level == WARN
+    assert values['rate [Hz]'] == '50.0' and values['states'] == '100'
+    # 10 untracked; no rate yet in the first frame, nor in the first after 3 dropped frames
+    assert values['invalid states'] == '12'
+    assert values['untracked links'] == 'link_2 (10)'
+    assert values['dropped frames'] == '3' and values['input'] == 'test'
+    assert values['age at publish p50 [ms]'] == '1.000'
+    assert values['age at publish max [ms]'] == '2.000'
+    health.record(tracker.update(sample_of(200, [(0, 0, 0), (0, 0, 0)])), 0.0)
+    now[0] = 3.0
+    report = health.report(tracker.stats, {})
+    assert report.level == WARN and dict(report.values)['dropped frames'] == '97'
+    now[0] = 4.0
+    assert health.report(tracker.stats, {}).level == ERROR
+    health.record(tracker.update(sample_of(201, [(0, 0, 0), (0, 0, 0)])), 0.0)
+    assert health.report(tracker.stats, {}).level == OK

@@ -1,0 +1,138 @@
+"""The sensing path over real UDP: simulated pool (sim_hardware, gait standalone, 1 mm marker
+noise, occlusions, dropped frames) -> NatNet -> mocap_bridge -> SwimmerState, against the
+pool's ground truth CSV."""
+
+import csv
+import math
+import signal
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from swimmer_msgs.msg import SwimmerState
+
+from swimmer_model.qos import DATA_QOS
+
+CONFIG = Path(__file__).resolve().parents[1] / 'swimmer_bringup' / 'config'
+SESSION = CONFIG / 'session_sim_3link.yaml'
+WINDOW = 25  # [frames], the session's smoothing
+STATES = 500  # 5 s of mocap at 100 Hz
+TIMEOUT = 30.0  # [s] start-up and streaming on a loaded 2-core machine
+SIM = ('hardware.sim.marker_noise=0.001', 'hardware.sim.occlusion_rate=0.05',
+       'hardware.sim.drop_rate=0.02', 'hardware.sim.seed=4', 'gait.frequency=0.5',
+       'gait.ramp_cycles=0')
+
+pytestmark = pytest.mark.ros
+
+
+@pytest.fixture
+def ros():
+    """A node in its own context and the executor to spin it."""
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    node = Node('sensing_path_test', context=context)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+    yield node, executor
+    executor.shutdown()
+    node.destroy_node()
+    rclpy.shutdown(context=context)
+
+
+def spin_until(executor, condition, timeout: float = TIMEOUT) -> None:
+    deadline = time.monotonic() + timeout
+    while not condition():
+        assert time.monotonic() < deadline, 'timed out'
+        executor.spin_once(timeout_sec=0.05)
+
+
+def rms(errors) -> float:
+    return float(np.sqrt(np.mean(np.square(errors))))
+
+
+def wrap(angle):
+    return (np.asarray(angle) + math.pi) % (2 * math.pi) - math.pi
+
+
+def test_pool_to_swimmer_state_matches_the_truth(ros, spawn, python, tmp_path):
+    node, executor = ros
+    states, diagnostics = [], []
+    node.create_subscription(SwimmerState, '/swimmer/state', states.append, DATA_QOS)
+    node.create_subscription(DiagnosticArray, '/diagnostics', diagnostics.append, 10)
+    truth_csv = tmp_path / 'truth.csv'
+    sim = spawn(python, '-m', 'swimmer_driver.sim_hardware', '--session', str(SESSION),
+                '--truth', str(truth_csv), '--tcp', '0', '--gait-standalone', '--set', *SIM,
+                stderr=None)
+    announced = {}
+    for line in sim.stdout:
+        if line.strip() == 'READY':
+            break
+        key, _, value = line.partition(' ')
+        announced[key] = value.split()
+    host, port = announced['NATNET']
+    bridge = spawn(python, '-m', 'swimmer_driver.mocap_bridge', '--ros-args',
+                   '-p', f'robot_config:={CONFIG / "robot_3link.yaml"}',
+                   '-p', f'mocap_config:={CONFIG / "mocap_3link.yaml"}',
+                   '-p', f'server_address:={host}', '-p', f'command_port:={port}',
+                   '-p', f'smoothing_window:={WINDOW}', '-p', 'diagnostics_period:=0.5')
+    spin_until(executor, lambda: len(states) >= STATES)
+    sim.send_signal(signal.SIGINT)
+    assert sim.wait(timeout=10) == 0
+    count = len(diagnostics)
+    spin_until(executor, lambda: len(diagnostics) >= count + 2)
+    bridge.send_signal(signal.SIGINT)
+    out, _ = bridge.communicate(timeout=10)
+    assert bridge.returncode == 0 and 'Traceback' not in out, out
+
+    with truth_csv.open() as file:
+        truth = {int(row['frame']): row for row in csv.DictReader(file)}
+    by_frame = {msg.frame_number: msg for msg in states}
+    frames = sorted(by_frame)
+    # Nothing lost on the way; what the pool dropped is missing and counted.
+    assert frames == [f for f in sorted(truth) if frames[0] <= f <= frames[-1]]
+    gaps = frames[-1] - frames[0] + 1 - len(frames)
+    values = {kv.key: kv.value for kv in diagnostics[-1].status[0].values}
+    assert gaps > 0 and int(values['dropped frames total']) == gaps
+    assert int(out.split('mocap_bridge: published ')[1].split()[0]) >= len(states)
+
+    def column(frame: int, *names: str) -> np.ndarray:
+        return np.array([float(truth[frame][name]) for name in names])
+
+    # Occlusions: flagged per link, NaN, and the state invalid.
+    tracked = {f: [link.valid for link in by_frame[f].links_raw] for f in frames}
+    lost = sum(not ok for f in frames for ok in tracked[f])
+    assert 0 < lost < 0.15 * 3 * len(frames)
+    for f in frames:
+        msg = by_frame[f]
+        assert [link.valid for link in msg.links] == tracked[f]
+        assert all(math.isnan(link.x) != ok for link, ok in zip(msg.links_raw, tracked[f],
+                                                                strict=True))
+        assert not msg.valid or all(tracked[f])
+
+    good = [f for f in frames if by_frame[f].valid]
+    assert len(good) > 0.7 * len(frames)
+    # Raw (low latency) values against the truth of the same frame.
+    raw = np.array([[(p.x, p.y, p.yaw) for p in by_frame[f].links_raw] for f in good])
+    body = np.array([column(f, 'x', 'y', 'beta') for f in good])
+    theta = np.array([column(f, 'theta_joint_1', 'theta_joint_2') for f in good])
+    assert rms(raw[:, 1, :2] - body[:, :2]) < 0.002  # [m]
+    assert rms(wrap(raw[:, 1, 2] - body[:, 2])) < 0.01  # [rad]
+    assert rms(wrap(np.diff(raw[:, :, 2], axis=1) - theta)) < 0.015  # [rad], 2 links' noise
+    # Smoothed values against the truth smoothed the same way (the frames the bridge got).
+    def smoothed_truth(frame: int, links: tuple[int, ...], *names: str) -> np.ndarray:
+        window = [g for g in range(frame - WINDOW + 1, frame + 1)
+                  if g in by_frame and all(tracked[g][k] for k in links)]
+        return np.mean([column(g, *names) for g in window], axis=0)
+
+    joints = np.array([by_frame[f].joint_angles for f in good])
+    expected = np.array([[smoothed_truth(f, (0, 1), 'theta_joint_1')[0],
+                          smoothed_truth(f, (1, 2), 'theta_joint_2')[0]] for f in good])
+    assert rms(joints - expected) < 0.01  # [rad]
+    assert np.ptp(expected) > 1.0  # the gait was running
+    pose = np.array([(by_frame[f].body_pose.x, by_frame[f].body_pose.y) for f in good])
+    assert rms(pose - [smoothed_truth(f, (1,), 'x', 'y') for f in good]) < 0.002  # [m]
