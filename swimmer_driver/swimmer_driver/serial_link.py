@@ -15,6 +15,7 @@ from __future__ import annotations
 import contextlib
 import logging
 import math
+import termios
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -23,6 +24,8 @@ import serial
 
 from swimmer_driver.multi import BAUDRATE, FRAME_PERIOD
 
+OPEN_BAUDRATE = 38400
+"""A standard rate to open at, before switching to the module's 100000 baud."""
 DEFAULT_BACKOFF_INITIAL = 0.05
 """First reconnect delay after a loss [s]; doubled after each failed attempt."""
 DEFAULT_BACKOFF_MAX = 2.0
@@ -102,12 +105,13 @@ class SerialLink:
         if self._port is not None:
             return True
         now = self._clock() if now is None else now
+        port = None
         try:
             # 8E2 as the MULTI module expects; pty and socket:// URLs accept and ignore it.
             # exclusive: a second driver on the same device would interleave frames.
             port = serial.serial_for_url(
                 self.url,
-                baudrate=self.baudrate,
+                baudrate=OPEN_BAUDRATE,
                 bytesize=serial.EIGHTBITS,
                 parity=serial.PARITY_EVEN,
                 stopbits=serial.STOPBITS_TWO,
@@ -115,7 +119,13 @@ class SerialLink:
                 write_timeout=self.write_timeout,
                 exclusive=True,
             )
-        except (OSError, ValueError) as exc:
+            # 100000 baud is non-standard: pyserial 3.5 sets it through the custom-baud
+            # ioctl only when changed on an open port; opening a tty at it directly fails
+            # with termios.error on a second open (pyserial #805).
+            port.baudrate = self.baudrate
+        except (OSError, ValueError, termios.error) as exc:
+            if port is not None:
+                port.close()
             self.counters.open_failures += 1
             self.last_error = str(exc)
             self._next_attempt = now + self._backoff
