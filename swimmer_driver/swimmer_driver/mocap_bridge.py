@@ -14,7 +14,7 @@ import numpy as np
 from builtin_interfaces.msg import Time as TimeMsg
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Pose2D, PoseStamped, Twist
-from rclpy.exceptions import InvalidTopicNameException, ParameterException
+from rclpy.exceptions import InvalidTopicNameException
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Header
@@ -73,10 +73,7 @@ class MocapBridge(Node):
 
     def __init__(self) -> None:
         super().__init__('mocap_bridge')
-        try:
-            self.values = declare(self, PARAMS)
-        except ParameterException as error:  # out of range or of the wrong type
-            raise NodeStartError(error) from None
+        self.values = declare(self, PARAMS)
         try:
             self.robot = load_robot(self.values['robot_config'])
             self.mapping = load_mocap(self.values['mocap_config'], self.robot.swimmer.n_links)

@@ -164,3 +164,7 @@ class GaitGenerator(Node):
 
 def main() -> None:
     sys.exit(run(GaitGenerator, 'gait_generator', __doc__.splitlines()[0], PARAMS))
+
+
+if __name__ == '__main__':
+    main()

@@ -150,3 +150,7 @@ class ModelNode(Node):
 
 def main() -> None:
     sys.exit(run(ModelNode, 'model', __doc__.splitlines()[0], PARAMS))
+
+
+if __name__ == '__main__':
+    main()
