@@ -49,7 +49,7 @@ def read_all(path: Path):
             counts[channel.topic] += 1
             decoded[channel.topic] += ros_msg is not None
             schemas[channel.topic] = schema
-            times.setdefault(channel.topic, []).append(message.log_time)
+            times.setdefault(channel.topic, []).append(message.publish_time)
     return summary, counts, decoded, schemas, times
 
 
