@@ -5,12 +5,17 @@ Two predictions come out: one re-anchored at the measured pose at the start of e
 cycle (so its error is the model's error over one cycle) and one open-loop from the
 trial's start. At each cycle boundary a summary gives the measured and predicted net
 motion over the cycle in the body frame at its start. Invalid samples are flagged and not
-integrated through; a gap longer than MAX_GAP re-anchors the cycle prediction. Pure Python.
+integrated through; a gap longer than MAX_GAP re-anchors the cycle prediction.
+
+States and setpoints come on two topics whose callbacks may run in either order. A state is
+processed once a setpoint at or after its time has arrived (or SETPOINT_WAIT later without
+one), so its cycle is known: live and replayed runs give the same predictions. Pure Python.
 """
 
 from __future__ import annotations
 
 import bisect
+from collections import deque
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -20,6 +25,7 @@ from swimmer_model.geometry import Swimmer
 from swimmer_model.simulate import PoseIntegrator
 
 MAX_GAP = 0.25  # [s] of invalid samples after which integrating across the gap is not trusted
+SETPOINT_WAIT = 0.2  # [s] a state waits at most for the setpoints that cover its time
 
 
 def wrap(angle: float) -> float:
@@ -36,6 +42,7 @@ class Sample:
     theta: np.ndarray         # joint angles [rad]
     theta_dot: np.ndarray     # joint rates [rad/s]
     valid: bool
+    key: object = None        # the caller's handle (e.g. the message header), given back
 
 
 @dataclass(frozen=True)
@@ -48,6 +55,7 @@ class Prediction:
     predicted: np.ndarray     # re-anchored at each cycle start
     open_loop: np.ndarray     # from the trial's start
     valid: bool
+    key: object = None        # the sample's key
 
     @property
     def error(self) -> np.ndarray:
@@ -71,6 +79,9 @@ class CycleResult:
     invalid_samples: int
 
 
+Result = tuple[Prediction | None, CycleResult | None]
+
+
 @dataclass
 class _Cycle:
     index: int
@@ -92,6 +103,27 @@ class LivePrediction:
     _cycle_model: PoseIntegrator | None = None
     _open_loop: PoseIntegrator | None = None
     _last_valid: float | None = None
+    _pending: deque[Sample] = field(default_factory=deque)
+    _setpoint_time: float = -np.inf
+
+    def add_setpoint(self, stamp: float, cycle: int, gait_id: str) -> list[Result]:
+        """A setpoint arrived: its cycle boundary, and the states it lets through."""
+        self.cycle_started(stamp, cycle, gait_id)
+        self._setpoint_time = max(self._setpoint_time, stamp)
+        return self._drain()
+
+    def add_state(self, sample: Sample) -> list[Result]:
+        """A measured state arrived: the results of every state that can now be processed."""
+        self._pending.append(sample)
+        return self._drain()
+
+    def _drain(self) -> list[Result]:
+        results = []
+        newest = self._pending[-1].t if self._pending else -np.inf
+        while self._pending and (self._pending[0].t <= self._setpoint_time
+                                 or newest - self._pending[0].t > SETPOINT_WAIT):
+            results.append(self.update(self._pending.popleft()))
+        return results
 
     def cycle_started(self, stamp: float, cycle: int, gait_id: str) -> None:
         """A setpoint at time stamp [s] carries this cycle index (repeats are ignored)."""
@@ -107,7 +139,7 @@ class LivePrediction:
         i = bisect.bisect_right(self._boundaries, t) - 1
         return self._cycles[i] if i >= 0 else None
 
-    def update(self, sample: Sample) -> tuple[Prediction | None, CycleResult | None]:
+    def update(self, sample: Sample) -> Result:
         """Process one sample: its prediction (None before the first valid one) and the
         summary of the cycle it closed, if any."""
         if sample.valid and self._last_valid is not None and sample.t <= self._last_valid:
@@ -141,7 +173,8 @@ class LivePrediction:
             self._open_loop.step(sample.t, sample.theta, sample.theta_dot)
             self._last_valid = sample.t
         prediction = Prediction(sample.t, cycle.index, sample.pose.copy(),
-                                self._cycle_model.pose, self._open_loop.pose, sample.valid)
+                                self._cycle_model.pose, self._open_loop.pose, sample.valid,
+                                sample.key)
         return prediction, finished
 
     def _start(self, sample: Sample, current: tuple[int, str] | None) -> None:

@@ -15,12 +15,13 @@ import numpy as np
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import Pose2D
 from rclpy.node import Node
+from std_msgs.msg import Header
 from swimmer_msgs.msg import CycleSummary, JointSetpoints, ModelPrediction, SwimmerState
 from visualization_msgs.msg import Marker, MarkerArray
 
 from swimmer_model import se2
 from swimmer_model.kinematics import link_poses
-from swimmer_model.live_prediction import CycleResult, LivePrediction, Prediction, Sample
+from swimmer_model.live_prediction import CycleResult, LivePrediction, Prediction, Result, Sample
 from swimmer_model.node_main import NodeStartError, run
 from swimmer_model.node_params import ParamSpec, declare
 from swimmer_model.qos import DATA_QOS, SUBSCRIBER_QOS
@@ -79,7 +80,8 @@ class ModelNode(Node):
             self.create_timer(1.0 / values['outline_rate'], self.on_outline_timer)
 
     def on_setpoints(self, msg: JointSetpoints) -> None:
-        self.core.cycle_started(stamp_seconds(msg.header.stamp), msg.cycle, msg.gait_id)
+        self.publish(self.core.add_setpoint(stamp_seconds(msg.header.stamp), msg.cycle,
+                                            msg.gait_id))
 
     def on_state(self, msg: SwimmerState) -> None:
         started = time.perf_counter()
@@ -89,23 +91,30 @@ class ModelNode(Node):
                                       f'the robot has {n}: ignored', throttle_duration_sec=5.0)
             return
         pose = np.array([msg.body_pose.x, msg.body_pose.y, msg.body_pose.theta])
-        sample = Sample(stamp_seconds(msg.header.stamp), pose, np.asarray(msg.joint_angles),
-                        np.asarray(msg.joint_rates), bool(msg.valid) and bool(
-                            np.all(np.isfinite(pose)) and np.all(np.isfinite(msg.joint_angles))))
-        prediction, finished = self.core.update(sample)
-        if prediction is not None:
-            self.pred_pub.publish(self.prediction_msg(msg, prediction))
-            self.published += 1
-            self.latest = (prediction, sample.theta)
-        if finished is not None:
-            self.cycle_pub.publish(self.cycle_msg(finished))
+        theta = np.asarray(msg.joint_angles)
+        valid = bool(msg.valid) and bool(np.all(np.isfinite(pose)) and np.all(np.isfinite(theta))
+                                         and np.all(np.isfinite(msg.joint_rates)))
+        sample = Sample(stamp_seconds(msg.header.stamp), pose, theta,
+                        np.asarray(msg.joint_rates), valid, key=(msg.header, theta))
+        self.publish(self.core.add_state(sample))
         self.busy.append(time.perf_counter() - started)
 
-    def prediction_msg(self, state: SwimmerState, p: Prediction) -> ModelPrediction:
+    def publish(self, results: list[Result]) -> None:
+        """Publish the predictions (with their state's header) and closed cycles."""
+        for prediction, finished in results:
+            if prediction is not None:
+                header, theta = prediction.key
+                self.pred_pub.publish(self.prediction_msg(header, prediction))
+                self.published += 1
+                self.latest = (prediction, theta)
+            if finished is not None:
+                self.cycle_pub.publish(self.cycle_msg(finished))
+
+    def prediction_msg(self, header: Header, p: Prediction) -> ModelPrediction:
         msg = ModelPrediction(cycle=p.cycle, delta=self.delta, valid=p.valid,
                               measured=pose2d(p.measured), predicted=pose2d(p.predicted),
                               error=pose2d(p.error), predicted_open_loop=pose2d(p.open_loop))
-        msg.header = state.header
+        msg.header = header
         return msg
 
     def cycle_msg(self, c: CycleResult) -> CycleSummary:

@@ -103,3 +103,29 @@ def test_a_repeated_stamp_is_skipped_not_fatal():
     again, _ = core.update(Sample(0.01, np.zeros(3), theta + 0.02, np.ones(2), True))
     later, _ = core.update(Sample(0.02, np.zeros(3), theta + 0.02, np.ones(2), True))
     assert first is not None and again is None and later is not None
+
+
+def test_states_wait_for_their_setpoints_so_callback_order_does_not_matter():
+    swimmer = Swimmer.prototype_three_link(delta=0.05)
+    gait = ThreeLinkHarmonic(0.78, 0.25, omega=2 * math.pi * FREQUENCY)
+    t, poses, theta, theta_dot = measured_run(swimmer, gait, 3)
+    samples = [Sample(t[i], poses[i], theta[i], theta_dot[i], True, key=i)
+               for i in range(t.size)]
+    setpoints = [(t[i], int(t[i] * FREQUENCY + 1e-9), 'g-1') for i in range(0, t.size, 2)]
+
+    def run(states_first: bool):
+        core, out = LivePrediction(swimmer), []
+        for i, sample in enumerate(samples):
+            feeds = [lambda s=sample: core.add_state(s)]
+            if i % 2 == 0:
+                feeds.append(lambda k=i // 2: core.add_setpoint(*setpoints[k]))
+            for feed in feeds if states_first else feeds[::-1]:
+                out += feed()
+        return out
+
+    early, late = run(states_first=False), run(states_first=True)
+    assert [p.key for p, _ in early] == [p.key for p, _ in late] == list(range(t.size))
+    for (p1, c1), (p2, c2) in zip(early, late, strict=True):
+        np.testing.assert_array_equal(p1.predicted, p2.predicted)
+        assert (c1 is None) == (c2 is None)
+    assert sum(c is not None for _, c in late) == 3   # the last sample opens cycle 3
