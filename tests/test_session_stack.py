@@ -8,17 +8,19 @@ the schemas in the file alone, and the report made from it.
 
 import re
 import subprocess
+import time
 from collections import Counter
 from pathlib import Path
 
 import pytest
+import yaml
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 
 ROOT = Path(__file__).resolve().parents[1]
 INSTALL = ROOT / 'ros_ws' / 'install'
-SESSION = INSTALL / 'swimmer_bringup' / 'share' / 'swimmer_bringup' / 'config' / (
-    'session_sim_3link.yaml')
+CONFIG = INSTALL / 'swimmer_bringup' / 'share' / 'swimmer_bringup' / 'config'
+SESSION = CONFIG / 'session_sim_3link.yaml'
 DURATION = 20.0          # s, as the issue asks
 FREQUENCY = 0.5          # Hz: a faster gait than the paper's, so 20 s hold several cycles
 PUBLISHED = re.compile(r'(\w+): published (\d+) messages on (\S+)')
@@ -86,3 +88,87 @@ def test_report_from_the_session_recording(session_run, tmp_path):
     # The simulated water's delta is 0.05: the fit recovers it, and delta = 1 overestimates.
     assert summary['delta_fit'] == pytest.approx(0.05, rel=0.1)
     assert summary['delta1_dx_mean_m'] > 1.2 * summary['measured_dx_mean_m'] > 0
+
+
+def recorded(path: Path, topic: str) -> list:
+    with open(path, 'rb') as stream:
+        reader = make_reader(stream, decoder_factories=[DecoderFactory()])
+        return [msg for _, _, _, msg in reader.iter_decoded_messages(topics=[topic])]
+
+
+def test_replay_into_a_fresh_model_node_reproduces_the_predictions(session_run, spawn,
+                                                                   tmp_path):
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from swimmer_msgs.msg import ModelPrediction
+
+    run_dir, _ = session_run
+    mcap = run_dir / 'session.mcap'
+    params = tmp_path / 'params.yaml'
+    params.write_text(yaml.safe_dump({
+        'model': {'ros__parameters': {'robot_config': str(CONFIG / 'robot_3link.yaml'),
+                                      'delta': 0.05}},
+        'replay': {'ros__parameters': {
+            'file': str(mcap), 'rate': 4.0, 'wait_for_subscribers': 1,
+            'topics': ['/swimmer/state', '/swimmer/joint_setpoints']}}}))
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    node = rclpy.create_node('replay_collector', context=context)
+    received = []
+    collector = node.create_subscription(
+        ModelPrediction, '/replayed/prediction', received.append,
+        QoSProfile(depth=10000, reliability=ReliabilityPolicy.RELIABLE))
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+    try:
+        spawn(str(INSTALL / 'swimmer_model' / 'lib' / 'swimmer_model' / 'model'), '--ros-args',
+              '--params-file', str(params), '-r', '/swimmer/prediction:=/replayed/prediction',
+              '-r', '/swimmer/cycles:=/replayed/cycles', '-r', '/swimmer/outlines:=/replayed/o')
+        deadline = time.monotonic() + 30
+        while collector.get_publisher_count() == 0:   # matched before anything is predicted
+            assert time.monotonic() < deadline, 'the model node never matched the collector'
+            executor.spin_once(timeout_sec=0.05)
+        replay = spawn(str(INSTALL / 'swimmer_bringup' / 'lib' / 'swimmer_bringup' / 'replay'),
+                       '--ros-args', '--params-file', str(params))
+        deadline = time.monotonic() + DURATION + 60
+        while replay.poll() is None and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.05)
+        assert replay.returncode == 0, replay.stdout.read()
+        quiet_until = time.monotonic() + 2.0
+        while time.monotonic() < quiet_until:
+            before = len(received)
+            executor.spin_once(timeout_sec=0.1)
+            if len(received) != before:
+                quiet_until = time.monotonic() + 2.0
+    finally:
+        executor.shutdown()
+        node.destroy_node()
+        rclpy.shutdown(context=context)
+
+    def by_stamp(messages):
+        return {(m.header.stamp.sec, m.header.stamp.nanosec): m for m in messages}
+
+    live, again = by_stamp(recorded(mcap, '/swimmer/prediction')), by_stamp(received)
+    # The live model's last states waited for a setpoint that never came; the rest match.
+    common = sorted(set(live) & set(again))
+    assert len(common) >= len(live) - 25 and len(common) > 0.9 * DURATION * 100
+    worst = max(max(abs(live[k].predicted.x - again[k].predicted.x),
+                    abs(live[k].predicted.y - again[k].predicted.y),
+                    abs(live[k].predicted_open_loop.x - again[k].predicted_open_loop.x),
+                    abs(live[k].predicted_open_loop.y - again[k].predicted_open_loop.y))
+                for k in common)
+    assert worst < 1e-6
+    assert [live[k].cycle for k in common] == [again[k].cycle for k in common]
+
+
+def test_model_node_cycles_match_the_pool_when_delta_is_the_pools(session_run):
+    run_dir, _ = session_run
+    cycles = recorded(run_dir / 'session.mcap', '/swimmer/cycles')
+    full = [c for c in cycles if c.cycle >= 1]   # after the one-cycle ramp in
+    assert len(full) >= 5
+    for c in full:
+        assert c.delta == pytest.approx(0.05)
+        assert c.invalid_samples <= 2
+        assert c.predicted_dx == pytest.approx(c.measured_dx, rel=0.02), c.cycle
+        assert abs(c.predicted_dyaw - c.measured_dyaw) < 1e-3

@@ -24,7 +24,7 @@ from swimmer_model.kinematics import link_poses
 from swimmer_model.live_prediction import CycleResult, LivePrediction, Prediction, Result, Sample
 from swimmer_model.node_main import NodeStartError, run
 from swimmer_model.node_params import ParamSpec, declare
-from swimmer_model.qos import DATA_QOS, SUBSCRIBER_QOS
+from swimmer_model.qos import DATA_QOS, HISTORY_QOS
 from swimmer_model.robot_config import RobotConfigError, load_robot
 
 PARAMS = (
@@ -72,9 +72,10 @@ class ModelNode(Node):
         self.pred_pub = self.create_publisher(ModelPrediction, '/swimmer/prediction', DATA_QOS)
         self.cycle_pub = self.create_publisher(CycleSummary, '/swimmer/cycles', DATA_QOS)
         self.outline_pub = self.create_publisher(MarkerArray, '/swimmer/outlines', 10)
-        self.create_subscription(SwimmerState, '/swimmer/state', self.on_state, SUBSCRIBER_QOS)
+        # The whole history: a prediction integrates from the first state on.
+        self.create_subscription(SwimmerState, '/swimmer/state', self.on_state, HISTORY_QOS)
         self.create_subscription(JointSetpoints, '/swimmer/joint_setpoints', self.on_setpoints,
-                                 SUBSCRIBER_QOS)
+                                 HISTORY_QOS)
         self.latest: tuple[Prediction, np.ndarray] | None = None
         if values['outline_rate'] > 0:
             self.create_timer(1.0 / values['outline_rate'], self.on_outline_timer)
