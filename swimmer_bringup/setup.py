@@ -23,6 +23,9 @@ setup(
     entry_points={
         'console_scripts': [
             'session = swimmer_bringup.session:main',
+            'recorder = swimmer_bringup.recorder:main',
+            'replay = swimmer_bringup.replay:main',
+            'mcap_to_csv = swimmer_bringup.mcap_reader:main',
             'sweep = swimmer_bringup.sweep:main',
         ],
     },
