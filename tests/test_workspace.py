@@ -13,6 +13,9 @@ SWIMMER = ROOT / 'ros_ws' / 'swimmer'
 PYTHON_PACKAGES = ('swimmer_model', 'swimmer_driver', 'swimmer_bringup')
 # What architecture.md and the issues name; each must be registered and installed.
 REQUIRED = {
+    'swimmer_model': ('gait_generator', 'model'),
+    'swimmer_driver': ('servo_driver', 'mocap_bridge', 'sim_hardware', 'sim_transmitter'),
+    'swimmer_bringup': ('session', 'recorder', 'replay', 'sweep', 'mcap_to_csv'),
 }
 
 
