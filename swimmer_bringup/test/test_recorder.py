@@ -30,23 +30,6 @@ TYPES = {'state': 'swimmer_msgs/msg/SwimmerState', 'setpoints': 'swimmer_msgs/ms
          'late': 'swimmer_msgs/msg/LinkPose'}
 
 
-@pytest.fixture
-def spawn():
-    """Start processes (output merged, text); kill whatever is left at teardown."""
-    procs: list[subprocess.Popen] = []
-
-    def start(*args) -> subprocess.Popen:
-        procs.append(subprocess.Popen([str(a) for a in args], stdout=subprocess.PIPE,
-                                      stderr=subprocess.STDOUT, text=True))
-        return procs[-1]
-
-    yield start
-    for proc in procs:
-        if proc.poll() is None:
-            proc.kill()
-        proc.communicate()
-
-
 def recorder(spawn, *params: str) -> subprocess.Popen:
     return spawn(*RECORDER, '--ros-args', *(arg for p in params for arg in ('-p', p)))
 

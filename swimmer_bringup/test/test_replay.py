@@ -63,23 +63,6 @@ def recording(tmp_path_factory) -> tuple[Path, dict[str, list[tuple[int, bytes]]
     return path, recorded
 
 
-@pytest.fixture
-def spawn():
-    """Start processes (output merged, text); kill whatever is left at teardown."""
-    procs: list[subprocess.Popen] = []
-
-    def start(*args) -> subprocess.Popen:
-        procs.append(subprocess.Popen([str(a) for a in args], stdout=subprocess.PIPE,
-                                      stderr=subprocess.STDOUT, text=True))
-        return procs[-1]
-
-    yield start
-    for proc in procs:
-        if proc.poll() is None:
-            proc.kill()
-        proc.communicate()
-
-
 def subscriber(spawn, out: Path, *topics: str, until: int | None = None) -> subprocess.Popen:
     kinds = {**TYPES, '/replay_test/copy': TYPES[STATE]}
     peer = spawn(sys.executable, PEER, out, *(('--until', until) if until else ()),
