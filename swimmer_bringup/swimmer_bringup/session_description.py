@@ -11,6 +11,8 @@ from typing import Any
 
 import yaml
 
+from swimmer_model.overrides import OverrideError, apply_override
+
 GAIT_FAMILIES = ('harmonic_3link', 'travelling_wave', 'harmonic')
 HARDWARE_KINDS = ('sim', 'real')
 DEFAULT_NATNET_COMMAND_PORT = 1510
@@ -138,25 +140,12 @@ def load(path: str | Path, overrides: list[str] | None = None) -> Session:
     if not isinstance(document, dict) or not isinstance(document.get('session'), dict):
         raise SessionError(f'{path}: the top level must be a mapping with a "session" key')
     data = document['session']
-    for item in overrides or []:
-        _apply_override(data, item, path)
-    return _validate(data, path, text)
-
-
-def _apply_override(data: dict, item: str, path: Path) -> None:
-    key, sep, raw = item.partition('=')
-    if not sep or not key:
-        raise SessionError(f'override {item!r}: expected key.sub=value')
-    *parents, leaf = key.split('.')
-    node = data
-    for part in parents:
-        node = node.setdefault(part, {})
-        if not isinstance(node, dict):
-            raise SessionError(f'{path}: override {item!r}: {part} is not a mapping')
     try:
-        node[leaf] = yaml.safe_load(raw)
-    except yaml.YAMLError as error:
-        raise SessionError(f'override {item!r}: value is not valid YAML: {error}') from None
+        for item in overrides or []:
+            apply_override(data, item)
+    except OverrideError as error:
+        raise SessionError(f'{path}: {error}') from None
+    return _validate(data, path, text)
 
 
 def _validate(data: dict, path: Path, text: str) -> Session:

@@ -50,6 +50,7 @@ from swimmer_driver.sim.pool import (
 from swimmer_driver.sim.servos import ServoBank
 from swimmer_driver.sim.transmitter import LOOPBACK, SimTransmitter
 from swimmer_model.gait_schedule import GaitRefused, GaitSchedule, GaitSpec
+from swimmer_model.overrides import OverrideError, apply_override
 from swimmer_model.robot_config import RobotConfig, RobotConfigError, load_robot
 
 DEFAULT_START_POSE = (POOL_LENGTH / 2.0, POOL_WIDTH / 2.0, 0.0)
@@ -189,23 +190,6 @@ class SimSession:
                            for key, value in self.gait.items() if key in fields})
 
 
-def apply_override(session: dict, item: str) -> None:
-    """Set `key.sub=value` (value parsed as YAML) in the session mapping, in place."""
-    key, sep, raw = item.partition("=")
-    if not sep or not key or "" in key.split("."):
-        raise SimConfigError(f"override {item!r}: expected key.sub=value")
-    *parents, leaf = key.split(".")
-    node = session
-    for part in parents:
-        node = node.setdefault(part, {})
-        if not isinstance(node, dict):
-            raise SimConfigError(f"override {item!r}: {part} is not a mapping")
-    try:
-        node[leaf] = yaml.safe_load(raw)
-    except yaml.YAMLError as error:
-        raise SimConfigError(f"override {item!r}: value is not valid YAML: {error}") from None
-
-
 def load_sim_session(path: str | Path, overrides: Iterable[str] = ()) -> SimSession:
     """Read a session description and its robot, servo and mocap files for the simulation."""
     path = Path(path).resolve()
@@ -218,8 +202,11 @@ def load_sim_session(path: str | Path, overrides: Iterable[str] = ()) -> SimSess
     if not isinstance(document, dict) or not isinstance(document.get("session"), dict):
         raise SimConfigError(f"{path}: the top level must be a mapping with a 'session' key")
     session = document["session"]
-    for item in overrides:
-        apply_override(session, item)
+    try:
+        for item in overrides:
+            apply_override(session, item)
+    except OverrideError as error:
+        raise SimConfigError(str(error)) from None
     files = {}
     for key in ("robot", "servos", "mocap"):
         if not isinstance(session.get(key), str) or not session[key]:
