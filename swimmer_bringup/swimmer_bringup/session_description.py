@@ -9,9 +9,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import yaml
-
-from swimmer_model.overrides import OverrideError, apply_override
+from swimmer_model.yaml_config import OverrideError, apply_override, read_yaml
 
 GAIT_FAMILIES = ('harmonic_3link', 'travelling_wave', 'harmonic')
 HARDWARE_KINDS = ('sim', 'real')
@@ -130,13 +128,7 @@ class Session:
 def load(path: str | Path, overrides: list[str] | None = None) -> Session:
     """Read, override (``key.sub=value`` items, values parsed as YAML) and validate a session."""
     path = Path(path).resolve()
-    try:
-        text = path.read_text()
-        document = yaml.safe_load(text)
-    except OSError as error:
-        raise SessionError(f'{path}: cannot read: {error.strerror}') from None
-    except yaml.YAMLError as error:
-        raise SessionError(f'{path}: not valid YAML: {error}') from None
+    document, text = read_yaml(path, SessionError)
     if not isinstance(document, dict) or not isinstance(document.get('session'), dict):
         raise SessionError(f'{path}: the top level must be a mapping with a "session" key')
     data = document['session']

@@ -23,7 +23,6 @@ from pathlib import Path
 from typing import Any, NamedTuple
 
 import numpy as np
-import yaml
 
 from swimmer_driver.multi import (
     CHANNEL_CENTER,
@@ -33,6 +32,7 @@ from swimmer_driver.multi import (
     CHANNEL_MINUS_100,
     CHANNEL_PLUS_100,
 )
+from swimmer_model.yaml_config import read_yaml
 
 ROOT_KEY = "servo_calibration"
 _OPTIONAL_ROOT_KEYS = frozenset({"servo"})
@@ -252,13 +252,5 @@ def calibration_from_mapping(data: Any, source: str = "<memory>") -> Calibration
 
 def load_calibration(path: str | Path) -> Calibration:
     """Read a servo calibration YAML file; any problem raises `CalibrationError`."""
-    source = str(path)
-    try:
-        text = Path(path).read_text(encoding="utf-8")
-    except OSError as exc:
-        raise CalibrationError(f"{source}: cannot read: {exc.strerror}") from exc
-    try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        raise CalibrationError(f"{source}: not valid YAML: {exc}") from exc
-    return calibration_from_mapping(data, source)
+    data, _ = read_yaml(path, CalibrationError)
+    return calibration_from_mapping(data, str(path))

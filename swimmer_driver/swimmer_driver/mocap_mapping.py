@@ -18,7 +18,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import yaml
+from swimmer_model.yaml_config import read_yaml
 
 from .planar import UP_AXES
 
@@ -102,12 +102,7 @@ def _resolve_entry(entry: RigidBodyEntry,
 def load_mocap(path: str | Path, n_links: int) -> MocapMapping:
     """Read and validate a mocap mapping for a swimmer of n_links links."""
     path = Path(path)
-    try:
-        document = yaml.safe_load(path.read_text())
-    except OSError as error:
-        raise MocapConfigError(f'{path}: cannot read: {error.strerror}') from None
-    except yaml.YAMLError as error:
-        raise MocapConfigError(f'{path}: not valid YAML: {error}') from None
+    document, _ = read_yaml(path, MocapConfigError)
     try:
         return mapping_from_dict(document, n_links)
     except MocapConfigError as error:

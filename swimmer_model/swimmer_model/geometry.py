@@ -15,7 +15,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
+
+from .yaml_config import read_yaml
 
 WATER_DENSITY = 1000.0
 """Density of links and fluid [kg/m^3]; it cancels out of every kinematic result."""
@@ -224,10 +225,7 @@ class Swimmer:
     @classmethod
     def from_robot_yaml(cls, path: str | Path) -> Swimmer:
         """Load a robot YAML (swimmer_bringup/config/robot_*.yaml)."""
-        try:
-            config = yaml.safe_load(Path(path).read_text())
-        except (OSError, yaml.YAMLError) as error:
-            raise GeometryError(f"cannot read robot configuration {path}: {error}") from error
+        config, _ = read_yaml(path, GeometryError)
         return cls.from_robot_dict(config)
 
 

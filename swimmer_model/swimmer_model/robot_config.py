@@ -11,9 +11,9 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-import yaml
 
 from swimmer_model.geometry import GeometryError, Swimmer
+from swimmer_model.yaml_config import read_yaml
 
 
 class RobotConfigError(ValueError):
@@ -39,12 +39,7 @@ class RobotConfig:
 def load_robot(path: str | Path) -> RobotConfig:
     """Read and validate a robot YAML (swimmer_bringup/config/robot_*.yaml)."""
     path = Path(path)
-    try:
-        document = yaml.safe_load(path.read_text())
-    except OSError as error:
-        raise RobotConfigError(f'{path}: cannot read: {error.strerror}') from None
-    except yaml.YAMLError as error:
-        raise RobotConfigError(f'{path}: not valid YAML: {error}') from None
+    document, _ = read_yaml(path, RobotConfigError)
     try:
         swimmer = Swimmer.from_robot_dict(document)
     except GeometryError as error:

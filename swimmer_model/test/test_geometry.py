@@ -78,7 +78,7 @@ def test_robot_dict_errors(tmp_path):
         Swimmer.from_robot_dict({"robot": {"links": [{"a": "x", "b": 0.5, "l": 1}] * 2}})
     bad = tmp_path / "bad.yaml"
     bad.write_text("robot: [unclosed")
-    with pytest.raises(GeometryError, match="cannot read"):
+    with pytest.raises(GeometryError, match="not valid YAML"):
         Swimmer.from_robot_yaml(bad)
 
 

@@ -24,8 +24,6 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, NamedTuple
 
-import yaml
-
 from swimmer_driver.calibration import Calibration, CalibrationError, load_calibration
 from swimmer_driver.mocap_mapping import MocapConfigError, load_mocap
 from swimmer_driver.multi import FRAME_PERIOD
@@ -50,8 +48,8 @@ from swimmer_driver.sim.pool import (
 from swimmer_driver.sim.servos import ServoBank
 from swimmer_driver.sim.transmitter import LOOPBACK, SimTransmitter
 from swimmer_model.gait_schedule import GaitRefused, GaitSchedule, GaitSpec
-from swimmer_model.overrides import OverrideError, apply_override
 from swimmer_model.robot_config import RobotConfig, RobotConfigError, load_robot
+from swimmer_model.yaml_config import OverrideError, apply_override, read_yaml
 
 DEFAULT_START_POSE = (POOL_LENGTH / 2.0, POOL_WIDTH / 2.0, 0.0)
 """The pool's centre, heading along x [m, m, rad]."""
@@ -193,12 +191,7 @@ class SimSession:
 def load_sim_session(path: str | Path, overrides: Iterable[str] = ()) -> SimSession:
     """Read a session description and its robot, servo and mocap files for the simulation."""
     path = Path(path).resolve()
-    try:
-        document = yaml.safe_load(path.read_text())
-    except OSError as error:
-        raise SimConfigError(f"{path}: cannot read: {error.strerror}") from None
-    except yaml.YAMLError as error:
-        raise SimConfigError(f"{path}: not valid YAML: {error}") from None
+    document, _ = read_yaml(path, SimConfigError)
     if not isinstance(document, dict) or not isinstance(document.get("session"), dict):
         raise SimConfigError(f"{path}: the top level must be a mapping with a 'session' key")
     session = document["session"]
