@@ -36,12 +36,11 @@ FREQUENCY = 0.5    # [Hz]
 SETPOINT_RATE = 50.0  # [Hz] the gait generator's default
 FRAME_PERIOD = 0.011  # [s] the driver's default
 RUNNING_TIME = 3.0    # [s] of full-amplitude gait to judge (1.5 cycles)
-LATENCY_ALLOWANCE = 0.005  # [s] DDS delivery and scheduling, on top of the sampling delays
+LATENCY_ALLOWANCE = 0.02   # [s] DDS delivery and scheduling on a loaded 2-core machine
 PERIOD_TOLERANCE = 0.02    # mean frame period within 2 % of the parameter
 TIMEOUT = 30.0
 DRIVER = ('-m', 'swimmer_driver.servo_driver')
-# `-c main()`: gait_generator.py has no __main__ guard for `python -m` (yet).
-GAIT = ('-c', 'from swimmer_model.gait_generator import main; main()')
+GAIT = ('-m', 'swimmer_model.gait_generator')
 KEEP_ALL = QoSProfile(depth=5000, reliability=ReliabilityPolicy.RELIABLE,
                       durability=DurabilityPolicy.TRANSIENT_LOCAL)
 

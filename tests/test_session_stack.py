@@ -172,3 +172,30 @@ def test_model_node_cycles_match_the_pool_when_delta_is_the_pools(session_run):
         assert c.invalid_samples <= 2
         assert c.predicted_dx == pytest.approx(c.measured_dx, rel=0.02), c.cycle
         assert abs(c.predicted_dyaw - c.measured_dyaw) < 1e-3
+
+
+def test_ctrl_c_mid_session_stops_everything_and_leaves_a_complete_file(tmp_path):
+    import signal
+
+    run_dir = tmp_path / 'run'
+    exe = INSTALL / 'swimmer_bringup' / 'lib' / 'swimmer_bringup' / 'session'
+    proc = subprocess.Popen([str(exe), str(SESSION), '--run-dir', str(run_dir), '--quiet'],
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    deadline = time.monotonic() + 60
+    while not (run_dir / 'logs' / 'gait_generator.log').exists() or 'ready' not in (
+            run_dir / 'logs' / 'gait_generator.log').read_text():
+        assert time.monotonic() < deadline and proc.poll() is None, proc.stdout.read()
+        time.sleep(0.2)
+    time.sleep(3.0)                                  # mid-session: the gait is running
+    proc.send_signal(signal.SIGINT)
+    out, _ = proc.communicate(timeout=60)
+    assert proc.returncode == 0, out
+    logs = {p.stem: p.read_text() for p in (run_dir / 'logs').glob('*.log')}
+    # Stopped in order, the driver sending neutral frames before it closed the port.
+    assert 'servo_driver: published' in logs['servo_driver']
+    assert 'recorder: recorded' in logs['recorder']
+    summary, counts, decoded, _, _ = read_all(run_dir / 'session.mcap')
+    assert summary is not None and summary.chunk_indexes
+    assert summary.statistics.message_count == sum(counts.values()) == sum(decoded.values())
+    published = {topic: int(n) for _, n, topic in PUBLISHED.findall('\n'.join(logs.values()))}
+    assert counts['/swimmer/state'] == published['/swimmer/state'] > 200
