@@ -12,8 +12,10 @@
   <exec_depend>swimmer_model</exec_depend>
   <exec_depend>swimmer_driver</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
+  <exec_depend>diagnostic_msgs</exec_depend>
+  <exec_depend>ament_index_python</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
-  <exec_depend>mcap</exec_depend>
+  <exec_depend>python3-mcap</exec_depend>
   <exec_depend>launch</exec_depend>
   <exec_depend>launch_ros</exec_depend>
   <test_depend>python3-pytest</test_depend>
