@@ -143,9 +143,11 @@ def analyse(rec: Recording) -> dict:
                      'delta1_dx': p1[0], 'delta1_dy': p1[1], 'delta1_dyaw': p1[2],
                      'fitted_dx': pf[0], 'fitted_dy': pf[1], 'fitted_dyaw': pf[2]})
     dx = np.array([r['measured_dx'] for r in rows])
+    d = np.hypot(dx, [r['measured_dy'] for r in rows])
     return {'rows': rows, 'windows': windows, 'fit': fit, 'summary': {
         'cycles': len(rows), 'length_m': rec.swimmer.length,
         'measured_dx_mean_m': float(dx.mean()), 'measured_dx_std_m': float(dx.std(ddof=0)),
+        'measured_d_mean_m': float(d.mean()),
         'delta1_dx_mean_m': float(np.mean([r['delta1_dx'] for r in rows])),
         'fitted_dx_mean_m': float(np.mean([r['fitted_dx'] for r in rows])),
         'delta_fit': fit.delta, 'delta_stderr': fit.stderr,
@@ -260,7 +262,8 @@ def summary_text(s: dict) -> str:
             f"({s['invalid_samples']} invalid)\n"
             f"measured dx per cycle: {s['measured_dx_mean_m'] * 1e3:.2f} "
             f"+- {s['measured_dx_std_m'] * 1e3:.2f} mm "
-            f"({s['measured_dx_mean_m'] / s['length_m']:.4f} L)\n"
+            f"({s['measured_dx_mean_m'] / s['length_m']:.4f} L), distance d "
+            f"{s['measured_d_mean_m'] * 1e3:.2f} mm\n"
             f"model, delta = 1:      {s['delta1_dx_mean_m'] * 1e3:.2f} mm\n"
             f"model, fitted delta = {s['delta_fit']:.4f} +- {s['delta_stderr']:.4f}: "
             f"{s['fitted_dx_mean_m'] * 1e3:.2f} mm (rms residual "
