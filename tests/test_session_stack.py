@@ -76,6 +76,17 @@ def test_session_records_every_topic_with_no_loss(session_run):
         assert span > DURATION * 0.6
 
 
+def test_recording_carries_the_session_as_run_and_the_robot(session_run):
+    run_dir, _ = session_run
+    with open(run_dir / 'session.mcap', 'rb') as stream:
+        metadata = {m.name: m.metadata for m in make_reader(stream).iter_metadata()}
+    session = yaml.safe_load(metadata['session']['yaml'])['session']
+    assert session['gait']['frequency'] == FREQUENCY          # the override, as run
+    assert session['hardware']['sim']['pool_delta'] == 0.05
+    robot = yaml.safe_load(metadata['robot']['yaml'])['robot']
+    assert [link['a'] for link in robot['links']] == [0.15] * 3
+
+
 def test_report_from_the_session_recording(session_run, tmp_path):
     from swimmer_model.report import read_recording, write_report
 

@@ -63,16 +63,28 @@ class Managed:
     name: str
     proc: subprocess.Popen
     log: IO[str]
+    echo: bool
     lines: list[str] = field(default_factory=list)
+    thread: threading.Thread | None = None
 
-    def pump(self, echo: bool) -> None:
+    def start_pump(self) -> None:
+        self.thread = threading.Thread(target=self._pump, daemon=True)
+        self.thread.start()
+
+    def _pump(self) -> None:
         for line in self.proc.stdout:
             self.log.write(line)
             self.log.flush()
             self.lines.append(line)
-            if echo:
+            if self.echo:
                 sys.stdout.write(f'[{self.name}] {line}')
                 sys.stdout.flush()
+
+    def close(self) -> None:
+        """After the process ended: the rest of its output, then the log file."""
+        if self.thread is not None:
+            self.thread.join(timeout=STOP_GRACE[1])
+        self.log.close()
 
 
 class SessionRunner:
@@ -90,7 +102,8 @@ class SessionRunner:
     def run(self) -> int:
         self.run_dir.mkdir(parents=True, exist_ok=True)
         (self.run_dir / 'logs').mkdir(exist_ok=True)
-        self._write_effective_session()
+        # Everyone (simulated hardware, recorder metadata) reads the description as run.
+        self.session = load(self._write_effective_session())
         print(f'session: {self.session.name}, run directory {self.run_dir}', flush=True)
         failure = None
         try:
@@ -110,23 +123,25 @@ class SessionRunner:
         print(f'session: done, run directory {self.run_dir}', flush=True)
         return 0
 
-    def _write_effective_session(self) -> None:
-        """The description as run (overrides applied, absolute config paths) for the record."""
+    def _write_effective_session(self) -> Path:
+        """The description as run (overrides applied, absolute config paths); its path."""
         data = yaml.safe_load(self.session.text)['session']
         data.update(name=self.session.name, robot=str(self.session.robot),
                     servos=str(self.session.servos), mocap=str(self.session.mocap),
                     hardware=self.session.hardware, gait=self.session.gait,
                     nodes=self.session.nodes, recording=self.session.recording)
-        (self.run_dir / 'session.yaml').write_text(
-            yaml.safe_dump({'session': data}, sort_keys=False))
+        path = self.run_dir / 'session.yaml'
+        path.write_text(yaml.safe_dump({'session': data}, sort_keys=False))
+        return path
 
     def _spawn(self, name: str, command: list[str]) -> Managed:
         log = open(self.run_dir / 'logs' / f'{name}.log', 'w')  # noqa: SIM115 closed in _stop_all
         proc = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
                                 stdin=subprocess.DEVNULL, text=True, bufsize=1,
                                 start_new_session=True)
-        managed = Managed(name, proc, log)
+        managed = Managed(name, proc, log, self.echo)
         self.children[name] = managed
+        managed.start_pump()
         return managed
 
     def _start_hardware(self) -> Endpoints:
@@ -134,9 +149,8 @@ class SessionRunner:
             return self.session.real_endpoints()
         exe = find_executable(*SIM_EXECUTABLE)
         sim = self._spawn('sim_hardware', [
-            str(exe), '--session', str(self.run_dir / 'session.yaml'),
+            str(exe), '--session', str(self.session.path),
             '--truth', str(self.run_dir / 'truth.csv')])
-        threading.Thread(target=sim.pump, args=(self.echo,), daemon=True).start()
         self._wait_for(sim, 'READY', SIM_READY_TIMEOUT)
         announced = (line.split() for line in sim.lines if line.strip())
         values = {word: rest for word, *rest in announced}
@@ -154,7 +168,6 @@ class SessionRunner:
         exe = find_executable(spec.package, spec.executable)
         node = self._spawn(spec.name, [str(exe), '--ros-args', '-r', f'__node:={spec.name}',
                                        '--params-file', str(params)])
-        threading.Thread(target=node.pump, args=(self.echo,), daemon=True).start()
         # In start order, each node is up (subscribed) before the next one publishes.
         self._wait_for(node, f'{spec.name}: {READY}', NODE_READY_TIMEOUT)
 
@@ -197,7 +210,7 @@ class SessionRunner:
             code = _stop(child.proc)
             if code not in (0, -signal.SIGINT, None):
                 failures.append(f'{name} stopped with code {code}')
-            child.log.close()
+            child.close()
         return failures
 
 
