@@ -130,6 +130,7 @@ class GaitGenerator(Node):
                 self.schedule.set_frequency(values['frequency'])
             else:
                 gait_id = self.schedule.start(spec_from_values(values))
+                self.pending_start = None   # an explicit gait replaces the autostart one
                 self.get_logger().info(f'parameters changed: {gait_id} follows')
         except GaitRefused as error:
             return SetParametersResult(successful=False, reason=str(error))
@@ -141,6 +142,7 @@ class GaitGenerator(Node):
         try:
             if command == SetGait.Request.COMMAND_SET:
                 response.gait_id = self.schedule.start(spec_from_msg(request.gait))
+                self.pending_start = None
                 response.message = f'{response.gait_id} accepted'
             elif command == SetGait.Request.COMMAND_STOP:
                 self.schedule.stop()
