@@ -1,7 +1,7 @@
 """Mocap input from OptiTrack Motive over NatNet: a receive thread and the frame conversion.
 
 The thread polls a `NatNetClient` and hands over each frame at once (not on an executor
-timer), stamped with its receipt time on the caller's clock (`receipt_stamps`).
+timer), stamped on the caller's clock from Motive's frame times (`FrameClock`).
 `FrameConverter` maps rigid bodies to links through the mocap mapping, re-resolving names
 whenever the server sends new model definitions (a mapping that names rigid bodies waits for
 the first ones); rigid bodies of no link are reported once each and ignored.
@@ -10,6 +10,7 @@ the first ones); rigid bodies of no link are reported once each and ignored.
 from __future__ import annotations
 
 import logging
+import math
 import threading
 from collections.abc import Callable, Sequence
 
@@ -76,17 +77,43 @@ class FrameConverter:
                            _system_latency(frame, clock_frequency_hz))
 
 
-def receipt_stamps(received_ns: int, times: Sequence[float], previous_ns: int) -> list[int]:
-    """Stamps [ns] of frames received together at `received_ns`, with Motive times `times`
-    [s]: the last at its receipt, earlier ones as much before it as Motive says they were,
-    and each after its predecessor (`previous_ns` the stamp before the batch), so that stamps
-    always increase."""
-    stamps = []
-    for time in times:
-        stamp = received_ns - round((times[-1] - time) * NS_PER_S)
-        previous_ns = max(stamp, previous_ns + 1)
-        stamps.append(previous_ns)
-    return stamps
+class FrameClock:
+    """Stamps [ns] on the local clock from Motive's own frame times.
+
+    Receipt times jitter with the network and the scheduler (a 20 ms stall moves a sample
+    into the wrong gait cycle); Motive's frame times do not. The offset between the two
+    clocks is the smallest receipt delay seen, the usual estimate for one-way time transfer;
+    it may rise by at most DRIFT per second so it follows a drifting clock, and it is
+    re-learnt when Motive's time goes backwards or jumps (a restart, a new take). A stamp
+    is Motive's time plus that offset: exposure-regular, never later than the receipt, and
+    always increasing.
+    """
+
+    DRIFT = 1e-4          # [s/s] the most the clocks may drift apart (100 ppm)
+    JUMP = 1.0            # [s] a step in Motive's time that is a restart, not a frame
+
+    def __init__(self) -> None:
+        self._offset_ns: int | None = None
+        self._last_time = -math.inf
+        self._last_ns = 0
+
+    def stamps(self, received_ns: int, times: Sequence[float]) -> list[int]:
+        """Stamps of frames with Motive times `times` [s] that arrived together at
+        `received_ns`."""
+        result = []
+        for time in times:
+            delay_ns = received_ns - round(time * NS_PER_S)
+            step = time - self._last_time
+            if self._offset_ns is None or not 0 <= step < self.JUMP:
+                self._offset_ns = delay_ns
+            else:
+                allowed = self._offset_ns + round(self.DRIFT * step * NS_PER_S)
+                self._offset_ns = min(allowed, delay_ns)
+            self._last_time = time
+            stamp = round(time * NS_PER_S) + self._offset_ns
+            self._last_ns = max(stamp, self._last_ns + 1)
+            result.append(self._last_ns)
+        return result
 
 
 def _system_latency(frame: Frame, clock_frequency_hz: int) -> float:
@@ -106,7 +133,7 @@ class NatNetInput:
         self._sink = sink
         self._clock_ns = clock_ns
         self.sink_errors = 0  # frames whose handling raised
-        self._last_stamp_ns = 0
+        self._frame_clock = FrameClock()
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._receive, name='natnet-input', daemon=True)
 
@@ -145,9 +172,7 @@ class NatNetInput:
             frames = self.client.poll(POLL_TIMEOUT)
             if not frames:
                 continue
-            stamps = receipt_stamps(self._clock_ns(), [f.timestamp for f in frames],
-                                    self._last_stamp_ns)
-            self._last_stamp_ns = stamps[-1]
+            stamps = self._frame_clock.stamps(self._clock_ns(), [f.timestamp for f in frames])
             self.converter.set_definitions(self.client.model_definitions)
             info = self.client.server_info
             frequency = info.clock_frequency_hz if info else 0

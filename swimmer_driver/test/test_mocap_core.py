@@ -12,7 +12,7 @@ from swimmer_driver.mocap_diagnostics import ERROR, OK, WARN, BridgeHealth
 from swimmer_driver.mocap_mapping import MocapConfigError, load_mocap, mapping_from_dict
 from swimmer_driver.natnet.frame import Frame, RigidBody
 from swimmer_driver.natnet.model_def import ModelDefinitions, RigidBodyDescription
-from swimmer_driver.natnet_input import FrameConverter, receipt_stamps
+from swimmer_driver.natnet_input import FrameClock, FrameConverter
 from swimmer_driver.planar import PlanarPose, planar_pose, unwrap, wrap, yaw_quaternion
 from swimmer_driver.pose_sync import PoseFrameAssembler
 from swimmer_driver.smoothing import FrameWindow
@@ -186,15 +186,29 @@ def test_unusable_poses_are_counted_and_latency_comes_from_the_tick_stamps():
     assert converter.convert(Frame(2), 1_000_000_000).latency == 0.0  # no tick stamps
 
 
-def test_frames_received_together_get_increasing_stamps():
+def test_frame_stamps_follow_motives_clock_not_the_receipt_jitter():
     ms = 1_000_000
-    assert receipt_stamps(100 * ms, [1.00], 50 * ms) == [100 * ms]
-    # Three frames 10 ms apart in one read: back-dated by Motive's spacing.
-    assert receipt_stamps(100 * ms, [1.00, 1.01, 1.02], 50 * ms) == [80 * ms, 90 * ms, 100 * ms]
-    # ... but never to or before the stamp already given.
-    assert receipt_stamps(100 * ms, [1.00, 1.01, 1.02], 85 * ms) == [85 * ms + 1, 90 * ms,
-                                                                   100 * ms]
-    assert receipt_stamps(100 * ms, [1.0, 1.0], 100 * ms) == [100 * ms + 1, 100 * ms + 2]
+    clock = FrameClock()
+    rng = np.random.default_rng(5)
+    motive = 7.0 + 0.01 * np.arange(300)              # 100 Hz on Motive's clock [s]
+    base = 1_000_000 * ms                             # the local clock's reading of t = 7 s
+    delay = (1 + rng.exponential(2.0, motive.size)) * ms   # 1 ms at best, stalls up to ~15 ms
+    delay[150] = 25 * ms                              # one long stall
+    stamps = [clock.stamps(base + round((t - 7.0) * 1e9) + int(d), [t])[0]
+              for t, d in zip(motive, delay, strict=True)]
+    spacing = np.diff(stamps) / ms
+    # After the first few frames the offset is the minimal delay: stamps are regular to a
+    # fraction of a millisecond (the allowed drift), where the receipts jitter by 25 ms.
+    assert np.abs(np.diff(delay) / ms).max() > 20
+    assert np.abs(spacing[20:] - 10.0).max() < 0.2
+    assert all(s <= base + round((t - 7.0) * 1e9) + int(d)
+               for s, t, d in zip(stamps, motive, delay, strict=True))
+    # Frames that arrive together keep Motive's spacing (plus at most the allowed drift).
+    burst = clock.stamps(base + 3100 * ms, [10.00, 10.01, 10.02])
+    np.testing.assert_allclose(np.diff(burst), 10 * ms, atol=FrameClock.DRIFT * 10 * ms)
+    # A restart (Motive's time goes back) re-learns the offset; stamps still increase.
+    after = clock.stamps(base + 4000 * ms, [0.5])
+    assert after[0] > burst[-1]
 
 
 # ---- moving average and rates ---------------------------------------------------------------

@@ -14,13 +14,13 @@ one), so its cycle is known: live and replayed runs give the same predictions. P
 
 from __future__ import annotations
 
-import bisect
 from collections import deque
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from swimmer_model import se2
+from swimmer_model.cycle_boundaries import CycleBoundaries
 from swimmer_model.geometry import Swimmer
 from swimmer_model.simulate import PoseIntegrator
 
@@ -94,11 +94,10 @@ class _Cycle:
 
 @dataclass
 class LivePrediction:
-    """Feed `cycle_started` from the setpoints and `update` from the measured states."""
+    """Feed `add_setpoint` from the setpoints and `add_state` from the measured states."""
 
     swimmer: Swimmer
-    _boundaries: list[float] = field(default_factory=list)
-    _cycles: list[tuple[int, str]] = field(default_factory=list)
+    boundaries: CycleBoundaries = field(default_factory=CycleBoundaries)
     _cycle: _Cycle | None = None
     _cycle_model: PoseIntegrator | None = None
     _open_loop: PoseIntegrator | None = None
@@ -106,9 +105,10 @@ class LivePrediction:
     _pending: deque[Sample] = field(default_factory=deque)
     _setpoint_time: float = -np.inf
 
-    def add_setpoint(self, stamp: float, cycle: int, gait_id: str) -> list[Result]:
+    def add_setpoint(self, stamp: float, phase: float, cycle: int, gait_id: str
+                     ) -> list[Result]:
         """A setpoint arrived: its cycle boundary, and the states it lets through."""
-        self.cycle_started(stamp, cycle, gait_id)
+        self.boundaries.add(stamp, phase, cycle, gait_id)
         self._setpoint_time = max(self._setpoint_time, stamp)
         return self._drain()
 
@@ -125,26 +125,12 @@ class LivePrediction:
             results.append(self.update(self._pending.popleft()))
         return results
 
-    def cycle_started(self, stamp: float, cycle: int, gait_id: str) -> None:
-        """A setpoint at time stamp [s] carries this cycle index (repeats are ignored)."""
-        if self._cycles and self._cycles[-1] == (cycle, gait_id):
-            return
-        if self._boundaries and stamp < self._boundaries[-1]:
-            return  # out of order: the earlier boundary stands
-        self._boundaries.append(stamp)
-        self._cycles.append((cycle, gait_id))
-
-    def cycle_at(self, t: float) -> tuple[int, str] | None:
-        """The gait cycle a sample at time t belongs to, from the setpoints seen so far."""
-        i = bisect.bisect_right(self._boundaries, t) - 1
-        return self._cycles[i] if i >= 0 else None
-
     def update(self, sample: Sample) -> Result:
         """Process one sample: its prediction (None before the first valid one) and the
         summary of the cycle it closed, if any."""
         if sample.valid and self._last_valid is not None and sample.t <= self._last_valid:
             return None, None  # a repeated (or older) stamp: no interval to integrate
-        current = self.cycle_at(sample.t)
+        current = self.boundaries.at(sample.t)
         finished = None
         if sample.valid and self._open_loop is None:
             self._start(sample, current)

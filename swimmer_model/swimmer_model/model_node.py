@@ -81,8 +81,8 @@ class ModelNode(Node):
             self.create_timer(1.0 / values['outline_rate'], self.on_outline_timer)
 
     def on_setpoints(self, msg: JointSetpoints) -> None:
-        self.publish(self.core.add_setpoint(stamp_seconds(msg.header.stamp), msg.cycle,
-                                            msg.gait_id))
+        self.publish(self.core.add_setpoint(stamp_seconds(msg.header.stamp), msg.phase,
+                                            msg.cycle, msg.gait_id))
 
     def on_state(self, msg: SwimmerState) -> None:
         started = time.perf_counter()

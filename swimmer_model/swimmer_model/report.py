@@ -92,10 +92,11 @@ def read_recording(path: Path, robot: Path | None = None) -> Recording:
     states = [states[i] for i in keep]
     t = t[keep]
     set_t = np.array([stamp(s.header) for s in setpoints])
+    set_phase = np.array([s.phase for s in setpoints])
     set_cycle = np.array([s.cycle for s in setpoints], dtype=int)
     set_gait = np.array([s.gait_id for s in setpoints], dtype=object)
     if setpoints:
-        cycle, gait = assign_cycles(t, set_t, set_cycle, set_gait)
+        cycle, gait = assign_cycles(t, set_t, set_phase, set_cycle, set_gait)
     else:
         cycle, gait = np.full(t.size, -1), np.full(t.size, '', dtype=object)
     run = MeasuredRun(

@@ -14,6 +14,7 @@ import numpy as np
 from scipy.optimize import minimize_scalar
 
 from swimmer_model import se2
+from swimmer_model.cycle_boundaries import CycleBoundaries
 from swimmer_model.geometry import Swimmer
 from swimmer_model.simulate import predict_history
 
@@ -49,15 +50,18 @@ class CycleWindow:
         return span[run.valid[span]]
 
 
-def assign_cycles(sample_t: np.ndarray, set_t: np.ndarray, set_cycle: np.ndarray,
-                  set_gait: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Cycle and gait id of each sample: those of the latest setpoint at or before it."""
-    order = np.argsort(set_t, kind='stable')
-    set_t, set_cycle, set_gait = set_t[order], set_cycle[order], set_gait[order]
-    i = np.searchsorted(set_t, sample_t, side='right') - 1
-    cycle = np.where(i >= 0, set_cycle[np.clip(i, 0, None)], -1)
-    gait = np.where(i >= 0, set_gait[np.clip(i, 0, None)], '')
-    return cycle.astype(int), gait
+def assign_cycles(sample_t: np.ndarray, set_t: np.ndarray, set_phase: np.ndarray,
+                  set_cycle: np.ndarray, set_gait: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Cycle and gait id of each sample, from the cycle starts the setpoints give (the same
+    cut as the model node's)."""
+    boundaries = CycleBoundaries()
+    for i in np.argsort(set_t, kind='stable'):
+        boundaries.add(float(set_t[i]), float(set_phase[i]), int(set_cycle[i]), str(set_gait[i]))
+    index = np.searchsorted(np.array(boundaries.times), sample_t, side='right') - 1
+    keys = boundaries.keys or [(-1, '')]
+    cycle = np.array([keys[i][0] if i >= 0 else -1 for i in index], dtype=int)
+    gait = np.array([keys[i][1] if i >= 0 else '' for i in index], dtype=object)
+    return cycle, gait
 
 
 def cycle_windows(run: MeasuredRun) -> list[CycleWindow]:

@@ -20,10 +20,14 @@ def measured_run(swimmer, gait, cycles, start=(1.0, 0.5, 0.3)):
     return t, truth.pose, gait.theta(t), gait.theta_dot(t)
 
 
+def phase_at(t: float) -> float:
+    return (2 * math.pi * FREQUENCY * t) % (2 * math.pi)
+
+
 def feed(core, t, poses, theta, theta_dot, valid=None):
     predictions, cycles = [], []
     for i in range(t.size):
-        core.cycle_started(t[i], int(t[i] * FREQUENCY + 1e-9), 'g-1')
+        core.boundaries.add(t[i], phase_at(t[i]), int(t[i] * FREQUENCY + 1e-9), 'g-1')
         ok = True if valid is None else bool(valid[i])
         p, c = core.update(Sample(t[i], poses[i], theta[i], theta_dot[i], ok))
         predictions.append(p)
@@ -111,7 +115,8 @@ def test_states_wait_for_their_setpoints_so_callback_order_does_not_matter():
     t, poses, theta, theta_dot = measured_run(swimmer, gait, 3)
     samples = [Sample(t[i], poses[i], theta[i], theta_dot[i], True, key=i)
                for i in range(t.size)]
-    setpoints = [(t[i], int(t[i] * FREQUENCY + 1e-9), 'g-1') for i in range(0, t.size, 2)]
+    setpoints = [(t[i], phase_at(t[i]), int(t[i] * FREQUENCY + 1e-9), 'g-1')
+                 for i in range(0, t.size, 2)]
 
     def run(states_first: bool):
         core, out = LivePrediction(swimmer), []

@@ -64,7 +64,8 @@ def main() -> None:
         msg.body_pose.x, msg.body_pose.y, msg.body_pose.theta = map(float, truth.pose[i])
         timed(node, node.on_state, msg, times)
         if i % int(RATE / 50) == 0:   # setpoints at 50 Hz, after the states they cover
-            sp = JointSetpoints(cycle=int(ti * FREQUENCY), gait_id='bench-1')
+            sp = JointSetpoints(cycle=int(ti * FREQUENCY), gait_id='bench-1',
+                                phase=(2 * math.pi * FREQUENCY * ti) % (2 * math.pi))
             sp.header.stamp = seconds_stamp(ti)
             timed(node, node.on_setpoints, sp, times)
     node.destroy_node()
