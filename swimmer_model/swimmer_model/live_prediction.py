@@ -140,6 +140,8 @@ class LivePrediction:
         # A boundary closes the cycle at the first valid sample of the next one.
         if sample.valid and current is not None and current != (cycle.index, cycle.gait_id):
             finished = self._finish(sample)
+            if not finished.gait_id:
+                finished = None  # the time before any gait ran: no cycle to summarise
             if current[1] != cycle.gait_id:
                 self._start(sample, current)
             else:

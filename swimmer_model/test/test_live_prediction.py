@@ -134,3 +134,20 @@ def test_states_wait_for_their_setpoints_so_callback_order_does_not_matter():
         np.testing.assert_array_equal(p1.predicted, p2.predicted)
         assert (c1 is None) == (c2 is None)
     assert sum(c is not None for _, c in late) == 3   # the last sample opens cycle 3
+
+
+def test_no_summary_for_the_time_before_the_gait():
+    swimmer = Swimmer.prototype_three_link(delta=0.05)
+    gait = ThreeLinkHarmonic(0.78, 0.25, omega=2 * math.pi * FREQUENCY)
+    t, poses, theta, theta_dot = measured_run(swimmer, gait, 2)
+    core, summaries = LivePrediction(swimmer), []
+    for i in range(t.size):
+        # Idle setpoints (no gait id) for the first second, then the gait's.
+        gait_id = 'g-1' if t[i] >= 1.0 else ''
+        cycle = int((t[i] - 1.0) * FREQUENCY) if gait_id else 0
+        phase = (2 * math.pi * FREQUENCY * (t[i] - 1.0)) % (2 * math.pi) if gait_id else 0.0
+        for _, summary in core.add_setpoint(t[i], phase, cycle, gait_id) + core.add_state(
+                Sample(t[i], poses[i], theta[i], theta_dot[i], True)):
+            if summary is not None:
+                summaries.append(summary)
+    assert [s.gait_id for s in summaries] == ['g-1']   # cycle 0 of the gait, closed at 3 s
