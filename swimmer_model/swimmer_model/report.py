@@ -186,8 +186,9 @@ def plot_cycle(ax_row, rec: Recording, window: CycleWindow, fit: DeltaFit) -> No
     ax_row[1].set_title(f'cycle {window.cycle}, body frame at its start', fontsize=9)
 
 
-def plot_path(ax, rec: Recording) -> None:
-    """The measured body path in the pool with link outlines every OUTLINE_PERIOD s."""
+def plot_path(ax, rec: Recording, windows: list[CycleWindow]) -> None:
+    """The measured body path in the pool with link outlines every OUTLINE_PERIOD s, and
+    zoomed in: the path from its start and the pose at each cycle start (the net motion)."""
     ax.add_patch(Rectangle((0, 0), *POOL_SIZE, fill=False, color='k', lw=1))
     valid = rec.run.valid
     ax.plot(rec.run.pose[valid, 0], rec.run.pose[valid, 1], color=MEASURED, lw=1,
@@ -208,6 +209,18 @@ def plot_path(ax, rec: Recording) -> None:
     ax.set_xlabel('pool x [m]')
     ax.set_ylabel('pool y [m]')
     ax.set_title('path in the pool', fontsize=9)
+    # The net motion is millimetres against a metre-long swimmer: the path again, zoomed.
+    inset = ax.inset_axes((0.70, 0.08, 0.28, 0.84))
+    start = rec.run.pose[np.flatnonzero(valid)[0], :2]
+    inset.plot((rec.run.pose[valid, 0] - start[0]) * 1e3,
+               (rec.run.pose[valid, 1] - start[1]) * 1e3, color=MEASURED, lw=0.5, alpha=0.5)
+    strobe = rec.run.pose[[w.first for w in windows] + [windows[-1].last], :2] - start
+    inset.plot(strobe[:, 0] * 1e3, strobe[:, 1] * 1e3, 'o-', color='k', ms=2, lw=0.8,
+               label='at each cycle start')
+    inset.set_aspect('equal', adjustable='datalim')
+    inset.set_title('base link from its start [mm]', fontsize=7)
+    inset.legend(fontsize=6, loc='upper right')
+    inset.tick_params(labelsize=6)
 
 
 def plot_cycles(ax, rows: list[dict], fit: DeltaFit) -> None:
@@ -238,12 +251,12 @@ def write_report(rec: Recording, out: Path) -> dict:
     plot_cycle(fig.subplots(1, 3), rec, window, fit)
     fig.savefig(out / 'cycle.png', dpi=110)
     fig = Figure(figsize=(10, 4.2), layout='constrained')
-    plot_path(fig.subplots(), rec)
+    plot_path(fig.subplots(), rec, result['windows'])
     fig.savefig(out / 'path.png', dpi=110)
     fig = Figure(figsize=(13, 9), layout='constrained')
     grid = fig.add_gridspec(3, 3)
     plot_cycle([fig.add_subplot(grid[0, k]) for k in range(3)], rec, window, fit)
-    plot_path(fig.add_subplot(grid[1, :2]), rec)
+    plot_path(fig.add_subplot(grid[1, :2]), rec, result['windows'])
     plot_cycles(fig.add_subplot(grid[1, 2]), rows, fit)
     text = fig.add_subplot(grid[2, :])
     text.axis('off')
