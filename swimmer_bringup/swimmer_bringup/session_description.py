@@ -9,7 +9,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from swimmer_model.yaml_config import OverrideError, apply_override, read_yaml
+from swimmer_model.yaml_config import read_section
 
 GAIT_FAMILIES = ('harmonic_3link', 'travelling_wave', 'harmonic')
 HARDWARE_KINDS = ('sim', 'real')
@@ -128,15 +128,7 @@ class Session:
 def load(path: str | Path, overrides: list[str] | None = None) -> Session:
     """Read, override (``key.sub=value`` items, values parsed as YAML) and validate a session."""
     path = Path(path).resolve()
-    document, text = read_yaml(path, SessionError)
-    if not isinstance(document, dict) or not isinstance(document.get('session'), dict):
-        raise SessionError(f'{path}: the top level must be a mapping with a "session" key')
-    data = document['session']
-    try:
-        for item in overrides or []:
-            apply_override(data, item)
-    except OverrideError as error:
-        raise SessionError(f'{path}: {error}') from None
+    data, text = read_section(path, 'session', overrides or [], SessionError)
     return _validate(data, path, text)
 
 

@@ -65,7 +65,7 @@ def test_overrides_are_parsed_as_yaml_and_applied():
 
 @pytest.mark.parametrize('text,reason', [
     ('session: [1, 2', 'not valid YAML'),
-    ('other: {}', '"session" key'),
+    ('other: {}', "'session' key"),
     (f'session: {{robot: {CONFIG}/robot_3link.yaml}}', "missing session key 'servos'"),
 ])
 def test_broken_descriptions_are_rejected_with_the_reason(tmp_path, text, reason):

@@ -23,7 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .batch import net_motion_harmonic
+from .batch import harmonic_arrays, net_motion_harmonic
 from .connection import body_velocity_jm
 from .gaits import three_link_parameters
 from .geometry import Swimmer
@@ -140,22 +140,11 @@ def _at_one(f: np.ndarray) -> np.ndarray:
 
 
 # ---- the series route -------------------------------------------------------------------
-def _harmonic_arrays(swimmer: Swimmer, amplitudes: ArrayLike, phases: ArrayLike,
-                     offsets: ArrayLike | None) -> tuple[np.ndarray, ...]:
-    offsets = 0.0 if offsets is None else offsets
-    amp, ph, off = np.broadcast_arrays(*(np.asarray(x, dtype=float)
-                                         for x in (amplitudes, phases, offsets)))
-    if amp.ndim == 0 or amp.shape[-1] != swimmer.n_joints:
-        raise AsymptoticError(f"harmonic parameters need a last axis of {swimmer.n_joints} "
-                              f"joints, got shape {amp.shape}")
-    return amp, ph, off
-
-
 def twist_taylor(swimmer: Swimmer, amplitudes: ArrayLike, phases: ArrayLike,
                  offsets: ArrayLike | None = None, order: int = 4) -> np.ndarray:
     """Taylor coefficients in eps of the body velocity per unit normalised time for
     theta = offsets + eps*amplitudes*cos(2 pi s + phases): (order+1, 3, ..., SERIES_SAMPLES)."""
-    amp, ph, off = _harmonic_arrays(swimmer, amplitudes, phases, offsets)
+    amp, ph, off = harmonic_arrays(swimmer, amplitudes, phases, offsets, AsymptoticError)
     lead = amp.shape[:-1]
     s = np.arange(SERIES_SAMPLES) / SERIES_SAMPLES
     arg = 2.0 * np.pi * s + ph[..., None]                           # (..., N-1, M)
@@ -211,7 +200,7 @@ def fit_coefficients(swimmer: Swimmer, amplitudes: ArrayLike, phases: ArrayLike,
 
     Same gait convention and shapes as `series_coefficients`; slower, used as a check.
     """
-    amp, ph, off = _harmonic_arrays(swimmer, amplitudes, phases, offsets)
+    amp, ph, off = harmonic_arrays(swimmer, amplitudes, phases, offsets, AsymptoticError)
     lo, hi = FIT_AMPLITUDES
     nodes = 0.5 * (lo + hi) + 0.5 * (hi - lo) * np.cos(
         np.pi * (np.arange(FIT_POINTS) + 0.5) / FIT_POINTS)

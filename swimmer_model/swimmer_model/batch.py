@@ -53,6 +53,21 @@ def _reshape(motion: NetMotion, shape: tuple[int, ...]) -> NetMotion:
                      np.reshape(motion.samples, shape))
 
 
+def harmonic_arrays(swimmer: Swimmer, amplitudes: ArrayLike, phases: ArrayLike,
+                    offsets: ArrayLike | None, error: type[ValueError] = GaitError
+                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Harmonic gait parameters broadcast together to (..., N-1), finite; else error."""
+    offsets = 0.0 if offsets is None else offsets
+    amp, ph, off = np.broadcast_arrays(*(np.asarray(x, dtype=float)
+                                         for x in (amplitudes, phases, offsets)))
+    if amp.ndim == 0 or amp.shape[-1] != swimmer.n_joints:
+        raise error(f"harmonic parameters need a last axis of {swimmer.n_joints} joints, "
+                    f"got shape {amp.shape}")
+    if not (np.all(np.isfinite(amp)) and np.all(np.isfinite(ph)) and np.all(np.isfinite(off))):
+        raise error("harmonic parameters must be finite")
+    return amp, ph, off
+
+
 def net_motion_harmonic(swimmer: Swimmer, amplitudes: ArrayLike, phases: ArrayLike,
                         offsets: ArrayLike | None = None, tol: float = DEFAULT_TOL) -> NetMotion:
     """Net motion per period of harmonic gaits; parameters broadcast to (..., N-1) [rad].
@@ -60,14 +75,7 @@ def net_motion_harmonic(swimmer: Swimmer, amplitudes: ArrayLike, phases: ArrayLi
     theta_k = offsets_k + amplitudes_k cos(omega*t + phases_k); the result does not depend
     on omega (time invariance), so none is taken. Result arrays have shape (...).
     """
-    offsets = 0.0 if offsets is None else offsets
-    amp, ph, off = np.broadcast_arrays(*(np.asarray(x, dtype=float)
-                                         for x in (amplitudes, phases, offsets)))
-    if amp.ndim == 0 or amp.shape[-1] != swimmer.n_joints:
-        raise GaitError(f"harmonic parameters need a last axis of {swimmer.n_joints} joints, "
-                        f"got shape {amp.shape}")
-    if not (np.all(np.isfinite(amp)) and np.all(np.isfinite(ph)) and np.all(np.isfinite(off))):
-        raise GaitError("harmonic parameters must be finite")
+    amp, ph, off = harmonic_arrays(swimmer, amplitudes, phases, offsets)
     lead = amp.shape[:-1]
     flat = [x.reshape(-1, swimmer.n_joints) for x in (amp, ph, off)]
     n_gaits = flat[0].shape[0]

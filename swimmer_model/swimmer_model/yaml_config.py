@@ -5,6 +5,7 @@ so an unreadable file or broken YAML is reported the same way everywhere: one li
 the file, in the loader's own error type. Pure Python.
 """
 
+from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
 
@@ -25,6 +26,22 @@ def read_yaml(path: str | Path, error: type[Exception]) -> tuple[Any, str]:
         return yaml.safe_load(text), text
     except yaml.YAMLError as exc:
         raise error(f'{path}: not valid YAML: {exc}') from None
+
+
+def read_section(path: str | Path, key: str, overrides: Iterable[str],
+                 error: type[Exception]) -> tuple[dict, str]:
+    """The mapping under top-level `key` with the overrides applied, and the file's text;
+    error(message) when the file, its YAML, the mapping or an override is bad."""
+    document, text = read_yaml(path, error)
+    if not isinstance(document, dict) or not isinstance(document.get(key), dict):
+        raise error(f'{path}: the top level must be a mapping with a {key!r} key')
+    section = document[key]
+    try:
+        for item in overrides:
+            apply_override(section, item)
+    except OverrideError as exc:
+        raise error(f'{path}: {exc}') from None
+    return section, text
 
 
 def apply_override(mapping: dict, item: str) -> None:

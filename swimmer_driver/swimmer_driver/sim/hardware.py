@@ -49,7 +49,7 @@ from swimmer_driver.sim.servos import ServoBank
 from swimmer_driver.sim.transmitter import LOOPBACK, SimTransmitter
 from swimmer_model.gait_schedule import GaitRefused, GaitSchedule, GaitSpec
 from swimmer_model.robot_config import RobotConfig, RobotConfigError, load_robot
-from swimmer_model.yaml_config import OverrideError, apply_override, read_yaml
+from swimmer_model.yaml_config import read_section
 
 DEFAULT_START_POSE = (POOL_LENGTH / 2.0, POOL_WIDTH / 2.0, 0.0)
 """The pool's centre, heading along x [m, m, rad]."""
@@ -191,15 +191,7 @@ class SimSession:
 def load_sim_session(path: str | Path, overrides: Iterable[str] = ()) -> SimSession:
     """Read a session description and its robot, servo and mocap files for the simulation."""
     path = Path(path).resolve()
-    document, _ = read_yaml(path, SimConfigError)
-    if not isinstance(document, dict) or not isinstance(document.get("session"), dict):
-        raise SimConfigError(f"{path}: the top level must be a mapping with a 'session' key")
-    session = document["session"]
-    try:
-        for item in overrides:
-            apply_override(session, item)
-    except OverrideError as error:
-        raise SimConfigError(str(error)) from None
+    session, _ = read_section(path, "session", overrides, SimConfigError)
     files = {}
     for key in ("robot", "servos", "mocap"):
         if not isinstance(session.get(key), str) or not session[key]:
