@@ -9,6 +9,7 @@ import sys
 from pathlib import Path
 
 import pytest
+import yaml
 
 from swimmer_model.gaits import ThreeLinkHarmonic
 from swimmer_model.geometry import Swimmer
@@ -16,7 +17,9 @@ from swimmer_model.simulate import net_motion
 
 ROOT = Path(__file__).resolve().parents[1]
 CONFIG = ROOT / 'ros_ws' / 'install' / 'swimmer_bringup' / 'share' / 'swimmer_bringup' / 'config'
-POOL_DELTA = 0.05       # the simulated water's, session_sim_3link.yaml
+SESSION = yaml.safe_load((CONFIG / 'session_sim_3link.yaml').read_text())['session']
+POOL_DELTA = SESSION['hardware']['sim']['pool_delta']   # the simulated water's
+AMPLITUDE = SESSION['gait']['amplitude']               # eps of the paper's run
 FAST = 'gait.frequency=0.5'
 
 
@@ -60,7 +63,8 @@ def test_short_phase_sweep_against_the_model(tmp_path):
     # little, so the executed path is not exactly the nominal one) and peaks where it does.
     swimmer = Swimmer.prototype_three_link(delta=summary['delta_fit'])
     for point in summary['points']:
-        nominal = net_motion(swimmer, ThreeLinkHarmonic(0.78, math.radians(point['phase_deg'])))
+        gait = ThreeLinkHarmonic(AMPLITUDE, math.radians(point['phase_deg']))
+        nominal = net_motion(swimmer, gait)
         assert point['mean_m'] == pytest.approx(nominal.X, rel=0.15), point
         assert point['std_m'] < 0.2 * point['mean_m']
     assert summary['phase_of_max_measured_deg'] == 90.0

@@ -23,6 +23,9 @@ CONFIG = INSTALL / 'swimmer_bringup' / 'share' / 'swimmer_bringup' / 'config'
 SESSION = CONFIG / 'session_sim_3link.yaml'
 DURATION = 20.0          # s, as the issue asks
 FREQUENCY = 0.5          # Hz: a faster gait than the paper's, so 20 s hold several cycles
+SIM = yaml.safe_load(SESSION.read_text())['session']
+POOL_DELTA = SIM['hardware']['sim']['pool_delta']       # the simulated water's
+MODEL_DELTA = SIM['nodes']['model']['delta']            # the model node's in this session
 PUBLISHED = re.compile(r'(\w+): published (\d+) messages on (\S+)')
 RATES = {'/swimmer/joint_setpoints': 50.0, '/swimmer/servo_frames': 1 / 0.011,
          '/swimmer/state': 100.0}
@@ -82,7 +85,7 @@ def test_recording_carries_the_session_as_run_and_the_robot(session_run):
         metadata = {m.name: m.metadata for m in make_reader(stream).iter_metadata()}
     session = yaml.safe_load(metadata['session']['yaml'])['session']
     assert session['gait']['frequency'] == FREQUENCY          # the override, as run
-    assert session['hardware']['sim']['pool_delta'] == 0.05
+    assert session['hardware']['sim']['pool_delta'] == POOL_DELTA
     robot = yaml.safe_load(metadata['robot']['yaml'])['robot']
     assert [link['a'] for link in robot['links']] == [0.15] * 3
 
@@ -96,8 +99,8 @@ def test_report_from_the_session_recording(session_run, tmp_path):
                  'index.html'):
         assert (tmp_path / name).stat().st_size > 0, name
     assert summary['cycles'] >= 5
-    # The simulated water's delta is 0.05: the fit recovers it, and delta = 1 overestimates.
-    assert summary['delta_fit'] == pytest.approx(0.05, rel=0.1)
+    # The fit recovers the simulated water's delta, and delta = 1 overestimates.
+    assert summary['delta_fit'] == pytest.approx(POOL_DELTA, rel=0.1)
     assert summary['delta1_dx_mean_m'] > 1.2 * summary['measured_dx_mean_m'] > 0
 
 
@@ -119,7 +122,7 @@ def test_replay_into_a_fresh_model_node_reproduces_the_predictions(session_run, 
     params = tmp_path / 'params.yaml'
     params.write_text(yaml.safe_dump({
         'model': {'ros__parameters': {'robot_config': str(CONFIG / 'robot_3link.yaml'),
-                                      'delta': 0.05}},
+                                      'delta': MODEL_DELTA}},
         'replay': {'ros__parameters': {
             'file': str(mcap), 'rate': 4.0, 'wait_for_subscribers': 1,
             'topics': ['/swimmer/state', '/swimmer/joint_setpoints']}}}))
@@ -179,7 +182,7 @@ def test_model_node_cycles_match_the_pool_when_delta_is_the_pools(session_run):
     full = [c for c in cycles if c.cycle >= 1]   # after the one-cycle ramp in
     assert len(full) >= 5
     for c in full:
-        assert c.delta == pytest.approx(0.05)
+        assert MODEL_DELTA == POOL_DELTA and c.delta == pytest.approx(MODEL_DELTA)
         assert c.invalid_samples <= 2
         assert c.predicted_dx == pytest.approx(c.measured_dx, rel=0.02), c.cycle
         assert abs(c.predicted_dyaw - c.measured_dyaw) < 1e-3

@@ -139,10 +139,6 @@ class GaitSchedule:
     def __post_init__(self) -> None:
         self._neutral = np.zeros(self.robot.swimmer.n_joints)
 
-    @property
-    def active_spec(self) -> GaitSpec | None:
-        return None if self._active is None else self._active.spec
-
     def start(self, spec: GaitSpec) -> str:
         """Check and start spec (after the current gait ramps out); return its gait id."""
         gait = check_feasible(spec, self.robot)

@@ -2,12 +2,7 @@
 
 from dataclasses import dataclass
 
-from rcl_interfaces.msg import (
-    FloatingPointRange,
-    IntegerRange,
-    ParameterDescriptor,
-    SetParametersResult,
-)
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.node import Node
 
 
@@ -55,7 +50,3 @@ def help_text(description: str, specs: tuple[ParamSpec, ...]) -> str:
     lines += [spec.help_line() for spec in specs]
     return '\n'.join(lines)
 
-
-def reject(reason: str) -> SetParametersResult:
-    """A failed parameter-set result with its reason."""
-    return SetParametersResult(successful=False, reason=reason)
