@@ -22,11 +22,11 @@ setup(
     license='BSD-3-Clause',
     entry_points={
         'console_scripts': [
-            'session = swimmer_bringup.session:main',
-            'recorder = swimmer_bringup.recorder:main',
-            'replay = swimmer_bringup.replay:main',
-            'mcap_to_csv = swimmer_bringup.mcap_reader:main',
-            'sweep = swimmer_bringup.sweep:main',
+            'session = swimmer_bringup.session.runner:main',
+            'recorder = swimmer_bringup.nodes.recorder:main',
+            'replay = swimmer_bringup.nodes.replay:main',
+            'mcap_to_csv = swimmer_model.recording.reader:main',
+            'sweep = swimmer_bringup.experiments.sweep:main',
         ],
     },
 )

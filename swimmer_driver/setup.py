@@ -18,9 +18,9 @@ setup(
     license='BSD-3-Clause',
     entry_points={
         'console_scripts': [
-            'servo_driver = swimmer_driver.servo_driver:main',
-            'mocap_bridge = swimmer_driver.mocap_bridge:main',
-            'sim_hardware = swimmer_driver.sim_hardware:main',
+            'servo_driver = swimmer_driver.nodes.servo_driver:main',
+            'mocap_bridge = swimmer_driver.nodes.mocap_bridge:main',
+            'sim_hardware = swimmer_driver.sim.hardware_main:main',
             'sim_transmitter = swimmer_driver.sim.transmitter_main:main',
         ],
     },

@@ -18,8 +18,8 @@ setup(
     license='BSD-3-Clause',
     entry_points={
         'console_scripts': [
-            'gait_generator = swimmer_model.gait_generator:main',
-            'model = swimmer_model.model_node:main',
+            'gait_generator = swimmer_model.nodes.gait_generator:main',
+            'model = swimmer_model.nodes.model:main',
         ],
     },
 )

@@ -21,7 +21,7 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from swimmer_msgs.msg import JointSetpoints, ServoFrame
 
-from swimmer_driver.calibration import load_calibration
+from swimmer_driver.servo.calibration import load_calibration
 from swimmer_driver.sim.servos import DEFAULT_DEADBAND, DEFAULT_TIME_CONSTANT
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
@@ -39,8 +39,8 @@ RUNNING_TIME = 3.0    # [s] of full-amplitude gait to judge (1.5 cycles)
 LATENCY_ALLOWANCE = 0.02   # [s] DDS delivery and scheduling on a loaded 2-core machine
 PERIOD_TOLERANCE = 0.02    # mean frame period within 2 % of the parameter
 TIMEOUT = 30.0
-DRIVER = ('-m', 'swimmer_driver.servo_driver')
-GAIT = ('-m', 'swimmer_model.gait_generator')
+DRIVER = ('-m', 'swimmer_driver.nodes.servo_driver')
+GAIT = ('-m', 'swimmer_model.nodes.gait_generator')
 KEEP_ALL = QoSProfile(depth=5000, reliability=ReliabilityPolicy.RELIABLE,
                       durability=DurabilityPolicy.TRANSIENT_LOCAL)
 

@@ -11,9 +11,9 @@ from pathlib import Path
 import pytest
 import yaml
 
-from swimmer_model.gaits import ThreeLinkHarmonic
-from swimmer_model.geometry import Swimmer
-from swimmer_model.simulate import net_motion
+from swimmer_model.gaits.families import ThreeLinkHarmonic
+from swimmer_model.physics.geometry import Swimmer
+from swimmer_model.physics.simulate import net_motion
 
 ROOT = Path(__file__).resolve().parents[1]
 CONFIG = ROOT / 'ros_ws' / 'install' / 'swimmer_bringup' / 'share' / 'swimmer_bringup' / 'config'
@@ -25,7 +25,7 @@ FAST = 'gait.frequency=0.5'
 
 def test_demo_writes_a_recording_and_a_report(tmp_path):
     result = subprocess.run(
-        [sys.executable, '-m', 'swimmer_bringup.demo', '--cycles', '3', '--set', FAST,
+        [sys.executable, '-m', 'swimmer_bringup.experiments.demo', '--cycles', '3', '--set', FAST,
          '--runs', str(tmp_path)], capture_output=True, text=True, timeout=180)
     assert result.returncode == 0, result.stdout + result.stderr
     report = Path(re.search(r'demo: report +(\S+)', result.stdout).group(1))
@@ -50,7 +50,7 @@ def test_demo_writes_a_recording_and_a_report(tmp_path):
 def test_short_phase_sweep_against_the_model(tmp_path):
     out = tmp_path / 'sweep'
     result = subprocess.run(
-        [sys.executable, '-m', 'swimmer_bringup.sweep', str(CONFIG / 'session_sim_3link.yaml'),
+        [sys.executable, '-m', 'swimmer_bringup.experiments.sweep', str(CONFIG / 'session_sim_3link.yaml'),
          '--from', '30', '--to', '150', '--step', '60', '--cycles', '2', '--set', FAST,
          '--out', str(out)], capture_output=True, text=True, timeout=300)
     assert result.returncode == 0, result.stdout + result.stderr

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from swimmer_bringup.session_description import Endpoints, launch_plan, load
+from swimmer_bringup.session.description import Endpoints, launch_plan, load
 
 ROOT = Path(__file__).resolve().parents[1]
 SHARE = ROOT / 'ros_ws' / 'install' / 'swimmer_bringup' / 'share' / 'swimmer_bringup'
@@ -25,7 +25,7 @@ def test_launch_file_is_installed_and_builds_its_nodes_from_launch_plan():
     tree = ast.parse(path.read_text())
     imported = {(node.module, alias.name) for node in ast.walk(tree)
                 if isinstance(node, ast.ImportFrom) for alias in node.names}
-    assert ('swimmer_bringup.session_description', 'launch_plan') in imported
+    assert ('swimmer_bringup.session.description', 'launch_plan') in imported
     functions = {node.name for node in ast.walk(tree) if isinstance(node, ast.FunctionDef)}
     assert 'generate_launch_description' in functions
     if importlib.util.find_spec('launch_ros') is not None:   # a lab machine: really load it

@@ -16,7 +16,7 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from swimmer_msgs.msg import SwimmerState
 
-from swimmer_model.qos import DATA_QOS
+from swimmer_model.ros.qos import DATA_QOS
 
 CONFIG = Path(__file__).resolve().parents[1] / 'swimmer_bringup' / 'config'
 SESSION = CONFIG / 'session_sim_3link.yaml'
@@ -65,7 +65,7 @@ def test_pool_to_swimmer_state_matches_the_truth(ros, spawn, python, tmp_path):
     node.create_subscription(SwimmerState, '/swimmer/state', states.append, DATA_QOS)
     node.create_subscription(DiagnosticArray, '/diagnostics', diagnostics.append, 10)
     truth_csv = tmp_path / 'truth.csv'
-    sim = spawn(python, '-m', 'swimmer_driver.sim_hardware', '--session', str(SESSION),
+    sim = spawn(python, '-m', 'swimmer_driver.sim.hardware_main', '--session', str(SESSION),
                 '--truth', str(truth_csv), '--tcp', '0', '--gait-standalone', '--set', *SIM,
                 stderr=None)
     announced = {}
@@ -75,7 +75,7 @@ def test_pool_to_swimmer_state_matches_the_truth(ros, spawn, python, tmp_path):
         key, _, value = line.partition(' ')
         announced[key] = value.split()
     host, port = announced['NATNET']
-    bridge = spawn(python, '-m', 'swimmer_driver.mocap_bridge', '--ros-args',
+    bridge = spawn(python, '-m', 'swimmer_driver.nodes.mocap_bridge', '--ros-args',
                    '-p', f'robot_config:={CONFIG / "robot_3link.yaml"}',
                    '-p', f'mocap_config:={CONFIG / "mocap_3link.yaml"}',
                    '-p', f'server_address:={host}', '-p', f'command_port:={port}',

@@ -4,7 +4,7 @@
         overrides:="gait.amplitude=0.6 nodes.model.delta=0.1"
 
 The nodes and their parameters come from the same description the session runner reads
-(swimmer_bringup.session_description). With hardware `sim`, the simulated hardware is
+(swimmer_bringup.session.description). With hardware `sim`, the simulated hardware is
 started too, on fixed loopback endpoints (SIM_SERIAL_TCP_PORT, SIM_NATNET_PORT), since a
 launch file cannot wait for it to announce a pseudo-terminal.
 """
@@ -18,7 +18,7 @@ from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 from launch_ros.substitutions import ExecutableInPackage
 
-from swimmer_bringup.session_description import launch_plan
+from swimmer_bringup.session.description import launch_plan
 
 
 def _nodes(context):

@@ -20,7 +20,7 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 from rosgraph_msgs.msg import Clock
 
-from swimmer_bringup.mcap_schema import message_class
+from swimmer_model.recording.schema import message_class
 
 
 class Receiver(Node):

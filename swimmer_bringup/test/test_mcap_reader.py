@@ -11,9 +11,9 @@ from mcap.reader import make_reader
 from rclpy.serialization import serialize_message
 from swimmer_msgs.msg import LinkPose, SwimmerState
 
-from swimmer_bringup.mcap_reader import Recording, RecordingError, read_topics, recover
-from swimmer_bringup.mcap_schema import MessageDefinitions
-from swimmer_bringup.mcap_writer import RecordingWriter, WriterOptions
+from swimmer_bringup.recording.writer import RecordingWriter, WriterOptions
+from swimmer_model.recording.reader import Recording, RecordingError, read_topics, recover
+from swimmer_model.recording.schema import MessageDefinitions
 
 MS = 1_000_000
 T0 = 1_700_000_000_000_000_000
@@ -80,7 +80,7 @@ def test_topics_without_a_schema_are_left_out_unless_asked_for(recording):
 
 
 def reader_cli(*args: str) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, '-m', 'swimmer_bringup.mcap_reader', *map(str, args)],
+    return subprocess.run([sys.executable, '-m', 'swimmer_model.recording.reader', *map(str, args)],
                           capture_output=True, text=True, timeout=60)
 
 

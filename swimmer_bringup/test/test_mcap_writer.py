@@ -10,14 +10,14 @@ from mcap_ros2.decoder import DecoderFactory
 from rclpy.serialization import serialize_message
 from swimmer_msgs.msg import JointSetpoints, SwimmerState
 
-from swimmer_bringup.mcap_reader import recording_files, recover
-from swimmer_bringup.mcap_schema import MessageDefinitions
-from swimmer_bringup.mcap_writer import (
+from swimmer_bringup.recording.writer import (
     BackgroundWriter,
     RecordingWriter,
     WriterOptions,
     part_path,
 )
+from swimmer_model.recording.reader import recording_files, recover
+from swimmer_model.recording.schema import MessageDefinitions
 
 MS = 1_000_000
 T0 = 1_700_000_000_000_000_000

@@ -17,14 +17,14 @@ import pytest
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 
-from swimmer_bringup.mcap_reader import MAGIC, Recording, read_topics, recording_files, recover
-from swimmer_bringup.mcap_schema import MessageDefinitions, parse_offered_qos
+from swimmer_model.recording.reader import MAGIC, Recording, read_topics, recording_files, recover
+from swimmer_model.recording.schema import MessageDefinitions, parse_offered_qos
 
 pytestmark = pytest.mark.ros
 
 PEER = Path(__file__).with_name('mcap_publish_peer.py')
 ROBOT = Path(__file__).resolve().parents[1] / 'config' / 'robot_5link.yaml'
-RECORDER = (sys.executable, '-m', 'swimmer_bringup.recorder')
+RECORDER = (sys.executable, '-m', 'swimmer_bringup.nodes.recorder')
 TIMEOUT = 30.0      # s for a process to finish, on a loaded 2-core machine
 TYPES = {'state': 'swimmer_msgs/msg/SwimmerState', 'setpoints': 'swimmer_msgs/msg/JointSetpoints',
          'late': 'swimmer_msgs/msg/LinkPose'}

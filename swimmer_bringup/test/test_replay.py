@@ -19,13 +19,13 @@ from mcap.reader import make_reader
 from rclpy.serialization import serialize_message
 from swimmer_msgs.msg import JointSetpoints, SwimmerState
 
-from swimmer_bringup.mcap_reader import recover
-from swimmer_bringup.mcap_schema import MessageDefinitions
-from swimmer_bringup.mcap_writer import RecordingWriter, WriterOptions
-from swimmer_bringup.replay_timing import PlaybackClock, Player
+from swimmer_bringup.recording.replay_timing import PlaybackClock, Player
+from swimmer_bringup.recording.writer import RecordingWriter, WriterOptions
+from swimmer_model.recording.reader import recover
+from swimmer_model.recording.schema import MessageDefinitions
 
 PEER = Path(__file__).with_name('mcap_subscribe_peer.py')
-REPLAY = (sys.executable, '-m', 'swimmer_bringup.replay')
+REPLAY = (sys.executable, '-m', 'swimmer_bringup.nodes.replay')
 TIMEOUT = 30.0
 MS = 1_000_000
 T0 = 1_700_000_000_000_000_000

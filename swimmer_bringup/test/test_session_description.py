@@ -4,7 +4,7 @@ from pathlib import Path
 
 import pytest
 
-from swimmer_bringup.session_description import (
+from swimmer_bringup.session.description import (
     START_ORDER,
     Endpoints,
     SessionError,

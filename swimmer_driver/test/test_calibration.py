@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import yaml
 
-from swimmer_driver.calibration import (
+from swimmer_driver.servo.calibration import (
     CalibrationError,
     calibration_from_mapping,
     load_calibration,

@@ -27,15 +27,15 @@ from rclpy.time import Time
 from sensor_msgs.msg import JointState
 from swimmer_msgs.msg import SwimmerState
 
+from swimmer_driver.mocap.planar import wrap, yaw_quaternion
 from swimmer_driver.natnet.model_def import RigidBodyDescription
 from swimmer_driver.natnet.server import NatNetServer, ServerConfig
-from swimmer_driver.planar import wrap, yaw_quaternion
 from swimmer_driver.sim.markers import MocapBody, MotiveSettings, MotiveView
-from swimmer_model import se2
-from swimmer_model.gaits import ThreeLinkHarmonic
-from swimmer_model.kinematics import link_poses
-from swimmer_model.qos import DATA_QOS
-from swimmer_model.robot_config import load_robot
+from swimmer_model.config.robot import load_robot
+from swimmer_model.gaits.families import ThreeLinkHarmonic
+from swimmer_model.physics import se2
+from swimmer_model.physics.kinematics import link_poses
+from swimmer_model.ros.qos import DATA_QOS
 
 pytestmark = pytest.mark.ros
 
@@ -131,7 +131,7 @@ def bridge():
 
     def start(**params) -> subprocess.Popen:
         args = [a for key, value in params.items() for a in ('-p', f'{key}:={value}')]
-        proc = subprocess.Popen([sys.executable, '-m', 'swimmer_driver.mocap_bridge',
+        proc = subprocess.Popen([sys.executable, '-m', 'swimmer_driver.nodes.mocap_bridge',
                                  '--ros-args', *args], stdout=subprocess.PIPE,
                                 stderr=subprocess.PIPE, text=True)
         procs.append(proc)

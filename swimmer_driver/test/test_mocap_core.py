@@ -8,18 +8,18 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from swimmer_driver.mocap_diagnostics import ERROR, OK, WARN, BridgeHealth
-from swimmer_driver.mocap_mapping import MocapConfigError, load_mocap, mapping_from_dict
+from swimmer_driver.mocap.diagnostics import ERROR, OK, WARN, BridgeHealth
+from swimmer_driver.mocap.mapping import MocapConfigError, load_mocap, mapping_from_dict
+from swimmer_driver.mocap.natnet_input import FrameClock, FrameConverter
+from swimmer_driver.mocap.planar import PlanarPose, planar_pose, unwrap, wrap, yaw_quaternion
+from swimmer_driver.mocap.pose_sync import PoseFrameAssembler
+from swimmer_driver.mocap.smoothing import FrameWindow
+from swimmer_driver.mocap.tracker import MocapSample, SwimmerTracker
 from swimmer_driver.natnet.frame import Frame, RigidBody
 from swimmer_driver.natnet.model_def import ModelDefinitions, RigidBodyDescription
-from swimmer_driver.natnet_input import FrameClock, FrameConverter
-from swimmer_driver.planar import PlanarPose, planar_pose, unwrap, wrap, yaw_quaternion
-from swimmer_driver.pose_sync import PoseFrameAssembler
-from swimmer_driver.smoothing import FrameWindow
-from swimmer_driver.swimmer_tracker import MocapSample, SwimmerTracker
-from swimmer_model import se2
-from swimmer_model.geometry import Swimmer
-from swimmer_model.kinematics import link_poses
+from swimmer_model.physics import se2
+from swimmer_model.physics.geometry import Swimmer
+from swimmer_model.physics.kinematics import link_poses
 
 CONFIG = Path(__file__).resolve().parents[2] / 'swimmer_bringup' / 'config'
 # Motive axes of pool vectors for Motive's default Y-up: pool (x, y, z) -> Motive (x, z, -y).

@@ -4,7 +4,7 @@ import random
 
 import pytest
 
-from swimmer_driver.multi import (
+from swimmer_driver.servo.multi import (
     CHANNEL_CENTER,
     CHANNEL_COUNT,
     FRAME_LENGTH,

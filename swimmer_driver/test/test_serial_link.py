@@ -10,8 +10,8 @@ import tty
 
 import pytest
 
-from swimmer_driver.multi import MultiFrame, encode_frame
-from swimmer_driver.serial_link import FrameScheduler, SerialLink
+from swimmer_driver.servo.multi import MultiFrame, encode_frame
+from swimmer_driver.servo.serial_link import FrameScheduler, SerialLink
 
 FRAMES = [encode_frame(MultiFrame(tuple(200 + 50 * i + c for c in range(16)))) for i in range(6)]
 IO_TIMEOUT = 2.0

@@ -4,9 +4,9 @@ import math
 
 import pytest
 
-from swimmer_driver.calibration import calibration_from_mapping
-from swimmer_driver.servo_core import DropReason, ServoDriverCore
-from swimmer_driver.watchdog import SetpointWatchdog
+from swimmer_driver.servo.calibration import calibration_from_mapping
+from swimmer_driver.servo.core import DropReason, ServoDriverCore
+from swimmer_driver.servo.watchdog import SetpointWatchdog
 
 PERIOD = 0.011
 RATE = 6.0

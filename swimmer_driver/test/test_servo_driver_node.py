@@ -27,8 +27,8 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from std_srvs.srv import SetBool
 from swimmer_msgs.msg import JointSetpoints, ServoFrame
 
-from swimmer_driver.calibration import load_calibration
-from swimmer_driver.multi import DsmSubProtocolLegacy, MultiFrame
+from swimmer_driver.servo.calibration import load_calibration
+from swimmer_driver.servo.multi import DsmSubProtocolLegacy, MultiFrame
 from swimmer_driver.sim.transmitter import SimTransmitter
 
 pytestmark = pytest.mark.ros
@@ -39,7 +39,7 @@ CALIBRATION_PATH = (
 CALIBRATION = load_calibration(CALIBRATION_PATH)
 JOINTS = list(CALIBRATION.names)
 NEUTRAL = CALIBRATION.neutral_channels()
-DRIVER = (sys.executable, "-m", "swimmer_driver.servo_driver")
+DRIVER = (sys.executable, "-m", "swimmer_driver.nodes.servo_driver")
 PERIOD = 0.011  # [s] the driver's default frame period
 RATE = 6.0  # [rad/s] max_rate of both joints in servos_3link.yaml
 COUNTS_PER_RAD = 587.0

@@ -19,15 +19,15 @@ import numpy as np
 import pytest
 import serial
 
-from swimmer_driver.calibration import load_calibration
-from swimmer_driver.multi import BAUDRATE, FRAME_PERIOD, MultiFrame, encode_frame
+from swimmer_driver.mocap.planar import planar_pose
 from swimmer_driver.natnet.frame import Frame
 from swimmer_driver.natnet.messages import Connect, RequestModelDef, ServerInfo
 from swimmer_driver.natnet.model_def import ModelDefinitions
 from swimmer_driver.natnet.packet import decode_packet, encode_packet
 from swimmer_driver.natnet.sockets import MAX_DATAGRAM
 from swimmer_driver.natnet.version import Version
-from swimmer_driver.planar import planar_pose
+from swimmer_driver.servo.calibration import load_calibration
+from swimmer_driver.servo.multi import BAUDRATE, FRAME_PERIOD, MultiFrame, encode_frame
 from swimmer_driver.sim.markers import FrameDrops
 
 CONFIG = Path(__file__).resolve().parents[2] / "swimmer_bringup" / "config"
@@ -40,7 +40,7 @@ START_POSE = (2.0, 0.755, 0.0)  # the session's start pose [m, m, rad]
 
 
 def command(*args: str) -> list[str]:
-    return [sys.executable, "-m", "swimmer_driver.sim_hardware", *args]
+    return [sys.executable, "-m", "swimmer_driver.sim.hardware_main", *args]
 
 
 class SimProcess:

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from swimmer_driver.planar import planar_pose, wrap
+from swimmer_driver.mocap.planar import planar_pose, wrap
 from swimmer_driver.sim.markers import (
     FrameDrops,
     MocapBody,
@@ -19,10 +19,10 @@ from swimmer_driver.sim.markers import (
     pose_to_motive,
 )
 from swimmer_driver.sim.pool import PoolSettings, SimulatedPool, TruthRecorder
-from swimmer_model import se2
-from swimmer_model.gaits import ThreeLinkHarmonic, TravellingWave
-from swimmer_model.geometry import Swimmer
-from swimmer_model.simulate import net_motion
+from swimmer_model.gaits.families import ThreeLinkHarmonic, TravellingWave
+from swimmer_model.physics import se2
+from swimmer_model.physics.geometry import Swimmer
+from swimmer_model.physics.simulate import net_motion
 
 FREQUENCY = 0.25  # [Hz], the sessions' gait frequency
 OMEGA = 2.0 * math.pi * FREQUENCY

@@ -13,14 +13,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from swimmer_driver.calibration import load_calibration
-from swimmer_driver.multi import (
+from swimmer_driver.servo.calibration import load_calibration
+from swimmer_driver.servo.multi import (
     DsmSubProtocol,
     DsmSubProtocolLegacy,
     MultiFrame,
     encode_frame,
 )
-from swimmer_driver.serial_link import SerialLink
+from swimmer_driver.servo.serial_link import SerialLink
 from swimmer_driver.sim.servos import HS5685MH_MAX_RATE, ServoBank, ServoParams, evolve
 from swimmer_driver.sim.transmitter import FailsafeMode, SimReceiver, SimTransmitter
 

@@ -1,5 +1,5 @@
 """`python -m swimmer_model`: the command line (cli.py)."""
 
-from .cli import main
+from swimmer_model.cli import main
 
 raise SystemExit(main())

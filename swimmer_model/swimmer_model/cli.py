@@ -18,15 +18,7 @@ from typing import TextIO
 
 import numpy as np
 
-from .asymptotics import (
-    AsymptoticError,
-    coefficients,
-    curvature_constant,
-    optimal_amplitude,
-    optimal_phase,
-    three_link_f,
-)
-from .gaits import (
+from swimmer_model.gaits.families import (
     AmplitudeRamp,
     Gait,
     GaitError,
@@ -35,8 +27,17 @@ from .gaits import (
     TravellingWave,
     family_parameters,
 )
-from .geometry import GeometryError, Swimmer
-from .optimize import (
+from swimmer_model.physics.geometry import GeometryError, Swimmer
+from swimmer_model.physics.simulate import net_motion, trajectory
+from swimmer_model.theory.asymptotics import (
+    AsymptoticError,
+    coefficients,
+    curvature_constant,
+    optimal_amplitude,
+    optimal_phase,
+    three_link_f,
+)
+from swimmer_model.theory.optimize import (
     OptimizationError,
     Optimum,
     optimal_eps,
@@ -47,7 +48,6 @@ from .optimize import (
     optimal_wave,
     turning_curvature,
 )
-from .simulate import net_motion, trajectory
 
 SWIMMERS = {
     "paper-3link": lambda eta, alpha: Swimmer.three_link(eta, alpha),
@@ -178,7 +178,7 @@ def cmd_simulate(args: argparse.Namespace, out: TextIO) -> int:
     gait = _gait(args, swimmer)
     path = trajectory(swimmer, gait, args.periods, args.samples)
     csv = path.write_csv(args.out / "trajectory.csv")
-    from .plots import plot_trajectory  # matplotlib only when plotting
+    from swimmer_model.theory.plots import plot_trajectory  # matplotlib only when plotting
     png = plot_trajectory(swimmer, path, args.out / "trajectory.png", f"{swimmer.name}: {gait!r}")
     x, y, beta = path.net()
     periods = path.t[-1] / gait.period
@@ -195,8 +195,8 @@ def cmd_simulate(args: argparse.Namespace, out: TextIO) -> int:
 
 
 def cmd_sweep(args: argparse.Namespace, out: TextIO) -> int:
-    from .plots import plot_sweep
-    from .sweep import sweep
+    from swimmer_model.theory.parameter_sweep import sweep
+    from swimmer_model.theory.plots import plot_sweep
     swimmer = _swimmer(args)
     family = args.family or ("harmonic3" if swimmer.n_joints == 2 else "wave")
     quantity = args.quantity or ("X" if family == "harmonic3" else "d")
@@ -297,7 +297,7 @@ def cmd_asymptotic(args: argparse.Namespace, out: TextIO) -> int:
 
 
 def cmd_reproduce(args: argparse.Namespace, out: TextIO) -> int:
-    from .reproduce import reproduce
+    from swimmer_model.theory.reproduce import reproduce
     start = time.monotonic()
 
     def say(message: str) -> None:

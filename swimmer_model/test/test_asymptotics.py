@@ -5,7 +5,10 @@ import math
 import numpy as np
 import pytest
 
-from swimmer_model.asymptotics import (
+from swimmer_model.gaits.families import travelling_wave_parameters
+from swimmer_model.physics.batch import net_motion_harmonic, net_motion_three_link
+from swimmer_model.physics.geometry import Link, Swimmer
+from swimmer_model.theory.asymptotics import (
     AsymptoticError,
     coefficients,
     curvature_constant,
@@ -14,10 +17,7 @@ from swimmer_model.asymptotics import (
     three_link_coefficients,
     three_link_f,
 )
-from swimmer_model.batch import net_motion_harmonic, net_motion_three_link
-from swimmer_model.gaits import travelling_wave_parameters
-from swimmer_model.geometry import Link, Swimmer
-from swimmer_model.optimize import turning_curvature
+from swimmer_model.theory.optimize import turning_curvature
 
 PAPER3 = Swimmer.paper_three_link()
 IRREGULAR = Swimmer((Link(0.1, 0.04, 0.12), Link(0.2, 0.05, 0.2), Link(0.15, 0.1, 0.18),

@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from swimmer_model.connection import body_velocity, connection
-from swimmer_model.geometry import GeometryError, Link, Swimmer
+from swimmer_model.physics.connection import body_velocity, connection
+from swimmer_model.physics.geometry import GeometryError, Link, Swimmer
 
 STEP = 1e-20  # complex-step size: derivatives exact to rounding
 

@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from swimmer_model.cycle_boundaries import CycleBoundaries
+from swimmer_model.analysis.cycle_boundaries import CycleBoundaries
 
 
 def test_cycle_starts_are_recovered_between_generator_ticks():

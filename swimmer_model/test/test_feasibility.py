@@ -4,7 +4,12 @@ import math
 
 import numpy as np
 
-from swimmer_model.feasibility import (
+from swimmer_model.gaits.families import (
+    ThreeLinkHarmonic,
+    TravellingWave,
+    travelling_wave_parameters,
+)
+from swimmer_model.physics.feasibility import (
     RULE_AMPLITUDE,
     RULE_OVERLAP,
     contact_scale,
@@ -13,9 +18,8 @@ from swimmer_model.feasibility import (
     rule,
     shapes_feasible,
 )
-from swimmer_model.gaits import ThreeLinkHarmonic, TravellingWave, travelling_wave_parameters
-from swimmer_model.geometry import Swimmer
-from swimmer_model.kinematics import link_poses
+from swimmer_model.physics.geometry import Swimmer
+from swimmer_model.physics.kinematics import link_poses
 
 FIVE = Swimmer.paper_five_link()
 

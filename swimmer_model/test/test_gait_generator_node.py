@@ -55,7 +55,7 @@ class Client:
 
 @pytest.fixture
 def client(spawn):
-    spawn(sys.executable, '-m', 'swimmer_model.gait_generator', '--ros-args', '-p',
+    spawn(sys.executable, '-m', 'swimmer_model.nodes.gait_generator', '--ros-args', '-p',
           f'robot_config:={ROBOT}', '-p', f'rate:={RATE}')
     c = Client()
     yield c

@@ -6,8 +6,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from swimmer_model.gait_schedule import GaitRefused, GaitSchedule, GaitSpec, GaitState
-from swimmer_model.robot_config import RobotConfigError, load_robot
+from swimmer_model.config.robot import RobotConfigError, load_robot
+from swimmer_model.gaits.schedule import GaitRefused, GaitSchedule, GaitSpec, GaitState
 
 CONFIG = Path(__file__).resolve().parents[2] / 'swimmer_bringup' / 'config'
 RATE = 50.0  # Hz, the generator's default tick

@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from swimmer_model.gaits import (
+from swimmer_model.gaits.families import (
     AmplitudeRamp,
     GaitError,
     HarmonicGait,

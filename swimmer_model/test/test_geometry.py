@@ -6,8 +6,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from swimmer_model.geometry import GeometryError, Link, Swimmer
-from swimmer_model.kinematics import joint_positions, link_poses
+from swimmer_model.physics.geometry import GeometryError, Link, Swimmer
+from swimmer_model.physics.kinematics import joint_positions, link_poses
 
 CONFIG = Path(__file__).resolve().parents[2] / "swimmer_bringup" / "config"
 

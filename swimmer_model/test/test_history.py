@@ -5,10 +5,10 @@ import math
 import numpy as np
 import pytest
 
-from swimmer_model import se2
-from swimmer_model.gaits import ThreeLinkHarmonic, TravellingWave
-from swimmer_model.geometry import Swimmer
-from swimmer_model.simulate import (
+from swimmer_model.gaits.families import ThreeLinkHarmonic, TravellingWave
+from swimmer_model.physics import se2
+from swimmer_model.physics.geometry import Swimmer
+from swimmer_model.physics.simulate import (
     HistoryError,
     PoseIntegrator,
     net_motion,

@@ -5,10 +5,10 @@ import math
 import numpy as np
 import pytest
 
-from swimmer_model.gaits import ThreeLinkHarmonic
-from swimmer_model.geometry import Swimmer
-from swimmer_model.live_prediction import MAX_GAP, LivePrediction, Sample
-from swimmer_model.simulate import net_motion, predict_history
+from swimmer_model.analysis.live_prediction import MAX_GAP, LivePrediction, Sample
+from swimmer_model.gaits.families import ThreeLinkHarmonic
+from swimmer_model.physics.geometry import Swimmer
+from swimmer_model.physics.simulate import net_motion, predict_history
 
 FREQUENCY = 0.5   # Hz
 RATE = 100.0      # Hz, the mocap rate

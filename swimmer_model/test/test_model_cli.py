@@ -9,13 +9,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from swimmer_model import se2
-from swimmer_model.batch import net_motion_three_link
 from swimmer_model.cli import main
-from swimmer_model.gaits import ThreeLinkHarmonic
-from swimmer_model.geometry import Swimmer
-from swimmer_model.reproduce import reproduce
-from swimmer_model.simulate import net_motion
+from swimmer_model.gaits.families import ThreeLinkHarmonic
+from swimmer_model.physics import se2
+from swimmer_model.physics.batch import net_motion_three_link
+from swimmer_model.physics.geometry import Swimmer
+from swimmer_model.physics.simulate import net_motion
+from swimmer_model.theory.reproduce import reproduce
 
 CONFIG = Path(__file__).resolve().parents[2] / "swimmer_bringup" / "config"
 SUMMARY_KEYS = {

@@ -5,25 +5,25 @@ import math
 import numpy as np
 import pytest
 
-from swimmer_model import se2
-from swimmer_model.batch import (
-    gait_sampler,
-    net_motion_gaits,
-    net_motion_harmonic,
-    net_motion_three_link,
-    net_motion_wave,
-)
-from swimmer_model.gaits import (
+from swimmer_model.gaits.families import (
     AmplitudeRamp,
     Gait,
     HarmonicGait,
     ThreeLinkHarmonic,
     TravellingWave,
 )
-from swimmer_model.geometry import Link, Swimmer
-from swimmer_model.kinematics import link_poses
-from swimmer_model.simulate import net_motion, ode_net_motion, trajectory
-from swimmer_model.spectral import ConvergenceWarning, net_motion_sampled
+from swimmer_model.physics import se2
+from swimmer_model.physics.batch import (
+    gait_sampler,
+    net_motion_gaits,
+    net_motion_harmonic,
+    net_motion_three_link,
+    net_motion_wave,
+)
+from swimmer_model.physics.geometry import Link, Swimmer
+from swimmer_model.physics.kinematics import link_poses
+from swimmer_model.physics.simulate import net_motion, ode_net_motion, trajectory
+from swimmer_model.physics.spectral import ConvergenceWarning, net_motion_sampled
 
 PAPER3 = Swimmer.paper_three_link()
 PAPER5 = Swimmer.paper_five_link()

@@ -5,12 +5,12 @@ import math
 import numpy as np
 import pytest
 
-from swimmer_model.asymptotics import three_link_f
-from swimmer_model.batch import net_motion_three_link, net_motion_wave
-from swimmer_model.feasibility import contact_scale, harmonic_feasible
-from swimmer_model.gaits import three_link_parameters, travelling_wave_parameters
-from swimmer_model.geometry import Swimmer
-from swimmer_model.optimize import (
+from swimmer_model.gaits.families import three_link_parameters, travelling_wave_parameters
+from swimmer_model.physics.batch import net_motion_three_link, net_motion_wave
+from swimmer_model.physics.feasibility import contact_scale, harmonic_feasible
+from swimmer_model.physics.geometry import Swimmer
+from swimmer_model.theory.asymptotics import three_link_f
+from swimmer_model.theory.optimize import (
     OptimizationError,
     optimal_eps,
     optimal_eta,

@@ -39,8 +39,8 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from swimmer_msgs.msg import JointSetpoints, ServoFrame
 
-from swimmer_driver.calibration import load_calibration
-from swimmer_driver.multi import FRAME_PERIOD
+from swimmer_driver.servo.calibration import load_calibration
+from swimmer_driver.servo.multi import FRAME_PERIOD
 from swimmer_driver.sim.transmitter import SimTransmitter
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -105,7 +105,7 @@ def run(duration: float, rate: float) -> dict:
     port = transmitter.start()
     listener = Listener()
     driver = subprocess.Popen(
-        [sys.executable, '-m', 'swimmer_driver.servo_driver', '--ros-args',
+        [sys.executable, '-m', 'swimmer_driver.nodes.servo_driver', '--ros-args',
          '-p', f'calibration:={SERVOS}', '-p', f'port:={port}', '-p', 'arm_on_start:=true',
          '-p', 'watchdog_timeout:=0.5'], stdout=subprocess.PIPE, stderr=subprocess.DEVNULL,
         text=True)

@@ -53,10 +53,10 @@ def serve(rate: float) -> None:
     from swimmer_driver.natnet.frame import RigidBody
     from swimmer_driver.natnet.server import NatNetServer, ServerConfig
     from swimmer_driver.sim.markers import MocapBody, MotiveView
-    from swimmer_model import se2
-    from swimmer_model.gaits import ThreeLinkHarmonic
-    from swimmer_model.kinematics import link_poses
-    from swimmer_model.robot_config import load_robot
+    from swimmer_model.config.robot import load_robot
+    from swimmer_model.gaits.families import ThreeLinkHarmonic
+    from swimmer_model.physics import se2
+    from swimmer_model.physics.kinematics import link_poses
 
     swimmer = load_robot(CONFIG / 'robot_3link.yaml').swimmer
     gait = ThreeLinkHarmonic(0.78, 0.25, omega=2 * math.pi * 0.25)
@@ -98,7 +98,7 @@ def measure(rate: float, seconds: float, env: dict[str, str]) -> dict:
                               stdout=subprocess.PIPE, text=True, env=env)
     port = int(sender.stdout.readline())
     bridge = subprocess.Popen(
-        [sys.executable, '-m', 'swimmer_driver.mocap_bridge', '--ros-args',
+        [sys.executable, '-m', 'swimmer_driver.nodes.mocap_bridge', '--ros-args',
          '-p', f'robot_config:={CONFIG / "robot_3link.yaml"}',
          '-p', f'mocap_config:={CONFIG / "mocap_3link.yaml"}',
          '-p', f'command_port:={port}'],

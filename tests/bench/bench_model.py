@@ -19,10 +19,10 @@ import time
 
 import numpy as np
 
-from swimmer_model.batch import net_motion_three_link
-from swimmer_model.gaits import ThreeLinkHarmonic
-from swimmer_model.geometry import Swimmer
-from swimmer_model.simulate import PoseIntegrator, ode_net_motion
+from swimmer_model.gaits.families import ThreeLinkHarmonic
+from swimmer_model.physics.batch import net_motion_three_link
+from swimmer_model.physics.geometry import Swimmer
+from swimmer_model.physics.simulate import PoseIntegrator, ode_net_motion
 
 GRID = 100
 REPEATS = 3

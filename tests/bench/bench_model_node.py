@@ -23,10 +23,10 @@ import numpy as np
 import rclpy
 from swimmer_msgs.msg import JointSetpoints, SwimmerState
 
-from swimmer_model.gaits import ThreeLinkHarmonic
-from swimmer_model.model_node import ModelNode, seconds_stamp
-from swimmer_model.robot_config import load_robot
-from swimmer_model.simulate import predict_history
+from swimmer_model.config.robot import load_robot
+from swimmer_model.gaits.families import ThreeLinkHarmonic
+from swimmer_model.nodes.model import ModelNode, seconds_stamp
+from swimmer_model.physics.simulate import predict_history
 
 RATE = 100.0        # Hz, the mocap rate
 FREQUENCY = 0.25    # Hz, the paper's 3-link run

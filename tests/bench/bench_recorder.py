@@ -106,7 +106,7 @@ def measure(rate: float, seconds: float, directory: Path) -> dict:
     env = dict(os.environ, PYTHONPATH=os.pathsep.join(
         SOURCES + [os.environ.get('PYTHONPATH', '')]))
     recorder = subprocess.Popen(
-        [sys.executable, '-m', 'swimmer_bringup.recorder', '--ros-args', '-p',
+        [sys.executable, '-m', 'swimmer_bringup.nodes.recorder', '--ros-args', '-p',
          f'output:={output}', '-p', f'topics:=[{TOPIC}]'],
         stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env)
     try:

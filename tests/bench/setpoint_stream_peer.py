@@ -16,7 +16,7 @@ import rclpy
 from rclpy.node import Node
 from swimmer_msgs.msg import JointSetpoints
 
-from swimmer_model.qos import DATA_QOS
+from swimmer_model.ros.qos import DATA_QOS
 
 STEP = 0.01  # [rad] = 5.9 channel counts; a frame may move 6 rad/s * 11 ms = 0.066 rad
 SPAN = 0.5   # [rad] the triangle's half height

@@ -32,9 +32,9 @@ Encoding and decoding single packets: `encode_packet(message, version)` and
 and `serialize(version)`.
 """
 
-from .client import ClientConfig, ClientState, ClientStats, NatNetClient
-from .errors import NatNetError
-from .frame import (
+from swimmer_driver.natnet.client import ClientConfig, ClientState, ClientStats, NatNetClient
+from swimmer_driver.natnet.errors import NatNetError
+from swimmer_driver.natnet.frame import (
     AnalogData,
     Asset,
     Frame,
@@ -44,7 +44,7 @@ from .frame import (
     Skeleton,
     Timecode,
 )
-from .messages import (
+from swimmer_driver.natnet.messages import (
     Connect,
     Disconnect,
     Discovery,
@@ -61,7 +61,7 @@ from .messages import (
     ServerInfo,
     UnrecognizedRequest,
 )
-from .model_def import (
+from swimmer_driver.natnet.model_def import (
     AssetDescription,
     CameraDescription,
     DataType,
@@ -75,10 +75,14 @@ from .model_def import (
     SkeletonDescription,
     UnknownDescription,
 )
-from .packet import decode_packet, encode_packet, peek_message_id
-from .server import NatNetServer, ServerConfig, ServerStats
-from .sockets import DEFAULT_COMMAND_PORT, DEFAULT_DATA_PORT, DEFAULT_MULTICAST_GROUP
-from .version import SUPPORTED_VERSIONS, Version
+from swimmer_driver.natnet.packet import decode_packet, encode_packet, peek_message_id
+from swimmer_driver.natnet.server import NatNetServer, ServerConfig, ServerStats
+from swimmer_driver.natnet.sockets import (
+    DEFAULT_COMMAND_PORT,
+    DEFAULT_DATA_PORT,
+    DEFAULT_MULTICAST_GROUP,
+)
+from swimmer_driver.natnet.version import SUPPORTED_VERSIONS, Version
 
 __all__ = [
     "AnalogData", "Asset", "AssetDescription", "CameraDescription", "ClientConfig",

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import struct
 
-from .errors import NatNetError
+from swimmer_driver.natnet.errors import NatNetError
 
 Vec3 = tuple[float, float, float]
 Quat = tuple[float, float, float, float]

@@ -22,9 +22,9 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from .errors import NatNetError
-from .frame import Frame
-from .messages import (
+from swimmer_driver.natnet.errors import NatNetError
+from swimmer_driver.natnet.frame import Frame
+from swimmer_driver.natnet.messages import (
     Connect,
     Disconnect,
     KeepAlive,
@@ -33,9 +33,9 @@ from .messages import (
     RequestModelDef,
     ServerInfo,
 )
-from .model_def import ModelDefinitions
-from .packet import decode_packet, encode_packet, peek_message_id
-from .sockets import (
+from swimmer_driver.natnet.model_def import ModelDefinitions
+from swimmer_driver.natnet.packet import decode_packet, encode_packet, peek_message_id
+from swimmer_driver.natnet.sockets import (
     ANY_ADDRESS,
     DEFAULT_COMMAND_PORT,
     DEFAULT_DATA_PORT,
@@ -44,7 +44,7 @@ from .sockets import (
     join_multicast,
     udp_socket,
 )
-from .version import Version, layout_of
+from swimmer_driver.natnet.version import Version, layout_of
 
 log = logging.getLogger(__name__)
 

@@ -8,9 +8,17 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import ClassVar, NamedTuple, TypeVar
 
-from .buffer import FLOAT32, MIN_CSTRING, VEC3, PackBuffer, ParseBuffer, Quat, Vec3
-from .messages import Message, MessageId
-from .version import Layout, Version, layout_of
+from swimmer_driver.natnet.buffer import (
+    FLOAT32,
+    MIN_CSTRING,
+    VEC3,
+    PackBuffer,
+    ParseBuffer,
+    Quat,
+    Vec3,
+)
+from swimmer_driver.natnet.messages import Message, MessageId
+from swimmer_driver.natnet.version import Layout, Version, layout_of
 
 T = TypeVar("T")
 

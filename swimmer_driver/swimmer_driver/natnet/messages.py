@@ -8,9 +8,9 @@ from dataclasses import dataclass
 from enum import IntEnum
 from typing import ClassVar, TypeVar
 
-from .buffer import PackBuffer, ParseBuffer
-from .errors import NatNetError
-from .version import Version
+from swimmer_driver.natnet.buffer import PackBuffer, ParseBuffer
+from swimmer_driver.natnet.errors import NatNetError
+from swimmer_driver.natnet.version import Version
 
 SENDER_NAME_SIZE = 256  # bytes of the fixed name field of NatNet's sSender
 

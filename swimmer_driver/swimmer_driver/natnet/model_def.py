@@ -8,10 +8,10 @@ from dataclasses import dataclass
 from enum import IntEnum
 from typing import ClassVar
 
-from .buffer import MIN_CSTRING, VEC3, PackBuffer, ParseBuffer, Quat, Vec3
-from .errors import NatNetError
-from .messages import Message, MessageId
-from .version import Layout, Version, layout_of
+from swimmer_driver.natnet.buffer import MIN_CSTRING, VEC3, PackBuffer, ParseBuffer, Quat, Vec3
+from swimmer_driver.natnet.errors import NatNetError
+from swimmer_driver.natnet.messages import Message, MessageId
+from swimmer_driver.natnet.version import Layout, Version, layout_of
 
 FORCE_PLATE_CAL_SIZE = 12  # the calibration matrix is 12 x 12
 FORCE_PLATE_CORNERS = 4  # corner points, 3 coordinates each

@@ -5,10 +5,10 @@ from __future__ import annotations
 
 import struct
 
-from .buffer import ParseBuffer
-from .errors import NatNetError
-from .frame import Frame
-from .messages import (
+from swimmer_driver.natnet.buffer import ParseBuffer
+from swimmer_driver.natnet.errors import NatNetError
+from swimmer_driver.natnet.frame import Frame
+from swimmer_driver.natnet.messages import (
     Connect,
     Disconnect,
     Discovery,
@@ -24,8 +24,8 @@ from .messages import (
     ServerInfo,
     UnrecognizedRequest,
 )
-from .model_def import ModelDefinitions
-from .version import Version
+from swimmer_driver.natnet.model_def import ModelDefinitions
+from swimmer_driver.natnet.version import Version
 
 HEADER = struct.Struct("<HH")
 MAX_PAYLOAD = 0xFFFF  # the header's size field is 16 bits

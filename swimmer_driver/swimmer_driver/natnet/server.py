@@ -21,10 +21,10 @@ import time
 from collections.abc import Callable, Container, Sequence
 from dataclasses import dataclass
 
-from .buffer import FLOAT32
-from .errors import NatNetError
-from .frame import FRAME_MODELS_CHANGED, Frame, RigidBody
-from .messages import (
+from swimmer_driver.natnet.buffer import FLOAT32
+from swimmer_driver.natnet.errors import NatNetError
+from swimmer_driver.natnet.frame import FRAME_MODELS_CHANGED, Frame, RigidBody
+from swimmer_driver.natnet.messages import (
     Connect,
     Disconnect,
     Discovery,
@@ -39,9 +39,9 @@ from .messages import (
     ServerInfo,
     UnrecognizedRequest,
 )
-from .model_def import ModelDefinitions, RigidBodyDescription
-from .packet import decode_packet, encode_packet
-from .sockets import (
+from swimmer_driver.natnet.model_def import ModelDefinitions, RigidBodyDescription
+from swimmer_driver.natnet.packet import decode_packet, encode_packet
+from swimmer_driver.natnet.sockets import (
     DEFAULT_COMMAND_PORT,
     DEFAULT_DATA_PORT,
     DEFAULT_MULTICAST_GROUP,
@@ -49,7 +49,7 @@ from .sockets import (
     send_multicast_from,
     udp_socket,
 )
-from .version import SUPPORTED_VERSIONS, Version
+from swimmer_driver.natnet.version import SUPPORTED_VERSIONS, Version
 
 log = logging.getLogger(__name__)
 

@@ -7,10 +7,10 @@ from dataclasses import dataclass
 from functools import cache
 from typing import TYPE_CHECKING, NamedTuple
 
-from .errors import NatNetError
+from swimmer_driver.natnet.errors import NatNetError
 
 if TYPE_CHECKING:
-    from .buffer import PackBuffer, ParseBuffer
+    from swimmer_driver.natnet.buffer import PackBuffer, ParseBuffer
 
 
 _VERSION = struct.Struct("<4B")

@@ -24,12 +24,12 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, NamedTuple
 
-from swimmer_driver.calibration import Calibration, CalibrationError, load_calibration
-from swimmer_driver.mocap_mapping import MocapConfigError, load_mocap
-from swimmer_driver.multi import FRAME_PERIOD
+from swimmer_driver.mocap.mapping import MocapConfigError, load_mocap
 from swimmer_driver.natnet.frame import RigidBody
 from swimmer_driver.natnet.server import DEFAULT_RATE_HZ, MAX_RATE_HZ, NatNetServer, ServerConfig
 from swimmer_driver.natnet.version import SUPPORTED_VERSIONS, Version
+from swimmer_driver.servo.calibration import Calibration, CalibrationError, load_calibration
+from swimmer_driver.servo.multi import FRAME_PERIOD
 from swimmer_driver.sim.markers import (
     DEFAULT_OCCLUSION_DURATION,
     FrameDrops,
@@ -47,9 +47,9 @@ from swimmer_driver.sim.pool import (
 )
 from swimmer_driver.sim.servos import ServoBank
 from swimmer_driver.sim.transmitter import LOOPBACK, SimTransmitter
-from swimmer_model.gait_schedule import GaitRefused, GaitSchedule, GaitSpec
-from swimmer_model.robot_config import RobotConfig, RobotConfigError, load_robot
-from swimmer_model.yaml_config import read_section
+from swimmer_model.config.robot import RobotConfig, RobotConfigError, load_robot
+from swimmer_model.config.yaml_file import read_section
+from swimmer_model.gaits.schedule import GaitRefused, GaitSchedule, GaitSpec
 
 DEFAULT_START_POSE = (POOL_LENGTH / 2.0, POOL_WIDTH / 2.0, 0.0)
 """The pool's centre, heading along x [m, m, rad]."""

@@ -10,7 +10,7 @@ Frames: the pool frame is z-up (model.md: x along the pool's long side, origin a
 water surface z = 0). Motive streams Y-up by default: pool (x, y, z) -> Motive (x, z, -y),
 so a link yaw beta about pool z is a rotation by beta about Motive +y, quaternion
 (qx, qy, qz, qw) = (0, sin(beta/2), 0, cos(beta/2)). With Motive set to Z-up the frames agree.
-This is the inverse of the mocap bridge's conversion (swimmer_driver/planar.py).
+This is the inverse of the mocap bridge's conversion (swimmer_driver/mocap/planar.py).
 
 A link that is untracked in a frame (occlusion) is streamed as Motive does: its last tracked
 pose with tracking_valid false and zero mean error. Dropped frames are frame numbers the
@@ -27,11 +27,11 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
+from swimmer_driver.mocap.planar import UP_AXES
 from swimmer_driver.natnet.frame import RigidBody
 from swimmer_driver.natnet.model_def import RigidBodyDescription, RigidBodyMarker
-from swimmer_driver.planar import UP_AXES
-from swimmer_model import se2
-from swimmer_model.geometry import Swimmer
+from swimmer_model.physics import se2
+from swimmer_model.physics.geometry import Swimmer
 
 MARKER_LAYOUT = ((0.6, 0.0), (-0.6, 0.4), (-0.6, -0.4))
 """Marker offsets in the link frame as fractions of (a, b): one ahead, two behind."""

@@ -29,11 +29,11 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import ArrayLike
 
-from swimmer_model import se2
-from swimmer_model.connection import locked_inertia, velocity_from_inertia
-from swimmer_model.geometry import Swimmer
-from swimmer_model.kinematics import link_poses
-from swimmer_model.simulate import interval_increments, predict_history
+from swimmer_model.physics import se2
+from swimmer_model.physics.connection import locked_inertia, velocity_from_inertia
+from swimmer_model.physics.geometry import Swimmer
+from swimmer_model.physics.kinematics import link_poses
+from swimmer_model.physics.simulate import interval_increments, predict_history
 
 POOL_LENGTH = 4.01
 """Inner length of the pool along its x axis [m]."""

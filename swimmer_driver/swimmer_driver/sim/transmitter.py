@@ -24,8 +24,8 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
-from swimmer_driver.calibration import Calibration
-from swimmer_driver.multi import (
+from swimmer_driver.servo.calibration import Calibration
+from swimmer_driver.servo.multi import (
     DEFAULT_DSM_SUB_PROTOCOL,
     PROTOCOL_DSM,
     DsmSubProtocol,

@@ -17,8 +17,8 @@ import threading
 from collections.abc import Sequence
 from pathlib import Path
 
-from swimmer_driver.calibration import CalibrationError, load_calibration
-from swimmer_driver.multi import DEFAULT_DSM_SUB_PROTOCOL, parse_dsm_sub_protocol
+from swimmer_driver.servo.calibration import CalibrationError, load_calibration
+from swimmer_driver.servo.multi import DEFAULT_DSM_SUB_PROTOCOL, parse_dsm_sub_protocol
 from swimmer_driver.sim.servos import DEFAULT_TIME_CONSTANT, ServoParams
 from swimmer_driver.sim.transmitter import FailsafeMode, SimTransmitter
 

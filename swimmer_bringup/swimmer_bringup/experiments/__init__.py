@@ -1,0 +1,1 @@
+"""The demo and the phase sweep: sessions run and analysed end to end. Pure."""

@@ -1,0 +1,1 @@
+"""ROS nodes of the bringup package: recorder and replay. rclpy allowed."""

@@ -1,0 +1,1 @@
+"""The MCAP writer and replay timing. Pure."""

@@ -1,0 +1,1 @@
+"""Session descriptions and the session runner. Pure (runs processes, no rclpy)."""

@@ -1,0 +1,1 @@
+"""The mocap sensing path: mapping, planar fit, tracker, smoothing, NatNet input. Pure."""

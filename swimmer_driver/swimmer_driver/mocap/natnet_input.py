@@ -1,0 +1,187 @@
+"""Mocap input from OptiTrack Motive over NatNet: a receive thread and the frame conversion.
+
+The thread polls a `NatNetClient` and hands over each frame at once (not on an executor
+timer), stamped on the caller's clock from Motive's frame times (`FrameClock`).
+`FrameConverter` maps rigid bodies to links through the mocap mapping, re-resolving names
+whenever the server sends new model definitions (a mapping that names rigid bodies waits for
+the first ones); rigid bodies of no link are reported once each and ignored.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import threading
+from collections.abc import Callable, Sequence
+
+from swimmer_driver.mocap.mapping import MocapMapping
+from swimmer_driver.mocap.planar import PlanarPose, planar_pose
+from swimmer_driver.mocap.tracker import NS_PER_S, MocapSample, SampleSink
+from swimmer_driver.natnet.client import ClientConfig, NatNetClient
+from swimmer_driver.natnet.frame import Frame
+from swimmer_driver.natnet.model_def import ModelDefinitions
+
+log = logging.getLogger(__name__)
+
+POLL_TIMEOUT = 0.1  # [s] longest wait for a frame before checking for stop
+
+
+class FrameConverter:
+    """NatNet frames -> MocapSamples of an n-link swimmer."""
+
+    def __init__(self, mapping: MocapMapping, n_links: int) -> None:
+        self.mapping = mapping
+        self.n_links = n_links
+        self.unknown_ids: set[int] = set()  # streamed rigid bodies of no link
+        self.unusable = 0  # tracked rigid bodies whose pose held no usable number
+        self.early = 0  # frames before the model definitions that names need
+        self._needs_names = any(entry.name for entry in mapping.entries)
+        self._definitions: ModelDefinitions | None = None
+        self._link_of_id = self._resolve(None)
+
+    def set_definitions(self, definitions: ModelDefinitions | None) -> None:
+        """Adopt the server's model definitions (names -> ids), when they are new."""
+        if definitions is not None and definitions is not self._definitions:
+            self._definitions = definitions
+            self._link_of_id = self._resolve(definitions.rigid_body_ids())
+            self.unknown_ids.clear()
+
+    def _resolve(self, defined: dict[str, int] | None) -> dict[int, int]:
+        resolution = self.mapping.resolve(defined)
+        for warning in resolution.warnings:
+            log.warning('mocap mapping: %s', warning)
+        return resolution.link_of_id
+
+    def convert(self, frame: Frame, clock_frequency_hz: int = 0) -> MocapSample | None:
+        """The frame's link poses (None where untracked or absent), at Motive's frame time;
+        None for a frame that cannot be mapped yet (no model definitions)."""
+        if self._needs_names and self._definitions is None:
+            self.early += 1
+            return None
+        links: list[PlanarPose | None] = [None] * self.n_links
+        for body in frame.rigid_bodies:
+            link = self._link_of_id.get(body.id)
+            if link is None:
+                if body.id not in self.unknown_ids:
+                    self.unknown_ids.add(body.id)
+                    log.warning('rigid body id %d is no link of the mocap mapping: ignored',
+                                body.id)
+                continue
+            if not body.tracking_valid:
+                continue
+            pose = planar_pose(body.position, body.orientation, self.mapping.up_axis)
+            if pose is None:
+                self.unusable += 1
+            links[link] = pose
+        return MocapSample(frame.frame_number, frame.timestamp, tuple(links),
+                           _system_latency(frame, clock_frequency_hz))
+
+
+class FrameClock:
+    """Stamps [ns] on the local clock from Motive's own frame times.
+
+    Receipt times jitter with the network and the scheduler (a 20 ms stall moves a sample
+    into the wrong gait cycle); Motive's frame times do not. The offset between the two
+    clocks is the smallest receipt delay seen, the usual estimate for one-way time transfer;
+    it may rise by at most DRIFT per second so it follows a drifting clock, and it is
+    re-learnt when Motive's time goes backwards or jumps (a restart, a new take). A stamp
+    is Motive's time plus that offset: exposure-regular, never later than the receipt, and
+    always increasing.
+    """
+
+    DRIFT = 1e-4          # [s/s] the most the clocks may drift apart (100 ppm)
+    JUMP = 1.0            # [s] a step in Motive's time that is a restart, not a frame
+
+    def __init__(self) -> None:
+        self._offset_ns: int | None = None
+        self._last_time = -math.inf
+        self._last_ns = 0
+
+    def stamps(self, received_ns: int, times: Sequence[float]) -> list[int]:
+        """Stamps of frames with Motive times `times` [s] that arrived together at
+        `received_ns`."""
+        result = []
+        for time in times:
+            delay_ns = received_ns - round(time * NS_PER_S)
+            step = time - self._last_time
+            if self._offset_ns is None or not 0 <= step < self.JUMP:
+                self._offset_ns = delay_ns
+            else:
+                allowed = self._offset_ns + round(self.DRIFT * step * NS_PER_S)
+                self._offset_ns = min(allowed, delay_ns)
+            self._last_time = time
+            stamp = round(time * NS_PER_S) + self._offset_ns
+            self._last_ns = max(stamp, self._last_ns + 1)
+            result.append(self._last_ns)
+        return result
+
+
+def _system_latency(frame: Frame, clock_frequency_hz: int) -> float:
+    """Motive's exposure-to-transmit latency [s]; 0 when the frame carries no tick stamps."""
+    if clock_frequency_hz <= 0 or not 0 < frame.camera_mid_exposure <= frame.transmit:
+        return 0.0
+    return frame.system_latency(clock_frequency_hz)
+
+
+class NatNetInput:
+    """Receives NatNet frames on a thread of its own; start() / stop()."""
+
+    def __init__(self, config: ClientConfig, converter: FrameConverter, sink: SampleSink,
+                 clock_ns: Callable[[], int]) -> None:
+        self.client = NatNetClient(config)
+        self.converter = converter
+        self._sink = sink
+        self._clock_ns = clock_ns
+        self.sink_errors = 0  # frames whose handling raised
+        self._frame_clock = FrameClock()
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._receive, name='natnet-input', daemon=True)
+
+    def start(self) -> None:
+        """Bind the sockets (OSError if they cannot be) and start receiving."""
+        self.client.open()
+        self._thread.start()
+
+    def stop(self) -> None:
+        """Stop the thread and close the client."""
+        self._stop.set()
+        if self._thread.is_alive():
+            self._thread.join()
+        self.client.close()
+
+    def status(self) -> dict[str, str]:
+        """Input counters for diagnostics."""
+        stats, info = self.client.stats, self.client.server_info
+        return {
+            'input': 'natnet',
+            'server': f'{self.client.config.server_address}:{self.client.config.command_port}',
+            'client state': self.client.state.value,
+            'server application': f'{info.app_name} {info.app_version}' if info else '',
+            'natnet version': str(self.client.version or ''),
+            'decode errors': str(stats.decode_errors),
+            'reconnects': str(stats.reconnects),
+            'unknown rigid bodies': ' '.join(map(str, sorted(self.converter.unknown_ids))),
+            'unusable poses': str(self.converter.unusable),
+            'frames before model definitions': str(self.converter.early),
+            'unhandled frames': str(self.sink_errors),
+            'last error': stats.last_error,
+        }
+
+    def _receive(self) -> None:
+        while not self._stop.is_set():
+            frames = self.client.poll(POLL_TIMEOUT)
+            if not frames:
+                continue
+            stamps = self._frame_clock.stamps(self._clock_ns(), [f.timestamp for f in frames])
+            self.converter.set_definitions(self.client.model_definitions)
+            info = self.client.server_info
+            frequency = info.clock_frequency_hz if info else 0
+            for frame, stamp_ns in zip(frames, stamps, strict=True):
+                try:
+                    sample = self.converter.convert(frame, frequency)
+                    if sample is not None:
+                        self._sink(sample, stamp_ns)
+                except Exception as error:  # keep receiving: one bad frame must not end input
+                    self.sink_errors += 1
+                    log.error('frame %d not handled: %s: %s', frame.frame_number,
+                              type(error).__name__, error)

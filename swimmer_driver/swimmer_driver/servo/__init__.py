@@ -1,0 +1,1 @@
+"""The servo command path: MULTI codec, calibration, driver core, serial link. Pure."""

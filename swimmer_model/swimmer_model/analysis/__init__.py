@@ -1,0 +1,1 @@
+"""Offline and live analysis of runs: cycles, predictions, fits, the report. Pure."""

@@ -1,0 +1,1 @@
+"""Configuration files: YAML reading and the robot description. Pure."""

@@ -1,0 +1,1 @@
+"""Gait families (joint-angle trajectories) and the gait schedule. Pure."""

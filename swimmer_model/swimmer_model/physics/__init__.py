@@ -1,0 +1,1 @@
+"""The perfect-fluid physics: geometry, kinematics, connection, net motion. Pure."""

@@ -1,0 +1,1 @@
+"""Reading MCAP recordings and their ROS 2 message schemas. Pure."""

@@ -1,0 +1,1 @@
+"""Shared ROS node plumbing (run loop, parameters, QoS, names, stamps). rclpy allowed."""

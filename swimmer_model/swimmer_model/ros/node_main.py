@@ -1,0 +1,68 @@
+"""The main() of every node of the stack: --help, init, spin, and a clean shutdown.
+
+SIGINT and SIGTERM only set a flag; the spin loop sees it within SPIN_PERIOD and leaves
+cleanly. (rclpy's own handlers shut the context down under a callback that is still
+taking a message, which then raises out of spin with a traceback.) The node's
+``shutdown()`` hook runs while the context is still up, so a driver can send its neutral
+frames, a node can publish its last messages, and a recorder can close its file.
+"""
+
+import argparse
+import signal
+import sys
+import threading
+from collections.abc import Callable, Sequence
+
+import rclpy
+from rclpy.exceptions import ParameterException
+from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor, SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
+from rclpy.utilities import remove_ros_args
+
+from swimmer_model.ros.params import ParamSpec, help_text
+
+READY = 'ready'     # printed on stdout once the node is constructed
+SPIN_PERIOD = 0.1   # [s] longest wait in the spin loop before the stop flag is looked at
+
+
+class NodeStartError(RuntimeError):
+    """A node cannot start (bad config file, port in use): reported in one line, exit 1."""
+
+
+def run(make_node: Callable[[], Node], prog: str, description: str,
+        params: tuple[ParamSpec, ...] = (), argv: Sequence[str] | None = None,
+        threads: int = 1) -> int:
+    """Parse --help, then spin the node made by make_node until a signal or the node ends
+    its context; return the exit code."""
+    argv = list(sys.argv if argv is None else argv)
+    parser = argparse.ArgumentParser(
+        prog=prog, description=help_text(description, params),
+        formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.parse_args(remove_ros_args(argv)[1:])
+    stop = threading.Event()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: stop.set())
+    rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
+    node = None
+    code = 0
+    try:
+        node = make_node()
+        print(f'{prog}: {READY}', flush=True)   # the session runner starts the next node now
+        executor = MultiThreadedExecutor(threads) if threads > 1 else SingleThreadedExecutor()
+        executor.add_node(node)
+        while not stop.is_set() and node.context.ok():
+            executor.spin_once(timeout_sec=SPIN_PERIOD)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except (NodeStartError, ParameterException) as error:  # a parameter out of range or type
+        print(f'{prog}: {error}', file=sys.stderr)
+        code = 1
+    finally:
+        if node is not None:
+            shutdown = getattr(node, 'shutdown', None)
+            if shutdown is not None:
+                shutdown()
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return code

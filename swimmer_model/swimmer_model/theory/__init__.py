@@ -1,0 +1,1 @@
+"""The paper's theoretical section: asymptotics, optima, parameter maps, figures. Pure."""
