@@ -10,9 +10,18 @@ from rclpy.node import Node
 from swimmer_msgs import msg
 from swimmer_msgs.srv import SetGait
 
-MESSAGE_TYPES = [getattr(msg, name) for name in (
-    'Gait', 'JointSetpoints', 'LinkPose', 'SwimmerState', 'ModelPrediction', 'CycleSummary',
-    'ServoFrame')]
+MESSAGE_TYPES = [
+    getattr(msg, name)
+    for name in (
+        'Gait',
+        'JointSetpoints',
+        'LinkPose',
+        'SwimmerState',
+        'ModelPrediction',
+        'CycleSummary',
+        'ServoFrame',
+    )
+]
 
 
 class EchoPeer(Node):
@@ -25,7 +34,8 @@ class EchoPeer(Node):
             pub = self.create_publisher(cls, f'{prefix}/{cls.__name__}/pong', 10)
             self._keep.append(pub)
             self._keep.append(
-                self.create_subscription(cls, f'{prefix}/{cls.__name__}/ping', pub.publish, 10))
+                self.create_subscription(cls, f'{prefix}/{cls.__name__}/ping', pub.publish, 10)
+            )
         self.create_service(SetGait, f'{prefix}/set_gait', self._set_gait)
 
     def _set_gait(self, request: SetGait.Request, response: SetGait.Response):

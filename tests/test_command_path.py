@@ -30,19 +30,20 @@ CONFIG = Path(__file__).resolve().parents[1] / 'swimmer_bringup' / 'config'
 SERVOS = CONFIG / 'servos_3link.yaml'
 ROBOT = CONFIG / 'robot_3link.yaml'
 CALIBRATION = load_calibration(SERVOS)
-AMPLITUDE = 0.78   # [rad] the paper's eps
-PHASE = 0.25       # [rad] the paper's phi
-FREQUENCY = 0.5    # [Hz]
+AMPLITUDE = 0.78  # [rad] the paper's eps
+PHASE = 0.25  # [rad] the paper's phi
+FREQUENCY = 0.5  # [Hz]
 SETPOINT_RATE = 50.0  # [Hz] the gait generator's default
 FRAME_PERIOD = 0.011  # [s] the driver's default
-RUNNING_TIME = 3.0    # [s] of full-amplitude gait to judge (1.5 cycles)
-LATENCY_ALLOWANCE = 0.02   # [s] DDS delivery and scheduling on a loaded 2-core machine
-PERIOD_TOLERANCE = 0.02    # mean frame period within 2 % of the parameter
+RUNNING_TIME = 3.0  # [s] of full-amplitude gait to judge (1.5 cycles)
+LATENCY_ALLOWANCE = 0.02  # [s] DDS delivery and scheduling on a loaded 2-core machine
+PERIOD_TOLERANCE = 0.02  # mean frame period within 2 % of the parameter
 TIMEOUT = 30.0
 DRIVER = ('-m', 'swimmer_driver.nodes.servo_driver')
 GAIT = ('-m', 'swimmer_model.nodes.gait_generator')
-KEEP_ALL = QoSProfile(depth=5000, reliability=ReliabilityPolicy.RELIABLE,
-                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
+KEEP_ALL = QoSProfile(
+    depth=5000, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL
+)
 
 
 def tracking_error_bounds() -> tuple[float, float]:
@@ -72,10 +73,12 @@ class Listener:
         self.node = Node('command_path_test', context=self.context)
         self.setpoints: list[JointSetpoints] = []
         self.frames: list[ServoFrame] = []
-        self.node.create_subscription(JointSetpoints, '/swimmer/joint_setpoints',
-                                      self.setpoints.append, KEEP_ALL)
-        self.node.create_subscription(ServoFrame, '/swimmer/servo_frames', self.frames.append,
-                                      KEEP_ALL)
+        self.node.create_subscription(
+            JointSetpoints, '/swimmer/joint_setpoints', self.setpoints.append, KEEP_ALL
+        )
+        self.node.create_subscription(
+            ServoFrame, '/swimmer/servo_frames', self.frames.append, KEEP_ALL
+        )
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
         threading.Thread(target=self.executor.spin, daemon=True).start()
@@ -114,21 +117,54 @@ def stop(proc) -> str:
 
 def test_gait_to_servos_through_a_pty(tmp_path, spawn, python, listener):
     log = tmp_path / 'servos.csv'
-    transmitter = spawn(python, '-m', 'swimmer_driver.sim.transmitter_main',
-                        '--calibration', str(SERVOS), '--log', str(log))
+    transmitter = spawn(
+        python,
+        '-m',
+        'swimmer_driver.sim.transmitter_main',
+        '--calibration',
+        str(SERVOS),
+        '--log',
+        str(log),
+    )
     port = transmitter.stdout.readline().split()
     assert port[0] == 'PORT', port
-    driver = spawn(python, *DRIVER, '--ros-args',
-                   '-p', f'calibration:={SERVOS}', '-p', f'port:={port[1]}',
-                   '-p', 'arm_on_start:=true', '-p', 'watchdog_timeout:=0.5')
-    gait = spawn(python, *GAIT, '--ros-args',
-                 '-p', f'robot_config:={ROBOT}', '-p', 'autostart:=true',
-                 '-p', f'amplitude:={AMPLITUDE}', '-p', f'phase:={PHASE}',
-                 '-p', f'frequency:={FREQUENCY}', '-p', f'rate:={SETPOINT_RATE}')
+    driver = spawn(
+        python,
+        *DRIVER,
+        '--ros-args',
+        '-p',
+        f'calibration:={SERVOS}',
+        '-p',
+        f'port:={port[1]}',
+        '-p',
+        'arm_on_start:=true',
+        '-p',
+        'watchdog_timeout:=0.5',
+    )
+    gait = spawn(
+        python,
+        *GAIT,
+        '--ros-args',
+        '-p',
+        f'robot_config:={ROBOT}',
+        '-p',
+        'autostart:=true',
+        '-p',
+        f'amplitude:={AMPLITUDE}',
+        '-p',
+        f'phase:={PHASE}',
+        '-p',
+        f'frequency:={FREQUENCY}',
+        '-p',
+        f'rate:={SETPOINT_RATE}',
+    )
 
     def running_time() -> float:
-        running = [stamp_seconds(s) for s in list(listener.setpoints)
-                   if s.state == JointSetpoints.STATE_RUNNING]
+        running = [
+            stamp_seconds(s)
+            for s in list(listener.setpoints)
+            if s.state == JointSetpoints.STATE_RUNNING
+        ]
         return running[-1] - running[0] if running else 0.0
 
     wait_until(lambda: running_time() >= RUNNING_TIME, f'{RUNNING_TIME} s of running gait')
@@ -145,8 +181,9 @@ def test_gait_to_servos_through_a_pty(tmp_path, spawn, python, listener):
     assert len(rows) >= published
     joints = CALIBRATION.joints
     n = len(joints)
-    wire = np.rint(rows[:published, 1 + n:] * [j.counts_per_rad for j in joints]
-                   + [j.neutral for j in joints]).astype(int)
+    wire = np.rint(
+        rows[:published, 1 + n :] * [j.counts_per_rad for j in joints] + [j.neutral for j in joints]
+    ).astype(int)
     echo = np.array([[f.channels[j.channel] for j in joints] for f in frames])
     np.testing.assert_array_equal(wire, echo)
     used = {j.channel for j in joints}
@@ -167,9 +204,10 @@ def test_gait_to_servos_through_a_pty(tmp_path, spawn, python, listener):
     times = arrivals + offset
     window = (times >= stamps[0]) & (times <= stamps[-1])
     assert window.sum() >= RUNNING_TIME / FRAME_PERIOD * 0.9
-    angles = rows[:published, 1:1 + n][window]
-    expected = np.column_stack([np.interp(times[window], stamps, reference[:, k])
-                                for k in range(n)])
+    angles = rows[:published, 1 : 1 + n][window]
+    expected = np.column_stack(
+        [np.interp(times[window], stamps, reference[:, k]) for k in range(n)]
+    )
     rms = np.sqrt(np.mean((angles - expected) ** 2, axis=0))
     lower, upper = tracking_error_bounds()
     assert np.all(rms <= upper), (rms, upper)

@@ -23,7 +23,7 @@ def filled(cls, rng: random.Random):
 
 def value_for(kind: str, rng: random.Random, cls, field: str):
     if kind.startswith('sequence<'):
-        inner = kind[len('sequence<'):-1].split(',')[0]
+        inner = kind[len('sequence<') : -1].split(',')[0]
         return [value_for(inner, rng, cls, field) for _ in range(rng.randint(1, 4))]
     if kind in ('double', 'float'):
         return rng.uniform(-10, 10)
@@ -61,8 +61,15 @@ def test_every_message_type_and_set_gait_cross_process(node, spawn, python):
     assert peer.stdout.readline().strip() == 'READY'
 
     rng = random.Random(7)
-    types = [msg.Gait, msg.JointSetpoints, msg.LinkPose, msg.SwimmerState,
-             msg.ModelPrediction, msg.CycleSummary, msg.ServoFrame]
+    types = [
+        msg.Gait,
+        msg.JointSetpoints,
+        msg.LinkPose,
+        msg.SwimmerState,
+        msg.ModelPrediction,
+        msg.CycleSummary,
+        msg.ServoFrame,
+    ]
     for cls in types:
         sent = filled(cls, rng)
         received = []
@@ -77,8 +84,10 @@ def test_every_message_type_and_set_gait_cross_process(node, spawn, python):
 
     client = test_node.create_client(SetGait, f'{prefix}/set_gait')
     assert client.wait_for_service(timeout_sec=TIMEOUT)
-    request = SetGait.Request(command=SetGait.Request.COMMAND_SET,
-                              gait=msg.Gait(amplitude=0.78, phase=0.25, amplitudes=[1.0, 2.0]))
+    request = SetGait.Request(
+        command=SetGait.Request.COMMAND_SET,
+        gait=msg.Gait(amplitude=0.78, phase=0.25, amplitudes=[1.0, 2.0]),
+    )
     future = client.call_async(request)
     executor.spin_until_future_complete(future, timeout_sec=TIMEOUT)
     response = future.result()

@@ -18,15 +18,28 @@ from swimmer_model.physics.simulate import net_motion
 ROOT = Path(__file__).resolve().parents[1]
 CONFIG = ROOT / 'ros_ws' / 'install' / 'swimmer_bringup' / 'share' / 'swimmer_bringup' / 'config'
 SESSION = yaml.safe_load((CONFIG / 'session_sim_3link.yaml').read_text())['session']
-POOL_DELTA = SESSION['hardware']['sim']['pool_delta']   # the simulated water's
-AMPLITUDE = SESSION['gait']['amplitude']               # eps of the paper's run
+POOL_DELTA = SESSION['hardware']['sim']['pool_delta']  # the simulated water's
+AMPLITUDE = SESSION['gait']['amplitude']  # eps of the paper's run
 FAST = 'gait.frequency=0.5'
 
 
 def test_demo_writes_a_recording_and_a_report(tmp_path):
     result = subprocess.run(
-        [sys.executable, '-m', 'swimmer_bringup.experiments.demo', '--cycles', '3', '--set', FAST,
-         '--runs', str(tmp_path)], capture_output=True, text=True, timeout=180)
+        [
+            sys.executable,
+            '-m',
+            'swimmer_bringup.experiments.demo',
+            '--cycles',
+            '3',
+            '--set',
+            FAST,
+            '--runs',
+            str(tmp_path),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=180,
+    )
     assert result.returncode == 0, result.stdout + result.stderr
     report = Path(re.search(r'demo: report +(\S+)', result.stdout).group(1))
     run_dir = report.parent.parent
@@ -50,9 +63,28 @@ def test_demo_writes_a_recording_and_a_report(tmp_path):
 def test_short_phase_sweep_against_the_model(tmp_path):
     out = tmp_path / 'sweep'
     result = subprocess.run(
-        [sys.executable, '-m', 'swimmer_bringup.experiments.sweep', str(CONFIG / 'session_sim_3link.yaml'),
-         '--from', '30', '--to', '150', '--step', '60', '--cycles', '2', '--set', FAST,
-         '--out', str(out)], capture_output=True, text=True, timeout=300)
+        [
+            sys.executable,
+            '-m',
+            'swimmer_bringup.experiments.sweep',
+            str(CONFIG / 'session_sim_3link.yaml'),
+            '--from',
+            '30',
+            '--to',
+            '150',
+            '--step',
+            '60',
+            '--cycles',
+            '2',
+            '--set',
+            FAST,
+            '--out',
+            str(out),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert result.returncode == 0, result.stdout + result.stderr
     summary = json.loads((out / 'sweep.json').read_text())
     assert (out / 'sweep.png').stat().st_size > 0

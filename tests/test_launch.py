@@ -23,12 +23,16 @@ def executable(package: str, name: str) -> Path:
 def test_launch_file_is_installed_and_builds_its_nodes_from_launch_plan():
     path = SHARE / 'launch' / 'pool.launch.py'
     tree = ast.parse(path.read_text())
-    imported = {(node.module, alias.name) for node in ast.walk(tree)
-                if isinstance(node, ast.ImportFrom) for alias in node.names}
+    imported = {
+        (node.module, alias.name)
+        for node in ast.walk(tree)
+        if isinstance(node, ast.ImportFrom)
+        for alias in node.names
+    }
     assert ('swimmer_bringup.session.description', 'launch_plan') in imported
     functions = {node.name for node in ast.walk(tree) if isinstance(node, ast.FunctionDef)}
     assert 'generate_launch_description' in functions
-    if importlib.util.find_spec('launch_ros') is not None:   # a lab machine: really load it
+    if importlib.util.find_spec('launch_ros') is not None:  # a lab machine: really load it
         spec = importlib.util.spec_from_file_location('pool_launch', path)
         module = importlib.util.module_from_spec(spec)
         spec.loader.exec_module(module)

@@ -23,9 +23,14 @@ SESSION = CONFIG / 'session_sim_3link.yaml'
 WINDOW = 25  # [frames], the session's smoothing
 STATES = 500  # 5 s of mocap at 100 Hz
 TIMEOUT = 30.0  # [s] start-up and streaming on a loaded 2-core machine
-SIM = ('hardware.sim.marker_noise=0.001', 'hardware.sim.occlusion_rate=0.05',
-       'hardware.sim.drop_rate=0.02', 'hardware.sim.seed=4', 'gait.frequency=0.5',
-       'gait.ramp_cycles=0')
+SIM = (
+    'hardware.sim.marker_noise=0.001',
+    'hardware.sim.occlusion_rate=0.05',
+    'hardware.sim.drop_rate=0.02',
+    'hardware.sim.seed=4',
+    'gait.frequency=0.5',
+    'gait.ramp_cycles=0',
+)
 
 pytestmark = pytest.mark.ros
 
@@ -65,9 +70,21 @@ def test_pool_to_swimmer_state_matches_the_truth(ros, spawn, python, tmp_path):
     node.create_subscription(SwimmerState, '/swimmer/state', states.append, DATA_QOS)
     node.create_subscription(DiagnosticArray, '/diagnostics', diagnostics.append, 10)
     truth_csv = tmp_path / 'truth.csv'
-    sim = spawn(python, '-m', 'swimmer_driver.sim.hardware_main', '--session', str(SESSION),
-                '--truth', str(truth_csv), '--tcp', '0', '--gait-standalone', '--set', *SIM,
-                stderr=None)
+    sim = spawn(
+        python,
+        '-m',
+        'swimmer_driver.sim.hardware_main',
+        '--session',
+        str(SESSION),
+        '--truth',
+        str(truth_csv),
+        '--tcp',
+        '0',
+        '--gait-standalone',
+        '--set',
+        *SIM,
+        stderr=None,
+    )
     announced = {}
     for line in sim.stdout:
         if line.strip() == 'READY':
@@ -75,11 +92,24 @@ def test_pool_to_swimmer_state_matches_the_truth(ros, spawn, python, tmp_path):
         key, _, value = line.partition(' ')
         announced[key] = value.split()
     host, port = announced['NATNET']
-    bridge = spawn(python, '-m', 'swimmer_driver.nodes.mocap_bridge', '--ros-args',
-                   '-p', f'robot_config:={CONFIG / "robot_3link.yaml"}',
-                   '-p', f'mocap_config:={CONFIG / "mocap_3link.yaml"}',
-                   '-p', f'server_address:={host}', '-p', f'command_port:={port}',
-                   '-p', f'smoothing_window:={WINDOW}', '-p', 'diagnostics_period:=0.5')
+    bridge = spawn(
+        python,
+        '-m',
+        'swimmer_driver.nodes.mocap_bridge',
+        '--ros-args',
+        '-p',
+        f'robot_config:={CONFIG / "robot_3link.yaml"}',
+        '-p',
+        f'mocap_config:={CONFIG / "mocap_3link.yaml"}',
+        '-p',
+        f'server_address:={host}',
+        '-p',
+        f'command_port:={port}',
+        '-p',
+        f'smoothing_window:={WINDOW}',
+        '-p',
+        'diagnostics_period:=0.5',
+    )
     spin_until(executor, lambda: len(states) >= STATES)
     sim.send_signal(signal.SIGINT)
     assert sim.wait(timeout=10) == 0
@@ -110,8 +140,9 @@ def test_pool_to_swimmer_state_matches_the_truth(ros, spawn, python, tmp_path):
     for f in frames:
         msg = by_frame[f]
         assert [link.valid for link in msg.links] == tracked[f]
-        assert all(math.isnan(link.x) != ok for link, ok in zip(msg.links_raw, tracked[f],
-                                                                strict=True))
+        assert all(
+            math.isnan(link.x) != ok for link, ok in zip(msg.links_raw, tracked[f], strict=True)
+        )
         assert not msg.valid or all(tracked[f])
 
     good = [f for f in frames if by_frame[f].valid]
@@ -123,15 +154,26 @@ def test_pool_to_swimmer_state_matches_the_truth(ros, spawn, python, tmp_path):
     assert rms(raw[:, 1, :2] - body[:, :2]) < 0.002  # [m]
     assert rms(wrap(raw[:, 1, 2] - body[:, 2])) < 0.01  # [rad]
     assert rms(wrap(np.diff(raw[:, :, 2], axis=1) - theta)) < 0.015  # [rad], 2 links' noise
+
     # Smoothed values against the truth smoothed the same way (the frames the bridge got).
     def smoothed_truth(frame: int, links: tuple[int, ...], *names: str) -> np.ndarray:
-        window = [g for g in range(frame - WINDOW + 1, frame + 1)
-                  if g in by_frame and all(tracked[g][k] for k in links)]
+        window = [
+            g
+            for g in range(frame - WINDOW + 1, frame + 1)
+            if g in by_frame and all(tracked[g][k] for k in links)
+        ]
         return np.mean([column(g, *names) for g in window], axis=0)
 
     joints = np.array([by_frame[f].joint_angles for f in good])
-    expected = np.array([[smoothed_truth(f, (0, 1), 'theta_joint_1')[0],
-                          smoothed_truth(f, (1, 2), 'theta_joint_2')[0]] for f in good])
+    expected = np.array(
+        [
+            [
+                smoothed_truth(f, (0, 1), 'theta_joint_1')[0],
+                smoothed_truth(f, (1, 2), 'theta_joint_2')[0],
+            ]
+            for f in good
+        ]
+    )
     assert rms(joints - expected) < 0.01  # [rad]
     assert np.ptp(expected) > 1.0  # the gait was running
     pose = np.array([(by_frame[f].body_pose.x, by_frame[f].body_pose.y) for f in good])

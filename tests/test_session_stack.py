@@ -21,14 +21,17 @@ ROOT = Path(__file__).resolve().parents[1]
 INSTALL = ROOT / 'ros_ws' / 'install'
 CONFIG = INSTALL / 'swimmer_bringup' / 'share' / 'swimmer_bringup' / 'config'
 SESSION = CONFIG / 'session_sim_3link.yaml'
-DURATION = 20.0          # s, as the issue asks
-FREQUENCY = 0.5          # Hz: a faster gait than the paper's, so 20 s hold several cycles
+DURATION = 20.0  # s, as the issue asks
+FREQUENCY = 0.5  # Hz: a faster gait than the paper's, so 20 s hold several cycles
 SIM = yaml.safe_load(SESSION.read_text())['session']
-POOL_DELTA = SIM['hardware']['sim']['pool_delta']       # the simulated water's
-MODEL_DELTA = SIM['nodes']['model']['delta']            # the model node's in this session
+POOL_DELTA = SIM['hardware']['sim']['pool_delta']  # the simulated water's
+MODEL_DELTA = SIM['nodes']['model']['delta']  # the model node's in this session
 PUBLISHED = re.compile(r'(\w+): published (\d+) messages on (\S+)')
-RATES = {'/swimmer/joint_setpoints': 50.0, '/swimmer/servo_frames': 1 / 0.011,
-         '/swimmer/state': 100.0}
+RATES = {
+    '/swimmer/joint_setpoints': 50.0,
+    '/swimmer/servo_frames': 1 / 0.011,
+    '/swimmer/state': 100.0,
+}
 
 
 @pytest.fixture(scope='module')
@@ -36,9 +39,23 @@ def session_run(tmp_path_factory):
     run_dir = tmp_path_factory.mktemp('session') / 'run'
     exe = INSTALL / 'swimmer_bringup' / 'lib' / 'swimmer_bringup' / 'session'
     result = subprocess.run(
-        [str(exe), str(SESSION), '--duration', str(DURATION), '--run-dir', str(run_dir),
-         '--set', f'gait.frequency={FREQUENCY}', '--set', 'gait.cycles=0', '--quiet'],
-        capture_output=True, text=True, timeout=DURATION + 90)
+        [
+            str(exe),
+            str(SESSION),
+            '--duration',
+            str(DURATION),
+            '--run-dir',
+            str(run_dir),
+            '--set',
+            f'gait.frequency={FREQUENCY}',
+            '--set',
+            'gait.cycles=0',
+            '--quiet',
+        ],
+        capture_output=True,
+        text=True,
+        timeout=DURATION + 90,
+    )
     logs = {p.stem: p.read_text() for p in (run_dir / 'logs').glob('*.log')}
     assert result.returncode == 0, result.stdout + result.stderr + str(logs)
     return run_dir, logs
@@ -62,10 +79,16 @@ def test_session_records_every_topic_with_no_loss(session_run):
     run_dir, logs = session_run
     summary, counts, decoded, schemas, times = read_all(run_dir / 'session.mcap')
     assert summary is not None and summary.statistics.message_count == sum(counts.values())
-    expected_topics = {'/swimmer/joint_setpoints', '/swimmer/servo_frames', '/swimmer/state',
-                       '/swimmer/prediction', '/swimmer/joint_states', '/diagnostics'}
+    expected_topics = {
+        '/swimmer/joint_setpoints',
+        '/swimmer/servo_frames',
+        '/swimmer/state',
+        '/swimmer/prediction',
+        '/swimmer/joint_states',
+        '/diagnostics',
+    }
     assert expected_topics <= set(counts), sorted(counts)
-    assert counts == decoded   # every message decodes from the file's own schemas
+    assert counts == decoded  # every message decodes from the file's own schemas
     assert schemas['/swimmer/state'].encoding == 'ros2msg'
     assert 'MSG: swimmer_msgs/LinkPose' in schemas['/swimmer/state'].data.decode()
     published = {topic: int(n) for _, n, topic in PUBLISHED.findall('\n'.join(logs.values()))}
@@ -84,7 +107,7 @@ def test_recording_carries_the_session_as_run_and_the_robot(session_run):
     with open(run_dir / 'session.mcap', 'rb') as stream:
         metadata = {m.name: m.metadata for m in make_reader(stream).iter_metadata()}
     session = yaml.safe_load(metadata['session']['yaml'])['session']
-    assert session['gait']['frequency'] == FREQUENCY          # the override, as run
+    assert session['gait']['frequency'] == FREQUENCY  # the override, as run
     assert session['hardware']['sim']['pool_delta'] == POOL_DELTA
     robot = yaml.safe_load(metadata['robot']['yaml'])['robot']
     assert [link['a'] for link in robot['links']] == [0.15] * 3
@@ -95,8 +118,7 @@ def test_report_from_the_session_recording(session_run, tmp_path):
 
     run_dir, _ = session_run
     summary = write_report(read_recording(run_dir / 'session.mcap'), tmp_path)
-    for name in ('cycles.csv', 'cycle.png', 'path.png', 'report.png', 'summary.json',
-                 'index.html'):
+    for name in ('cycles.csv', 'cycle.png', 'path.png', 'report.png', 'summary.json', 'index.html'):
         assert (tmp_path / name).stat().st_size > 0, name
     assert summary['cycles'] >= 5
     # The fit recovers the simulated water's delta, and delta = 1 overestimates.
@@ -110,8 +132,7 @@ def recorded(path: Path, topic: str) -> list:
         return [msg for _, _, _, msg in reader.iter_decoded_messages(topics=[topic])]
 
 
-def test_replay_into_a_fresh_model_node_reproduces_the_predictions(session_run, spawn,
-                                                                   tmp_path):
+def test_replay_into_a_fresh_model_node_reproduces_the_predictions(session_run, spawn, tmp_path):
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.qos import QoSProfile, ReliabilityPolicy
@@ -120,31 +141,61 @@ def test_replay_into_a_fresh_model_node_reproduces_the_predictions(session_run, 
     run_dir, _ = session_run
     mcap = run_dir / 'session.mcap'
     params = tmp_path / 'params.yaml'
-    params.write_text(yaml.safe_dump({
-        'model': {'ros__parameters': {'robot_config': str(CONFIG / 'robot_3link.yaml'),
-                                      'delta': MODEL_DELTA}},
-        'replay': {'ros__parameters': {
-            'file': str(mcap), 'rate': 4.0, 'wait_for_subscribers': 1,
-            'topics': ['/swimmer/state', '/swimmer/joint_setpoints']}}}))
+    params.write_text(
+        yaml.safe_dump(
+            {
+                'model': {
+                    'ros__parameters': {
+                        'robot_config': str(CONFIG / 'robot_3link.yaml'),
+                        'delta': MODEL_DELTA,
+                    }
+                },
+                'replay': {
+                    'ros__parameters': {
+                        'file': str(mcap),
+                        'rate': 4.0,
+                        'wait_for_subscribers': 1,
+                        'topics': ['/swimmer/state', '/swimmer/joint_setpoints'],
+                    }
+                },
+            }
+        )
+    )
     context = rclpy.Context()
     rclpy.init(context=context)
     node = rclpy.create_node('replay_collector', context=context)
     received = []
     collector = node.create_subscription(
-        ModelPrediction, '/replayed/prediction', received.append,
-        QoSProfile(depth=10000, reliability=ReliabilityPolicy.RELIABLE))
+        ModelPrediction,
+        '/replayed/prediction',
+        received.append,
+        QoSProfile(depth=10000, reliability=ReliabilityPolicy.RELIABLE),
+    )
     executor = SingleThreadedExecutor(context=context)
     executor.add_node(node)
     try:
-        spawn(str(INSTALL / 'swimmer_model' / 'lib' / 'swimmer_model' / 'model'), '--ros-args',
-              '--params-file', str(params), '-r', '/swimmer/prediction:=/replayed/prediction',
-              '-r', '/swimmer/cycles:=/replayed/cycles', '-r', '/swimmer/outlines:=/replayed/o')
+        spawn(
+            str(INSTALL / 'swimmer_model' / 'lib' / 'swimmer_model' / 'model'),
+            '--ros-args',
+            '--params-file',
+            str(params),
+            '-r',
+            '/swimmer/prediction:=/replayed/prediction',
+            '-r',
+            '/swimmer/cycles:=/replayed/cycles',
+            '-r',
+            '/swimmer/outlines:=/replayed/o',
+        )
         deadline = time.monotonic() + 30
-        while collector.get_publisher_count() == 0:   # matched before anything is predicted
+        while collector.get_publisher_count() == 0:  # matched before anything is predicted
             assert time.monotonic() < deadline, 'the model node never matched the collector'
             executor.spin_once(timeout_sec=0.05)
-        replay = spawn(str(INSTALL / 'swimmer_bringup' / 'lib' / 'swimmer_bringup' / 'replay'),
-                       '--ros-args', '--params-file', str(params))
+        replay = spawn(
+            str(INSTALL / 'swimmer_bringup' / 'lib' / 'swimmer_bringup' / 'replay'),
+            '--ros-args',
+            '--params-file',
+            str(params),
+        )
         deadline = time.monotonic() + DURATION + 60
         while replay.poll() is None and time.monotonic() < deadline:
             executor.spin_once(timeout_sec=0.05)
@@ -167,11 +218,15 @@ def test_replay_into_a_fresh_model_node_reproduces_the_predictions(session_run, 
     # The live model's last states waited for a setpoint that never came; the rest match.
     common = sorted(set(live) & set(again))
     assert len(common) >= len(live) - 25 and len(common) > 0.9 * DURATION * 100
-    worst = max(max(abs(live[k].predicted.x - again[k].predicted.x),
-                    abs(live[k].predicted.y - again[k].predicted.y),
-                    abs(live[k].predicted_open_loop.x - again[k].predicted_open_loop.x),
-                    abs(live[k].predicted_open_loop.y - again[k].predicted_open_loop.y))
-                for k in common)
+    worst = max(
+        max(
+            abs(live[k].predicted.x - again[k].predicted.x),
+            abs(live[k].predicted.y - again[k].predicted.y),
+            abs(live[k].predicted_open_loop.x - again[k].predicted_open_loop.x),
+            abs(live[k].predicted_open_loop.y - again[k].predicted_open_loop.y),
+        )
+        for k in common
+    )
     assert worst < 1e-6
     assert [live[k].cycle for k in common] == [again[k].cycle for k in common]
 
@@ -179,7 +234,7 @@ def test_replay_into_a_fresh_model_node_reproduces_the_predictions(session_run, 
 def test_model_node_cycles_match_the_pool_when_delta_is_the_pools(session_run):
     run_dir, _ = session_run
     cycles = recorded(run_dir / 'session.mcap', '/swimmer/cycles')
-    full = [c for c in cycles if c.cycle >= 1]   # after the one-cycle ramp in
+    full = [c for c in cycles if c.cycle >= 1]  # after the one-cycle ramp in
     assert len(full) >= 5
     for c in full:
         assert MODEL_DELTA == POOL_DELTA and c.delta == pytest.approx(MODEL_DELTA)
@@ -193,14 +248,20 @@ def test_ctrl_c_mid_session_stops_everything_and_leaves_a_complete_file(tmp_path
 
     run_dir = tmp_path / 'run'
     exe = INSTALL / 'swimmer_bringup' / 'lib' / 'swimmer_bringup' / 'session'
-    proc = subprocess.Popen([str(exe), str(SESSION), '--run-dir', str(run_dir), '--quiet'],
-                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    proc = subprocess.Popen(
+        [str(exe), str(SESSION), '--run-dir', str(run_dir), '--quiet'],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
     deadline = time.monotonic() + 60
-    while not (run_dir / 'logs' / 'gait_generator.log').exists() or 'ready' not in (
-            run_dir / 'logs' / 'gait_generator.log').read_text():
+    while (
+        not (run_dir / 'logs' / 'gait_generator.log').exists()
+        or 'ready' not in (run_dir / 'logs' / 'gait_generator.log').read_text()
+    ):
         assert time.monotonic() < deadline and proc.poll() is None, proc.stdout.read()
         time.sleep(0.2)
-    time.sleep(3.0)                                  # mid-session: the gait is running
+    time.sleep(3.0)  # mid-session: the gait is running
     proc.send_signal(signal.SIGINT)
     out, _ = proc.communicate(timeout=60)
     assert proc.returncode == 0, out

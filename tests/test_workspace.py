@@ -49,16 +49,31 @@ def test_executable_installed_where_ros2_run_looks_and_starts(package, executabl
 
 def test_exec_runs_inside_the_built_environment():
     result = subprocess.run(
-        [str(SWIMMER), 'exec', 'python', '-c',
-         'import rclpy, swimmer_msgs.msg; print(swimmer_msgs.msg.JointSetpoints.STATE_RUNNING)'],
-        capture_output=True, text=True, timeout=120)
+        [
+            str(SWIMMER),
+            'exec',
+            'python',
+            '-c',
+            'import rclpy, swimmer_msgs.msg; print(swimmer_msgs.msg.JointSetpoints.STATE_RUNNING)',
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert result.returncode == 0, result.stderr
     assert result.stdout.strip() == '2'
 
 
 def test_message_package_installed_with_its_definitions():
     share = INSTALL / 'swimmer_msgs' / 'share' / 'swimmer_msgs'
-    for name in ('JointSetpoints', 'Gait', 'SwimmerState', 'ModelPrediction', 'CycleSummary',
-                 'ServoFrame', 'LinkPose'):
+    for name in (
+        'JointSetpoints',
+        'Gait',
+        'SwimmerState',
+        'ModelPrediction',
+        'CycleSummary',
+        'ServoFrame',
+        'LinkPose',
+    ):
         assert (share / 'msg' / f'{name}.msg').is_file(), name
     assert (share / 'srv' / 'SetGait.srv').is_file()

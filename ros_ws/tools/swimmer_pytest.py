@@ -18,8 +18,9 @@ STOP_TIMEOUT = 10.0  # s a child gets after SIGTERM before it is killed
 @pytest.fixture(scope='session', autouse=True)
 def ros_isolation() -> None:
     """Refuse to run on the default domain or with discovery beyond this host."""
-    if (os.environ.get('ROS_AUTOMATIC_DISCOVERY_RANGE') != 'LOCALHOST'
-            or not os.environ.get('ROS_DOMAIN_ID')):
+    if os.environ.get('ROS_AUTOMATIC_DISCOVERY_RANGE') != 'LOCALHOST' or not os.environ.get(
+        'ROS_DOMAIN_ID'
+    ):
         pytest.exit('run the tests through ros_ws/swimmer test (ROS isolation not set)', 2)
 
 

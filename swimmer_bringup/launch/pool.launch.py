@@ -33,16 +33,29 @@ def _nodes(context):
         executable = ExecutableInPackage('sim_hardware', 'swimmer_driver').perform(context)
         actions.append(ExecuteProcess(cmd=[executable, *plan.hardware_command], output='screen'))
     for spec in plan.nodes:
-        actions.append(Node(package=spec.package, executable=spec.executable, name=spec.name,
-                            parameters=[spec.parameters], output='screen'))
+        actions.append(
+            Node(
+                package=spec.package,
+                executable=spec.executable,
+                name=spec.name,
+                parameters=[spec.parameters],
+                output='screen',
+            )
+        )
     return actions
 
 
 def generate_launch_description() -> LaunchDescription:
-    return LaunchDescription([
-        DeclareLaunchArgument('session', default_value='session_sim_3link.yaml',
-                              description='session description (in share/config or a path)'),
-        DeclareLaunchArgument('overrides', default_value='',
-                              description='space-separated key.sub=value overrides'),
-        OpaqueFunction(function=_nodes),
-    ])
+    return LaunchDescription(
+        [
+            DeclareLaunchArgument(
+                'session',
+                default_value='session_sim_3link.yaml',
+                description='session description (in share/config or a path)',
+            ),
+            DeclareLaunchArgument(
+                'overrides', default_value='', description='space-separated key.sub=value overrides'
+            ),
+            OpaqueFunction(function=_nodes),
+        ]
+    )

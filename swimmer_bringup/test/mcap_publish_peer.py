@@ -21,7 +21,7 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from swimmer_msgs.msg import JointSetpoints, LinkPose, SwimmerState
 
 RATES = {'state': 100.0, 'setpoints': 50.0, 'late': 20.0}
-MATCH_TIMEOUT = 20.0    # s to wait for the recorder to subscribe
+MATCH_TIMEOUT = 20.0  # s to wait for the recorder to subscribe
 LINKS = 5
 
 
@@ -35,8 +35,9 @@ def message(topic: str, i: int):
         msg.joint_names = [f'joint_{k}' for k in range(1, LINKS)]
         msg.joint_angles = [i * 1e-2 + k for k in range(LINKS - 1)]
         msg.joint_rates = [-i * 1e-2 - k for k in range(LINKS - 1)]
-        msg.links = [LinkPose(x=float(k), y=i * 1e-3, yaw=0.1 * k, valid=True)
-                     for k in range(LINKS)]
+        msg.links = [
+            LinkPose(x=float(k), y=i * 1e-3, yaw=0.1 * k, valid=True) for k in range(LINKS)
+        ]
         msg.links_raw = list(msg.links)
         return msg
     if topic == 'setpoints':

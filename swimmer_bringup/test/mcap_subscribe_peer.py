@@ -43,6 +43,7 @@ class Receiver(Node):
 
         def keep(data: bytes, info: dict) -> None:
             kept.append([info['received_timestamp'], data.hex()])
+
         return keep
 
     def _on_clock(self, message: Clock, info: dict) -> None:
@@ -68,8 +69,10 @@ def main() -> None:
         executor.spin_once(timeout_sec=0.05)
     with open(args.out, 'w') as stream:
         json.dump({'messages': node.messages, 'clock': node.clock}, stream)
-    print({topic: (len(kept), node.count_publishers(topic))
-           for topic, kept in node.messages.items()}, flush=True)
+    print(
+        {topic: (len(kept), node.count_publishers(topic)) for topic, kept in node.messages.items()},
+        flush=True,
+    )
     node.destroy_node()
     rclpy.try_shutdown()
 

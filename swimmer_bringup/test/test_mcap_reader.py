@@ -22,9 +22,12 @@ COUNT = 120
 
 def state(i: int) -> SwimmerState:
     """Message i: a ragged joint_angles (i % 3 entries) and a string."""
-    message = SwimmerState(frame_number=10 * i, valid=i % 2 == 1,
-                           joint_angles=[i + 0.25 * k for k in range(i % 3)],
-                           links=[LinkPose(x=-0.5 * i, yaw=0.1)])
+    message = SwimmerState(
+        frame_number=10 * i,
+        valid=i % 2 == 1,
+        joint_angles=[i + 0.25 * k for k in range(i % 3)],
+        links=[LinkPose(x=-0.5 * i, yaw=0.1)],
+    )
     message.header.frame_id = f'f{i}'
     message.body_pose.x = 0.001 * i
     return message
@@ -34,8 +37,7 @@ def state(i: int) -> SwimmerState:
 def recording(tmp_path):
     """COUNT states on /s, 10 ms apart, and a topic without a schema; small chunks."""
     path = tmp_path / 'r.mcap'
-    writer = RecordingWriter(path, WriterOptions(chunk_size=2048),
-                             {'robot': {'yaml': 'robot: {}'}})
+    writer = RecordingWriter(path, WriterOptions(chunk_size=2048), {'robot': {'yaml': 'robot: {}'}})
     definitions = MessageDefinitions()
     channel = writer.add_topic('/s', definitions.get('swimmer_msgs/msg/SwimmerState'))
     opaque = writer.add_topic('/opaque', definitions.get_or_empty('no_pkg/msg/Opaque'))
@@ -48,21 +50,31 @@ def recording(tmp_path):
 
 def test_columns_of_every_leaf_field_with_ragged_arrays_padded(recording):
     columns = read_topics(recording)['/s']
-    assert list(columns)[:7] == ['log_time', 'publish_time', 'header.stamp.sec',
-                                 'header.stamp.nanosec', 'header.frame_id', 'frame_number',
-                                 'valid']
+    assert list(columns)[:7] == [
+        'log_time',
+        'publish_time',
+        'header.stamp.sec',
+        'header.stamp.nanosec',
+        'header.frame_id',
+        'frame_number',
+        'valid',
+    ]
     assert columns['log_time'].tolist() == [T0 + i * 10 * MS for i in range(COUNT)]
     assert columns['publish_time'].tolist() == [T0 + i for i in range(COUNT)]
     assert columns['frame_number'].tolist() == [10 * i for i in range(COUNT)]
     assert columns['valid'].tolist() == [i % 2 == 1 for i in range(COUNT)]
     assert np.array_equal(columns['body_pose.x'], [0.001 * i for i in range(COUNT)])
     assert columns['header.frame_id'].tolist() == [f'f{i}' for i in range(COUNT)]
-    for k in range(2):      # joint_angles[k] exists where i % 3 > k, NaN elsewhere
+    for k in range(2):  # joint_angles[k] exists where i % 3 > k, NaN elsewhere
         expected = [i + 0.25 * k if i % 3 > k else math.nan for i in range(COUNT)]
         assert np.array_equal(columns[f'joint_angles[{k}]'], expected, equal_nan=True)
-    names = list(columns)     # field order, though joint_angles[1] first appears in row 2
-    assert names.index('body_velocity.angular.z') < names.index('joint_angles[0]') < (
-        names.index('joint_angles[1]')) < names.index('links[0].x')
+    names = list(columns)  # field order, though joint_angles[1] first appears in row 2
+    assert (
+        names.index('body_velocity.angular.z')
+        < names.index('joint_angles[0]')
+        < (names.index('joint_angles[1]'))
+        < names.index('links[0].x')
+    )
     assert columns['links[0].x'].tolist() == [-0.5 * i for i in range(COUNT)]
 
 
@@ -80,8 +92,12 @@ def test_topics_without_a_schema_are_left_out_unless_asked_for(recording):
 
 
 def reader_cli(*args: str) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, '-m', 'swimmer_model.recording.reader', *map(str, args)],
-                          capture_output=True, text=True, timeout=60)
+    return subprocess.run(
+        [sys.executable, '-m', 'swimmer_model.recording.reader', *map(str, args)],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
 
 
 def test_csv_command_writes_exact_values(recording, tmp_path):
@@ -107,9 +123,11 @@ def test_summary_command_and_one_line_errors(recording, tmp_path):
     result = reader_cli(recording, '--csv', tmp_path / 'all')
     assert result.returncode == 0 and '/opaque: no ros2msg schema' in result.stderr
     (tmp_path / 'text.mcap').write_text('not an mcap file at all')
-    for args, reason in (((tmp_path / 'absent.mcap',), 'no such recording'),
-                         ((tmp_path / 'text.mcap',), 'not an MCAP file'),
-                         ((recording, '--csv', tmp_path / 'x', '--topics', '/nope'), '/nope')):
+    for args, reason in (
+        ((tmp_path / 'absent.mcap',), 'no such recording'),
+        ((tmp_path / 'text.mcap',), 'not an MCAP file'),
+        ((recording, '--csv', tmp_path / 'x', '--topics', '/nope'), '/nope'),
+    ):
         result = reader_cli(*args)
         assert result.returncode == 1
         assert len(result.stderr.splitlines()) == 1 and reason in result.stderr, result.stderr
@@ -123,17 +141,25 @@ def test_recover_keeps_exactly_the_complete_chunks_of_a_cut_file(recording, tmp_
         log_times = [m.log_time for _, _, m in reader.iter_messages(log_time_order=False)]
     assert len(chunks) >= 5
     ends = [c.chunk_start_offset + c.chunk_length for c in chunks]
-    cuts = {ends[0] - 1, ends[0], ends[1] + 5, (ends[2] + ends[3]) // 2, ends[-1] - 1,
-            len(data) - 10}
+    cuts = {
+        ends[0] - 1,
+        ends[0],
+        ends[1] + 5,
+        (ends[2] + ends[3]) // 2,
+        ends[-1] - 1,
+        len(data) - 10,
+    }
     for cut in sorted(cuts):
         (tmp_path / 'cut.mcap').write_bytes(data[:cut])
         complete = [c for c, end in zip(chunks, ends, strict=True) if end <= cut]
-        expected = sum(len([t for t in log_times if c.message_start_time <= t
-                            <= c.message_end_time]) for c in complete)
+        expected = sum(
+            len([t for t in log_times if c.message_start_time <= t <= c.message_end_time])
+            for c in complete
+        )
         recovered = recover(tmp_path / 'cut.mcap')
         assert len(recovered) == expected, cut
         assert [m.log_time for _, _, m in recovered] == log_times[:expected]
-    cut = Recording(tmp_path / 'cut.mcap')          # the last cut: only the summary missing
+    cut = Recording(tmp_path / 'cut.mcap')  # the last cut: only the summary missing
     assert not cut.complete and cut.topics['/s'].message_count == COUNT
     assert cut.metadata == {'robot': {'yaml': 'robot: {}'}}
     assert read_topics(cut)['/s']['frame_number'].tolist() == [10 * i for i in range(COUNT)]

@@ -27,20 +27,30 @@ def share_text(type_name: str) -> str:
 def test_swimmer_state_is_its_text_then_each_dependency_depth_first_in_sorted_order():
     definition = MessageDefinitions().get('swimmer_msgs/msg/SwimmerState')
     # Sorted dependencies, each followed by its own (Twist -> Vector3, Header -> Time).
-    order = ['geometry_msgs/Pose2D', 'geometry_msgs/Twist', 'geometry_msgs/Vector3',
-             'std_msgs/Header', 'builtin_interfaces/Time', 'swimmer_msgs/LinkPose']
+    order = [
+        'geometry_msgs/Pose2D',
+        'geometry_msgs/Twist',
+        'geometry_msgs/Vector3',
+        'std_msgs/Header',
+        'builtin_interfaces/Time',
+        'swimmer_msgs/LinkPose',
+    ]
     expected = share_text('swimmer_msgs/SwimmerState') + ''.join(
-        f'\n{"=" * 80}\nMSG: {name}\n{share_text(name)}' for name in order)
+        f'\n{"=" * 80}\nMSG: {name}\n{share_text(name)}' for name in order
+    )
     assert definition.text == expected
     assert definition.type_name == 'swimmer_msgs/msg/SwimmerState'
     assert definition.encoding == 'ros2msg'
-    assert definition.text.count('MSG: geometry_msgs/Vector3') == 1   # used twice, once here
+    assert definition.text.count('MSG: geometry_msgs/Vector3') == 1  # used twice, once here
 
 
 def test_the_definition_decodes_a_real_message_with_mcap_ros2_alone():
     definition = MessageDefinitions().get('swimmer_msgs/msg/SwimmerState')
-    message = SwimmerState(frame_number=12345, joint_angles=[0.5, -0.25],
-                           links=[LinkPose(x=1.5, y=-2.0, yaw=0.125, valid=True)])
+    message = SwimmerState(
+        frame_number=12345,
+        joint_angles=[0.5, -0.25],
+        links=[LinkPose(x=1.5, y=-2.0, yaw=0.125, valid=True)],
+    )
     message.header.stamp.sec, message.header.stamp.nanosec = 17, 250
     message.body_velocity.angular.z = 3.5
     decode = generate_dynamic(definition.type_name, definition.text)[definition.type_name]
@@ -62,7 +72,8 @@ def share(tmp_path):
         'uint8 KIND = 3\n'
         'Inner[] inners   # bare name: same package\n'
         'pkg_a/Leaf[2] leaves\n'
-        'string<=8 short\n')
+        'string<=8 short\n'
+    )
     (msg / 'Inner.msg').write_text('pkg_a/Leaf leaf\nfloat64 x\n')
     (msg / 'Leaf.msg').write_text('int32 value\n')
     return lambda package: tmp_path / package
@@ -71,8 +82,10 @@ def share(tmp_path):
 def test_bare_names_comments_constants_and_repeats(share):
     text = MessageDefinitions(share).get('pkg_a/msg/Top').text
     top, inner, leaf = (share('pkg_a') / 'msg' / f'{n}.msg' for n in ('Top', 'Inner', 'Leaf'))
-    assert text == (f'{top.read_text()}\n{SEPARATOR}\nMSG: pkg_a/Inner\n{inner.read_text()}'
-                    f'\n{SEPARATOR}\nMSG: pkg_a/Leaf\n{leaf.read_text()}')
+    assert text == (
+        f'{top.read_text()}\n{SEPARATOR}\nMSG: pkg_a/Inner\n{inner.read_text()}'
+        f'\n{SEPARATOR}\nMSG: pkg_a/Leaf\n{leaf.read_text()}'
+    )
 
 
 def test_missing_dependency_is_named_and_get_or_empty_gives_an_empty_schema(share):
@@ -91,20 +104,24 @@ def test_header_first_and_the_stamp_read_from_the_cdr_bytes():
     assert definitions.get('swimmer_msgs/msg/SwimmerState').header_first
     assert definitions.get('swimmer_msgs/msg/JointSetpoints').header_first
     assert not definitions.get('swimmer_msgs/msg/LinkPose').header_first
-    assert not definitions.get('swimmer_msgs/msg/Gait').header_first    # constants first
+    assert not definitions.get('swimmer_msgs/msg/Gait').header_first  # constants first
     assert not definitions.get_or_empty('no_such_package/msg/Thing').header_first
     message = SwimmerState()
     message.header.stamp.sec, message.header.stamp.nanosec = 1_700_000_123, 987_654_321
     assert header_stamp_ns(serialize_message(message)) == 1_700_000_123_987_654_321
-    assert header_stamp_ns(serialize_message(Gait())[:10]) is None       # too short
+    assert header_stamp_ns(serialize_message(Gait())[:10]) is None  # too short
     message.header.stamp.sec = -5
-    assert header_stamp_ns(serialize_message(message)) is None           # before the epoch
+    assert header_stamp_ns(serialize_message(message)) is None  # before the epoch
 
 
 def test_offered_qos_round_trip_and_adaptation():
-    reliable = {'history': 'keep_last', 'depth': 10, 'reliability': 'reliable',
-                'durability': 'transient_local', 'deadline': {'sec': 9223372036,
-                                                              'nsec': 854775807}}
+    reliable = {
+        'history': 'keep_last',
+        'depth': 10,
+        'reliability': 'reliable',
+        'durability': 'transient_local',
+        'deadline': {'sec': 9223372036, 'nsec': 854775807},
+    }
     best_effort = dict(reliable, reliability='best_effort', durability='volatile')
     text = offered_qos_yaml([reliable, best_effort])
     assert text.index('history') < text.index('reliability') < text.index('deadline')

@@ -36,8 +36,10 @@ def setpoint(i: int) -> bytes:
 def fill(writer: RecordingWriter, count: int, spacing: int = 10 * MS) -> list[tuple]:
     """count messages on two topics (every third a setpoint), spacing ns apart."""
     definitions = MessageDefinitions()
-    channels = (writer.add_topic('/s', definitions.get('swimmer_msgs/msg/SwimmerState'), QOS),
-                writer.add_topic('/j', definitions.get('swimmer_msgs/msg/JointSetpoints'), QOS))
+    channels = (
+        writer.add_topic('/s', definitions.get('swimmer_msgs/msg/SwimmerState'), QOS),
+        writer.add_topic('/j', definitions.get('swimmer_msgs/msg/JointSetpoints'), QOS),
+    )
     written = []
     for i in range(count):
         channel, data = (channels[1], setpoint(i)) if i % 3 == 0 else (channels[0], state(i))
@@ -50,10 +52,16 @@ def read(path):
     with open(path, 'rb') as stream:
         reader = make_reader(stream, decoder_factories=[DecoderFactory()])
         summary = reader.get_summary()
-        decoded = [(c.topic, m.log_time, m.publish_time, m.sequence, m.data, d)
-                   for _, c, m, d in reader.iter_decoded_messages(log_time_order=False)]
-        return reader.get_header(), summary, decoded, {m.name: m.metadata for m in
-                                                       reader.iter_metadata()}
+        decoded = [
+            (c.topic, m.log_time, m.publish_time, m.sequence, m.data, d)
+            for _, c, m, d in reader.iter_decoded_messages(log_time_order=False)
+        ]
+        return (
+            reader.get_header(),
+            summary,
+            decoded,
+            {m.name: m.metadata for m in reader.iter_metadata()},
+        )
 
 
 def test_a_complete_chunked_indexed_zstd_file_of_the_ros2_profile(tmp_path):
@@ -67,19 +75,24 @@ def test_a_complete_chunked_indexed_zstd_file_of_the_ros2_profile(tmp_path):
     assert summary.statistics.message_count == len(decoded) == 600
     assert dict(summary.statistics.channel_message_counts) == {1: 400, 2: 200}
     assert [(d[1], d[4]) for d in decoded] == [(w[1], w[2]) for w in written]
-    assert [d[5].frame_number for d in decoded if d[0] == '/s'] == [
-        i for i in range(600) if i % 3]
-    assert [d[3] for d in decoded if d[0] == '/j'] == list(range(200))   # per-channel sequence
+    assert [d[5].frame_number for d in decoded if d[0] == '/s'] == [i for i in range(600) if i % 3]
+    assert [d[3] for d in decoded if d[0] == '/j'] == list(range(200))  # per-channel sequence
     assert all(d[2] == d[1] - MS for d in decoded)
     total = sum(len(w[2]) + 31 for w in written)
     assert len(summary.chunk_indexes) == pytest.approx(total / (16 * 1024), abs=1)
-    assert all(c.compression == 'zstd' and c.compressed_size < c.uncompressed_size
-               and set(c.message_index_offsets) <= {1, 2} and c.message_index_offsets
-               for c in summary.chunk_indexes)
+    assert all(
+        c.compression == 'zstd'
+        and c.compressed_size < c.uncompressed_size
+        and set(c.message_index_offsets) <= {1, 2}
+        and c.message_index_offsets
+        for c in summary.chunk_indexes
+    )
     schemas = {s.name: s for s in summary.schemas.values()}
     assert schemas['swimmer_msgs/msg/SwimmerState'].encoding == 'ros2msg'
-    assert all(c.message_encoding == 'cdr' and c.metadata == {'offered_qos_profiles': QOS}
-               for c in summary.channels.values())
+    assert all(
+        c.message_encoding == 'cdr' and c.metadata == {'offered_qos_profiles': QOS}
+        for c in summary.channels.values()
+    )
 
 
 @pytest.mark.parametrize('compression', ['lz4', 'none'])
@@ -90,30 +103,36 @@ def test_other_compressions(tmp_path, compression):
     writer.close()
     _, summary, decoded, _ = read(path)
     assert len(decoded) == 50
-    assert {c.compression for c in summary.chunk_indexes} == {'' if compression == 'none'
-                                                              else compression}
+    assert {c.compression for c in summary.chunk_indexes} == {
+        '' if compression == 'none' else compression
+    }
 
 
 def test_chunks_close_by_time_and_a_kill_loses_only_the_open_chunk(tmp_path):
     """Nothing is finished: what is on disk is what a SIGKILL would leave."""
     path = tmp_path / 'killed.mcap'
-    writer = RecordingWriter(path, WriterOptions(chunk_size=2 ** 20, chunk_duration=100 * MS))
-    written = fill(writer, 95)              # 10 ms apart: a chunk per 100 ms of log time
+    writer = RecordingWriter(path, WriterOptions(chunk_size=2**20, chunk_duration=100 * MS))
+    written = fill(writer, 95)  # 10 ms apart: a chunk per 100 ms of log time
     assert [m.log_time for _, _, m in recover(path)] == [w[1] for w in written[:90]]
-    writer.poll(T0 + 94 * 10 * MS + 50 * MS)     # not yet 100 ms since the chunk opened
+    writer.poll(T0 + 94 * 10 * MS + 50 * MS)  # not yet 100 ms since the chunk opened
     assert len(recover(path)) == 90
-    writer.poll(T0 + 90 * 10 * MS + 100 * MS)    # now it is: the idle chunk is closed
+    writer.poll(T0 + 90 * 10 * MS + 100 * MS)  # now it is: the idle chunk is closed
     recovered = recover(path)
     assert [(c.topic, m.data) for _, c, m in recovered] == [
-        ('/j' if w[0] == 2 else '/s', w[2]) for w in written]
+        ('/j' if w[0] == 2 else '/s', w[2]) for w in written
+    ]
     assert recovered[0][0].name == 'swimmer_msgs/msg/JointSetpoints'
-    with open(path, 'rb') as stream, pytest.raises(McapError):   # no footer to find
+    with open(path, 'rb') as stream, pytest.raises(McapError):  # no footer to find
         make_reader(stream).get_summary()
 
 
-@pytest.mark.parametrize('options', [
-    WriterOptions(chunk_size=4096, split_size=20_000, compression='none'),
-    WriterOptions(chunk_size=4096, split_duration=700 * MS)])
+@pytest.mark.parametrize(
+    'options',
+    [
+        WriterOptions(chunk_size=4096, split_size=20_000, compression='none'),
+        WriterOptions(chunk_size=4096, split_duration=700 * MS),
+    ],
+)
 def test_split_parts_are_each_complete_and_together_the_recording(tmp_path, options):
     output = tmp_path / 'session.mcap'
     writer = RecordingWriter(output, options, METADATA)
@@ -134,7 +153,7 @@ def test_split_parts_are_each_complete_and_together_the_recording(tmp_path, opti
             assert file.stat().st_size < options.split_size + 2 * options.chunk_size
         merged += decoded
     assert [(d[1], d[4]) for d in merged] == [(w[1], w[2]) for w in written]
-    assert [d[3] for d in merged if d[0] == '/s'] == list(range(200))   # sequence continues
+    assert [d[3] for d in merged if d[0] == '/s'] == list(range(200))  # sequence continues
 
 
 def test_existing_files_are_never_overwritten(tmp_path):
@@ -158,8 +177,9 @@ def test_background_writer_keeps_everything_put_from_another_thread(tmp_path):
     definition = MessageDefinitions().get('swimmer_msgs/msg/SwimmerState')
     channel = background.add_topic('/s', definition)
     data = state(1)
-    producer = threading.Thread(target=lambda: [
-        background.put(channel, T0 + i, T0 + i, data) for i in range(5000)])
+    producer = threading.Thread(
+        target=lambda: [background.put(channel, T0 + i, T0 + i, data) for i in range(5000)]
+    )
     producer.start()
     producer.join()
     background.close()
@@ -198,4 +218,4 @@ def test_a_write_error_stops_writing_and_counts_every_message_dropped():
     background.close()
     assert background.written[1] == 30 and background.dropped[1] == 70
     assert background.error == '/full/session.mcap: No space left on device'
-    assert not disk.closed      # a failed file is left as it is, not finished over the error
+    assert not disk.closed  # a failed file is left as it is, not finished over the error

@@ -25,9 +25,12 @@ pytestmark = pytest.mark.ros
 PEER = Path(__file__).with_name('mcap_publish_peer.py')
 ROBOT = Path(__file__).resolve().parents[1] / 'config' / 'robot_5link.yaml'
 RECORDER = (sys.executable, '-m', 'swimmer_bringup.nodes.recorder')
-TIMEOUT = 30.0      # s for a process to finish, on a loaded 2-core machine
-TYPES = {'state': 'swimmer_msgs/msg/SwimmerState', 'setpoints': 'swimmer_msgs/msg/JointSetpoints',
-         'late': 'swimmer_msgs/msg/LinkPose'}
+TIMEOUT = 30.0  # s for a process to finish, on a loaded 2-core machine
+TYPES = {
+    'state': 'swimmer_msgs/msg/SwimmerState',
+    'setpoints': 'swimmer_msgs/msg/JointSetpoints',
+    'late': 'swimmer_msgs/msg/LinkPose',
+}
 
 
 def recorder(spawn, *params: str) -> subprocess.Popen:
@@ -51,7 +54,7 @@ def stop(proc: subprocess.Popen, sig: signal.Signals | None = None) -> tuple[int
 
 
 def prefix() -> str:
-    return f'/rec{os.getpid()}_{time.monotonic_ns() % 10 ** 6}'
+    return f'/rec{os.getpid()}_{time.monotonic_ns() % 10**6}'
 
 
 def test_every_topic_recorded_without_loss_and_decodable_then_sigint(spawn, tmp_path):
@@ -59,14 +62,20 @@ def test_every_topic_recorded_without_loss_and_decodable_then_sigint(spawn, tmp_
     session = tmp_path / 'session.yaml'
     session.write_text('session:\n  name: recorder test\n  gait: {frequency: 0.5}\n')
     output = tmp_path / 'run' / 'session.mcap'
-    rec = recorder(spawn, f'output:={output}', f'session_file:={session}',
-                   f'robot_config:={ROBOT}', 'chunk_size:=65536', 'diagnostics_period:=0.2')
+    rec = recorder(
+        spawn,
+        f'output:={output}',
+        f'session_file:={session}',
+        f'robot_config:={ROBOT}',
+        'chunk_size:=65536',
+        'diagnostics_period:=0.2',
+    )
     peer = spawn(sys.executable, PEER, topics, 3.0, 1.5)
     sent = sent_counts(peer)
-    time.sleep(0.5)         # the last messages reach the recorder
+    time.sleep(0.5)  # the last messages reach the recorder
     code, log = stop(rec, signal.SIGINT)
     assert code == 0, log
-    assert sent[f'{topics}/state'] >= 200 and sent[f'{topics}/late'] >= 20    # it did publish
+    assert sent[f'{topics}/state'] >= 200 and sent[f'{topics}/late'] >= 20  # it did publish
 
     with open(output, 'rb') as stream:
         reader = make_reader(stream, decoder_factories=[DecoderFactory()])
@@ -75,31 +84,34 @@ def test_every_topic_recorded_without_loss_and_decodable_then_sigint(spawn, tmp_
         metadata = {m.name: m.metadata for m in reader.iter_metadata()}
         entries = list(reader.iter_decoded_messages())
     assert summary is not None and summary.statistics.message_count == len(entries)
-    assert all(c.compression == 'zstd' and c.message_index_offsets
-               for c in summary.chunk_indexes)
-    assert all(decoded is not None for *_, decoded in entries)     # every topic, any type
+    assert all(c.compression == 'zstd' and c.message_index_offsets for c in summary.chunk_indexes)
+    assert all(decoded is not None for *_, decoded in entries)  # every topic, any type
     by_topic: dict[str, list] = {}
     for schema, channel, message, decoded in entries:
         by_topic.setdefault(channel.topic, []).append((schema, channel, message, decoded))
     for name, type_name in TYPES.items():
         got = by_topic[f'{topics}/{name}']
-        assert len(got) == sent[f'{topics}/{name}'], name         # nothing lost
+        assert len(got) == sent[f'{topics}/{name}'], name  # nothing lost
         schema, channel = got[0][0], got[0][1]
         assert (schema.name, schema.encoding) == (type_name, 'ros2msg')
         assert schema.data.decode() == MessageDefinitions().get(type_name).text
-        assert parse_offered_qos(channel.metadata['offered_qos_profiles'])[0][
-            'reliability'] == 'reliable'
+        assert (
+            parse_offered_qos(channel.metadata['offered_qos_profiles'])[0]['reliability']
+            == 'reliable'
+        )
     state = by_topic[f'{topics}/state']
-    assert [d.frame_number for *_, d in state] == list(range(len(state)))   # in order
+    assert [d.frame_number for *_, d in state] == list(range(len(state)))  # in order
     assert [d.body_pose.x for *_, d in state][:3] == [0.0, 1e-3, 2e-3]
     assert [len(d.links) for *_, d in state] == [5] * len(state)
     assert [m.publish_time for _, _, m, _ in state] == [
-        (1000 + i // 100) * 10 ** 9 + (i % 100) * 10 ** 7 for i in range(len(state))]
+        (1000 + i // 100) * 10**9 + (i % 100) * 10**7 for i in range(len(state))
+    ]
     assert [d.cycle for *_, d in by_topic[f'{topics}/setpoints']] == list(
-        range(sent[f'{topics}/setpoints']))
+        range(sent[f'{topics}/setpoints'])
+    )
     late = by_topic[f'{topics}/late']
     assert [d.x for *_, d in late] == [float(i) for i in range(len(late))]
-    assert all(0 <= m.log_time - m.publish_time < 10 ** 9 for _, _, m, _ in late)  # send time
+    assert all(0 <= m.log_time - m.publish_time < 10**9 for _, _, m, _ in late)  # send time
     assert metadata['session'] == {'path': str(session), 'yaml': session.read_text()}
     assert metadata['robot']['yaml'] == ROBOT.read_text()
 
@@ -107,11 +119,15 @@ def test_every_topic_recorded_without_loss_and_decodable_then_sigint(spawn, tmp_
     for name in TYPES:
         n = sent[f'{topics}/{name}']
         assert f'{topics}/{name}: received {n}, written {n}' in log
-    last_report = [d for *_, d in by_topic['/diagnostics']
-                   if any(s.name == 'recorder' for s in d.status)][-1]
+    last_report = [
+        d for *_, d in by_topic['/diagnostics'] if any(s.name == 'recorder' for s in d.status)
+    ][-1]
     values = {s.name: {v.key: int(v.value) for v in s.values} for s in last_report.status}
-    assert values[f'recorder: {topics}/state']['received'] == values[
-        f'recorder: {topics}/state']['written'] > 0
+    assert (
+        values[f'recorder: {topics}/state']['received']
+        == values[f'recorder: {topics}/state']['written']
+        > 0
+    )
     assert values['recorder']['dropped'] == 0
 
 
@@ -119,31 +135,43 @@ def test_sigkill_leaves_a_file_recover_reads_up_to_its_last_chunk(spawn, tmp_pat
     topics = prefix()
     output = tmp_path / 'killed.mcap'
     chunk_size = 16 * 1024
-    rec = recorder(spawn, f'output:={output}', f'chunk_size:={chunk_size}',
-                   'chunk_duration:=60.0', f"topics:=['{topics}/state', '{topics}/setpoints']")
+    rec = recorder(
+        spawn,
+        f'output:={output}',
+        f'chunk_size:={chunk_size}',
+        'chunk_duration:=60.0',
+        f"topics:=['{topics}/state', '{topics}/setpoints']",
+    )
     peer = spawn(sys.executable, PEER, topics, 2.0)
     sent = sent_counts(peer)
     time.sleep(0.5)
     code, _ = stop(rec, signal.SIGKILL)
     assert code == -signal.SIGKILL
-    assert output.read_bytes()[-len(MAGIC):] != MAGIC            # no footer: really cut
+    assert output.read_bytes()[-len(MAGIC) :] != MAGIC  # no footer: really cut
     recovered = recover(output)
     # The open chunk is lost: at most chunk_size bytes of records, each over 200 bytes.
     assert sum(sent.values()) - chunk_size // 200 <= len(recovered) <= sum(sent.values())
     frames = [m.data for _, c, m in recovered if c.topic == f'{topics}/state']
-    columns = read_topics(output)          # the reader falls back to recovery by itself
+    columns = read_topics(output)  # the reader falls back to recovery by itself
     assert len(columns[f'{topics}/state']['frame_number']) == len(frames)
     assert columns[f'{topics}/state']['frame_number'].tolist() == list(range(len(frames)))
     assert columns[f'{topics}/setpoints']['cycle'].tolist() == list(
-        range(len(columns[f'{topics}/setpoints']['cycle'])))
+        range(len(columns[f'{topics}/setpoints']['cycle']))
+    )
     assert not Recording(output).complete
 
 
 def test_sigterm_completes_every_part_of_a_split_recording(spawn, tmp_path):
     topics = prefix()
     output = tmp_path / 'split.mcap'
-    rec = recorder(spawn, f'output:={output}', 'chunk_size:=4096', 'split_size_mb:=0.02',
-                   'compression:=none', f"topics:=['{topics}/state', '{topics}/setpoints']")
+    rec = recorder(
+        spawn,
+        f'output:={output}',
+        'chunk_size:=4096',
+        'split_size_mb:=0.02',
+        'compression:=none',
+        f"topics:=['{topics}/state', '{topics}/setpoints']",
+    )
     peer = spawn(sys.executable, PEER, topics, 2.0)
     sent = sent_counts(peer)
     time.sleep(0.5)
@@ -164,11 +192,14 @@ def test_sigterm_completes_every_part_of_a_split_recording(spawn, tmp_path):
     assert frames == list(range(sent[f'{topics}/state']))
 
 
-@pytest.mark.parametrize('params, reason', [
-    (('session_file:=/nonexistent/session.yaml',), 'cannot read /nonexistent/session.yaml'),
-    (('compression:=brotli',), "compression 'brotli'"),
-    (('output:={existing}',), 'refusing to overwrite'),
-])
+@pytest.mark.parametrize(
+    'params, reason',
+    [
+        (('session_file:=/nonexistent/session.yaml',), 'cannot read /nonexistent/session.yaml'),
+        (('compression:=brotli',), "compression 'brotli'"),
+        (('output:={existing}',), 'refusing to overwrite'),
+    ],
+)
 def test_bad_configuration_is_refused_in_one_line(spawn, tmp_path, params, reason):
     existing = tmp_path / 'existing.mcap'
     existing.write_bytes(b'keep me')
@@ -179,9 +210,17 @@ def test_bad_configuration_is_refused_in_one_line(spawn, tmp_path, params, reaso
 
 
 def test_help_lists_the_parameters():
-    result = subprocess.run([*RECORDER, '--help'], capture_output=True, text=True,
-                            timeout=TIMEOUT)
+    result = subprocess.run([*RECORDER, '--help'], capture_output=True, text=True, timeout=TIMEOUT)
     assert result.returncode == 0
-    for name in ('output', 'topics', 'session_file', 'robot_config', 'chunk_size',
-                 'chunk_duration', 'split_size_mb', 'split_duration', 'compression'):
+    for name in (
+        'output',
+        'topics',
+        'session_file',
+        'robot_config',
+        'chunk_size',
+        'chunk_duration',
+        'split_size_mb',
+        'split_duration',
+        'compression',
+    ):
         assert f'  {name} (default' in result.stdout

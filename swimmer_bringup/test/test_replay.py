@@ -47,14 +47,26 @@ def recording(tmp_path_factory) -> tuple[Path, dict[str, list[tuple[int, bytes]]
     path = tmp_path_factory.mktemp('replay') / 'recorded.mcap'
     writer = RecordingWriter(path, WriterOptions(chunk_size=32 * 1024))
     definitions = MessageDefinitions()
-    channels = {topic: writer.add_topic(topic, definitions.get(kind), QOS)
-                for topic, kind in TYPES.items()}
+    channels = {
+        topic: writer.add_topic(topic, definitions.get(kind), QOS) for topic, kind in TYPES.items()
+    }
     rng = random.Random(4)
-    events = [(T0 + i * 10 * MS + rng.randint(-3 * MS, 3 * MS), STATE,
-               cdr(SwimmerState(frame_number=i, joint_angles=[0.01 * i] * 4)))
-              for i in range(200)]
-    events += [(T0 + i * 20 * MS + rng.randint(-3 * MS, 3 * MS), SETPOINTS,
-                cdr(JointSetpoints(cycle=i, position=[0.1] * 4))) for i in range(100)]
+    events = [
+        (
+            T0 + i * 10 * MS + rng.randint(-3 * MS, 3 * MS),
+            STATE,
+            cdr(SwimmerState(frame_number=i, joint_angles=[0.01 * i] * 4)),
+        )
+        for i in range(200)
+    ]
+    events += [
+        (
+            T0 + i * 20 * MS + rng.randint(-3 * MS, 3 * MS),
+            SETPOINTS,
+            cdr(JointSetpoints(cycle=i, position=[0.1] * 4)),
+        )
+        for i in range(100)
+    ]
     events.sort()
     for log_time, topic, data in events:
         writer.write(channels[topic], log_time, log_time, data)
@@ -65,8 +77,13 @@ def recording(tmp_path_factory) -> tuple[Path, dict[str, list[tuple[int, bytes]]
 
 def subscriber(spawn, out: Path, *topics: str, until: int | None = None) -> subprocess.Popen:
     kinds = {**TYPES, '/replay_test/copy': TYPES[STATE]}
-    peer = spawn(sys.executable, PEER, out, *(('--until', until) if until else ()),
-                 *(f'{t}={kinds[t]}' for t in topics))
+    peer = spawn(
+        sys.executable,
+        PEER,
+        out,
+        *(('--until', until) if until else ()),
+        *(f'{t}={kinds[t]}' for t in topics),
+    )
     assert peer.stdout.readline().strip() == 'READY'
     return peer
 
@@ -85,8 +102,10 @@ def received(peer: subprocess.Popen, out: Path, stop: bool = True) -> tuple[dict
         peer.send_signal(signal.SIGINT)
     peer.communicate(timeout=TIMEOUT)
     data = json.loads(out.read_text())
-    return {topic: [(t, bytes.fromhex(h)) for t, h in messages]
-            for topic, messages in data['messages'].items()}, np.array(data['clock'])
+    return {
+        topic: [(t, bytes.fromhex(h)) for t, h in messages]
+        for topic, messages in data['messages'].items()
+    }, np.array(data['clock'])
 
 
 def timing_errors(arrivals: list[int], log_times: list[int], rate: float) -> np.ndarray:
@@ -95,8 +114,7 @@ def timing_errors(arrivals: list[int], log_times: list[int], rate: float) -> np.
 
 
 @pytest.mark.ros
-def test_every_message_in_order_byte_for_byte_with_its_timing_and_clock(
-        spawn, tmp_path, recording):
+def test_every_message_in_order_byte_for_byte_with_its_timing_and_clock(spawn, tmp_path, recording):
     path, recorded = recording
     peer = subscriber(spawn, tmp_path / 'got.json', STATE, SETPOINTS)
     code, log = replay(spawn, f'file:={path}', 'wait_for_subscribers:=1', 'delay:=0.5')
@@ -122,9 +140,17 @@ def test_every_message_in_order_byte_for_byte_with_its_timing_and_clock(
 def test_rate_10_with_topic_filter_remap_and_start_offset(spawn, tmp_path, recording):
     path, recorded = recording
     peer = subscriber(spawn, tmp_path / 'got.json', '/replay_test/copy', SETPOINTS, STATE)
-    code, log = replay(spawn, f'file:={path}', 'rate:=10.0', 'start_offset:=0.5',
-                       f"topics:=['{STATE}']", f"remap:=['{STATE}:=/replay_test/copy']",
-                       'wait_for_subscribers:=1', 'delay:=0.5', 'clock_frequency:=0.0')
+    code, log = replay(
+        spawn,
+        f'file:={path}',
+        'rate:=10.0',
+        'start_offset:=0.5',
+        f"topics:=['{STATE}']",
+        f"remap:=['{STATE}:=/replay_test/copy']",
+        'wait_for_subscribers:=1',
+        'delay:=0.5',
+        'clock_frequency:=0.0',
+    )
     assert code == 0, log
     got, clock = received(peer, tmp_path / 'got.json')
     start = min(m[0][0] for m in recorded.values()) + 500 * MS
@@ -143,10 +169,18 @@ def test_loop_repeats_the_recording_until_stopped(spawn, tmp_path, recording):
     path, recorded = recording
     one_pass = [d for _, d in recorded[SETPOINTS]]
     peer = subscriber(spawn, tmp_path / 'got.json', SETPOINTS, until=3 * len(one_pass) + 10)
-    proc = replay(spawn, f'file:={path}', 'rate:=20.0', 'loop:=true', f"topics:=['{SETPOINTS}']",
-                  'wait_for_subscribers:=1', 'delay:=0.5', wait=False)
-    got, _ = received(peer, tmp_path / 'got.json', stop=False)    # it ends after 3+ passes
-    assert proc.poll() is None          # still looping
+    proc = replay(
+        spawn,
+        f'file:={path}',
+        'rate:=20.0',
+        'loop:=true',
+        f"topics:=['{SETPOINTS}']",
+        'wait_for_subscribers:=1',
+        'delay:=0.5',
+        wait=False,
+    )
+    got, _ = received(peer, tmp_path / 'got.json', stop=False)  # it ends after 3+ passes
+    assert proc.poll() is None  # still looping
     proc.send_signal(signal.SIGINT)
     log = proc.communicate(timeout=TIMEOUT)[0]
     assert proc.returncode == 0, log
@@ -168,8 +202,9 @@ def test_a_killed_recording_replays_its_complete_chunks(spawn, tmp_path, recordi
     kept = [m.data for _, _, m in recover(path)]
     assert 0 < len(kept) < len(recorded[STATE])
     peer = subscriber(spawn, tmp_path / 'got.json', STATE)
-    code, log = replay(spawn, f'file:={path}', 'rate:=20.0', 'wait_for_subscribers:=1',
-                       'delay:=0.5')
+    code, log = replay(
+        spawn, f'file:={path}', 'rate:=20.0', 'wait_for_subscribers:=1', 'delay:=0.5'
+    )
     assert code == 0, log
     assert 'no summary' in log
     got, _ = received(peer, tmp_path / 'got.json')
@@ -177,8 +212,7 @@ def test_a_killed_recording_replays_its_complete_chunks(spawn, tmp_path, recordi
 
 
 @pytest.mark.ros
-def test_a_recording_corrupt_in_the_middle_ends_the_replay_in_one_line(
-        spawn, tmp_path, recording):
+def test_a_recording_corrupt_in_the_middle_ends_the_replay_in_one_line(spawn, tmp_path, recording):
     _, recorded = recording
     path = tmp_path / 'corrupt.mcap'
     writer = RecordingWriter(path, WriterOptions(chunk_size=4096))
@@ -187,11 +221,12 @@ def test_a_recording_corrupt_in_the_middle_ends_the_replay_in_one_line(
         writer.write(channel, log_time, log_time, data)
     writer.close()
     with open(path, 'rb') as stream:
-        chunks = sorted(make_reader(stream).get_summary().chunk_indexes,
-                        key=lambda c: c.chunk_start_offset)
+        chunks = sorted(
+            make_reader(stream).get_summary().chunk_indexes, key=lambda c: c.chunk_start_offset
+        )
     damaged = bytearray(path.read_bytes())
     middle = chunks[2].chunk_start_offset + chunks[2].chunk_length // 2
-    damaged[middle:middle + 16] = bytes(16)
+    damaged[middle : middle + 16] = bytes(16)
     path.write_bytes(bytes(damaged))
     code, log = replay(spawn, f'file:={path}', 'rate:=50.0')
     assert code == 1
@@ -213,9 +248,14 @@ def bad_recording(kind: str, directory: Path) -> Path:
 
 
 @pytest.mark.ros
-@pytest.mark.parametrize('kind, reason', [('absent', 'no such recording'),
-                                          ('text', 'not an MCAP file'),
-                                          ('unknown_type', 'message types not installed')])
+@pytest.mark.parametrize(
+    'kind, reason',
+    [
+        ('absent', 'no such recording'),
+        ('text', 'not an MCAP file'),
+        ('unknown_type', 'message types not installed'),
+    ],
+)
 def test_bad_recordings_are_refused_in_one_line(spawn, tmp_path, kind, reason):
     code, log = replay(spawn, f'file:={bad_recording(kind, tmp_path)}')
     assert code == 1
@@ -247,14 +287,16 @@ def test_player_meets_absolute_deadlines_at_a_rate_with_clock_ticks_between():
     player = Player(rate=2.0, clock_period_ns=10 * MS, stop=fake, now=fake.now)
     events = []
     log = [T0, T0 + 30 * MS, T0 + 31 * MS, T0 + 100 * MS]
-    count = player.play(((i, t, b'') for i, t in enumerate(log)),
-                        lambda key, _: events.append(('message', key, fake.now_ns)),
-                        lambda stamp: events.append(('clock', stamp, fake.now_ns)))
+    count = player.play(
+        ((i, t, b'') for i, t in enumerate(log)),
+        lambda key, _: events.append(('message', key, fake.now_ns)),
+        lambda stamp: events.append(('clock', stamp, fake.now_ns)),
+    )
     assert count == 4
     messages = [(key, at) for kind, key, at in events if kind == 'message']
-    start = messages[0][1]                  # the first message is due at once
+    start = messages[0][1]  # the first message is due at once
     for (key, at), log_time in zip(messages, log, strict=True):
-        assert abs(at - start - (log_time - T0) / 2) < 20_000, key     # on time, to 20 us
+        assert abs(at - start - (log_time - T0) / 2) < 20_000, key  # on time, to 20 us
     ticks = [(stamp, at - start) for kind, stamp, at in events if kind == 'clock']
     assert [stamp - T0 for stamp, _ in ticks] == [i * 20 * MS for i in range(6)]
     assert all(abs(at - i * 10 * MS) < 20_000 for i, (_, at) in enumerate(ticks))
@@ -271,8 +313,10 @@ def test_player_stops_when_asked():
         published.append(key)
         if len(published) == 2:
             stop.set()
+
     count = Player(rate=1000.0, clock_period_ns=0, stop=stop).play(
-        ((i, T0 + i * MS, b'') for i in range(10)), publish)
+        ((i, T0 + i * MS, b'') for i in range(10)), publish
+    )
     assert count == 2 and published == [0, 1]
     clock = PlaybackClock(T0, 7 * MS, 4.0)
     assert clock.recording_time(clock.deadline(T0 + 400 * MS)) == T0 + 400 * MS

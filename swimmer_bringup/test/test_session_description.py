@@ -14,14 +14,17 @@ from swimmer_bringup.session.description import (
 
 CONFIG = Path(__file__).resolve().parents[1] / 'config'
 SESSIONS = sorted(CONFIG.glob('session_*.yaml'))
-ENDPOINTS = Endpoints(serial_port='/dev/pts/9', natnet_server='127.0.0.1',
-                      natnet_command_port=4000)
+ENDPOINTS = Endpoints(serial_port='/dev/pts/9', natnet_server='127.0.0.1', natnet_command_port=4000)
 
 
 def test_the_four_shipped_sessions_load():
     names = {path.stem for path in SESSIONS}
-    assert names == {'session_sim_3link', 'session_sim_5link', 'session_real_3link',
-                     'session_real_5link'}
+    assert names == {
+        'session_sim_3link',
+        'session_sim_5link',
+        'session_real_3link',
+        'session_real_5link',
+    }
     for path in SESSIONS:
         session = load(path)
         assert session.simulated == ('_sim_' in path.name)
@@ -49,13 +52,16 @@ def test_node_specs_in_start_order_with_derived_parameters():
     assert by_name['gait_generator'].parameters['autostart_subscribers'] == 3
     assert by_name['recorder'].parameters['output'] == '/tmp/x.mcap'
     assert by_name['model'].package == 'swimmer_model'
-    assert all(isinstance(v, (bool, int, float, str, list)) for s in specs
-               for v in s.parameters.values())
+    assert all(
+        isinstance(v, (bool, int, float, str, list)) for s in specs for v in s.parameters.values()
+    )
 
 
 def test_overrides_are_parsed_as_yaml_and_applied():
-    session = load(CONFIG / 'session_sim_3link.yaml',
-                   ['gait.amplitude=0.5', 'nodes.model.delta=1', 'recording.enabled=false'])
+    session = load(
+        CONFIG / 'session_sim_3link.yaml',
+        ['gait.amplitude=0.5', 'nodes.model.delta=1', 'recording.enabled=false'],
+    )
     assert session.gait['amplitude'] == 0.5
     assert session.nodes['model']['delta'] == 1
     assert 'recorder' not in session.enabled_nodes
@@ -63,11 +69,14 @@ def test_overrides_are_parsed_as_yaml_and_applied():
     assert gait.name == 'gait_generator' and gait.parameters['autostart_subscribers'] == 2
 
 
-@pytest.mark.parametrize('text,reason', [
-    ('session: [1, 2', 'not valid YAML'),
-    ('other: {}', "'session' key"),
-    (f'session: {{robot: {CONFIG}/robot_3link.yaml}}', "missing session key 'servos'"),
-])
+@pytest.mark.parametrize(
+    'text,reason',
+    [
+        ('session: [1, 2', 'not valid YAML'),
+        ('other: {}', "'session' key"),
+        (f'session: {{robot: {CONFIG}/robot_3link.yaml}}', "missing session key 'servos'"),
+    ],
+)
 def test_broken_descriptions_are_rejected_with_the_reason(tmp_path, text, reason):
     path = tmp_path / 's.yaml'
     path.write_text(text)
@@ -77,9 +86,11 @@ def test_broken_descriptions_are_rejected_with_the_reason(tmp_path, text, reason
 
 def test_unknown_family_node_and_missing_file_are_rejected(tmp_path):
     text = (CONFIG / 'session_sim_3link.yaml').read_text()
-    for bad, reason in ((text.replace('harmonic_3link', 'wiggle'), 'family must be one of'),
-                        (text.replace('    model: {', '    modle: {'), 'unknown node'),
-                        (text.replace('servos_3link', 'nope'), 'does not exist')):
+    for bad, reason in (
+        (text.replace('harmonic_3link', 'wiggle'), 'family must be one of'),
+        (text.replace('    model: {', '    modle: {'), 'unknown node'),
+        (text.replace('servos_3link', 'nope'), 'does not exist'),
+    ):
         path = CONFIG / '_test_bad_session.yaml'
         try:
             path.write_text(bad)

@@ -45,27 +45,27 @@ class UdpDatagram(NamedTuple):
 def read_pcapng(path: Path) -> Iterator[UdpDatagram]:
     """Yield the IPv4/UDP datagrams of an Ethernet pcapng capture, in capture order."""
     data = path.read_bytes()
-    order = "<"
+    order = '<'
     resolutions: list[float] = []  # seconds per timestamp unit, per interface
     offset = 0
     while offset + 12 <= len(data):
-        block_type = struct.unpack_from(order + "I", data, offset)[0]
+        block_type = struct.unpack_from(order + 'I', data, offset)[0]
         if block_type == SECTION_HEADER:
-            magic = struct.unpack_from("<I", data, offset + 8)[0]
-            order = "<" if magic == BYTE_ORDER_MAGIC else ">"
+            magic = struct.unpack_from('<I', data, offset + 8)[0]
+            order = '<' if magic == BYTE_ORDER_MAGIC else '>'
             resolutions = []
-        length = struct.unpack_from(order + "I", data, offset + 4)[0]
-        body = data[offset + 8:offset + length - 4]
+        length = struct.unpack_from(order + 'I', data, offset + 4)[0]
+        body = data[offset + 8 : offset + length - 4]
         offset += length
         if block_type == INTERFACE_DESCRIPTION:
-            link_type = struct.unpack_from(order + "H", body)[0]
+            link_type = struct.unpack_from(order + 'H', body)[0]
             if link_type != LINKTYPE_ETHERNET:
-                raise ValueError(f"link type {link_type} is not Ethernet")
+                raise ValueError(f'link type {link_type} is not Ethernet')
             resolutions.append(_timestamp_resolution(body[8:], order))
         elif block_type == ENHANCED_PACKET:
-            interface, high, low, captured = struct.unpack_from(order + "IIII", body)
+            interface, high, low, captured = struct.unpack_from(order + 'IIII', body)
             time = ((high << 32) | low) * resolutions[interface]
-            datagram = _udp_datagram(time, body[20:20 + captured])
+            datagram = _udp_datagram(time, body[20 : 20 + captured])
             if datagram is not None:
                 yield datagram
         elif block_type == SIMPLE_PACKET:
@@ -77,33 +77,33 @@ def read_pcapng(path: Path) -> Iterator[UdpDatagram]:
 def _timestamp_resolution(options: bytes, order: str) -> float:
     offset = 0
     while offset + 4 <= len(options):
-        code, length = struct.unpack_from(order + "HH", options, offset)
+        code, length = struct.unpack_from(order + 'HH', options, offset)
         if code == OPTION_END:
             break
         if code == OPTION_TS_RESOLUTION:
             value = options[offset + 4]
-            return 2.0 ** -(value & 0x7F) if value & 0x80 else 10.0 ** -value
+            return 2.0 ** -(value & 0x7F) if value & 0x80 else 10.0**-value
         offset += 4 + (length + 3) // 4 * 4
     return 1e-6
 
 
 def _udp_datagram(time: float, frame: bytes) -> UdpDatagram | None:
     offset = ETHERNET_HEADER
-    ethertype = struct.unpack_from(">H", frame, 12)[0]
+    ethertype = struct.unpack_from('>H', frame, 12)[0]
     if ethertype == ETHERTYPE_VLAN:
-        ethertype = struct.unpack_from(">H", frame, 16)[0]
+        ethertype = struct.unpack_from('>H', frame, 16)[0]
         offset += VLAN_TAG
     if ethertype != ETHERTYPE_IPV4:
         return None
     ip = frame[offset:]
     header_length = (ip[0] & 0x0F) * 4
-    total_length, _identification, fragment = struct.unpack_from(">HHH", ip, 2)
+    total_length, _identification, fragment = struct.unpack_from('>HHH', ip, 2)
     if ip[9] != IP_PROTOCOL_UDP or fragment & (IP_MORE_FRAGMENTS | IP_FRAGMENT_OFFSET):
         return None
     source = str(ipaddress.IPv4Address(ip[12:16]))
     destination = str(ipaddress.IPv4Address(ip[16:20]))
     udp = ip[header_length:total_length]
-    source_port, destination_port, udp_length = struct.unpack_from(">HHH", udp)
+    source_port, destination_port, udp_length = struct.unpack_from('>HHH', udp)
     payload = udp[UDP_HEADER:udp_length]
     return UdpDatagram(time, (source, source_port), (destination, destination_port), payload)
 
@@ -134,10 +134,10 @@ class PrintedFrame:
     """One frame of the sample client's transcript; numbers kept as printed (%.2f)."""
 
     frame_number: int
-    timestamp: str = ""
-    software_latency_ms: str = ""
-    system_latency_ms: str = ""
-    timecode: str = ""
+    timestamp: str = ''
+    software_latency_ms: str = ''
+    system_latency_ms: str = ''
+    timecode: str = ''
     other_markers: list[tuple[str, str, str]] = field(default_factory=list)
     rigid_bodies: list[PrintedRigidBody] = field(default_factory=list)
     skeleton_count: int = -1
@@ -146,25 +146,25 @@ class PrintedFrame:
     device_count: int = -1
 
 
-_NUMBER = r"(-?\d+\.\d+)"
+_NUMBER = r'(-?\d+\.\d+)'
 _FRAME_LINES = {
-    "timestamp": re.compile(rf"^Timestamp : {_NUMBER}$"),
-    "software_latency_ms": re.compile(rf"^Software latency : {_NUMBER} milliseconds$"),
-    "system_latency_ms": re.compile(rf"^System latency : {_NUMBER} milliseconds$"),
-    "timecode": re.compile(r"^Timecode : (\S+)$"),
+    'timestamp': re.compile(rf'^Timestamp : {_NUMBER}$'),
+    'software_latency_ms': re.compile(rf'^Software latency : {_NUMBER} milliseconds$'),
+    'system_latency_ms': re.compile(rf'^System latency : {_NUMBER} milliseconds$'),
+    'timecode': re.compile(r'^Timecode : (\S+)$'),
 }
-_FRAME_ID = re.compile(r"^FrameID : (\d+)$")
-_OTHER_MARKER = re.compile(rf"^Other Marker \d+ : {_NUMBER}\t{_NUMBER}\t{_NUMBER}$")
-_RIGID_BODY = re.compile(r"^Rigid Body \[ID=(-?\d+)\s+Error=(-?\d+\.\d+)\s+Valid=(\d)\]$")
-_POSE = re.compile(r"^\t" + r"\t".join([_NUMBER] * 7) + "$")
+_FRAME_ID = re.compile(r'^FrameID : (\d+)$')
+_OTHER_MARKER = re.compile(rf'^Other Marker \d+ : {_NUMBER}\t{_NUMBER}\t{_NUMBER}$')
+_RIGID_BODY = re.compile(r'^Rigid Body \[ID=(-?\d+)\s+Error=(-?\d+\.\d+)\s+Valid=(\d)\]$')
+_POSE = re.compile(r'^\t' + r'\t'.join([_NUMBER] * 7) + '$')
 _LABELED = re.compile(
-    r"^Labeled Marker \[ModelID=(\d+), MarkerID=(\d+), Occluded=(\d), PCSolved=(\d), "
-    rf"ModelSolved=(\d)\] \[size={_NUMBER}\] \[pos={_NUMBER},{_NUMBER},{_NUMBER}\]$"
+    r'^Labeled Marker \[ModelID=(\d+), MarkerID=(\d+), Occluded=(\d), PCSolved=(\d), '
+    rf'ModelSolved=(\d)\] \[size={_NUMBER}\] \[pos={_NUMBER},{_NUMBER},{_NUMBER}\]$'
 )
 _COUNTS = {
-    "skeleton_count": re.compile(r"^Skeletons \[Count=(\d+)\]$"),
-    "force_plate_count": re.compile(r"^Force Plate \[Count=(\d+)\]$"),
-    "device_count": re.compile(r"^Device \[Count=(\d+)\]$"),
+    'skeleton_count': re.compile(r'^Skeletons \[Count=(\d+)\]$'),
+    'force_plate_count': re.compile(r'^Force Plate \[Count=(\d+)\]$'),
+    'device_count': re.compile(r'^Device \[Count=(\d+)\]$'),
 }
 
 
@@ -204,7 +204,7 @@ class PrintedDescription:
     offset and marker positions, or the marker set's marker names."""
 
     data_type: int
-    name: str = ""
+    name: str = ''
     id: int = 0
     parent_id: int = 0
     offset: tuple[str, ...] = ()
@@ -212,16 +212,16 @@ class PrintedDescription:
     marker_names: list[str] = field(default_factory=list)
 
 
-_DESCRIPTIONS_START = re.compile(r"Received \d+ Data Descriptions:")
-_DESCRIPTION = re.compile(r"^Data Description # \d+ \(type=(\d+)\)$")
+_DESCRIPTIONS_START = re.compile(r'Received \d+ Data Descriptions:')
+_DESCRIPTION = re.compile(r'^Data Description # \d+ \(type=(\d+)\)$')
 _DESCRIPTION_FIELDS = {
-    "name": re.compile(r"^(?:RigidBody|MarkerSet) Name : (.*)$"),
-    "id": re.compile(r"^RigidBody ID : (-?\d+)$"),
-    "parent_id": re.compile(r"^RigidBody Parent ID : (-?\d+)$"),
-    "offset": re.compile(rf"^Parent Offset : {_NUMBER},{_NUMBER},{_NUMBER}$"),
+    'name': re.compile(r'^(?:RigidBody|MarkerSet) Name : (.*)$'),
+    'id': re.compile(r'^RigidBody ID : (-?\d+)$'),
+    'parent_id': re.compile(r'^RigidBody Parent ID : (-?\d+)$'),
+    'offset': re.compile(rf'^Parent Offset : {_NUMBER},{_NUMBER},{_NUMBER}$'),
 }
-_MARKER_POSITION = re.compile(rf"^\t\tPosition: {_NUMBER}, {_NUMBER}, {_NUMBER}$")
-_MARKER_NAME = re.compile(r"^(\w+)$")
+_MARKER_POSITION = re.compile(rf'^\t\tPosition: {_NUMBER}, {_NUMBER}, {_NUMBER}$')
+_MARKER_NAME = re.compile(r'^(\w+)$')
 
 
 def read_sample_client_descriptions(path: Path) -> list[PrintedDescription]:
@@ -243,8 +243,8 @@ def read_sample_client_descriptions(path: Path) -> list[PrintedDescription]:
         description = descriptions[-1]
         for name, pattern in _DESCRIPTION_FIELDS.items():
             if match := pattern.match(line):
-                value = match.groups() if name == "offset" else match[1]
-                setattr(description, name, int(value) if name.endswith("id") else value)
+                value = match.groups() if name == 'offset' else match[1]
+                setattr(description, name, int(value) if name.endswith('id') else value)
                 break
         else:
             if match := _MARKER_POSITION.match(line):
@@ -258,10 +258,10 @@ def read_sample_client_server(path: Path) -> dict[str, str]:
     """The server facts the transcript printed: application, versions, frame rate."""
     text = path.read_text()
     patterns = {
-        "app_name": r"^Application: (\S+) \(ver\. [\d.]+\)",
-        "app_version": r"^Application: \S+ \(ver\. ([\d.]+)\)",
-        "natnet_version": r"^NatNet Version: ([\d.]+)",
-        "server_ip": r"^Server IP:(\S+)",
-        "frame_rate": rf"^Mocap Framerate : {_NUMBER}",
+        'app_name': r'^Application: (\S+) \(ver\. [\d.]+\)',
+        'app_version': r'^Application: \S+ \(ver\. ([\d.]+)\)',
+        'natnet_version': r'^NatNet Version: ([\d.]+)',
+        'server_ip': r'^Server IP:(\S+)',
+        'frame_rate': rf'^Mocap Framerate : {_NUMBER}',
     }
     return {name: re.search(pattern, text, re.M)[1] for name, pattern in patterns.items()}

@@ -12,23 +12,28 @@ from swimmer_driver.servo.calibration import (
     load_calibration,
 )
 
-CONFIG = Path(__file__).resolve().parents[2] / "swimmer_bringup" / "config"
+CONFIG = Path(__file__).resolve().parents[2] / 'swimmer_bringup' / 'config'
 JOINT = {
-    "name": "joint_1", "channel": 0, "neutral": 1024, "counts_per_rad": 587.0,
-    "lower": -1.2, "upper": 1.2, "max_rate": 6.0,
+    'name': 'joint_1',
+    'channel': 0,
+    'neutral': 1024,
+    'counts_per_rad': 587.0,
+    'lower': -1.2,
+    'upper': 1.2,
+    'max_rate': 6.0,
 }
 
 
 def mapping(*joints):
-    return {"servo_calibration": {"joints": [dict(JOINT, **j) for j in joints]}}
+    return {'servo_calibration': {'joints': [dict(JOINT, **j) for j in joints]}}
 
 
-@pytest.mark.parametrize("links", [3, 5])
+@pytest.mark.parametrize('links', [3, 5])
 def test_shipped_calibration_matches_robot(links):
-    calibration = load_calibration(CONFIG / f"servos_{links}link.yaml")
-    robot = yaml.safe_load((CONFIG / f"robot_{links}link.yaml").read_text())["robot"]
+    calibration = load_calibration(CONFIG / f'servos_{links}link.yaml')
+    robot = yaml.safe_load((CONFIG / f'robot_{links}link.yaml').read_text())['robot']
     assert [(j.name, j.lower, j.upper, j.max_rate) for j in calibration.joints] == [
-        (j["name"], j["lower"], j["upper"], j["max_rate"]) for j in robot["joints"]
+        (j['name'], j['lower'], j['upper'], j['max_rate']) for j in robot['joints']
     ]
     for joint in calibration.joints:
         low, high = joint.channel_range
@@ -36,9 +41,9 @@ def test_shipped_calibration_matches_robot(links):
 
 
 def test_shipped_channel_ranges():
-    three = load_calibration(CONFIG / "servos_3link.yaml")
+    three = load_calibration(CONFIG / 'servos_3link.yaml')
     assert [j.channel_range for j in three.joints] == [(320, 1728)] * 2  # 1024 -/+ 587*1.2
-    five = load_calibration(CONFIG / "servos_5link.yaml")
+    five = load_calibration(CONFIG / 'servos_5link.yaml')
     assert [j.channel for j in five.joints] == [0, 1, 3, 4]
     assert [j.channel_range for j in five.joints] == [(437, 1611)] * 4
 
@@ -59,13 +64,13 @@ def test_clamping_is_reported():
     assert joint.to_channel(-5.0) == (320, True)
     assert joint.to_channel(1.2) == (1728, False)
     assert joint.clamp(1.3) == (1.2, True)
-    with pytest.raises(ValueError, match="NaN"):
-        joint.to_channel(float("nan"))
+    with pytest.raises(ValueError, match='NaN'):
+        joint.to_channel(float('nan'))
 
 
 def test_negative_counts_per_radian_reverses_sense():
     joint = calibration_from_mapping(
-        mapping({"counts_per_rad": -500.0, "neutral": 1000, "lower": -0.5, "upper": 1.0})
+        mapping({'counts_per_rad': -500.0, 'neutral': 1000, 'lower': -0.5, 'upper': 1.0})
     ).joints[0]
     assert joint.to_channel(0.2) == (900, False)
     assert joint.channel_range == (500, 1250)
@@ -75,7 +80,7 @@ def test_negative_counts_per_radian_reverses_sense():
 
 def test_all_channels_and_limits():
     calibration = calibration_from_mapping(
-        mapping({}, {"name": "joint_2", "channel": 5, "counts_per_rad": -587.0})
+        mapping({}, {'name': 'joint_2', 'channel': 5, 'counts_per_rad': -587.0})
     )
     command = calibration.angles_to_channels([0.5, 3.0])
     expected = [1024] * 16
@@ -89,40 +94,40 @@ def test_all_channels_and_limits():
     np.testing.assert_allclose(
         calibration.channels_to_angles(command.channels), [294 / 587.0, 1.2], atol=1e-3
     )
-    with pytest.raises(ValueError, match="need 2 angles"):
+    with pytest.raises(ValueError, match='need 2 angles'):
         calibration.angles_to_channels([0.1])
 
 
 def write(tmp_path, text):
-    path = tmp_path / "servos.yaml"
+    path = tmp_path / 'servos.yaml'
     path.write_text(text)
     return path
 
 
 def test_missing_file_names_the_file(tmp_path):
-    path = tmp_path / "absent.yaml"
-    with pytest.raises(CalibrationError, match=f"{path}: cannot read"):
+    path = tmp_path / 'absent.yaml'
+    with pytest.raises(CalibrationError, match=f'{path}: cannot read'):
         load_calibration(path)
 
 
 def test_broken_yaml_names_the_file(tmp_path):
-    path = write(tmp_path, "servo_calibration:\n  joints: [\n")
-    with pytest.raises(CalibrationError, match=f"{path}: not valid YAML"):
+    path = write(tmp_path, 'servo_calibration:\n  joints: [\n')
+    with pytest.raises(CalibrationError, match=f'{path}: not valid YAML'):
         load_calibration(path)
 
 
 @pytest.mark.parametrize(
-    ("text", "message"),
+    ('text', 'message'),
     [
-        ("other: 1\n", "missing key 'servo_calibration'"),
-        ("servo_calibration: {}\n", "missing key 'joints'"),
-        ("servo_calibration: {joints: []}\n", "no joints"),
-        ("servo_calibration: {joints: [], colour: red}\n", "unknown key 'colour'"),
+        ('other: 1\n', "missing key 'servo_calibration'"),
+        ('servo_calibration: {}\n', "missing key 'joints'"),
+        ('servo_calibration: {joints: []}\n', 'no joints'),
+        ('servo_calibration: {joints: [], colour: red}\n', "unknown key 'colour'"),
         (
-            "servo_calibration:\n  joints:\n"
-            "    - {name: a, channel: 0, neutral: 1024, counts_per_rad: 587, lower: -1,"
-            " upper: 1, max_rate: 6}\n"
-            "    - {name: b, channel: 1, neutral: 1024, lower: -1, upper: 1, max_rate: 6}\n",
+            'servo_calibration:\n  joints:\n'
+            '    - {name: a, channel: 0, neutral: 1024, counts_per_rad: 587, lower: -1,'
+            ' upper: 1, max_rate: 6}\n'
+            '    - {name: b, channel: 1, neutral: 1024, lower: -1, upper: 1, max_rate: 6}\n',
             r"joints\[1\]: missing key 'counts_per_rad'",
         ),
     ],
@@ -135,30 +140,30 @@ def test_missing_keys_name_file_and_key(tmp_path, text, message):
 
 
 @pytest.mark.parametrize(
-    ("change", "message"),
+    ('change', 'message'),
     [
-        ({"channel": "one"}, r"joints\[0\]\.channel: must be an integer"),
-        ({"channel": 1.0}, r"joints\[0\]\.channel: must be an integer"),
-        ({"neutral": True}, r"joints\[0\]\.neutral: must be an integer"),
-        ({"counts_per_rad": "587"}, r"joints\[0\]\.counts_per_rad: must be a number"),
-        ({"channel": 16}, "channel: must be 0..15"),
-        ({"neutral": 100}, "neutral: must be 204..1843"),
-        ({"counts_per_rad": 0.0}, "counts_per_rad: must be finite and non-zero"),
-        ({"counts_per_rad": 800.0}, "counts_per_rad: limits map to channel values 64..1984"),
-        ({"lower": 0.1}, "need lower <= 0 <= upper"),
-        ({"max_rate": -1.0}, "max_rate: must be finite and positive"),
-        ({"max_rate": float("inf")}, "max_rate: must be finite and positive"),
-        ({"unit": "deg"}, "unknown key 'unit'"),
+        ({'channel': 'one'}, r'joints\[0\]\.channel: must be an integer'),
+        ({'channel': 1.0}, r'joints\[0\]\.channel: must be an integer'),
+        ({'neutral': True}, r'joints\[0\]\.neutral: must be an integer'),
+        ({'counts_per_rad': '587'}, r'joints\[0\]\.counts_per_rad: must be a number'),
+        ({'channel': 16}, 'channel: must be 0..15'),
+        ({'neutral': 100}, 'neutral: must be 204..1843'),
+        ({'counts_per_rad': 0.0}, 'counts_per_rad: must be finite and non-zero'),
+        ({'counts_per_rad': 800.0}, 'counts_per_rad: limits map to channel values 64..1984'),
+        ({'lower': 0.1}, 'need lower <= 0 <= upper'),
+        ({'max_rate': -1.0}, 'max_rate: must be finite and positive'),
+        ({'max_rate': float('inf')}, 'max_rate: must be finite and positive'),
+        ({'unit': 'deg'}, "unknown key 'unit'"),
     ],
 )
 def test_bad_values_name_the_key(change, message):
     with pytest.raises(CalibrationError, match=message) as info:
-        calibration_from_mapping(mapping(change), "robot.yaml")
-    assert str(info.value).startswith("robot.yaml: servo_calibration.joints[0]")
+        calibration_from_mapping(mapping(change), 'robot.yaml')
+    assert str(info.value).startswith('robot.yaml: servo_calibration.joints[0]')
 
 
 def test_duplicate_channels_and_names():
-    with pytest.raises(CalibrationError, match=r"duplicate channel \[0\]"):
-        calibration_from_mapping(mapping({}, {"name": "joint_2"}))
+    with pytest.raises(CalibrationError, match=r'duplicate channel \[0\]'):
+        calibration_from_mapping(mapping({}, {'name': 'joint_2'}))
     with pytest.raises(CalibrationError, match=r"duplicate name \['joint_1'\]"):
-        calibration_from_mapping(mapping({}, {"channel": 1}))
+        calibration_from_mapping(mapping({}, {'channel': 1}))

@@ -67,8 +67,13 @@ def base_velocity(t: float) -> np.ndarray:
     """d/dt of base_pose in the body frame (u, w, omega)."""
     beta = base_pose(t)[2]
     vx, vy = 0.05, 0.06 * math.cos(2.0 * t)
-    return np.array([math.cos(beta) * vx + math.sin(beta) * vy,
-                     -math.sin(beta) * vx + math.cos(beta) * vy, TURN_RATE])
+    return np.array(
+        [
+            math.cos(beta) * vx + math.sin(beta) * vy,
+            -math.sin(beta) * vx + math.cos(beta) * vy,
+            TURN_RATE,
+        ]
+    )
 
 
 class PrescribedMotion:
@@ -84,8 +89,10 @@ class PrescribedMotion:
         theta = self.gait.theta(t)
         links = se2.compose(base_pose(t), link_poses(self.robot.swimmer, theta))
         self.truth[frame] = (t, links, theta)
-        bodies = [replace(b, tracking_valid=False) if k in occluded(frame) else b
-                  for k, b in enumerate(self.view.observe(links))]
+        bodies = [
+            replace(b, tracking_valid=False) if k in occluded(frame) else b
+            for k, b in enumerate(self.view.observe(links))
+        ]
         return (*bodies, replace(bodies[0], id=STRAY.id))
 
 
@@ -107,7 +114,8 @@ class Listener:
         messages = self.received.setdefault(topic, [])
         clock = self.node.get_clock()
         self.node.create_subscription(
-            msg_type, topic, lambda msg: messages.append((clock.now().nanoseconds, msg)), qos)
+            msg_type, topic, lambda msg: messages.append((clock.now().nanoseconds, msg)), qos
+        )
         return messages
 
     def close(self) -> None:
@@ -131,9 +139,12 @@ def bridge():
 
     def start(**params) -> subprocess.Popen:
         args = [a for key, value in params.items() for a in ('-p', f'{key}:={value}')]
-        proc = subprocess.Popen([sys.executable, '-m', 'swimmer_driver.nodes.mocap_bridge',
-                                 '--ros-args', *args], stdout=subprocess.PIPE,
-                                stderr=subprocess.PIPE, text=True)
+        proc = subprocess.Popen(
+            [sys.executable, '-m', 'swimmer_driver.nodes.mocap_bridge', '--ros-args', *args],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
         procs.append(proc)
         return proc
 
@@ -169,27 +180,45 @@ def rms(errors) -> float:
 
 def windowed_mean(values: dict[int, np.ndarray], frame: int) -> np.ndarray:
     """The bridge's causal moving average of truth: the frames in the last WINDOW that it got."""
-    return np.mean([values[f] for f in range(frame - WINDOW + 1, frame + 1) if f in values],
-                   axis=0)
+    return np.mean([values[f] for f in range(frame - WINDOW + 1, frame + 1) if f in values], axis=0)
 
 
 def test_natnet_stream_becomes_the_swimmer_state(listener, bridge, tmp_path):
     motion = PrescribedMotion()
     dropped = frozenset(n for n in range(100_000) if n % 100 in DROPPED_PER_100)
-    server = NatNetServer((*motion.view.descriptions(), STRAY), motion, ServerConfig(
-        rate_hz=RATE, command_port=0, multicast=False, dropped_frames=dropped))
+    server = NatNetServer(
+        (*motion.view.descriptions(), STRAY),
+        motion,
+        ServerConfig(rate_hz=RATE, command_port=0, multicast=False, dropped_frames=dropped),
+    )
     mocap = tmp_path / 'mocap.yaml'  # by name, by id, and by name with a stale id
-    mocap.write_text(yaml.safe_dump({'mocap': {'up_axis': 'y', 'rigid_bodies': [
-        {'link': 0, 'name': 'link_1'}, {'link': 1, 'id': 12},
-        {'link': 2, 'name': 'link_3', 'id': 7}]}}))
+    mocap.write_text(
+        yaml.safe_dump(
+            {
+                'mocap': {
+                    'up_axis': 'y',
+                    'rigid_bodies': [
+                        {'link': 0, 'name': 'link_1'},
+                        {'link': 1, 'id': 12},
+                        {'link': 2, 'name': 'link_3', 'id': 7},
+                    ],
+                }
+            }
+        )
+    )
     states = listener.listen(SwimmerState, '/swimmer/state')
     joints = listener.listen(JointState, '/swimmer/joint_states')
     tail = listener.listen(PoseStamped, '/swimmer/links/link_3')
     diagnostics = listener.listen(DiagnosticArray, '/diagnostics', 10)
     with server:
-        proc = bridge(robot_config=ROBOT, mocap_config=mocap, server_address='127.0.0.1',
-                      command_port=server.command_port, smoothing_window=WINDOW,
-                      diagnostics_period=0.5)
+        proc = bridge(
+            robot_config=ROBOT,
+            mocap_config=mocap,
+            server_address='127.0.0.1',
+            command_port=server.command_port,
+            smoothing_window=WINDOW,
+            diagnostics_period=0.5,
+        )
         wait_for(lambda: len(states) >= FRAMES)
     count = len(diagnostics)
     wait_for(lambda: len(diagnostics) >= count + 2)  # a whole period with the server gone
@@ -212,8 +241,10 @@ def test_natnet_stream_becomes_the_swimmer_state(listener, bridge, tmp_path):
     assert values['unknown rigid bodies'] == '99'
     assert "link 2 (rigid body 'link_3' id 7): the server streams it as id 13" in err
     assert 'rigid body id 99 is no link of the mocap mapping: ignored' in err
-    assert any('link_3 (' in {kv.key: kv.value for kv in d.status[0].values}['untracked links']
-               for _, d in diagnostics)
+    assert any(
+        'link_3 (' in {kv.key: kv.value for kv in d.status[0].values}['untracked links']
+        for _, d in diagnostics
+    )
 
     # Tracking loss: flagged and NaN, never published as valid; valid also needs the rates,
     # two samples of each link in the window.
@@ -234,10 +265,10 @@ def test_natnet_stream_becomes_the_swimmer_state(listener, bridge, tmp_path):
     # Accuracy: raw against truth, smoothed against the same smoothing of truth.
     truth_links = {f: motion.truth[f][1] for f in frames}
     truth_theta = {f: motion.truth[f][2] for f in frames}
-    tracked = {k: {f: truth_links[f][k] for f in frames if k not in occluded(f)}
-               for k in range(3)}
-    joint_tracked = [{f: truth_theta[f][j] for f in frames if not occluded(f) & {j, j + 1}}
-                     for j in range(2)]
+    tracked = {k: {f: truth_links[f][k] for f in frames if k not in occluded(f)} for k in range(3)}
+    joint_tracked = [
+        {f: truth_theta[f][j] for f in frames if not occluded(f) & {j, j + 1}} for j in range(2)
+    ]
     good = [f for f in frames if by_frame[f].valid]
     assert len(good) > FRAMES * 0.8
     raw = np.array([[(p.x, p.y, p.yaw) for p in by_frame[f].links_raw] for f in good])
@@ -247,8 +278,12 @@ def test_natnet_stream_becomes_the_swimmer_state(listener, bridge, tmp_path):
     smoothed_theta = np.array([by_frame[f].joint_angles for f in good])
     expected_theta = [[windowed_mean(joint_tracked[j], f) for j in range(2)] for f in good]
     assert rms(smoothed_theta - expected_theta) < 0.01
-    smoothed_body = np.array([[by_frame[f].body_pose.x, by_frame[f].body_pose.y,
-                               by_frame[f].body_pose.theta] for f in good])
+    smoothed_body = np.array(
+        [
+            [by_frame[f].body_pose.x, by_frame[f].body_pose.y, by_frame[f].body_pose.theta]
+            for f in good
+        ]
+    )
     expected_body = np.array([windowed_mean(tracked[1], f) for f in good])
     assert rms(smoothed_body[:, :2] - expected_body[:, :2]) < 0.002
     assert rms(wrap(smoothed_body[:, 2] - expected_body[:, 2])) < 0.01
@@ -263,8 +298,16 @@ def test_natnet_stream_becomes_the_swimmer_state(listener, bridge, tmp_path):
     windows = {f: [g for g in range(f - WINDOW + 1, f + 1) if g in tracked[1]] for f in good}
     full = [f for f in good if len(windows[f]) >= WINDOW - 5]
     centres = [np.mean([motion.truth[g][0] for g in windows[f]]) for f in full]
-    velocity = np.array([[by_frame[f].body_velocity.linear.x, by_frame[f].body_velocity.linear.y,
-                          by_frame[f].body_velocity.angular.z] for f in full])
+    velocity = np.array(
+        [
+            [
+                by_frame[f].body_velocity.linear.x,
+                by_frame[f].body_velocity.linear.y,
+                by_frame[f].body_velocity.angular.z,
+            ]
+            for f in full
+        ]
+    )
     expected_velocity = np.array([base_velocity(t) for t in centres])
     assert rms(velocity[:, :2] - expected_velocity[:, :2]) < 0.005  # [m/s]
     assert rms(velocity[:, 2] - expected_velocity[:, 2]) < 0.05  # [rad/s]
@@ -272,8 +315,10 @@ def test_natnet_stream_becomes_the_swimmer_state(listener, bridge, tmp_path):
     # Stamps: receipt time on the node clock, always increasing; latency: Motive's, from the
     # tick stamps.
     assert np.all(np.diff([Time.from_msg(msg.header.stamp).nanoseconds for _, msg in states]) > 0)
-    ages = [(received - Time.from_msg(msg.header.stamp).nanoseconds) * 1e-9
-            for received, msg in states[-100:]]
+    ages = [
+        (received - Time.from_msg(msg.header.stamp).nanoseconds) * 1e-9
+        for received, msg in states[-100:]
+    ]
     assert min(ages) > 0.0 and np.median(ages) < 0.05  # not Motive time, nor a clock offset
     latencies = np.array([msg.latency for _, msg in states])  # the server thread's lateness
     assert latencies.min() > 0.0 and np.median(latencies) < 0.01
@@ -284,8 +329,8 @@ def test_natnet_stream_becomes_the_swimmer_state(listener, bridge, tmp_path):
     assert len(joints) == sum(has_rates(f) and 1 not in occluded(f) for f in frames)
     for _, msg in joints:
         state = by_stamp[(msg.header.stamp.sec, msg.header.stamp.nanosec)]
-        assert msg.name == ['joint_1', 'joint_2'][:len(msg.name)]
-        assert msg.position.tolist() == list(state.joint_angles)[:len(msg.name)]
+        assert msg.name == ['joint_1', 'joint_2'][: len(msg.name)]
+        assert msg.position.tolist() == list(state.joint_angles)[: len(msg.name)]
         assert len(msg.name) == (1 if 2 in occluded(state.frame_number) else 2)
     assert len(tail) == sum(2 not in occluded(f) for f in frames)
     for _, msg in tail:
@@ -299,12 +344,19 @@ def test_pose_topics_input(listener, bridge):
     robot = load_robot(ROBOT)
     gait = ThreeLinkHarmonic(0.78, 0.25, omega=2 * math.pi)
     prefix = f'/mocap_test_{os.getpid()}'
-    pubs = [listener.node.create_publisher(PoseStamped, f'{prefix}/{name}/pose', 10)
-            for name in robot.link_names]
+    pubs = [
+        listener.node.create_publisher(PoseStamped, f'{prefix}/{name}/pose', 10)
+        for name in robot.link_names
+    ]
     states = listener.listen(SwimmerState, '/swimmer/state')
-    proc = bridge(robot_config=ROBOT, mocap_config=ROBOT.with_name('mocap_3link.yaml'),
-                  input='pose_topics', pose_topic_pattern=f'{prefix}/{{name}}/pose',
-                  smoothing_window=1, sync_timeout=0.03)
+    proc = bridge(
+        robot_config=ROBOT,
+        mocap_config=ROBOT.with_name('mocap_3link.yaml'),
+        input='pose_topics',
+        pose_topic_pattern=f'{prefix}/{{name}}/pose',
+        smoothing_window=1,
+        sync_timeout=0.03,
+    )
     wait_for(lambda: all(pub.get_subscription_count() == 1 for pub in pubs))
     start_ns = listener.node.get_clock().now().nanoseconds
     truth = {}
@@ -343,16 +395,31 @@ def test_pose_topics_input(listener, bridge):
     assert tracked > 0.95 * (3 * len(states) - missed_frames)
 
 
-@pytest.mark.parametrize('mocap, params, message', [
-    ({'rigid_bodies': [{'link': 0, 'id': 1}, {'link': 1, 'id': 2}]}, {},
-     r'no rigid body for link(s) [2] of the 3-link robot'),
-    ({'rigid_bodies': [{'link': 0, 'id': 1}, {'link': 1, 'id': 2}, {'link': 2, 'id': 3}]},
-     {'input': 'pose_topics'}, 'rigid bodies need names here: link 0 (rigid body id 1)'),
-    ({'rigid_bodies': [{'link': k, 'id': k} for k in range(3)]}, {'input': 'vrpn'},
-     "input 'vrpn' is not one of natnet, pose_topics"),
-    ({'rigid_bodies': [{'link': k, 'id': k} for k in range(3)]}, {'smoothing_window': 0},
-     'Parameter smoothing_window out of range. Min: 1, Max: 1000'),
-])
+@pytest.mark.parametrize(
+    'mocap, params, message',
+    [
+        (
+            {'rigid_bodies': [{'link': 0, 'id': 1}, {'link': 1, 'id': 2}]},
+            {},
+            r'no rigid body for link(s) [2] of the 3-link robot',
+        ),
+        (
+            {'rigid_bodies': [{'link': 0, 'id': 1}, {'link': 1, 'id': 2}, {'link': 2, 'id': 3}]},
+            {'input': 'pose_topics'},
+            'rigid bodies need names here: link 0 (rigid body id 1)',
+        ),
+        (
+            {'rigid_bodies': [{'link': k, 'id': k} for k in range(3)]},
+            {'input': 'vrpn'},
+            "input 'vrpn' is not one of natnet, pose_topics",
+        ),
+        (
+            {'rigid_bodies': [{'link': k, 'id': k} for k in range(3)]},
+            {'smoothing_window': 0},
+            'Parameter smoothing_window out of range. Min: 1, Max: 1000',
+        ),
+    ],
+)
 def test_bad_configuration_is_one_line_and_exit_1(bridge, tmp_path, mocap, params, message):
     path = tmp_path / 'mocap.yaml'
     path.write_text(yaml.safe_dump({'mocap': mocap}))

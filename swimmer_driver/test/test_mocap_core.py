@@ -34,6 +34,7 @@ def motive_quaternion(pool_rotation: Rotation) -> tuple[float, ...]:
 
 # ---- Y-up to z-up, plane projection, yaw ----------------------------------------------------
 
+
 @pytest.mark.parametrize('beta', [0.0, 0.4, -1.3, 3.1, -3.1, math.pi / 2])
 def test_rotation_about_motive_y_is_pool_yaw(beta):
     quaternion = (0.0, math.sin(beta / 2), 0.0, math.cos(beta / 2))
@@ -55,7 +56,8 @@ def test_yaw_is_the_heading_of_a_tilted_link():
 def test_z_up_is_the_pool_frame_and_scale_does_not_matter():
     quaternion = tuple(2.0 * q for q in (0.0, 0.0, math.sin(-1.1), math.cos(-1.1)))
     assert planar_pose((0.3, -0.4, 0.05), quaternion, 'z') == pytest.approx(
-        PlanarPose(0.3, -0.4, -2.2))
+        PlanarPose(0.3, -0.4, -2.2)
+    )
     assert planar_pose((0.3, -0.4, 0.05), yaw_quaternion(2.5), 'z').yaw == pytest.approx(2.5)
 
 
@@ -78,6 +80,7 @@ def test_wrap_and_unwrap_across_pi():
 
 # ---- mapping by name and id, config errors --------------------------------------------------
 
+
 def test_prototype_mappings_load():
     for n_links in (3, 5):
         mapping = load_mocap(CONFIG / f'mocap_{n_links}link.yaml', n_links)
@@ -87,13 +90,15 @@ def test_prototype_mappings_load():
 
 
 def mapping_of(*entries, up_axis='y', n_links=3):
-    return mapping_from_dict({'mocap': {'up_axis': up_axis, 'rigid_bodies': list(entries)}},
-                             n_links)
+    return mapping_from_dict(
+        {'mocap': {'up_axis': up_axis, 'rigid_bodies': list(entries)}}, n_links
+    )
 
 
 def test_names_resolve_through_the_servers_definitions():
-    mapping = mapping_of({'link': 2, 'name': 'tail'}, {'link': 0, 'name': 'head'},
-                         {'link': 1, 'id': 12})
+    mapping = mapping_of(
+        {'link': 2, 'name': 'tail'}, {'link': 0, 'name': 'head'}, {'link': 1, 'id': 12}
+    )
     assert mapping.resolve(None).link_of_id == {12: 1}  # names wait for the definitions
     resolution = mapping.resolve({'head': 31, 'tail': 33, 'wand': 40})
     assert resolution.link_of_id == {31: 0, 12: 1, 33: 2}
@@ -101,8 +106,11 @@ def test_names_resolve_through_the_servers_definitions():
 
 
 def test_a_name_wins_over_a_stale_id_and_missing_names_fall_back_or_untrack():
-    mapping = mapping_of({'link': 0, 'name': 'head', 'id': 1}, {'link': 1, 'name': 'mid', 'id': 2},
-                         {'link': 2, 'name': 'tail'})
+    mapping = mapping_of(
+        {'link': 0, 'name': 'head', 'id': 1},
+        {'link': 1, 'name': 'mid', 'id': 2},
+        {'link': 2, 'name': 'tail'},
+    )
     resolution = mapping.resolve({'head': 7})
     assert resolution.link_of_id == {7: 0, 2: 1}
     assert len(resolution.warnings) == 3
@@ -111,16 +119,22 @@ def test_a_name_wins_over_a_stale_id_and_missing_names_fall_back_or_untrack():
     assert 'untracked' in resolution.warnings[2] and 'link 2' in resolution.warnings[2]
 
 
-@pytest.mark.parametrize('entries, message', [
-    ([{'link': 0, 'id': 1}, {'link': 1, 'id': 2}], r'no rigid body for link\(s\) \[2\]'),
-    ([{'link': 0, 'id': 1}, {'link': 0, 'id': 2}, {'link': 2, 'id': 3}], 'link 0 appears twice'),
-    ([{'link': 0, 'id': 1}, {'link': 1, 'id': 1}, {'link': 2, 'id': 3}], 'id 1 appears twice'),
-    ([{'link': 0, 'name': 'a'}, {'link': 1, 'name': 'a'}, {'link': 2, 'id': 3}], "'a' appears"),
-    ([{'link': 3, 'id': 1}], r'link must be an index in \[0, 2\]'),
-    ([{'link': 0}], 'needs a name or an id'),
-    ([{'link': 0, 'id': '1'}], 'id must be an integer'),
-    (['link_1'], 'expected a mapping'),
-])
+@pytest.mark.parametrize(
+    'entries, message',
+    [
+        ([{'link': 0, 'id': 1}, {'link': 1, 'id': 2}], r'no rigid body for link\(s\) \[2\]'),
+        (
+            [{'link': 0, 'id': 1}, {'link': 0, 'id': 2}, {'link': 2, 'id': 3}],
+            'link 0 appears twice',
+        ),
+        ([{'link': 0, 'id': 1}, {'link': 1, 'id': 1}, {'link': 2, 'id': 3}], 'id 1 appears twice'),
+        ([{'link': 0, 'name': 'a'}, {'link': 1, 'name': 'a'}, {'link': 2, 'id': 3}], "'a' appears"),
+        ([{'link': 3, 'id': 1}], r'link must be an index in \[0, 2\]'),
+        ([{'link': 0}], 'needs a name or an id'),
+        ([{'link': 0, 'id': '1'}], 'id must be an integer'),
+        (['link_1'], 'expected a mapping'),
+    ],
+)
 def test_bad_mappings_are_refused_with_the_entry(entries, message):
     with pytest.raises(MocapConfigError, match=message):
         mapping_of(*entries)
@@ -141,36 +155,51 @@ def test_bad_files_are_refused_with_the_file(tmp_path):
 
 # ---- NatNet frames to samples: unknown rigid bodies, tracking flags, latency ---------------
 
+
 def body(body_id, beta=0.0, x=0.0, valid=True):
-    return RigidBody(body_id, (x, 0.0, 0.0), (0.0, math.sin(beta / 2), 0.0, math.cos(beta / 2)),
-                     0.0, valid)
+    return RigidBody(
+        body_id, (x, 0.0, 0.0), (0.0, math.sin(beta / 2), 0.0, math.cos(beta / 2)), 0.0, valid
+    )
 
 
 def test_frames_map_by_name_unknown_bodies_are_reported_once(caplog):
-    mapping = mapping_of({'link': 0, 'name': 'head'}, {'link': 1, 'id': 2},
-                         {'link': 2, 'name': 'tail'})
+    mapping = mapping_of(
+        {'link': 0, 'name': 'head'}, {'link': 1, 'id': 2}, {'link': 2, 'name': 'tail'}
+    )
     converter = FrameConverter(mapping, 3)
-    frame = Frame(5, rigid_bodies=(body(11, 0.5, x=1.0), body(2, 0.2), body(13, valid=False),
-                                   body(99)), timestamp=0.05)
+    frame = Frame(
+        5,
+        rigid_bodies=(body(11, 0.5, x=1.0), body(2, 0.2), body(13, valid=False), body(99)),
+        timestamp=0.05,
+    )
     assert converter.convert(frame) is None  # names need the server's definitions
     assert converter.early == 1
-    converter.set_definitions(ModelDefinitions((RigidBodyDescription('head', 11),
-                                                RigidBodyDescription('tail', 13),
-                                                RigidBodyDescription('wand', 99))))
+    converter.set_definitions(
+        ModelDefinitions(
+            (
+                RigidBodyDescription('head', 11),
+                RigidBodyDescription('tail', 13),
+                RigidBodyDescription('wand', 99),
+            )
+        )
+    )
     with caplog.at_level(logging.WARNING):
         for frame_number in (6, 7):
-            sample = converter.convert(Frame(frame_number, rigid_bodies=frame.rigid_bodies,
-                                             timestamp=0.01 * frame_number))
+            sample = converter.convert(
+                Frame(frame_number, rigid_bodies=frame.rigid_bodies, timestamp=0.01 * frame_number)
+            )
     assert sample.frame_number == 7 and sample.time == pytest.approx(0.07)
     assert sample.links[0] == pytest.approx(PlanarPose(1.0, 0.0, 0.5))
     assert sample.links[2] is None  # tracking_valid false
     assert converter.unknown_ids == {99} and converter.early == 1
     assert sample.links[1] == pytest.approx(PlanarPose(0.0, 0.0, 0.2))  # by id
     assert [r.message for r in caplog.records if 'no link' in r.message] == [
-        'rigid body id 99 is no link of the mocap mapping: ignored']
+        'rigid body id 99 is no link of the mocap mapping: ignored'
+    ]
     # Motive re-created 'head' under a new id: the mapping follows the new definitions.
-    converter.set_definitions(ModelDefinitions((RigidBodyDescription('head', 21),
-                                                RigidBodyDescription('tail', 13))))
+    converter.set_definitions(
+        ModelDefinitions((RigidBodyDescription('head', 21), RigidBodyDescription('tail', 13)))
+    )
     sample = converter.convert(Frame(8, rigid_bodies=(body(21, -0.4), body(11, 0.5))))
     assert sample.links[0].yaw == pytest.approx(-0.4) and converter.unknown_ids == {11}
 
@@ -178,8 +207,7 @@ def test_frames_map_by_name_unknown_bodies_are_reported_once(caplog):
 def test_unusable_poses_are_counted_and_latency_comes_from_the_tick_stamps():
     converter = FrameConverter(mapping_of({'link': 0, 'id': 1}, n_links=1), 1)  # ids: no wait
     broken = RigidBody(1, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0, 0.0))
-    frame = Frame(1, rigid_bodies=(broken,), camera_mid_exposure=1_000,
-                  transmit=1_000 + 2_500_000)
+    frame = Frame(1, rigid_bodies=(broken,), camera_mid_exposure=1_000, transmit=1_000 + 2_500_000)
     sample = converter.convert(frame, clock_frequency_hz=1_000_000_000)
     assert sample.links == (None,) and converter.unusable == 1
     assert sample.latency == pytest.approx(0.0025)
@@ -190,19 +218,23 @@ def test_frame_stamps_follow_motives_clock_not_the_receipt_jitter():
     ms = 1_000_000
     clock = FrameClock()
     rng = np.random.default_rng(5)
-    motive = 7.0 + 0.01 * np.arange(300)              # 100 Hz on Motive's clock [s]
-    base = 1_000_000 * ms                             # the local clock's reading of t = 7 s
-    delay = (1 + rng.exponential(2.0, motive.size)) * ms   # 1 ms at best, stalls up to ~15 ms
-    delay[150] = 25 * ms                              # one long stall
-    stamps = [clock.stamps(base + round((t - 7.0) * 1e9) + int(d), [t])[0]
-              for t, d in zip(motive, delay, strict=True)]
+    motive = 7.0 + 0.01 * np.arange(300)  # 100 Hz on Motive's clock [s]
+    base = 1_000_000 * ms  # the local clock's reading of t = 7 s
+    delay = (1 + rng.exponential(2.0, motive.size)) * ms  # 1 ms at best, stalls up to ~15 ms
+    delay[150] = 25 * ms  # one long stall
+    stamps = [
+        clock.stamps(base + round((t - 7.0) * 1e9) + int(d), [t])[0]
+        for t, d in zip(motive, delay, strict=True)
+    ]
     spacing = np.diff(stamps) / ms
     # After the first few frames the offset is the minimal delay: stamps are regular to a
     # fraction of a millisecond (the allowed drift), where the receipts jitter by 25 ms.
     assert np.abs(np.diff(delay) / ms).max() > 20
     assert np.abs(spacing[20:] - 10.0).max() < 0.2
-    assert all(s <= base + round((t - 7.0) * 1e9) + int(d)
-               for s, t, d in zip(stamps, motive, delay, strict=True))
+    assert all(
+        s <= base + round((t - 7.0) * 1e9) + int(d)
+        for s, t, d in zip(stamps, motive, delay, strict=True)
+    )
     # Frames that arrive together keep Motive's spacing (plus at most the allowed drift).
     burst = clock.stamps(base + 3100 * ms, [10.00, 10.01, 10.02])
     np.testing.assert_allclose(np.diff(burst), 10 * ms, atol=FrameClock.DRIFT * 10 * ms)
@@ -213,6 +245,7 @@ def test_frame_stamps_follow_motives_clock_not_the_receipt_jitter():
 
 # ---- moving average and rates ---------------------------------------------------------------
 
+
 def test_moving_average_is_the_causal_mean_of_the_last_frames():
     rng = np.random.default_rng(3)
     values = rng.normal(size=(200, 2))
@@ -221,7 +254,7 @@ def test_moving_average_is_the_causal_mean_of_the_last_frames():
     for frame, value in enumerate(values):
         window.push(frame, frame * 0.01, value)
         means.append(window.mean())
-    expected = np.array([values[max(0, f - 24):f + 1].mean(axis=0) for f in range(200)])
+    expected = np.array([values[max(0, f - 24) : f + 1].mean(axis=0) for f in range(200)])
     np.testing.assert_allclose(means, expected, rtol=0, atol=1e-12)
 
 
@@ -251,9 +284,11 @@ def test_rate_is_exact_on_a_ramp_with_uneven_times(length):
 
 # ---- the tracker: joint angles, unwrapping, body pose and velocity, loss -------------------
 
+
 def sample_of(frame, poses, time=None, missing=()):
-    links = tuple(None if k in missing else PlanarPose(*map(float, pose))
-                  for k, pose in enumerate(poses))
+    links = tuple(
+        None if k in missing else PlanarPose(*map(float, pose)) for k, pose in enumerate(poses)
+    )
     return MocapSample(frame, frame * 0.01 if time is None else time, links)
 
 
@@ -272,8 +307,9 @@ def test_joint_angles_body_pose_and_body_velocity_from_link_poses():
     centre = (39 - 12) * 0.01  # the 25-frame average describes the window's centre
     np.testing.assert_allclose(state.body_pose, [2.0 + 0.1 * centre, 0.7 + 0.05 * centre, 0.7])
     cos, sin = math.cos(heading), math.sin(heading)
-    np.testing.assert_allclose(state.body_velocity, [cos * 0.1 + sin * 0.05,
-                                                     -sin * 0.1 + cos * 0.05, 0.0], atol=1e-9)
+    np.testing.assert_allclose(
+        state.body_velocity, [cos * 0.1 + sin * 0.05, -sin * 0.1 + cos * 0.05, 0.0], atol=1e-9
+    )
     np.testing.assert_allclose(state.links_raw[1], base)
 
 
@@ -282,8 +318,9 @@ def test_angles_stay_continuous_across_pi():
     yaws, joints = [], []
     for frame in range(40):
         spin = 2.9 + 0.05 * frame  # link 0 heads through +pi; link 1 leads it by more than pi
-        state = tracker.update(sample_of(frame, [(0, 0, wrap(spin)),
-                                                 (0, 0, wrap(spin + 3.0 + 0.01 * frame))]))
+        state = tracker.update(
+            sample_of(frame, [(0, 0, wrap(spin)), (0, 0, wrap(spin + 3.0 + 0.01 * frame))])
+        )
         yaws.append(state.links_raw[:, 2].copy())
         joints.append(state.joint_angles[0])
     np.testing.assert_allclose(np.array(yaws)[:, 0], 2.9 + 0.05 * np.arange(40), atol=1e-12)
@@ -334,6 +371,7 @@ def test_gaps_are_counted_and_a_restart_clears_the_history():
 
 # ---- pose topics: frames from per-link messages --------------------------------------------
 
+
 def test_pose_messages_group_into_frames_by_stamp():
     assembler = PoseFrameAssembler(3, tolerance=0.002, timeout=0.05)
     pose = PlanarPose(0.0, 0.0, 0.0)
@@ -349,7 +387,9 @@ def test_pose_messages_group_into_frames_by_stamp():
     ready = [assembler.add(k, 1020 * ms, pose) for k in range(3)]
     assert ready[:2] == [[], []]
     assert [(s.frame_number, s.links, t) for s, t in ready[2]] == [
-        (1, (pose, None, pose), 1010 * ms), (2, (pose,) * 3, 1020 * ms)]
+        (1, (pose, None, pose), 1010 * ms),
+        (2, (pose,) * 3, 1020 * ms),
+    ]
     assert assembler.add(1, 1010 * ms, pose) == []  # too late for its frame
     # A link that stops altogether: frames leave after the timeout.
     out = [assembler.add(0, (1030 + 10 * i) * ms, pose) for i in range(7)]
@@ -359,13 +399,19 @@ def test_pose_messages_group_into_frames_by_stamp():
 
 # ---- diagnostics ------------------------------------------------------------------------------
 
+
 def test_health_reports_each_interval():
     now = [0.0]
     health = BridgeHealth(('link_1', 'link_2'), clock=lambda: now[0])
     tracker = SwimmerTracker(2, 0, window=1)
     for frame in range(100):
-        state = tracker.update(sample_of(frame + (frame >= 50) * 3, [(0, 0, 0), (0, 0, 0)],
-                                         missing=(1,) if frame % 10 == 5 else ()))
+        state = tracker.update(
+            sample_of(
+                frame + (frame >= 50) * 3,
+                [(0, 0, 0), (0, 0, 0)],
+                missing=(1,) if frame % 10 == 5 else (),
+            )
+        )
         health.record(state, 0.001 * (frame % 3))
     now[0] = 2.0
     report = health.report(tracker.stats, {'input': 'test'})

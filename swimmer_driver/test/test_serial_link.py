@@ -19,7 +19,7 @@ IO_TIMEOUT = 2.0
 
 def read_exactly(fd: int, size: int) -> bytes:
     deadline = time.monotonic() + IO_TIMEOUT
-    data = b""
+    data = b''
     while len(data) < size and time.monotonic() < deadline:
         try:
             data += os.read(fd, size - len(data))
@@ -30,7 +30,7 @@ def read_exactly(fd: int, size: int) -> bytes:
 
 def recv_exactly(conn: socket.socket, size: int) -> bytes:
     conn.settimeout(IO_TIMEOUT)
-    data = b""
+    data = b''
     while len(data) < size:
         chunk = conn.recv(size - len(data))
         if not chunk:
@@ -43,21 +43,24 @@ def open_pty(link_path):
     master, slave = os.openpty()
     tty.setraw(slave)
     os.set_blocking(master, False)
-    temporary = link_path.with_suffix(".new")
+    temporary = link_path.with_suffix('.new')
     temporary.symlink_to(os.ttyname(slave))
     temporary.replace(link_path)
     return master, slave
 
 
 def test_pty_frames_arrive_intact(tmp_path):
-    master, slave = open_pty(tmp_path / "tx")
+    master, slave = open_pty(tmp_path / 'tx')
     try:
-        with SerialLink(str(tmp_path / "tx"), report=lambda _: None) as link:
+        with SerialLink(str(tmp_path / 'tx'), report=lambda _: None) as link:
             assert all(link.write(frame, now=0.0) for frame in FRAMES)
-            assert read_exactly(master, 26 * len(FRAMES)) == b"".join(FRAMES)
+            assert read_exactly(master, 26 * len(FRAMES)) == b''.join(FRAMES)
             assert link.counters.as_dict() == {
-                "frames_written": 6, "frames_dropped": 0, "write_errors": 0,
-                "open_failures": 0, "reconnects": 0,
+                'frames_written': 6,
+                'frames_dropped': 0,
+                'write_errors': 0,
+                'open_failures': 0,
+                'reconnects': 0,
             }
     finally:
         os.close(master)
@@ -66,19 +69,19 @@ def test_pty_frames_arrive_intact(tmp_path):
 
 def test_pty_peer_closes_and_a_new_one_appears(tmp_path):
     reports = []
-    link = SerialLink(str(tmp_path / "tx"), report=reports.append)
-    master, slave = open_pty(tmp_path / "tx")
+    link = SerialLink(str(tmp_path / 'tx'), report=reports.append)
+    master, slave = open_pty(tmp_path / 'tx')
     assert link.write(FRAMES[0], now=0.0)
     assert read_exactly(master, 26) == FRAMES[0]
     os.close(master)  # the simulated module went away
     os.close(slave)
     assert not link.write(FRAMES[1], now=1.0)
     assert (link.counters.write_errors, link.connected) == (1, False)
-    assert "Input/output error" in link.last_error
+    assert 'Input/output error' in link.last_error
     assert link.next_attempt == pytest.approx(1.05)
     assert not link.write(FRAMES[2], now=1.05)  # the pty is gone: open fails
     assert link.counters.open_failures == 1
-    master, slave = open_pty(tmp_path / "tx")  # a new module behind the same name
+    master, slave = open_pty(tmp_path / 'tx')  # a new module behind the same name
     try:
         assert link.next_attempt == pytest.approx(1.15)  # backoff doubled
         assert not link.write(FRAMES[3], now=1.10)
@@ -88,7 +91,7 @@ def test_pty_peer_closes_and_a_new_one_appears(tmp_path):
         counts = link.counters
         assert (counts.write_errors, counts.reconnects, counts.frames_written) == (1, 1, 3)
         assert counts.frames_dropped == 3
-        assert any("lost" in r for r in reports) and any("reconnected" in r for r in reports)
+        assert any('lost' in r for r in reports) and any('reconnected' in r for r in reports)
     finally:
         link.close()
         os.close(master)
@@ -96,9 +99,9 @@ def test_pty_peer_closes_and_a_new_one_appears(tmp_path):
 
 
 def test_socket_server_goes_away_and_comes_back():
-    server = socket.create_server(("127.0.0.1", 0))
+    server = socket.create_server(('127.0.0.1', 0))
     port = server.getsockname()[1]
-    link = SerialLink(f"socket://127.0.0.1:{port}", report=lambda _: None)
+    link = SerialLink(f'socket://127.0.0.1:{port}', report=lambda _: None)
     assert link.write(FRAMES[0], now=0.0)
     conn, _ = server.accept()
     assert recv_exactly(conn, 26) == FRAMES[0]
@@ -111,7 +114,7 @@ def test_socket_server_goes_away_and_comes_back():
     assert not link.write(FRAMES[2], now=1.05)  # refused
     assert link.counters.open_failures == 1
     assert link.next_attempt == pytest.approx(1.15)
-    server = socket.create_server(("127.0.0.1", port))
+    server = socket.create_server(('127.0.0.1', port))
     try:
         assert link.write(FRAMES[3], now=link.next_attempt)
         conn, _ = server.accept()
@@ -127,12 +130,14 @@ def test_socket_server_goes_away_and_comes_back():
 
 
 def test_backoff_doubles_up_to_its_bound():
-    unused = socket.create_server(("127.0.0.1", 0))
+    unused = socket.create_server(('127.0.0.1', 0))
     port = unused.getsockname()[1]
     unused.close()  # nothing listens there now: every connect is refused
     reports = []
     link = SerialLink(
-        f"socket://127.0.0.1:{port}", backoff_initial=0.05, backoff_max=0.3,
+        f'socket://127.0.0.1:{port}',
+        backoff_initial=0.05,
+        backoff_max=0.3,
         report=reports.append,
     )
     now, delays = 0.0, []
@@ -142,7 +147,7 @@ def test_backoff_doubles_up_to_its_bound():
         now = link.next_attempt
     assert delays == [0.05, 0.1, 0.2, 0.3, 0.3, 0.3]
     assert link.counters.open_failures == 6
-    assert len(reports) == 6 and "next attempt in 0.3 s" in reports[-1]
+    assert len(reports) == 6 and 'next attempt in 0.3 s' in reports[-1]
 
 
 class FakeTime:

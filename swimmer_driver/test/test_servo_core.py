@@ -23,12 +23,19 @@ class FakeClock:
 
 
 def joint(name, channel, counts_per_rad=587.0):
-    return {"name": name, "channel": channel, "neutral": 1024, "counts_per_rad": counts_per_rad,
-            "lower": -1.2, "upper": 1.2, "max_rate": RATE}
+    return {
+        'name': name,
+        'channel': channel,
+        'neutral': 1024,
+        'counts_per_rad': counts_per_rad,
+        'lower': -1.2,
+        'upper': 1.2,
+        'max_rate': RATE,
+    }
 
 
 CALIBRATION = calibration_from_mapping(
-    {"servo_calibration": {"joints": [joint("joint_1", 0), joint("joint_2", 1, -587.0)]}}
+    {'servo_calibration': {'joints': [joint('joint_1', 0), joint('joint_2', 1, -587.0)]}}
 )
 
 
@@ -82,9 +89,7 @@ def test_rate_limit_follows_elapsed_time_but_never_jumps(core, clock):
     # A stalled loop: one second late, the step is capped at two periods' worth.
     clock.t = 0.1
     core.submit([1.0, 1.0])
-    assert core.next_frame(0.1).commanded_angles[0] == pytest.approx(
-        RATE * 0.005 + 2 * STEP
-    )
+    assert core.next_frame(0.1).commanded_angles[0] == pytest.approx(RATE * 0.005 + 2 * STEP)
 
 
 def test_watchdog_holds_then_returns_to_neutral_and_counts_trips(core, clock):
@@ -126,10 +131,10 @@ def test_out_of_range_setpoints_are_clamped_and_counted(core, clock):
 
 
 @pytest.mark.parametrize(
-    ("positions", "reason"),
+    ('positions', 'reason'),
     [
-        ([float("nan"), 0.0], DropReason.NON_FINITE),
-        ([0.0, float("inf")], DropReason.NON_FINITE),
+        ([float('nan'), 0.0], DropReason.NON_FINITE),
+        ([0.0, float('inf')], DropReason.NON_FINITE),
         ([0.1], DropReason.WRONG_LENGTH),
         ([0.1, 0.2, 0.3], DropReason.WRONG_LENGTH),
         ([[0.1, 0.2]], DropReason.WRONG_LENGTH),
@@ -143,7 +148,7 @@ def test_invalid_setpoints_are_dropped_and_counted(core, clock, positions, reaso
     result = core.submit(positions)
     assert (result.accepted, result.reason) == (False, reason)
     assert core.counters.drops == {reason: 1}
-    assert core.counters.as_dict()["drops"] == 1
+    assert core.counters.as_dict()['drops'] == 1
     assert run_frames(core, clock, 10).commanded_angles == pytest.approx((0.2, 0.2))
 
 
@@ -154,14 +159,16 @@ def test_stale_and_out_of_order_stamps_are_dropped(core, clock):
     assert core.submit([0.1, 0.1], stamp=9.95).accepted
     assert core.submit([0.2, 0.2], stamp=9.9).reason is DropReason.OUT_OF_ORDER
     assert core.submit([0.2, 0.2], stamp=10.0 - TIMEOUT - 0.01).reason is DropReason.OUT_OF_ORDER
-    assert core.submit([0.2, 0.2], stamp=float("nan")).reason is DropReason.NON_FINITE
+    assert core.submit([0.2, 0.2], stamp=float('nan')).reason is DropReason.NON_FINITE
     clock.t = 11.0
     assert core.submit([0.3, 0.3], stamp=10.7).reason is DropReason.STALE
     counts = core.counters.as_dict()
-    assert (counts["drops_out_of_order"], counts["drops_stale"], counts["drops_non_finite"]) == (
-        2, 1, 1
+    assert (counts['drops_out_of_order'], counts['drops_stale'], counts['drops_non_finite']) == (
+        2,
+        1,
+        1,
     )
-    assert counts["setpoints"] == 1
+    assert counts['setpoints'] == 1
 
 
 def test_watchdog_runs_from_the_stamp_and_a_future_stamp_buys_no_time(core, clock):
@@ -196,15 +203,15 @@ def test_counters_frames_write_errors(core, clock):
     core.record_write(True)
     core.record_write(False)
     counts = core.counters.as_dict()
-    assert (counts["frames"], counts["write_errors"]) == (3, 1)
+    assert (counts['frames'], counts['write_errors']) == (3, 1)
 
 
 def test_bad_calls(core, clock):
     core.next_frame(1.0)
-    with pytest.raises(ValueError, match="backwards"):
+    with pytest.raises(ValueError, match='backwards'):
         core.next_frame(0.5)
     with pytest.raises(TypeError):
-        core.submit(["left", "right"])
+        core.submit(['left', 'right'])
     with pytest.raises(ValueError):
         ServoDriverCore(CALIBRATION, frame_period=0.0)
     with pytest.raises(ValueError):

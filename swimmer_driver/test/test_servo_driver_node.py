@@ -34,12 +34,12 @@ from swimmer_driver.sim.transmitter import SimTransmitter
 pytestmark = pytest.mark.ros
 
 CALIBRATION_PATH = (
-    Path(__file__).resolve().parents[2] / "swimmer_bringup" / "config" / "servos_3link.yaml"
+    Path(__file__).resolve().parents[2] / 'swimmer_bringup' / 'config' / 'servos_3link.yaml'
 )
 CALIBRATION = load_calibration(CALIBRATION_PATH)
 JOINTS = list(CALIBRATION.names)
 NEUTRAL = CALIBRATION.neutral_channels()
-DRIVER = (sys.executable, "-m", "swimmer_driver.nodes.servo_driver")
+DRIVER = (sys.executable, '-m', 'swimmer_driver.nodes.servo_driver')
 PERIOD = 0.011  # [s] the driver's default frame period
 RATE = 6.0  # [rad/s] max_rate of both joints in servos_3link.yaml
 COUNTS_PER_RAD = 587.0
@@ -51,19 +51,19 @@ FRAME_HISTORY = 2000  # frames the probe keeps: the whole run of any test here
 IN_FLIGHT = 0.1  # [s] after the last setpoint, every one has been delivered
 
 
-@pytest.fixture(scope="module", autouse=True)
+@pytest.fixture(scope='module', autouse=True)
 def ros_isolation() -> None:
-    if os.environ.get("ROS_AUTOMATIC_DISCOVERY_RANGE") != "LOCALHOST" or not os.environ.get(
-        "ROS_DOMAIN_ID"
+    if os.environ.get('ROS_AUTOMATIC_DISCOVERY_RANGE') != 'LOCALHOST' or not os.environ.get(
+        'ROS_DOMAIN_ID'
     ):
-        pytest.exit("run the tests through ros_ws/swimmer test (ROS isolation not set)", 2)
+        pytest.exit('run the tests through ros_ws/swimmer test (ROS isolation not set)', 2)
 
 
 def wait_until(condition: Callable[[], object], what: str, timeout: float = TIMEOUT):
     deadline = time.monotonic() + timeout
     while not (result := condition()):
         if time.monotonic() > deadline:
-            raise AssertionError(f"timed out after {timeout} s waiting for {what}")
+            raise AssertionError(f'timed out after {timeout} s waiting for {what}')
         time.sleep(0.01)
     return result
 
@@ -74,8 +74,10 @@ def joint_channels(channels: Sequence[int]) -> tuple[int, ...]:
 
 def max_step(frames: Sequence[tuple[int, ...]]) -> int:
     """Largest change of any joint channel between consecutive frames [counts]."""
-    return max(max(abs(a - b) for a, b in zip(x, y, strict=True))
-               for x, y in zip(frames, frames[1:], strict=False))
+    return max(
+        max(abs(a - b) for a, b in zip(x, y, strict=True))
+        for x, y in zip(frames, frames[1:], strict=False)
+    )
 
 
 def pose(*angles: float) -> tuple[int, ...]:
@@ -89,8 +91,11 @@ class Wire:
     def __init__(self, tcp_port: int | None = None, **receiver: int) -> None:
         self.frames: list[tuple[float, MultiFrame]] = []
         self.transmitter = SimTransmitter(
-            CALIBRATION, tcp_port=tcp_port, clock=time.time,
-            on_frame=lambda frame, t: self.frames.append((t, frame)), **receiver,
+            CALIBRATION,
+            tcp_port=tcp_port,
+            clock=time.time,
+            on_frame=lambda frame, t: self.frames.append((t, frame)),
+            **receiver,
         )
         self.port = self.transmitter.start()
 
@@ -105,29 +110,39 @@ class Probe:
     def __init__(self) -> None:
         self.context = rclpy.Context()
         rclpy.init(context=self.context)
-        self.node = Node("servo_driver_probe", context=self.context)
+        self.node = Node('servo_driver_probe', context=self.context)
         self.frames: list[ServoFrame] = []
         self.sent = 0
         self.diagnostics: list[DiagnosticStatus] = []
-        self.setpoints = self.node.create_publisher(JointSetpoints, "/swimmer/joint_setpoints", 50)
+        self.setpoints = self.node.create_publisher(JointSetpoints, '/swimmer/joint_setpoints', 50)
         # Transient local: the driver's history gives this probe every frame from the first.
         self.node.create_subscription(
-            ServoFrame, "/swimmer/servo_frames", self.frames.append,
-            QoSProfile(depth=FRAME_HISTORY, reliability=ReliabilityPolicy.RELIABLE,
-                       durability=DurabilityPolicy.TRANSIENT_LOCAL))
-        self.node.create_subscription(DiagnosticArray, "/diagnostics",
-                                      lambda m: self.diagnostics.extend(m.status), 50)
-        self.arm_client = self.node.create_client(SetBool, "/swimmer/arm")
+            ServoFrame,
+            '/swimmer/servo_frames',
+            self.frames.append,
+            QoSProfile(
+                depth=FRAME_HISTORY,
+                reliability=ReliabilityPolicy.RELIABLE,
+                durability=DurabilityPolicy.TRANSIENT_LOCAL,
+            ),
+        )
+        self.node.create_subscription(
+            DiagnosticArray, '/diagnostics', lambda m: self.diagnostics.extend(m.status), 50
+        )
+        self.arm_client = self.node.create_client(SetBool, '/swimmer/arm')
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
         threading.Thread(target=self.executor.spin, daemon=True).start()
 
     def wait_for_driver(self) -> None:
-        wait_until(lambda: self.frames and self.setpoints.get_subscription_count(),
-                   "the driver's first frame and its setpoint subscription")
+        wait_until(
+            lambda: self.frames and self.setpoints.get_subscription_count(),
+            "the driver's first frame and its setpoint subscription",
+        )
 
-    def publish(self, positions: Sequence[float], names: Sequence[str] = JOINTS,
-                age: float = 0.0) -> float:
+    def publish(
+        self, positions: Sequence[float], names: Sequence[str] = JOINTS, age: float = 0.0
+    ) -> float:
         """One setpoint stamped `age` seconds ago; returns its stamp [s]."""
         msg = JointSetpoints(name=list(names), position=[float(p) for p in positions])
         stamp = self.node.get_clock().now() - Duration(seconds=age)
@@ -148,10 +163,11 @@ class Probe:
     def arm(self, on: bool) -> SetBool.Response:
         assert self.arm_client.wait_for_service(timeout_sec=TIMEOUT)
         future = self.arm_client.call_async(SetBool.Request(data=on))
-        return wait_until(future.result, "the /swimmer/arm response")
+        return wait_until(future.result, 'the /swimmer/arm response')
 
-    def diagnostics_where(self, condition: Callable[[dict], bool], what: str,
-                          since: int | None = None) -> dict:
+    def diagnostics_where(
+        self, condition: Callable[[dict], bool], what: str, since: int | None = None
+    ) -> dict:
         """The first diagnostics from index `since` (default: from now on) whose values
         satisfy `condition`."""
         seen = len(self.diagnostics) if since is None else since
@@ -196,10 +212,10 @@ def driver(tmp_path: Path) -> Iterator[Callable[..., subprocess.Popen]]:
     procs: list[subprocess.Popen] = []
 
     def start(**params: object) -> subprocess.Popen:
-        args = [*DRIVER, "--ros-args", "-p", f"calibration:={CALIBRATION_PATH}"]
+        args = [*DRIVER, '--ros-args', '-p', f'calibration:={CALIBRATION_PATH}']
         for name, value in params.items():
-            args += ["-p", f"{name}:={ros_value(value)}"]
-        with open(tmp_path / f"driver{len(procs)}.log", "w") as log:
+            args += ['-p', f'{name}:={ros_value(value)}']
+        with open(tmp_path / f'driver{len(procs)}.log', 'w') as log:
             procs.append(subprocess.Popen(args, stdout=subprocess.PIPE, stderr=log, text=True))
         return procs[-1]
 
@@ -208,7 +224,7 @@ def driver(tmp_path: Path) -> Iterator[Callable[..., subprocess.Popen]]:
         if proc.poll() is None:
             proc.kill()
         proc.communicate()
-        print(f"driver {i} log:\n{(tmp_path / f'driver{i}.log').read_text()}")
+        print(f'driver {i} log:\n{(tmp_path / f"driver{i}.log").read_text()}')
 
 
 def stop_and_check(proc: subprocess.Popen, probe: Probe, wire: Wire) -> int:
@@ -221,9 +237,9 @@ def stop_and_check(proc: subprocess.Popen, probe: Probe, wire: Wire) -> int:
     proc.send_signal(signal.SIGINT)
     out, _ = proc.communicate(timeout=TIMEOUT)
     assert proc.returncode == 0
-    assert out.splitlines()[-1].startswith("servo_driver: published ")
+    assert out.splitlines()[-1].startswith('servo_driver: published ')
     published = int(out.split()[-4])
-    wait_until(lambda: len(probe.frames) >= published, f"{published} servo frames")
+    wait_until(lambda: len(probe.frames) >= published, f'{published} servo frames')
     assert [f.sequence for f in probe.frames] == list(range(1, published + 1))
     on_wire = [frame.channels for _, frame in wire.frames[:published]]
     assert [tuple(f.channels) for f in probe.frames] == on_wire
@@ -236,10 +252,11 @@ def test_starts_disarmed_then_arm_and_disarm(probe, wire, driver):
     start = time.time()
     probe.stream([0.5, -0.3], 0.6)
     disarmed_end = time.time()
-    values = probe.diagnostics_where(lambda v: int(v["setpoints"]) == probe.sent,
-                                     "every setpoint counted")
-    assert values["armed"] == "False"
-    assert values["message"] == "disarmed: neutral"
+    values = probe.diagnostics_where(
+        lambda v: int(v['setpoints']) == probe.sent, 'every setpoint counted'
+    )
+    assert values['armed'] == 'False'
+    assert values['message'] == 'disarmed: neutral'
     assert set(wire.joints(start, disarmed_end)) == {joint_channels(NEUTRAL)}
     assert not any(f.armed for f in probe.frames)
 
@@ -251,12 +268,12 @@ def test_starts_disarmed_then_arm_and_disarm(probe, wire, driver):
     assert max_step(following) <= MAX_STEP  # rate-limited from neutral, never a jump
     assert probe.frames[-1].armed
 
-    assert probe.arm(False).message.startswith("disarmed")
+    assert probe.arm(False).message.startswith('disarmed')
     disarmed_at = time.time()
     probe.stream([0.5, -0.3], 0.5)
     assert wire.joints(disarmed_at)[-1] == joint_channels(NEUTRAL)
     assert not probe.frames[-1].armed
-    assert probe.diagnostics_where(lambda v: v["armed"] == "False", "disarmed")["drops"] == "0"
+    assert probe.diagnostics_where(lambda v: v['armed'] == 'False', 'disarmed')['drops'] == '0'
     stop_and_check(proc, probe, wire)
 
 
@@ -267,12 +284,14 @@ def test_watchdog_holds_the_pose_then_returns_to_neutral(probe, wire, driver):
     held = pose(0.4, -0.4)
     last = probe.stream([0.4, -0.4], 0.5)
     time.sleep(timeout + 0.5)
-    values = probe.diagnostics_where(lambda v: v["watchdog_trips"] == "1", "a watchdog trip")
-    assert values["level"] == DiagnosticStatus.WARN
-    assert values["message"] == "armed, no fresh setpoints: neutral"
+    values = probe.diagnostics_where(lambda v: v['watchdog_trips'] == '1', 'a watchdog trip')
+    assert values['level'] == DiagnosticStatus.WARN
+    assert values['message'] == 'armed, no fresh setpoints: neutral'
     # Judged on the driver's write stamps: the pty reader here shares a GIL with the probe.
-    after = [(f.header.stamp.sec + f.header.stamp.nanosec * 1e-9 - last,
-              joint_channels(f.channels)) for f in list(probe.frames)]
+    after = [
+        (f.header.stamp.sec + f.header.stamp.nanosec * 1e-9 - last, joint_channels(f.channels))
+        for f in list(probe.frames)
+    ]
     after = [(t, c) for t, c in after if t > 0]
     first_change = next(t for t, c in after if c != held)
     assert all(c == held for t, c in after if t < timeout)
@@ -284,8 +303,12 @@ def test_watchdog_holds_the_pose_then_returns_to_neutral(probe, wire, driver):
     resumed_at, since = time.time(), len(probe.diagnostics)
     probe.stream([0.4, -0.4], 1.2)  # fresh setpoints are followed again
     assert wire.joints(resumed_at)[-1] == held
-    assert probe.diagnostics_where(lambda v: v["message"] == "armed, following setpoints",
-                                   "following again", since)["watchdog_trips"] == "1"
+    assert (
+        probe.diagnostics_where(
+            lambda v: v['message'] == 'armed, following setpoints', 'following again', since
+        )['watchdog_trips']
+        == '1'
+    )
     stop_and_check(proc, probe, wire)
 
 
@@ -296,13 +319,13 @@ def test_clamps_and_drops_are_counted_and_change_nothing(probe, wire, driver):
     assert clamped == (1728, 730)  # joint_1 at its upper limit 1.2 rad = 1024 + 587 * 1.2
     probe.publish([0.1, 0.1], age=5.0)  # older than the watchdog timeout: stale
     probe.stream([2.0, -0.5], 0.3)
-    wait_until(lambda: wire.joints()[-1] == clamped, "the clamped pose")
+    wait_until(lambda: wire.joints()[-1] == clamped, 'the clamped pose')
     bad_start = time.time()
     bad = (
         [([math.nan, 0.1], JOINTS, 0.0)] * 5
         + [([0.1, math.inf], JOINTS, 0.0)] * 2
         + [([0.1, 0.1, 0.1], JOINTS, 0.0)] * 4
-        + [([0.1, 0.1], ["joint_a", "joint_b"], 0.0)] * 3
+        + [([0.1, 0.1], ['joint_a', 'joint_b'], 0.0)] * 3
         + [([0.1, 0.1], JOINTS, 0.05)] * 2  # older than the last accepted one
     )
     for positions, names, age in bad:
@@ -311,14 +334,28 @@ def test_clamps_and_drops_are_counted_and_change_nothing(probe, wire, driver):
         time.sleep(SETPOINT_PERIOD)
     last = probe.stream([2.0, -0.5], 0.1)
     values = probe.diagnostics_where(
-        lambda v: int(v["drops"]) + int(v["setpoints"]) == probe.sent, "every setpoint counted")
-    setpoints = int(values["setpoints"])
+        lambda v: int(v['drops']) + int(v['setpoints']) == probe.sent, 'every setpoint counted'
+    )
+    setpoints = int(values['setpoints'])
     assert setpoints == probe.sent - len(bad) - 1
-    assert {k: int(values[k]) for k in ("drops_non_finite", "drops_wrong_length",
-                                        "drops_joint_names", "drops_stale",
-                                        "drops_out_of_order", "clamps")} == {
-        "drops_non_finite": 7, "drops_wrong_length": 4, "drops_joint_names": 3,
-        "drops_stale": 1, "drops_out_of_order": 2, "clamps": setpoints}
+    assert {
+        k: int(values[k])
+        for k in (
+            'drops_non_finite',
+            'drops_wrong_length',
+            'drops_joint_names',
+            'drops_stale',
+            'drops_out_of_order',
+            'clamps',
+        )
+    } == {
+        'drops_non_finite': 7,
+        'drops_wrong_length': 4,
+        'drops_joint_names': 3,
+        'drops_stale': 1,
+        'drops_out_of_order': 2,
+        'clamps': setpoints,
+    }
     assert set(wire.joints(bad_start, last)) == {clamped}  # the bad ones moved nothing
     every = wire.joints()
     assert max(c[0] for c in every) == 1728 and min(c[1] for c in every) == 730
@@ -328,31 +365,35 @@ def test_clamps_and_drops_are_counted_and_change_nothing(probe, wire, driver):
 def test_port_goes_away_and_comes_back(probe, driver):
     first = Wire(tcp_port=0)
     port = first.port
-    tcp_port = int(port.rsplit(":", 1)[1])
+    tcp_port = int(port.rsplit(':', 1)[1])
     proc = driver(port=port)
     probe.wait_for_driver()
-    wait_until(lambda: len(first.frames) >= 20, "frames on the first server")
+    wait_until(lambda: len(first.frames) >= 20, 'frames on the first server')
     first.transmitter.stop()  # the module goes away: connection and listener closed
     values = probe.diagnostics_where(
-        lambda v: v["connected"] == "False" and int(v["open_failures"]) >= 2,
-        "the loss and failed reconnects reported")
-    assert values["level"] == DiagnosticStatus.ERROR
-    assert values["message"].startswith("port down: ")
-    assert values["port_losses"] == "1" and values["reconnects"] == "0"
+        lambda v: v['connected'] == 'False' and int(v['open_failures']) >= 2,
+        'the loss and failed reconnects reported',
+    )
+    assert values['level'] == DiagnosticStatus.ERROR
+    assert values['message'].startswith('port down: ')
+    assert values['port_losses'] == '1' and values['reconnects'] == '0'
     down_frames = len(probe.frames)
 
     second = Wire(tcp_port=tcp_port)
     try:
-        wait_until(lambda: len(second.frames) >= 20, "frames on the server back on its port")
-        values = probe.diagnostics_where(lambda v: v["connected"] == "True", "reconnected")
-        assert (values["port_losses"], values["reconnects"], values["level"]) == (
-            "1", "1", DiagnosticStatus.OK)
-        lost = int(values["write_errors"])
+        wait_until(lambda: len(second.frames) >= 20, 'frames on the server back on its port')
+        values = probe.diagnostics_where(lambda v: v['connected'] == 'True', 'reconnected')
+        assert (values['port_losses'], values['reconnects'], values['level']) == (
+            '1',
+            '1',
+            DiagnosticStatus.OK,
+        )
+        lost = int(values['write_errors'])
         # Every frame the core made was written or counted (one may be in flight).
-        assert 0 <= int(values["frames"]) - int(values["frames_written"]) - lost <= 1
-        assert lost >= int(values["open_failures"])
+        assert 0 <= int(values['frames']) - int(values['frames_written']) - lost <= 1
+        assert lost >= int(values['open_failures'])
         assert proc.poll() is None  # the same process, never restarted
-        wait_until(lambda: len(probe.frames) > down_frames + 20, "servo frames again")
+        wait_until(lambda: len(probe.frames) > down_frames + 20, 'servo frames again')
         sequences = [f.sequence for f in probe.frames]
         assert sequences == list(range(1, len(sequences) + 1))  # counts written frames
         assert set(second.joints()) == {joint_channels(NEUTRAL)}
@@ -366,7 +407,7 @@ def test_shutdown_returns_to_neutral_then_closes(probe, wire, driver):
     probe.stream([0.6, -0.6], 0.5)
     published = stop_and_check(proc, probe, wire)  # while the setpoints are still fresh
     assert joint_channels(probe.frames[-1].channels) == pose(0.6, -0.6)
-    tail = [joint_channels(f.channels) for _, f in wire.frames[published - 1:]]
+    tail = [joint_channels(f.channels) for _, f in wire.frames[published - 1 :]]
     assert max_step(tail) <= MAX_STEP  # back to neutral rate-limited
     assert tail[-SHUTDOWN_NEUTRAL_FRAMES:] == [joint_channels(NEUTRAL)] * SHUTDOWN_NEUTRAL_FRAMES
     assert joint_channels(NEUTRAL) not in tail[:-SHUTDOWN_NEUTRAL_FRAMES]
@@ -378,31 +419,34 @@ def test_frame_header_follows_the_parameters(probe, driver):
     # This receiver follows only frames of its own sub-protocol and RX number.
     wire = Wire(sub_protocol=DsmSubProtocolLegacy.DSMX, rx_num=3)
     try:
-        proc = driver(port=wire.port, sub_protocol="LEGACY_DSMX", rx_num=3, low_power=True,
-                      dsm_channels=7)
+        proc = driver(
+            port=wire.port, sub_protocol='LEGACY_DSMX', rx_num=3, low_power=True, dsm_channels=7
+        )
         probe.wait_for_driver()
-        wait_until(lambda: len(wire.frames) >= 10, "frames the receiver follows")
+        wait_until(lambda: len(wire.frames) >= 10, 'frames the receiver follows')
         stop_and_check(proc, probe, wire)
-        assert {(f.protocol, f.sub_protocol, f.rx_num, f.option, f.low_power, f.bind)
-                for _, f in wire.frames} == {(6, 1, 3, 7, True, False)}
+        assert {
+            (f.protocol, f.sub_protocol, f.rx_num, f.option, f.low_power, f.bind)
+            for _, f in wire.frames
+        } == {(6, 1, 3, 7, True, False)}
     finally:
         wire.transmitter.stop()
 
 
-@pytest.mark.parametrize("problem", ["calibration", "port", "sub_protocol"])
+@pytest.mark.parametrize('problem', ['calibration', 'port', 'sub_protocol'])
 def test_start_errors_are_one_line(tmp_path, driver, problem):
-    if problem == "calibration":
-        bad = tmp_path / "servos.yaml"
-        bad.write_text(CALIBRATION_PATH.read_text().replace("upper: 1.2", "upper: 9.0", 1))
-        proc = driver(calibration=bad, port="/dev/null")
-        expected = f"servo_driver: {bad}: servo_calibration.joints[0]: joint_1.counts_per_rad:"
-    elif problem == "port":
-        proc = driver(port=str(tmp_path / "no_such_tty"))
-        expected = f"servo_driver: cannot open port {tmp_path / 'no_such_tty'}: "
+    if problem == 'calibration':
+        bad = tmp_path / 'servos.yaml'
+        bad.write_text(CALIBRATION_PATH.read_text().replace('upper: 1.2', 'upper: 9.0', 1))
+        proc = driver(calibration=bad, port='/dev/null')
+        expected = f'servo_driver: {bad}: servo_calibration.joints[0]: joint_1.counts_per_rad:'
+    elif problem == 'port':
+        proc = driver(port=str(tmp_path / 'no_such_tty'))
+        expected = f'servo_driver: cannot open port {tmp_path / "no_such_tty"}: '
     else:
-        proc = driver(port="/dev/null", sub_protocol="DSMX_3F")
+        proc = driver(port='/dev/null', sub_protocol='DSMX_3F')
         expected = "servo_driver: unknown DSM sub-protocol 'DSMX_3F'; valid: DSM2_1F, "
     assert proc.wait(timeout=TIMEOUT) == 1
-    log = (tmp_path / "driver0.log").read_text()
-    assert "Traceback" not in log
+    log = (tmp_path / 'driver0.log').read_text()
+    assert 'Traceback' not in log
     assert log.splitlines()[-1].startswith(expected)

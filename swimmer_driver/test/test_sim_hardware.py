@@ -30,26 +30,30 @@ from swimmer_driver.servo.calibration import load_calibration
 from swimmer_driver.servo.multi import BAUDRATE, FRAME_PERIOD, MultiFrame, encode_frame
 from swimmer_driver.sim.markers import FrameDrops
 
-CONFIG = Path(__file__).resolve().parents[2] / "swimmer_bringup" / "config"
-SESSION = CONFIG / "session_sim_3link.yaml"
-CALIBRATION = load_calibration(CONFIG / "servos_3link.yaml")
-LOOPBACK = "127.0.0.1"
-READY_TIMEOUT = 20.0   # [s] imports and start-up
-EXIT_TIMEOUT = 5.0     # [s] from SIGTERM to exit
+CONFIG = Path(__file__).resolve().parents[2] / 'swimmer_bringup' / 'config'
+SESSION = CONFIG / 'session_sim_3link.yaml'
+CALIBRATION = load_calibration(CONFIG / 'servos_3link.yaml')
+LOOPBACK = '127.0.0.1'
+READY_TIMEOUT = 20.0  # [s] imports and start-up
+EXIT_TIMEOUT = 5.0  # [s] from SIGTERM to exit
 START_POSE = (2.0, 0.755, 0.0)  # the session's start pose [m, m, rad]
 
 
 def command(*args: str) -> list[str]:
-    return [sys.executable, "-m", "swimmer_driver.sim.hardware_main", *args]
+    return [sys.executable, '-m', 'swimmer_driver.sim.hardware_main', *args]
 
 
 class SimProcess:
     """sim_hardware as a child process: its announced endpoints, then SIGTERM on exit."""
 
     def __init__(self, *args: str) -> None:
-        self.process = subprocess.Popen(command("--session", str(SESSION), *args),
-                                        stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                                        text=True, env=os.environ.copy())
+        self.process = subprocess.Popen(
+            command('--session', str(SESSION), *args),
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+            env=os.environ.copy(),
+        )
         self._lines: queue.Queue[str] = queue.Queue()
         threading.Thread(target=self._pump, daemon=True).start()
         try:
@@ -63,15 +67,16 @@ class SimProcess:
 
     def _pump(self) -> None:
         for line in self.process.stdout:
-            self._lines.put(line.rstrip("\n"))
+            self._lines.put(line.rstrip('\n'))
 
     def _line(self) -> str:
         try:
             return self._lines.get(timeout=READY_TIMEOUT)
         except queue.Empty:
-            raise AssertionError(f"sim_hardware announced nothing: "
-                                 f"{self.process.stderr.read() if self.process.poll() else ''}"
-                                 ) from None
+            raise AssertionError(
+                f'sim_hardware announced nothing: '
+                f'{self.process.stderr.read() if self.process.poll() else ""}'
+            ) from None
 
     def terminate(self) -> tuple[int, str]:
         """SIGTERM, then the exit code and stderr."""
@@ -84,7 +89,7 @@ class SimProcess:
                 self.process.communicate()
         return self.process.returncode, err
 
-    def __enter__(self) -> "SimProcess":
+    def __enter__(self) -> 'SimProcess':
         return self
 
     def __exit__(self, *exc_info: object) -> None:
@@ -110,7 +115,7 @@ class Client:
             reply = self._receive(deadline)
             if isinstance(reply, answer_type):
                 return reply
-        raise AssertionError(f"no {answer_type.__name__} from the server")
+        raise AssertionError(f'no {answer_type.__name__} from the server')
 
     def _receive(self, deadline: float):
         self.sock.settimeout(max(1e-3, deadline - time.monotonic()))
@@ -139,7 +144,7 @@ def truth_rows(path: Path) -> list[dict[str, float]]:
 
 def link_angles(frame: Frame) -> np.ndarray:
     """Joint angles from the streamed link poses: theta_j = beta_{j+1} - beta_j."""
-    yaws = [planar_pose(body.position, body.orientation, "y").yaw for body in frame.rigid_bodies]
+    yaws = [planar_pose(body.position, body.orientation, 'y').yaw for body in frame.rigid_bodies]
     return np.diff(np.unwrap(yaws))
 
 
@@ -149,36 +154,43 @@ def quantised(angles) -> np.ndarray:
 
 
 def test_help_prints_the_usage_and_exits_0():
-    done = subprocess.run(command("--help"), capture_output=True, text=True, timeout=30)
+    done = subprocess.run(command('--help'), capture_output=True, text=True, timeout=30)
     assert done.returncode == 0
-    assert "--session" in done.stdout and "--gait-standalone" in done.stdout
+    assert '--session' in done.stdout and '--gait-standalone' in done.stdout
 
 
-@pytest.mark.parametrize("override, message", [
-    ("hardware.sim.mocap_rate=1000", "mocap_rate"),
-    ("hardware.sim.natnet_version=2.0", "natnet_version"),
-    ("hardware.sim.pool_dleta=0.1", "pool_dleta"),
-    ("robot=missing.yaml", "missing.yaml"),
-])
+@pytest.mark.parametrize(
+    'override, message',
+    [
+        ('hardware.sim.mocap_rate=1000', 'mocap_rate'),
+        ('hardware.sim.natnet_version=2.0', 'natnet_version'),
+        ('hardware.sim.pool_dleta=0.1', 'pool_dleta'),
+        ('robot=missing.yaml', 'missing.yaml'),
+    ],
+)
 def test_a_bad_session_is_refused_with_a_clear_message(override, message):
-    done = subprocess.run(command("--session", str(SESSION), "--set", override),
-                          capture_output=True, text=True, timeout=30)
+    done = subprocess.run(
+        command('--session', str(SESSION), '--set', override),
+        capture_output=True,
+        text=True,
+        timeout=30,
+    )
     assert done.returncode == 2
-    assert message in done.stderr and done.stdout == ""
+    assert message in done.stderr and done.stdout == ''
 
 
 def test_streams_natnet_at_the_rate_and_follows_multi_frames_on_its_pty(tmp_path):
-    truth = tmp_path / "truth.csv"
-    with SimProcess("--truth", str(truth), "--set", "hardware.sim.mocap_rate=120") as sim:
-        assert sim.announced[0].startswith("SERIAL /dev/pts/")
-        assert sim.announced[1].startswith(f"NATNET {LOOPBACK} ")
-        assert sim.announced[2] == "READY"
+    truth = tmp_path / 'truth.csv'
+    with SimProcess('--truth', str(truth), '--set', 'hardware.sim.mocap_rate=120') as sim:
+        assert sim.announced[0].startswith('SERIAL /dev/pts/')
+        assert sim.announced[1].startswith(f'NATNET {LOOPBACK} ')
+        assert sim.announced[2] == 'READY'
         client = Client(sim.natnet, Version(4, 1))
         try:
             info = client.request(Connect(), ServerInfo)
             assert info.natnet_version == Version(4, 1) and not info.multicast
             definitions = client.request(RequestModelDef(), ModelDefinitions)
-            assert definitions.rigid_body_ids() == {"link_1": 1, "link_2": 2, "link_3": 3}
+            assert definitions.rigid_body_ids() == {'link_1': 1, 'link_2': 2, 'link_3': 3}
             assert all(len(body.markers) == 3 for body in definitions.rigid_bodies)
             client.frames.clear()
             client.collect(2.0)
@@ -186,19 +198,23 @@ def test_streams_natnet_at_the_rate_and_follows_multi_frames_on_its_pty(tmp_path
             client.frames = []
             target = quantised([0.5, -0.3])
             frame = encode_frame(MultiFrame(CALIBRATION.angles_to_channels([0.5, -0.3]).channels))
-            with serial.serial_for_url(sim.serial, baudrate=BAUDRATE, parity=serial.PARITY_EVEN,
-                                       stopbits=serial.STOPBITS_TWO) as port:
+            with serial.serial_for_url(
+                sim.serial,
+                baudrate=BAUDRATE,
+                parity=serial.PARITY_EVEN,
+                stopbits=serial.STOPBITS_TWO,
+            ) as port:
                 for _ in range(60):
                     port.write(frame)
                     time.sleep(FRAME_PERIOD)
-                holding = truth_rows(truth)[-1]   # read while the frames still hold the pose
+                holding = truth_rows(truth)[-1]  # read while the frames still hold the pose
             client.collect(0.05)
             bent = client.frames
         finally:
             client.close()
         time.sleep(0.4)  # the receiver's failsafe (0.1 s) and the servos' return to neutral
         code, err = sim.terminate()
-    assert code == 0 and "natnet_frames=" in err
+    assert code == 0 and 'natnet_frames=' in err
     # 120 Hz within 2 % over 2 s, consecutive frame numbers, Motive timestamps 1/120 s apart
     arrivals = np.array([arrival for arrival, _ in still])
     numbers = np.array([f.frame_number for _, f in still])
@@ -209,32 +225,44 @@ def test_streams_natnet_at_the_rate_and_follows_multi_frames_on_its_pty(tmp_path
     # at rest, straight, at the session's start pose
     middle = still[-1][1].rigid_bodies[1]
     assert middle.tracking_valid
-    np.testing.assert_allclose(planar_pose(middle.position, middle.orientation, "y"),
-                               START_POSE, atol=1e-6)
+    np.testing.assert_allclose(
+        planar_pose(middle.position, middle.orientation, 'y'), START_POSE, atol=1e-6
+    )
     # the servos took the commanded pose: in the truth and on the wire
-    np.testing.assert_allclose([holding["theta_joint_1"], holding["theta_joint_2"]], target,
-                               atol=0.006)   # the servo's deadband
+    np.testing.assert_allclose(
+        [holding['theta_joint_1'], holding['theta_joint_2']], target, atol=0.006
+    )  # the servo's deadband
     np.testing.assert_allclose(link_angles(bent[-1][1]), target, atol=0.006)
-    rows = {int(row["frame"]): row for row in truth_rows(truth)}
-    assert all(rows[f.frame_number]["theta_joint_1"] == 0.0 for _, f in still)
+    rows = {int(row['frame']): row for row in truth_rows(truth)}
+    assert all(rows[f.frame_number]['theta_joint_1'] == 0.0 for _, f in still)
     for _, streamed in bent:
         row = rows[streamed.frame_number]
         for index, body in enumerate(streamed.rigid_bodies):
-            pose = planar_pose(body.position, body.orientation, "y")
+            pose = planar_pose(body.position, body.orientation, 'y')
             np.testing.assert_allclose(
-                [pose.x, pose.y, math.remainder(pose.yaw - row[f"link_{index + 1}_beta"],
-                                                2 * math.pi)],
-                [row[f"link_{index + 1}_x"], row[f"link_{index + 1}_y"], 0.0], atol=1e-5)
+                [
+                    pose.x,
+                    pose.y,
+                    math.remainder(pose.yaw - row[f'link_{index + 1}_beta'], 2 * math.pi),
+                ],
+                [row[f'link_{index + 1}_x'], row[f'link_{index + 1}_y'], 0.0],
+                atol=1e-5,
+            )
     # bending from straight moves the body; frames stopping puts the servos in failsafe
-    assert abs(holding["beta"]) > 1e-3
-    assert abs(truth_rows(truth)[-1]["theta_joint_1"]) < 0.1
+    assert abs(holding['beta']) > 1e-3
+    assert abs(truth_rows(truth)[-1]['theta_joint_1']) < 0.1
 
 
 def test_drops_frames_and_occludes_links_on_a_natnet_3_1_stream():
-    settings = ["hardware.sim.natnet_version=3.1", "hardware.sim.mocap_rate=360",
-                "hardware.sim.drop_rate=0.1", "hardware.sim.occlusion_rate=0.1",
-                "hardware.sim.occlusion_duration=0.01", "hardware.sim.marker_noise=0.0005"]
-    with SimProcess("--set", *settings) as sim:
+    settings = [
+        'hardware.sim.natnet_version=3.1',
+        'hardware.sim.mocap_rate=360',
+        'hardware.sim.drop_rate=0.1',
+        'hardware.sim.occlusion_rate=0.1',
+        'hardware.sim.occlusion_duration=0.01',
+        'hardware.sim.marker_noise=0.0005',
+    ]
+    with SimProcess('--set', *settings) as sim:
         client = Client(sim.natnet, Version(3, 1))
         try:
             assert client.request(Connect(), ServerInfo).natnet_version == Version(3, 1)
@@ -250,8 +278,9 @@ def test_drops_frames_and_occludes_links_on_a_natnet_3_1_stream():
     expected = [n for n in range(numbers[0], numbers[-1] + 1) if n not in drops]
     assert numbers == expected and len(expected) < 0.95 * (numbers[-1] - numbers[0] + 1)
     first = frames[0]
-    assert (numbers[-1] - numbers[0]) / (frames[-1].timestamp - first.timestamp) == \
-        pytest.approx(360.0, rel=1e-6)
+    assert (numbers[-1] - numbers[0]) / (frames[-1].timestamp - first.timestamp) == pytest.approx(
+        360.0, rel=1e-6
+    )
     untracked = 0
     for previous, frame in itertools.pairwise(frames):
         for before, body in zip(previous.rigid_bodies, frame.rigid_bodies, strict=True):
@@ -264,16 +293,16 @@ def test_drops_frames_and_occludes_links_on_a_natnet_3_1_stream():
 
 
 def test_standalone_gait_drives_the_servos_without_a_driver(tmp_path):
-    truth = tmp_path / "truth.csv"
-    settings = ["gait.frequency=1.0", "gait.ramp_cycles=0", "gait.cycles=0"]
-    with SimProcess("--truth", str(truth), "--gait-standalone", "--set", *settings) as sim:
+    truth = tmp_path / 'truth.csv'
+    settings = ['gait.frequency=1.0', 'gait.ramp_cycles=0', 'gait.cycles=0']
+    with SimProcess('--truth', str(truth), '--gait-standalone', '--set', *settings) as sim:
         time.sleep(2.0)
         code, err = sim.terminate()
-    assert code == 0 and "multi_frames=0" in err
+    assert code == 0 and 'multi_frames=0' in err
     rows = truth_rows(truth)
-    t = np.array([row["t"] for row in rows])
-    theta = np.array([[row["theta_joint_1"], row["theta_joint_2"]] for row in rows])
-    last = t > t[-1] - 1.0              # the last full cycle at 1 Hz
+    t = np.array([row['t'] for row in rows])
+    theta = np.array([[row['theta_joint_1'], row['theta_joint_2']] for row in rows])
+    last = t > t[-1] - 1.0  # the last full cycle at 1 Hz
     harmonic = (theta[last] * np.exp(-2j * math.pi * t[last])[:, None]).mean(axis=0)
     np.testing.assert_allclose(2 * np.abs(harmonic), 0.78, atol=0.03)  # eps, less servo lag
     assert np.angle(harmonic[1] / harmonic[0]) == pytest.approx(0.25, abs=0.02)  # phi

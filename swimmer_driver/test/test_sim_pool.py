@@ -29,7 +29,7 @@ OMEGA = 2.0 * math.pi * FREQUENCY
 PERIOD = 1.0 / FREQUENCY
 THREE = Swimmer.prototype_three_link(delta=1.0)
 FIVE = Swimmer.prototype_five_link(delta=1.0)
-BODIES_3 = tuple(MocapBody(k, f"link_{k + 1}", k + 1) for k in range(3))
+BODIES_3 = tuple(MocapBody(k, f'link_{k + 1}', k + 1) for k in range(3))
 
 
 def run(pool: SimulatedPool, t_end: float, rate: float) -> list:
@@ -44,16 +44,22 @@ def quiet_pool(swimmer, angles, **kwargs) -> SimulatedPool:
 
 # --- the physics ---------------------------------------------------------------------------
 
-@pytest.mark.parametrize("swimmer, gait, rate", [
-    (THREE, ThreeLinkHarmonic(0.78, math.pi / 2, omega=OMEGA), 100.0),
-    (THREE, ThreeLinkHarmonic(0.7, 1.0, gamma=0.3, omega=OMEGA), 360.0),   # turning
-    (FIVE, TravellingWave(4, 0.48, -math.pi / 4, omega=OMEGA), 100.0),
-], ids=["3link", "3link-turning-360Hz", "5link"])
+
+@pytest.mark.parametrize(
+    'swimmer, gait, rate',
+    [
+        (THREE, ThreeLinkHarmonic(0.78, math.pi / 2, omega=OMEGA), 100.0),
+        (THREE, ThreeLinkHarmonic(0.7, 1.0, gamma=0.3, omega=OMEGA), 360.0),  # turning
+        (FIVE, TravellingWave(4, 0.48, -math.pi / 4, omega=OMEGA), 100.0),
+    ],
+    ids=['3link', '3link-turning-360Hz', '5link'],
+)
 def test_net_displacement_per_cycle_is_the_librarys_net_motion(swimmer, gait, rate):
     pool = quiet_pool(swimmer, gait.theta, start_pose=(1.0, 0.5, 0.3))
     states = run(pool, 2 * PERIOD, rate)
-    at_cycles = [pool_state.pose for pool_state in states[round(PERIOD * rate) - 1::round(
-        PERIOD * rate)]]
+    at_cycles = [
+        pool_state.pose for pool_state in states[round(PERIOD * rate) - 1 :: round(PERIOD * rate)]
+    ]
     start = np.array([1.0, 0.5, 0.3])
     expected = net_motion(swimmer.with_delta(0.05), gait)
     expected = np.array([expected.X, expected.Y, expected.dbeta])
@@ -76,7 +82,7 @@ def test_truth_holds_the_true_angles_and_link_poses():
     state = run(quiet_pool(THREE, gait.theta, start_pose=(2.0, 0.7, 0.0)), 1.23, 100.0)[-1]
     np.testing.assert_allclose(state.theta, gait.theta(1.23), atol=1e-12)
     middle, first = state.link_poses[1], state.link_poses[0]
-    np.testing.assert_allclose(middle, state.pose, atol=1e-12)   # base link = middle link
+    np.testing.assert_allclose(middle, state.pose, atol=1e-12)  # base link = middle link
     # link 1 hangs off joint 1 at l behind the base, at angle beta - theta_1
     beta_1 = state.pose[2] - state.theta[0]
     joint = middle[:2] - 0.175 * np.array([math.cos(middle[2]), math.sin(middle[2])])
@@ -87,8 +93,9 @@ def test_truth_holds_the_true_angles_and_link_poses():
 def test_current_carries_the_swimmer_with_the_flow():
     gait = ThreeLinkHarmonic(0.78, math.pi / 2, gamma=0.2, omega=OMEGA)
     still = run(quiet_pool(THREE, gait.theta), PERIOD, 100.0)[-1].pose
-    flowing = run(quiet_pool(THREE, gait.theta, settings=PoolSettings(current=(0.01, -0.02))),
-                  PERIOD, 100.0)[-1].pose
+    flowing = run(
+        quiet_pool(THREE, gait.theta, settings=PoolSettings(current=(0.01, -0.02))), PERIOD, 100.0
+    )[-1].pose
     np.testing.assert_allclose(flowing - still, [0.01 * PERIOD, -0.02 * PERIOD, 0.0], atol=1e-12)
 
 
@@ -96,72 +103,90 @@ def test_drag_lets_the_swimmer_coast_after_the_shape_stops():
     gait = ThreeLinkHarmonic(0.78, math.pi / 2, omega=OMEGA)
 
     def stopping(t):
-        return gait.theta(min(t, 0.8 * PERIOD))   # stops mid-stroke, bent, moving
+        return gait.theta(min(t, 0.8 * PERIOD))  # stops mid-stroke, bent, moving
 
     def poses(drag):
         pool = quiet_pool(THREE, stopping, settings=PoolSettings(drag=drag))
-        return [pool.advance(t).pose for t in (0.8 * PERIOD, 0.8 * PERIOD + 3.0,
-                                               0.8 * PERIOD + 6.0)]
+        return [
+            pool.advance(t).pose for t in (0.8 * PERIOD, 0.8 * PERIOD + 3.0, 0.8 * PERIOD + 6.0)
+        ]
 
     stop, later, much_later = poses(0.0)
-    np.testing.assert_array_equal(later, stop)     # a perfect fluid stops with the shape
+    np.testing.assert_array_equal(later, stop)  # a perfect fluid stops with the shape
     np.testing.assert_array_equal(much_later, stop)
     stop, later, much_later = poses(2.0)
     coast = np.linalg.norm(later[:2] - stop[:2])
-    assert coast > 1e-3                            # momentum left at the stop carries it on
-    assert np.linalg.norm(much_later[:2] - later[:2]) < 0.01 * coast   # and decays as e^-2t
+    assert coast > 1e-3  # momentum left at the stop carries it on
+    assert np.linalg.norm(much_later[:2] - later[:2]) < 0.01 * coast  # and decays as e^-2t
 
 
-@pytest.mark.parametrize("start, current, wall", [
-    ((0.52, 0.755, 0.0), (-0.05, 0.0), "x_min"),         # link_1 tip 2 cm off the wall
-    ((2.0, 0.52, math.pi / 2), (0.0, -0.05), "y_min"),   # turned: the long axis along y
-], ids=["end-on", "turned"])
+@pytest.mark.parametrize(
+    'start, current, wall',
+    [
+        ((0.52, 0.755, 0.0), (-0.05, 0.0), 'x_min'),  # link_1 tip 2 cm off the wall
+        ((2.0, 0.52, math.pi / 2), (0.0, -0.05), 'y_min'),  # turned: the long axis along y
+    ],
+    ids=['end-on', 'turned'],
+)
 def test_wall_contact_is_flagged_and_logged_once(start, current, wall):
     lines = []
-    pool = SimulatedPool(THREE, lambda t: np.zeros(2), 0.0, start_pose=start,
-                         settings=PoolSettings(current=current), log=lines.append)
+    pool = SimulatedPool(
+        THREE,
+        lambda t: np.zeros(2),
+        0.0,
+        start_pose=start,
+        settings=PoolSettings(current=current),
+        log=lines.append,
+    )
     states = run(pool, 2.0, 100.0)
     touching = np.array([s.wall_contact for s in states])
     times = np.array([s.t for s in states])
     assert not touching[times < 0.39].any() and touching[times > 0.41].all()  # 2 cm at 5 cm/s
-    assert states[-1].contacts[0].link == "link_1" and states[-1].contacts[0].wall == wall
-    assert len(lines) == 1 and "link_1" in lines[0] and wall in lines[0]
+    assert states[-1].contacts[0].link == 'link_1' and states[-1].contacts[0].wall == wall
+    assert len(lines) == 1 and 'link_1' in lines[0] and wall in lines[0]
 
 
 def test_truth_csv_is_readable_while_being_written(tmp_path):
     gait = ThreeLinkHarmonic(0.78, 0.25, omega=OMEGA)
     pool = quiet_pool(THREE, gait.theta, start_pose=(2.0, 0.755, 0.0))
-    path = tmp_path / "truth.csv"
-    recorder = TruthRecorder(path, ["joint_1", "joint_2"], ["link_1", "link_2", "link_3"])
+    path = tmp_path / 'truth.csv'
+    recorder = TruthRecorder(path, ['joint_1', 'joint_2'], ['link_1', 'link_2', 'link_3'])
     states = run(pool, 0.5, 100.0)
     for number, state in enumerate(states):
         recorder.record(state, number + 7, number / 100.0)
-    with path.open() as f:      # before close: every row is already on disk
+    with path.open() as f:  # before close: every row is already on disk
         rows = list(csv.DictReader(f))
     recorder.close()
     assert len(rows) == len(states)
     last = rows[-1]
-    assert int(last["frame"]) == 7 + len(states) - 1 and last["wall_contact"] == "0"
-    assert float(last["t"]) == pytest.approx(0.5, abs=1e-6)
-    assert float(last["theta_joint_2"]) == pytest.approx(states[-1].theta[1], abs=1e-8)
-    assert float(last["link_3_beta"]) == pytest.approx(states[-1].link_poses[2, 2], abs=1e-8)
-    assert float(last["x"]) == pytest.approx(states[-1].pose[0], abs=1e-8)
+    assert int(last['frame']) == 7 + len(states) - 1 and last['wall_contact'] == '0'
+    assert float(last['t']) == pytest.approx(0.5, abs=1e-6)
+    assert float(last['theta_joint_2']) == pytest.approx(states[-1].theta[1], abs=1e-8)
+    assert float(last['link_3_beta']) == pytest.approx(states[-1].link_poses[2, 2], abs=1e-8)
+    assert float(last['x']) == pytest.approx(states[-1].pose[0], abs=1e-8)
 
 
 # --- the Motive view -----------------------------------------------------------------------
 
+
 def random_link_poses(rng, count):
-    return np.stack([rng.uniform(0.3, 3.7, count), rng.uniform(0.3, 1.2, count),
-                     rng.uniform(-3 * math.pi, 3 * math.pi, count)], -1)
+    return np.stack(
+        [
+            rng.uniform(0.3, 3.7, count),
+            rng.uniform(0.3, 1.2, count),
+            rng.uniform(-3 * math.pi, 3 * math.pi, count),
+        ],
+        -1,
+    )
 
 
-@pytest.mark.parametrize("up_axis", ["y", "z"])
+@pytest.mark.parametrize('up_axis', ['y', 'z'])
 def test_motive_frame_conversion_round_trips_through_the_bridges_inverse(up_axis):
     poses = random_link_poses(np.random.default_rng(1), 50)
     positions, quaternions = pose_to_motive(poses, up_axis)
     x, y, beta = poses.T
     half = wrap(beta) / 2.0  # qw >= 0: the half-angle of the wrapped yaw
-    if up_axis == "y":        # pool (x, y, z) -> Motive (x, z, -y), yaw about Motive +y
+    if up_axis == 'y':  # pool (x, y, z) -> Motive (x, z, -y), yaw about Motive +y
         np.testing.assert_allclose(positions, np.stack([x, 0 * x, -y], -1), atol=1e-12)
         expected = np.stack([0 * x, np.sin(half), 0 * x, np.cos(half)], -1)
     else:
@@ -170,8 +195,9 @@ def test_motive_frame_conversion_round_trips_through_the_bridges_inverse(up_axis
     np.testing.assert_allclose(quaternions, expected, atol=1e-12)
     for pose, position, quaternion in zip(poses, positions, quaternions, strict=True):
         back = planar_pose(position, quaternion, up_axis)
-        np.testing.assert_allclose([back.x, back.y, wrap(back.yaw - pose[2])],
-                                   [pose[0], pose[1], 0.0], atol=1e-12)
+        np.testing.assert_allclose(
+            [back.x, back.y, wrap(back.yaw - pose[2])], [pose[0], pose[1], 0.0], atol=1e-12
+        )
 
 
 def test_marker_fit_recovers_the_link_poses_exactly_without_noise():
@@ -190,11 +216,12 @@ def test_marker_fit_recovers_the_link_poses_exactly_without_noise():
 
 def test_model_definitions_hold_the_markers_in_motive_axes():
     described = MotiveView(THREE, BODIES_3, 100.0).descriptions()
-    assert [(d.name, d.id) for d in described] == [("link_1", 1), ("link_2", 2), ("link_3", 3)]
+    assert [(d.name, d.id) for d in described] == [('link_1', 1), ('link_2', 2), ('link_3', 3)]
     offsets = np.array([m.offset for m in described[0].markers])
     # (+0.6a, 0), (-0.6a, +-0.4b) on the link, 1 cm above the water: Motive (x, z, -y)
-    np.testing.assert_allclose(offsets, [[0.09, 0.01, 0.0], [-0.09, 0.01, -0.028],
-                                         [-0.09, 0.01, 0.028]], atol=1e-12)
+    np.testing.assert_allclose(
+        offsets, [[0.09, 0.01, 0.0], [-0.09, 0.01, -0.028], [-0.09, 0.01, 0.028]], atol=1e-12
+    )
 
 
 def test_marker_noise_spreads_the_fit_by_about_noise_over_root_three():
@@ -204,7 +231,7 @@ def test_marker_noise_spreads_the_fit_by_about_noise_over_root_three():
     fitted = []
     for _ in range(3000):
         body = view.observe(pose)[0]
-        fitted.append(planar_pose(body.position, body.orientation, "y"))
+        fitted.append(planar_pose(body.position, body.orientation, 'y'))
     fitted = np.array(fitted)
     horizontal = fitted[:, :2] - pose[1, :2]
     rms = math.sqrt(np.mean(horizontal**2))
@@ -251,13 +278,13 @@ def test_occlusions_flag_links_untracked_at_the_configured_rate_and_duration():
         last = bodies
     untracked = ~np.array(valid)
     assert untracked.mean() == pytest.approx(0.1, abs=0.015)
-    for link in range(3):   # occlusions last 5 frames (back-to-back ones merge)
+    for link in range(3):  # occlusions last 5 frames (back-to-back ones merge)
         edges = np.flatnonzero(np.diff(np.concatenate([[0], untracked[:, link], [0]])))
         assert np.all((edges[1::2] - edges[::2]) % 5 == 0)
 
 
 def test_an_unreachable_occlusion_rate_is_refused():
-    with pytest.raises(ValueError, match="unreachable"):
+    with pytest.raises(ValueError, match='unreachable'):
         Occlusions(3, 0.6, 1, np.random.default_rng())
 
 

@@ -24,8 +24,8 @@ from swimmer_driver.servo.serial_link import SerialLink
 from swimmer_driver.sim.servos import HS5685MH_MAX_RATE, ServoBank, ServoParams, evolve
 from swimmer_driver.sim.transmitter import FailsafeMode, SimReceiver, SimTransmitter
 
-CONFIG = Path(__file__).resolve().parents[2] / "swimmer_bringup" / "config"
-CALIBRATION = load_calibration(CONFIG / "servos_3link.yaml")
+CONFIG = Path(__file__).resolve().parents[2] / 'swimmer_bringup' / 'config'
+CALIBRATION = load_calibration(CONFIG / 'servos_3link.yaml')
 PARAMS = ServoParams(max_rate=6.0, time_constant=0.03, deadband=0.005)
 WAIT = 3.0  # [s] longest wait for the transmitter thread in the real-time tests
 
@@ -38,7 +38,7 @@ def wait_for(condition, timeout=WAIT):
     deadline = time.monotonic() + timeout
     while not condition():
         if time.monotonic() > deadline:
-            raise AssertionError("timed out waiting for the simulated transmitter")
+            raise AssertionError('timed out waiting for the simulated transmitter')
         time.sleep(0.002)
 
 
@@ -81,7 +81,7 @@ def test_default_rate_is_the_hs5685mh():
 
 
 def test_servo_bank_history_and_csv(tmp_path):
-    bank = ServoBank(("a", "b"), PARAMS, clock=lambda: 0.0, history_csv=tmp_path / "h.csv")
+    bank = ServoBank(('a', 'b'), PARAMS, clock=lambda: 0.0, history_csv=tmp_path / 'h.csv')
     bank.command([0.6, -0.6], t=1.0)
     bank.command([0.0, 0.0], t=1.05)
     at_1_05 = 0.3  # 50 ms at 6 rad/s, still ramping
@@ -90,13 +90,13 @@ def test_servo_bank_history_and_csv(tmp_path):
     np.testing.assert_allclose(bank.angles(1.06), [at_1_05 - 0.06, -at_1_05 + 0.06])
     sample = bank.sample(0.5)
     assert (sample.t, list(sample.angles), list(sample.commands)) == (0.5, [0, 0], [0, 0])
-    with pytest.raises(ValueError, match="precedes"):
+    with pytest.raises(ValueError, match='precedes'):
         bank.angles(-1.0)
     with pytest.raises(ValueError):
-        bank.command([0.1, float("nan")], t=2.0)
+        bank.command([0.1, float('nan')], t=2.0)
     bank.close()
-    rows = list(csv.reader((tmp_path / "h.csv").open()))
-    assert rows[0] == ["t", "angle_a", "angle_b", "command_a", "command_b"]
+    rows = list(csv.reader((tmp_path / 'h.csv').open()))
+    assert rows[0] == ['t', 'angle_a', 'angle_b', 'command_a', 'command_b']
     assert [float(x) for x in rows[2]] == pytest.approx([1.05, 0.3, -0.3, 0.0, 0.0])
 
 
@@ -141,13 +141,13 @@ def test_receiver_failsafe_hold_keeps_the_last_command():
 
 
 @pytest.mark.parametrize(
-    "fields",
+    'fields',
     [
-        {"bind": True},
-        {"rx_num": 1},
-        {"protocol": 7},
-        {"sub_protocol": DsmSubProtocol.DSM2_2F},
-        {"sub_protocol": DsmSubProtocolLegacy.DSMX},  # old numbering: 1 is DSM2_2F now
+        {'bind': True},
+        {'rx_num': 1},
+        {'protocol': 7},
+        {'sub_protocol': DsmSubProtocol.DSM2_2F},
+        {'sub_protocol': DsmSubProtocolLegacy.DSMX},  # old numbering: 1 is DSM2_2F now
     ],
 )
 def test_receiver_ignores_frames_for_other_receivers(fields):
@@ -172,15 +172,13 @@ def distinct_frames(count):
     return [MultiFrame(tuple(int(v) for v in rng.integers(0, 2048, 16))) for _ in range(count)]
 
 
-@pytest.mark.parametrize("tcp_port", [None, 0], ids=["pty", "tcp"])
+@pytest.mark.parametrize('tcp_port', [None, 0], ids=['pty', 'tcp'])
 def test_channels_arrive_exactly(tcp_port):
     received = []
-    sim = SimTransmitter(
-        CALIBRATION, tcp_port=tcp_port, on_frame=lambda f, t: received.append(f)
-    )
+    sim = SimTransmitter(CALIBRATION, tcp_port=tcp_port, on_frame=lambda f, t: received.append(f))
     port = sim.start()
     try:
-        assert port.startswith("/dev/pts/" if tcp_port is None else "socket://127.0.0.1:")
+        assert port.startswith('/dev/pts/' if tcp_port is None else 'socket://127.0.0.1:')
         sent = distinct_frames(50)
         with SerialLink(port) as link:
             for frame in sent:
@@ -194,9 +192,7 @@ def test_channels_arrive_exactly(tcp_port):
 
 def test_failsafe_and_servo_motion_through_a_pty():
     arrivals = []
-    sim = SimTransmitter(
-        CALIBRATION, servo_params=PARAMS, on_frame=lambda f, t: arrivals.append(t)
-    )
+    sim = SimTransmitter(CALIBRATION, servo_params=PARAMS, on_frame=lambda f, t: arrivals.append(t))
     port = sim.start()
     receiver = sim.receiver
     try:
@@ -233,17 +229,28 @@ def _rows(path):
 
 
 def test_cli_prints_port_and_exits_cleanly_on_sigterm(tmp_path):
-    log = tmp_path / "servos.csv"
-    link_path = tmp_path / "tx"
+    log = tmp_path / 'servos.csv'
+    link_path = tmp_path / 'tx'
     process = subprocess.Popen(
-        [sys.executable, "-m", "swimmer_driver.sim.transmitter_main",
-         "--calibration", str(CONFIG / "servos_5link.yaml"), "--log", str(log),
-         "--link", str(link_path)],
-        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=os.environ.copy(),
+        [
+            sys.executable,
+            '-m',
+            'swimmer_driver.sim.transmitter_main',
+            '--calibration',
+            str(CONFIG / 'servos_5link.yaml'),
+            '--log',
+            str(log),
+            '--link',
+            str(link_path),
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=os.environ.copy(),
     )
     try:
         first = process.stdout.readline().split()
-        assert first[0] == "PORT" and first[1].startswith("/dev/pts/")
+        assert first[0] == 'PORT' and first[1].startswith('/dev/pts/')
         assert os.readlink(link_path) == first[1]
         with SerialLink(str(link_path)) as link:
             for _ in range(5):
@@ -257,7 +264,7 @@ def test_cli_prints_port_and_exits_cleanly_on_sigterm(tmp_path):
             process.kill()
             process.wait()
     assert process.returncode == 0
-    assert "frames=5 " in err
+    assert 'frames=5 ' in err
     assert not link_path.exists()
     rows = list(_rows(log))
     assert len(rows) >= 5
@@ -265,12 +272,15 @@ def test_cli_prints_port_and_exits_cleanly_on_sigterm(tmp_path):
 
 
 def test_cli_rejects_a_bad_calibration(tmp_path):
-    bad = tmp_path / "bad.yaml"
-    bad.write_text("servo_calibration: {}\n")
+    bad = tmp_path / 'bad.yaml'
+    bad.write_text('servo_calibration: {}\n')
     result = subprocess.run(
-        [sys.executable, "-m", "swimmer_driver.sim.transmitter_main", "--calibration", str(bad)],
-        capture_output=True, text=True, timeout=WAIT, env=os.environ.copy(),
+        [sys.executable, '-m', 'swimmer_driver.sim.transmitter_main', '--calibration', str(bad)],
+        capture_output=True,
+        text=True,
+        timeout=WAIT,
+        env=os.environ.copy(),
     )
     assert result.returncode == 2
     assert f"{bad}: servo_calibration: missing key 'joints'" in result.stderr
-    assert result.stdout == ""
+    assert result.stdout == ''

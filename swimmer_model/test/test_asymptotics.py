@@ -20,8 +20,11 @@ from swimmer_model.theory.asymptotics import (
 from swimmer_model.theory.optimize import turning_curvature
 
 PAPER3 = Swimmer.paper_three_link()
-IRREGULAR = Swimmer((Link(0.1, 0.04, 0.12), Link(0.2, 0.05, 0.2), Link(0.15, 0.1, 0.18),
-                     Link(0.1, 0.09, 0.1)), base_link=2, delta=0.7)
+IRREGULAR = Swimmer(
+    (Link(0.1, 0.04, 0.12), Link(0.2, 0.05, 0.2), Link(0.15, 0.1, 0.18), Link(0.1, 0.09, 0.1)),
+    base_link=2,
+    delta=0.7,
+)
 GAITS = [
     (PAPER3, [1.0, 1.0], [-0.6, 0.6], [0.0, 0.0]),
     (PAPER3, [1.0, 1.0], [-0.4, 0.4], [0.3, 0.3]),
@@ -30,11 +33,11 @@ GAITS = [
 ]
 
 
-@pytest.mark.parametrize("swimmer, amplitudes, phases, offsets", GAITS)
+@pytest.mark.parametrize('swimmer, amplitudes, phases, offsets', GAITS)
 def test_series_and_fit_agree(swimmer, amplitudes, phases, offsets):
-    series = coefficients(swimmer, amplitudes, phases, offsets, method="series")
-    fit = coefficients(swimmer, amplitudes, phases, offsets, method="fit")
-    for name in ("X", "Y", "dbeta"):
+    series = coefficients(swimmer, amplitudes, phases, offsets, method='series')
+    fit = coefficients(swimmer, amplitudes, phases, offsets, method='fit')
+    for name in ('X', 'Y', 'dbeta'):
         a, b = getattr(series, name), getattr(fit, name)
         scale = max(np.abs(a).max(), 1e-3 * swimmer.length)
         np.testing.assert_allclose(a[:3], b[:3], atol=1e-9 * scale)
@@ -55,10 +58,10 @@ def test_three_link_f_form_and_values():
     assert f.residual < 1e-12 * PAPER3.length
     assert f.f1 > 0 > f.f2
     phi = np.array([0.33, 2.7])
-    c = three_link_coefficients(PAPER3, phi, method="fit")
+    c = three_link_coefficients(PAPER3, phi, method='fit')
     np.testing.assert_allclose(c.X[2], f.x2(phi), rtol=1e-9)
     np.testing.assert_allclose(c.X[4], f.x4(phi), rtol=1e-5)
-    fitted = three_link_f(PAPER3, method="fit")
+    fitted = three_link_f(PAPER3, method='fit')
     assert fitted.f1 == pytest.approx(f.f1, rel=1e-9)
     assert fitted.f2 == pytest.approx(f.f2, rel=1e-5)
     assert fitted.f3 == pytest.approx(f.f3, rel=1e-5)
@@ -114,11 +117,11 @@ def test_turning_direction_matches_direct_simulation():
 
 
 def test_errors():
-    with pytest.raises(AsymptoticError, match="method"):
-        coefficients(PAPER3, [1, 1], [0, 1], method="magic")
-    with pytest.raises(AsymptoticError, match="order"):
+    with pytest.raises(AsymptoticError, match='method'):
+        coefficients(PAPER3, [1, 1], [0, 1], method='magic')
+    with pytest.raises(AsymptoticError, match='order'):
         coefficients(PAPER3, [1, 1], [0, 1], order=0)
-    with pytest.raises(AsymptoticError, match="3-link"):
+    with pytest.raises(AsymptoticError, match='3-link'):
         three_link_f(Swimmer.paper_five_link())
-    with pytest.raises(AsymptoticError, match="joints"):
+    with pytest.raises(AsymptoticError, match='joints'):
         coefficients(PAPER3, [1, 1, 1], [0, 1, 2])

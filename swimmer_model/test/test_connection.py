@@ -23,8 +23,7 @@ def _world_link_poses(swimmer: Swimmer, q: np.ndarray) -> list[np.ndarray]:
         centre[k] = joint + l_[k] * np.array([np.cos(angle[k]), np.sin(angle[k])])
     for k in range(base - 1, -1, -1):
         angle[k] = angle[k + 1] - theta[k]
-        joint = centre[k + 1] - l_[k + 1] * np.array([np.cos(angle[k + 1]),
-                                                      np.sin(angle[k + 1])])
+        joint = centre[k + 1] - l_[k + 1] * np.array([np.cos(angle[k + 1]), np.sin(angle[k + 1])])
         centre[k] = joint - l_[k] * np.array([np.cos(angle[k]), np.sin(angle[k])])
     return [np.array([centre[k][0], centre[k][1], angle[k]]) for k in range(n)]
 
@@ -45,12 +44,14 @@ def _brute_force_connection(swimmer: Swimmer, theta: np.ndarray) -> np.ndarray:
     h = np.zeros((dof, dof))
     for k, link in enumerate(swimmer.links):
         angle = poses[k][2]
-        to_link = np.array([[np.cos(angle), np.sin(angle), 0], [-np.sin(angle), np.cos(angle), 0],
-                            [0, 0, 1]])
+        to_link = np.array(
+            [[np.cos(angle), np.sin(angle), 0], [-np.sin(angle), np.cos(angle), 0], [0, 0, 1]]
+        )
         mass = rho * np.pi * link.a * link.b
         inertia = np.diag([mass, mass, mass * (link.a**2 + link.b**2) / 4])
-        added = delta * rho * np.pi * np.diag([link.b**2, link.a**2,
-                                               (link.a**2 - link.b**2) ** 2 / 8])
+        added = (
+            delta * rho * np.pi * np.diag([link.b**2, link.a**2, (link.a**2 - link.b**2) ** 2 / 8])
+        )
         j = to_link @ jacobians[k]
         h += j.T @ (inertia + added) @ j
     return -np.linalg.solve(h[:3, :3], h[:3, 3:])
@@ -59,20 +60,24 @@ def _brute_force_connection(swimmer: Swimmer, theta: np.ndarray) -> np.ndarray:
 SWIMMERS = [
     Swimmer.paper_three_link(),
     Swimmer.paper_five_link(delta=0.3),
-    Swimmer((Link(0.1, 0.04, 0.12), Link(0.2, 0.05, 0.2), Link(0.15, 0.1, 0.18),
-             Link(0.1, 0.09, 0.1)), base_link=2, delta=0.7),
+    Swimmer(
+        (Link(0.1, 0.04, 0.12), Link(0.2, 0.05, 0.2), Link(0.15, 0.1, 0.18), Link(0.1, 0.09, 0.1)),
+        base_link=2,
+        delta=0.7,
+    ),
     Swimmer.prototype_three_link().with_base_link(0),
 ]
 
 
-@pytest.mark.parametrize("swimmer", SWIMMERS, ids=lambda s: s.name or "irregular")
+@pytest.mark.parametrize('swimmer', SWIMMERS, ids=lambda s: s.name or 'irregular')
 def test_connection_matches_brute_force(swimmer):
     rng = np.random.default_rng(7)
     for _ in range(4):
         theta = rng.uniform(-2.5, 2.5, swimmer.n_joints)
         expected = _brute_force_connection(swimmer, theta)
-        np.testing.assert_allclose(connection(swimmer, theta), expected, rtol=1e-10,
-                                   atol=1e-12 * np.abs(expected).max())
+        np.testing.assert_allclose(
+            connection(swimmer, theta), expected, rtol=1e-10, atol=1e-12 * np.abs(expected).max()
+        )
 
 
 def test_batch_matches_single_and_velocity():
@@ -86,8 +91,7 @@ def test_batch_matches_single_and_velocity():
     for index in np.ndindex(4, 5):
         single = connection(swimmer, theta[index])
         np.testing.assert_allclose(batch[index], single, rtol=1e-13, atol=1e-15)
-        np.testing.assert_allclose(velocity[index], single @ rate[index], rtol=1e-12,
-                                   atol=1e-14)
+        np.testing.assert_allclose(velocity[index], single @ rate[index], rtol=1e-12, atol=1e-14)
 
 
 def test_density_cancels():
@@ -102,8 +106,9 @@ def test_complex_angles_give_exact_derivatives():
     swimmer = Swimmer.paper_three_link()
     theta, direction, h = np.array([0.7, -0.3]), np.array([1.0, 0.5]), 1e-5
     complex_step = connection(swimmer, theta + 1e-30j * direction).imag / 1e-30
-    central = (connection(swimmer, theta + h * direction)
-               - connection(swimmer, theta - h * direction)) / (2 * h)
+    central = (
+        connection(swimmer, theta + h * direction) - connection(swimmer, theta - h * direction)
+    ) / (2 * h)
     np.testing.assert_allclose(complex_step, central, rtol=1e-7, atol=1e-10)
 
 

@@ -9,7 +9,7 @@ from swimmer_model.analysis.cycle_boundaries import CycleBoundaries
 
 
 def test_cycle_starts_are_recovered_between_generator_ticks():
-    frequency, rate = 0.3, 50.0           # Hz: a cycle is 166.67 ticks, so ticks never align
+    frequency, rate = 0.3, 50.0  # Hz: a cycle is 166.67 ticks, so ticks never align
     boundaries = CycleBoundaries()
     for tick in range(1, 2000):
         t = 10.0 + tick / rate
@@ -26,8 +26,8 @@ def test_cycle_starts_are_recovered_between_generator_ticks():
 def test_a_new_gait_starts_at_its_first_setpoint_and_late_setpoints_are_ignored():
     boundaries = CycleBoundaries()
     boundaries.add(1.00, 6.2, 7, 'a-1')
-    boundaries.add(1.02, 0.0, 0, 'b-2')          # a new gait: phase 0 at its first tick
+    boundaries.add(1.02, 0.0, 0, 'b-2')  # a new gait: phase 0 at its first tick
     assert boundaries.times[-1] == pytest.approx(1.02)
-    boundaries.add(0.50, 0.1, 1, 'b-2')          # out of order: ignored
+    boundaries.add(0.50, 0.1, 1, 'b-2')  # out of order: ignored
     assert boundaries.keys == [(7, 'a-1'), (0, 'b-2')]
     assert boundaries.at(1.01) == (7, 'a-1') and boundaries.at(0.9) is None

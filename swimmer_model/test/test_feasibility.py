@@ -36,8 +36,7 @@ def _ellipses_overlap(pose_i, pose_j, a_i, b_i, a_j, b_j, points=20000):
         ly = -dx * np.sin(pose_a[2]) + dy * np.cos(pose_a[2])
         return np.min((lx / a_a) ** 2 + (ly / b_a) ** 2) < 1.0
 
-    return (inside(pose_i, a_i, b_i, pose_j, a_j, b_j)
-            or inside(pose_j, a_j, b_j, pose_i, a_i, b_i))
+    return inside(pose_i, a_i, b_i, pose_j, a_j, b_j) or inside(pose_j, a_j, b_j, pose_i, a_i, b_i)
 
 
 def test_rules_follow_the_geometry():
@@ -50,8 +49,7 @@ def test_collinear_links_touch_at_the_gap_ratio():
     """Straight chain: neighbours are 2l apart along their major axes, so they touch when
     scaled by l/a = 1.1; links two apart at 4l/2a = 2.2."""
     scale = contact_scale(FIVE, np.zeros(4))
-    np.testing.assert_allclose(scale, [1.1, 2.2, 3.3, 4.4, 1.1, 2.2, 3.3, 1.1, 2.2, 1.1],
-                               rtol=1e-8)
+    np.testing.assert_allclose(scale, [1.1, 2.2, 3.3, 4.4, 1.1, 2.2, 3.3, 1.1, 2.2, 1.1], rtol=1e-8)
 
 
 def test_circular_links_collide_at_the_analytic_angle():
@@ -81,8 +79,9 @@ def test_overlap_matches_brute_force_on_random_shapes():
 
 def test_feasible_shapes_agree_with_contact_scale():
     theta = np.random.default_rng(5).uniform(-2.0, 2.0, size=(200, 4))
-    np.testing.assert_array_equal(shapes_feasible(FIVE, theta),
-                                  np.all(contact_scale(FIVE, theta) > 1, axis=-1))
+    np.testing.assert_array_equal(
+        shapes_feasible(FIVE, theta), np.all(contact_scale(FIVE, theta) > 1, axis=-1)
+    )
 
 
 def test_amplitude_rule_for_touching_links():

@@ -24,8 +24,9 @@ def run(schedule: GaitSchedule, t0: float, t1: float, rate: float = RATE):
 
 
 def paper_run(**changes) -> GaitSpec:
-    values = dict(family='harmonic_3link', amplitude=0.78, phase=0.25, frequency=0.5,
-                  ramp_cycles=1, cycles=2)
+    values = dict(
+        family='harmonic_3link', amplitude=0.78, phase=0.25, frequency=0.5, ramp_cycles=1, cycles=2
+    )
     values.update(changes)
     return GaitSpec(**values)
 
@@ -56,8 +57,10 @@ def test_setpoints_follow_the_papers_gait_at_full_amplitude(robot):
     omega = 2 * math.pi * 0.5
     expected = [0.78 * math.cos(omega * t - 0.125), 0.78 * math.cos(omega * t + 0.125)]
     np.testing.assert_allclose(points[-1].position, expected, atol=1e-9)
-    rate = [-0.78 * omega * math.sin(omega * t - 0.125),
-            -0.78 * omega * math.sin(omega * t + 0.125)]
+    rate = [
+        -0.78 * omega * math.sin(omega * t - 0.125),
+        -0.78 * omega * math.sin(omega * t + 0.125),
+    ]
     np.testing.assert_allclose(points[-1].velocity, rate, atol=1e-9)
 
 
@@ -71,8 +74,9 @@ def test_cycle_and_phase_bookkeeping(robot):
     away = np.abs(times * 0.5 - np.round(times * 0.5)) > 1e-9
     np.testing.assert_array_equal(cycles[away], np.floor(times[away] * 0.5).astype(int))
     assert set(cycles) == {0, 1, 2}
-    np.testing.assert_allclose(phases[away], np.mod(2 * math.pi * 0.5 * times[away], 2 * math.pi),
-                               atol=1e-9)
+    np.testing.assert_allclose(
+        phases[away], np.mod(2 * math.pi * 0.5 * times[away], 2 * math.pi), atol=1e-9
+    )
     assert phases.min() >= 0.0 and phases.max() < 2 * math.pi
 
 
@@ -94,11 +98,11 @@ def test_frequency_change_keeps_phase_and_angles_continuous(robot):
 def test_stop_ramps_out_from_the_next_cycle_boundary(robot):
     schedule = GaitSchedule(robot)
     schedule.start(paper_run(cycles=0))
-    run(schedule, 0.0, 4.5)            # mid third cycle (cycle 2)
+    run(schedule, 0.0, 4.5)  # mid third cycle (cycle 2)
     schedule.stop()
     times, points = run(schedule, 4.5, 10.0)
     states = np.array([p.state for p in points])
-    assert set(states[times < 5.99]) == {GaitState.RUNNING}   # finishes cycle up to t = 6 s
+    assert set(states[times < 5.99]) == {GaitState.RUNNING}  # finishes cycle up to t = 6 s
     assert set(states[(times > 6.01) & (times < 7.99)]) == {GaitState.RAMP_OUT}
     assert set(states[times > 8.01]) == {GaitState.IDLE}
     assert np.abs(points[-1].position).max() == 0.0
@@ -115,8 +119,9 @@ def test_pause_freezes_phase_and_shape(robot):
     assert np.abs(paused[-1].velocity).max() == 0.0
     schedule.pause(False)
     _, resumed = run(schedule, 4.0, 4.1)
-    assert resumed[-1].phase == pytest.approx(paused[0].phase + 5 * 2 * math.pi * 0.5 / RATE,
-                                              abs=1e-9)
+    assert resumed[-1].phase == pytest.approx(
+        paused[0].phase + 5 * 2 * math.pi * 0.5 / RATE, abs=1e-9
+    )
 
 
 def test_new_gait_waits_for_the_current_to_ramp_out(robot):
@@ -132,14 +137,17 @@ def test_new_gait_waits_for_the_current_to_ramp_out(robot):
     assert np.abs(points[switch].position).max() < 0.02
 
 
-@pytest.mark.parametrize('spec,reason', [
-    (paper_run(amplitude=1.5), 'beyond its limits'),
-    (paper_run(offset=0.6), 'beyond its limits'),
-    (paper_run(frequency=2.0), 'rate limit'),
-    (GaitSpec(family='travelling_wave', amplitude=0.3, phase=1.0), None),
-    (GaitSpec(family='wiggle'), 'unknown gait family'),
-    (GaitSpec(family='harmonic', amplitudes=(0.3,), phases=(0.0,)), '2 amplitudes'),
-])
+@pytest.mark.parametrize(
+    'spec,reason',
+    [
+        (paper_run(amplitude=1.5), 'beyond its limits'),
+        (paper_run(offset=0.6), 'beyond its limits'),
+        (paper_run(frequency=2.0), 'rate limit'),
+        (GaitSpec(family='travelling_wave', amplitude=0.3, phase=1.0), None),
+        (GaitSpec(family='wiggle'), 'unknown gait family'),
+        (GaitSpec(family='harmonic', amplitudes=(0.3,), phases=(0.0,)), '2 amplitudes'),
+    ],
+)
 def test_infeasible_gaits_are_refused_with_a_reason(robot, spec, reason):
     schedule = GaitSchedule(robot)
     if reason is None:
@@ -153,8 +161,15 @@ def test_infeasible_gaits_are_refused_with_a_reason(robot, spec, reason):
 def test_five_link_wave_and_a_broken_robot_file(tmp_path):
     robot = load_robot(CONFIG / 'robot_5link.yaml')
     schedule = GaitSchedule(robot)
-    schedule.start(GaitSpec(family='travelling_wave', amplitude=0.48, phase=-math.pi / 4,
-                            frequency=0.25, ramp_cycles=0))
+    schedule.start(
+        GaitSpec(
+            family='travelling_wave',
+            amplitude=0.48,
+            phase=-math.pi / 4,
+            frequency=0.25,
+            ramp_cycles=0,
+        )
+    )
     point = schedule.step(0.0)
     expected = [0.48 * math.sin(k * -math.pi / 4) for k in range(1, 5)]
     np.testing.assert_allclose(point.position, expected, atol=1e-12)

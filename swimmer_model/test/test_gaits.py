@@ -22,8 +22,9 @@ def _central_difference(gait, t, h=1e-6):
 def test_three_link_formula():
     gait = ThreeLinkHarmonic(0.8, 1.1, 0.2, omega=2.0)
     t = 0.37
-    assert gait.theta(t) == pytest.approx([0.2 + 0.8 * math.cos(2 * t - 0.55),
-                                           0.2 + 0.8 * math.cos(2 * t + 0.55)])
+    assert gait.theta(t) == pytest.approx(
+        [0.2 + 0.8 * math.cos(2 * t - 0.55), 0.2 + 0.8 * math.cos(2 * t + 0.55)]
+    )
     assert (gait.period, gait.n_joints) == (pytest.approx(math.pi), 2)
 
 
@@ -44,21 +45,27 @@ def test_vectorised_in_time_with_exact_rates():
 
 
 def test_family_parameters_match_gait_objects():
-    amp, ph, off = family_parameters("harmonic3", 2, 0.7, 0.9, 0.1)
+    amp, ph, off = family_parameters('harmonic3', 2, 0.7, 0.9, 0.1)
     gait = ThreeLinkHarmonic(0.7, 0.9, 0.1)
     np.testing.assert_allclose(HarmonicGait(amp, ph, off).theta(0.4), gait.theta(0.4))
-    amp, ph, off = family_parameters("wave", 4, 0.5, 0.3)
-    np.testing.assert_allclose(HarmonicGait(amp, ph, off).theta(0.4),
-                               TravellingWave(4, 0.5, 0.3).theta(0.4))
+    amp, ph, off = family_parameters('wave', 4, 0.5, 0.3)
+    np.testing.assert_allclose(
+        HarmonicGait(amp, ph, off).theta(0.4), TravellingWave(4, 0.5, 0.3).theta(0.4)
+    )
     with pytest.raises(GaitError):
-        family_parameters("harmonic3", 4, 0.5, 0.3)
+        family_parameters('harmonic3', 4, 0.5, 0.3)
     with pytest.raises(GaitError):
-        family_parameters("spiral", 2, 0.5, 0.3)
+        family_parameters('spiral', 2, 0.5, 0.3)
 
 
-@pytest.mark.parametrize("kwargs", [dict(amplitudes=[1, 2], phases=[0]),
-                                    dict(amplitudes=[1], phases=[math.nan]),
-                                    dict(amplitudes=[1], phases=[0], omega=0.0)])
+@pytest.mark.parametrize(
+    'kwargs',
+    [
+        dict(amplitudes=[1, 2], phases=[0]),
+        dict(amplitudes=[1], phases=[math.nan]),
+        dict(amplitudes=[1], phases=[0], omega=0.0),
+    ],
+)
 def test_harmonic_rejects_bad_parameters(kwargs):
     with pytest.raises(GaitError):
         HarmonicGait(**kwargs)
@@ -69,9 +76,13 @@ def test_ramp_envelope_over_whole_cycles():
     ramp = AmplitudeRamp(base, ramp_cycles=2, hold_cycles=3)
     period = base.period
     assert ramp.duration == pytest.approx(7 * period)
-    np.testing.assert_allclose(ramp.envelope([-1.0, 0.0, period, 2 * period, 5 * period,
-                                              6 * period, 7 * period, 9 * period]),
-                               [0, 0, 0.5, 1, 1, 0.5, 0, 0], atol=1e-12)
+    np.testing.assert_allclose(
+        ramp.envelope(
+            [-1.0, 0.0, period, 2 * period, 5 * period, 6 * period, 7 * period, 9 * period]
+        ),
+        [0, 0, 0.5, 1, 1, 0.5, 0, 0],
+        atol=1e-12,
+    )
     # full amplitude while holding, the neutral (straight) shape before and after
     t = np.linspace(2 * period, 5 * period, 11)
     np.testing.assert_allclose(ramp.theta(t), base.theta(t))
@@ -84,8 +95,9 @@ def test_ramp_rates_are_exact_and_continuous():
     np.testing.assert_allclose(ramp.theta_dot(t), _central_difference(ramp, t), atol=1e-7)
     boundaries = np.array([0.0, 1.0, 2.0, 3.0]) * ramp.period
     for side in (-1e-9, 1e-9):  # rates continuous across cycle boundaries
-        np.testing.assert_allclose(ramp.theta_dot(boundaries + side),
-                                   ramp.theta_dot(boundaries - side), atol=1e-7)
+        np.testing.assert_allclose(
+            ramp.theta_dot(boundaries + side), ramp.theta_dot(boundaries - side), atol=1e-7
+        )
 
 
 def test_ramp_about_the_mean_shape_keeps_the_offset():
@@ -102,7 +114,7 @@ def test_open_ended_ramp_and_stop():
     early = ramp.stopped_at(0.5 * ramp.period)  # during the ramp in: finish it, then out
     assert early.hold_cycles == 0
     assert isinstance(AmplitudeRamp(stopped.gait, 1, 1), AmplitudeRamp)
-    with pytest.raises(GaitError, match="periodic"):
+    with pytest.raises(GaitError, match='periodic'):
         AmplitudeRamp(stopped, 1, 1)
     with pytest.raises(GaitError):
         AmplitudeRamp(stopped.gait, -1, 1)

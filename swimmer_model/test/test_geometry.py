@@ -9,25 +9,33 @@ import pytest
 from swimmer_model.physics.geometry import GeometryError, Link, Swimmer
 from swimmer_model.physics.kinematics import joint_positions, link_poses
 
-CONFIG = Path(__file__).resolve().parents[2] / "swimmer_bringup" / "config"
+CONFIG = Path(__file__).resolve().parents[2] / 'swimmer_bringup' / 'config'
 
 
-@pytest.mark.parametrize("a, b, l", [(0.0, 0.5, 1.0), (1.0, -0.5, 1.0), (1.0, 0.5, 0.9),
-                                     (math.nan, 0.5, 1.0), (1.0, 0.5, math.inf)])
+@pytest.mark.parametrize(
+    'a, b, l',
+    [
+        (0.0, 0.5, 1.0),
+        (1.0, -0.5, 1.0),
+        (1.0, 0.5, 0.9),
+        (math.nan, 0.5, 1.0),
+        (1.0, 0.5, math.inf),
+    ],
+)
 def test_link_rejects_bad_sizes(a, b, l):  # noqa: E741
     with pytest.raises(GeometryError):
         Link(a, b, l)
 
 
-@pytest.mark.parametrize("delta", [0.0, -0.1, 1.01, math.nan])
+@pytest.mark.parametrize('delta', [0.0, -0.1, 1.01, math.nan])
 def test_swimmer_rejects_delta_outside_unit_interval(delta):
-    with pytest.raises(GeometryError, match="delta"):
+    with pytest.raises(GeometryError, match='delta'):
         Swimmer.uniform(3, 1.0, 0.5, 1.0, delta=delta)
 
 
-@pytest.mark.parametrize("base", [-1, 3, 1.5])
+@pytest.mark.parametrize('base', [-1, 3, 1.5])
 def test_swimmer_rejects_bad_base_link(base):
-    with pytest.raises(GeometryError, match="base_link"):
+    with pytest.raises(GeometryError, match='base_link'):
         Swimmer.uniform(3, 1.0, 0.5, 1.0, base_link=base)
 
 
@@ -35,9 +43,9 @@ def test_errors_are_value_errors():
     assert issubclass(GeometryError, ValueError)
     with pytest.raises(GeometryError):
         Swimmer((Link(1, 0.5, 1),), 0)
-    with pytest.raises(GeometryError, match="eta"):
+    with pytest.raises(GeometryError, match='eta'):
         Swimmer.three_link(1.2, 0.5)
-    with pytest.raises(GeometryError, match="alpha"):
+    with pytest.raises(GeometryError, match='alpha'):
         Swimmer.three_link(0.3, 0.0)
 
 
@@ -62,23 +70,23 @@ def test_paper_and_prototype_cases():
 
 
 def test_robot_yaml_matches_prototypes():
-    three = Swimmer.from_robot_yaml(CONFIG / "robot_3link.yaml")
-    five = Swimmer.from_robot_yaml(CONFIG / "robot_5link.yaml")
+    three = Swimmer.from_robot_yaml(CONFIG / 'robot_3link.yaml')
+    five = Swimmer.from_robot_yaml(CONFIG / 'robot_5link.yaml')
     assert three.links == Swimmer.prototype_three_link().links
     assert five.links == Swimmer.prototype_five_link().links
     assert (three.base_link, five.base_link, three.delta) == (1, 2, 0.05)
 
 
 def test_robot_dict_errors(tmp_path):
-    with pytest.raises(GeometryError, match="links"):
-        Swimmer.from_robot_dict({"robot": {"links": []}})
-    with pytest.raises(GeometryError, match="a, b, l"):
-        Swimmer.from_robot_dict({"robot": {"links": [{"a": 1, "b": 0.5}] * 2}})
-    with pytest.raises(GeometryError, match="number"):
-        Swimmer.from_robot_dict({"robot": {"links": [{"a": "x", "b": 0.5, "l": 1}] * 2}})
-    bad = tmp_path / "bad.yaml"
-    bad.write_text("robot: [unclosed")
-    with pytest.raises(GeometryError, match="not valid YAML"):
+    with pytest.raises(GeometryError, match='links'):
+        Swimmer.from_robot_dict({'robot': {'links': []}})
+    with pytest.raises(GeometryError, match='a, b, l'):
+        Swimmer.from_robot_dict({'robot': {'links': [{'a': 1, 'b': 0.5}] * 2}})
+    with pytest.raises(GeometryError, match='number'):
+        Swimmer.from_robot_dict({'robot': {'links': [{'a': 'x', 'b': 0.5, 'l': 1}] * 2}})
+    bad = tmp_path / 'bad.yaml'
+    bad.write_text('robot: [unclosed')
+    with pytest.raises(GeometryError, match='not valid YAML'):
         Swimmer.from_robot_yaml(bad)
 
 
@@ -95,8 +103,7 @@ def test_straight_chain_positions():
     poses = link_poses(swimmer, np.zeros(4))
     np.testing.assert_allclose(poses[:, 0], 2.2 * np.arange(-2, 3))
     np.testing.assert_allclose(poses[:, 1:], 0.0, atol=1e-15)
-    np.testing.assert_allclose(joint_positions(swimmer, np.zeros(4))[:, 0],
-                               [-3.3, -1.1, 1.1, 3.3])
+    np.testing.assert_allclose(joint_positions(swimmer, np.zeros(4))[:, 0], [-3.3, -1.1, 1.1, 3.3])
 
 
 def test_bent_chain_positions():
@@ -121,5 +128,5 @@ def test_kinematics_vectorised():
     batch = link_poses(swimmer, theta)
     assert batch.shape == (3, 2, 5, 3)
     np.testing.assert_allclose(batch[2, 1], link_poses(swimmer, theta[2, 1]))
-    with pytest.raises(GeometryError, match="last axis"):
+    with pytest.raises(GeometryError, match='last axis'):
         link_poses(swimmer, np.zeros(3))

@@ -36,8 +36,9 @@ def _error(swimmer, poses, exact):
 
 def test_with_rates_converges_at_fourth_order():
     exact = _exact_net(SWIMMER, GAIT)
-    errors = [_error(SWIMMER, predict_history(SWIMMER, *_samples(GAIT, n)).pose, exact)
-              for n in (50, 100)]
+    errors = [
+        _error(SWIMMER, predict_history(SWIMMER, *_samples(GAIT, n)).pose, exact) for n in (50, 100)
+    ]
     assert errors[1] < 1e-8
     assert errors[0] / errors[1] == pytest.approx(16, rel=0.2)
 
@@ -52,8 +53,7 @@ def test_history_tracks_the_dense_trajectory_over_periods():
     gait = TravellingWave(4, 0.48, -math.pi / 4, omega=0.5 * math.pi)
     swimmer = Swimmer.prototype_five_link()
     t, theta, rate = _samples(gait, 100, periods=3)  # 100 Hz over 3 periods of 4 s: 400/period
-    dense = trajectory(swimmer, gait, periods=3, samples_per_period=100,
-                       pose0=(0.5, -0.2, 1.0))
+    dense = trajectory(swimmer, gait, periods=3, samples_per_period=100, pose0=(0.5, -0.2, 1.0))
     predicted = predict_history(swimmer, t, theta, rate, pose0=(0.5, -0.2, 1.0))
     np.testing.assert_allclose(predicted.pose, dense.pose, atol=1e-8)
 
@@ -62,8 +62,9 @@ def test_integrator_matches_batch_prediction_sample_by_sample():
     t, theta, rate = _samples(GAIT, 60)
     batch = predict_history(SWIMMER, t, theta, rate, pose0=(1.0, 2.0, 0.3))
     integrator = PoseIntegrator(SWIMMER, (1.0, 2.0, 0.3))
-    online = np.array([integrator.step(ti, th, rd) for ti, th, rd in zip(t, theta, rate,
-                                                                          strict=True)])
+    online = np.array(
+        [integrator.step(ti, th, rd) for ti, th, rd in zip(t, theta, rate, strict=True)]
+    )
     np.testing.assert_allclose(online, batch.pose, atol=1e-13)
 
 
@@ -94,15 +95,15 @@ def test_reset_reanchors_or_restarts():
 
 def test_bad_histories():
     t, theta, rate = _samples(GAIT, 10)
-    with pytest.raises(HistoryError, match="increasing"):
+    with pytest.raises(HistoryError, match='increasing'):
         predict_history(SWIMMER, t[::-1], theta)
-    with pytest.raises(HistoryError, match="shape"):
+    with pytest.raises(HistoryError, match='shape'):
         predict_history(SWIMMER, t, theta[:, :1])
     with pytest.raises(HistoryError):
         predict_history(SWIMMER, t, theta, rate[:-1])
     integrator = PoseIntegrator(SWIMMER)
     integrator.step(1.0, theta[0])
-    with pytest.raises(HistoryError, match="follow"):
+    with pytest.raises(HistoryError, match='follow'):
         integrator.step(1.0, theta[1])
     with pytest.raises(HistoryError):
         integrator.step(2.0, [math.nan, 0.0])

@@ -10,8 +10,8 @@ from swimmer_model.gaits.families import ThreeLinkHarmonic
 from swimmer_model.physics.geometry import Swimmer
 from swimmer_model.physics.simulate import net_motion, predict_history
 
-FREQUENCY = 0.5   # Hz
-RATE = 100.0      # Hz, the mocap rate
+FREQUENCY = 0.5  # Hz
+RATE = 100.0  # Hz, the mocap rate
 
 
 def measured_run(swimmer, gait, cycles, start=(1.0, 0.5, 0.3)):
@@ -41,7 +41,7 @@ def test_cycle_summaries_match_the_net_motion_when_the_model_is_the_truth():
     gait = ThreeLinkHarmonic(0.78, 0.25, omega=2 * math.pi * FREQUENCY)
     t, poses, theta, theta_dot = measured_run(swimmer, gait, 4)
     _, cycles = feed(LivePrediction(swimmer), t, poses, theta, theta_dot)
-    assert [c.cycle for c in cycles] == [0, 1, 2, 3]   # the last sample starts cycle 4
+    assert [c.cycle for c in cycles] == [0, 1, 2, 3]  # the last sample starts cycle 4
     expected = net_motion(swimmer, gait)
     for c in cycles:
         np.testing.assert_allclose(c.predicted, c.measured, atol=1e-9)
@@ -55,7 +55,7 @@ def test_a_different_delta_overestimates_and_open_loop_drifts_while_cycles_reanc
     t, poses, theta, theta_dot = measured_run(pool, gait, 4)
     predictions, cycles = feed(LivePrediction(pool.with_delta(1.0)), t, poses, theta, theta_dot)
     ratio = np.mean([c.predicted[0] / c.measured[0] for c in cycles])
-    assert ratio > 1.2   # the paper: full added mass overestimates the floating swimmer
+    assert ratio > 1.2  # the paper: full added mass overestimates the floating swimmer
     last = predictions[-1]
     cycle_error = np.hypot(*last.error[:2])
     open_loop_error = np.hypot(*(last.open_loop - last.measured)[:2])
@@ -67,9 +67,9 @@ def test_invalid_frames_are_flagged_and_not_integrated_through():
     gait = ThreeLinkHarmonic(0.78, 0.25, omega=2 * math.pi * FREQUENCY)
     t, poses, theta, theta_dot = measured_run(swimmer, gait, 3)
     valid = np.ones(t.size, bool)
-    valid[250:260] = False                                  # a short occlusion: 0.1 s
+    valid[250:260] = False  # a short occlusion: 0.1 s
     garbage = theta.copy()
-    garbage[250:260] = 9.0                                  # what an invalid frame might carry
+    garbage[250:260] = 9.0  # what an invalid frame might carry
     predictions, cycles = feed(LivePrediction(swimmer), t, poses, garbage, theta_dot, valid)
     assert [p.valid for p in predictions[248:262]] == [True] * 2 + [False] * 10 + [True] * 2
     held = predictions[251].predicted
@@ -85,7 +85,7 @@ def test_long_gap_reanchors_at_the_measured_pose():
     t, poses, theta, theta_dot = measured_run(swimmer, gait, 2)
     valid = np.ones(t.size, bool)
     gap = int(2 * MAX_GAP * RATE)
-    valid[20:20 + gap] = False
+    valid[20 : 20 + gap] = False
     predictions, _ = feed(LivePrediction(swimmer), t, poses, theta, theta_dot, valid)
     back = predictions[20 + gap]
     np.testing.assert_allclose(back.predicted, back.measured, atol=1e-12)
@@ -113,10 +113,10 @@ def test_states_wait_for_their_setpoints_so_callback_order_does_not_matter():
     swimmer = Swimmer.prototype_three_link(delta=0.05)
     gait = ThreeLinkHarmonic(0.78, 0.25, omega=2 * math.pi * FREQUENCY)
     t, poses, theta, theta_dot = measured_run(swimmer, gait, 3)
-    samples = [Sample(t[i], poses[i], theta[i], theta_dot[i], True, key=i)
-               for i in range(t.size)]
-    setpoints = [(t[i], phase_at(t[i]), int(t[i] * FREQUENCY + 1e-9), 'g-1')
-                 for i in range(0, t.size, 2)]
+    samples = [Sample(t[i], poses[i], theta[i], theta_dot[i], True, key=i) for i in range(t.size)]
+    setpoints = [
+        (t[i], phase_at(t[i]), int(t[i] * FREQUENCY + 1e-9), 'g-1') for i in range(0, t.size, 2)
+    ]
 
     def run(states_first: bool):
         core, out = LivePrediction(swimmer), []
@@ -133,7 +133,7 @@ def test_states_wait_for_their_setpoints_so_callback_order_does_not_matter():
     for (p1, c1), (p2, c2) in zip(early, late, strict=True):
         np.testing.assert_array_equal(p1.predicted, p2.predicted)
         assert (c1 is None) == (c2 is None)
-    assert sum(c is not None for _, c in late) == 3   # the last sample opens cycle 3
+    assert sum(c is not None for _, c in late) == 3  # the last sample opens cycle 3
 
 
 def test_no_summary_for_the_time_before_the_gait():
@@ -147,7 +147,8 @@ def test_no_summary_for_the_time_before_the_gait():
         cycle = int((t[i] - 1.0) * FREQUENCY) if gait_id else 0
         phase = (2 * math.pi * FREQUENCY * (t[i] - 1.0)) % (2 * math.pi) if gait_id else 0.0
         for _, summary in core.add_setpoint(t[i], phase, cycle, gait_id) + core.add_state(
-                Sample(t[i], poses[i], theta[i], theta_dot[i], True)):
+            Sample(t[i], poses[i], theta[i], theta_dot[i], True)
+        ):
             if summary is not None:
                 summaries.append(summary)
-    assert [s.gait_id for s in summaries] == ['g-1']   # cycle 0 of the gait, closed at 3 s
+    assert [s.gait_id for s in summaries] == ['g-1']  # cycle 0 of the gait, closed at 3 s

@@ -27,8 +27,11 @@ from swimmer_model.physics.spectral import ConvergenceWarning, net_motion_sample
 
 PAPER3 = Swimmer.paper_three_link()
 PAPER5 = Swimmer.paper_five_link()
-IRREGULAR = Swimmer((Link(0.1, 0.04, 0.12), Link(0.2, 0.05, 0.2), Link(0.15, 0.1, 0.18),
-                     Link(0.1, 0.09, 0.1)), base_link=2, delta=0.7)
+IRREGULAR = Swimmer(
+    (Link(0.1, 0.04, 0.12), Link(0.2, 0.05, 0.2), Link(0.15, 0.1, 0.18), Link(0.1, 0.09, 0.1)),
+    base_link=2,
+    delta=0.7,
+)
 
 
 class TwoHarmonicGait(Gait):
@@ -61,17 +64,18 @@ def _as_array(motion):
     return np.array([motion.X, motion.Y, motion.dbeta])
 
 
-@pytest.mark.parametrize("swimmer, gait", CASES)
+@pytest.mark.parametrize('swimmer, gait', CASES)
 def test_matches_tight_ode_reference(swimmer, gait):
     spectral = net_motion(swimmer, gait)
     reference = ode_net_motion(swimmer, gait)  # DOP853, rtol 1e-12
     scale = np.array([swimmer.length, swimmer.length, 1.0])
-    np.testing.assert_allclose(_as_array(spectral) / scale, _as_array(reference) / scale,
-                               rtol=0, atol=1e-10)
+    np.testing.assert_allclose(
+        _as_array(spectral) / scale, _as_array(reference) / scale, rtol=0, atol=1e-10
+    )
     assert spectral.error < 1e-10
 
 
-@pytest.mark.parametrize("tol", [1e-5, 1e-8])
+@pytest.mark.parametrize('tol', [1e-5, 1e-8])
 def test_accuracy_contract(tol):
     """Reported error estimates below tol, and actual errors below tol, at loose tolerances."""
     gaits = [ThreeLinkHarmonic(e, p) for e, p in [(3.1, 1.3), (2.5, 2.9), (0.4, 0.2)]]
@@ -115,7 +119,7 @@ def test_time_reversal_reverses_motion():
     np.testing.assert_allclose(_as_array(backward), inverse, atol=1e-13)
 
 
-@pytest.mark.parametrize("swimmer, gait", [CASES[0], CASES[4]])
+@pytest.mark.parametrize('swimmer, gait', [CASES[0], CASES[4]])
 def test_base_link_choice_changes_only_the_reference_frame(swimmer, gait):
     """The frame of link b' is the frame of link b composed with the shape's relative pose h,
     at every time; per period the net motion is conjugated, h0^-1 g h0: Delta_beta is the same
@@ -126,11 +130,13 @@ def test_base_link_choice_changes_only_the_reference_frame(swimmer, gait):
         other = swimmer.with_base_link(base)
         relative = link_poses(swimmer, reference.theta)[:, base]
         moved = trajectory(other, gait, periods=2, samples_per_period=40, pose0=relative[0])
-        np.testing.assert_allclose(moved.pose, se2.compose(reference.pose, relative),
-                                   atol=1e-10 * swimmer.length)
+        np.testing.assert_allclose(
+            moved.pose, se2.compose(reference.pose, relative), atol=1e-10 * swimmer.length
+        )
         conjugated = se2.compose(se2.inverse(relative[0]), se2.compose(net, relative[0]))
-        np.testing.assert_allclose(_as_array(net_motion(other, gait)), conjugated,
-                                   atol=1e-12 * swimmer.length)
+        np.testing.assert_allclose(
+            _as_array(net_motion(other, gait)), conjugated, atol=1e-12 * swimmer.length
+        )
 
 
 def test_distance_does_not_depend_on_base_link_for_straight_swimming():
@@ -149,8 +155,9 @@ def test_density_cancels():
 
 def test_time_scaling_does_not_change_the_path():
     slow, fast = ThreeLinkHarmonic(1.1, 1.2, 0.2), ThreeLinkHarmonic(1.1, 1.2, 0.2, omega=3.7)
-    np.testing.assert_allclose(_as_array(net_motion(PAPER3, slow)),
-                               _as_array(net_motion(PAPER3, fast)), atol=1e-14)
+    np.testing.assert_allclose(
+        _as_array(net_motion(PAPER3, slow)), _as_array(net_motion(PAPER3, fast)), atol=1e-14
+    )
     a = trajectory(PAPER3, slow, periods=2, samples_per_period=30)
     b = trajectory(PAPER3, fast, periods=2, samples_per_period=30)
     np.testing.assert_allclose(b.t * 3.7, a.t)
@@ -176,8 +183,9 @@ def test_batch_agrees_with_single_gaits():
         assert abs(single.dbeta - grid.dbeta[index]) < 1e-13
     gaits = [HarmonicGait([0.6, 0.9, 0.4], [0.3, p, 2.0]) for p in (-1.0, 0.5)]
     listed = net_motion_gaits(IRREGULAR, gaits)
-    harmonic = net_motion_harmonic(IRREGULAR, [[0.6, 0.9, 0.4]] * 2,
-                                   [[0.3, -1.0, 2.0], [0.3, 0.5, 2.0]])
+    harmonic = net_motion_harmonic(
+        IRREGULAR, [[0.6, 0.9, 0.4]] * 2, [[0.3, -1.0, 2.0], [0.3, 0.5, 2.0]]
+    )
     np.testing.assert_allclose(_as_array(listed), _as_array(harmonic), atol=1e-13)
 
 
@@ -195,8 +203,9 @@ def test_periodic_trajectory_matches_ode_inside_the_period():
     np.testing.assert_allclose(dense.t, ramped.t, atol=1e-12)
     np.testing.assert_allclose(dense.pose, ramped.pose, atol=1e-9)
     step = _as_array(net_motion(swimmer, gait))
-    np.testing.assert_allclose(dense.pose[-1], se2.compose(se2.compose(step, step), step),
-                               atol=1e-12)
+    np.testing.assert_allclose(
+        dense.pose[-1], se2.compose(se2.compose(step, step), step), atol=1e-12
+    )
 
 
 def test_ramped_trajectory_starts_and_ends_straight():

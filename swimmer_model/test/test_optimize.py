@@ -28,11 +28,11 @@ def test_optimal_eps_against_a_dense_scan():
     result = optimal_eps(PAPER3, math.pi / 2)
     eps = np.linspace(0.01, math.pi - 0.01, 3000)
     x = net_motion_three_link(PAPER3, eps, math.pi / 2).X_over_L
-    assert result.parameters["eps"] == pytest.approx(eps[np.argmax(x)], abs=2e-3)
+    assert result.parameters['eps'] == pytest.approx(eps[np.argmax(x)], abs=2e-3)
     assert x.max() <= result.value + 1e-12
     assert result.value == pytest.approx(x.max(), abs=1e-7)
     assert not result.on_boundary
-    reversed_ = [e for e in result.excluded if e.reason == "reversed"]
+    reversed_ = [e for e in result.excluded if e.reason == 'reversed']
     assert reversed_ and reversed_[0].value < -result.value  # larger but backwards
 
 
@@ -40,13 +40,13 @@ def test_optimal_phi_against_a_dense_scan():
     result = optimal_phi(PAPER3, math.pi / 4)
     phi = np.linspace(0.0, math.pi, 3001)
     x = net_motion_three_link(PAPER3, math.pi / 4, phi).X_over_L
-    assert result.parameters["phi"] == pytest.approx(phi[np.argmax(x)], abs=2e-3)
+    assert result.parameters['phi'] == pytest.approx(phi[np.argmax(x)], abs=2e-3)
     assert result.value == pytest.approx(x.max(), abs=1e-8)
 
 
 def test_global_three_link_optimum():
     result = optimal_three_link(PAPER3)
-    eps0, phi0 = result.parameters["eps"], result.parameters["phi"]
+    eps0, phi0 = result.parameters['eps'], result.parameters['phi']
     assert 0 < eps0 < math.pi and 0 < phi0 < math.pi
     coarse = np.linspace(0.02, math.pi - 0.02, 60)
     grid = net_motion_three_link(PAPER3, coarse[:, None], coarse[None, :]).X_over_L
@@ -58,14 +58,14 @@ def test_global_three_link_optimum():
 
 def test_wave_optimum_is_feasible_and_beats_the_feasible_grid():
     result = optimal_wave(PAPER5)
-    amp, phi = result.parameters["A"], result.parameters["phi"]
+    amp, phi = result.parameters['A'], result.parameters['phi']
     assert harmonic_feasible(PAPER5, *travelling_wave_parameters(4, amp, phi))
     coarse = np.linspace(0.05, math.pi - 0.05, 40)
-    grid_a, grid_p = np.meshgrid(coarse, coarse, indexing="ij")
+    grid_a, grid_p = np.meshgrid(coarse, coarse, indexing='ij')
     d = net_motion_wave(PAPER5, grid_a, grid_p).d_over_L
     ok = harmonic_feasible(PAPER5, *travelling_wave_parameters(4, grid_a, grid_p))
     assert d[ok].max() <= result.value + 1e-12
-    assert any(e.reason == "infeasible" and e.value > result.value for e in result.excluded)
+    assert any(e.reason == 'infeasible' and e.value > result.value for e in result.excluded)
 
 
 def test_optimum_stops_at_the_collision_boundary():
@@ -79,32 +79,34 @@ def test_optimum_stops_at_the_collision_boundary():
         lo, hi = (mid, hi) if contact_scale(swimmer, [mid, 0.0])[0] > 1 else (lo, mid)
     result = optimal_eps(swimmer, math.pi / 2)
     assert result.on_boundary
-    assert result.parameters["eps"] == pytest.approx(lo, abs=2e-3)  # cycle sampled at 128
+    assert result.parameters['eps'] == pytest.approx(lo, abs=2e-3)  # cycle sampled at 128
     x = net_motion_three_link(swimmer, lo, math.pi / 2).X_over_L
     assert result.value == pytest.approx(x, rel=1e-2)
-    assert any(e.reason == "infeasible" and e.value > result.value for e in result.excluded)
+    assert any(e.reason == 'infeasible' and e.value > result.value for e in result.excluded)
 
 
 def test_optimal_eta_against_a_scan():
     result = optimal_eta(math.pi / 4, math.pi / 2, 0.5)
     eta = np.linspace(0.28, 0.38, 41)
-    x = [float(net_motion_three_link(Swimmer.three_link(e, 0.5), math.pi / 4,
-                                     math.pi / 2).X_over_L) for e in eta]
-    assert result.parameters["eta"] == pytest.approx(eta[int(np.argmax(x))], abs=3e-3)
+    x = [
+        float(net_motion_three_link(Swimmer.three_link(e, 0.5), math.pi / 4, math.pi / 2).X_over_L)
+        for e in eta
+    ]
+    assert result.parameters['eta'] == pytest.approx(eta[int(np.argmax(x))], abs=3e-3)
     assert max(x) <= result.value + 1e-12
 
 
 def test_leading_order_eta_maximises_f1():
     result = optimal_eta_leading_order(0.5)
-    eta = result.parameters["eta"]
+    eta = result.parameters['eta']
     f1 = [three_link_f(Swimmer.three_link(e, 0.5)).f1 for e in (eta - 0.01, eta, eta + 0.01)]
     assert f1[1] > f1[0] and f1[1] > f1[2]
     assert result.value == pytest.approx(f1[1], rel=1e-9)
 
 
 def test_errors():
-    with pytest.raises(OptimizationError, match="joints"):
+    with pytest.raises(OptimizationError, match='joints'):
         optimal_eps(PAPER5, 1.0)
-    with pytest.raises(OptimizationError, match="feasible"):
+    with pytest.raises(OptimizationError, match='feasible'):
         optimal_phi(Swimmer.prototype_three_link(), 2.5)
     assert not harmonic_feasible(PAPER3, *three_link_parameters(math.pi, 1.0))

@@ -47,12 +47,13 @@ ROOT = Path(__file__).resolve().parents[2]
 SERVOS = ROOT / 'swimmer_bringup' / 'config' / 'servos_3link.yaml'
 PEER = Path(__file__).with_name('setpoint_stream_peer.py')
 LATENCY_TARGET_MS = 5.0  # p99
-JITTER_TARGET_MS = 2.0   # p99
+JITTER_TARGET_MS = 2.0  # p99
 SWITCH_INTERVAL = 0.0005  # [s] so the reader thread gets the GIL promptly from the listener
 TIMEOUT = 30.0
 MATCH_WINDOW = 2.0  # setpoint periods after its publish in which a setpoint's frame is sought
-KEEP_ALL = QoSProfile(depth=10000, reliability=ReliabilityPolicy.RELIABLE,
-                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
+KEEP_ALL = QoSProfile(
+    depth=10000, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL
+)
 
 
 def stamp_seconds(msg) -> float:
@@ -62,8 +63,11 @@ def stamp_seconds(msg) -> float:
 def summary(values_s) -> dict[str, float]:
     """p50, p99 and max in ms."""
     ms = np.asarray(values_s) * 1e3
-    return {'p50': round(float(np.percentile(ms, 50)), 3),
-            'p99': round(float(np.percentile(ms, 99)), 3), 'max': round(float(ms.max()), 3)}
+    return {
+        'p50': round(float(np.percentile(ms, 50)), 3),
+        'p99': round(float(np.percentile(ms, 99)), 3),
+        'max': round(float(ms.max()), 3),
+    }
 
 
 class Listener:
@@ -75,10 +79,14 @@ class Listener:
         self.setpoints: list[tuple[JointSetpoints, float]] = []
         self.frames: list[ServoFrame] = []
         self.node.create_subscription(
-            JointSetpoints, '/swimmer/joint_setpoints',
-            lambda m: self.setpoints.append((m, time.time())), KEEP_ALL)
-        self.node.create_subscription(ServoFrame, '/swimmer/servo_frames', self.frames.append,
-                                      KEEP_ALL)
+            JointSetpoints,
+            '/swimmer/joint_setpoints',
+            lambda m: self.setpoints.append((m, time.time())),
+            KEEP_ALL,
+        )
+        self.node.create_subscription(
+            ServoFrame, '/swimmer/servo_frames', self.frames.append, KEEP_ALL
+        )
         self.executor = SingleThreadedExecutor()
         self.executor.add_node(self.node)
         threading.Thread(target=self.executor.spin, daemon=True).start()
@@ -100,19 +108,38 @@ def wait_until(condition, what: str) -> None:
 def run(duration: float, rate: float) -> dict:
     calibration = load_calibration(SERVOS)
     wire: list[tuple[float, tuple[int, ...]]] = []
-    transmitter = SimTransmitter(calibration, clock=time.time,
-                                 on_frame=lambda frame, t: wire.append((t, frame.channels)))
+    transmitter = SimTransmitter(
+        calibration, clock=time.time, on_frame=lambda frame, t: wire.append((t, frame.channels))
+    )
     port = transmitter.start()
     listener = Listener()
     driver = subprocess.Popen(
-        [sys.executable, '-m', 'swimmer_driver.nodes.servo_driver', '--ros-args',
-         '-p', f'calibration:={SERVOS}', '-p', f'port:={port}', '-p', 'arm_on_start:=true',
-         '-p', 'watchdog_timeout:=0.5'], stdout=subprocess.PIPE, stderr=subprocess.DEVNULL,
-        text=True)
+        [
+            sys.executable,
+            '-m',
+            'swimmer_driver.nodes.servo_driver',
+            '--ros-args',
+            '-p',
+            f'calibration:={SERVOS}',
+            '-p',
+            f'port:={port}',
+            '-p',
+            'arm_on_start:=true',
+            '-p',
+            'watchdog_timeout:=0.5',
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.DEVNULL,
+        text=True,
+    )
     try:
         wait_until(lambda: listener.frames, 'the first servo frame')
-        peer = subprocess.run([sys.executable, str(PEER), str(rate), str(duration), '2'],
-                              capture_output=True, text=True, timeout=duration + TIMEOUT)
+        peer = subprocess.run(
+            [sys.executable, str(PEER), str(rate), str(duration), '2'],
+            capture_output=True,
+            text=True,
+            timeout=duration + TIMEOUT,
+        )
         if peer.returncode:
             sys.exit(f'setpoint peer failed: {peer.stderr.strip()}')
         sent = int(peer.stdout.split()[-1])
@@ -135,7 +162,7 @@ def analyse(calibration, listener: Listener, wire, rate: float) -> dict:
     # The echo is frame-for-frame what the reader decoded: frame i carries sequence i + 1.
     echo_ok = all(tuple(f.channels) == wire[f.sequence - 1][1] for f in frames)
     write_times = np.array([stamp_seconds(f) for f in frames])
-    arrivals = np.array([t for t, _ in wire[:len(frames)]])
+    arrivals = np.array([t for t, _ in wire[: len(frames)]])
     channels = [tuple(f.channels) for f in frames]
     latency, publish_to_write, write_to_wire, delivery = [], [], [], []
     for msg, received in listener.setpoints:
@@ -174,8 +201,7 @@ def analyse(calibration, listener: Listener, wire, rate: float) -> dict:
     }
     result['targets'] = {
         'latency_p99_under_5ms': result['latency']['p99'] < LATENCY_TARGET_MS,
-        'latency_minus_wait_p99_under_5ms': result['latency_minus_wait']['p99']
-        < LATENCY_TARGET_MS,
+        'latency_minus_wait_p99_under_5ms': result['latency_minus_wait']['p99'] < LATENCY_TARGET_MS,
         'jitter_p99_under_2ms': result['jitter']['write_stamps']['p99'] < JITTER_TARGET_MS,
     }
     return result
@@ -187,7 +213,8 @@ def main() -> None:
     parser.add_argument('--rate', type=float, default=50.0, help='setpoint rate [Hz]')
     args = parser.parse_args()
     if os.environ.get('ROS_AUTOMATIC_DISCOVERY_RANGE') != 'LOCALHOST' or not os.environ.get(
-            'ROS_DOMAIN_ID'):
+        'ROS_DOMAIN_ID'
+    ):
         sys.exit('set ROS_DOMAIN_ID and ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST first')
     sys.setswitchinterval(SWITCH_INTERVAL)
     print(json.dumps(run(args.duration, args.rate), indent=2))

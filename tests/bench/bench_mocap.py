@@ -72,8 +72,9 @@ def serve(rate: float) -> None:
 
     stop = threading.Event()
     signal.signal(signal.SIGINT, lambda *_: stop.set())
-    server = NatNetServer(view.descriptions(), poses,
-                          ServerConfig(rate_hz=rate, command_port=0, multicast=False))
+    server = NatNetServer(
+        view.descriptions(), poses, ServerConfig(rate_hz=rate, command_port=0, multicast=False)
+    )
     with server:
         print(server.command_port, flush=True)
         stop.wait()
@@ -94,15 +95,28 @@ def measure(rate: float, seconds: float, env: dict[str, str]) -> dict:
     from rclpy.qos import QoSProfile, ReliabilityPolicy
     from swimmer_msgs.msg import SwimmerState
 
-    sender = subprocess.Popen([sys.executable, __file__, '--serve', str(rate)],
-                              stdout=subprocess.PIPE, text=True, env=env)
+    sender = subprocess.Popen(
+        [sys.executable, __file__, '--serve', str(rate)], stdout=subprocess.PIPE, text=True, env=env
+    )
     port = int(sender.stdout.readline())
     bridge = subprocess.Popen(
-        [sys.executable, '-m', 'swimmer_driver.nodes.mocap_bridge', '--ros-args',
-         '-p', f'robot_config:={CONFIG / "robot_3link.yaml"}',
-         '-p', f'mocap_config:={CONFIG / "mocap_3link.yaml"}',
-         '-p', f'command_port:={port}'],
-        stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True, env=env)
+        [
+            sys.executable,
+            '-m',
+            'swimmer_driver.nodes.mocap_bridge',
+            '--ros-args',
+            '-p',
+            f'robot_config:={CONFIG / "robot_3link.yaml"}',
+            '-p',
+            f'mocap_config:={CONFIG / "mocap_3link.yaml"}',
+            '-p',
+            f'command_port:={port}',
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.DEVNULL,
+        text=True,
+        env=env,
+    )
     context = rclpy.Context()
     rclpy.init(context=context)
     node = Node('bench_mocap', context=context)
@@ -117,6 +131,7 @@ def measure(rate: float, seconds: float, env: dict[str, str]) -> dict:
     executor = SingleThreadedExecutor(context=context)
     executor.add_node(node)
     try:
+
         def spin_for(duration: float) -> None:
             end = time.monotonic() + duration
             while time.monotonic() < end:
@@ -141,8 +156,9 @@ def measure(rate: float, seconds: float, env: dict[str, str]) -> dict:
         node.destroy_node()
         rclpy.shutdown(context=context)
     window = [f for f, t in sent.items() if start_ns <= t < end_ns]
-    latencies = np.array([np.subtract(received[f], sent[f]) for f in window if f in received]
-                         ) * MS_PER_NS
+    latencies = (
+        np.array([np.subtract(received[f], sent[f]) for f in window if f in received]) * MS_PER_NS
+    )
     states = len(latencies)
     return {
         'rate_hz': rate,
@@ -151,15 +167,18 @@ def measure(rate: float, seconds: float, env: dict[str, str]) -> dict:
         'keeps_up': bool(states >= KEEP_UP * len(window)),
         'latency_to_arrival_ms': percentiles(latencies[:, 0]),
         'latency_to_dispatch_ms': percentiles(latencies[:, 1]),
-        'bridge_cpu_percent': round(100.0 * (cpu_end - cpu_start) * NS_PER_S
-                                    / (end_ns - start_ns), 1),
+        'bridge_cpu_percent': round(
+            100.0 * (cpu_end - cpu_start) * NS_PER_S / (end_ns - start_ns), 1
+        ),
     }
 
 
 def percentiles(values: np.ndarray) -> dict[str, float]:
-    return {'p50': round(float(np.percentile(values, 50)), 3),
-            'p99': round(float(np.percentile(values, 99)), 3),
-            'max': round(float(values.max()), 3)}
+    return {
+        'p50': round(float(np.percentile(values, 50)), 3),
+        'p99': round(float(np.percentile(values, 99)), 3),
+        'max': round(float(values.max()), 3),
+    }
 
 
 def main() -> None:
@@ -170,20 +189,29 @@ def main() -> None:
     if args.serve:
         serve(args.serve)
         return
-    env = dict(os.environ, PYTHONPATH=os.pathsep.join(
-        SOURCES + [p for p in os.environ.get('PYTHONPATH', '').split(os.pathsep) if p]))
+    env = dict(
+        os.environ,
+        PYTHONPATH=os.pathsep.join(
+            SOURCES + [p for p in os.environ.get('PYTHONPATH', '').split(os.pathsep) if p]
+        ),
+    )
     env.setdefault('ROS_DOMAIN_ID', str(random.randint(5, 95)))
     env.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     os.environ.update({k: env[k] for k in ('ROS_DOMAIN_ID', 'ROS_AUTOMATIC_DISCOVERY_RANGE')})
     runs = [measure(rate, args.seconds, env) for rate in RATES]
     at_100 = runs[0]['latency_to_arrival_ms']['p99'] * 1e-3
-    print(json.dumps({
-        'benchmark': 'mocap_bridge NatNet -> /swimmer/state',
-        'machine': {'cpus': os.cpu_count(), 'python': platform.python_version()},
-        'runs': runs,
-        'targets': {'p99_latency_ms_at_100hz': TARGET_P99 * 1e3, 'keeps_up_at_360hz': True},
-        'meets_targets': bool(at_100 < TARGET_P99 and runs[1]['keeps_up']),
-    }, indent=2))
+    print(
+        json.dumps(
+            {
+                'benchmark': 'mocap_bridge NatNet -> /swimmer/state',
+                'machine': {'cpus': os.cpu_count(), 'python': platform.python_version()},
+                'runs': runs,
+                'targets': {'p99_latency_ms_at_100hz': TARGET_P99 * 1e3, 'keeps_up_at_360hz': True},
+                'meets_targets': bool(at_100 < TARGET_P99 and runs[1]['keeps_up']),
+            },
+            indent=2,
+        )
+    )
 
 
 if __name__ == '__main__':

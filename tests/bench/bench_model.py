@@ -56,13 +56,13 @@ def _sample(count: int, rng: np.random.Generator) -> np.ndarray:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--reference", type=int, default=24, help="gaits checked vs DOP853")
-    parser.add_argument("--baseline", type=int, default=8, help="gaits timed with RK45")
+    parser.add_argument('--reference', type=int, default=24, help='gaits checked vs DOP853')
+    parser.add_argument('--baseline', type=int, default=8, help='gaits timed with RK45')
     args = parser.parse_args()
     swimmer = Swimmer.paper_three_link()
     eps = np.linspace(0.0, math.pi, GRID + 1)[1:]
     phi = np.linspace(0.0, math.pi, GRID)
-    grid_eps, grid_phi = np.meshgrid(eps, phi, indexing="ij")
+    grid_eps, grid_phi = np.meshgrid(eps, phi, indexing='ij')
 
     times = []
     for _ in range(REPEATS):
@@ -74,42 +74,59 @@ def main() -> None:
     errors = []
     for i, j in _sample(args.reference, rng):
         gait = ThreeLinkHarmonic(eps[i], phi[j])
-        ref = ode_net_motion(swimmer, gait, "DOP853", REFERENCE_RTOL, REFERENCE_ATOL)
-        errors.append(max(abs(motion.X[i, j] - ref.X), abs(motion.Y[i, j] - ref.Y))
-                      / swimmer.length)
+        ref = ode_net_motion(swimmer, gait, 'DOP853', REFERENCE_RTOL, REFERENCE_ATOL)
+        errors.append(
+            max(abs(motion.X[i, j] - ref.X), abs(motion.Y[i, j] - ref.Y)) / swimmer.length
+        )
         errors.append(abs(motion.dbeta[i, j] - ref.dbeta))
 
     baseline_times, baseline_errors = [], []
     for i, j in _sample(args.baseline, rng):
         gait = ThreeLinkHarmonic(eps[i], phi[j])
         start = time.perf_counter()
-        base = ode_net_motion(swimmer, gait, "RK45", BASELINE_RTOL, BASELINE_ATOL)
+        base = ode_net_motion(swimmer, gait, 'RK45', BASELINE_RTOL, BASELINE_ATOL)
         baseline_times.append(time.perf_counter() - start)
         baseline_errors.append(abs(base.X - motion.X[i, j]) / swimmer.length)
     per_gait = float(np.mean(baseline_times))
     baseline_map = per_gait * GRID * GRID
     best = min(times)
-    print(json.dumps({
-        "benchmark": "3-link perfect-fluid net-motion map",
-        "machine": {"python": platform.python_version(), "processor": platform.machine()},
-        "swimmer": "eta = 1/3, alpha = 0.5, delta = 1",
-        "grid": {"eps": "(0, pi]", "phi": "[0, pi]", "points": GRID * GRID},
-        "map_time_s": best,
-        "map_times_s": times,
-        "samples_per_period": {"min": int(motion.samples.min()),
-                               "max": int(motion.samples.max())},
-        "error_estimate_max_over_L": float(motion.error.max()),
-        "reference": {"method": "DOP853", "rtol": REFERENCE_RTOL, "atol": REFERENCE_ATOL,
-                      "gaits": args.reference},
-        "max_error_over_L": float(max(errors)),
-        "baseline": {"method": "RK45", "rtol": BASELINE_RTOL, "atol": BASELINE_ATOL,
-                     "gaits": args.baseline, "time_per_gait_s": per_gait,
-                     "extrapolated_map_time_s": baseline_map,
-                     "max_deviation_over_L": float(max(baseline_errors))},
-        "speed_ratio": baseline_map / best,
-        "pose_integrator_step_us": 1e6 * _integrator_step_time(),
-    }, indent=2))
+    print(
+        json.dumps(
+            {
+                'benchmark': '3-link perfect-fluid net-motion map',
+                'machine': {'python': platform.python_version(), 'processor': platform.machine()},
+                'swimmer': 'eta = 1/3, alpha = 0.5, delta = 1',
+                'grid': {'eps': '(0, pi]', 'phi': '[0, pi]', 'points': GRID * GRID},
+                'map_time_s': best,
+                'map_times_s': times,
+                'samples_per_period': {
+                    'min': int(motion.samples.min()),
+                    'max': int(motion.samples.max()),
+                },
+                'error_estimate_max_over_L': float(motion.error.max()),
+                'reference': {
+                    'method': 'DOP853',
+                    'rtol': REFERENCE_RTOL,
+                    'atol': REFERENCE_ATOL,
+                    'gaits': args.reference,
+                },
+                'max_error_over_L': float(max(errors)),
+                'baseline': {
+                    'method': 'RK45',
+                    'rtol': BASELINE_RTOL,
+                    'atol': BASELINE_ATOL,
+                    'gaits': args.baseline,
+                    'time_per_gait_s': per_gait,
+                    'extrapolated_map_time_s': baseline_map,
+                    'max_deviation_over_L': float(max(baseline_errors)),
+                },
+                'speed_ratio': baseline_map / best,
+                'pose_integrator_step_us': 1e6 * _integrator_step_time(),
+            },
+            indent=2,
+        )
+    )
 
 
-if __name__ == "__main__":
+if __name__ == '__main__':
     main()

@@ -28,8 +28,8 @@ from swimmer_model.gaits.families import ThreeLinkHarmonic
 from swimmer_model.nodes.model import ModelNode, seconds_stamp
 from swimmer_model.physics.simulate import predict_history
 
-RATE = 100.0        # Hz, the mocap rate
-FREQUENCY = 0.25    # Hz, the paper's 3-link run
+RATE = 100.0  # Hz, the mocap rate
+FREQUENCY = 0.25  # Hz, the paper's 3-link run
 CONFIG = Path(__file__).resolve().parents[2] / 'swimmer_bringup' / 'config' / 'robot_3link.yaml'
 
 
@@ -51,33 +51,50 @@ def main() -> None:
     robot = load_robot(CONFIG)
     gait = ThreeLinkHarmonic(0.78, 0.25, omega=2 * math.pi * FREQUENCY)
     t = np.arange(0.0, args.seconds, 1.0 / RATE)
-    truth = predict_history(robot.swimmer.with_delta(0.05), t, gait.theta(t), gait.theta_dot(t),
-                            pose0=(2.0, 0.75, 0.0))
+    truth = predict_history(
+        robot.swimmer.with_delta(0.05), t, gait.theta(t), gait.theta_dot(t), pose0=(2.0, 0.75, 0.0)
+    )
     rclpy.init(args=['--ros-args', '-p', f'robot_config:={CONFIG}', '-p', 'outline_rate:=0.0'])
     node = ModelNode()
     times = []
     for i, ti in enumerate(t):
-        msg = SwimmerState(valid=True, joint_names=list(robot.joint_names),
-                           joint_angles=gait.theta(ti).tolist(),
-                           joint_rates=gait.theta_dot(ti).tolist())
+        msg = SwimmerState(
+            valid=True,
+            joint_names=list(robot.joint_names),
+            joint_angles=gait.theta(ti).tolist(),
+            joint_rates=gait.theta_dot(ti).tolist(),
+        )
         msg.header.stamp = seconds_stamp(ti)
         msg.body_pose.x, msg.body_pose.y, msg.body_pose.theta = map(float, truth.pose[i])
         timed(node, node.on_state, msg, times)
-        if i % int(RATE / 50) == 0:   # setpoints at 50 Hz, after the states they cover
-            sp = JointSetpoints(cycle=int(ti * FREQUENCY), gait_id='bench-1',
-                                phase=(2 * math.pi * FREQUENCY * ti) % (2 * math.pi))
+        if i % int(RATE / 50) == 0:  # setpoints at 50 Hz, after the states they cover
+            sp = JointSetpoints(
+                cycle=int(ti * FREQUENCY),
+                gait_id='bench-1',
+                phase=(2 * math.pi * FREQUENCY * ti) % (2 * math.pi),
+            )
             sp.header.stamp = seconds_stamp(ti)
             timed(node, node.on_setpoints, sp, times)
     node.destroy_node()
     rclpy.shutdown()
     ms = np.array(times) * 1e3
-    print(json.dumps({
-        'states': int(t.size), 'timed': int(ms.size), 'rate_hz': RATE,
-        'processing_ms': {'p50': round(float(np.percentile(ms, 50)), 4),
-                          'p99': round(float(np.percentile(ms, 99)), 4),
-                          'max': round(float(ms.max()), 4)},
-        'budget_share_p99': round(float(np.percentile(ms, 99)) / (1e3 / RATE), 4),
-        'target_p99_ms': 1.0}, indent=2))
+    print(
+        json.dumps(
+            {
+                'states': int(t.size),
+                'timed': int(ms.size),
+                'rate_hz': RATE,
+                'processing_ms': {
+                    'p50': round(float(np.percentile(ms, 50)), 4),
+                    'p99': round(float(np.percentile(ms, 99)), 4),
+                    'max': round(float(ms.max()), 4),
+                },
+                'budget_share_p99': round(float(np.percentile(ms, 99)) / (1e3 / RATE), 4),
+                'target_p99_ms': 1.0,
+            },
+            indent=2,
+        )
+    )
 
 
 if __name__ == '__main__':

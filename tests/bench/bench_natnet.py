@@ -19,7 +19,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 # Benchmark the working tree's code, installed or not.
-sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "swimmer_driver"))
+sys.path.insert(0, str(Path(__file__).resolve().parents[2] / 'swimmer_driver'))
 
 from swimmer_driver.natnet import (  # noqa: E402
     Frame,
@@ -38,18 +38,28 @@ VERSIONS = (Version(3, 1), Version(4, 1))
 
 
 def swimmer_frame(with_markers: bool) -> Frame:
-    bodies = tuple(RigidBody(k, (0.1 * k, 0.03, -0.2 * k), (0.0, 0.382, 0.0, 0.924), 2e-4)
-                   for k in range(1, LINKS + 1))
+    bodies = tuple(
+        RigidBody(k, (0.1 * k, 0.03, -0.2 * k), (0.0, 0.382, 0.0, 0.924), 2e-4)
+        for k in range(1, LINKS + 1)
+    )
     if not with_markers:
         return Frame(123456, rigid_bodies=bodies, timestamp=1234.5)
-    markers = tuple(LabeledMarker((k << 16) | m, (0.1 * k + 0.01 * m, 0.03, -0.2 * k), 0.014,
-                                  0x0A, 1e-4)
-                    for k in range(1, LINKS + 1) for m in range(1, MARKERS_PER_LINK + 1))
-    sets = tuple(MarkerSet(f"link{k}", tuple(m.position for m in markers if m.model_id == k))
-                 for k in range(1, LINKS + 1))
-    return Frame(123456, rigid_bodies=bodies, labeled_markers=markers,
-                 marker_sets=sets + (MarkerSet("all", tuple(m.position for m in markers)),),
-                 timestamp=1234.5)
+    markers = tuple(
+        LabeledMarker((k << 16) | m, (0.1 * k + 0.01 * m, 0.03, -0.2 * k), 0.014, 0x0A, 1e-4)
+        for k in range(1, LINKS + 1)
+        for m in range(1, MARKERS_PER_LINK + 1)
+    )
+    sets = tuple(
+        MarkerSet(f'link{k}', tuple(m.position for m in markers if m.model_id == k))
+        for k in range(1, LINKS + 1)
+    )
+    return Frame(
+        123456,
+        rigid_bodies=bodies,
+        labeled_markers=markers,
+        marker_sets=sets + (MarkerSet('all', tuple(m.position for m in markers)),),
+        timestamp=1234.5,
+    )
 
 
 def rate(operation: Callable[[], object], seconds: float) -> float:
@@ -64,7 +74,7 @@ def rate(operation: Callable[[], object], seconds: float) -> float:
             break
         calls *= 4
     calls = max(1, int(calls * (seconds / 5) / elapsed))
-    best = float("inf")
+    best = float('inf')
     for _ in range(5):
         started = time.perf_counter()
         for _ in range(calls):
@@ -75,7 +85,7 @@ def rate(operation: Callable[[], object], seconds: float) -> float:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--seconds", type=float, default=1.0, help="time per measurement")
+    parser.add_argument('--seconds', type=float, default=1.0, help='time per measurement')
     seconds = parser.parse_args().seconds
     results = []
     for version in VERSIONS:
@@ -83,26 +93,40 @@ def main() -> None:
             frame = swimmer_frame(with_markers)
             packet = encode_packet(frame, version)
             assert len(decode_packet(packet, version).rigid_bodies) == LINKS
-            results.append({
-                "natnet_version": f"{version.major}.{version.minor}",
-                "content": f"{LINKS} rigid bodies"
-                           + (f", {LINKS * MARKERS_PER_LINK} labeled markers, "
-                              f"{LINKS + 1} marker sets" if with_markers else ""),
-                "packet_bytes": len(packet),
-                "decode_frames_per_s": round(rate(lambda p=packet, v=version:
-                                                  decode_packet(p, v), seconds)),
-                "encode_frames_per_s": round(rate(lambda f=frame, v=version:
-                                                  encode_packet(f, v), seconds)),
-            })
-    print(json.dumps({
-        "benchmark": "natnet_codec",
-        "python": platform.python_version(),
-        "machine": platform.machine(),
-        "target_decode_frames_per_s": TARGET_FRAMES_PER_S,
-        "meets_target": all(r["decode_frames_per_s"] >= TARGET_FRAMES_PER_S for r in results),
-        "results": results,
-    }, indent=2))
+            results.append(
+                {
+                    'natnet_version': f'{version.major}.{version.minor}',
+                    'content': f'{LINKS} rigid bodies'
+                    + (
+                        f', {LINKS * MARKERS_PER_LINK} labeled markers, {LINKS + 1} marker sets'
+                        if with_markers
+                        else ''
+                    ),
+                    'packet_bytes': len(packet),
+                    'decode_frames_per_s': round(
+                        rate(lambda p=packet, v=version: decode_packet(p, v), seconds)
+                    ),
+                    'encode_frames_per_s': round(
+                        rate(lambda f=frame, v=version: encode_packet(f, v), seconds)
+                    ),
+                }
+            )
+    print(
+        json.dumps(
+            {
+                'benchmark': 'natnet_codec',
+                'python': platform.python_version(),
+                'machine': platform.machine(),
+                'target_decode_frames_per_s': TARGET_FRAMES_PER_S,
+                'meets_target': all(
+                    r['decode_frames_per_s'] >= TARGET_FRAMES_PER_S for r in results
+                ),
+                'results': results,
+            },
+            indent=2,
+        )
+    )
 
 
-if __name__ == "__main__":
+if __name__ == '__main__':
     main()

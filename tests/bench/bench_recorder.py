@@ -31,12 +31,12 @@ SOURCES = [str(ROOT / 'swimmer_bringup'), str(ROOT / 'swimmer_model')]
 sys.path[:0] = SOURCES  # benchmark the working tree's code, installed or not
 
 TOPIC = '/bench_recorder/state'
-RATES = (2000.0, 5000.0, 10000.0, 20000.0, 40000.0, 0.0)   # [messages/s], 0 = flat out
-TARGET = 5000.0                                     # [messages/s] sustained, nothing lost
+RATES = (2000.0, 5000.0, 10000.0, 20000.0, 40000.0, 0.0)  # [messages/s], 0 = flat out
+TARGET = 5000.0  # [messages/s] sustained, nothing lost
 LINKS = 5
-MATCH_TIMEOUT = 20.0   # [s]
-SETTLE = 0.5           # [s] after matching before publishing; after publishing before stopping
-STOP_TIMEOUT = 60.0    # [s] for the recorder to write what it holds and close the file
+MATCH_TIMEOUT = 20.0  # [s]
+SETTLE = 0.5  # [s] after matching before publishing; after publishing before stopping
+STOP_TIMEOUT = 60.0  # [s] for the recorder to write what it holds and close the file
 
 
 def state_template() -> tuple[bytes, int]:
@@ -69,7 +69,8 @@ def publish(rate: float, seconds: float) -> None:
     rclpy.init()
     node = Node('bench_recorder_publisher')
     publisher = node.create_publisher(
-        SwimmerState, TOPIC, QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE))
+        SwimmerState, TOPIC, QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+    )
     deadline = time.monotonic() + MATCH_TIMEOUT
     while publisher.get_subscription_count() == 0:
         if time.monotonic() > deadline:
@@ -91,7 +92,7 @@ def publish(rate: float, seconds: float) -> None:
             time.sleep(0.0005)
     elapsed = time.monotonic() - start
     print(json.dumps({'sent': sent, 'seconds': elapsed, 'bytes': len(template)}), flush=True)
-    time.sleep(SETTLE)        # let reliable retransmissions finish before the writer goes
+    time.sleep(SETTLE)  # let reliable retransmissions finish before the writer goes
     node.destroy_node()
     rclpy.try_shutdown()
 
@@ -103,17 +104,32 @@ def measure(rate: float, seconds: float, directory: Path) -> dict:
 
     _, offset = state_template()
     output = directory / f'rate_{int(rate)}.mcap'
-    env = dict(os.environ, PYTHONPATH=os.pathsep.join(
-        SOURCES + [os.environ.get('PYTHONPATH', '')]))
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join(SOURCES + [os.environ.get('PYTHONPATH', '')]))
     recorder = subprocess.Popen(
-        [sys.executable, '-m', 'swimmer_bringup.nodes.recorder', '--ros-args', '-p',
-         f'output:={output}', '-p', f'topics:=[{TOPIC}]'],
-        stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env)
+        [
+            sys.executable,
+            '-m',
+            'swimmer_bringup.nodes.recorder',
+            '--ros-args',
+            '-p',
+            f'output:={output}',
+            '-p',
+            f'topics:=[{TOPIC}]',
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+        env=env,
+    )
     try:
         cpu = psutil.Process(recorder.pid)
         publisher = subprocess.run(
             [sys.executable, __file__, '--publish', str(rate), '--seconds', str(seconds)],
-            capture_output=True, text=True, env=env, timeout=MATCH_TIMEOUT + seconds + 30)
+            capture_output=True,
+            text=True,
+            env=env,
+            timeout=MATCH_TIMEOUT + seconds + 30,
+        )
         times = cpu.cpu_times()
         if publisher.returncode != 0:
             raise RuntimeError(f'publisher failed: {publisher.stderr.strip()[-500:]}')
@@ -129,18 +145,23 @@ def measure(rate: float, seconds: float, directory: Path) -> dict:
         raise RuntimeError(f'recorder exited with {recorder.returncode}: {log[-500:]}')
     with open(output, 'rb') as stream:
         reader = make_reader(stream)
-        frames = [struct.unpack_from('<Q', m.data, offset)[0]
-                  for _, _, m in reader.iter_messages(log_time_order=False)]
+        frames = [
+            struct.unpack_from('<Q', m.data, offset)[0]
+            for _, _, m in reader.iter_messages(log_time_order=False)
+        ]
     recorded = len(frames)
     data_bytes = recorded * counts['bytes']
     return {
-        'target_rate': rate or 'max', 'sent': counts['sent'],
+        'target_rate': rate or 'max',
+        'sent': counts['sent'],
         'publish_rate': round(counts['sent'] / counts['seconds']),
-        'recorded': recorded, 'lost': counts['sent'] - recorded,
+        'recorded': recorded,
+        'lost': counts['sent'] - recorded,
         'out_of_sequence': sum(1 for i, f in enumerate(frames) if f != i),
         'recorded_msgs_per_s': round(recorded / counts['seconds']),
         'recorded_MB_per_s': round(data_bytes / counts['seconds'] / 1e6, 2),
-        'message_bytes': counts['bytes'], 'file_bytes': output.stat().st_size,
+        'message_bytes': counts['bytes'],
+        'file_bytes': output.stat().st_size,
         'recorder_cpu_s': round(times.user + times.system, 2),
     }
 
@@ -148,8 +169,13 @@ def measure(rate: float, seconds: float, directory: Path) -> dict:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     parser.add_argument('--seconds', type=float, default=3.0, help='publishing time per rate')
-    parser.add_argument('--rates', type=float, nargs='+', default=RATES,
-                        help='publish rates [messages/s], 0 = as fast as possible')
+    parser.add_argument(
+        '--rates',
+        type=float,
+        nargs='+',
+        default=RATES,
+        help='publish rates [messages/s], 0 = as fast as possible',
+    )
     parser.add_argument('--publish', type=float, metavar='RATE', help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.publish is not None:
@@ -160,15 +186,24 @@ def main() -> None:
             runs = [measure(rate, args.seconds, Path(directory)) for rate in args.rates]
     except (RuntimeError, subprocess.TimeoutExpired) as error:
         sys.exit(f'bench_recorder: {error}')
-    lossless = [r['recorded_msgs_per_s'] for r in runs
-                if r['lost'] == 0 and r['out_of_sequence'] == 0]
+    lossless = [
+        r['recorded_msgs_per_s'] for r in runs if r['lost'] == 0 and r['out_of_sequence'] == 0
+    ]
     best = max(lossless, default=0)
-    print(json.dumps({
-        'benchmark': 'recorder', 'seconds_per_rate': args.seconds, 'runs': runs,
-        'sustained_lossless_msgs_per_s': best,
-        'sustained_lossless_MB_per_s': round(best * runs[0]['message_bytes'] / 1e6, 2),
-        'target_msgs_per_s': TARGET, 'meets_target': best >= TARGET,
-    }, indent=2))
+    print(
+        json.dumps(
+            {
+                'benchmark': 'recorder',
+                'seconds_per_rate': args.seconds,
+                'runs': runs,
+                'sustained_lossless_msgs_per_s': best,
+                'sustained_lossless_MB_per_s': round(best * runs[0]['message_bytes'] / 1e6, 2),
+                'target_msgs_per_s': TARGET,
+                'meets_target': best >= TARGET,
+            },
+            indent=2,
+        )
+    )
 
 
 if __name__ == '__main__':

@@ -22,9 +22,15 @@ import psutil
 
 ROOT = Path(__file__).resolve().parents[2]
 INSTALL = ROOT / 'ros_ws' / 'install'
-SESSION = INSTALL / 'swimmer_bringup' / 'share' / 'swimmer_bringup' / 'config' / (
-    'session_sim_3link.yaml')
-STARTUP = 8.0   # s allowed for every node to come up before the steady window starts
+SESSION = (
+    INSTALL
+    / 'swimmer_bringup'
+    / 'share'
+    / 'swimmer_bringup'
+    / 'config'
+    / ('session_sim_3link.yaml')
+)
+STARTUP = 8.0  # s allowed for every node to come up before the steady window starts
 
 
 def cpu_by_name(root: psutil.Process) -> dict[str, float]:
@@ -34,8 +40,9 @@ def cpu_by_name(root: psutil.Process) -> dict[str, float]:
         try:
             # A console script runs as `python SCRIPT ...`: name it by the script.
             command = proc.cmdline()
-            name = Path(command[1] if Path(command[0]).name.startswith('python') else
-                        command[0]).name
+            name = Path(
+                command[1] if Path(command[0]).name.startswith('python') else command[0]
+            ).name
             times = proc.cpu_times()
         except (psutil.NoSuchProcess, psutil.AccessDenied, IndexError):
             continue
@@ -52,9 +59,20 @@ def main() -> None:
         run_dir = Path(tmp) / 'run'
         exe = INSTALL / 'swimmer_bringup' / 'lib' / 'swimmer_bringup' / 'session'
         proc = subprocess.Popen(
-            [str(exe), str(SESSION), '--duration', str(STARTUP + args.seconds + 2),
-             '--run-dir', str(run_dir), '--set', 'gait.cycles=0', '--quiet'],
-            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+            [
+                str(exe),
+                str(SESSION),
+                '--duration',
+                str(STARTUP + args.seconds + 2),
+                '--run-dir',
+                str(run_dir),
+                '--set',
+                'gait.cycles=0',
+                '--quiet',
+            ],
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+        )
         root = psutil.Process(proc.pid)
         time.sleep(STARTUP)
         before, started = cpu_by_name(root), time.monotonic()
@@ -62,14 +80,24 @@ def main() -> None:
         after, elapsed = cpu_by_name(root), time.monotonic() - started
         code = proc.wait(timeout=120)
         size = (run_dir / 'session.mcap').stat().st_size if code == 0 else 0
-    share = {name: round((after[name] - before.get(name, 0.0)) / elapsed, 4)
-             for name in sorted(after)}
+    share = {
+        name: round((after[name] - before.get(name, 0.0)) / elapsed, 4) for name in sorted(after)
+    }
     total = sum(share.values())
-    print(json.dumps({
-        'session_exit_code': code, 'window_s': round(elapsed, 2),
-        'cpu_share_of_one_core': share, 'total_share_of_one_core': round(total, 4),
-        'total_share_of_machine': round(total / psutil.cpu_count(), 4),
-        'cores': psutil.cpu_count(), 'recording_mb': round(size / 1e6, 2)}, indent=2))
+    print(
+        json.dumps(
+            {
+                'session_exit_code': code,
+                'window_s': round(elapsed, 2),
+                'cpu_share_of_one_core': share,
+                'total_share_of_one_core': round(total, 4),
+                'total_share_of_machine': round(total / psutil.cpu_count(), 4),
+                'cores': psutil.cpu_count(),
+                'recording_mb': round(size / 1e6, 2),
+            },
+            indent=2,
+        )
+    )
     sys.exit(0 if code == 0 else 1)
 
 

@@ -19,7 +19,7 @@ from swimmer_msgs.msg import JointSetpoints
 from swimmer_model.ros.qos import DATA_QOS
 
 STEP = 0.01  # [rad] = 5.9 channel counts; a frame may move 6 rad/s * 11 ms = 0.066 rad
-SPAN = 0.5   # [rad] the triangle's half height
+SPAN = 0.5  # [rad] the triangle's half height
 JOINTS = ['joint_1', 'joint_2']
 MATCH_TIMEOUT = 20.0  # [s]
 

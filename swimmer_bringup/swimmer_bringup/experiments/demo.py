@@ -25,23 +25,39 @@ def config_dir() -> Path:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog='ros_ws/swimmer demo', description=__doc__.split(
-        '\n\n')[0], formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(
+        prog='ros_ws/swimmer demo',
+        description=__doc__.split('\n\n')[0],
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     parser.add_argument('--five-link', action='store_true', help='the 5-link travelling wave')
     parser.add_argument('--cycles', type=int, default=10, help='gait cycles (default 10)')
-    parser.add_argument('--set', action='append', default=[], metavar='KEY=VALUE',
-                        help='override the session, e.g. gait.phase=1.2')
-    parser.add_argument('--sweep', action='store_true',
-                        help='a short phase sweep (see python -m swimmer_bringup.experiments.sweep)')
+    parser.add_argument(
+        '--set',
+        action='append',
+        default=[],
+        metavar='KEY=VALUE',
+        help='override the session, e.g. gait.phase=1.2',
+    )
+    parser.add_argument(
+        '--sweep',
+        action='store_true',
+        help='a short phase sweep (see python -m swimmer_bringup.experiments.sweep)',
+    )
     parser.add_argument('--runs', type=Path, default=Path('runs'), help='parent directory')
     args = parser.parse_args(sys.argv[1:] if argv is None else argv)
     name = 'session_sim_5link.yaml' if args.five_link else 'session_sim_3link.yaml'
     run_dir = (args.runs / datetime.now().strftime('%Y%m%d-%H%M%S')).resolve()
     try:
         if args.sweep:
-            plan = SweepPlan(session=config_dir() / name, overrides=args.set, cycles=2,
-                             start_deg=15.0 if not args.five_link else -90.0,
-                             stop_deg=165.0 if not args.five_link else -15.0, step_deg=30.0)
+            plan = SweepPlan(
+                session=config_dir() / name,
+                overrides=args.set,
+                cycles=2,
+                start_deg=15.0 if not args.five_link else -90.0,
+                stop_deg=165.0 if not args.five_link else -15.0,
+                step_deg=30.0,
+            )
             run_sweep(plan, run_dir)
             print(f'demo: sweep written to {run_dir}')
             return 0

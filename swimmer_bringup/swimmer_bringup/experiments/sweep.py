@@ -45,7 +45,7 @@ class SweepPlan:
     stop_deg: float = 180.0
     step_deg: float = 5.0
     cycles: int = 3
-    rest: float = 0.0          # [s] between points (the real pool needs the water to settle)
+    rest: float = 0.0  # [s] between points (the real pool needs the water to settle)
 
     def phases_deg(self) -> np.ndarray:
         count = int(math.floor((self.stop_deg - self.start_deg) / self.step_deg + 1e-9)) + 1
@@ -68,12 +68,19 @@ def run_sweep(plan: SweepPlan, out: Path) -> dict:
         if i and plan.rest > 0:
             time.sleep(plan.rest)
         point_dir = out / f'phase_{phase_deg:+07.2f}'
-        session = load(plan.session, [*plan.overrides, f'gait.phase={math.radians(phase_deg)}',
-                                      f'gait.cycles={plan.cycles}'])
+        session = load(
+            plan.session,
+            [
+                *plan.overrides,
+                f'gait.phase={math.radians(phase_deg)}',
+                f'gait.cycles={plan.cycles}',
+            ],
+        )
         print(f'sweep: phase {phase_deg:.1f} deg -> {point_dir}', flush=True)
         if SessionRunner(session, point_dir, duration=None, echo=False).run() != 0:
-            raise SessionFailure(f'the session at phase {phase_deg} deg failed; logs in '
-                                 f'{point_dir / "logs"}')
+            raise SessionFailure(
+                f'the session at phase {phase_deg} deg failed; logs in {point_dir / "logs"}'
+            )
         rec = read_recording(point_dir / 'session.mcap')
         # Only the cycles at full amplitude, between the ramps.
         windows = [w for w in cycle_windows(rec.run) if ramp <= w.cycle < ramp + plan.cycles]
@@ -83,29 +90,43 @@ def run_sweep(plan: SweepPlan, out: Path) -> dict:
     rows = []
     for phase_deg, rec, windows in points:
         values = measure(np.array([measured_net(rec.run, w) for w in windows]), wave)
-        rows.append({'phase_deg': phase_deg, 'cycles': len(values),
-                     'mean_m': float(values.mean()) if values.size else float('nan'),
-                     'std_m': float(values.std()) if values.size else float('nan')})
-    curve_deg = np.linspace(min(plan.start_deg, plan.stop_deg), max(plan.start_deg, plan.stop_deg),
-                            MODEL_CURVE_POINTS)
+        rows.append(
+            {
+                'phase_deg': phase_deg,
+                'cycles': len(values),
+                'mean_m': float(values.mean()) if values.size else float('nan'),
+                'std_m': float(values.std()) if values.size else float('nan'),
+            }
+        )
+    curve_deg = np.linspace(
+        min(plan.start_deg, plan.stop_deg), max(plan.start_deg, plan.stop_deg), MODEL_CURVE_POINTS
+    )
     amplitude, n_joints = float(base.gait['amplitude']), swimmer.n_joints
 
     def model_curve(delta: float) -> np.ndarray:
         model = swimmer.with_delta(delta)
-        gaits = [TravellingWave(n_joints, amplitude, math.radians(p)) if wave else
-                 ThreeLinkHarmonic(amplitude, math.radians(p), float(base.gait.get('offset', 0)))
-                 for p in curve_deg]
+        gaits = [
+            TravellingWave(n_joints, amplitude, math.radians(p))
+            if wave
+            else ThreeLinkHarmonic(amplitude, math.radians(p), float(base.gait.get('offset', 0)))
+            for p in curve_deg
+        ]
         nets = [net_motion(model, g) for g in gaits]
         return measure(np.array([[n.X, n.Y] for n in nets]), wave)
 
     full, fitted = model_curve(1.0), model_curve(fit.delta)
     means = np.array([r['mean_m'] for r in rows])
     summary = {
-        'measure': 'd' if wave else 'X', 'amplitude_rad': amplitude, 'length_m': swimmer.length,
-        'delta_fit': fit.delta, 'delta_stderr': fit.stderr, 'points': rows,
+        'measure': 'd' if wave else 'X',
+        'amplitude_rad': amplitude,
+        'length_m': swimmer.length,
+        'delta_fit': fit.delta,
+        'delta_stderr': fit.stderr,
+        'points': rows,
         'phase_of_max_measured_deg': float(plan.phases_deg()[int(np.nanargmax(means))]),
         'phase_of_max_model_delta1_deg': float(curve_deg[int(np.argmax(full))]),
-        'phase_of_max_model_fitted_deg': float(curve_deg[int(np.argmax(fitted))])}
+        'phase_of_max_model_fitted_deg': float(curve_deg[int(np.argmax(fitted))]),
+    }
     with open(out / 'sweep.csv', 'w', newline='') as f:
         writer = csv.DictWriter(f, fieldnames=list(rows[0]))
         writer.writeheader()
@@ -113,11 +134,23 @@ def run_sweep(plan: SweepPlan, out: Path) -> dict:
     (out / 'sweep.json').write_text(json.dumps(summary, indent=2))
     fig = Figure(figsize=(7, 4.5), layout='constrained')
     ax = fig.subplots()
-    ax.errorbar(plan.phases_deg(), means * 1e3, yerr=[r['std_m'] * 1e3 for r in rows], fmt='o',
-                color='#2a7', capsize=3, label='experiment (mean, std over cycles)')
+    ax.errorbar(
+        plan.phases_deg(),
+        means * 1e3,
+        yerr=[r['std_m'] * 1e3 for r in rows],
+        fmt='o',
+        color='#2a7',
+        capsize=3,
+        label='experiment (mean, std over cycles)',
+    )
     ax.plot(curve_deg, full * 1e3, color='#c33', label='model, delta = 1')
-    ax.plot(curve_deg, fitted * 1e3, '--', color='#f80',
-            label=f'model, delta = {fit.delta:.3f} (fitted)')
+    ax.plot(
+        curve_deg,
+        fitted * 1e3,
+        '--',
+        color='#f80',
+        label=f'model, delta = {fit.delta:.3f} (fitted)',
+    )
     ax.set_xlabel('phase [deg]')
     ax.set_ylabel(f'{summary["measure"]} per cycle [mm]')
     ax.set_title(f'phase sweep at amplitude {amplitude:.2f} rad')
@@ -128,9 +161,11 @@ def run_sweep(plan: SweepPlan, out: Path) -> dict:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog='python -m swimmer_bringup.experiments.sweep',
-                                     description=__doc__.split('\n\n')[1],
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(
+        prog='python -m swimmer_bringup.experiments.sweep',
+        description=__doc__.split('\n\n')[1],
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     parser.add_argument('session', type=Path)
     parser.add_argument('--from', dest='start', type=float, default=0.0, help='[deg]')
     parser.add_argument('--to', dest='stop', type=float, default=180.0, help='[deg]')
@@ -138,14 +173,16 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--cycles', type=int, default=3, help='cycles per point')
     parser.add_argument('--rest', type=float, default=0.0, help='[s] between points')
     parser.add_argument('--set', action='append', default=[], metavar='KEY=VALUE')
-    parser.add_argument('--out', type=Path, default=Path('runs') / time.strftime(
-        'sweep-%Y%m%d-%H%M%S'))
+    parser.add_argument(
+        '--out', type=Path, default=Path('runs') / time.strftime('sweep-%Y%m%d-%H%M%S')
+    )
     args = parser.parse_args(argv)
     if args.step <= 0 or args.cycles < 1 or args.stop < args.start:
         print('sweep: need --step > 0, --cycles >= 1 and --to >= --from', file=sys.stderr)
         return 2
-    plan = SweepPlan(args.session, args.set, args.start, args.stop, args.step, args.cycles,
-                     args.rest)
+    plan = SweepPlan(
+        args.session, args.set, args.start, args.stop, args.step, args.cycles, args.rest
+    )
     try:
         summary = run_sweep(plan, args.out.resolve())
     except (SessionError, SessionFailure, ReportError, ValueError) as error:

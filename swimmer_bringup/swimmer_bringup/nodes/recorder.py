@@ -43,34 +43,65 @@ from swimmer_model.ros.params import ParamSpec, declare
 
 DESCRIPTION = __doc__.split('\n\n')[0]
 PARAMS = (
-    ParamSpec('output', '', "recording file, e.g. run/session.mcap ('' = "
-              'recording_<date>_<time>.mcap here); split, its parts are NAME_0.mcap, '
-              'NAME_1.mcap, ... instead; never overwritten', read_only=True),
-    ParamSpec('topics', [''], "topics to record, [''] = every topic, joined as it appears",
-              read_only=True),
-    ParamSpec('session_file', '', "session description YAML, stored as metadata 'session'",
-              read_only=True),
-    ParamSpec('robot_config', '', "robot config YAML, stored as metadata 'robot'",
-              read_only=True),
-    ParamSpec('chunk_size', 256 * 1024, 'bytes of messages per chunk', 1024, 64 * 2 ** 20,
-              read_only=True),
-    ParamSpec('chunk_duration', 1.0, 's a chunk stays open at most: what SIGKILL can lose',
-              0.01, 3600.0, read_only=True),
+    ParamSpec(
+        'output',
+        '',
+        "recording file, e.g. run/session.mcap ('' = "
+        'recording_<date>_<time>.mcap here); split, its parts are NAME_0.mcap, '
+        'NAME_1.mcap, ... instead; never overwritten',
+        read_only=True,
+    ),
+    ParamSpec(
+        'topics', [''], "topics to record, [''] = every topic, joined as it appears", read_only=True
+    ),
+    ParamSpec(
+        'session_file', '', "session description YAML, stored as metadata 'session'", read_only=True
+    ),
+    ParamSpec('robot_config', '', "robot config YAML, stored as metadata 'robot'", read_only=True),
+    ParamSpec(
+        'chunk_size', 256 * 1024, 'bytes of messages per chunk', 1024, 64 * 2**20, read_only=True
+    ),
+    ParamSpec(
+        'chunk_duration',
+        1.0,
+        's a chunk stays open at most: what SIGKILL can lose',
+        0.01,
+        3600.0,
+        read_only=True,
+    ),
     ParamSpec('compression', 'zstd', 'chunk compression: zstd, lz4 or none', read_only=True),
-    ParamSpec('split_size_mb', 0.0, 'start a new part after this many MB (1e6 bytes), 0 = never',
-              0.0, 1e6, read_only=True),
-    ParamSpec('split_duration', 0.0, 'start a new part after this many s, 0 = never',
-              0.0, 1e6, read_only=True),
-    ParamSpec('qos_depth', 1000, 'subscription queue depth per topic', 1, 100000,
-              read_only=True),
-    ParamSpec('discovery_period', 0.2, 's between scans of the graph for new topics',
-              0.01, 60.0, read_only=True),
-    ParamSpec('diagnostics_period', 1.0, 's between /diagnostics reports', 0.05, 3600.0,
-              read_only=True),
+    ParamSpec(
+        'split_size_mb',
+        0.0,
+        'start a new part after this many MB (1e6 bytes), 0 = never',
+        0.0,
+        1e6,
+        read_only=True,
+    ),
+    ParamSpec(
+        'split_duration',
+        0.0,
+        'start a new part after this many s, 0 = never',
+        0.0,
+        1e6,
+        read_only=True,
+    ),
+    ParamSpec('qos_depth', 1000, 'subscription queue depth per topic', 1, 100000, read_only=True),
+    ParamSpec(
+        'discovery_period',
+        0.2,
+        's between scans of the graph for new topics',
+        0.01,
+        60.0,
+        read_only=True,
+    ),
+    ParamSpec(
+        'diagnostics_period', 1.0, 's between /diagnostics reports', 0.05, 3600.0, read_only=True
+    ),
 )
 NS_PER_S = 1_000_000_000
 BYTES_PER_MB = 1_000_000
-DRAIN_LIMIT = 1000    # messages one callback takes before other callbacks get their turn
+DRAIN_LIMIT = 1000  # messages one callback takes before other callbacks get their turn
 
 
 class _TopicRecording:
@@ -102,7 +133,8 @@ class _TopicRecording:
         log_time = info['received_timestamp'] or time.time_ns()
         # The Header stamp where the type starts with one (and it is set), else the send time.
         publish_time = (self._header_first and header_stamp_ns(data)) or (
-            info['source_timestamp'] or log_time)
+            info['source_timestamp'] or log_time
+        )
         self.received += 1
         self._put(self.channel_id, log_time, publish_time, data)
 
@@ -117,13 +149,19 @@ class Recorder(Node):
         output = Path(p['output'] or time.strftime('recording_%Y%m%d_%H%M%S.mcap'))
         try:
             options = WriterOptions(
-                chunk_size=p['chunk_size'], chunk_duration=int(p['chunk_duration'] * NS_PER_S),
-                compression=p['compression'], split_size=int(p['split_size_mb'] * BYTES_PER_MB),
-                split_duration=int(p['split_duration'] * NS_PER_S))
+                chunk_size=p['chunk_size'],
+                chunk_duration=int(p['chunk_duration'] * NS_PER_S),
+                compression=p['compression'],
+                split_size=int(p['split_size_mb'] * BYTES_PER_MB),
+                split_duration=int(p['split_duration'] * NS_PER_S),
+            )
         except ValueError as error:
             raise NodeStartError(str(error)) from None
-        metadata = {name: _config_metadata(path) for name, path in (
-            ('session', p['session_file']), ('robot', p['robot_config'])) if path}
+        metadata = {
+            name: _config_metadata(path)
+            for name, path in (('session', p['session_file']), ('robot', p['robot_config']))
+            if path
+        }
         try:
             writer = RecordingWriter(output, options, metadata)
         except OSError as error:
@@ -137,8 +175,10 @@ class Recorder(Node):
         self.create_timer(p['discovery_period'], self._discover)
         self.create_timer(p['diagnostics_period'], self._publish_diagnostics)
         self.get_logger().info(
-            f'recording to {writer.paths[0]}' + (' and further parts' if options.split else '')
-            + f', {"every topic" if not self._wanted else ", ".join(sorted(self._wanted))}')
+            f'recording to {writer.paths[0]}'
+            + (' and further parts' if options.split else '')
+            + f', {"every topic" if not self._wanted else ", ".join(sorted(self._wanted))}'
+        )
         self._discover()
 
     def _full_name(self, topic: str) -> str:
@@ -155,7 +195,7 @@ class Recorder(Node):
                 continue
             publishers = self.get_publishers_info_by_topic(name)
             if not publishers:
-                continue        # nothing to record yet, and no QoS to match
+                continue  # nothing to record yet, and no QoS to match
             if len(types) != 1:
                 self._refuse(name, f'it has several types ({", ".join(types)})')
                 continue
@@ -166,21 +206,29 @@ class Recorder(Node):
                 continue
             self._join(name, types[0], msg_type, publishers)
 
-    def _join(self, name: str, type_name: str, msg_type: type,
-              publishers: list[TopicEndpointInfo]) -> None:
+    def _join(
+        self, name: str, type_name: str, msg_type: type, publishers: list[TopicEndpointInfo]
+    ) -> None:
         offers = [_qos_yaml_dict(info.qos_profile) for info in publishers]
         reliability, durability = adapted_qos(offers)
         definition = self._definitions.get_or_empty(type_name)
         if not definition.encoding:
-            self.get_logger().warning(f'{name}: no .msg definition of {type_name} installed: '
-                                      'recorded without a schema')
-        topic = _TopicRecording(self._writer, self._writer.add_topic(
-            name, definition, offered_qos_yaml(offers)), definition.header_first)
-        qos = QoSProfile(depth=self._params['qos_depth'],
-                         reliability=ReliabilityPolicy[reliability.upper()],
-                         durability=DurabilityPolicy[durability.upper()])
+            self.get_logger().warning(
+                f'{name}: no .msg definition of {type_name} installed: recorded without a schema'
+            )
+        topic = _TopicRecording(
+            self._writer,
+            self._writer.add_topic(name, definition, offered_qos_yaml(offers)),
+            definition.header_first,
+        )
+        qos = QoSProfile(
+            depth=self._params['qos_depth'],
+            reliability=ReliabilityPolicy[reliability.upper()],
+            durability=DurabilityPolicy[durability.upper()],
+        )
         topic.subscription = self.create_subscription(
-            msg_type, name, topic.on_message, qos, raw=True)
+            msg_type, name, topic.on_message, qos, raw=True
+        )
         self._topics[name] = topic
         self.get_logger().info(f'recording {name} [{type_name}] ({reliability}, {durability})')
 
@@ -194,21 +242,42 @@ class Recorder(Node):
             self._error_reported = True
             self.get_logger().error(f'recording stopped: {writer.error}')
         dropped = sum(writer.dropped.values())
-        level = (DiagnosticStatus.ERROR if writer.error
-                 else DiagnosticStatus.WARN if dropped else DiagnosticStatus.OK)
+        level = (
+            DiagnosticStatus.ERROR
+            if writer.error
+            else DiagnosticStatus.WARN
+            if dropped
+            else DiagnosticStatus.OK
+        )
         overall = DiagnosticStatus(
-            level=level, name='recorder', hardware_id=str(writer.paths[-1]),
+            level=level,
+            name='recorder',
+            hardware_id=str(writer.paths[-1]),
             message=writer.error or f'recording {len(self._topics)} topics',
-            values=_values(received=sum(t.received for t in self._topics.values()),
-                           written=sum(writer.written.values()), dropped=dropped,
-                           queued=writer.queued, files=len(writer.paths)))
-        statuses = [overall] + [DiagnosticStatus(
-            level=DiagnosticStatus.WARN if writer.dropped[t.channel_id] else DiagnosticStatus.OK,
-            name=f'recorder: {name}', hardware_id=str(writer.paths[-1]),
-            message='dropping' if writer.dropped[t.channel_id] else 'recording',
-            values=_values(received=t.received, written=writer.written[t.channel_id],
-                           dropped=writer.dropped[t.channel_id]))
-            for name, t in sorted(self._topics.items())]
+            values=_values(
+                received=sum(t.received for t in self._topics.values()),
+                written=sum(writer.written.values()),
+                dropped=dropped,
+                queued=writer.queued,
+                files=len(writer.paths),
+            ),
+        )
+        statuses = [overall] + [
+            DiagnosticStatus(
+                level=DiagnosticStatus.WARN
+                if writer.dropped[t.channel_id]
+                else DiagnosticStatus.OK,
+                name=f'recorder: {name}',
+                hardware_id=str(writer.paths[-1]),
+                message='dropping' if writer.dropped[t.channel_id] else 'recording',
+                values=_values(
+                    received=t.received,
+                    written=writer.written[t.channel_id],
+                    dropped=writer.dropped[t.channel_id],
+                ),
+            )
+            for name, t in sorted(self._topics.items())
+        ]
         array = DiagnosticArray(status=statuses)
         array.header.stamp = self.get_clock().now().to_msg()
         self._diagnostics.publish(array)
@@ -224,12 +293,17 @@ class Recorder(Node):
         for topic_name, topic in sorted(self._topics.items()):
             dropped = writer.dropped[topic.channel_id]
             lost = f', DROPPED {dropped}' if dropped else ''
-            print(f'{name}: {topic_name}: received {topic.received}, '
-                  f'written {writer.written[topic.channel_id]}{lost}')
+            print(
+                f'{name}: {topic_name}: received {topic.received}, '
+                f'written {writer.written[topic.channel_id]}{lost}'
+            )
         if writer.error:
             print(f'{name}: recording incomplete: {writer.error}')
-        print(f'{name}: recorded {sum(writer.written.values())} messages on {len(self._topics)} '
-              f'topics to {", ".join(str(p) for p in writer.paths)}', flush=True)
+        print(
+            f'{name}: recorded {sum(writer.written.values())} messages on {len(self._topics)} '
+            f'topics to {", ".join(str(p) for p in writer.paths)}',
+            flush=True,
+        )
 
 
 def _config_metadata(path: str) -> dict[str, str]:
@@ -247,7 +321,8 @@ def _config_metadata(path: str) -> dict[str, str]:
 def _qos_yaml_dict(profile: QoSProfile) -> dict:
     """A publisher's QoS as one entry of rosbag2's offered_qos_profiles."""
     return {
-        'history': profile.history.short_key, 'depth': profile.depth,
+        'history': profile.history.short_key,
+        'depth': profile.depth,
         'reliability': profile.reliability.short_key,
         'durability': profile.durability.short_key,
         'deadline': duration_yaml(profile.deadline.nanoseconds),

@@ -26,27 +26,43 @@ from swimmer_model.ros.params import ParamSpec, declare
 
 DESCRIPTION = __doc__.split('\n\n')[0]
 PARAMS = (
-    ParamSpec('file', '', 'recording to replay: an .mcap file or the name of a split one',
-              read_only=True),
+    ParamSpec(
+        'file', '', 'recording to replay: an .mcap file or the name of a split one', read_only=True
+    ),
     ParamSpec('rate', 1.0, 'playback speed factor', 0.01, 1000.0, read_only=True),
     ParamSpec('loop', False, 'start over at the end, until stopped', read_only=True),
-    ParamSpec('start_offset', 0.0, 's into the recording to start at', 0.0, 1e9,
-              read_only=True),
+    ParamSpec('start_offset', 0.0, 's into the recording to start at', 0.0, 1e9, read_only=True),
     ParamSpec('topics', [''], "recorded topics to replay, [''] = all", read_only=True),
-    ParamSpec('remap', [''], "FROM:=TO renames of replayed topics, e.g. ['/a:=/replayed/a']",
-              read_only=True),
-    ParamSpec('clock_frequency', 100.0, 'Hz of /clock, 0 = no /clock', 0.0, 10000.0,
-              read_only=True),
-    ParamSpec('wait_for_subscribers', 0, 'before starting, wait until every replayed topic '
-              'has this many subscribers', 0, 1000, read_only=True),
-    ParamSpec('delay', 0.0, 's to wait before the first message (after the subscribers)',
-              0.0, 3600.0, read_only=True),
-    ParamSpec('qos_depth', 1000, 'publisher queue depth per topic', 1, 100000,
-              read_only=True),
+    ParamSpec(
+        'remap',
+        [''],
+        "FROM:=TO renames of replayed topics, e.g. ['/a:=/replayed/a']",
+        read_only=True,
+    ),
+    ParamSpec(
+        'clock_frequency', 100.0, 'Hz of /clock, 0 = no /clock', 0.0, 10000.0, read_only=True
+    ),
+    ParamSpec(
+        'wait_for_subscribers',
+        0,
+        'before starting, wait until every replayed topic has this many subscribers',
+        0,
+        1000,
+        read_only=True,
+    ),
+    ParamSpec(
+        'delay',
+        0.0,
+        's to wait before the first message (after the subscribers)',
+        0.0,
+        3600.0,
+        read_only=True,
+    ),
+    ParamSpec('qos_depth', 1000, 'publisher queue depth per topic', 1, 100000, read_only=True),
 )
 CLOCK_TOPIC = '/clock'
 NS_PER_S = 1_000_000_000
-ACK_TIMEOUT = 5.0       # s for subscribers to acknowledge the last messages before exiting
+ACK_TIMEOUT = 5.0  # s for subscribers to acknowledge the last messages before exiting
 SUBSCRIBER_POLL = 0.05  # s between checks for subscribers
 
 
@@ -66,12 +82,14 @@ class Replay(Node):
         if first is None:
             raise NodeStartError(f'{p["file"]}: no messages')
         if not self._recording.complete:
-            self.get_logger().warning(f'{p["file"]}: no summary (the recorder was killed?): '
-                                      'replaying its complete chunks')
+            self.get_logger().warning(
+                f'{p["file"]}: no summary (the recorder was killed?): replaying its complete chunks'
+            )
         self._start_time = first + round(p['start_offset'] * NS_PER_S)
         self._outputs = self._make_publishers(self._topics(), _remapping(p['remap']))
-        self._clock_out = (self.create_publisher(Clock, CLOCK_TOPIC, 10)
-                           if p['clock_frequency'] > 0 else None)
+        self._clock_out = (
+            self.create_publisher(Clock, CLOCK_TOPIC, 10) if p['clock_frequency'] > 0 else None
+        )
         self.published: Counter[str] = Counter()
         self._failure: str | None = None
         self._stop = threading.Event()
@@ -103,16 +121,19 @@ class Replay(Node):
             except (ImportError, AttributeError, DefinitionNotFound):
                 unknown.append(f'{topic} [{recorded[topic].type_name or "no type"}]')
         if unknown:
-            raise NodeStartError(f'message types not installed: {", ".join(unknown)} '
-                                 '(leave them out with topics:=[...])')
+            raise NodeStartError(
+                f'message types not installed: {", ".join(unknown)} '
+                '(leave them out with topics:=[...])'
+            )
         publishers = {}
         for topic in topics:
             reliability, durability = adapted_qos(recorded[topic].offered_qos)
-            qos = QoSProfile(depth=self._params['qos_depth'],
-                             reliability=ReliabilityPolicy[reliability.upper()],
-                             durability=DurabilityPolicy[durability.upper()])
-            publishers[topic] = self.create_publisher(
-                classes[topic], remap.get(topic, topic), qos)
+            qos = QoSProfile(
+                depth=self._params['qos_depth'],
+                reliability=ReliabilityPolicy[reliability.upper()],
+                durability=DurabilityPolicy[durability.upper()],
+            )
+            publishers[topic] = self.create_publisher(classes[topic], remap.get(topic, topic), qos)
         return publishers
 
     def _play(self) -> None:
@@ -131,12 +152,16 @@ class Replay(Node):
         player = Player(p['rate'], period, self._stop)
         started, count, passes = time.monotonic(), 0, 0
         while not self._stop.is_set() and (passes == 0 or p['loop']):
-            count += player.play(self._messages(), self._publish,
-                                 self._publish_clock if self._clock_out else None)
+            count += player.play(
+                self._messages(), self._publish, self._publish_clock if self._clock_out else None
+            )
             passes += 1
-        print(f'{self.get_name()}: replayed {count} messages ({passes} passes) in '
-              f'{time.monotonic() - started:.3f} s at rate {p["rate"]}, the latest '
-              f'{player.max_lateness_ns * 1e-6:.3f} ms after its time', flush=True)
+        print(
+            f'{self.get_name()}: replayed {count} messages ({passes} passes) in '
+            f'{time.monotonic() - started:.3f} s at rate {p["rate"]}, the latest '
+            f'{player.max_lateness_ns * 1e-6:.3f} ms after its time',
+            flush=True,
+        )
         for publisher in self._outputs.values():
             if not self._stop.is_set():
                 publisher.wait_for_all_acked(Duration(seconds=ACK_TIMEOUT))
@@ -145,15 +170,15 @@ class Replay(Node):
         wanted = self._params['wait_for_subscribers']
         if wanted:
             self.get_logger().info(f'waiting for {wanted} subscriber(s) on every topic')
-        while not all(publisher.get_subscription_count() >= wanted
-                      for publisher in self._outputs.values()):
+        while not all(
+            publisher.get_subscription_count() >= wanted for publisher in self._outputs.values()
+        ):
             if self._stop.wait(SUBSCRIBER_POLL):
                 return False
         return True
 
     def _messages(self):
-        for _, channel, message in self._recording.messages(list(self._outputs),
-                                                            self._start_time):
+        for _, channel, message in self._recording.messages(list(self._outputs), self._start_time):
             yield channel.topic, message.log_time, message.data
 
     def _publish(self, topic: str, data: bytes) -> None:
@@ -168,7 +193,7 @@ class Replay(Node):
     def _end(self) -> None:
         """In the executor, once playing ended: exit, with the failure if there was one."""
         if self._failure is not None:
-            raise NodeStartError(self._failure)   # run() reports it in one line, exit 1
+            raise NodeStartError(self._failure)  # run() reports it in one line, exit 1
         self.context.try_shutdown()
 
     def shutdown(self) -> None:
@@ -176,8 +201,10 @@ class Replay(Node):
         self._stop.set()
         self._thread.join()
         for topic, publisher in sorted(self._outputs.items()):
-            print(f'{self.get_name()}: published {self.published[topic]} messages on '
-                  f'{publisher.topic_name}')
+            print(
+                f'{self.get_name()}: published {self.published[topic]} messages on '
+                f'{publisher.topic_name}'
+            )
         sys.stdout.flush()
 
 

@@ -14,7 +14,7 @@ from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from typing import TypeVar
 
-BUSY_WAIT_NS = 1_000_000      # the end of each wait spent spinning instead of sleeping
+BUSY_WAIT_NS = 1_000_000  # the end of each wait spent spinning instead of sleeping
 NS_PER_S = 1e9
 
 Key = TypeVar('Key')
@@ -40,19 +40,27 @@ class PlaybackClock:
 class Player:
     """Publishes messages at their recorded timing, with clock ticks in between."""
 
-    def __init__(self, rate: float, clock_period_ns: int, stop: threading.Event,
-                 now: Callable[[], int] = time.monotonic_ns) -> None:
+    def __init__(
+        self,
+        rate: float,
+        clock_period_ns: int,
+        stop: threading.Event,
+        now: Callable[[], int] = time.monotonic_ns,
+    ) -> None:
         if rate <= 0:
             raise ValueError(f'rate must be positive, not {rate}')
         self._rate = rate
         self._clock_period = clock_period_ns
         self._stop = stop
         self._now = now
-        self.max_lateness_ns = 0        # worst start of a publish after its deadline
+        self.max_lateness_ns = 0  # worst start of a publish after its deadline
 
-    def play(self, messages: Iterable[tuple[Key, int, bytes]],
-             publish: Callable[[Key, bytes], None],
-             publish_clock: Callable[[int], None] | None = None) -> int:
+    def play(
+        self,
+        messages: Iterable[tuple[Key, int, bytes]],
+        publish: Callable[[Key, bytes], None],
+        publish_clock: Callable[[int], None] | None = None,
+    ) -> int:
         """Publish (key, log_time, data) items in their time order; return how many.
 
         The first item is due at once. publish_clock(recording_time) is called every

@@ -31,26 +31,30 @@ from swimmer_model.recording.schema import MessageDefinition
 PROFILE = 'ros2'
 MESSAGE_ENCODING = 'cdr'
 LIBRARY = f'swimmer_bringup; {LIBRARY_IDENTIFIER}'
-COMPRESSIONS = {'zstd': CompressionType.ZSTD, 'lz4': CompressionType.LZ4,
-                'none': CompressionType.NONE}
-MESSAGE_RECORD_OVERHEAD = 31   # opcode, length, channel id, sequence, log and publish times
-NEVER = 2 ** 62                # chunk size given to mcap's Writer: it never closes one itself
+COMPRESSIONS = {
+    'zstd': CompressionType.ZSTD,
+    'lz4': CompressionType.LZ4,
+    'none': CompressionType.NONE,
+}
+MESSAGE_RECORD_OVERHEAD = 31  # opcode, length, channel id, sequence, log and publish times
+NEVER = 2**62  # chunk size given to mcap's Writer: it never closes one itself
 
 
 @dataclass(frozen=True)
 class WriterOptions:
     """How a recording is chunked, compressed and split."""
 
-    chunk_size: int = 256 * 1024            # bytes of message records per chunk
-    chunk_duration: int = 1_000_000_000     # ns a chunk stays open at most (what a kill loses)
-    compression: str = 'zstd'               # one of COMPRESSIONS
-    split_size: int = 0                     # bytes per part, 0 = no split by size
-    split_duration: int = 0                 # ns of log time per part, 0 = no split by time
+    chunk_size: int = 256 * 1024  # bytes of message records per chunk
+    chunk_duration: int = 1_000_000_000  # ns a chunk stays open at most (what a kill loses)
+    compression: str = 'zstd'  # one of COMPRESSIONS
+    split_size: int = 0  # bytes per part, 0 = no split by size
+    split_duration: int = 0  # ns of log time per part, 0 = no split by time
 
     def __post_init__(self) -> None:
         if self.compression not in COMPRESSIONS:
-            raise ValueError(f'compression {self.compression!r} is not one of '
-                             f'{", ".join(COMPRESSIONS)}')
+            raise ValueError(
+                f'compression {self.compression!r} is not one of {", ".join(COMPRESSIONS)}'
+            )
         if self.chunk_size <= 0 or self.chunk_duration <= 0:
             raise ValueError('chunk_size and chunk_duration must be positive')
         if self.split_size < 0 or self.split_duration < 0:
@@ -76,8 +80,12 @@ class _Topic:
 class RecordingWriter:
     """Writes raw CDR messages into one recording; not thread-safe (see BackgroundWriter)."""
 
-    def __init__(self, output: str | Path, options: WriterOptions = WriterOptions(),
-                 metadata: Mapping[str, Mapping[str, str]] | None = None) -> None:
+    def __init__(
+        self,
+        output: str | Path,
+        options: WriterOptions = WriterOptions(),
+        metadata: Mapping[str, Mapping[str, str]] | None = None,
+    ) -> None:
         self._output = Path(output)
         self._options = options
         self._metadata = {name: dict(values) for name, values in (metadata or {}).items()}
@@ -86,18 +94,17 @@ class RecordingWriter:
             if path.exists():
                 raise FileExistsError(errno.EEXIST, 'refusing to overwrite', str(path))
         self.paths: list[Path] = []
-        self.message_counts: Counter[int] = Counter()   # channel id -> messages written
+        self.message_counts: Counter[int] = Counter()  # channel id -> messages written
         self._topics: list[_Topic] = []
         self._file: BinaryIO | None = None
         self._mcap: Writer | None = None
         self._chunk_bytes = 0
-        self._chunk_start: int | None = None    # log time of the open chunk's first message
-        self._part_start: int | None = None     # log time of the part's first message
+        self._chunk_start: int | None = None  # log time of the open chunk's first message
+        self._part_start: int | None = None  # log time of the part's first message
         self._rotate_due = False
         self._open_part()
 
-    def add_topic(self, topic: str, definition: MessageDefinition,
-                  offered_qos: str = '') -> int:
+    def add_topic(self, topic: str, definition: MessageDefinition, offered_qos: str = '') -> int:
         """Register a topic; return its channel id (the same in every part)."""
         self._topics.append(_Topic(topic, definition, offered_qos))
         return self._register(self._topics[-1])
@@ -107,14 +114,16 @@ class RecordingWriter:
         if self._rotate_due or self._part_expired(log_time):
             self._rotate()
         elif self._chunk_start is not None and (
-                log_time - self._chunk_start >= self._options.chunk_duration):
+            log_time - self._chunk_start >= self._options.chunk_duration
+        ):
             self._close_chunk()
         if self._chunk_start is None:
             self._chunk_start = log_time
         if self._part_start is None:
             self._part_start = log_time
-        self._mcap.add_message(channel_id, log_time, data, publish_time,
-                               self.message_counts[channel_id])
+        self._mcap.add_message(
+            channel_id, log_time, data, publish_time, self.message_counts[channel_id]
+        )
         self.message_counts[channel_id] += 1
         self._chunk_bytes += MESSAGE_RECORD_OVERHEAD + len(data)
         if self._chunk_bytes >= self._options.chunk_size:
@@ -123,7 +132,8 @@ class RecordingWriter:
     def poll(self, now: int) -> None:
         """Close the open chunk if it is chunk_duration old at time now [ns, log-time clock]."""
         if self._chunk_start is not None and now - self._chunk_start >= (
-                self._options.chunk_duration):
+            self._options.chunk_duration
+        ):
             self._close_chunk()
 
     def close(self) -> None:
@@ -133,11 +143,14 @@ class RecordingWriter:
 
     def _part_expired(self, log_time: int) -> bool:
         duration = self._options.split_duration
-        return bool(duration) and self._part_start is not None and (
-            log_time - self._part_start >= duration)
+        return (
+            bool(duration)
+            and self._part_start is not None
+            and (log_time - self._part_start >= duration)
+        )
 
     def _close_chunk(self) -> None:
-        self._mcap.flush()          # finishes the chunk, writes it and its index, flushes
+        self._mcap.flush()  # finishes the chunk, writes it and its index, flushes
         self._chunk_bytes = 0
         self._chunk_start = None
         split_size = self._options.split_size
@@ -152,16 +165,17 @@ class RecordingWriter:
         path.parent.mkdir(parents=True, exist_ok=True)
         self._file = open(path, 'xb')  # noqa: SIM115 closed in _finish_part
         self.paths.append(path)
-        self._mcap = Writer(self._file, chunk_size=NEVER,
-                            compression=COMPRESSIONS[self._options.compression])
+        self._mcap = Writer(
+            self._file, chunk_size=NEVER, compression=COMPRESSIONS[self._options.compression]
+        )
         self._mcap.start(profile=PROFILE, library=LIBRARY)
         for name, values in self._metadata.items():
             self._mcap.add_metadata(name, values)
-        self._schema_ids: dict[str, int] = {}    # type name -> schema id in this part
+        self._schema_ids: dict[str, int] = {}  # type name -> schema id in this part
         for index, topic in enumerate(self._topics):
             if self._register(topic) != index + 1:
                 raise RuntimeError('channel ids differ between parts')
-        self._file.flush()          # header and metadata are on disk before any message
+        self._file.flush()  # header and metadata are on disk before any message
         self._chunk_bytes = 0
         self._chunk_start = self._part_start = None
         self._rotate_due = False
@@ -170,10 +184,14 @@ class RecordingWriter:
         definition = topic.definition
         if definition.type_name not in self._schema_ids:
             self._schema_ids[definition.type_name] = self._mcap.register_schema(
-                definition.type_name, definition.encoding, definition.text.encode())
+                definition.type_name, definition.encoding, definition.text.encode()
+            )
         return self._mcap.register_channel(
-            topic.topic, MESSAGE_ENCODING, self._schema_ids[definition.type_name],
-            {'offered_qos_profiles': topic.offered_qos})
+            topic.topic,
+            MESSAGE_ENCODING,
+            self._schema_ids[definition.type_name],
+            {'offered_qos_profiles': topic.offered_qos},
+        )
 
     def _finish_part(self) -> None:
         try:
@@ -191,8 +209,12 @@ class BackgroundWriter:
     ``dropped``.
     """
 
-    def __init__(self, writer: RecordingWriter, poll_period: float = 0.1,
-                 now: Callable[[], int] = time.time_ns) -> None:
+    def __init__(
+        self,
+        writer: RecordingWriter,
+        poll_period: float = 0.1,
+        now: Callable[[], int] = time.time_ns,
+    ) -> None:
         self._writer = writer
         self._poll_period = poll_period
         self._now = now

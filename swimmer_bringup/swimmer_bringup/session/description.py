@@ -98,31 +98,43 @@ class Session:
             natnet_command_port=int(hw.get('natnet_command_port', DEFAULT_NATNET_COMMAND_PORT)),
             natnet_data_port=int(hw.get('natnet_data_port', DEFAULT_NATNET_DATA_PORT)),
             natnet_multicast=str(hw.get('natnet_multicast', '') or ''),
-            natnet_local=str(hw.get('natnet_local', '0.0.0.0')))
+            natnet_local=str(hw.get('natnet_local', '0.0.0.0')),
+        )
 
-    def node_specs(self, endpoints: Endpoints, recording_path: Path | None = None,
-                   ) -> list[NodeSpec]:
+    def node_specs(
+        self,
+        endpoints: Endpoints,
+        recording_path: Path | None = None,
+    ) -> list[NodeSpec]:
         """Every node to start, in start order, with its complete parameters."""
         derived = {
-            'gait_generator': {'robot_config': str(self.robot), 'autostart': True,
-                               'autostart_subscribers': len(
-                                   set(SETPOINT_SUBSCRIBERS) & set(self.enabled_nodes)),
-                               **_gait_parameters(self.gait)},
+            'gait_generator': {
+                'robot_config': str(self.robot),
+                'autostart': True,
+                'autostart_subscribers': len(set(SETPOINT_SUBSCRIBERS) & set(self.enabled_nodes)),
+                **_gait_parameters(self.gait),
+            },
             'servo_driver': {'port': endpoints.serial_port, 'calibration': str(self.servos)},
             'mocap_bridge': {
-                'mocap_config': str(self.mocap), 'robot_config': str(self.robot),
+                'mocap_config': str(self.mocap),
+                'robot_config': str(self.robot),
                 'server_address': endpoints.natnet_server,
                 'command_port': endpoints.natnet_command_port,
                 'data_port': endpoints.natnet_data_port,
                 'multicast_address': endpoints.natnet_multicast,
-                'local_address': endpoints.natnet_local},
+                'local_address': endpoints.natnet_local,
+            },
             'model': {'robot_config': str(self.robot)},
-            'recorder': {'session_file': str(self.path), 'robot_config': str(self.robot),
-                         **_recording_parameters(self.recording, recording_path)},
+            'recorder': {
+                'session_file': str(self.path),
+                'robot_config': str(self.robot),
+                **_recording_parameters(self.recording, recording_path),
+            },
         }
-        return [NodeSpec(name, PACKAGE_OF[name], name,
-                         {**derived[name], **self.nodes.get(name, {})})
-                for name in self.enabled_nodes]
+        return [
+            NodeSpec(name, PACKAGE_OF[name], name, {**derived[name], **self.nodes.get(name, {})})
+            for name in self.enabled_nodes
+        ]
 
 
 def load(path: str | Path, overrides: list[str] | None = None) -> Session:
@@ -153,9 +165,16 @@ def _validate(data: dict, path: Path, text: str) -> Session:
     unknown = set(nodes) - set(START_ORDER)
     if unknown:
         raise SessionError(f'{path}: session.nodes: unknown node(s) {sorted(unknown)}')
-    return Session(path=path, name=str(data.get('name', path.stem)), hardware=hardware,
-                   gait=gait, nodes={k: dict(v or {}) for k, v in nodes.items()},
-                   recording=dict(data.get('recording') or {}), text=text, **files)
+    return Session(
+        path=path,
+        name=str(data.get('name', path.stem)),
+        hardware=hardware,
+        gait=gait,
+        nodes={k: dict(v or {}) for k, v in nodes.items()},
+        recording=dict(data.get('recording') or {}),
+        text=text,
+        **files,
+    )
 
 
 def _require(data: dict, key: str, path: Path) -> Any:
@@ -197,8 +216,8 @@ def _recording_parameters(recording: dict, path: Path | None) -> dict[str, Any]:
     return params
 
 
-SIM_SERIAL_TCP_PORT = 5761   # loopback TCP port of the simulated transmitter under launch
-SIM_NATNET_PORT = 1510       # loopback NatNet command port of the simulated pool under launch
+SIM_SERIAL_TCP_PORT = 5761  # loopback TCP port of the simulated transmitter under launch
+SIM_NATNET_PORT = 1510  # loopback NatNet command port of the simulated pool under launch
 
 
 @dataclass(frozen=True)
@@ -214,9 +233,19 @@ def launch_plan(path: str | Path, overrides: list[str] | None = None) -> LaunchP
     session = load(path, overrides)
     if not session.simulated:
         return LaunchPlan([], session.node_specs(session.real_endpoints()))
-    endpoints = Endpoints(serial_port=f'socket://127.0.0.1:{SIM_SERIAL_TCP_PORT}',
-                          natnet_server='127.0.0.1', natnet_command_port=SIM_NATNET_PORT,
-                          natnet_local='127.0.0.1')
-    command = ['--session', str(session.path), '--tcp', str(SIM_SERIAL_TCP_PORT),
-               '--natnet-port', str(SIM_NATNET_PORT), *[f'--set={o}' for o in overrides or []]]
+    endpoints = Endpoints(
+        serial_port=f'socket://127.0.0.1:{SIM_SERIAL_TCP_PORT}',
+        natnet_server='127.0.0.1',
+        natnet_command_port=SIM_NATNET_PORT,
+        natnet_local='127.0.0.1',
+    )
+    command = [
+        '--session',
+        str(session.path),
+        '--tcp',
+        str(SIM_SERIAL_TCP_PORT),
+        '--natnet-port',
+        str(SIM_NATNET_PORT),
+        *[f'--set={o}' for o in overrides or []],
+    ]
     return LaunchPlan(command, session.node_specs(endpoints))

@@ -34,12 +34,12 @@ from swimmer_bringup.session.description import (
 )
 
 SIM_EXECUTABLE = ('swimmer_driver', 'sim_hardware')
-SIM_READY_TIMEOUT = 30.0    # s for the simulated hardware to report its endpoints
-NODE_READY_TIMEOUT = 30.0   # s for a node to be constructed (imports on a loaded machine)
-READY = 'ready'             # what swimmer_model.ros.node_main prints once a node is constructed
-STOP_GRACE = (8.0, 4.0)     # s after SIGINT, then after SIGTERM, before SIGKILL
-GAIT_END_MARGIN = 2.0       # s after the gait's ramp-out before the session stops
-POLL_PERIOD = 0.1           # s between liveness checks
+SIM_READY_TIMEOUT = 30.0  # s for the simulated hardware to report its endpoints
+NODE_READY_TIMEOUT = 30.0  # s for a node to be constructed (imports on a loaded machine)
+READY = 'ready'  # what swimmer_model.ros.node_main prints once a node is constructed
+STOP_GRACE = (8.0, 4.0)  # s after SIGINT, then after SIGTERM, before SIGKILL
+GAIT_END_MARGIN = 2.0  # s after the gait's ramp-out before the session stops
+POLL_PERIOD = 0.1  # s between liveness checks
 
 
 class SessionFailure(RuntimeError):
@@ -52,8 +52,9 @@ def find_executable(package: str, executable: str) -> Path:
         candidate = Path(prefix) / 'lib' / package / executable
         if prefix and candidate.is_file() and os.access(candidate, os.X_OK):
             return candidate
-    raise SessionFailure(f'{package}/{executable} is not installed (is the workspace built '
-                         'and its setup sourced?)')
+    raise SessionFailure(
+        f'{package}/{executable} is not installed (is the workspace built and its setup sourced?)'
+    )
 
 
 @dataclass
@@ -90,8 +91,9 @@ class Managed:
 class SessionRunner:
     """Runs one session; `run()` returns the exit code."""
 
-    def __init__(self, session: Session, run_dir: Path, duration: float | None,
-                 echo: bool = True) -> None:
+    def __init__(
+        self, session: Session, run_dir: Path, duration: float | None, echo: bool = True
+    ) -> None:
         self.session = session
         self.run_dir = run_dir
         self.duration = duration
@@ -117,8 +119,11 @@ class SessionRunner:
         finally:
             stop_failures = self._stop_all()
         if failure or stop_failures:
-            print(f'session: FAILED: {failure or "; ".join(stop_failures)}', file=sys.stderr,
-                  flush=True)
+            print(
+                f'session: FAILED: {failure or "; ".join(stop_failures)}',
+                file=sys.stderr,
+                flush=True,
+            )
             return 1
         print(f'session: done, run directory {self.run_dir}', flush=True)
         return 0
@@ -126,19 +131,31 @@ class SessionRunner:
     def _write_effective_session(self) -> Path:
         """The description as run (overrides applied, absolute config paths); its path."""
         data = yaml.safe_load(self.session.text)['session']
-        data.update(name=self.session.name, robot=str(self.session.robot),
-                    servos=str(self.session.servos), mocap=str(self.session.mocap),
-                    hardware=self.session.hardware, gait=self.session.gait,
-                    nodes=self.session.nodes, recording=self.session.recording)
+        data.update(
+            name=self.session.name,
+            robot=str(self.session.robot),
+            servos=str(self.session.servos),
+            mocap=str(self.session.mocap),
+            hardware=self.session.hardware,
+            gait=self.session.gait,
+            nodes=self.session.nodes,
+            recording=self.session.recording,
+        )
         path = self.run_dir / 'session.yaml'
         path.write_text(yaml.safe_dump({'session': data}, sort_keys=False))
         return path
 
     def _spawn(self, name: str, command: list[str]) -> Managed:
         log = open(self.run_dir / 'logs' / f'{name}.log', 'w')  # noqa: SIM115 closed in _stop_all
-        proc = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                                stdin=subprocess.DEVNULL, text=True, bufsize=1,
-                                start_new_session=True)
+        proc = subprocess.Popen(
+            command,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT,
+            stdin=subprocess.DEVNULL,
+            text=True,
+            bufsize=1,
+            start_new_session=True,
+        )
         managed = Managed(name, proc, log, self.echo)
         self.children[name] = managed
         managed.start_pump()
@@ -148,16 +165,27 @@ class SessionRunner:
         if not self.session.simulated:
             return self.session.real_endpoints()
         exe = find_executable(*SIM_EXECUTABLE)
-        sim = self._spawn('sim_hardware', [
-            str(exe), '--session', str(self.session.path),
-            '--truth', str(self.run_dir / 'truth.csv')])
+        sim = self._spawn(
+            'sim_hardware',
+            [
+                str(exe),
+                '--session',
+                str(self.session.path),
+                '--truth',
+                str(self.run_dir / 'truth.csv'),
+            ],
+        )
         self._wait_for(sim, 'READY', SIM_READY_TIMEOUT)
         announced = (line.split() for line in sim.lines if line.strip())
         values = {word: rest for word, *rest in announced}
         try:
             host, command_port = values['NATNET'][0], int(values['NATNET'][1])
-            return Endpoints(serial_port=values['SERIAL'][0], natnet_server=host,
-                             natnet_command_port=command_port, natnet_local=host)
+            return Endpoints(
+                serial_port=values['SERIAL'][0],
+                natnet_server=host,
+                natnet_command_port=command_port,
+                natnet_local=host,
+            )
         except (KeyError, IndexError, ValueError):
             raise SessionFailure(f'sim_hardware announced no endpoints: {values}') from None
 
@@ -166,8 +194,10 @@ class SessionRunner:
         params.parent.mkdir(exist_ok=True)
         params.write_text(yaml.safe_dump({spec.name: {'ros__parameters': spec.parameters}}))
         exe = find_executable(spec.package, spec.executable)
-        node = self._spawn(spec.name, [str(exe), '--ros-args', '-r', f'__node:={spec.name}',
-                                       '--params-file', str(params)])
+        node = self._spawn(
+            spec.name,
+            [str(exe), '--ros-args', '-r', f'__node:={spec.name}', '--params-file', str(params)],
+        )
         # In start order, each node is up (subscribed) before the next one publishes.
         self._wait_for(node, f'{spec.name}: {READY}', NODE_READY_TIMEOUT)
 
@@ -175,8 +205,10 @@ class SessionRunner:
         deadline = time.monotonic() + timeout
         while not any(text.startswith(line) for text in child.lines):
             if child.proc.poll() is not None:
-                raise SessionFailure(f'{child.name} exited with code {child.proc.returncode} '
-                                     'while starting: ' + ''.join(child.lines[-5:]).strip())
+                raise SessionFailure(
+                    f'{child.name} exited with code {child.proc.returncode} '
+                    'while starting: ' + ''.join(child.lines[-5:]).strip()
+                )
             if time.monotonic() > deadline:
                 raise SessionFailure(f'{child.name} not ready within {timeout} s')
             if self.stop_requested.is_set():
@@ -203,7 +235,8 @@ class SessionRunner:
     def _stop_all(self) -> list[str]:
         """Stop in STOP_ORDER (then the simulated hardware); return the unclean stops."""
         order = [n for n in STOP_ORDER if n in self.children] + [
-            n for n in self.children if n not in STOP_ORDER]
+            n for n in self.children if n not in STOP_ORDER
+        ]
         failures = []
         for name in order:
             child = self.children[name]
@@ -230,15 +263,24 @@ def _stop(proc: subprocess.Popen) -> int | None:
 
 
 def parse_args(argv: list[str]) -> argparse.Namespace:
-    parser = argparse.ArgumentParser(prog='session', description=__doc__.split('\n\n')[1],
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(
+        prog='session',
+        description=__doc__.split('\n\n')[1],
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     parser.add_argument('file', type=Path, help='session description (YAML)')
     parser.add_argument('--duration', type=float, help='stop after this many seconds')
     parser.add_argument('--cycles', type=int, help='run the gait for this many cycles, then stop')
-    parser.add_argument('--set', action='append', default=[], metavar='KEY=VALUE',
-                        help='override a key of the description, e.g. gait.amplitude=0.5')
-    parser.add_argument('--runs', type=Path,
-                        help='parent of the run directory (default: recording.directory)')
+    parser.add_argument(
+        '--set',
+        action='append',
+        default=[],
+        metavar='KEY=VALUE',
+        help='override a key of the description, e.g. gait.amplitude=0.5',
+    )
+    parser.add_argument(
+        '--runs', type=Path, help='parent of the run directory (default: recording.directory)'
+    )
     parser.add_argument('--run-dir', type=Path, help='exact run directory to use')
     parser.add_argument('--quiet', action='store_true', help='only log to the run directory')
     return parser.parse_args(argv)

@@ -32,8 +32,9 @@ class HealthReport:
 class BridgeHealth:
     """Accumulates published states between reports."""
 
-    def __init__(self, link_names: tuple[str, ...],
-                 clock: Callable[[], float] = time.monotonic) -> None:
+    def __init__(
+        self, link_names: tuple[str, ...], clock: Callable[[], float] = time.monotonic
+    ) -> None:
         self.link_names = link_names
         self._clock = clock
         self._lock = threading.Lock()
@@ -64,10 +65,15 @@ class BridgeHealth:
             self._states = self._invalid = 0
             self._untracked[:] = 0
             self._ages, self._latencies = [], []
-        dropped, self._dropped_before = (tracker.dropped_frames - self._dropped_before,
-                                         tracker.dropped_frames)
-        lost = [f'{name} ({count})' for name, count in zip(self.link_names, untracked, strict=True)
-                if count]
+        dropped, self._dropped_before = (
+            tracker.dropped_frames - self._dropped_before,
+            tracker.dropped_frames,
+        )
+        lost = [
+            f'{name} ({count})'
+            for name, count in zip(self.link_names, untracked, strict=True)
+            if count
+        ]
         values = (
             ('rate [Hz]', f'{states / elapsed:.1f}'),
             ('states', str(states)),
@@ -84,8 +90,7 @@ class BridgeHealth:
         if not states:
             return HealthReport(ERROR, 'no mocap frames', values)
         if invalid or dropped:
-            return HealthReport(WARN, f'{invalid} invalid states, {dropped} dropped frames',
-                                values)
+            return HealthReport(WARN, f'{invalid} invalid states, {dropped} dropped frames', values)
         return HealthReport(OK, 'tracking', values)
 
 

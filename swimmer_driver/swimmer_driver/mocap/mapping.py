@@ -35,8 +35,11 @@ class RigidBodyEntry:
     id: int | None = None
 
     def __str__(self) -> str:
-        label = ' '.join(part for part in (
-            self.name and repr(self.name), self.id is not None and f'id {self.id}') if part)
+        label = ' '.join(
+            part
+            for part in (self.name and repr(self.name), self.id is not None and f'id {self.id}')
+            if part
+        )
         return f'link {self.link} (rigid body {label})'
 
 
@@ -67,8 +70,10 @@ class MocapMapping:
             if body_id is None:
                 continue
             if body_id in link_of_id:
-                warnings.append(f'{entry}: id {body_id} is already link {link_of_id[body_id]}; '
-                                f'link {entry.link} stays untracked')
+                warnings.append(
+                    f'{entry}: id {body_id} is already link {link_of_id[body_id]}; '
+                    f'link {entry.link} stays untracked'
+                )
                 continue
             link_of_id[body_id] = entry.link
         return Resolution(link_of_id, tuple(warnings))
@@ -81,14 +86,16 @@ class MocapMapping:
         return tuple(entry.name for entry in self.entries)
 
 
-def _resolve_entry(entry: RigidBodyEntry,
-                   defined: Mapping[str, int] | None) -> tuple[int | None, str]:
+def _resolve_entry(
+    entry: RigidBodyEntry, defined: Mapping[str, int] | None
+) -> tuple[int | None, str]:
     """The entry's streaming id (None: unresolved) and a problem to report ('' for none)."""
     if entry.name and defined is not None and entry.name in defined:
         body_id = defined[entry.name]
         if entry.id is not None and entry.id != body_id:
-            return body_id, (f'the server streams it as id {body_id}, not {entry.id}: '
-                             f'using {body_id}')
+            return body_id, (
+                f'the server streams it as id {body_id}, not {entry.id}: using {body_id}'
+            )
         return body_id, ''
     if entry.name and defined is not None:
         fallback = f'using id {entry.id}' if entry.id is not None else 'the link stays untracked'
@@ -127,8 +134,9 @@ def mapping_from_dict(document: Any, n_links: int) -> MocapMapping:
             raise MocapConfigError(f'mocap.rigid_bodies: {key} {repeated[0]!r} appears twice')
     missing = sorted(set(range(n_links)) - {e.link for e in entries})
     if missing:
-        raise MocapConfigError(f'mocap.rigid_bodies: no rigid body for link(s) {missing} '
-                               f'of the {n_links}-link robot')
+        raise MocapConfigError(
+            f'mocap.rigid_bodies: no rigid body for link(s) {missing} of the {n_links}-link robot'
+        )
     return MocapMapping(up_axis, tuple(sorted(entries, key=lambda e: e.link)))
 
 
@@ -138,8 +146,9 @@ def _entry(index: int, item: Any, n_links: int) -> RigidBodyEntry:
         raise MocapConfigError(f'{where}: expected a mapping with link and name and/or id')
     link, name, body_id = item.get('link'), item.get('name'), item.get('id')
     if not _is_int(link) or not 0 <= link < n_links:
-        raise MocapConfigError(f'{where}: link must be an index in [0, {n_links - 1}], '
-                               f'got {link!r}')
+        raise MocapConfigError(
+            f'{where}: link must be an index in [0, {n_links - 1}], got {link!r}'
+        )
     if name is not None and (not isinstance(name, str) or not name):
         raise MocapConfigError(f'{where}: name must be a non-empty string, got {name!r}')
     if body_id is not None and not _is_int(body_id):

@@ -64,8 +64,9 @@ class FrameConverter:
             if link is None:
                 if body.id not in self.unknown_ids:
                     self.unknown_ids.add(body.id)
-                    log.warning('rigid body id %d is no link of the mocap mapping: ignored',
-                                body.id)
+                    log.warning(
+                        'rigid body id %d is no link of the mocap mapping: ignored', body.id
+                    )
                 continue
             if not body.tracking_valid:
                 continue
@@ -73,8 +74,12 @@ class FrameConverter:
             if pose is None:
                 self.unusable += 1
             links[link] = pose
-        return MocapSample(frame.frame_number, frame.timestamp, tuple(links),
-                           _system_latency(frame, clock_frequency_hz))
+        return MocapSample(
+            frame.frame_number,
+            frame.timestamp,
+            tuple(links),
+            _system_latency(frame, clock_frequency_hz),
+        )
 
 
 class FrameClock:
@@ -89,8 +94,8 @@ class FrameClock:
     always increasing.
     """
 
-    DRIFT = 1e-4          # [s/s] the most the clocks may drift apart (100 ppm)
-    JUMP = 1.0            # [s] a step in Motive's time that is a restart, not a frame
+    DRIFT = 1e-4  # [s/s] the most the clocks may drift apart (100 ppm)
+    JUMP = 1.0  # [s] a step in Motive's time that is a restart, not a frame
 
     def __init__(self) -> None:
         self._offset_ns: int | None = None
@@ -126,8 +131,13 @@ def _system_latency(frame: Frame, clock_frequency_hz: int) -> float:
 class NatNetInput:
     """Receives NatNet frames on a thread of its own; start() / stop()."""
 
-    def __init__(self, config: ClientConfig, converter: FrameConverter, sink: SampleSink,
-                 clock_ns: Callable[[], int]) -> None:
+    def __init__(
+        self,
+        config: ClientConfig,
+        converter: FrameConverter,
+        sink: SampleSink,
+        clock_ns: Callable[[], int],
+    ) -> None:
         self.client = NatNetClient(config)
         self.converter = converter
         self._sink = sink
@@ -183,5 +193,9 @@ class NatNetInput:
                         self._sink(sample, stamp_ns)
                 except Exception as error:  # keep receiving: one bad frame must not end input
                     self.sink_errors += 1
-                    log.error('frame %d not handled: %s: %s', frame.frame_number,
-                              type(error).__name__, error)
+                    log.error(
+                        'frame %d not handled: %s: %s',
+                        frame.frame_number,
+                        type(error).__name__,
+                        error,
+                    )

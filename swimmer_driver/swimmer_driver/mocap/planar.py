@@ -36,7 +36,7 @@ def to_pool_frame(vector: Sequence[float], up_axis: str) -> tuple[float, float, 
         return x, -z, y
     if up_axis == 'z':
         return x, y, z
-    raise ValueError(f"up axis {up_axis!r} is not one of {UP_AXES}")
+    raise ValueError(f'up axis {up_axis!r} is not one of {UP_AXES}')
 
 
 def yaw_of(quaternion: Sequence[float]) -> float:
@@ -45,8 +45,9 @@ def yaw_of(quaternion: Sequence[float]) -> float:
     return math.atan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
 
 
-def planar_pose(position: Sequence[float], orientation: Sequence[float],
-                up_axis: str) -> PlanarPose | None:
+def planar_pose(
+    position: Sequence[float], orientation: Sequence[float], up_axis: str
+) -> PlanarPose | None:
     """The planar pool-frame pose of a tracker pose (metres, quaternion (qx, qy, qz, qw));
     None when the pose holds no usable number (NaN, or a zero quaternion)."""
     px, py, _ = to_pool_frame(position, up_axis)

@@ -40,8 +40,9 @@ class PoseFrameAssembler:
         self._pending: list[_Pending] = []  # in stamp order
         self._emitted_ns: int | None = None
 
-    def add(self, link: int, stamp_ns: int,
-            pose: PlanarPose | None) -> list[tuple[MocapSample, int]]:
+    def add(
+        self, link: int, stamp_ns: int, pose: PlanarPose | None
+    ) -> list[tuple[MocapSample, int]]:
         """Take one link's pose (None: unusable) stamped `stamp_ns` [ns]; return the frames
         now complete or timed out, each with its stamp [ns], oldest first."""
         if self._emitted_ns is not None and stamp_ns <= self._emitted_ns + self._tolerance_ns:

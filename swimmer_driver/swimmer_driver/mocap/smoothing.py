@@ -66,8 +66,7 @@ class FrameWindow:
         (NaN with fewer than two samples)."""
         mask = self._mask(self.span)
         count = mask.sum(axis=0)
-        times = np.where(mask, (self._times - self._times[self._latest % self.span])[:, None],
-                         0.0)
+        times = np.where(mask, (self._times - self._times[self._latest % self.span])[:, None], 0.0)
         with np.errstate(invalid='ignore', divide='ignore'):
             centred = np.where(mask, times - times.sum(axis=0) / count, 0.0)
             spread = (centred * centred).sum(axis=0)

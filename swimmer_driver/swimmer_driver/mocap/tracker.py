@@ -119,9 +119,14 @@ class SwimmerTracker:
         if self._last is not None:
             last_frame, last_time = self._last
             if sample.frame_number <= last_frame or sample.time <= last_time:
-                log.warning('mocap stream restarted (frame %d at %.6f s after frame %d at '
-                            '%.6f s): smoothing history cleared', sample.frame_number,
-                            sample.time, last_frame, last_time)
+                log.warning(
+                    'mocap stream restarted (frame %d at %.6f s after frame %d at '
+                    '%.6f s): smoothing history cleared',
+                    sample.frame_number,
+                    sample.time,
+                    last_frame,
+                    last_time,
+                )
                 self.stats.restarts += 1
                 self._window.clear()
             else:
@@ -141,7 +146,19 @@ class SwimmerTracker:
         x_dot, y_dot, beta_dot = link_rates[self.base_link]
         cos, sin = math.cos(body_pose[2]), math.sin(body_pose[2])
         body_velocity = np.array([cos * x_dot + sin * y_dot, -sin * x_dot + cos * y_dot, beta_dot])
-        valid = bool(tracked.all() and np.isfinite(link_rates).all()
-                     and np.isfinite(joint_rates).all())
-        return TrackedState(sample.frame_number, sample.time, sample.latency, valid, tracked,
-                            links, raw, body_pose, body_velocity, joint_angles, joint_rates)
+        valid = bool(
+            tracked.all() and np.isfinite(link_rates).all() and np.isfinite(joint_rates).all()
+        )
+        return TrackedState(
+            sample.frame_number,
+            sample.time,
+            sample.latency,
+            valid,
+            tracked,
+            links,
+            raw,
+            body_pose,
+            body_velocity,
+            joint_angles,
+            joint_rates,
+        )

@@ -9,18 +9,18 @@ from swimmer_driver.natnet.errors import NatNetError
 Vec3 = tuple[float, float, float]
 Quat = tuple[float, float, float, float]
 
-INT16 = struct.Struct("<h")
-UINT16 = struct.Struct("<H")
-INT32 = struct.Struct("<i")
-UINT32 = struct.Struct("<I")
-UINT64 = struct.Struct("<Q")
-FLOAT32 = struct.Struct("<f")
-FLOAT64 = struct.Struct("<d")
-BOOL8 = struct.Struct("<?")
-VEC3 = struct.Struct("<3f")
-QUAT = struct.Struct("<4f")
+INT16 = struct.Struct('<h')
+UINT16 = struct.Struct('<H')
+INT32 = struct.Struct('<i')
+UINT32 = struct.Struct('<I')
+UINT64 = struct.Struct('<Q')
+FLOAT32 = struct.Struct('<f')
+FLOAT64 = struct.Struct('<d')
+BOOL8 = struct.Struct('<?')
+VEC3 = struct.Struct('<3f')
+QUAT = struct.Struct('<4f')
 
-TEXT_ENCODING = "utf-8"
+TEXT_ENCODING = 'utf-8'
 MIN_CSTRING = 1  # bytes of the shortest string: its NUL
 
 
@@ -31,7 +31,7 @@ class ParseBuffer:
     buffer wraps a received datagram).
     """
 
-    __slots__ = ("_data", "_offset", "_end")
+    __slots__ = ('_data', '_offset', '_end')
 
     def __init__(self, data: bytes, offset: int = 0, end: int | None = None) -> None:
         self._data = bytes(data)
@@ -52,8 +52,7 @@ class ParseBuffer:
         start = self._offset
         if size > self._end - start:
             raise NatNetError(
-                f"truncated {what}: needs {size} bytes at offset {start}, "
-                f"{self._end - start} left"
+                f'truncated {what}: needs {size} bytes at offset {start}, {self._end - start} left'
             )
         self._offset = start + size
         return start
@@ -65,7 +64,7 @@ class ParseBuffer:
     def unpack_array(self, fmt: struct.Struct, count: int, what: str) -> list[tuple]:
         """Read `count` consecutive structs."""
         start = self._advance(fmt.size * count, what)
-        return list(fmt.iter_unpack(self._data[start:self._offset]))
+        return list(fmt.iter_unpack(self._data[start : self._offset]))
 
     def int16(self, what: str) -> int:
         return INT16.unpack_from(self._data, self._advance(2, what))[0]
@@ -100,41 +99,41 @@ class ParseBuffer:
     def raw(self, size: int, what: str) -> bytes:
         """Read `size` bytes as they are."""
         start = self._advance(size, what)
-        return self._data[start:self._offset]
+        return self._data[start : self._offset]
 
     def cstring(self, what: str) -> str:
         """Read a NUL-terminated string."""
         start = self._offset
-        nul = self._data.find(b"\0", start, self._end)
+        nul = self._data.find(b'\0', start, self._end)
         if nul < 0:
-            raise NatNetError(f"unterminated {what}: no NUL between offset {start} and {self._end}")
+            raise NatNetError(f'unterminated {what}: no NUL between offset {start} and {self._end}')
         self._offset = nul + 1
-        return self._data[start:nul].decode(TEXT_ENCODING, errors="replace")
+        return self._data[start:nul].decode(TEXT_ENCODING, errors='replace')
 
     def fixed_string(self, size: int, what: str) -> str:
         """Read a `size`-byte field holding a NUL-terminated string; bytes after the NUL are
         ignored."""
         field = self.raw(size, what)
-        return field.split(b"\0", 1)[0].decode(TEXT_ENCODING, errors="replace")
+        return field.split(b'\0', 1)[0].decode(TEXT_ENCODING, errors='replace')
 
     def count(self, what: str, item_size: int) -> int:
         """Read an int32 item count and check that many items of at least `item_size` bytes fit."""
         offset = self._offset
-        return self.check_count(self.int32(f"{what} count"), item_size, what, offset)
+        return self.check_count(self.int32(f'{what} count'), item_size, what, offset)
 
     def check_count(self, count: int, item_size: int, what: str, offset: int) -> int:
         """Return `count` if it is non-negative and that many `item_size`-byte items fit."""
         if count < 0 or count * item_size > self._end - self._offset:
             raise NatNetError(
-                f"bad {what} count {count} at offset {offset}: {self._end - self._offset} bytes "
-                f"left, {item_size} or more needed per item"
+                f'bad {what} count {count} at offset {offset}: {self._end - self._offset} bytes '
+                f'left, {item_size} or more needed per item'
             )
         return count
 
     def section(self, size: int, what: str) -> ParseBuffer:
         """Split off the next `size` bytes as their own buffer and skip them here."""
         if size < 0:
-            raise NatNetError(f"negative byte count {size} of {what} at offset {self._offset}")
+            raise NatNetError(f'negative byte count {size} of {what} at offset {self._offset}')
         start = self._advance(size, what)
         return ParseBuffer(self._data, start, self._offset)
 
@@ -142,7 +141,7 @@ class ParseBuffer:
         """Check that everything was read."""
         if self._offset != self._end:
             raise NatNetError(
-                f"{self._end - self._offset} unread bytes after {what} at offset {self._offset}"
+                f'{self._end - self._offset} unread bytes after {what} at offset {self._offset}'
             )
 
 
@@ -153,7 +152,7 @@ class PackBuffer:
     turns it into NatNetError.
     """
 
-    __slots__ = ("_data",)
+    __slots__ = ('_data',)
 
     def __init__(self) -> None:
         self._data = bytearray()
@@ -202,20 +201,20 @@ class PackBuffer:
 
     def cstring(self, value: str) -> None:
         encoded = value.encode(TEXT_ENCODING)
-        if b"\0" in encoded:
-            raise struct.error(f"string {value!r} contains NUL")
-        self._data += encoded + b"\0"
+        if b'\0' in encoded:
+            raise struct.error(f'string {value!r} contains NUL')
+        self._data += encoded + b'\0'
 
     def fixed_string(self, value: str, size: int) -> None:
         encoded = value.encode(TEXT_ENCODING)
-        if len(encoded) >= size or b"\0" in encoded:
-            raise struct.error(f"string {value!r} does not fit a {size}-byte field")
-        self._data += encoded.ljust(size, b"\0")
+        if len(encoded) >= size or b'\0' in encoded:
+            raise struct.error(f'string {value!r} does not fit a {size}-byte field')
+        self._data += encoded.ljust(size, b'\0')
 
     def begin_size(self) -> int:
         """Reserve an int32 byte count; pass the returned position to `end_size`."""
         position = len(self._data)
-        self._data += b"\0\0\0\0"
+        self._data += b'\0\0\0\0'
         return position
 
     def end_size(self, position: int) -> None:

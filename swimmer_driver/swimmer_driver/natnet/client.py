@@ -48,7 +48,7 @@ from swimmer_driver.natnet.version import Version, layout_of
 
 log = logging.getLogger(__name__)
 
-CLIENT_NAME = "swimmer_driver"
+CLIENT_NAME = 'swimmer_driver'
 CLIENT_NATNET_VERSION = Version(4, 1)  # the newest bitstream this client decodes
 MAX_PACKETS_PER_DRAIN = 1000  # bound the work of one poll under a flood
 
@@ -56,10 +56,10 @@ MAX_PACKETS_PER_DRAIN = 1000  # bound the work of one poll under a flood
 class ClientState(enum.Enum):
     """Where the client is in its handshake."""
 
-    CLOSED = "closed"
-    CONNECTING = "connecting"  # sending NAT_CONNECT until NAT_SERVERINFO arrives
-    DESCRIBING = "describing"  # sending NAT_REQUEST_MODELDEF until NAT_MODELDEF arrives
-    STREAMING = "streaming"
+    CLOSED = 'closed'
+    CONNECTING = 'connecting'  # sending NAT_CONNECT until NAT_SERVERINFO arrives
+    DESCRIBING = 'describing'  # sending NAT_REQUEST_MODELDEF until NAT_MODELDEF arrives
+    STREAMING = 'streaming'
 
 
 _RECEIVING = (ClientState.DESCRIBING, ClientState.STREAMING)  # where silence means trouble
@@ -73,7 +73,7 @@ def _connect_message() -> Connect:
 class ClientConfig:
     """Where the server is and how patient to be with it (times in seconds)."""
 
-    server_address: str = "127.0.0.1"
+    server_address: str = '127.0.0.1'
     command_port: int = DEFAULT_COMMAND_PORT
     data_port: int = DEFAULT_DATA_PORT  # multicast only; 0 picks a free port
     multicast: bool = True
@@ -97,7 +97,7 @@ class ClientStats:
     handshakes: int = 0  # server infos adopted
     reconnects: int = 0  # handshakes restarted after the stream stopped, broke or restarted
     socket_errors: int = 0
-    last_error: str = ""
+    last_error: str = ''
 
 
 class NatNetClient:
@@ -111,7 +111,7 @@ class NatNetClient:
         self.state = ClientState.CLOSED
         self._command: socket.socket | None = None
         self._data: socket.socket | None = None
-        self._server_ip = ""
+        self._server_ip = ''
         self._pending: list[Frame] = []
         self._next_request = 0.0
         self._next_keepalive = 0.0
@@ -152,19 +152,21 @@ class NatNetClient:
         does not answer within `timeout` seconds (the client keeps trying on later polls).
         """
         self.open()
-        self._begin_handshake("connect requested")
+        self._begin_handshake('connect requested')
         self._pump(time.monotonic() + timeout, lambda: self.state is ClientState.STREAMING)
         if self.state is not ClientState.STREAMING:
-            raise TimeoutError(f"no NatNet handshake with {self.config.server_address}:"
-                               f"{self.config.command_port} within {timeout} s "
-                               f"(state {self.state.value})")
+            raise TimeoutError(
+                f'no NatNet handshake with {self.config.server_address}:'
+                f'{self.config.command_port} within {timeout} s '
+                f'(state {self.state.value})'
+            )
         return self.server_info
 
     def poll(self, timeout: float = 0.0) -> list[Frame]:
         """Frames received so far, waiting up to `timeout` seconds for the first one."""
         self.open()
         if self.state is ClientState.CLOSED:
-            self._begin_handshake("first poll")
+            self._begin_handshake('first poll')
         self._pump(time.monotonic() + timeout, lambda: bool(self._pending))
         frames, self._pending = self._pending, []
         return frames
@@ -204,7 +206,7 @@ class NatNetClient:
             except BlockingIOError:
                 return
             except OSError as err:
-                self._error("socket_errors", f"receive failed: {err}")
+                self._error('socket_errors', f'receive failed: {err}')
                 return
             self.stats.packets += 1
             if sock is self._command and ip != self._server_ip:
@@ -221,12 +223,14 @@ class NatNetClient:
         try:
             message = decode_packet(data, self.version or CLIENT_NATNET_VERSION)
         except NatNetError as err:
-            self._error("decode_errors", str(err))
+            self._error('decode_errors', str(err))
             if is_frame:
                 self._consecutive_errors += 1
-                if (self._consecutive_errors >= self.config.max_decode_errors
-                        and self.state is not ClientState.CONNECTING):
-                    self._begin_handshake(f"{self._consecutive_errors} frames failed to decode")
+                if (
+                    self._consecutive_errors >= self.config.max_decode_errors
+                    and self.state is not ClientState.CONNECTING
+                ):
+                    self._begin_handshake(f'{self._consecutive_errors} frames failed to decode')
             return
         self._dispatch(message)
 
@@ -240,8 +244,7 @@ class NatNetClient:
             self.model_definitions = message
             if self.state is ClientState.DESCRIBING:
                 self.state = ClientState.STREAMING
-                log.info("NatNet streaming: %d rigid bodies defined",
-                         len(message.rigid_bodies))
+                log.info('NatNet streaming: %d rigid bodies defined', len(message.rigid_bodies))
         else:
             self.stats.ignored += 1
 
@@ -252,11 +255,15 @@ class NatNetClient:
             layout_of(info.natnet_version)
         except NatNetError as err:
             if self.stats.last_error != str(err):
-                log.warning("NatNet server %s: %s", info.app_name, err)
-            self._error("decode_errors", str(err))
+                log.warning('NatNet server %s: %s', info.app_name, err)
+            self._error('decode_errors', str(err))
             return
-        log.info("NatNet server %s %s streaming NatNet %s", info.app_name, info.app_version,
-                 info.natnet_version)
+        log.info(
+            'NatNet server %s %s streaming NatNet %s',
+            info.app_name,
+            info.app_version,
+            info.natnet_version,
+        )
         self.server_info = info
         self.stats.handshakes += 1
         self._consecutive_errors = 0
@@ -269,7 +276,7 @@ class NatNetClient:
         self._last_frame_time = now
         last = self._last_frame_number
         if last is not None and frame.frame_number < last:
-            self._begin_handshake(f"frame number went back from {last} to {frame.frame_number}")
+            self._begin_handshake(f'frame number went back from {last} to {frame.frame_number}')
         elif last is not None and frame.frame_number > last + 1:
             self.stats.dropped_frames += frame.frame_number - last - 1
         if frame.tracked_models_changed and self.state is ClientState.STREAMING:
@@ -283,7 +290,7 @@ class NatNetClient:
         """Start over with NAT_CONNECT; frame numbers are not compared across the restart."""
         if self.state is not ClientState.CLOSED:
             self.stats.reconnects += 1
-            log.warning("NatNet handshake again: %s", reason)
+            log.warning('NatNet handshake again: %s', reason)
         self.state = ClientState.CONNECTING
         self._last_frame_number = None
         self._request(_connect_message(), time.monotonic())
@@ -295,7 +302,7 @@ class NatNetClient:
         elif self.state is ClientState.DESCRIBING and now >= self._next_request:
             self._request(RequestModelDef(), now)
         if self.state in _RECEIVING and now - self._last_frame_time > config.frame_timeout:
-            self._begin_handshake(f"no frames for {config.frame_timeout} s")
+            self._begin_handshake(f'no frames for {config.frame_timeout} s')
         if self._keeps_alive() and now >= self._next_keepalive:
             self._send(KeepAlive())
             self._next_keepalive = now + config.keepalive_interval
@@ -308,7 +315,7 @@ class NatNetClient:
             due.append(self._last_frame_time + self.config.frame_timeout)
         if self._keeps_alive():
             due.append(self._next_keepalive)
-        return min(due, default=float("inf"))
+        return min(due, default=float('inf'))
 
     def _keeps_alive(self) -> bool:
         return not self.config.multicast and self.version is not None
@@ -322,9 +329,9 @@ class NatNetClient:
         try:
             self._command.sendto(packet, (self._server_ip, self.config.command_port))
         except OSError as err:
-            self._error("socket_errors", f"send {type(message).__name__} failed: {err}")
+            self._error('socket_errors', f'send {type(message).__name__} failed: {err}')
 
     def _error(self, counter: str, message: str) -> None:
         setattr(self.stats, counter, getattr(self.stats, counter) + 1)
         self.stats.last_error = message
-        log.debug("NatNet client: %s", message)
+        log.debug('NatNet client: %s', message)

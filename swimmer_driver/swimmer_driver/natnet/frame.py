@@ -20,13 +20,13 @@ from swimmer_driver.natnet.buffer import (
 from swimmer_driver.natnet.messages import Message, MessageId
 from swimmer_driver.natnet.version import Layout, Version, layout_of
 
-T = TypeVar("T")
+T = TypeVar('T')
 
-_RIGID_BODY = struct.Struct("<i3f4ffh")  # id, position, orientation, mean error, params
-_MARKER = struct.Struct("<i3ffhf")  # id, position, size, params, residual
-_SUFFIX = struct.Struct("<IIdQQQ")  # timecode, subframe, timestamp, three tick stamps
-_PRECISION = struct.Struct("<II")  # precision timestamp seconds, fraction (4.1+)
-_TAIL = struct.Struct("<hi")  # frame params, end-of-data tag
+_RIGID_BODY = struct.Struct('<i3f4ffh')  # id, position, orientation, mean error, params
+_MARKER = struct.Struct('<i3ffhf')  # id, position, size, params, residual
+_SUFFIX = struct.Struct('<IIdQQQ')  # timecode, subframe, timestamp, three tick stamps
+_PRECISION = struct.Struct('<II')  # precision timestamp seconds, fraction (4.1+)
+_TAIL = struct.Struct('<hi')  # frame params, end-of-data tag
 
 RIGID_BODY_TRACKING_VALID = 0x01  # rigid body params: tracked in this frame
 FRAME_RECORDING = 0x01  # frame params: Motive is recording
@@ -53,8 +53,9 @@ class RigidBody:
     @classmethod
     def from_fields(cls, fields: tuple) -> RigidBody:
         body_id, x, y, z, qx, qy, qz, qw, error, params = fields
-        return cls(body_id, (x, y, z), (qx, qy, qz, qw), error,
-                   bool(params & RIGID_BODY_TRACKING_VALID))
+        return cls(
+            body_id, (x, y, z), (qx, qy, qz, qw), error, bool(params & RIGID_BODY_TRACKING_VALID)
+        )
 
     def write(self, out: PackBuffer) -> None:
         params = RIGID_BODY_TRACKING_VALID if self.tracking_valid else 0
@@ -171,7 +172,7 @@ class Timecode(NamedTuple):
     def __str__(self) -> str:
         """HH:MM:SS:FF.subframe, as OptiTrack's TimecodeStringify prints it."""
         fields = (self.hours, self.minutes, self.seconds, self.frames, self.subframe)
-        return "{:2d}:{:2d}:{:2d}:{:2d}.{:d}".format(*fields).replace(" ", "0")
+        return '{:2d}:{:2d}:{:2d}:{:2d}.{:d}'.format(*fields).replace(' ', '0')
 
 
 @dataclass(frozen=True, slots=True)
@@ -223,23 +224,39 @@ class Frame(Message):
     @classmethod
     def read(cls, buf: ParseBuffer, version: Version) -> Frame:
         layout = layout_of(version)
-        frame_number = buf.int32("frame number")
-        marker_sets = _read_section(buf, layout, "marker set", 4 + MIN_CSTRING, _read_marker_sets)
-        unlabeled = _read_section(buf, layout, "unlabeled marker", VEC3.size, _read_vec3s)
-        bodies = _read_section(buf, layout, "rigid body", _RIGID_BODY.size, _read_rigid_bodies)
-        skeletons = _read_section(buf, layout, "skeleton", 8, _read_skeletons)
-        assets = _read_section(buf, layout, "asset", 12, _read_assets) if layout.assets else ()
-        labeled = _read_section(buf, layout, "labeled marker", _MARKER.size, _read_markers)
-        force_plates = _read_section(buf, layout, "force plate", 8, _read_force_plates)
-        devices = _read_section(buf, layout, "device", 8, _read_devices)
-        timecode, subframe, timestamp, mid, received, transmit = buf.unpack(_SUFFIX, "frame suffix")
+        frame_number = buf.int32('frame number')
+        marker_sets = _read_section(buf, layout, 'marker set', 4 + MIN_CSTRING, _read_marker_sets)
+        unlabeled = _read_section(buf, layout, 'unlabeled marker', VEC3.size, _read_vec3s)
+        bodies = _read_section(buf, layout, 'rigid body', _RIGID_BODY.size, _read_rigid_bodies)
+        skeletons = _read_section(buf, layout, 'skeleton', 8, _read_skeletons)
+        assets = _read_section(buf, layout, 'asset', 12, _read_assets) if layout.assets else ()
+        labeled = _read_section(buf, layout, 'labeled marker', _MARKER.size, _read_markers)
+        force_plates = _read_section(buf, layout, 'force plate', 8, _read_force_plates)
+        devices = _read_section(buf, layout, 'device', 8, _read_devices)
+        timecode, subframe, timestamp, mid, received, transmit = buf.unpack(_SUFFIX, 'frame suffix')
         precision = (
-            buf.unpack(_PRECISION, "precision timestamp") if layout.precision_timestamp else (0, 0)
+            buf.unpack(_PRECISION, 'precision timestamp') if layout.precision_timestamp else (0, 0)
         )
-        params, _end_of_data = buf.unpack(_TAIL, "frame params and end-of-data tag")
-        return cls(frame_number, bodies, marker_sets, unlabeled, skeletons, assets, labeled,
-                   force_plates, devices, Timecode(timecode, subframe), timestamp, mid, received,
-                   transmit, precision[0], precision[1], params)
+        params, _end_of_data = buf.unpack(_TAIL, 'frame params and end-of-data tag')
+        return cls(
+            frame_number,
+            bodies,
+            marker_sets,
+            unlabeled,
+            skeletons,
+            assets,
+            labeled,
+            force_plates,
+            devices,
+            Timecode(timecode, subframe),
+            timestamp,
+            mid,
+            received,
+            transmit,
+            precision[0],
+            precision[1],
+            params,
+        )
 
     def write(self, out: PackBuffer, version: Version) -> None:
         """Encode; assets and the precision timestamp are dropped before NatNet 4.1."""
@@ -254,28 +271,38 @@ class Frame(Message):
         _write_section(out, layout, self.labeled_markers, _write_item)
         _write_section(out, layout, self.force_plates, _write_analog)
         _write_section(out, layout, self.devices, _write_analog)
-        out.pack(_SUFFIX, self.timecode.value, self.timecode.subframe, self.timestamp,
-                 self.camera_mid_exposure, self.camera_data_received, self.transmit)
+        out.pack(
+            _SUFFIX,
+            self.timecode.value,
+            self.timecode.subframe,
+            self.timestamp,
+            self.camera_mid_exposure,
+            self.camera_data_received,
+            self.transmit,
+        )
         if layout.precision_timestamp:
             out.pack(_PRECISION, self.precision_seconds, self.precision_fraction)
         out.pack(_TAIL, self.params, 0)
 
 
 def _read_section(
-    buf: ParseBuffer, layout: Layout, what: str, min_item_size: int,
+    buf: ParseBuffer,
+    layout: Layout,
+    what: str,
+    min_item_size: int,
     read_items: Callable[[ParseBuffer, int], tuple[T, ...]],
 ) -> tuple[T, ...]:
     """Read an int32 item count, the section's int32 byte count (4.1+), then the items; in
     4.1+ the items must fill the byte count exactly."""
     offset = buf.offset
-    count = buf.int32(f"{what} count")
+    count = buf.int32(f'{what} count')
     if not layout.section_sizes:
         buf.check_count(count, min_item_size, what, offset)
         return read_items(buf, count)
-    section = buf.section(buf.int32(f"{what} byte count"), f"{what} section")
+    section = buf.section(buf.int32(f'{what} byte count'), f'{what} section')
     section.check_count(count, min_item_size, what, offset)
     items = read_items(section, count)
-    section.expect_end(f"the {count} items of the {what} section")
+    section.expect_end(f'the {count} items of the {what} section')
     return items
 
 
@@ -291,37 +318,41 @@ def _write_section(
 
 
 def _read_vec3s(buf: ParseBuffer, count: int) -> tuple[Vec3, ...]:
-    return tuple(buf.unpack_array(VEC3, count, "marker positions"))
+    return tuple(buf.unpack_array(VEC3, count, 'marker positions'))
 
 
 def _read_rigid_bodies(buf: ParseBuffer, count: int) -> tuple[RigidBody, ...]:
-    return tuple(map(RigidBody.from_fields, buf.unpack_array(_RIGID_BODY, count, "rigid bodies")))
+    return tuple(map(RigidBody.from_fields, buf.unpack_array(_RIGID_BODY, count, 'rigid bodies')))
 
 
 def _read_markers(buf: ParseBuffer, count: int) -> tuple[LabeledMarker, ...]:
-    return tuple(map(LabeledMarker.from_fields, buf.unpack_array(_MARKER, count, "markers")))
+    return tuple(map(LabeledMarker.from_fields, buf.unpack_array(_MARKER, count, 'markers')))
 
 
 def _read_marker_sets(buf: ParseBuffer, count: int) -> tuple[MarkerSet, ...]:
     return tuple(
-        MarkerSet(buf.cstring("marker set name"), _read_vec3s(buf, buf.count("marker", VEC3.size)))
+        MarkerSet(buf.cstring('marker set name'), _read_vec3s(buf, buf.count('marker', VEC3.size)))
         for _ in range(count)
     )
 
 
 def _read_skeletons(buf: ParseBuffer, count: int) -> tuple[Skeleton, ...]:
     return tuple(
-        Skeleton(buf.int32("skeleton id"),
-                 _read_rigid_bodies(buf, buf.count("skeleton rigid body", _RIGID_BODY.size)))
+        Skeleton(
+            buf.int32('skeleton id'),
+            _read_rigid_bodies(buf, buf.count('skeleton rigid body', _RIGID_BODY.size)),
+        )
         for _ in range(count)
     )
 
 
 def _read_assets(buf: ParseBuffer, count: int) -> tuple[Asset, ...]:
     return tuple(
-        Asset(buf.int32("asset id"),
-              _read_rigid_bodies(buf, buf.count("asset rigid body", _RIGID_BODY.size)),
-              _read_markers(buf, buf.count("asset marker", _MARKER.size)))
+        Asset(
+            buf.int32('asset id'),
+            _read_rigid_bodies(buf, buf.count('asset rigid body', _RIGID_BODY.size)),
+            _read_markers(buf, buf.count('asset marker', _MARKER.size)),
+        )
         for _ in range(count)
     )
 
@@ -329,21 +360,21 @@ def _read_assets(buf: ParseBuffer, count: int) -> tuple[Asset, ...]:
 def _read_analog(buf: ParseBuffer, count: int, what: str) -> tuple[AnalogData, ...]:
     items = []
     for _ in range(count):
-        item_id = buf.int32(f"{what} id")
+        item_id = buf.int32(f'{what} id')
         channels = []
-        for _ in range(buf.count(f"{what} channel", 4)):
-            samples = buf.count(f"{what} sample", FLOAT32.size)
-            channels.append(buf.unpack(struct.Struct(f"<{samples}f"), f"{what} samples"))
+        for _ in range(buf.count(f'{what} channel', 4)):
+            samples = buf.count(f'{what} sample', FLOAT32.size)
+            channels.append(buf.unpack(struct.Struct(f'<{samples}f'), f'{what} samples'))
         items.append(AnalogData(item_id, tuple(channels)))
     return tuple(items)
 
 
 def _read_force_plates(buf: ParseBuffer, count: int) -> tuple[AnalogData, ...]:
-    return _read_analog(buf, count, "force plate")
+    return _read_analog(buf, count, 'force plate')
 
 
 def _read_devices(buf: ParseBuffer, count: int) -> tuple[AnalogData, ...]:
-    return _read_analog(buf, count, "device")
+    return _read_analog(buf, count, 'device')
 
 
 def _write_item(out: PackBuffer, item: RigidBody | LabeledMarker) -> None:
@@ -379,4 +410,4 @@ def _write_analog(out: PackBuffer, item: AnalogData) -> None:
     out.int32(len(item.channels))
     for samples in item.channels:
         out.int32(len(samples))
-        out.pack(struct.Struct(f"<{len(samples)}f"), *samples)
+        out.pack(struct.Struct(f'<{len(samples)}f'), *samples)

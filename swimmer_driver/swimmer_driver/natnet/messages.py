@@ -36,7 +36,7 @@ class MessageId(IntEnum):
     UNRECOGNIZED_REQUEST = 100
 
 
-M = TypeVar("M", bound="Message")
+M = TypeVar('M', bound='Message')
 
 
 class Message:
@@ -76,7 +76,7 @@ class Message:
         except NatNetError:
             raise
         except (struct.error, ValueError, OverflowError) as err:
-            raise NatNetError(f"cannot encode {type(self).__name__}: {err}") from err
+            raise NatNetError(f'cannot encode {type(self).__name__}: {err}') from err
         return out.getvalue()
 
 
@@ -90,7 +90,7 @@ class Connect(Message):
     """
 
     MESSAGE_ID: ClassVar[MessageId] = MessageId.CONNECT
-    name: str = "NatNetLib"
+    name: str = 'NatNetLib'
     app_version: Version = Version(0)
     natnet_version: Version = Version(0)
     subscribed_data_only: bool = False
@@ -98,14 +98,14 @@ class Connect(Message):
 
     @classmethod
     def read(cls, buf: ParseBuffer, version: Version) -> Connect:
-        name = buf.fixed_string(SENDER_NAME_SIZE, "client name")
-        app_version = Version.read(buf, "client version")
-        natnet_version = Version.read(buf, "client NatNet version")
+        name = buf.fixed_string(SENDER_NAME_SIZE, 'client name')
+        app_version = Version.read(buf, 'client version')
+        natnet_version = Version.read(buf, 'client NatNet version')
         subscribed, bitstream = False, None
         if buf.remaining >= 5:
-            subscribed = buf.bool8("subscribed-data-only flag")
-            bitstream = Version.read(buf, "requested bitstream version")
-        buf.raw(buf.remaining, "connect padding")
+            subscribed = buf.bool8('subscribed-data-only flag')
+            bitstream = Version.read(buf, 'requested bitstream version')
+        buf.raw(buf.remaining, 'connect padding')
         return cls(name, app_version, natnet_version, subscribed, bitstream)
 
     def write(self, out: PackBuffer, version: Version) -> None:
@@ -144,13 +144,13 @@ class ServerInfo(Message):
     @classmethod
     def read(cls, buf: ParseBuffer, version: Version) -> ServerInfo:
         return cls(
-            app_name=buf.fixed_string(SENDER_NAME_SIZE, "server application name"),
-            app_version=Version.read(buf, "server application version"),
-            natnet_version=Version.read(buf, "server NatNet version"),
-            clock_frequency_hz=buf.uint64("high-resolution clock frequency"),
-            data_port=buf.uint16("data port"),
-            multicast=buf.bool8("multicast flag"),
-            multicast_group=str(ipaddress.IPv4Address(buf.raw(4, "multicast group"))),
+            app_name=buf.fixed_string(SENDER_NAME_SIZE, 'server application name'),
+            app_version=Version.read(buf, 'server application version'),
+            natnet_version=Version.read(buf, 'server NatNet version'),
+            clock_frequency_hz=buf.uint64('high-resolution clock frequency'),
+            data_port=buf.uint16('data port'),
+            multicast=buf.bool8('multicast flag'),
+            multicast_group=str(ipaddress.IPv4Address(buf.raw(4, 'multicast group'))),
         )
 
     def write(self, out: PackBuffer, version: Version) -> None:
@@ -213,7 +213,7 @@ class EchoRequest(Message):
 
     @classmethod
     def read(cls, buf: ParseBuffer, version: Version) -> EchoRequest:
-        return cls(buf.uint64("echo request timestamp"))
+        return cls(buf.uint64('echo request timestamp'))
 
     def write(self, out: PackBuffer, version: Version) -> None:
         out.uint64(self.timestamp)
@@ -229,7 +229,7 @@ class EchoResponse(Message):
 
     @classmethod
     def read(cls, buf: ParseBuffer, version: Version) -> EchoResponse:
-        return cls(buf.uint64("echoed timestamp"), buf.uint64("server receive timestamp"))
+        return cls(buf.uint64('echoed timestamp'), buf.uint64('server receive timestamp'))
 
     def write(self, out: PackBuffer, version: Version) -> None:
         out.uint64(self.request_timestamp)
@@ -245,7 +245,7 @@ class Request(Message):
 
     @classmethod
     def read(cls, buf: ParseBuffer, version: Version) -> Request:
-        return cls(buf.cstring("request command"))
+        return cls(buf.cstring('request command'))
 
     def write(self, out: PackBuffer, version: Version) -> None:
         out.cstring(self.command)
@@ -256,11 +256,11 @@ class Response(Message):
     """NAT_RESPONSE: the answer to a request, as raw bytes (an int32, a float32 or a string)."""
 
     MESSAGE_ID: ClassVar[MessageId] = MessageId.RESPONSE
-    payload: bytes = b""
+    payload: bytes = b''
 
     @classmethod
     def read(cls, buf: ParseBuffer, version: Version) -> Response:
-        return cls(buf.raw(buf.remaining, "response"))
+        return cls(buf.raw(buf.remaining, 'response'))
 
     def write(self, out: PackBuffer, version: Version) -> None:
         out.raw(self.payload)
@@ -282,7 +282,7 @@ class MessageString(Message):
 
     @classmethod
     def read(cls, buf: ParseBuffer, version: Version) -> MessageString:
-        return cls(buf.cstring("message string"))
+        return cls(buf.cstring('message string'))
 
     def write(self, out: PackBuffer, version: Version) -> None:
         out.cstring(self.text)

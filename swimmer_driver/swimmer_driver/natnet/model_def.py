@@ -16,7 +16,7 @@ from swimmer_driver.natnet.version import Layout, Version, layout_of
 FORCE_PLATE_CAL_SIZE = 12  # the calibration matrix is 12 x 12
 FORCE_PLATE_CORNERS = 4  # corner points, 3 coordinates each
 MIN_RIGID_BODY_DESCRIPTION = MIN_CSTRING + 4 + 4 + 12 + 4  # name, id, parent, offset, markers
-_CAL_ROW = struct.Struct(f"<{FORCE_PLATE_CAL_SIZE}f")
+_CAL_ROW = struct.Struct(f'<{FORCE_PLATE_CAL_SIZE}f')
 
 
 class DataType(IntEnum):
@@ -52,7 +52,7 @@ class MarkerSetDescription:
 
     @classmethod
     def read(cls, buf: ParseBuffer, layout: Layout) -> MarkerSetDescription:
-        return cls(buf.cstring("marker set name"), _read_names(buf, "marker set marker name"))
+        return cls(buf.cstring('marker set name'), _read_names(buf, 'marker set marker name'))
 
     def write(self, out: PackBuffer, layout: Layout) -> None:
         out.cstring(self.name)
@@ -65,7 +65,7 @@ class RigidBodyMarker:
 
     offset: Vec3
     active_label: int = 0
-    name: str = ""
+    name: str = ''
 
 
 @dataclass(frozen=True)
@@ -81,15 +81,15 @@ class RigidBodyDescription:
 
     @classmethod
     def read(cls, buf: ParseBuffer, layout: Layout) -> RigidBodyDescription:
-        name = buf.cstring("rigid body name")
-        body_id = buf.int32("rigid body id")
-        parent_id = buf.int32("rigid body parent id")
-        offset = buf.vec3("rigid body offset")
-        count = buf.count("rigid body marker", 12 + 4)
-        offsets = buf.unpack_array(VEC3, count, "rigid body marker offsets")
-        labels = [buf.int32("rigid body marker active label") for _ in range(count)]
+        name = buf.cstring('rigid body name')
+        body_id = buf.int32('rigid body id')
+        parent_id = buf.int32('rigid body parent id')
+        offset = buf.vec3('rigid body offset')
+        count = buf.count('rigid body marker', 12 + 4)
+        offsets = buf.unpack_array(VEC3, count, 'rigid body marker offsets')
+        labels = [buf.int32('rigid body marker active label') for _ in range(count)]
         names = [
-            buf.cstring("rigid body marker name") if layout.rigid_body_marker_names else ""
+            buf.cstring('rigid body marker name') if layout.rigid_body_marker_names else ''
             for _ in range(count)
         ]
         markers = tuple(map(RigidBodyMarker, offsets, labels, names))
@@ -111,7 +111,7 @@ class RigidBodyDescription:
 
 
 def _read_rigid_bodies(buf: ParseBuffer, layout: Layout) -> tuple[RigidBodyDescription, ...]:
-    count = buf.count("rigid body description", MIN_RIGID_BODY_DESCRIPTION)
+    count = buf.count('rigid body description', MIN_RIGID_BODY_DESCRIPTION)
     return tuple(RigidBodyDescription.read(buf, layout) for _ in range(count))
 
 
@@ -134,8 +134,8 @@ class SkeletonDescription:
 
     @classmethod
     def read(cls, buf: ParseBuffer, layout: Layout) -> SkeletonDescription:
-        name = buf.cstring("skeleton name")
-        skeleton_id = buf.int32("skeleton id")
+        name = buf.cstring('skeleton name')
+        skeleton_id = buf.int32('skeleton id')
         return cls(name, skeleton_id, _read_rigid_bodies(buf, layout))
 
     def write(self, out: PackBuffer, layout: Layout) -> None:
@@ -162,27 +162,37 @@ class ForcePlateDescription:
 
     @classmethod
     def read(cls, buf: ParseBuffer, layout: Layout) -> ForcePlateDescription:
-        plate_id = buf.int32("force plate id")
-        serial = buf.cstring("force plate serial number")
-        width = buf.float32("force plate width")
-        length = buf.float32("force plate length")
-        origin = buf.vec3("force plate origin")
+        plate_id = buf.int32('force plate id')
+        serial = buf.cstring('force plate serial number')
+        width = buf.float32('force plate width')
+        length = buf.float32('force plate length')
+        origin = buf.vec3('force plate origin')
         matrix = tuple(
-            buf.unpack(_CAL_ROW, "force plate calibration matrix")
+            buf.unpack(_CAL_ROW, 'force plate calibration matrix')
             for _ in range(FORCE_PLATE_CAL_SIZE)
         )
-        corners = tuple(buf.unpack_array(VEC3, FORCE_PLATE_CORNERS, "force plate corners"))
-        plate_type = buf.int32("force plate type")
-        channel_data_type = buf.int32("force plate channel data type")
-        names = _read_names(buf, "force plate channel name")
-        return cls(plate_id, serial, width, length, origin, matrix, corners, plate_type,
-                   channel_data_type, names)
+        corners = tuple(buf.unpack_array(VEC3, FORCE_PLATE_CORNERS, 'force plate corners'))
+        plate_type = buf.int32('force plate type')
+        channel_data_type = buf.int32('force plate channel data type')
+        names = _read_names(buf, 'force plate channel name')
+        return cls(
+            plate_id,
+            serial,
+            width,
+            length,
+            origin,
+            matrix,
+            corners,
+            plate_type,
+            channel_data_type,
+            names,
+        )
 
     def write(self, out: PackBuffer, layout: Layout) -> None:
         if len(self.calibration_matrix) != FORCE_PLATE_CAL_SIZE:
-            raise ValueError(f"calibration matrix needs {FORCE_PLATE_CAL_SIZE} rows")
+            raise ValueError(f'calibration matrix needs {FORCE_PLATE_CAL_SIZE} rows')
         if len(self.corners) != FORCE_PLATE_CORNERS:
-            raise ValueError(f"a force plate has {FORCE_PLATE_CORNERS} corners")
+            raise ValueError(f'a force plate has {FORCE_PLATE_CORNERS} corners')
         out.int32(self.id)
         out.cstring(self.serial_number)
         out.float32(self.width)
@@ -212,12 +222,12 @@ class DeviceDescription:
     @classmethod
     def read(cls, buf: ParseBuffer, layout: Layout) -> DeviceDescription:
         return cls(
-            id=buf.int32("device id"),
-            name=buf.cstring("device name"),
-            serial_number=buf.cstring("device serial number"),
-            device_type=buf.int32("device type"),
-            channel_data_type=buf.int32("device channel data type"),
-            channel_names=_read_names(buf, "device channel name"),
+            id=buf.int32('device id'),
+            name=buf.cstring('device name'),
+            serial_number=buf.cstring('device serial number'),
+            device_type=buf.int32('device type'),
+            channel_data_type=buf.int32('device channel data type'),
+            channel_names=_read_names(buf, 'device channel name'),
         )
 
     def write(self, out: PackBuffer, layout: Layout) -> None:
@@ -240,8 +250,9 @@ class CameraDescription:
 
     @classmethod
     def read(cls, buf: ParseBuffer, layout: Layout) -> CameraDescription:
-        return cls(buf.cstring("camera name"), buf.vec3("camera position"),
-                   buf.quat("camera orientation"))
+        return cls(
+            buf.cstring('camera name'), buf.vec3('camera position'), buf.quat('camera orientation')
+        )
 
     def write(self, out: PackBuffer, layout: Layout) -> None:
         out.cstring(self.name)
@@ -261,9 +272,13 @@ class MarkerDescription:
 
     @classmethod
     def read(cls, buf: ParseBuffer) -> MarkerDescription:
-        return cls(buf.cstring("asset marker name"), buf.int32("asset marker id"),
-                   buf.vec3("asset marker position"), buf.float32("asset marker size"),
-                   buf.int16("asset marker params"))
+        return cls(
+            buf.cstring('asset marker name'),
+            buf.int32('asset marker id'),
+            buf.vec3('asset marker position'),
+            buf.float32('asset marker size'),
+            buf.int16('asset marker params'),
+        )
 
     def write(self, out: PackBuffer) -> None:
         out.cstring(self.name)
@@ -286,11 +301,11 @@ class AssetDescription:
 
     @classmethod
     def read(cls, buf: ParseBuffer, layout: Layout) -> AssetDescription:
-        name = buf.cstring("asset name")
-        asset_type = buf.int32("asset type")
-        asset_id = buf.int32("asset id")
+        name = buf.cstring('asset name')
+        asset_type = buf.int32('asset type')
+        asset_id = buf.int32('asset id')
         bodies = _read_rigid_bodies(buf, layout)
-        count = buf.count("asset marker description", MIN_CSTRING + 4 + 12 + 4 + 2)
+        count = buf.count('asset marker description', MIN_CSTRING + 4 + 12 + 4 + 2)
         markers = tuple(MarkerDescription.read(buf) for _ in range(count))
         return cls(name, asset_type, asset_id, bodies, markers)
 
@@ -314,13 +329,26 @@ class UnknownDescription:
 
 
 Description = (
-    MarkerSetDescription | RigidBodyDescription | SkeletonDescription | ForcePlateDescription
-    | DeviceDescription | CameraDescription | AssetDescription | UnknownDescription
+    MarkerSetDescription
+    | RigidBodyDescription
+    | SkeletonDescription
+    | ForcePlateDescription
+    | DeviceDescription
+    | CameraDescription
+    | AssetDescription
+    | UnknownDescription
 )
 DESCRIPTION_TYPES: dict[int, type] = {
     cls.DATA_TYPE: cls
-    for cls in (MarkerSetDescription, RigidBodyDescription, SkeletonDescription,
-                ForcePlateDescription, DeviceDescription, CameraDescription, AssetDescription)
+    for cls in (
+        MarkerSetDescription,
+        RigidBodyDescription,
+        SkeletonDescription,
+        ForcePlateDescription,
+        DeviceDescription,
+        CameraDescription,
+        AssetDescription,
+    )
 }
 
 
@@ -351,7 +379,7 @@ class ModelDefinitions(Message):
     @classmethod
     def read(cls, buf: ParseBuffer, version: Version) -> ModelDefinitions:
         layout = layout_of(version)
-        count = buf.count("data description", 4)
+        count = buf.count('data description', 4)
         return cls(tuple(_read_description(buf, layout) for _ in range(count)))
 
     def write(self, out: PackBuffer, version: Version) -> None:
@@ -361,7 +389,7 @@ class ModelDefinitions(Message):
             if isinstance(description, UnknownDescription):
                 if not layout.section_sizes:
                     raise NatNetError(
-                        f"description type {description.data_type} needs NatNet 4.1 or later"
+                        f'description type {description.data_type} needs NatNet 4.1 or later'
                     )
                 out.int32(description.data_type)
                 out.int32(len(description.data))
@@ -378,16 +406,16 @@ class ModelDefinitions(Message):
 
 def _read_description(buf: ParseBuffer, layout: Layout) -> Description:
     offset = buf.offset
-    data_type = buf.int32("data description type")
+    data_type = buf.int32('data description type')
     cls = DESCRIPTION_TYPES.get(data_type)
     if not layout.section_sizes:
         if cls is None:
-            raise NatNetError(f"unknown data description type {data_type} at offset {offset}")
+            raise NatNetError(f'unknown data description type {data_type} at offset {offset}')
         return cls.read(buf, layout)
-    size = buf.int32("data description byte count")
-    section = buf.section(size, f"data description of type {data_type}")
+    size = buf.int32('data description byte count')
+    section = buf.section(size, f'data description of type {data_type}')
     if cls is None:
-        return UnknownDescription(data_type, section.raw(size, "unknown data description"))
+        return UnknownDescription(data_type, section.raw(size, 'unknown data description'))
     description = cls.read(section, layout)
     section.expect_end(cls.__name__)
     return description

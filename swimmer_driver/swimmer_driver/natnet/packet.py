@@ -27,14 +27,28 @@ from swimmer_driver.natnet.messages import (
 from swimmer_driver.natnet.model_def import ModelDefinitions
 from swimmer_driver.natnet.version import Version
 
-HEADER = struct.Struct("<HH")
+HEADER = struct.Struct('<HH')
 MAX_PAYLOAD = 0xFFFF  # the header's size field is 16 bits
 
 MESSAGE_TYPES: dict[int, type[Message]] = {
     cls.MESSAGE_ID: cls
-    for cls in (Connect, ServerInfo, Request, Response, RequestModelDef, ModelDefinitions,
-                RequestFrameOfData, Frame, MessageString, Disconnect, KeepAlive, EchoRequest,
-                EchoResponse, Discovery, UnrecognizedRequest)
+    for cls in (
+        Connect,
+        ServerInfo,
+        Request,
+        Response,
+        RequestModelDef,
+        ModelDefinitions,
+        RequestFrameOfData,
+        Frame,
+        MessageString,
+        Disconnect,
+        KeepAlive,
+        EchoRequest,
+        EchoResponse,
+        Discovery,
+        UnrecognizedRequest,
+    )
 }
 
 
@@ -42,21 +56,25 @@ def encode_packet(message: Message, version: Version) -> bytes:
     """Header plus payload of `message` in bitstream `version`; NatNetError if it cannot be."""
     payload = message.serialize(version)
     if len(payload) > MAX_PAYLOAD:
-        raise NatNetError(f"{type(message).__name__} payload of {len(payload)} bytes exceeds "
-                          f"the {MAX_PAYLOAD}-byte limit of the packet header")
+        raise NatNetError(
+            f'{type(message).__name__} payload of {len(payload)} bytes exceeds '
+            f'the {MAX_PAYLOAD}-byte limit of the packet header'
+        )
     return HEADER.pack(message.MESSAGE_ID, len(payload)) + payload
 
 
 def decode_packet(data: bytes, version: Version) -> Message:
     """Decode one datagram; NatNetError if it is truncated, corrupt or of an unknown id."""
     buf = ParseBuffer(data)
-    message_id, size = buf.unpack(HEADER, "packet header")
+    message_id, size = buf.unpack(HEADER, 'packet header')
     if size != buf.remaining:
-        raise NatNetError(f"packet header at offset 0 declares {size} payload bytes, "
-                          f"the datagram carries {buf.remaining}")
+        raise NatNetError(
+            f'packet header at offset 0 declares {size} payload bytes, '
+            f'the datagram carries {buf.remaining}'
+        )
     cls = MESSAGE_TYPES.get(message_id)
     if cls is None:
-        raise NatNetError(f"unknown message id {message_id} at offset 0")
+        raise NatNetError(f'unknown message id {message_id} at offset 0')
     return cls.decode(buf, version)
 
 

@@ -56,7 +56,7 @@ log = logging.getLogger(__name__)
 DEFAULT_RATE_HZ = 100.0
 MAX_RATE_HZ = 360.0
 TICKS_PER_SECOND = 1_000_000_000
-FRAME_RATE_REQUEST = "FrameRate"
+FRAME_RATE_REQUEST = 'FrameRate'
 COMMAND_POLL_S = 0.05  # how often the command thread checks for stop
 
 PoseSource = Callable[[int, float], Sequence[RigidBody]]
@@ -69,13 +69,13 @@ class ServerConfig:
 
     version: Version = Version(4, 1)  # bitstream of frames and model definitions
     rate_hz: float = DEFAULT_RATE_HZ
-    address: str = "127.0.0.1"  # command socket and multicast interface
+    address: str = '127.0.0.1'  # command socket and multicast interface
     command_port: int = DEFAULT_COMMAND_PORT  # 0: a free port (see NatNetServer.command_port)
     data_port: int = DEFAULT_DATA_PORT  # multicast destination port, announced in server info
     multicast: bool = True
     multicast_group: str = DEFAULT_MULTICAST_GROUP
     multicast_ttl: int = 1
-    app_name: str = "Motive"
+    app_name: str = 'Motive'
     app_version: Version = Version(3, 1)
     first_frame_number: int = 0
     dropped_frames: Container[int] = frozenset()  # frame numbers never sent
@@ -84,9 +84,9 @@ class ServerConfig:
 
     def __post_init__(self) -> None:
         if not 0.0 < self.rate_hz <= MAX_RATE_HZ:
-            raise ValueError(f"rate {self.rate_hz} Hz outside (0, {MAX_RATE_HZ}]")
+            raise ValueError(f'rate {self.rate_hz} Hz outside (0, {MAX_RATE_HZ}]')
         if self.version not in SUPPORTED_VERSIONS:
-            raise ValueError(f"NatNet {self.version} is not one of {SUPPORTED_VERSIONS}")
+            raise ValueError(f'NatNet {self.version} is not one of {SUPPORTED_VERSIONS}')
 
 
 @dataclass
@@ -115,13 +115,13 @@ class NatNetServer:
         self.stats = ServerStats()
         self._poses = poses
         self._lock = threading.Lock()
-        self._model_definitions = b""
+        self._model_definitions = b''
         self._models_changed = False
         self.set_rigid_bodies(rigid_bodies)
         self._clients: dict[tuple[str, int], float] = {}  # address -> last heard (monotonic s)
         self._stop = threading.Event()
         self._threads: list[threading.Thread] = []
-        self._last_frame = b""
+        self._last_frame = b''
         # No SO_REUSEADDR: a second server on a taken command port must fail, not share it.
         self._command = udp_socket(config.address, config.command_port)
         try:
@@ -131,15 +131,18 @@ class NatNetServer:
         except OSError:
             self._command.close()
             raise
-        self._server_info = encode_packet(ServerInfo(
-            app_name=config.app_name,
-            app_version=config.app_version,
-            natnet_version=config.version,
-            clock_frequency_hz=TICKS_PER_SECOND,
-            data_port=config.data_port,
-            multicast=config.multicast,
-            multicast_group=config.multicast_group,
-        ), config.version)
+        self._server_info = encode_packet(
+            ServerInfo(
+                app_name=config.app_name,
+                app_version=config.app_version,
+                natnet_version=config.version,
+                clock_frequency_hz=TICKS_PER_SECOND,
+                data_port=config.data_port,
+                multicast=config.multicast,
+                multicast_group=config.multicast_group,
+            ),
+            config.version,
+        )
 
     @property
     def command_port(self) -> int:
@@ -163,8 +166,9 @@ class NatNetServer:
     def start(self) -> NatNetServer:
         """Start answering commands and streaming."""
         for target in (self._serve_commands, self._stream):
-            thread = threading.Thread(target=target, name=f"natnet-server-{target.__name__}",
-                                      daemon=True)
+            thread = threading.Thread(
+                target=target, name=f'natnet-server-{target.__name__}', daemon=True
+            )
             thread.start()
             self._threads.append(thread)
         return self
@@ -196,7 +200,7 @@ class NatNetServer:
                 request = decode_packet(data, self.config.version)
             except NatNetError as err:
                 self.stats.bad_packets += 1
-                log.debug("bad command packet from %s: %s", address, err)
+                log.debug('bad command packet from %s: %s', address, err)
                 continue
             self.stats.requests += 1
             reply = self._answer(request, address)
@@ -217,19 +221,20 @@ class NatNetServer:
             with self._lock:
                 if address in self._clients:
                     self._clients[address] = now
-            return b""
+            return b''
         if isinstance(request, Disconnect):
             with self._lock:
                 self._clients.pop(address, None)
-            return b""
+            return b''
         if isinstance(request, RequestModelDef):
             with self._lock:
                 return self._model_definitions
         if isinstance(request, RequestFrameOfData):
             return self._last_frame
         if isinstance(request, EchoRequest):
-            return encode_packet(EchoResponse(request.timestamp, time.monotonic_ns()),
-                                 self.config.version)
+            return encode_packet(
+                EchoResponse(request.timestamp, time.monotonic_ns()), self.config.version
+            )
         if isinstance(request, Request) and request.command == FRAME_RATE_REQUEST:
             return encode_packet(Response(FLOAT32.pack(self.config.rate_hz)), self.config.version)
         return encode_packet(UnrecognizedRequest(), self.config.version)
@@ -264,13 +269,19 @@ class NatNetServer:
             self._models_changed = False
         try:
             bodies = tuple(self._poses(frame_number, timestamp))
-            frame = Frame(frame_number, rigid_bodies=bodies, timestamp=timestamp,
-                          camera_mid_exposure=exposure_ns, camera_data_received=received_ns,
-                          transmit=time.monotonic_ns(), params=params)
+            frame = Frame(
+                frame_number,
+                rigid_bodies=bodies,
+                timestamp=timestamp,
+                camera_mid_exposure=exposure_ns,
+                camera_data_received=received_ns,
+                transmit=time.monotonic_ns(),
+                params=params,
+            )
             packet = encode_packet(frame, self.config.version)
         except Exception:  # a failing simulation must not stop the clock
             self.stats.pose_errors += 1
-            log.exception("no frame %d from the pose source", frame_number)
+            log.exception('no frame %d from the pose source', frame_number)
             return
         self._last_frame = packet
         if self.config.multicast:
@@ -285,7 +296,7 @@ class NatNetServer:
         oldest = time.monotonic() - self.config.client_timeout
         with self._lock:
             for address in [a for a, heard in self._clients.items() if heard < oldest]:
-                log.info("dropping silent NatNet client %s", address)
+                log.info('dropping silent NatNet client %s', address)
                 del self._clients[address]
             return list(self._clients)
 
@@ -294,4 +305,4 @@ class NatNetServer:
             sock.sendto(packet, address)
         except OSError as err:
             self.stats.send_errors += 1
-            log.debug("send to %s failed: %s", address, err)
+            log.debug('send to %s failed: %s', address, err)

@@ -6,8 +6,8 @@ import socket
 
 DEFAULT_COMMAND_PORT = 1510
 DEFAULT_DATA_PORT = 1511
-DEFAULT_MULTICAST_GROUP = "239.255.42.99"
-ANY_ADDRESS = "0.0.0.0"
+DEFAULT_MULTICAST_GROUP = '239.255.42.99'
+ANY_ADDRESS = '0.0.0.0'
 MAX_DATAGRAM = 65535 + 4  # the largest payload a 16-bit header size allows, plus the header
 RECEIVE_BUFFER_BYTES = 1 << 20  # room for a burst of frames while the poller is busy
 

@@ -13,7 +13,7 @@ if TYPE_CHECKING:
     from swimmer_driver.natnet.buffer import PackBuffer, ParseBuffer
 
 
-_VERSION = struct.Struct("<4B")
+_VERSION = struct.Struct('<4B')
 
 
 class Version(NamedTuple):
@@ -36,13 +36,13 @@ class Version(NamedTuple):
     @classmethod
     def parse(cls, text: str) -> Version:
         """Parse '4.1' or '4.1.0.0'; ValueError for anything else."""
-        parts = text.split(".")
+        parts = text.split('.')
         if not 1 <= len(parts) <= 4:
-            raise ValueError(f"not a version: {text!r}")
+            raise ValueError(f'not a version: {text!r}')
         return cls(*(int(part) for part in parts))
 
     def __str__(self) -> str:
-        return ".".join(str(part) for part in self)
+        return '.'.join(str(part) for part in self)
 
 
 # Bitstreams whose layouts are implemented and tested (Motive 2.x streams 3.x, Motive 3.x 4.x).
@@ -68,7 +68,7 @@ class Layout:
 def layout_of(version: Version) -> Layout:
     """The layout of a bitstream version; NatNetError for versions before 3.0 or after 4.x."""
     if version.major not in (3, 4):
-        raise NatNetError(f"unsupported NatNet version {version}: this codec reads 3.x and 4.x")
+        raise NatNetError(f'unsupported NatNet version {version}: this codec reads 3.x and 4.x')
     v41 = version >= (4, 1)
     return Layout(
         section_sizes=v41,
@@ -76,4 +76,3 @@ def layout_of(version: Version) -> Layout:
         precision_timestamp=v41,
         rigid_body_marker_names=version.major >= 4,
     )
-

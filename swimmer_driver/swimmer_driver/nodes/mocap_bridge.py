@@ -35,28 +35,52 @@ from swimmer_model.ros.qos import DATA_QOS
 
 INPUTS = ('natnet', 'pose_topics')
 PARAMS = (
-    ParamSpec('robot_config', '', 'robot YAML (geometry, base link, link and joint names)',
-              read_only=True),
-    ParamSpec('mocap_config', '', 'mocap YAML (rigid body name/id -> link, up axis)',
-              read_only=True),
+    ParamSpec(
+        'robot_config', '', 'robot YAML (geometry, base link, link and joint names)', read_only=True
+    ),
+    ParamSpec(
+        'mocap_config', '', 'mocap YAML (rigid body name/id -> link, up axis)', read_only=True
+    ),
     ParamSpec('input', 'natnet', f'mocap input, one of {", ".join(INPUTS)}', read_only=True),
-    ParamSpec('server_address', '127.0.0.1', 'natnet: the Motive host name or address',
-              read_only=True),
-    ParamSpec('local_address', '0.0.0.0', 'natnet: local interface address to receive on',
-              read_only=True),
-    ParamSpec('multicast_address', '', "natnet: multicast group, '' for unicast",
-              read_only=True),
+    ParamSpec(
+        'server_address', '127.0.0.1', 'natnet: the Motive host name or address', read_only=True
+    ),
+    ParamSpec(
+        'local_address', '0.0.0.0', 'natnet: local interface address to receive on', read_only=True
+    ),
+    ParamSpec('multicast_address', '', "natnet: multicast group, '' for unicast", read_only=True),
     ParamSpec('command_port', 1510, 'natnet: server command port', 1, 65535, read_only=True),
     ParamSpec('data_port', 1511, 'natnet: multicast data port', 1, 65535, read_only=True),
-    ParamSpec('pose_topic_pattern', '/vrpn_client_node/{name}/pose',
-              'pose_topics: PoseStamped topic of a rigid body ({name}: its name), z up',
-              read_only=True),
-    ParamSpec('sync_tolerance', 0.002, 'pose_topics: poses this close in stamp are one '
-              'frame [s]', 0.0, 0.1, read_only=True),
-    ParamSpec('sync_timeout', 0.05, 'pose_topics: hand over an incomplete frame once poses '
-              'this much newer arrive [s]', 0.0, 1.0, read_only=True),
-    ParamSpec('smoothing_window', 25, 'causal moving average [frames]; 1: raw values, least '
-              'latency', 1, 1000, read_only=True),
+    ParamSpec(
+        'pose_topic_pattern',
+        '/vrpn_client_node/{name}/pose',
+        'pose_topics: PoseStamped topic of a rigid body ({name}: its name), z up',
+        read_only=True,
+    ),
+    ParamSpec(
+        'sync_tolerance',
+        0.002,
+        'pose_topics: poses this close in stamp are one frame [s]',
+        0.0,
+        0.1,
+        read_only=True,
+    ),
+    ParamSpec(
+        'sync_timeout',
+        0.05,
+        'pose_topics: hand over an incomplete frame once poses this much newer arrive [s]',
+        0.0,
+        1.0,
+        read_only=True,
+    ),
+    ParamSpec(
+        'smoothing_window',
+        25,
+        'causal moving average [frames]; 1: raw values, least latency',
+        1,
+        1000,
+        read_only=True,
+    ),
     ParamSpec('frame_id', 'pool', 'frame of the published poses', read_only=True),
     ParamSpec('diagnostics_period', 1.0, 'diagnostics period [s]', 0.1, 60.0, read_only=True),
 )
@@ -79,35 +103,48 @@ class MocapBridge(Node):
         except (RobotConfigError, MocapConfigError) as error:
             raise NodeStartError(error) from None
         swimmer = self.robot.swimmer
-        self.tracker = SwimmerTracker(swimmer.n_links, swimmer.base_link,
-                                      self.values['smoothing_window'])
+        self.tracker = SwimmerTracker(
+            swimmer.n_links, swimmer.base_link, self.values['smoothing_window']
+        )
         self.health = BridgeHealth(self.robot.link_names)
         self.published = 0
         self.state_pub = self.create_publisher(SwimmerState, STATE_TOPIC, DATA_QOS)
         self.joints_pub = self.create_publisher(JointState, JOINT_STATES_TOPIC, DATA_QOS)
-        self.link_pubs = [self.create_publisher(PoseStamped, LINK_TOPIC.format(name=name),
-                                                DATA_QOS) for name in self.robot.link_names]
-        self.diagnostics_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC,
-                                                     DIAGNOSTICS_QOS)
+        self.link_pubs = [
+            self.create_publisher(PoseStamped, LINK_TOPIC.format(name=name), DATA_QOS)
+            for name in self.robot.link_names
+        ]
+        self.diagnostics_pub = self.create_publisher(
+            DiagnosticArray, DIAGNOSTICS_TOPIC, DIAGNOSTICS_QOS
+        )
         self.input = self._make_input()
         try:
             self.input.start()
         except OSError as error:
             raise NodeStartError(f'cannot open the NatNet sockets: {error}') from None
         self.create_timer(self.values['diagnostics_period'], self.on_diagnostics)
-        self.get_logger().info(f'{self.values["input"]} input, {swimmer.n_links} links, '
-                               f'smoothing window {self.values["smoothing_window"]}')
+        self.get_logger().info(
+            f'{self.values["input"]} input, {swimmer.n_links} links, '
+            f'smoothing window {self.values["smoothing_window"]}'
+        )
 
     def _make_input(self) -> NatNetInput | PoseTopicsInput:
         values, n_links = self.values, self.robot.swimmer.n_links
         if values['input'] == 'natnet':
             config = ClientConfig(
-                server_address=values['server_address'], command_port=values['command_port'],
-                data_port=values['data_port'], multicast=bool(values['multicast_address']),
+                server_address=values['server_address'],
+                command_port=values['command_port'],
+                data_port=values['data_port'],
+                multicast=bool(values['multicast_address']),
                 multicast_group=values['multicast_address'] or ClientConfig.multicast_group,
-                local_address=values['local_address'])
-            return NatNetInput(config, FrameConverter(self.mapping, n_links), self.on_sample,
-                               lambda: self.get_clock().now().nanoseconds)
+                local_address=values['local_address'],
+            )
+            return NatNetInput(
+                config,
+                FrameConverter(self.mapping, n_links),
+                self.on_sample,
+                lambda: self.get_clock().now().nanoseconds,
+            )
         if values['input'] == 'pose_topics':
             pattern = values['pose_topic_pattern']
             try:
@@ -116,10 +153,12 @@ class MocapBridge(Node):
             except MocapConfigError as error:
                 raise NodeStartError(error) from None
             except (KeyError, IndexError, ValueError):
-                raise NodeStartError(f'pose_topic_pattern {pattern!r}: only {{name}} may be '
-                                     'substituted') from None
-            assembler = PoseFrameAssembler(n_links, values['sync_tolerance'],
-                                           values['sync_timeout'])
+                raise NodeStartError(
+                    f'pose_topic_pattern {pattern!r}: only {{name}} may be substituted'
+                ) from None
+            assembler = PoseFrameAssembler(
+                n_links, values['sync_tolerance'], values['sync_timeout']
+            )
             try:
                 return PoseTopicsInput(self, names, pattern, assembler, self.on_sample)
             except InvalidTopicNameException as error:
@@ -131,8 +170,10 @@ class MocapBridge(Node):
         if not self.context.ok():
             return  # shutting down: the publishers are going away
         state = self.tracker.update(sample)
-        header = Header(stamp=TimeMsg(sec=stamp_ns // NS_PER_S, nanosec=stamp_ns % NS_PER_S),
-                        frame_id=self.values['frame_id'])
+        header = Header(
+            stamp=TimeMsg(sec=stamp_ns // NS_PER_S, nanosec=stamp_ns % NS_PER_S),
+            frame_id=self.values['frame_id'],
+        )
         self.state_pub.publish(self._state_msg(state, header))
         self._publish_joints(state, header)
         self._publish_links(state, header)
@@ -145,25 +186,35 @@ class MocapBridge(Node):
         body_velocity = Twist()
         body_velocity.linear.x, body_velocity.linear.y, body_velocity.angular.z = u, w, omega
         return SwimmerState(
-            header=header, frame_number=state.frame_number, valid=state.valid,
-            body_pose=Pose2D(x=x, y=y, theta=beta), body_velocity=body_velocity,
+            header=header,
+            frame_number=state.frame_number,
+            valid=state.valid,
+            body_pose=Pose2D(x=x, y=y, theta=beta),
+            body_velocity=body_velocity,
             joint_names=list(self.robot.joint_names),
-            joint_angles=state.joint_angles.tolist(), joint_rates=state.joint_rates.tolist(),
+            joint_angles=state.joint_angles.tolist(),
+            joint_rates=state.joint_rates.tolist(),
             links=_link_poses(state.links.tolist(), state.link_valid.tolist()),
             links_raw=_link_poses(state.links_raw.tolist(), state.link_valid.tolist()),
-            latency=state.latency)
+            latency=state.latency,
+        )
 
     def _publish_joints(self, state: TrackedState, header: Header) -> None:
         tracked = np.flatnonzero(np.isfinite(state.joint_angles) & np.isfinite(state.joint_rates))
         if tracked.size:
-            self.joints_pub.publish(JointState(
-                header=header, name=[self.robot.joint_names[j] for j in tracked],
-                position=state.joint_angles[tracked].tolist(),
-                velocity=state.joint_rates[tracked].tolist()))
+            self.joints_pub.publish(
+                JointState(
+                    header=header,
+                    name=[self.robot.joint_names[j] for j in tracked],
+                    position=state.joint_angles[tracked].tolist(),
+                    velocity=state.joint_rates[tracked].tolist(),
+                )
+            )
 
     def _publish_links(self, state: TrackedState, header: Header) -> None:
-        for pub, (x, y, yaw), valid in zip(self.link_pubs, state.links.tolist(),
-                                           state.link_valid.tolist(), strict=True):
+        for pub, (x, y, yaw), valid in zip(
+            self.link_pubs, state.links.tolist(), state.link_valid.tolist(), strict=True
+        ):
             if valid:
                 msg = PoseStamped(header=header)
                 msg.pose.position.x, msg.pose.position.y = x, y
@@ -174,21 +225,25 @@ class MocapBridge(Node):
     def on_diagnostics(self) -> None:
         report = self.health.report(self.tracker.stats, self.input.status())
         status = DiagnosticStatus(
-            level=bytes([report.level]), name=f'{self.get_name()}: mocap tracking',
-            message=report.message, hardware_id=self.values['input'],
-            values=[KeyValue(key=key, value=value) for key, value in report.values])
-        self.diagnostics_pub.publish(DiagnosticArray(
-            header=Header(stamp=self.get_clock().now().to_msg()), status=[status]))
+            level=bytes([report.level]),
+            name=f'{self.get_name()}: mocap tracking',
+            message=report.message,
+            hardware_id=self.values['input'],
+            values=[KeyValue(key=key, value=value) for key, value in report.values],
+        )
+        self.diagnostics_pub.publish(
+            DiagnosticArray(header=Header(stamp=self.get_clock().now().to_msg()), status=[status])
+        )
 
     def shutdown(self) -> None:
         self.input.stop()
-        print(f'mocap_bridge: published {self.published} messages on {STATE_TOPIC}',
-              flush=True)
+        print(f'mocap_bridge: published {self.published} messages on {STATE_TOPIC}', flush=True)
 
 
 def _link_poses(poses: list[list[float]], valid: list[bool]) -> list[LinkPose]:
-    return [LinkPose(x=x, y=y, yaw=yaw, valid=ok)
-            for (x, y, yaw), ok in zip(poses, valid, strict=True)]
+    return [
+        LinkPose(x=x, y=y, yaw=yaw, valid=ok) for (x, y, yaw), ok in zip(poses, valid, strict=True)
+    ]
 
 
 def main() -> None:

@@ -27,8 +27,14 @@ POSE_QOS = QoSProfile(depth=50, reliability=ReliabilityPolicy.BEST_EFFORT)
 class PoseTopicsInput:
     """Subscribes to each rigid body's pose topic; hands complete frames to `sink`."""
 
-    def __init__(self, node: Node, names: tuple[str, ...], pattern: str,
-                 assembler: PoseFrameAssembler, sink: SampleSink) -> None:
+    def __init__(
+        self,
+        node: Node,
+        names: tuple[str, ...],
+        pattern: str,
+        assembler: PoseFrameAssembler,
+        sink: SampleSink,
+    ) -> None:
         self.topics = tuple(pattern.format(name=name) for name in names)
         self._assembler = assembler
         self._sink = sink
@@ -44,13 +50,20 @@ class PoseTopicsInput:
     def status(self) -> dict[str, str]:
         """Input counters for diagnostics."""
         stats = self._assembler.stats
-        return {'input': 'pose_topics', 'topics': ' '.join(self.topics),
-                'incomplete frames': str(stats.incomplete), 'late poses': str(stats.late)}
+        return {
+            'input': 'pose_topics',
+            'topics': ' '.join(self.topics),
+            'incomplete frames': str(stats.incomplete),
+            'late poses': str(stats.late),
+        }
 
     def _on_pose(self, link: int, msg: PoseStamped) -> None:
         position, orientation = msg.pose.position, msg.pose.orientation
-        pose = planar_pose((position.x, position.y, position.z),
-                           (orientation.x, orientation.y, orientation.z, orientation.w), UP_AXIS)
+        pose = planar_pose(
+            (position.x, position.y, position.z),
+            (orientation.x, orientation.y, orientation.z, orientation.w),
+            UP_AXIS,
+        )
         stamp_ns = Time.from_msg(msg.header.stamp).nanoseconds
         for sample, frame_stamp_ns in self._assembler.add(link, stamp_ns, pose):
             self._sink(sample, frame_stamp_ns)

@@ -43,30 +43,51 @@ from swimmer_model.ros.params import ParamSpec, declare
 from swimmer_model.ros.qos import DATA_QOS, SUBSCRIBER_QOS
 
 PARAMS = (
-    ParamSpec("calibration", "", "servo calibration YAML (joints, channels, limits)",
-              read_only=True),
-    ParamSpec("port", "", "pyserial URL of the MULTI module: a device, a pty, "
-              "socket://host:port", read_only=True),
-    ParamSpec("frame_period", FRAME_PERIOD, "time between frames [s]", 0.005, 0.1,
-              read_only=True),
-    ParamSpec("watchdog_timeout", DEFAULT_WATCHDOG_TIMEOUT,
-              "setpoint age after which the pose held returns to neutral [s]", 0.02, 10.0,
-              read_only=True),
-    ParamSpec("sub_protocol", DEFAULT_DSM_SUB_PROTOCOL.name,
-              "DSM sub-type: DSM2_1F, DSM2_2F, DSMX_1F, DSMX_2F, AUTO, LEGACY_DSM2, "
-              "LEGACY_DSMX (older firmware) or a number 0..7", read_only=True),
-    ParamSpec("rx_num", 0, "receiver number the module is bound to", 0, RX_NUM_MASK,
-              read_only=True),
-    ParamSpec("low_power", False, "transmit at the low RF power (bench)", read_only=True),
-    ParamSpec("dsm_channels", DSM_DEFAULT_CHANNELS, "channels the DSM receiver has",
-              DSM_MIN_CHANNELS, DSM_MAX_CHANNELS, read_only=True),
-    ParamSpec("arm_on_start", False, "follow setpoints at once (simulated sessions)",
-              read_only=True),
+    ParamSpec(
+        'calibration', '', 'servo calibration YAML (joints, channels, limits)', read_only=True
+    ),
+    ParamSpec(
+        'port',
+        '',
+        'pyserial URL of the MULTI module: a device, a pty, socket://host:port',
+        read_only=True,
+    ),
+    ParamSpec('frame_period', FRAME_PERIOD, 'time between frames [s]', 0.005, 0.1, read_only=True),
+    ParamSpec(
+        'watchdog_timeout',
+        DEFAULT_WATCHDOG_TIMEOUT,
+        'setpoint age after which the pose held returns to neutral [s]',
+        0.02,
+        10.0,
+        read_only=True,
+    ),
+    ParamSpec(
+        'sub_protocol',
+        DEFAULT_DSM_SUB_PROTOCOL.name,
+        'DSM sub-type: DSM2_1F, DSM2_2F, DSMX_1F, DSMX_2F, AUTO, LEGACY_DSM2, '
+        'LEGACY_DSMX (older firmware) or a number 0..7',
+        read_only=True,
+    ),
+    ParamSpec(
+        'rx_num', 0, 'receiver number the module is bound to', 0, RX_NUM_MASK, read_only=True
+    ),
+    ParamSpec('low_power', False, 'transmit at the low RF power (bench)', read_only=True),
+    ParamSpec(
+        'dsm_channels',
+        DSM_DEFAULT_CHANNELS,
+        'channels the DSM receiver has',
+        DSM_MIN_CHANNELS,
+        DSM_MAX_CHANNELS,
+        read_only=True,
+    ),
+    ParamSpec(
+        'arm_on_start', False, 'follow setpoints at once (simulated sessions)', read_only=True
+    ),
 )
-SETPOINT_TOPIC = "/swimmer/joint_setpoints"
-FRAME_TOPIC = "/swimmer/servo_frames"
+SETPOINT_TOPIC = '/swimmer/joint_setpoints'
+FRAME_TOPIC = '/swimmer/servo_frames'
 DIAGNOSTICS_PERIOD = 1.0  # [s]
-DIAGNOSTICS_NAME = "servo_driver: MULTI link"
+DIAGNOSTICS_NAME = 'servo_driver: MULTI link'
 WARN_THROTTLE = 1.0  # [s] between repeated warnings about bad setpoints or frames
 SHUTDOWN_NEUTRAL_FRAMES = 5  # consecutive neutral frames written before the port is closed
 SHUTDOWN_TIMEOUT = 1.0  # [s] longest time spent returning to neutral at shutdown
@@ -77,52 +98,59 @@ class ServoDriver(Node):
     a frame thread writes frames on deadlines and echoes them on /swimmer/servo_frames."""
 
     def __init__(self) -> None:
-        super().__init__("servo_driver")
+        super().__init__('servo_driver')
         self.values = declare(self, PARAMS)
-        for name in ("calibration", "port"):
+        for name in ('calibration', 'port'):
             if not self.values[name]:
-                raise NodeStartError(f"parameter {name} is required")
+                raise NodeStartError(f'parameter {name} is required')
         try:
-            self.calibration = load_calibration(self.values["calibration"])
-            sub_protocol = self.values["sub_protocol"]
+            self.calibration = load_calibration(self.values['calibration'])
+            sub_protocol = self.values['sub_protocol']
             self.template = MultiFrame(
-                self.calibration.neutral_channels(), protocol=PROTOCOL_DSM,
+                self.calibration.neutral_channels(),
+                protocol=PROTOCOL_DSM,
                 sub_protocol=parse_dsm_sub_protocol(
-                    int(sub_protocol) if sub_protocol.isdigit() else sub_protocol),
-                rx_num=self.values["rx_num"], option=dsm_option(self.values["dsm_channels"]),
-                low_power=self.values["low_power"])
+                    int(sub_protocol) if sub_protocol.isdigit() else sub_protocol
+                ),
+                rx_num=self.values['rx_num'],
+                option=dsm_option(self.values['dsm_channels']),
+                low_power=self.values['low_power'],
+            )
         except (CalibrationError, ValueError) as error:
             raise NodeStartError(error) from None
         highest = max(j.channel for j in self.calibration.joints)
-        if highest >= self.values["dsm_channels"]:
-            raise NodeStartError(f"{self.calibration.source}: channel {highest} needs "
-                                 f"dsm_channels >= {highest + 1}")
+        if highest >= self.values['dsm_channels']:
+            raise NodeStartError(
+                f'{self.calibration.source}: channel {highest} needs dsm_channels >= {highest + 1}'
+            )
         self.names = list(self.calibration.names)
         self.limits = self.calibration.channel_limits()
-        self.core = ServoDriverCore(self.calibration,
-                                    watchdog_timeout=self.values["watchdog_timeout"],
-                                    frame_period=self.values["frame_period"])
-        self.link = SerialLink(self.values["port"], report=self.get_logger().warning)
+        self.core = ServoDriverCore(
+            self.calibration,
+            watchdog_timeout=self.values['watchdog_timeout'],
+            frame_period=self.values['frame_period'],
+        )
+        self.link = SerialLink(self.values['port'], report=self.get_logger().warning)
         if not self.link.open():
-            raise NodeStartError(f"cannot open port {self.link.url}: {self.link.last_error}")
-        self.scheduler = FrameScheduler(self.values["frame_period"])
+            raise NodeStartError(f'cannot open port {self.link.url}: {self.link.last_error}')
+        self.scheduler = FrameScheduler(self.values['frame_period'])
         self.published = 0
         self.dropped_names = 0
         self.reported_trips = 0
         self.last_rate_sample = (time.monotonic(), 0)
         self.frame_pub = self.create_publisher(ServoFrame, FRAME_TOPIC, DATA_QOS)
-        self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", DATA_QOS)
-        self.create_subscription(JointSetpoints, SETPOINT_TOPIC, self.on_setpoints,
-                                 SUBSCRIBER_QOS)
-        self.create_service(SetBool, "/swimmer/arm", self.on_arm)
+        self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', DATA_QOS)
+        self.create_subscription(JointSetpoints, SETPOINT_TOPIC, self.on_setpoints, SUBSCRIBER_QOS)
+        self.create_service(SetBool, '/swimmer/arm', self.on_arm)
         self.create_timer(DIAGNOSTICS_PERIOD, self.on_diagnostics)
-        if self.values["arm_on_start"]:
+        if self.values['arm_on_start']:
             self.core.arm()
         self.get_logger().info(
-            f"{'armed' if self.core.armed else 'disarmed'}, {len(self.names)} joints on "
-            f"{self.link.url}, a frame every {self.values['frame_period']} s")
+            f'{"armed" if self.core.armed else "disarmed"}, {len(self.names)} joints on '
+            f'{self.link.url}, a frame every {self.values["frame_period"]} s'
+        )
         self.stop = threading.Event()
-        self.thread = threading.Thread(target=self.frame_loop, name="servo-frames", daemon=True)
+        self.thread = threading.Thread(target=self.frame_loop, name='servo-frames', daemon=True)
         self.thread.start()
 
     # --- executor thread ---------------------------------------------------------------
@@ -131,14 +159,14 @@ class ServoDriver(Node):
         """Hand the positions to the core; stamps become core-clock times by their age."""
         if msg.name and list(msg.name) != self.names:
             self.dropped_names += 1
-            self.warn(f"setpoint dropped: joints {list(msg.name)} are not {self.names}")
+            self.warn(f'setpoint dropped: joints {list(msg.name)} are not {self.names}')
             return
         age = (self.get_clock().now() - Time.from_msg(msg.header.stamp)).nanoseconds * 1e-9
         result = self.core.submit(msg.position, time.monotonic() - age)
         if not result.accepted:
-            self.warn(f"setpoint dropped: {result.reason.value}")
+            self.warn(f'setpoint dropped: {result.reason.value}')
         elif result.clamped:
-            self.warn(f"setpoint clamped to the joint limits ({result.clamped} joints)")
+            self.warn(f'setpoint clamped to the joint limits ({result.clamped} joints)')
 
     def warn(self, text: str) -> None:
         self.get_logger().warning(text, throttle_duration_sec=WARN_THROTTLE)
@@ -149,22 +177,26 @@ class ServoDriver(Node):
         else:
             self.core.disarm()
         response.success = True
-        response.message = "armed" if request.data else "disarmed: returning to neutral"
+        response.message = 'armed' if request.data else 'disarmed: returning to neutral'
         self.get_logger().info(response.message)
         return response
 
     def on_diagnostics(self) -> None:
         values = self.diagnostic_values()
-        if values["watchdog_trips"] > self.reported_trips:
-            self.reported_trips = values["watchdog_trips"]
+        if values['watchdog_trips'] > self.reported_trips:
+            self.reported_trips = values['watchdog_trips']
             self.get_logger().warning(
-                f"setpoint watchdog: no setpoint for {self.values['watchdog_timeout']} s, "
-                "returning to neutral")
+                f'setpoint watchdog: no setpoint for {self.values["watchdog_timeout"]} s, '
+                'returning to neutral'
+            )
         level, message = self.health()
-        status = DiagnosticStatus(level=level, name=DIAGNOSTICS_NAME, message=message,
-                                  hardware_id=self.link.url,
-                                  values=[KeyValue(key=k, value=str(v)) for k, v in
-                                          values.items()])
+        status = DiagnosticStatus(
+            level=level,
+            name=DIAGNOSTICS_NAME,
+            message=message,
+            hardware_id=self.link.url,
+            values=[KeyValue(key=k, value=str(v)) for k, v in values.items()],
+        )
         array = DiagnosticArray(status=[status])
         array.header.stamp = self.get_clock().now().to_msg()
         self.diag_pub.publish(array)
@@ -175,31 +207,31 @@ class ServoDriver(Node):
         then, written_then = self.last_rate_sample
         self.last_rate_sample = (now, written)
         counters = self.core.counters.as_dict()
-        counters["drops_joint_names"] = self.dropped_names
-        counters["drops"] += self.dropped_names
+        counters['drops_joint_names'] = self.dropped_names
+        counters['drops'] += self.dropped_names
         link = self.link.counters
         return {
-            "armed": self.core.armed,
-            "connected": self.link.connected,
-            "frame_rate": round((written - written_then) / (now - then), 2),
+            'armed': self.core.armed,
+            'connected': self.link.connected,
+            'frame_rate': round((written - written_then) / (now - then), 2),
             **counters,
-            "frames_written": written,
-            "port_losses": link.write_errors,
-            "open_failures": link.open_failures,
-            "reconnects": link.reconnects,
-            "missed_deadlines": self.scheduler.missed,
-            "setpoint_age": round(self.core.setpoint_age(), 3),
+            'frames_written': written,
+            'port_losses': link.write_errors,
+            'open_failures': link.open_failures,
+            'reconnects': link.reconnects,
+            'missed_deadlines': self.scheduler.missed,
+            'setpoint_age': round(self.core.setpoint_age(), 3),
         }
 
     def health(self) -> tuple[bytes, str]:
         """Diagnostic level and one-line message for the current state."""
         if not self.link.connected:
-            return DiagnosticStatus.ERROR, f"port down: {self.link.last_error}"
+            return DiagnosticStatus.ERROR, f'port down: {self.link.last_error}'
         if not self.core.armed:
-            return DiagnosticStatus.OK, "disarmed: neutral"
-        if self.core.setpoint_age() > self.values["watchdog_timeout"]:
-            return DiagnosticStatus.WARN, "armed, no fresh setpoints: neutral"
-        return DiagnosticStatus.OK, "armed, following setpoints"
+            return DiagnosticStatus.OK, 'disarmed: neutral'
+        if self.core.setpoint_age() > self.values['watchdog_timeout']:
+            return DiagnosticStatus.WARN, 'armed, no fresh setpoints: neutral'
+        return DiagnosticStatus.OK, 'armed, following setpoints'
 
     # --- frame thread ------------------------------------------------------------------
 
@@ -219,17 +251,20 @@ class ServoDriver(Node):
         try:
             data = encode_frame(self.template.with_channels(command.channels), self.limits)
         except MultiFrameError as error:  # the last guard: never a value outside the limits
-            self.get_logger().error(f"frame refused: {error}", throttle_duration_sec=WARN_THROTTLE)
+            self.get_logger().error(f'frame refused: {error}', throttle_duration_sec=WARN_THROTTLE)
             return False
         ok = self.link.write(data)
         self.core.record_write(ok)
         return ok
 
     def publish(self, command: FrameCommand, stamp: Time) -> None:
-        msg = ServoFrame(armed=command.armed, joint_names=self.names,
-                         commanded=list(command.commanded_angles),
-                         channels=list(command.channels),
-                         sequence=self.link.counters.frames_written)
+        msg = ServoFrame(
+            armed=command.armed,
+            joint_names=self.names,
+            commanded=list(command.commanded_angles),
+            channels=list(command.channels),
+            sequence=self.link.counters.frames_written,
+        )
         msg.header.stamp = stamp.to_msg()
         try:
             self.frame_pub.publish(msg)
@@ -253,12 +288,12 @@ class ServoDriver(Node):
             if streak == SHUTDOWN_NEUTRAL_FRAMES:
                 break
         self.link.close()
-        print(f"servo_driver: published {self.published} messages on {FRAME_TOPIC}", flush=True)
+        print(f'servo_driver: published {self.published} messages on {FRAME_TOPIC}', flush=True)
 
 
 def main() -> None:
-    sys.exit(run(ServoDriver, "servo_driver", __doc__.splitlines()[0], PARAMS))
+    sys.exit(run(ServoDriver, 'servo_driver', __doc__.splitlines()[0], PARAMS))
 
 
-if __name__ == "__main__":
+if __name__ == '__main__':
     main()

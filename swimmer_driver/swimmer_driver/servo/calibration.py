@@ -34,9 +34,9 @@ from swimmer_driver.servo.multi import (
 )
 from swimmer_model.config.yaml_file import read_yaml
 
-ROOT_KEY = "servo_calibration"
-_OPTIONAL_ROOT_KEYS = frozenset({"servo"})
-_JOINT_KEYS = ("name", "channel", "neutral", "counts_per_rad", "lower", "upper", "max_rate")
+ROOT_KEY = 'servo_calibration'
+_OPTIONAL_ROOT_KEYS = frozenset({'servo'})
+_JOINT_KEYS = ('name', 'channel', 'neutral', 'counts_per_rad', 'lower', 'upper', 'max_rate')
 UNUSED_CHANNEL = CHANNEL_CENTER
 """Value sent on channels no joint uses."""
 
@@ -64,28 +64,34 @@ class JointCalibration:
 
     def __post_init__(self) -> None:
         def fail(key: str, problem: str) -> None:
-            raise CalibrationError(f"{self.name}.{key}: {problem}")
+            raise CalibrationError(f'{self.name}.{key}: {problem}')
 
         if not self.name:
-            fail("name", "must not be empty")
+            fail('name', 'must not be empty')
         if not 0 <= self.channel < CHANNEL_COUNT:
-            fail("channel", f"must be 0..{CHANNEL_COUNT - 1}, got {self.channel}")
+            fail('channel', f'must be 0..{CHANNEL_COUNT - 1}, got {self.channel}')
         if not CHANNEL_MINUS_100 <= self.neutral <= CHANNEL_PLUS_100:
-            fail("neutral", f"must be {CHANNEL_MINUS_100}..{CHANNEL_PLUS_100}, got {self.neutral}")
+            fail('neutral', f'must be {CHANNEL_MINUS_100}..{CHANNEL_PLUS_100}, got {self.neutral}')
         if not math.isfinite(self.counts_per_rad) or self.counts_per_rad == 0:
-            fail("counts_per_rad", f"must be finite and non-zero, got {self.counts_per_rad}")
-        for key in ("lower", "upper"):
+            fail('counts_per_rad', f'must be finite and non-zero, got {self.counts_per_rad}')
+        for key in ('lower', 'upper'):
             if not math.isfinite(getattr(self, key)):
-                fail(key, f"must be finite, got {getattr(self, key)}")
+                fail(key, f'must be finite, got {getattr(self, key)}')
         if not self.lower <= 0.0 <= self.upper or self.lower == self.upper:
-            fail("lower", f"need lower <= 0 <= upper and lower < upper, got lower "
-                          f"{self.lower}, upper {self.upper}")
+            fail(
+                'lower',
+                f'need lower <= 0 <= upper and lower < upper, got lower '
+                f'{self.lower}, upper {self.upper}',
+            )
         if not math.isfinite(self.max_rate) or self.max_rate <= 0:
-            fail("max_rate", f"must be finite and positive, got {self.max_rate}")
+            fail('max_rate', f'must be finite and positive, got {self.max_rate}')
         low, high = self.channel_range
         if low < CHANNEL_MINUS_100 or high > CHANNEL_PLUS_100:
-            fail("counts_per_rad", f"limits map to channel values {low}..{high}, outside "
-                                   f"{CHANNEL_MINUS_100}..{CHANNEL_PLUS_100}")
+            fail(
+                'counts_per_rad',
+                f'limits map to channel values {low}..{high}, outside '
+                f'{CHANNEL_MINUS_100}..{CHANNEL_PLUS_100}',
+            )
 
     @property
     def channel_range(self) -> tuple[int, int]:
@@ -99,7 +105,7 @@ class JointCalibration:
     def clamp(self, angle: float) -> tuple[float, bool]:
         """`angle` [rad] limited to [lower, upper], and whether it had to be."""
         if math.isnan(angle):
-            raise ValueError(f"{self.name}: angle is NaN")
+            raise ValueError(f'{self.name}: angle is NaN')
         limited = min(max(angle, self.lower), self.upper)
         return limited, limited != angle
 
@@ -111,8 +117,9 @@ class JointCalibration:
     def to_angle(self, value: int) -> float:
         """Angle [rad] a servo takes for channel `value` (not limited: a servo obeys the wire)."""
         if not CHANNEL_MIN <= value <= CHANNEL_MAX:
-            raise ValueError(f"{self.name}: channel value {value} outside "
-                             f"{CHANNEL_MIN}..{CHANNEL_MAX}")
+            raise ValueError(
+                f'{self.name}: channel value {value} outside {CHANNEL_MIN}..{CHANNEL_MAX}'
+            )
         return (value - self.neutral) / self.counts_per_rad
 
 
@@ -128,17 +135,17 @@ class Calibration:
     """All joints of a robot, in chain order; `source` names where it was loaded from."""
 
     joints: tuple[JointCalibration, ...]
-    source: str = "<memory>"
+    source: str = '<memory>'
 
     def __post_init__(self) -> None:
         if not self.joints:
-            raise CalibrationError(f"{self.source}: {ROOT_KEY}.joints: no joints")
-        for attr in ("name", "channel"):
+            raise CalibrationError(f'{self.source}: {ROOT_KEY}.joints: no joints')
+        for attr in ('name', 'channel'):
             values = [getattr(j, attr) for j in self.joints]
             duplicates = sorted({v for v in values if values.count(v) > 1})
             if duplicates:
                 raise CalibrationError(
-                    f"{self.source}: {ROOT_KEY}.joints: duplicate {attr} {duplicates}"
+                    f'{self.source}: {ROOT_KEY}.joints: duplicate {attr} {duplicates}'
                 )
 
     @property
@@ -162,11 +169,11 @@ class Calibration:
 
     def _check_length(self, values: Sequence[Any], what: str) -> None:
         if len(values) != len(self.joints):
-            raise ValueError(f"need {len(self.joints)} {what}, got {len(values)}")
+            raise ValueError(f'need {len(self.joints)} {what}, got {len(values)}')
 
     def angles_to_channels(self, angles: Sequence[float]) -> ChannelCommand:
         """All 16 channels for joint `angles` [rad]; unused channels get `UNUSED_CHANNEL`."""
-        self._check_length(angles, "angles")
+        self._check_length(angles, 'angles')
         channels = [UNUSED_CHANNEL] * CHANNEL_COUNT
         clamped = []
         for joint, angle in zip(self.joints, angles, strict=True):
@@ -177,7 +184,7 @@ class Calibration:
     def channels_to_angles(self, channels: Sequence[int]) -> np.ndarray:
         """Joint angles [rad] the servos take for the 16 channel values."""
         if len(channels) != CHANNEL_COUNT:
-            raise ValueError(f"need {CHANNEL_COUNT} channels, got {len(channels)}")
+            raise ValueError(f'need {CHANNEL_COUNT} channels, got {len(channels)}')
         return np.array([j.to_angle(channels[j.channel]) for j in self.joints])
 
     def neutral_channels(self) -> tuple[int, ...]:
@@ -193,60 +200,60 @@ class Calibration:
 
 
 def _number(value: Any, where: str, *, integer: bool) -> int | float:
-    kind = "an integer" if integer else "a number"
+    kind = 'an integer' if integer else 'a number'
     if isinstance(value, bool) or not isinstance(value, int | float):
-        raise CalibrationError(f"{where}: must be {kind}, got {value!r}")
+        raise CalibrationError(f'{where}: must be {kind}, got {value!r}')
     if integer and not isinstance(value, int):
-        raise CalibrationError(f"{where}: must be {kind}, got {value!r}")
+        raise CalibrationError(f'{where}: must be {kind}, got {value!r}')
     return value if integer else float(value)
 
 
 def _joint_from_mapping(item: Any, where: str) -> JointCalibration:
     if not isinstance(item, Mapping):
-        raise CalibrationError(f"{where}: must be a mapping, got {item!r}")
+        raise CalibrationError(f'{where}: must be a mapping, got {item!r}')
     missing = [k for k in _JOINT_KEYS if k not in item]
     if missing:
-        raise CalibrationError(f"{where}: missing key {missing[0]!r}")
+        raise CalibrationError(f'{where}: missing key {missing[0]!r}')
     unknown = sorted(set(item) - set(_JOINT_KEYS))
     if unknown:
-        raise CalibrationError(f"{where}: unknown key {unknown[0]!r}")
-    if not isinstance(item["name"], str):
-        raise CalibrationError(f"{where}.name: must be a string, got {item['name']!r}")
+        raise CalibrationError(f'{where}: unknown key {unknown[0]!r}')
+    if not isinstance(item['name'], str):
+        raise CalibrationError(f'{where}.name: must be a string, got {item["name"]!r}')
     return JointCalibration(
-        name=item["name"],
-        channel=_number(item["channel"], f"{where}.channel", integer=True),
-        neutral=_number(item["neutral"], f"{where}.neutral", integer=True),
-        counts_per_rad=_number(item["counts_per_rad"], f"{where}.counts_per_rad", integer=False),
-        lower=_number(item["lower"], f"{where}.lower", integer=False),
-        upper=_number(item["upper"], f"{where}.upper", integer=False),
-        max_rate=_number(item["max_rate"], f"{where}.max_rate", integer=False),
+        name=item['name'],
+        channel=_number(item['channel'], f'{where}.channel', integer=True),
+        neutral=_number(item['neutral'], f'{where}.neutral', integer=True),
+        counts_per_rad=_number(item['counts_per_rad'], f'{where}.counts_per_rad', integer=False),
+        lower=_number(item['lower'], f'{where}.lower', integer=False),
+        upper=_number(item['upper'], f'{where}.upper', integer=False),
+        max_rate=_number(item['max_rate'], f'{where}.max_rate', integer=False),
     )
 
 
-def calibration_from_mapping(data: Any, source: str = "<memory>") -> Calibration:
+def calibration_from_mapping(data: Any, source: str = '<memory>') -> Calibration:
     """Build a `Calibration` from parsed YAML; raises `CalibrationError` naming `source`."""
     if not isinstance(data, Mapping) or ROOT_KEY not in data:
-        raise CalibrationError(f"{source}: missing key {ROOT_KEY!r}")
+        raise CalibrationError(f'{source}: missing key {ROOT_KEY!r}')
     root = data[ROOT_KEY]
     if not isinstance(root, Mapping):
-        raise CalibrationError(f"{source}: {ROOT_KEY}: must be a mapping")
-    unknown = sorted(set(root) - {"joints"} - _OPTIONAL_ROOT_KEYS)
+        raise CalibrationError(f'{source}: {ROOT_KEY}: must be a mapping')
+    unknown = sorted(set(root) - {'joints'} - _OPTIONAL_ROOT_KEYS)
     if unknown:
-        raise CalibrationError(f"{source}: {ROOT_KEY}: unknown key {unknown[0]!r}")
-    if "joints" not in root:
+        raise CalibrationError(f'{source}: {ROOT_KEY}: unknown key {unknown[0]!r}')
+    if 'joints' not in root:
         raise CalibrationError(f"{source}: {ROOT_KEY}: missing key 'joints'")
-    items = root["joints"]
+    items = root['joints']
     if not isinstance(items, list):
-        raise CalibrationError(f"{source}: {ROOT_KEY}.joints: must be a list")
+        raise CalibrationError(f'{source}: {ROOT_KEY}.joints: must be a list')
     joints = []
     for i, item in enumerate(items):
-        where = f"{ROOT_KEY}.joints[{i}]"
+        where = f'{ROOT_KEY}.joints[{i}]'
         try:
             joints.append(_joint_from_mapping(item, where))
         except CalibrationError as exc:
             message = str(exc)
-            prefix = "" if message.startswith(where) else f"{where}: "
-            raise CalibrationError(f"{source}: {prefix}{message}") from None
+            prefix = '' if message.startswith(where) else f'{where}: '
+            raise CalibrationError(f'{source}: {prefix}{message}') from None
     return Calibration(tuple(joints), source)
 
 

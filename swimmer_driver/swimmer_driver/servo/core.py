@@ -42,10 +42,10 @@ late frame never becomes one big step."""
 class DropReason(enum.StrEnum):
     """Why a setpoint was not used."""
 
-    NON_FINITE = "non_finite"
-    WRONG_LENGTH = "wrong_length"
-    STALE = "stale"
-    OUT_OF_ORDER = "out_of_order"
+    NON_FINITE = 'non_finite'
+    WRONG_LENGTH = 'wrong_length'
+    STALE = 'stale'
+    OUT_OF_ORDER = 'out_of_order'
 
 
 @dataclass
@@ -62,14 +62,14 @@ class DriverCounters:
     def as_dict(self) -> dict[str, int]:
         """Flat name -> count mapping, e.g. for diagnostic_msgs key/values."""
         flat = {
-            "frames": self.frames,
-            "write_errors": self.write_errors,
-            "setpoints": self.setpoints,
-            "clamps": self.clamps,
-            "watchdog_trips": self.watchdog_trips,
-            "drops": sum(self.drops.values()),
+            'frames': self.frames,
+            'write_errors': self.write_errors,
+            'setpoints': self.setpoints,
+            'clamps': self.clamps,
+            'watchdog_trips': self.watchdog_trips,
+            'drops': sum(self.drops.values()),
         }
-        flat.update({f"drops_{reason.value}": self.drops[reason] for reason in DropReason})
+        flat.update({f'drops_{reason.value}': self.drops[reason] for reason in DropReason})
         return flat
 
 
@@ -101,7 +101,7 @@ class ServoDriverCore:
         clock: Callable[[], float] = time.monotonic,
     ) -> None:
         if not math.isfinite(frame_period) or frame_period <= 0:
-            raise ValueError(f"frame period must be positive seconds, got {frame_period}")
+            raise ValueError(f'frame period must be positive seconds, got {frame_period}')
         self.calibration = calibration
         self.frame_period = frame_period
         self.counters = DriverCounters()
@@ -143,7 +143,7 @@ class ServoDriverCore:
         try:
             values = np.asarray(positions, dtype=float)
         except (TypeError, ValueError) as exc:
-            raise TypeError(f"setpoint positions must be numbers: {exc}") from exc
+            raise TypeError(f'setpoint positions must be numbers: {exc}') from exc
         with self._lock:
             now = self._clock()
             stamp = now if stamp is None else min(stamp, now)  # a future stamp buys no time
@@ -173,7 +173,7 @@ class ServoDriverCore:
         with self._lock:
             now = self._clock() if now is None else now
             if self._last_frame is not None and now < self._last_frame:
-                raise ValueError(f"frame time went backwards: {now} < {self._last_frame}")
+                raise ValueError(f'frame time went backwards: {now} < {self._last_frame}')
             expired = self._watchdog.check(now)
             self.counters.watchdog_trips = self._watchdog.trips
             following = self._armed and not expired and self._setpoint is not None

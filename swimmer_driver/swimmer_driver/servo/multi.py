@@ -88,7 +88,7 @@ class DsmSubProtocolLegacy(enum.IntEnum):
 
 
 DEFAULT_DSM_SUB_PROTOCOL = DsmSubProtocol.DSMX_2F
-_LEGACY_PREFIX = "LEGACY_"
+_LEGACY_PREFIX = 'LEGACY_'
 
 DSM_OPTION_MAX_THROW = 0x80
 """DSM option flag (current firmware): extended servo throw."""
@@ -107,7 +107,7 @@ def dsm_option(
     """Option byte for DSM: channel count (3..12) and flags, as the signed value the frame holds."""
     if not DSM_MIN_CHANNELS <= channels <= DSM_MAX_CHANNELS:
         raise ValueError(
-            f"DSM channel count must be {DSM_MIN_CHANNELS}..{DSM_MAX_CHANNELS}, got {channels}"
+            f'DSM channel count must be {DSM_MIN_CHANNELS}..{DSM_MAX_CHANNELS}, got {channels}'
         )
     raw = channels | (DSM_OPTION_MAX_THROW if max_throw else 0)
     raw |= DSM_OPTION_SERVO_11MS if servo_11ms else 0
@@ -121,15 +121,15 @@ def parse_dsm_sub_protocol(value: str | int) -> int:
     The prefix is required because "DSMX" means 1 to old firmware but 1 is DSM2_2F to new.
     """
     if isinstance(value, bool):
-        raise TypeError("DSM sub-protocol must be a name or an int, not a bool")
+        raise TypeError('DSM sub-protocol must be a name or an int, not a bool')
     if isinstance(value, int):
         if not 0 <= value <= SUB_PROTOCOL_MASK:
-            raise ValueError(f"sub-protocol must be 0..{SUB_PROTOCOL_MASK}, got {value}")
+            raise ValueError(f'sub-protocol must be 0..{SUB_PROTOCOL_MASK}, got {value}')
         return value
     name = value.strip().upper()
     if name.startswith(_LEGACY_PREFIX):
         members = DsmSubProtocolLegacy.__members__
-        key = name[len(_LEGACY_PREFIX):]
+        key = name[len(_LEGACY_PREFIX) :]
     else:
         members = DsmSubProtocol.__members__
         key = name
@@ -137,34 +137,34 @@ def parse_dsm_sub_protocol(value: str | int) -> int:
         valid = list(DsmSubProtocol.__members__) + [
             _LEGACY_PREFIX + n for n in DsmSubProtocolLegacy.__members__
         ]
-        raise ValueError(f"unknown DSM sub-protocol {value!r}; valid: {', '.join(valid)}")
+        raise ValueError(f'unknown DSM sub-protocol {value!r}; valid: {", ".join(valid)}')
     return int(members[key])
 
 
 class RejectReason(enum.StrEnum):
     """Why a frame was refused (decoding) or could not be built (encoding)."""
 
-    LENGTH = "length"  # not 26 bytes
-    HEADER = "header"  # first byte is not 0x55
-    PROTOCOL = "protocol"  # protocol number reserved (0) or not encodable with 0x55
-    MISALIGNED = "misaligned"  # after a loss of sync, not followed by the next header
-    CHANNEL_COUNT = "channel_count"  # not 16 channels
-    CHANNEL_VALUE = "channel_value"  # not an integer 0..2047
-    CHANNEL_LIMIT = "channel_limit"  # outside the calibrated limits of that channel
-    FIELD = "field"  # sub-protocol, RX number or option out of range
+    LENGTH = 'length'  # not 26 bytes
+    HEADER = 'header'  # first byte is not 0x55
+    PROTOCOL = 'protocol'  # protocol number reserved (0) or not encodable with 0x55
+    MISALIGNED = 'misaligned'  # after a loss of sync, not followed by the next header
+    CHANNEL_COUNT = 'channel_count'  # not 16 channels
+    CHANNEL_VALUE = 'channel_value'  # not an integer 0..2047
+    CHANNEL_LIMIT = 'channel_limit'  # outside the calibrated limits of that channel
+    FIELD = 'field'  # sub-protocol, RX number or option out of range
 
 
 class MultiFrameError(ValueError):
     """A frame that cannot be decoded or encoded; `reason` says why."""
 
     def __init__(self, reason: RejectReason, message: str) -> None:
-        super().__init__(f"{reason.value}: {message}")
+        super().__init__(f'{reason.value}: {message}')
         self.reason = reason
 
 
 def _check_field(name: str, value: int, low: int, high: int) -> None:
     if not low <= value <= high:
-        raise MultiFrameError(RejectReason.FIELD, f"{name} must be {low}..{high}, got {value}")
+        raise MultiFrameError(RejectReason.FIELD, f'{name} must be {low}..{high}, got {value}')
 
 
 def _as_channels(channels: Iterable[int]) -> tuple[int, ...]:
@@ -172,17 +172,17 @@ def _as_channels(channels: Iterable[int]) -> tuple[int, ...]:
         values = tuple(operator.index(c) for c in channels)
     except TypeError as exc:
         raise MultiFrameError(
-            RejectReason.CHANNEL_VALUE, f"channels must be integers: {exc}"
+            RejectReason.CHANNEL_VALUE, f'channels must be integers: {exc}'
         ) from exc
     if len(values) != CHANNEL_COUNT:
         raise MultiFrameError(
-            RejectReason.CHANNEL_COUNT, f"need {CHANNEL_COUNT} channels, got {len(values)}"
+            RejectReason.CHANNEL_COUNT, f'need {CHANNEL_COUNT} channels, got {len(values)}'
         )
     for i, value in enumerate(values):
         if not CHANNEL_MIN <= value <= CHANNEL_MAX:
             raise MultiFrameError(
                 RejectReason.CHANNEL_VALUE,
-                f"channel {i} = {value} outside {CHANNEL_MIN}..{CHANNEL_MAX}",
+                f'channel {i} = {value} outside {CHANNEL_MIN}..{CHANNEL_MAX}',
             )
     return values
 
@@ -202,16 +202,16 @@ class MultiFrame:
     autobind: bool = False
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "channels", _as_channels(self.channels))
+        object.__setattr__(self, 'channels', _as_channels(self.channels))
         if not PROTOCOL_RESERVED < self.protocol <= PROTOCOL_MASK:
             raise MultiFrameError(
                 RejectReason.PROTOCOL,
-                f"protocol must be 1..{PROTOCOL_MASK} with header 0x{HEADER:02X}, "
-                f"got {self.protocol}",
+                f'protocol must be 1..{PROTOCOL_MASK} with header 0x{HEADER:02X}, '
+                f'got {self.protocol}',
             )
-        _check_field("sub_protocol", self.sub_protocol, 0, SUB_PROTOCOL_MASK)
-        _check_field("rx_num", self.rx_num, 0, RX_NUM_MASK)
-        _check_field("option", self.option, OPTION_MIN, OPTION_MAX)
+        _check_field('sub_protocol', self.sub_protocol, 0, SUB_PROTOCOL_MASK)
+        _check_field('rx_num', self.rx_num, 0, RX_NUM_MASK)
+        _check_field('option', self.option, OPTION_MIN, OPTION_MAX)
 
     def with_channels(self, channels: Iterable[int]) -> MultiFrame:
         """The same settings with other channel values."""
@@ -224,12 +224,12 @@ ChannelLimits = Sequence[tuple[int, int]]
 
 def _check_limits(channels: tuple[int, ...], limits: ChannelLimits) -> None:
     if len(limits) != CHANNEL_COUNT:
-        raise ValueError(f"need {CHANNEL_COUNT} channel limits, got {len(limits)}")
+        raise ValueError(f'need {CHANNEL_COUNT} channel limits, got {len(limits)}')
     for i, (value, (low, high)) in enumerate(zip(channels, limits, strict=True)):
         if not low <= value <= high:
             raise MultiFrameError(
                 RejectReason.CHANNEL_LIMIT,
-                f"channel {i} = {value} outside its calibrated limits {low}..{high}",
+                f'channel {i} = {value} outside its calibrated limits {low}..{high}',
             )
 
 
@@ -255,23 +255,23 @@ def encode_frame(frame: MultiFrame, channel_limits: ChannelLimits | None = None)
             frame.option & 0xFF,
         )
     )
-    return head + packed.to_bytes(_CHANNEL_BYTES, "little")
+    return head + packed.to_bytes(_CHANNEL_BYTES, 'little')
 
 
 def decode_frame(data: bytes | bytearray | memoryview) -> MultiFrame:
     """Parse one 26-byte frame; raises `MultiFrameError` with the reason it is malformed."""
     if len(data) != FRAME_LENGTH:
         raise MultiFrameError(
-            RejectReason.LENGTH, f"a frame is {FRAME_LENGTH} bytes, got {len(data)}"
+            RejectReason.LENGTH, f'a frame is {FRAME_LENGTH} bytes, got {len(data)}'
         )
     if data[0] != HEADER:
         raise MultiFrameError(
-            RejectReason.HEADER, f"header must be 0x{HEADER:02X}, got 0x{data[0]:02X}"
+            RejectReason.HEADER, f'header must be 0x{HEADER:02X}, got 0x{data[0]:02X}'
         )
     protocol = data[1] & PROTOCOL_MASK
     if protocol == PROTOCOL_RESERVED:
-        raise MultiFrameError(RejectReason.PROTOCOL, "protocol number 0 is reserved")
-    packed = int.from_bytes(data[_HEADER_BYTES:], "little")
+        raise MultiFrameError(RejectReason.PROTOCOL, 'protocol number 0 is reserved')
+    packed = int.from_bytes(data[_HEADER_BYTES:], 'little')
     channels = tuple((packed >> (CHANNEL_BITS * i)) & CHANNEL_MAX for i in range(CHANNEL_COUNT))
     option = data[3] - 256 if data[3] > OPTION_MAX else data[3]
     return MultiFrame(
@@ -316,11 +316,7 @@ class MultiStreamDecoder:
                 self._skip(start)
             if len(buffer) < FRAME_LENGTH:
                 break
-            if (
-                not self._in_sync
-                and len(buffer) > FRAME_LENGTH
-                and buffer[FRAME_LENGTH] != HEADER
-            ):
+            if not self._in_sync and len(buffer) > FRAME_LENGTH and buffer[FRAME_LENGTH] != HEADER:
                 self._reject(RejectReason.MISALIGNED)
                 continue
             try:

@@ -73,10 +73,10 @@ class SerialLink:
     ) -> None:
         if not 0 < backoff_initial <= backoff_max:
             raise ValueError(
-                f"need 0 < backoff_initial <= backoff_max, got {backoff_initial}, {backoff_max}"
+                f'need 0 < backoff_initial <= backoff_max, got {backoff_initial}, {backoff_max}'
             )
         if not write_timeout > 0:
-            raise ValueError(f"write timeout must be positive, got {write_timeout}")
+            raise ValueError(f'write timeout must be positive, got {write_timeout}')
         self.url = url
         self.baudrate = baudrate
         self.write_timeout = write_timeout
@@ -129,14 +129,12 @@ class SerialLink:
             self.counters.open_failures += 1
             self.last_error = str(exc)
             self._next_attempt = now + self._backoff
-            self._report(
-                f"cannot open {self.url}: {exc}; next attempt in {self._backoff:.3g} s"
-            )
+            self._report(f'cannot open {self.url}: {exc}; next attempt in {self._backoff:.3g} s')
             self._backoff = min(2 * self._backoff, self.backoff_max)
             return False
         if self._ever_opened:
             self.counters.reconnects += 1
-            self._report(f"reconnected to {self.url}")
+            self._report(f'reconnected to {self.url}')
         self._ever_opened = True
         self._port = port
         self._backoff = self.backoff_initial
@@ -171,7 +169,7 @@ class SerialLink:
         self._close_port()
         self._backoff = self.backoff_initial
         self._next_attempt = now + self._backoff
-        self._report(f"lost {self.url}: {exc}; reconnecting in {self._backoff:.3g} s")
+        self._report(f'lost {self.url}: {exc}; reconnecting in {self._backoff:.3g} s')
         self._backoff = min(2 * self._backoff, self.backoff_max)
 
     def _close_port(self) -> None:
@@ -206,7 +204,7 @@ class FrameScheduler:
         sleep: Callable[[float], None] = time.sleep,
     ) -> None:
         if not math.isfinite(period) or period <= 0:
-            raise ValueError(f"frame period must be positive seconds, got {period}")
+            raise ValueError(f'frame period must be positive seconds, got {period}')
         self.period = period
         self.missed = 0
         self._clock = clock

@@ -14,7 +14,7 @@ class SetpointWatchdog:
 
     def __init__(self, timeout: float) -> None:
         if not math.isfinite(timeout) or timeout <= 0:
-            raise ValueError(f"watchdog timeout must be positive seconds, got {timeout}")
+            raise ValueError(f'watchdog timeout must be positive seconds, got {timeout}')
         self.timeout = timeout
         self.trips = 0
         self._last_feed: float | None = None

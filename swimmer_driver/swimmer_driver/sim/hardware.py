@@ -78,34 +78,41 @@ class _Interval(NamedTuple):
         return above and below
 
     def __str__(self) -> str:
-        return (f"{'(' if self.low_open else '['}{self.low:g}, {self.high:g}"
-                f"{')' if self.high_open else ']'}")
+        return (
+            f'{"(" if self.low_open else "["}{self.low:g}, {self.high:g}'
+            f'{")" if self.high_open else "]"}'
+        )
 
 
 _INTERVALS = {
-    "pool_delta": _Interval(0.0, 1.0, low_open=True),
-    "mocap_rate": _Interval(0.0, MAX_RATE_HZ, low_open=True),
-    "marker_noise": _Interval(0.0, math.inf),
-    "occlusion_rate": _Interval(0.0, 1.0, high_open=True),
-    "occlusion_duration": _Interval(0.0, math.inf, low_open=True),
-    "drop_rate": _Interval(0.0, 1.0, high_open=True),
-    "drag": _Interval(0.0, math.inf),
+    'pool_delta': _Interval(0.0, 1.0, low_open=True),
+    'mocap_rate': _Interval(0.0, MAX_RATE_HZ, low_open=True),
+    'marker_noise': _Interval(0.0, math.inf),
+    'occlusion_rate': _Interval(0.0, 1.0, high_open=True),
+    'occlusion_duration': _Interval(0.0, math.inf, low_open=True),
+    'drop_rate': _Interval(0.0, 1.0, high_open=True),
+    'drag': _Interval(0.0, math.inf),
 }
 
 
 def _number(value: Any, where: str, interval: _Interval) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-        raise SimConfigError(f"{where}: must be a finite number, got {value!r}")
+        raise SimConfigError(f'{where}: must be a finite number, got {value!r}')
     if value not in interval:
-        raise SimConfigError(f"{where}: must be in {interval}, got {value!r}")
+        raise SimConfigError(f'{where}: must be in {interval}, got {value!r}')
     return float(value)
 
 
 def _vector(value: Any, size: int, where: str) -> tuple[float, ...]:
-    if not (isinstance(value, list) and len(value) == size and all(
+    if not (
+        isinstance(value, list)
+        and len(value) == size
+        and all(
             isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
-            for v in value)):
-        raise SimConfigError(f"{where}: must be a list of {size} finite numbers, got {value!r}")
+            for v in value
+        )
+    ):
+        raise SimConfigError(f'{where}: must be a list of {size} finite numbers, got {value!r}')
     return tuple(float(v) for v in value)
 
 
@@ -115,8 +122,10 @@ def _natnet_version(value: Any, where: str) -> Version:
     except ValueError:
         version = None
     if version not in SUPPORTED_VERSIONS:
-        raise SimConfigError(f"{where}.natnet_version: must be one of "
-                             f"{', '.join(map(str, SUPPORTED_VERSIONS))}, got {value!r}")
+        raise SimConfigError(
+            f'{where}.natnet_version: must be one of '
+            f'{", ".join(map(str, SUPPORTED_VERSIONS))}, got {value!r}'
+        )
     return version
 
 
@@ -149,22 +158,23 @@ class SimSettings:
         known = {f.name for f in dataclasses.fields(cls)}
         unknown = sorted(set(data) - known)
         if unknown:
-            raise SimConfigError(f"{where}: unknown key {unknown[0]!r} (known: "
-                                 f"{', '.join(sorted(known))})")
+            raise SimConfigError(
+                f'{where}: unknown key {unknown[0]!r} (known: {", ".join(sorted(known))})'
+            )
         values: dict[str, Any] = {}
         for key, interval in _INTERVALS.items():
             if key in data:
-                values[key] = _number(data[key], f"{where}.{key}", interval)
-        if "natnet_version" in data:
-            values["natnet_version"] = _natnet_version(data["natnet_version"], where)
-        for key, size in (("current", 2), ("start_pose", 3)):
+                values[key] = _number(data[key], f'{where}.{key}', interval)
+        if 'natnet_version' in data:
+            values['natnet_version'] = _natnet_version(data['natnet_version'], where)
+        for key, size in (('current', 2), ('start_pose', 3)):
             if key in data:
-                values[key] = _vector(data[key], size, f"{where}.{key}")
-        if "seed" in data:
-            seed = data["seed"]
+                values[key] = _vector(data[key], size, f'{where}.{key}')
+        if 'seed' in data:
+            seed = data['seed']
             if not isinstance(seed, int) or isinstance(seed, bool) or seed < 0:
-                raise SimConfigError(f"{where}.seed: must be an integer >= 0, got {seed!r}")
-            values["seed"] = seed
+                raise SimConfigError(f'{where}.seed: must be an integer >= 0, got {seed!r}')
+            values['seed'] = seed
         return cls(**values)
 
 
@@ -184,42 +194,50 @@ class SimSession:
         """The session's gait (session.gait) as the gait generator would run it, unchecked
         (GaitSchedule.start checks it)."""
         fields = {f.name for f in dataclasses.fields(GaitSpec)}
-        return GaitSpec(**{key: tuple(value) if isinstance(value, list) else value
-                           for key, value in self.gait.items() if key in fields})
+        return GaitSpec(
+            **{
+                key: tuple(value) if isinstance(value, list) else value
+                for key, value in self.gait.items()
+                if key in fields
+            }
+        )
 
 
 def load_sim_session(path: str | Path, overrides: Iterable[str] = ()) -> SimSession:
     """Read a session description and its robot, servo and mocap files for the simulation."""
     path = Path(path).resolve()
-    session, _ = read_section(path, "session", overrides, SimConfigError)
+    session, _ = read_section(path, 'session', overrides, SimConfigError)
     files = {}
-    for key in ("robot", "servos", "mocap"):
+    for key in ('robot', 'servos', 'mocap'):
         if not isinstance(session.get(key), str) or not session[key]:
-            raise SimConfigError(f"{path}: session.{key} must name a file")
+            raise SimConfigError(f'{path}: session.{key} must name a file')
         files[key] = path.parent / session[key]
-    hardware = session.get("hardware")
-    sim = hardware.get("sim", {}) if isinstance(hardware, dict) else None
+    hardware = session.get('hardware')
+    sim = hardware.get('sim', {}) if isinstance(hardware, dict) else None
     if not isinstance(sim, dict):
-        raise SimConfigError(f"{path}: session.hardware.sim must be a mapping")
-    gait = session.get("gait", {})
+        raise SimConfigError(f'{path}: session.hardware.sim must be a mapping')
+    gait = session.get('gait', {})
     if not isinstance(gait, dict):
-        raise SimConfigError(f"{path}: session.gait must be a mapping")
+        raise SimConfigError(f'{path}: session.gait must be a mapping')
     try:
-        robot = load_robot(files["robot"])
-        calibration = load_calibration(files["servos"])
-        mapping = load_mocap(files["mocap"], robot.swimmer.n_links)
+        robot = load_robot(files['robot'])
+        calibration = load_calibration(files['servos'])
+        mapping = load_mocap(files['mocap'], robot.swimmer.n_links)
     except (RobotConfigError, CalibrationError, MocapConfigError) as error:
-        raise SimConfigError(f"{path}: {error}") from None
+        raise SimConfigError(f'{path}: {error}') from None
     if calibration.names != robot.joint_names:
-        raise SimConfigError(f"{path}: servo calibration joints {calibration.names} differ "
-                             f"from the robot's joints {robot.joint_names}")
+        raise SimConfigError(
+            f'{path}: servo calibration joints {calibration.names} differ '
+            f"from the robot's joints {robot.joint_names}"
+        )
     bodies = []
     for entry in mapping.entries:
         if entry.name is None or entry.id is None:
-            raise SimConfigError(f"{files['mocap']}: {entry}: the simulated Motive needs "
-                                 "both a name and an id")
+            raise SimConfigError(
+                f'{files["mocap"]}: {entry}: the simulated Motive needs both a name and an id'
+            )
         bodies.append(MocapBody(entry.link, entry.name, entry.id))
-    settings = SimSettings.from_mapping(sim, f"{path}: session.hardware.sim")
+    settings = SimSettings.from_mapping(sim, f'{path}: session.hardware.sim')
     return SimSession(path, robot, calibration, tuple(bodies), mapping.up_axis, settings, gait)
 
 
@@ -227,16 +245,21 @@ class StandaloneGait:
     """Commands the servos from a gait schedule every `period` [s], quantised to MULTI
     channel values through the calibration, as frames from the servo driver would be."""
 
-    def __init__(self, schedule: GaitSchedule, calibration: Calibration, servos: ServoBank,
-                 clock: Callable[[], float] = time.monotonic,
-                 period: float = FRAME_PERIOD) -> None:
+    def __init__(
+        self,
+        schedule: GaitSchedule,
+        calibration: Calibration,
+        servos: ServoBank,
+        clock: Callable[[], float] = time.monotonic,
+        period: float = FRAME_PERIOD,
+    ) -> None:
         self._schedule = schedule
         self._calibration = calibration
         self._servos = servos
         self._clock = clock
         self._period = period
         self._stop = threading.Event()
-        self._thread = threading.Thread(target=self._run, name="sim-gait", daemon=True)
+        self._thread = threading.Thread(target=self._run, name='sim-gait', daemon=True)
         self._error: BaseException | None = None
 
     def start(self) -> None:
@@ -260,7 +283,7 @@ class StandaloneGait:
         if self._thread.is_alive():
             self._thread.join()
         if self._error is not None:
-            raise RuntimeError("standalone gait thread failed") from self._error
+            raise RuntimeError('standalone gait thread failed') from self._error
 
 
 class SimEndpoints(NamedTuple):
@@ -274,34 +297,58 @@ class SimEndpoints(NamedTuple):
 class SimHardware:
     """Transmitter + servos, pool and NatNet server of one session; start() / stop()."""
 
-    def __init__(self, session: SimSession, *, truth_csv: str | Path | None = None,
-                 tcp_port: int | None = None, natnet_port: int = 0,
-                 gait_standalone: bool = False, clock: Callable[[], float] = time.monotonic,
-                 log: Callable[[str], None] = _stderr) -> None:
+    def __init__(
+        self,
+        session: SimSession,
+        *,
+        truth_csv: str | Path | None = None,
+        tcp_port: int | None = None,
+        natnet_port: int = 0,
+        gait_standalone: bool = False,
+        clock: Callable[[], float] = time.monotonic,
+        log: Callable[[str], None] = _stderr,
+    ) -> None:
         settings = session.settings
         self.session = session
         self.transmitter = SimTransmitter(session.calibration, tcp_port=tcp_port, clock=clock)
         self.pool = SimulatedPool(
-            session.robot.swimmer, self.transmitter.servos.angles, clock(), settings.start_pose,
+            session.robot.swimmer,
+            self.transmitter.servos.angles,
+            clock(),
+            settings.start_pose,
             PoolSettings(delta=settings.pool_delta, drag=settings.drag, current=settings.current),
-            log)
+            log,
+        )
         self.view = MotiveView(
-            self.pool.swimmer, session.bodies, settings.mocap_rate,
-            MotiveSettings(settings.marker_noise, settings.occlusion_rate,
-                           settings.occlusion_duration, session.up_axis), settings.seed)
+            self.pool.swimmer,
+            session.bodies,
+            settings.mocap_rate,
+            MotiveSettings(
+                settings.marker_noise,
+                settings.occlusion_rate,
+                settings.occlusion_duration,
+                session.up_axis,
+            ),
+            settings.seed,
+        )
         self._server_config = ServerConfig(
-            version=settings.natnet_version, rate_hz=settings.mocap_rate, address=LOOPBACK,
-            command_port=natnet_port, multicast=False,
-            dropped_frames=FrameDrops(settings.drop_rate, settings.seed))
+            version=settings.natnet_version,
+            rate_hz=settings.mocap_rate,
+            address=LOOPBACK,
+            command_port=natnet_port,
+            multicast=False,
+            dropped_frames=FrameDrops(settings.drop_rate, settings.seed),
+        )
         self._gait = None
         if gait_standalone:
             schedule = GaitSchedule(session.robot)
             try:
                 schedule.start(session.gait_spec())
             except (GaitRefused, TypeError) as error:  # TypeError: a value of the wrong type
-                raise SimConfigError(f"{session.path}: session.gait: {error}") from None
-            self._gait = StandaloneGait(schedule, session.calibration, self.transmitter.servos,
-                                        clock)
+                raise SimConfigError(f'{session.path}: session.gait: {error}') from None
+            self._gait = StandaloneGait(
+                schedule, session.calibration, self.transmitter.servos, clock
+            )
         self._truth_csv = truth_csv
         self._truth: TruthRecorder | None = None
         self.server: NatNetServer | None = None
@@ -316,8 +363,11 @@ class SimHardware:
             serial_port = self.transmitter.start()
             if self._truth_csv is not None:
                 self._truth = TruthRecorder(
-                    self._truth_csv, self.session.calibration.names,
-                    [link.name for link in self.pool.swimmer.links], self.pool.state.t)
+                    self._truth_csv,
+                    self.session.calibration.names,
+                    [link.name for link in self.pool.swimmer.links],
+                    self.pool.state.t,
+                )
             self.server = NatNetServer(self.view.descriptions(), self._frame, self._server_config)
             self.server.start()
             if self._gait is not None:
@@ -346,10 +396,12 @@ class SimHardware:
             return
         self._stopped = True
         errors: list[BaseException] = []
-        stops = [self._gait.stop if self._gait is not None else None,
-                 self.server.stop if self.server is not None else None,
-                 self.transmitter.stop,
-                 self._truth.close if self._truth is not None else None]
+        stops = [
+            self._gait.stop if self._gait is not None else None,
+            self.server.stop if self.server is not None else None,
+            self.transmitter.stop,
+            self._truth.close if self._truth is not None else None,
+        ]
         for stop in filter(None, stops):
             try:
                 stop()
@@ -362,11 +414,16 @@ class SimHardware:
         """One line of counters: frames streamed and servo frames followed."""
         receiver = self.transmitter.receiver
         stats = self.server.stats if self.server is not None else None
-        streamed = (f"natnet_frames={stats.frames_sent} dropped={stats.frames_dropped} "
-                    f"skipped={stats.frames_skipped} pose_errors={stats.pose_errors} "
-                    if stats is not None else "")
-        return (f"{streamed}multi_frames={receiver.counters.frames} "
-                f"failsafes={receiver.counters.failsafes}")
+        streamed = (
+            f'natnet_frames={stats.frames_sent} dropped={stats.frames_dropped} '
+            f'skipped={stats.frames_skipped} pose_errors={stats.pose_errors} '
+            if stats is not None
+            else ''
+        )
+        return (
+            f'{streamed}multi_frames={receiver.counters.frames} '
+            f'failsafes={receiver.counters.failsafes}'
+        )
 
     def __enter__(self) -> SimHardware:
         self.start()

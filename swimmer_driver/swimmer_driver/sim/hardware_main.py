@@ -28,27 +28,46 @@ WAKE_INTERVAL = 0.5  # [s] the main thread re-checks for a stop request this oft
 def _port(text: str) -> int:
     port = int(text)
     if not 0 <= port <= 65535:
-        raise argparse.ArgumentTypeError(f"port must be 0..65535, got {port}")
+        raise argparse.ArgumentTypeError(f'port must be 0..65535, got {port}')
     return port
 
 
 def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(
-        prog="sim_hardware", description=__doc__.split("\n\n")[0],
+        prog='sim_hardware',
+        description=__doc__.split('\n\n')[0],
         epilog="The session's hardware.sim keys: pool_delta, natnet_version, mocap_rate, "
-               "marker_noise, occlusion_rate, occlusion_duration, drop_rate, drag, current, "
-               "start_pose, seed.")
-    parser.add_argument("--session", required=True, type=Path, help="session description YAML")
-    parser.add_argument("--truth", type=Path, metavar="CSV", help="write the ground truth here")
-    parser.add_argument("--tcp", type=_port, metavar="PORT",
-                        help="serve the servo port on 127.0.0.1:PORT (0: any free port) "
-                             "instead of a pty")
-    parser.add_argument("--natnet-port", type=_port, default=0, metavar="PORT",
-                        help="NatNet command port on 127.0.0.1 (default: any free port)")
-    parser.add_argument("--set", action="extend", nargs="+", default=[], metavar="KEY=VALUE",
-                        help="override a key of the session, e.g. hardware.sim.pool_delta=1.0")
-    parser.add_argument("--gait-standalone", action="store_true",
-                        help="drive the servos from the session's gait instead of MULTI frames")
+        'marker_noise, occlusion_rate, occlusion_duration, drop_rate, drag, current, '
+        'start_pose, seed.',
+    )
+    parser.add_argument('--session', required=True, type=Path, help='session description YAML')
+    parser.add_argument('--truth', type=Path, metavar='CSV', help='write the ground truth here')
+    parser.add_argument(
+        '--tcp',
+        type=_port,
+        metavar='PORT',
+        help='serve the servo port on 127.0.0.1:PORT (0: any free port) instead of a pty',
+    )
+    parser.add_argument(
+        '--natnet-port',
+        type=_port,
+        default=0,
+        metavar='PORT',
+        help='NatNet command port on 127.0.0.1 (default: any free port)',
+    )
+    parser.add_argument(
+        '--set',
+        action='extend',
+        nargs='+',
+        default=[],
+        metavar='KEY=VALUE',
+        help='override a key of the session, e.g. hardware.sim.pool_delta=1.0',
+    )
+    parser.add_argument(
+        '--gait-standalone',
+        action='store_true',
+        help="drive the servos from the session's gait instead of MULTI frames",
+    )
     return parser.parse_args(argv)
 
 
@@ -58,22 +77,25 @@ def main(argv: Sequence[str] | None = None) -> int:
     for signum in (signal.SIGINT, signal.SIGTERM):
         signal.signal(signum, lambda *_: stop.set())
     try:
-        hardware = SimHardware(load_sim_session(args.session, args.set),
-                               truth_csv=args.truth, tcp_port=args.tcp,
-                               natnet_port=args.natnet_port,
-                               gait_standalone=args.gait_standalone)
+        hardware = SimHardware(
+            load_sim_session(args.session, args.set),
+            truth_csv=args.truth,
+            tcp_port=args.tcp,
+            natnet_port=args.natnet_port,
+            gait_standalone=args.gait_standalone,
+        )
     except ValueError as error:  # SimConfigError, or a component refusing a setting
-        print(f"sim_hardware: {error}", file=sys.stderr)
+        print(f'sim_hardware: {error}', file=sys.stderr)
         return EXIT_USAGE
     try:
         endpoints = hardware.start()
     except OSError as error:
-        print(f"sim_hardware: cannot open the simulated hardware: {error}", file=sys.stderr)
+        print(f'sim_hardware: cannot open the simulated hardware: {error}', file=sys.stderr)
         return EXIT_FAILURE
     try:
-        print(f"SERIAL {endpoints.serial_port}", flush=True)
-        print(f"NATNET {endpoints.natnet_address} {endpoints.natnet_command_port}", flush=True)
-        print("READY", flush=True)
+        print(f'SERIAL {endpoints.serial_port}', flush=True)
+        print(f'NATNET {endpoints.natnet_address} {endpoints.natnet_command_port}', flush=True)
+        print('READY', flush=True)
         while not stop.wait(WAKE_INTERVAL):
             pass
     finally:
@@ -86,10 +108,11 @@ def _stop(hardware: SimHardware) -> bool:
     try:
         hardware.stop()
     except Exception as error:
-        print(f"sim_hardware: stopped with a failure: {error!r}", file=sys.stderr)
+        print(f'sim_hardware: stopped with a failure: {error!r}', file=sys.stderr)
         return False
-    print(f"sim_hardware: {hardware.counters()}", file=sys.stderr)
+    print(f'sim_hardware: {hardware.counters()}', file=sys.stderr)
     return True
 
-if __name__ == "__main__":
+
+if __name__ == '__main__':
     sys.exit(main())

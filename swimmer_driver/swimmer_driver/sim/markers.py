@@ -44,19 +44,19 @@ UNTRACKED_POSE = ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0, 1.0))
 
 
 _POOL_TO_MOTIVE = {
-    "y": np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, -1.0, 0.0]]),
-    "z": np.eye(3),
+    'y': np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, -1.0, 0.0]]),
+    'z': np.eye(3),
 }
 
 
 def pool_to_motive(up_axis: str) -> np.ndarray:
     """The rotation (3, 3) taking pool-frame vectors to Motive-frame vectors (up axis y or z)."""
     if up_axis not in _POOL_TO_MOTIVE:
-        raise ValueError(f"up axis {up_axis!r} is not one of {UP_AXES}")
+        raise ValueError(f'up axis {up_axis!r} is not one of {UP_AXES}')
     return _POOL_TO_MOTIVE[up_axis]
 
 
-def pose_to_motive(pose: ArrayLike, up_axis: str = "y") -> tuple[np.ndarray, np.ndarray]:
+def pose_to_motive(pose: ArrayLike, up_axis: str = 'y') -> tuple[np.ndarray, np.ndarray]:
     """Planar poses (..., 3) = (x, y, beta) in the pool frame as Motive positions (..., 3)
     on the water plane and quaternions (..., 4) (qx, qy, qz, qw), qw >= 0."""
     pose = np.asarray(pose, dtype=float)
@@ -69,11 +69,14 @@ def pose_to_motive(pose: ArrayLike, up_axis: str = "y") -> tuple[np.ndarray, np.
 def quaternion_to_rotation(quaternion: ArrayLike) -> np.ndarray:
     """Rotation matrices (..., 3, 3) of unit quaternions (..., 4) (qx, qy, qz, qw)."""
     x, y, z, w = np.moveaxis(np.asarray(quaternion, dtype=float), -1, 0)
-    return np.stack([
-        np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
-        np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], -1),
-        np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1),
-    ], -2)
+    return np.stack(
+        [
+            np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
+            np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], -1),
+            np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1),
+        ],
+        -2,
+    )
 
 
 def link_marker_offsets(a: float, b: float, height: float = MARKER_HEIGHT) -> np.ndarray:
@@ -103,20 +106,25 @@ def fit_rigid_body(offsets: ArrayLike, measured: ArrayLike) -> RigidFit:
     offsets = np.asarray(offsets, dtype=float)
     measured = np.asarray(measured, dtype=float)
     if offsets.shape != measured.shape or offsets.shape[-2] < 3 or offsets.shape[-1] != 3:
-        raise ValueError(f"need matching (..., M >= 3, 3) point sets, got {offsets.shape} "
-                         f"and {measured.shape}")
+        raise ValueError(
+            f'need matching (..., M >= 3, 3) point sets, got {offsets.shape} and {measured.shape}'
+        )
     offsets_mean = offsets.mean(axis=-2)
     measured_mean = measured.mean(axis=-2)
-    s = (np.swapaxes(offsets - offsets_mean[..., None, :], -1, -2)
-         @ (measured - measured_mean[..., None, :]))   # s[a, b] = sum o_a m_b
+    s = np.swapaxes(offsets - offsets_mean[..., None, :], -1, -2) @ (
+        measured - measured_mean[..., None, :]
+    )  # s[a, b] = sum o_a m_b
     (sxx, sxy, sxz), (syx, syy, syz), (szx, szy, szz) = np.moveaxis(s, (-2, -1), (0, 1))
-    horn = np.stack([                                  # rows and columns: (w, x, y, z)
-        np.stack([sxx + syy + szz, syz - szy, szx - sxz, sxy - syx], -1),
-        np.stack([syz - szy, sxx - syy - szz, sxy + syx, szx + sxz], -1),
-        np.stack([szx - sxz, sxy + syx, syy - sxx - szz, syz + szy], -1),
-        np.stack([sxy - syx, szx + sxz, syz + szy, szz - sxx - syy], -1),
-    ], -2)
-    top = np.linalg.eigh(horn)[1][..., :, -1]          # eigenvalues ascend
+    horn = np.stack(
+        [  # rows and columns: (w, x, y, z)
+            np.stack([sxx + syy + szz, syz - szy, szx - sxz, sxy - syx], -1),
+            np.stack([syz - szy, sxx - syy - szz, sxy + syx, szx + sxz], -1),
+            np.stack([szx - sxz, sxy + syx, syy - sxx - szz, syz + szy], -1),
+            np.stack([sxy - syx, szx + sxz, syz + szy, szz - sxx - syy], -1),
+        ],
+        -2,
+    )
+    top = np.linalg.eigh(horn)[1][..., :, -1]  # eigenvalues ascend
     quaternion = np.concatenate([top[..., 1:], top[..., :1]], -1)
     quaternion *= np.where(quaternion[..., 3:] < 0.0, -1.0, 1.0)
     rotation = quaternion_to_rotation(quaternion)
@@ -139,17 +147,20 @@ class Occlusions:
     """Per-link occlusions: each lasts `duration_frames`; they start at random so that a
     fraction `rate` of link-frames is untracked in the long run."""
 
-    def __init__(self, n_links: int, rate: float, duration_frames: int,
-                 rng: np.random.Generator) -> None:
+    def __init__(
+        self, n_links: int, rate: float, duration_frames: int, rng: np.random.Generator
+    ) -> None:
         if not (0.0 <= rate < 1.0):
-            raise ValueError(f"occlusion rate must be in [0, 1), got {rate}")
+            raise ValueError(f'occlusion rate must be in [0, 1), got {rate}')
         if not (isinstance(duration_frames, int) and duration_frames >= 1):
-            raise ValueError(f"occlusion duration must be >= 1 frame, got {duration_frames}")
+            raise ValueError(f'occlusion duration must be >= 1 frame, got {duration_frames}')
         # Tracked spells last 1/p frames on average, occluded ones D: D / (D + 1/p) = rate.
         self.start_probability = rate / (duration_frames * (1.0 - rate))
         if self.start_probability > 1.0:
-            raise ValueError(f"occlusion rate {rate} is unreachable with occlusions of "
-                             f"{duration_frames} frame(s); longer occlusions are needed")
+            raise ValueError(
+                f'occlusion rate {rate} is unreachable with occlusions of '
+                f'{duration_frames} frame(s); longer occlusions are needed'
+            )
         self.duration_frames = duration_frames
         self._remaining = np.zeros(n_links, dtype=int)
         self._rng = rng
@@ -172,44 +183,58 @@ class MotiveSettings:
     marker_noise: float = 0.0
     occlusion_rate: float = 0.0
     occlusion_duration: float = DEFAULT_OCCLUSION_DURATION
-    up_axis: str = "y"
+    up_axis: str = 'y'
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.marker_noise) and self.marker_noise >= 0.0):
-            raise ValueError(f"marker noise must be >= 0 m, got {self.marker_noise}")
+            raise ValueError(f'marker noise must be >= 0 m, got {self.marker_noise}')
         if not (math.isfinite(self.occlusion_duration) and self.occlusion_duration > 0.0):
-            raise ValueError(f"occlusion duration must be > 0 s, got {self.occlusion_duration}")
+            raise ValueError(f'occlusion duration must be > 0 s, got {self.occlusion_duration}')
         pool_to_motive(self.up_axis)
 
 
 class MotiveView:
     """Turns true link poses (pool frame) into the rigid bodies Motive would stream."""
 
-    def __init__(self, swimmer: Swimmer, bodies: Sequence[MocapBody], frame_rate: float,
-                 settings: MotiveSettings = MotiveSettings(), seed: int | None = 0) -> None:
+    def __init__(
+        self,
+        swimmer: Swimmer,
+        bodies: Sequence[MocapBody],
+        frame_rate: float,
+        settings: MotiveSettings = MotiveSettings(),
+        seed: int | None = 0,
+    ) -> None:
         if not bodies or any(not 0 <= body.link < swimmer.n_links for body in bodies):
-            raise ValueError(f"need rigid bodies on links 0..{swimmer.n_links - 1}")
+            raise ValueError(f'need rigid bodies on links 0..{swimmer.n_links - 1}')
         self.bodies = tuple(bodies)
         self.settings = settings
         self._links = np.array([body.link for body in self.bodies])
         self._to_motive = pool_to_motive(settings.up_axis)
-        link_offsets = np.stack([link_marker_offsets(swimmer.a[k], swimmer.b[k])
-                                 for k in self._links])
-        self._link_offsets = link_offsets                      # (B, 3, 3) pool axes
+        link_offsets = np.stack(
+            [link_marker_offsets(swimmer.a[k], swimmer.b[k]) for k in self._links]
+        )
+        self._link_offsets = link_offsets  # (B, 3, 3) pool axes
         self._body_offsets = link_offsets @ self._to_motive.T  # (B, 3, 3) Motive axes
         self._rng = np.random.default_rng(seed)
         duration = max(1, round(settings.occlusion_duration * frame_rate))
-        self._occlusions = Occlusions(len(self.bodies), settings.occlusion_rate, duration,
-                                      self._rng)
+        self._occlusions = Occlusions(
+            len(self.bodies), settings.occlusion_rate, duration, self._rng
+        )
         self._last = [UNTRACKED_POSE] * len(self.bodies)
 
     def descriptions(self) -> tuple[RigidBodyDescription, ...]:
         """The rigid bodies' model definitions, marker offsets in Motive axes."""
         return tuple(
-            RigidBodyDescription(body.name, body.id, markers=tuple(
-                RigidBodyMarker(tuple(map(float, offset)), 0, f"Marker{i + 1}")
-                for i, offset in enumerate(offsets)))
-            for body, offsets in zip(self.bodies, self._body_offsets, strict=True))
+            RigidBodyDescription(
+                body.name,
+                body.id,
+                markers=tuple(
+                    RigidBodyMarker(tuple(map(float, offset)), 0, f'Marker{i + 1}')
+                    for i, offset in enumerate(offsets)
+                ),
+            )
+            for body, offsets in zip(self.bodies, self._body_offsets, strict=True)
+        )
 
     def markers(self, link_poses: np.ndarray) -> np.ndarray:
         """Measured marker positions (B, 3, 3) in Motive's frame for link poses (N, 3)."""
@@ -244,11 +269,11 @@ class FrameDrops:
 
     def __init__(self, rate: float, seed: int = 0) -> None:
         if not (0.0 <= rate < 1.0):
-            raise ValueError(f"drop rate must be in [0, 1), got {rate}")
+            raise ValueError(f'drop rate must be in [0, 1), got {rate}')
         self.rate = rate
         self.seed = seed
 
     def __contains__(self, frame_number: object) -> bool:
         if self.rate == 0.0 or not isinstance(frame_number, int):
             return False
-        return random.Random(f"{self.seed}:{frame_number}").random() < self.rate
+        return random.Random(f'{self.seed}:{frame_number}').random() < self.rate

@@ -66,13 +66,13 @@ class PoolSettings:
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.drag) and self.drag >= 0.0):
-            raise ValueError(f"drag must be >= 0 1/s, got {self.drag}")
+            raise ValueError(f'drag must be >= 0 1/s, got {self.drag}')
         if len(self.current) != 2 or not all(map(math.isfinite, self.current)):
-            raise ValueError(f"current must be two finite velocities [m/s], got {self.current}")
-        for name in ("step", "length", "width"):
+            raise ValueError(f'current must be two finite velocities [m/s], got {self.current}')
+        for name in ('step', 'length', 'width'):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0.0):
-                raise ValueError(f"{name} must be positive, got {value}")
+                raise ValueError(f'{name} must be positive, got {value}')
 
 
 @dataclass(frozen=True)
@@ -99,27 +99,41 @@ class PoolState:
         return bool(self.contacts)
 
 
-def wall_contacts(swimmer: Swimmer, poses: np.ndarray, length: float = POOL_LENGTH,
-                  width: float = POOL_WIDTH) -> tuple[WallContact, ...]:
+def wall_contacts(
+    swimmer: Swimmer, poses: np.ndarray, length: float = POOL_LENGTH, width: float = POOL_WIDTH
+) -> tuple[WallContact, ...]:
     """Links whose ellipse reaches a wall, for link poses (N, 3) in the pool frame."""
     c, s = np.cos(poses[:, 2]), np.sin(poses[:, 2])
     a, b = swimmer.a, swimmer.b
-    half_x = np.sqrt((a * c) ** 2 + (b * s) ** 2)   # half extents of each rotated ellipse
+    half_x = np.sqrt((a * c) ** 2 + (b * s) ** 2)  # half extents of each rotated ellipse
     half_y = np.sqrt((a * s) ** 2 + (b * c) ** 2)
     x, y = poses[:, 0], poses[:, 1]
-    walls = {"x_min": x - half_x <= 0.0, "x_max": x + half_x >= length,
-             "y_min": y - half_y <= 0.0, "y_max": y + half_y >= width}
-    return tuple(WallContact(link.name, wall) for k, link in enumerate(swimmer.links)
-                 for wall, touching in walls.items() if touching[k])
+    walls = {
+        'x_min': x - half_x <= 0.0,
+        'x_max': x + half_x >= length,
+        'y_min': y - half_y <= 0.0,
+        'y_max': y + half_y >= width,
+    }
+    return tuple(
+        WallContact(link.name, wall)
+        for k, link in enumerate(swimmer.links)
+        for wall, touching in walls.items()
+        if touching[k]
+    )
 
 
 class SimulatedPool:
     """The swimmer in the pool, advanced in time by `advance(t)`; starts at rest at t0."""
 
-    def __init__(self, swimmer: Swimmer, joint_angles: JointAngles, t0: float,
-                 start_pose: ArrayLike = (0.0, 0.0, 0.0),
-                 settings: PoolSettings = PoolSettings(),
-                 log: Callable[[str], None] = _stderr) -> None:
+    def __init__(
+        self,
+        swimmer: Swimmer,
+        joint_angles: JointAngles,
+        t0: float,
+        start_pose: ArrayLike = (0.0, 0.0, 0.0),
+        settings: PoolSettings = PoolSettings(),
+        log: Callable[[str], None] = _stderr,
+    ) -> None:
         self.swimmer = swimmer.with_delta(settings.delta)
         self.settings = settings
         self._joint_angles = joint_angles
@@ -129,7 +143,7 @@ class SimulatedPool:
         self._theta = self._sample(self._t)
         self._pose = np.array(start_pose, dtype=float)
         if self._pose.shape != (3,) or not np.all(np.isfinite(self._pose)):
-            raise ValueError(f"start pose must be finite (x, y, beta), got {start_pose!r}")
+            raise ValueError(f'start pose must be finite (x, y, beta), got {start_pose!r}')
         self._momentum = np.zeros(3)
         self._state = self._make_state()
         self._report(self._state.contacts)
@@ -142,8 +156,10 @@ class SimulatedPool:
     def _sample(self, t: float) -> np.ndarray:
         theta = np.asarray(self._joint_angles(t), dtype=float).reshape(-1)
         if theta.size != self.swimmer.n_joints or not np.all(np.isfinite(theta)):
-            raise ValueError(f"joint angles at t = {t} must be {self.swimmer.n_joints} finite "
-                             f"values, got {theta!r}")
+            raise ValueError(
+                f'joint angles at t = {t} must be {self.swimmer.n_joints} finite '
+                f'values, got {theta!r}'
+            )
         return theta
 
     def advance(self, t: float) -> PoolState:
@@ -170,13 +186,20 @@ class SimulatedPool:
         step's model increment (over its chord) composed with the momentum's drift."""
         dt = np.diff(times)
         increments = interval_increments(self.swimmer, dt, theta[:-1], theta[1:], None, None)
-        midpoint = 0.5 * (theta[:-1] + theta[1:]).T          # joint-major (N-1, K)
+        midpoint = 0.5 * (theta[:-1] + theta[1:]).T  # joint-major (N-1, K)
         locked = locked_inertia(self.swimmer, midpoint)
-        shape_velocity = velocity_from_inertia(self.swimmer, locked,
-                                               np.diff(theta, axis=0).T / dt).T   # (K, 3)
+        shape_velocity = velocity_from_inertia(
+            self.swimmer, locked, np.diff(theta, axis=0).T / dt
+        ).T  # (K, 3)
         i11, i12, i13, i22, i23, i33 = locked.inverse
-        inverse = np.stack([np.stack([i11, i12, i13], -1), np.stack([i12, i22, i23], -1),
-                            np.stack([i13, i23, i33], -1)], -2)                   # (K, 3, 3)
+        inverse = np.stack(
+            [
+                np.stack([i11, i12, i13], -1),
+                np.stack([i12, i22, i23], -1),
+                np.stack([i13, i23, i33], -1),
+            ],
+            -2,
+        )  # (K, 3, 3)
         inertia = np.linalg.inv(inverse)
         drag, momentum, pose = self.settings.drag, self._momentum, self._pose
         for k, h in enumerate(dt):
@@ -186,8 +209,9 @@ class SimulatedPool:
             px, py, _ = momentum
             coadjoint = np.array([omega * py, -omega * px, w * px - u * py])
             # Implicit in the -drag * P part of the force, so any drag is stable.
-            momentum = (momentum + h * (coadjoint - drag * inertia[k] @ shape_velocity[k])
-                        ) / (1.0 + drag * h)
+            momentum = (momentum + h * (coadjoint - drag * inertia[k] @ shape_velocity[k])) / (
+                1.0 + drag * h
+            )
         self._momentum = momentum
         return pose
 
@@ -202,8 +226,10 @@ class SimulatedPool:
         names = [link.name for link in self.swimmer.links]
         for contact in new_contacts:
             x, y, _ = state.link_poses[names.index(contact.link)]
-            self._log(f"pool: t = {state.t - self._t0:.3f} s: {contact.link} touches the "
-                      f"{contact.wall} wall at x = {x:.3f} m, y = {y:.3f} m")
+            self._log(
+                f'pool: t = {state.t - self._t0:.3f} s: {contact.link} touches the '
+                f'{contact.wall} wall at x = {x:.3f} m, y = {y:.3f} m'
+            )
 
 
 class TruthRecorder:
@@ -212,18 +238,24 @@ class TruthRecorder:
     beta unwrapped), theta_<joint>..., <link>_x, <link>_y, <link>_beta..., wall_contact (0/1).
     """
 
-    def __init__(self, path: str | Path, joint_names: Sequence[str],
-                 link_names: Sequence[str], t0: float = 0.0) -> None:
+    def __init__(
+        self,
+        path: str | Path,
+        joint_names: Sequence[str],
+        link_names: Sequence[str],
+        t0: float = 0.0,
+    ) -> None:
         self._t0 = t0
         self._n_joints, self._n_links = len(joint_names), len(link_names)
         # Open for the recorder's lifetime, closed by close().
-        self._file = open(path, "w", newline="", encoding="utf-8")  # noqa: SIM115
+        self._file = open(path, 'w', newline='', encoding='utf-8')  # noqa: SIM115
         self._writer = csv.writer(self._file)
         self._writer.writerow(
-            ["t", "frame", "motive_time", "x", "y", "beta"]
-            + [f"theta_{name}" for name in joint_names]
-            + [f"{name}_{axis}" for name in link_names for axis in ("x", "y", "beta")]
-            + ["wall_contact"])
+            ['t', 'frame', 'motive_time', 'x', 'y', 'beta']
+            + [f'theta_{name}' for name in joint_names]
+            + [f'{name}_{axis}' for name in link_names for axis in ('x', 'y', 'beta')]
+            + ['wall_contact']
+        )
         self._file.flush()
 
     def record(self, state: PoolState, frame_number: int, motive_time: float) -> None:
@@ -231,8 +263,11 @@ class TruthRecorder:
         if state.theta.size != self._n_joints or state.link_poses.shape[0] != self._n_links:
             raise ValueError("state does not match the recorder's joints and links")
         values = [*state.pose, *state.theta, *state.link_poses.reshape(-1)]
-        self._writer.writerow([f"{state.t - self._t0:.6f}", frame_number, f"{motive_time:.6f}"]
-                              + [f"{v:.9g}" for v in values] + [int(state.wall_contact)])
+        self._writer.writerow(
+            [f'{state.t - self._t0:.6f}', frame_number, f'{motive_time:.6f}']
+            + [f'{v:.9g}' for v in values]
+            + [int(state.wall_contact)]
+        )
         self._file.flush()
 
     def close(self) -> None:

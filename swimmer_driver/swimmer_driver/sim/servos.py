@@ -48,11 +48,11 @@ class ServoParams:
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.max_rate) and self.max_rate > 0):
-            raise ValueError(f"max_rate must be positive, got {self.max_rate}")
-        for name in ("time_constant", "deadband"):
+            raise ValueError(f'max_rate must be positive, got {self.max_rate}')
+        for name in ('time_constant', 'deadband'):
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0):
-                raise ValueError(f"{name} must be >= 0, got {value}")
+                raise ValueError(f'{name} must be >= 0, got {value}')
 
 
 HS5685MH = ServoParams()
@@ -67,9 +67,7 @@ class ServoSample(NamedTuple):
     commands: np.ndarray
 
 
-def evolve(
-    angles: np.ndarray, commands: np.ndarray, dt: float, params: ServoParams
-) -> np.ndarray:
+def evolve(angles: np.ndarray, commands: np.ndarray, dt: float, params: ServoParams) -> np.ndarray:
     """Angles [rad] `dt` seconds after starting at `angles` with constant `commands`."""
     error0 = commands - angles
     size0 = np.abs(error0)
@@ -112,7 +110,7 @@ class ServoBank:
         self._clock = clock
         start = np.zeros(len(self.names)) if initial is None else np.array(initial, float)
         if start.shape != (len(self.names),):
-            raise ValueError(f"need {len(self.names)} initial angles, got {start.shape}")
+            raise ValueError(f'need {len(self.names)} initial angles, got {start.shape}')
         self._lock = threading.Lock()
         self._segments: deque[_Segment] = deque(maxlen=HISTORY_SEGMENTS)
         self._segments.append(_Segment(clock(), start, start.copy()))
@@ -122,18 +120,18 @@ class ServoBank:
             # Open for the bank's lifetime (closed by close()); line-buffered so the log can be
             # read while it grows and a killed process leaves whole rows.
             self._log_file = open(  # noqa: SIM115
-                history_csv, "w", newline="", encoding="utf-8", buffering=1
+                history_csv, 'w', newline='', encoding='utf-8', buffering=1
             )
             self._log = csv.writer(self._log_file)
             self._log.writerow(
-                ["t"] + [f"angle_{n}" for n in self.names] + [f"command_{n}" for n in self.names]
+                ['t'] + [f'angle_{n}' for n in self.names] + [f'command_{n}' for n in self.names]
             )
 
     def command(self, commands: Sequence[float], t: float | None = None) -> None:
         """New commanded angles [rad] from time `t` (default now; never before the last)."""
         values = np.array(commands, dtype=float)
         if values.shape != (len(self.names),) or not np.all(np.isfinite(values)):
-            raise ValueError(f"need {len(self.names)} finite commands, got {commands!r}")
+            raise ValueError(f'need {len(self.names)} finite commands, got {commands!r}')
         with self._lock:
             t = self._clock() if t is None else t
             last = self._segments[-1]
@@ -141,7 +139,7 @@ class ServoBank:
             angles = evolve(last.angles, last.commands, t - last.t, self.params)
             self._segments.append(_Segment(t, angles, values))
             if self._log is not None:
-                self._log.writerow([f"{t:.6f}"] + [f"{a:.6f}" for a in (*angles, *values)])
+                self._log.writerow([f'{t:.6f}'] + [f'{a:.6f}' for a in (*angles, *values)])
 
     def sample(self, t: float | None = None) -> ServoSample:
         """True angles and commands at `t` (default now); raises for t before the history."""
@@ -153,7 +151,7 @@ class ServoBank:
             else:
                 index = bisect.bisect_right(segments, t, key=lambda s: s.t) - 1
                 if index < 0:
-                    raise ValueError(f"t = {t} precedes the kept history from {segments[0].t}")
+                    raise ValueError(f't = {t} precedes the kept history from {segments[0].t}')
                 segment = segments[index]
             angles = evolve(segment.angles, segment.commands, t - segment.t, self.params)
             return ServoSample(t, angles, segment.commands.copy())

@@ -38,7 +38,7 @@ FAILSAFE_TIMEOUT = 0.1
 """Seconds without a frame before the receiver goes to failsafe."""
 POLL_INTERVAL = 0.005
 """Longest wait of the transport thread [s]: bounds failsafe detection latency."""
-LOOPBACK = "127.0.0.1"
+LOOPBACK = '127.0.0.1'
 _READ_SIZE = 4096
 
 FrameCallback = Callable[[MultiFrame, float], None]
@@ -48,8 +48,8 @@ FrameCallback = Callable[[MultiFrame, float], None]
 class FailsafeMode(enum.StrEnum):
     """What the servos do when frames stop."""
 
-    HOLD = "hold"  # keep the last command
-    NEUTRAL = "neutral"  # go to 0 rad
+    HOLD = 'hold'  # keep the last command
+    NEUTRAL = 'neutral'  # go to 0 rad
 
 
 @dataclass
@@ -75,9 +75,9 @@ class SimReceiver:
         on_frame: FrameCallback | None = None,
     ) -> None:
         if servos.names != calibration.names:
-            raise ValueError(f"servos {servos.names} do not match joints {calibration.names}")
+            raise ValueError(f'servos {servos.names} do not match joints {calibration.names}')
         if not failsafe_timeout > 0:
-            raise ValueError(f"failsafe timeout must be positive, got {failsafe_timeout}")
+            raise ValueError(f'failsafe timeout must be positive, got {failsafe_timeout}')
         self.calibration = calibration
         self.servos = servos
         self.failsafe = FailsafeMode(failsafe)
@@ -181,9 +181,9 @@ class SimTransmitter:
     def start(self) -> str:
         """Open the endpoint, start serving, and return the port the driver should open."""
         if self._thread is not None:
-            raise RuntimeError("already started")
+            raise RuntimeError('already started')
         self.port = self._open_pty() if self._tcp_port is None else self._open_tcp()
-        self._thread = threading.Thread(target=self._run, name="sim-transmitter", daemon=True)
+        self._thread = threading.Thread(target=self._run, name='sim-transmitter', daemon=True)
         self._thread.start()
         return self.port
 
@@ -202,7 +202,7 @@ class SimTransmitter:
         listener.setblocking(False)
         self._closers.append(listener.close)
         self._selector.register(listener, selectors.EVENT_READ, lambda: self._accept(listener))
-        return f"socket://{LOOPBACK}:{listener.getsockname()[1]}"
+        return f'socket://{LOOPBACK}:{listener.getsockname()[1]}'
 
     def _read_fd(self, fd: int) -> None:
         try:
@@ -227,7 +227,7 @@ class SimTransmitter:
         except BlockingIOError:
             return
         except ConnectionError:
-            data = b""
+            data = b''
         if data:
             self.receiver.feed(data, self._clock())
         else:
@@ -260,7 +260,7 @@ class SimTransmitter:
         self._selector.close()
         self.servos.close()
         if self._error is not None:
-            raise RuntimeError("simulated transmitter thread failed") from self._error
+            raise RuntimeError('simulated transmitter thread failed') from self._error
 
     def __enter__(self) -> SimTransmitter:
         self.start()

@@ -28,22 +28,42 @@ _WAKE_INTERVAL = 0.5  # [s] the main thread re-checks for a stop request this of
 
 def _parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--calibration", required=True, type=Path, help="servo calibration YAML")
-    parser.add_argument("--tcp", type=int, metavar="PORT",
-                        help="listen on 127.0.0.1:PORT (0: any free port) instead of a pty")
-    parser.add_argument("--log", type=Path, metavar="CSV", help="servo angle history CSV")
-    parser.add_argument("--link", type=Path, metavar="PATH",
-                        help="also make PATH a symlink to the pty, a port name that survives "
-                             "restarts of this process")
-    parser.add_argument("--failsafe", choices=[m.value for m in FailsafeMode],
-                        default=FailsafeMode.NEUTRAL.value, help="servo behaviour without frames")
-    parser.add_argument("--time-constant", type=float, default=DEFAULT_TIME_CONSTANT,
-                        metavar="S", help="servo lag time constant [s]")
-    parser.add_argument("--sub-protocol", default=DEFAULT_DSM_SUB_PROTOCOL.name,
-                        help="DSM sub-protocol the receiver is bound with (e.g. DSMX_2F)")
+    parser.add_argument('--calibration', required=True, type=Path, help='servo calibration YAML')
+    parser.add_argument(
+        '--tcp',
+        type=int,
+        metavar='PORT',
+        help='listen on 127.0.0.1:PORT (0: any free port) instead of a pty',
+    )
+    parser.add_argument('--log', type=Path, metavar='CSV', help='servo angle history CSV')
+    parser.add_argument(
+        '--link',
+        type=Path,
+        metavar='PATH',
+        help='also make PATH a symlink to the pty, a port name that survives '
+        'restarts of this process',
+    )
+    parser.add_argument(
+        '--failsafe',
+        choices=[m.value for m in FailsafeMode],
+        default=FailsafeMode.NEUTRAL.value,
+        help='servo behaviour without frames',
+    )
+    parser.add_argument(
+        '--time-constant',
+        type=float,
+        default=DEFAULT_TIME_CONSTANT,
+        metavar='S',
+        help='servo lag time constant [s]',
+    )
+    parser.add_argument(
+        '--sub-protocol',
+        default=DEFAULT_DSM_SUB_PROTOCOL.name,
+        help='DSM sub-protocol the receiver is bound with (e.g. DSMX_2F)',
+    )
     args = parser.parse_args(argv)
     if args.tcp is not None and args.link is not None:
-        parser.error("--link names a pty; it does not apply with --tcp")
+        parser.error('--link names a pty; it does not apply with --tcp')
     try:
         args.sub_protocol = parse_dsm_sub_protocol(
             int(args.sub_protocol) if args.sub_protocol.isdigit() else args.sub_protocol
@@ -55,7 +75,7 @@ def _parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
 
 
 def _replace_symlink(link: Path, target: str) -> None:
-    temporary = link.with_name(f".{link.name}.{os.getpid()}")
+    temporary = link.with_name(f'.{link.name}.{os.getpid()}')
     temporary.unlink(missing_ok=True)
     temporary.symlink_to(target)
     temporary.replace(link)  # atomic: a reconnecting driver never sees the name missing
@@ -66,7 +86,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         calibration = load_calibration(args.calibration)
     except CalibrationError as exc:
-        print(f"error: {exc}", file=sys.stderr)
+        print(f'error: {exc}', file=sys.stderr)
         return EXIT_USAGE
     stop = threading.Event()
     for signum in (signal.SIGINT, signal.SIGTERM):
@@ -83,7 +103,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         if args.link is not None:
             _replace_symlink(args.link, port)
-        print(f"PORT {port}", flush=True)
+        print(f'PORT {port}', flush=True)
         while not stop.wait(_WAKE_INTERVAL):
             pass
     finally:
@@ -92,14 +112,14 @@ def main(argv: Sequence[str] | None = None) -> int:
             args.link.unlink()
     receiver = transmitter.receiver
     print(
-        f"frames={receiver.counters.frames} ignored={receiver.counters.ignored} "
-        f"failsafes={receiver.counters.failsafes} "
-        f"rejected={sum(receiver.decoder.rejected.values())} "
-        f"skipped_bytes={receiver.decoder.skipped_bytes}",
+        f'frames={receiver.counters.frames} ignored={receiver.counters.ignored} '
+        f'failsafes={receiver.counters.failsafes} '
+        f'rejected={sum(receiver.decoder.rejected.values())} '
+        f'skipped_bytes={receiver.decoder.skipped_bytes}',
         file=sys.stderr,
     )
     return 0
 
 
-if __name__ == "__main__":
+if __name__ == '__main__':
     sys.exit(main())

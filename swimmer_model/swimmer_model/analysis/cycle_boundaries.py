@@ -22,7 +22,7 @@ class CycleBoundaries:
 
     times: list[float] = field(default_factory=list)
     keys: list[tuple[int, str]] = field(default_factory=list)
-    _last: tuple[float, float, str] | None = None   # stamp, phase, gait id of the last setpoint
+    _last: tuple[float, float, str] | None = None  # stamp, phase, gait id of the last setpoint
 
     def add(self, stamp: float, phase: float, cycle: int, gait_id: str) -> None:
         """One setpoint (stamp [s], gait phase [rad]); one older than the last is ignored."""

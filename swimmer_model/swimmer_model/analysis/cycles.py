@@ -27,13 +27,13 @@ DERIVATIVE_STEP = 1e-4  # relative step in delta for the standard error's sensit
 class MeasuredRun:
     """What the mocap saw, and the gait cycle each sample belongs to."""
 
-    t: np.ndarray           # (K,) [s]
-    pose: np.ndarray        # (K, 3) body pose (x, y, beta) [m, m, rad]
-    theta: np.ndarray       # (K, N-1) [rad]
-    theta_dot: np.ndarray   # (K, N-1) [rad/s]
-    valid: np.ndarray       # (K,) bool
-    cycle: np.ndarray       # (K,) gait cycle index, -1 before the first setpoint
-    gait_id: np.ndarray     # (K,) str
+    t: np.ndarray  # (K,) [s]
+    pose: np.ndarray  # (K, 3) body pose (x, y, beta) [m, m, rad]
+    theta: np.ndarray  # (K, N-1) [rad]
+    theta_dot: np.ndarray  # (K, N-1) [rad/s]
+    valid: np.ndarray  # (K,) bool
+    cycle: np.ndarray  # (K,) gait cycle index, -1 before the first setpoint
+    gait_id: np.ndarray  # (K,) str
 
 
 @dataclass(frozen=True)
@@ -43,15 +43,20 @@ class CycleWindow:
     cycle: int
     gait_id: str
     first: int
-    last: int               # inclusive: the first sample of the next cycle
+    last: int  # inclusive: the first sample of the next cycle
 
     def indices(self, run: MeasuredRun) -> np.ndarray:
         span = np.arange(self.first, self.last + 1)
         return span[run.valid[span]]
 
 
-def assign_cycles(sample_t: np.ndarray, set_t: np.ndarray, set_phase: np.ndarray,
-                  set_cycle: np.ndarray, set_gait: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def assign_cycles(
+    sample_t: np.ndarray,
+    set_t: np.ndarray,
+    set_phase: np.ndarray,
+    set_cycle: np.ndarray,
+    set_gait: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray]:
     """Cycle and gait id of each sample, from the cycle starts the setpoints give (the same
     cut as the model node's)."""
     boundaries = CycleBoundaries()
@@ -86,13 +91,15 @@ def measured_net(run: MeasuredRun, window: CycleWindow) -> np.ndarray:
     return net
 
 
-def predicted_trajectory(swimmer: Swimmer, run: MeasuredRun, window: CycleWindow
-                         ) -> tuple[np.ndarray, np.ndarray]:
+def predicted_trajectory(
+    swimmer: Swimmer, run: MeasuredRun, window: CycleWindow
+) -> tuple[np.ndarray, np.ndarray]:
     """Times and poses the model predicts over the cycle from its measured joint angles,
     anchored at the measured start pose."""
     idx = window.indices(run)
-    traj = predict_history(swimmer, run.t[idx], run.theta[idx], run.theta_dot[idx],
-                           pose0=run.pose[window.first])
+    traj = predict_history(
+        swimmer, run.t[idx], run.theta[idx], run.theta_dot[idx], pose0=run.pose[window.first]
+    )
     return traj.t, traj.pose
 
 
@@ -108,12 +115,11 @@ class DeltaFit:
 
     delta: float
     stderr: float
-    rms_residual: float     # [m] of dx, dy at the fitted delta
+    rms_residual: float  # [m] of dx, dy at the fitted delta
     cycles: int
 
 
-def fit_delta(swimmer: Swimmer, runs: list[tuple[MeasuredRun, list[CycleWindow]]]
-              ) -> DeltaFit:
+def fit_delta(swimmer: Swimmer, runs: list[tuple[MeasuredRun, list[CycleWindow]]]) -> DeltaFit:
     """Least squares over every cycle of every run of the (dx, dy) residuals; the standard
     error from the residual variance and the sensitivity to delta."""
     cycles = [(run, w) for run, windows in runs for w in windows]
@@ -125,9 +131,12 @@ def fit_delta(swimmer: Swimmer, runs: list[tuple[MeasuredRun, list[CycleWindow]]
         model = swimmer.with_delta(float(delta))
         return np.array([predicted_net(model, run, w)[:2] for run, w in cycles]).ravel()
 
-    result = minimize_scalar(lambda d: float(np.sum((predicted(d) - measured) ** 2)),
-                             bounds=DELTA_BOUNDS, method='bounded',
-                             options={'xatol': FIT_XTOL})
+    result = minimize_scalar(
+        lambda d: float(np.sum((predicted(d) - measured) ** 2)),
+        bounds=DELTA_BOUNDS,
+        method='bounded',
+        options={'xatol': FIT_XTOL},
+    )
     delta = float(result.x)
     residual = predicted(delta) - measured
     dof = max(residual.size - 1, 1)
@@ -137,4 +146,4 @@ def fit_delta(swimmer: Swimmer, runs: list[tuple[MeasuredRun, list[CycleWindow]]
     sensitivity = (predicted(hi) - predicted(lo)) / (hi - lo)
     information = float(sensitivity @ sensitivity)
     stderr = float(np.sqrt(sigma2 / information)) if information > 0 else float('inf')
-    return DeltaFit(delta, stderr, float(np.sqrt(np.mean(residual ** 2))), len(cycles))
+    return DeltaFit(delta, stderr, float(np.sqrt(np.mean(residual**2))), len(cycles))

@@ -37,12 +37,12 @@ def wrap(angle: float) -> float:
 class Sample:
     """One measured swimmer state."""
 
-    t: float                  # [s]
-    pose: np.ndarray          # measured body pose (x, y, beta) [m, m, rad]
-    theta: np.ndarray         # joint angles [rad]
-    theta_dot: np.ndarray     # joint rates [rad/s]
+    t: float  # [s]
+    pose: np.ndarray  # measured body pose (x, y, beta) [m, m, rad]
+    theta: np.ndarray  # joint angles [rad]
+    theta_dot: np.ndarray  # joint rates [rad/s]
     valid: bool
-    key: object = None        # the caller's handle (e.g. the message header), given back
+    key: object = None  # the caller's handle (e.g. the message header), given back
 
 
 @dataclass(frozen=True)
@@ -51,11 +51,11 @@ class Prediction:
 
     t: float
     cycle: int
-    measured: np.ndarray      # (x, y, beta)
-    predicted: np.ndarray     # re-anchored at each cycle start
-    open_loop: np.ndarray     # from the trial's start
+    measured: np.ndarray  # (x, y, beta)
+    predicted: np.ndarray  # re-anchored at each cycle start
+    open_loop: np.ndarray  # from the trial's start
     valid: bool
-    key: object = None        # the sample's key
+    key: object = None  # the sample's key
 
     @property
     def error(self) -> np.ndarray:
@@ -71,10 +71,10 @@ class CycleResult:
 
     cycle: int
     gait_id: str
-    start: float              # [s]
-    end: float                # [s]
-    measured: np.ndarray      # (dx, dy, dbeta)
-    predicted: np.ndarray     # (dx, dy, dbeta)
+    start: float  # [s]
+    end: float  # [s]
+    measured: np.ndarray  # (dx, dy, dbeta)
+    predicted: np.ndarray  # (dx, dy, dbeta)
     samples: int
     invalid_samples: int
 
@@ -105,8 +105,7 @@ class LivePrediction:
     _pending: deque[Sample] = field(default_factory=deque)
     _setpoint_time: float = -np.inf
 
-    def add_setpoint(self, stamp: float, phase: float, cycle: int, gait_id: str
-                     ) -> list[Result]:
+    def add_setpoint(self, stamp: float, phase: float, cycle: int, gait_id: str) -> list[Result]:
         """A setpoint arrived: its cycle boundary, and the states it lets through."""
         self.boundaries.add(stamp, phase, cycle, gait_id)
         self._setpoint_time = max(self._setpoint_time, stamp)
@@ -120,8 +119,9 @@ class LivePrediction:
     def _drain(self) -> list[Result]:
         results = []
         newest = self._pending[-1].t if self._pending else -np.inf
-        while self._pending and (self._pending[0].t <= self._setpoint_time
-                                 or newest - self._pending[0].t > SETPOINT_WAIT):
+        while self._pending and (
+            self._pending[0].t <= self._setpoint_time or newest - self._pending[0].t > SETPOINT_WAIT
+        ):
             results.append(self.update(self._pending.popleft()))
         return results
 
@@ -160,9 +160,15 @@ class LivePrediction:
             self._cycle_model.step(sample.t, sample.theta, sample.theta_dot)
             self._open_loop.step(sample.t, sample.theta, sample.theta_dot)
             self._last_valid = sample.t
-        prediction = Prediction(sample.t, cycle.index, sample.pose.copy(),
-                                self._cycle_model.pose, self._open_loop.pose, sample.valid,
-                                sample.key)
+        prediction = Prediction(
+            sample.t,
+            cycle.index,
+            sample.pose.copy(),
+            self._cycle_model.pose,
+            self._open_loop.pose,
+            sample.valid,
+            sample.key,
+        )
         return prediction, finished
 
     def _start(self, sample: Sample, current: tuple[int, str] | None) -> None:
@@ -185,5 +191,13 @@ class LivePrediction:
         measured = se2.compose(start_inverse, sample.pose)
         measured[2] = wrap(measured[2])  # the measured heading may be wrapped, the model's not
         predicted = se2.compose(start_inverse, self._cycle_model.pose)
-        return CycleResult(cycle.index, cycle.gait_id, cycle.start, sample.t, measured,
-                           predicted, cycle.samples, cycle.invalid)
+        return CycleResult(
+            cycle.index,
+            cycle.gait_id,
+            cycle.start,
+            sample.t,
+            measured,
+            predicted,
+            cycle.samples,
+            cycle.invalid,
+        )

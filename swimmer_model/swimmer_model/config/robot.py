@@ -27,9 +27,9 @@ class RobotConfig:
     name: str
     swimmer: Swimmer
     joint_names: tuple[str, ...]
-    lower: np.ndarray       # [rad] per joint
-    upper: np.ndarray       # [rad] per joint
-    max_rate: np.ndarray    # [rad/s] per joint
+    lower: np.ndarray  # [rad] per joint
+    upper: np.ndarray  # [rad] per joint
+    max_rate: np.ndarray  # [rad/s] per joint
 
     @property
     def link_names(self) -> tuple[str, ...]:
@@ -47,8 +47,10 @@ def load_robot(path: str | Path) -> RobotConfig:
     robot = document['robot']
     joints = robot.get('joints')
     if not isinstance(joints, list) or len(joints) != swimmer.n_joints:
-        raise RobotConfigError(f'{path}: robot.joints needs {swimmer.n_joints} entries '
-                               f'(one per joint of {swimmer.n_links} links)')
+        raise RobotConfigError(
+            f'{path}: robot.joints needs {swimmer.n_joints} entries '
+            f'(one per joint of {swimmer.n_links} links)'
+        )
     names, lower, upper, rate = [], [], [], []
     for index, joint in enumerate(joints):
         try:
@@ -57,11 +59,22 @@ def load_robot(path: str | Path) -> RobotConfig:
             upper.append(float(joint['upper']))
             rate.append(float(joint['max_rate']))
         except (TypeError, KeyError, ValueError) as error:
-            raise RobotConfigError(f'{path}: robot.joints[{index}]: missing or bad {error}'
-                                   ) from None
-        if not (lower[-1] < upper[-1] and rate[-1] > 0 and all(map(math.isfinite, (
-                lower[-1], upper[-1], rate[-1])))):
-            raise RobotConfigError(f'{path}: robot.joints[{index}]: need lower < upper and '
-                                   'max_rate > 0, all finite')
-    return RobotConfig(str(robot.get('name', path.stem)), swimmer, tuple(names),
-                       np.array(lower), np.array(upper), np.array(rate))
+            raise RobotConfigError(
+                f'{path}: robot.joints[{index}]: missing or bad {error}'
+            ) from None
+        if not (
+            lower[-1] < upper[-1]
+            and rate[-1] > 0
+            and all(map(math.isfinite, (lower[-1], upper[-1], rate[-1])))
+        ):
+            raise RobotConfigError(
+                f'{path}: robot.joints[{index}]: need lower < upper and max_rate > 0, all finite'
+            )
+    return RobotConfig(
+        str(robot.get('name', path.stem)),
+        swimmer,
+        tuple(names),
+        np.array(lower),
+        np.array(upper),
+        np.array(rate),
+    )

@@ -28,8 +28,9 @@ def read_yaml(path: str | Path, error: type[Exception]) -> tuple[Any, str]:
         raise error(f'{path}: not valid YAML: {exc}') from None
 
 
-def read_section(path: str | Path, key: str, overrides: Iterable[str],
-                 error: type[Exception]) -> tuple[dict, str]:
+def read_section(
+    path: str | Path, key: str, overrides: Iterable[str], error: type[Exception]
+) -> tuple[dict, str]:
     """The mapping under top-level `key` with the overrides applied, and the file's text;
     error(message) when the file, its YAML, the mapping or an override is bad."""
     document, text = read_yaml(path, error)

@@ -56,57 +56,64 @@ class Gait(ABC):
 
 def _positive(name: str, value: float) -> float:
     if not (isinstance(value, (int, float, np.floating)) and math.isfinite(value) and value > 0):
-        raise GaitError(f"{name} must be a positive finite number, got {value!r}")
+        raise GaitError(f'{name} must be a positive finite number, got {value!r}')
     return float(value)
 
 
 def _finite_vector(name: str, values: ArrayLike) -> np.ndarray:
     array = np.array(values, dtype=float).reshape(-1)
     if array.size == 0 or not np.all(np.isfinite(array)):
-        raise GaitError(f"{name} must be a non-empty list of finite numbers, got {values!r}")
+        raise GaitError(f'{name} must be a non-empty list of finite numbers, got {values!r}')
     array.setflags(write=False)
     return array
 
 
-def three_link_parameters(eps: ArrayLike, phi: ArrayLike,
-                          gamma: ArrayLike = 0.0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def three_link_parameters(
+    eps: ArrayLike, phi: ArrayLike, gamma: ArrayLike = 0.0
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Harmonic (amplitudes, phases, offsets), each (..., 2), of 3-link gaits broadcast from
     (eps, phi, gamma) [rad]: theta_1,2 = gamma + eps*cos(omega*t -/+ phi/2)."""
     eps, phi, gamma = np.broadcast_arrays(*(np.asarray(x, dtype=float) for x in (eps, phi, gamma)))
-    return (np.stack([eps, eps], axis=-1), np.stack([-phi / 2.0, phi / 2.0], axis=-1),
-            np.stack([gamma, gamma], axis=-1))
+    return (
+        np.stack([eps, eps], axis=-1),
+        np.stack([-phi / 2.0, phi / 2.0], axis=-1),
+        np.stack([gamma, gamma], axis=-1),
+    )
 
 
-def travelling_wave_parameters(n_joints: int, amplitude: ArrayLike,
-                               phi: ArrayLike) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def travelling_wave_parameters(
+    n_joints: int, amplitude: ArrayLike, phi: ArrayLike
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Harmonic (amplitudes, phases, offsets), each (..., n_joints), of travelling waves
     theta_k = A*sin(omega*t + k*phi) = A*cos(omega*t + k*phi - pi/2), k = 1..n_joints."""
     if not (isinstance(n_joints, (int, np.integer)) and n_joints >= 1):
-        raise GaitError(f"n_joints must be a positive integer, got {n_joints!r}")
-    amplitude, phi = np.broadcast_arrays(np.asarray(amplitude, dtype=float),
-                                         np.asarray(phi, dtype=float))
+        raise GaitError(f'n_joints must be a positive integer, got {n_joints!r}')
+    amplitude, phi = np.broadcast_arrays(
+        np.asarray(amplitude, dtype=float), np.asarray(phi, dtype=float)
+    )
     k = np.arange(1, n_joints + 1)
     amplitudes = np.repeat(amplitude[..., None], n_joints, axis=-1)
     return amplitudes, phi[..., None] * k - math.pi / 2.0, np.zeros_like(amplitudes)
 
 
-GAIT_FAMILIES = ("harmonic3", "wave")
+GAIT_FAMILIES = ('harmonic3', 'wave')
 """Two-parameter families (amplitude, phase): the 3-link gait (eps, phi) and the wave (A, phi)."""
 
 
-def family_parameters(family: str, n_joints: int, amplitude: ArrayLike, phi: ArrayLike,
-                      gamma: ArrayLike = 0.0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def family_parameters(
+    family: str, n_joints: int, amplitude: ArrayLike, phi: ArrayLike, gamma: ArrayLike = 0.0
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Harmonic (amplitudes, phases, offsets) of a family at broadcast (amplitude, phi) [rad];
     gamma is the 3-link offset (the wave has none)."""
-    if family == "harmonic3":
+    if family == 'harmonic3':
         if n_joints != 2:
-            raise GaitError(f"the harmonic3 family needs 2 joints, got {n_joints}")
+            raise GaitError(f'the harmonic3 family needs 2 joints, got {n_joints}')
         return three_link_parameters(amplitude, phi, gamma)
-    if family == "wave":
+    if family == 'wave':
         if np.any(np.asarray(gamma) != 0.0):
-            raise GaitError("the wave family has no offset")
+            raise GaitError('the wave family has no offset')
         return travelling_wave_parameters(n_joints, amplitude, phi)
-    raise GaitError(f"family must be one of {GAIT_FAMILIES}, got {family!r}")
+    raise GaitError(f'family must be one of {GAIT_FAMILIES}, got {family!r}')
 
 
 class HarmonicGait(Gait):
@@ -115,16 +122,26 @@ class HarmonicGait(Gait):
     omega is the angular frequency [rad/s]; omega = 1 gives the paper's t in [0, 2*pi).
     """
 
-    def __init__(self, amplitudes: ArrayLike, phases: ArrayLike,
-                 offsets: ArrayLike | None = None, omega: float = 1.0) -> None:
-        self.amplitudes = _finite_vector("amplitudes", amplitudes)
-        self.phases = _finite_vector("phases", phases)
-        self.offsets = (np.zeros_like(self.amplitudes) if offsets is None
-                        else _finite_vector("offsets", offsets))
+    def __init__(
+        self,
+        amplitudes: ArrayLike,
+        phases: ArrayLike,
+        offsets: ArrayLike | None = None,
+        omega: float = 1.0,
+    ) -> None:
+        self.amplitudes = _finite_vector('amplitudes', amplitudes)
+        self.phases = _finite_vector('phases', phases)
+        self.offsets = (
+            np.zeros_like(self.amplitudes)
+            if offsets is None
+            else _finite_vector('offsets', offsets)
+        )
         if not (self.amplitudes.size == self.phases.size == self.offsets.size):
-            raise GaitError(f"amplitudes, phases and offsets need one entry per joint, got "
-                            f"{self.amplitudes.size}, {self.phases.size}, {self.offsets.size}")
-        self.omega = _positive("omega", omega)
+            raise GaitError(
+                f'amplitudes, phases and offsets need one entry per joint, got '
+                f'{self.amplitudes.size}, {self.phases.size}, {self.offsets.size}'
+            )
+        self.omega = _positive('omega', omega)
         self.n_joints = self.amplitudes.size
         self.period = TWO_PI / self.omega
 
@@ -138,9 +155,11 @@ class HarmonicGait(Gait):
         return -self.omega * self.amplitudes * np.sin(self._argument(t))
 
     def __repr__(self) -> str:
-        return (f"{type(self).__name__}(amplitudes={self.amplitudes.tolist()}, "
-                f"phases={self.phases.tolist()}, offsets={self.offsets.tolist()}, "
-                f"omega={self.omega})")
+        return (
+            f'{type(self).__name__}(amplitudes={self.amplitudes.tolist()}, '
+            f'phases={self.phases.tolist()}, offsets={self.offsets.tolist()}, '
+            f'omega={self.omega})'
+        )
 
 
 class ThreeLinkHarmonic(HarmonicGait):
@@ -168,23 +187,31 @@ class AmplitudeRamp(Gait):
     (default straight). Offsets ramp with the oscillation unless `neutral` equals them.
     """
 
-    def __init__(self, gait: Gait, ramp_cycles: int, hold_cycles: int | None = None,
-                 neutral: ArrayLike | None = None) -> None:
+    def __init__(
+        self,
+        gait: Gait,
+        ramp_cycles: int,
+        hold_cycles: int | None = None,
+        neutral: ArrayLike | None = None,
+    ) -> None:
         if not (isinstance(ramp_cycles, (int, np.integer)) and ramp_cycles >= 0):
-            raise GaitError(f"ramp_cycles must be a non-negative integer, got {ramp_cycles!r}")
-        if hold_cycles is not None and not (isinstance(hold_cycles, (int, np.integer))
-                                            and hold_cycles >= 0):
-            raise GaitError(f"hold_cycles must be a non-negative integer or None, "
-                            f"got {hold_cycles!r}")
+            raise GaitError(f'ramp_cycles must be a non-negative integer, got {ramp_cycles!r}')
+        if hold_cycles is not None and not (
+            isinstance(hold_cycles, (int, np.integer)) and hold_cycles >= 0
+        ):
+            raise GaitError(
+                f'hold_cycles must be a non-negative integer or None, got {hold_cycles!r}'
+            )
         if not gait.is_periodic:
-            raise GaitError("only a periodic gait can be ramped")
+            raise GaitError('only a periodic gait can be ramped')
         self.gait = gait
         self.ramp_cycles = int(ramp_cycles)
         self.hold_cycles = None if hold_cycles is None else int(hold_cycles)
-        self.neutral = (np.zeros(gait.n_joints) if neutral is None
-                        else _finite_vector("neutral", neutral))
+        self.neutral = (
+            np.zeros(gait.n_joints) if neutral is None else _finite_vector('neutral', neutral)
+        )
         if self.neutral.size != gait.n_joints:
-            raise GaitError(f"neutral shape needs {gait.n_joints} angles, got {self.neutral.size}")
+            raise GaitError(f'neutral shape needs {gait.n_joints} angles, got {self.neutral.size}')
         self.n_joints = gait.n_joints
         self.period = gait.period
 
@@ -228,9 +255,12 @@ class AmplitudeRamp(Gait):
     def theta_dot(self, t: ArrayLike) -> np.ndarray:
         t = np.asarray(t, dtype=float)
         r, r_dot = self._envelope_and_rate(t)
-        return (r_dot[..., None] * (self.gait.theta(t) - self.neutral)
-                + r[..., None] * self.gait.theta_dot(t))
+        return r_dot[..., None] * (self.gait.theta(t) - self.neutral) + r[
+            ..., None
+        ] * self.gait.theta_dot(t)
 
     def __repr__(self) -> str:
-        return (f"AmplitudeRamp({self.gait!r}, ramp_cycles={self.ramp_cycles}, "
-                f"hold_cycles={self.hold_cycles})")
+        return (
+            f'AmplitudeRamp({self.gait!r}, ramp_cycles={self.ramp_cycles}, '
+            f'hold_cycles={self.hold_cycles})'
+        )

@@ -26,8 +26,8 @@ from swimmer_model.gaits.families import (
 
 TWO_PI = 2.0 * math.pi
 FAMILIES = ('harmonic_3link', 'travelling_wave', 'harmonic')
-CHECK_SAMPLES_PER_CYCLE = 256   # samples per cycle when checking a gait against the limits
-MAX_STEP = 0.5                  # [s]: a longer gap between steps (a stalled clock) is not followed
+CHECK_SAMPLES_PER_CYCLE = 256  # samples per cycle when checking a gait against the limits
+MAX_STEP = 0.5  # [s]: a longer gap between steps (a stalled clock) is not followed
 
 
 class GaitState(IntEnum):
@@ -50,21 +50,22 @@ class GaitSpec:
 
     family: str
     amplitude: float = 0.0
-    frequency: float = 0.25          # [Hz]
-    phase: float = 0.0               # [rad]
-    offset: float = 0.0              # [rad]
+    frequency: float = 0.25  # [Hz]
+    phase: float = 0.0  # [rad]
+    offset: float = 0.0  # [rad]
     amplitudes: tuple[float, ...] = ()
     phases: tuple[float, ...] = ()
     offsets: tuple[float, ...] = ()
     ramp_cycles: int = 1
-    cycles: int = 0                  # at full amplitude; 0 = until stopped
+    cycles: int = 0  # at full amplitude; 0 = until stopped
 
     def shape(self, n_joints: int) -> Gait:
         """The periodic shape at unit angular frequency (period 2*pi in s)."""
         if self.family == 'harmonic_3link':
             if n_joints != 2:
-                raise GaitRefused(f'the 3-link harmonic gait needs 2 joints, the robot has '
-                                  f'{n_joints}')
+                raise GaitRefused(
+                    f'the 3-link harmonic gait needs 2 joints, the robot has {n_joints}'
+                )
             return ThreeLinkHarmonic(self.amplitude, self.phase, self.offset)
         if self.family == 'travelling_wave':
             return TravellingWave(n_joints, self.amplitude, self.phase)
@@ -101,10 +102,13 @@ def check_feasible(spec: GaitSpec, robot: RobotConfig) -> AmplitudeRamp:
         if low < robot.lower[j] or high > robot.upper[j]:
             raise GaitRefused(
                 f'{name} would reach [{low:.3f}, {high:.3f}] rad, beyond its limits '
-                f'[{robot.lower[j]:.3f}, {robot.upper[j]:.3f}] rad')
+                f'[{robot.lower[j]:.3f}, {robot.upper[j]:.3f}] rad'
+            )
         if rate[:, j].max() > robot.max_rate[j]:
-            raise GaitRefused(f'{name} would move at {rate[:, j].max():.2f} rad/s, beyond its '
-                              f'rate limit {robot.max_rate[j]:.2f} rad/s')
+            raise GaitRefused(
+                f'{name} would move at {rate[:, j].max():.2f} rad/s, beyond its '
+                f'rate limit {robot.max_rate[j]:.2f} rad/s'
+            )
     return gait
 
 
@@ -112,9 +116,9 @@ def check_feasible(spec: GaitSpec, robot: RobotConfig) -> AmplitudeRamp:
 class Setpoint:
     """One step of the schedule: what the gait generator publishes."""
 
-    position: np.ndarray    # [rad]
-    velocity: np.ndarray    # [rad/s]
-    phase: float            # [rad] in [0, 2*pi)
+    position: np.ndarray  # [rad]
+    velocity: np.ndarray  # [rad/s]
+    phase: float  # [rad] in [0, 2*pi)
     cycle: int
     state: GaitState
     gait_id: str
@@ -125,7 +129,7 @@ class _Active:
     spec: GaitSpec
     gait: AmplitudeRamp
     gait_id: str
-    s: float = 0.0                   # gait phase [rad], unbounded
+    s: float = 0.0  # gait phase [rad], unbounded
     paused: bool = False
     stopping: bool = False
 
@@ -193,14 +197,26 @@ class GaitSchedule:
                 self._active, self._pending = self._pending, None
                 active = self._active
         if active is None:
-            return Setpoint(self._neutral.copy(), np.zeros_like(self._neutral), 0.0,
-                            self._last_cycle, GaitState.IDLE, '')
+            return Setpoint(
+                self._neutral.copy(),
+                np.zeros_like(self._neutral),
+                0.0,
+                self._last_cycle,
+                GaitState.IDLE,
+                '',
+            )
         s = active.s
         cycle = int(s // TWO_PI)
         self._last_cycle = cycle
         omega = 0.0 if active.paused else TWO_PI * active.spec.frequency
-        return Setpoint(active.gait.theta(s), active.gait.theta_dot(s) * omega, s % TWO_PI,
-                        cycle, self._state(active), active.gait_id)
+        return Setpoint(
+            active.gait.theta(s),
+            active.gait.theta_dot(s) * omega,
+            s % TWO_PI,
+            cycle,
+            self._state(active),
+            active.gait_id,
+        )
 
     @staticmethod
     def _state(active: _Active) -> GaitState:

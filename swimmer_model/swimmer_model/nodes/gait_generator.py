@@ -26,13 +26,18 @@ from swimmer_model.ros.params import ParamSpec, declare
 from swimmer_model.ros.qos import DATA_QOS
 
 PARAMS = (
-    ParamSpec('robot_config', '', 'robot YAML (geometry, joint names and limits)',
-              read_only=True),
+    ParamSpec('robot_config', '', 'robot YAML (geometry, joint names and limits)', read_only=True),
     ParamSpec('rate', 50.0, 'setpoint rate [Hz]', 1.0, 200.0, read_only=True),
     ParamSpec('autostart', False, 'start the gait of the parameters at once', read_only=True),
-    ParamSpec('autostart_subscribers', 0, 'with autostart, wait until this many subscribers '
-              '(driver, model, recorder) have matched, so none misses the first cycle', 0, 100,
-              read_only=True),
+    ParamSpec(
+        'autostart_subscribers',
+        0,
+        'with autostart, wait until this many subscribers '
+        '(driver, model, recorder) have matched, so none misses the first cycle',
+        0,
+        100,
+        read_only=True,
+    ),
     ParamSpec('family', 'harmonic_3link', f'gait family, one of {", ".join(FAMILIES)}'),
     ParamSpec('amplitude', 0.78, 'eps or A [rad]', 0.0, 3.14159),
     ParamSpec('frequency', 0.25, 'gait frequency [Hz]', 0.01, 5.0),
@@ -44,8 +49,18 @@ PARAMS = (
     ParamSpec('ramp_cycles', 1, 'whole cycles to ramp the amplitude in and out', 0, 20),
     ParamSpec('cycles', 0, 'cycles at full amplitude, 0 = until stopped', 0, 1000000),
 )
-GAIT_KEYS = ('family', 'amplitude', 'frequency', 'phase', 'offset', 'amplitudes', 'phases',
-             'offsets', 'ramp_cycles', 'cycles')
+GAIT_KEYS = (
+    'family',
+    'amplitude',
+    'frequency',
+    'phase',
+    'offset',
+    'amplitudes',
+    'phases',
+    'offsets',
+    'ramp_cycles',
+    'cycles',
+)
 TOPIC = '/swimmer/joint_setpoints'
 
 
@@ -53,12 +68,17 @@ def spec_from_values(values: dict) -> GaitSpec:
     """A GaitSpec from parameter values (the per-joint arrays only for the harmonic family)."""
     harmonic = values['family'] == 'harmonic'
     return GaitSpec(
-        family=values['family'], amplitude=values['amplitude'], frequency=values['frequency'],
-        phase=values['phase'], offset=values['offset'],
+        family=values['family'],
+        amplitude=values['amplitude'],
+        frequency=values['frequency'],
+        phase=values['phase'],
+        offset=values['offset'],
         amplitudes=tuple(values['amplitudes']) if harmonic else (),
         phases=tuple(values['phases']) if harmonic else (),
         offsets=tuple(values['offsets']) if harmonic else (),
-        ramp_cycles=values['ramp_cycles'], cycles=values['cycles'])
+        ramp_cycles=values['ramp_cycles'],
+        cycles=values['cycles'],
+    )
 
 
 def spec_from_msg(gait: Gait) -> GaitSpec:
@@ -66,10 +86,17 @@ def spec_from_msg(gait: Gait) -> GaitSpec:
     if gait.family >= len(FAMILIES):
         raise GaitRefused(f'unknown gait family {gait.family}')
     return GaitSpec(
-        family=FAMILIES[gait.family], amplitude=gait.amplitude, frequency=gait.frequency,
-        phase=gait.phase, offset=gait.offset, amplitudes=tuple(gait.amplitudes),
-        phases=tuple(gait.phases), offsets=tuple(gait.offsets),
-        ramp_cycles=gait.ramp_cycles, cycles=gait.cycles)
+        family=FAMILIES[gait.family],
+        amplitude=gait.amplitude,
+        frequency=gait.frequency,
+        phase=gait.phase,
+        offset=gait.offset,
+        amplitudes=tuple(gait.amplitudes),
+        phases=tuple(gait.phases),
+        offsets=tuple(gait.offsets),
+        ramp_cycles=gait.ramp_cycles,
+        cycles=gait.cycles,
+    )
 
 
 class GaitGenerator(Node):
@@ -100,8 +127,9 @@ class GaitGenerator(Node):
         """Start the autostart gait once enough subscribers have matched."""
         wanted = self.values['autostart_subscribers']
         if self.pub.get_subscription_count() < wanted:
-            self.get_logger().info(f'waiting for {wanted} subscribers to start the gait',
-                                   throttle_duration_sec=5.0)
+            self.get_logger().info(
+                f'waiting for {wanted} subscribers to start the gait', throttle_duration_sec=5.0
+            )
             return
         gait_id = self.schedule.start(self.pending_start)
         self.pending_start = None
@@ -112,10 +140,15 @@ class GaitGenerator(Node):
             self.start_when_subscribed()
         now = self.get_clock().now()
         point = self.schedule.step(now.nanoseconds * 1e-9)
-        msg = JointSetpoints(name=list(self.robot.joint_names),
-                             position=point.position.tolist(), velocity=point.velocity.tolist(),
-                             phase=point.phase, cycle=point.cycle, gait_id=point.gait_id,
-                             state=int(point.state))
+        msg = JointSetpoints(
+            name=list(self.robot.joint_names),
+            position=point.position.tolist(),
+            velocity=point.velocity.tolist(),
+            phase=point.phase,
+            cycle=point.cycle,
+            gait_id=point.gait_id,
+            state=int(point.state),
+        )
         msg.header.stamp = now.to_msg()
         self.pub.publish(msg)
         self.published += 1
@@ -130,7 +163,7 @@ class GaitGenerator(Node):
                 self.schedule.set_frequency(values['frequency'])
             else:
                 gait_id = self.schedule.start(spec_from_values(values))
-                self.pending_start = None   # an explicit gait replaces the autostart one
+                self.pending_start = None  # an explicit gait replaces the autostart one
                 self.get_logger().info(f'parameters changed: {gait_id} follows')
         except GaitRefused as error:
             return SetParametersResult(successful=False, reason=str(error))
@@ -149,8 +182,9 @@ class GaitGenerator(Node):
                 response.message = 'ramping out to the neutral shape'
             elif command in (SetGait.Request.COMMAND_PAUSE, SetGait.Request.COMMAND_RESUME):
                 self.schedule.pause(command == SetGait.Request.COMMAND_PAUSE)
-                response.message = 'paused' if command == SetGait.Request.COMMAND_PAUSE else (
-                    'resumed')
+                response.message = (
+                    'paused' if command == SetGait.Request.COMMAND_PAUSE else ('resumed')
+                )
             else:
                 raise GaitRefused(f'unknown command {command}')
             response.accepted = True

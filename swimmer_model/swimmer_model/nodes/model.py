@@ -36,12 +36,18 @@ from swimmer_model.ros.qos import DATA_QOS, HISTORY_QOS
 PARAMS = (
     ParamSpec('robot_config', '', 'robot YAML (geometry, joints)', read_only=True),
     ParamSpec('delta', 0.05, 'added-mass factor of the prediction', 0.001, 1.0, read_only=True),
-    ParamSpec('outline_rate', 10.0, 'rate of the outline markers [Hz], 0 = none', 0.0, 100.0,
-              read_only=True),
+    ParamSpec(
+        'outline_rate',
+        10.0,
+        'rate of the outline markers [Hz], 0 = none',
+        0.0,
+        100.0,
+        read_only=True,
+    ),
     ParamSpec('frame_id', 'pool', 'frame of the outline markers', read_only=True),
 )
-BUSY_WINDOW = 100_000      # processing times kept for the shutdown report
-OUTLINE_THICKNESS = 0.01   # [m] drawn height of a link ellipse
+BUSY_WINDOW = 100_000  # processing times kept for the shutdown report
+OUTLINE_THICKNESS = 0.01  # [m] drawn height of a link ellipse
 MEASURED_RGBA = (0.1, 0.7, 0.2, 0.8)
 PREDICTED_RGBA = (1.0, 0.5, 0.0, 0.6)
 
@@ -80,29 +86,44 @@ class ModelNode(Node):
         self.outline_pub = self.create_publisher(MarkerArray, '/swimmer/outlines', 10)
         # The whole history: a prediction integrates from the first state on.
         self.create_subscription(SwimmerState, '/swimmer/state', self.on_state, HISTORY_QOS)
-        self.create_subscription(JointSetpoints, '/swimmer/joint_setpoints', self.on_setpoints,
-                                 HISTORY_QOS)
+        self.create_subscription(
+            JointSetpoints, '/swimmer/joint_setpoints', self.on_setpoints, HISTORY_QOS
+        )
         self.latest: tuple[Prediction, np.ndarray] | None = None
         if values['outline_rate'] > 0:
             self.create_timer(1.0 / values['outline_rate'], self.on_outline_timer)
 
     def on_setpoints(self, msg: JointSetpoints) -> None:
-        self.publish(self.core.add_setpoint(stamp_seconds(msg.header.stamp), msg.phase,
-                                            msg.cycle, msg.gait_id))
+        self.publish(
+            self.core.add_setpoint(
+                stamp_seconds(msg.header.stamp), msg.phase, msg.cycle, msg.gait_id
+            )
+        )
 
     def on_state(self, msg: SwimmerState) -> None:
         started = time.perf_counter()
         n = self.swimmer.n_joints
         if len(msg.joint_angles) != n or len(msg.joint_rates) != n:
-            self.get_logger().warning(f'state with {len(msg.joint_angles)} joint angles, '
-                                      f'the robot has {n}: ignored', throttle_duration_sec=5.0)
+            self.get_logger().warning(
+                f'state with {len(msg.joint_angles)} joint angles, the robot has {n}: ignored',
+                throttle_duration_sec=5.0,
+            )
             return
         pose = np.array([msg.body_pose.x, msg.body_pose.y, msg.body_pose.theta])
         theta = np.asarray(msg.joint_angles)
-        valid = bool(msg.valid) and bool(np.all(np.isfinite(pose)) and np.all(np.isfinite(theta))
-                                         and np.all(np.isfinite(msg.joint_rates)))
-        sample = Sample(stamp_seconds(msg.header.stamp), pose, theta,
-                        np.asarray(msg.joint_rates), valid, key=(msg.header, theta))
+        valid = bool(msg.valid) and bool(
+            np.all(np.isfinite(pose))
+            and np.all(np.isfinite(theta))
+            and np.all(np.isfinite(msg.joint_rates))
+        )
+        sample = Sample(
+            stamp_seconds(msg.header.stamp),
+            pose,
+            theta,
+            np.asarray(msg.joint_rates),
+            valid,
+            key=(msg.header, theta),
+        )
         self.publish(self.core.add_state(sample))
         self.busy.append(time.perf_counter() - started)
 
@@ -118,16 +139,28 @@ class ModelNode(Node):
                 self.cycle_pub.publish(self.cycle_msg(finished))
 
     def prediction_msg(self, header: Header, p: Prediction) -> ModelPrediction:
-        msg = ModelPrediction(cycle=p.cycle, delta=self.delta, valid=p.valid,
-                              measured=pose2d(p.measured), predicted=pose2d(p.predicted),
-                              error=pose2d(p.error), predicted_open_loop=pose2d(p.open_loop))
+        msg = ModelPrediction(
+            cycle=p.cycle,
+            delta=self.delta,
+            valid=p.valid,
+            measured=pose2d(p.measured),
+            predicted=pose2d(p.predicted),
+            error=pose2d(p.error),
+            predicted_open_loop=pose2d(p.open_loop),
+        )
         msg.header = header
         return msg
 
     def cycle_msg(self, c: CycleResult) -> CycleSummary:
-        msg = CycleSummary(cycle=c.cycle, gait_id=c.gait_id, delta=self.delta,
-                           start=seconds_stamp(c.start), end=seconds_stamp(c.end),
-                           samples=c.samples, invalid_samples=c.invalid_samples)
+        msg = CycleSummary(
+            cycle=c.cycle,
+            gait_id=c.gait_id,
+            delta=self.delta,
+            start=seconds_stamp(c.start),
+            end=seconds_stamp(c.end),
+            samples=c.samples,
+            invalid_samples=c.invalid_samples,
+        )
         msg.measured_dx, msg.measured_dy, msg.measured_dyaw = map(float, c.measured)
         msg.predicted_dx, msg.predicted_dy, msg.predicted_dyaw = map(float, c.predicted)
         return msg
@@ -136,10 +169,12 @@ class ModelNode(Node):
         if self.latest is None:
             return
         prediction, theta = self.latest
-        local = link_poses(self.swimmer, theta)   # (N, 3) in the base link's frame
+        local = link_poses(self.swimmer, theta)  # (N, 3) in the base link's frame
         markers = MarkerArray()
-        for ns, base, rgba in (('measured', prediction.measured, MEASURED_RGBA),
-                               ('predicted', prediction.predicted, PREDICTED_RGBA)):
+        for ns, base, rgba in (
+            ('measured', prediction.measured, MEASURED_RGBA),
+            ('predicted', prediction.predicted, PREDICTED_RGBA),
+        ):
             for k, link_pose in enumerate(se2.compose(base, local)):
                 markers.markers.append(self.ellipse(ns, k, link_pose, rgba))
         self.outline_pub.publish(markers)
@@ -159,8 +194,11 @@ class ModelNode(Node):
     def shutdown(self) -> None:
         if self.busy:
             busy = np.array(self.busy) * 1e3
-            print(f'model: {len(busy)} states, processing p50 {np.percentile(busy, 50):.3f} ms, '
-                  f'p99 {np.percentile(busy, 99):.3f} ms', flush=True)
+            print(
+                f'model: {len(busy)} states, processing p50 {np.percentile(busy, 50):.3f} ms, '
+                f'p99 {np.percentile(busy, 99):.3f} ms',
+                flush=True,
+            )
         print(f'model: published {self.published} messages on /swimmer/prediction', flush=True)
 
 

@@ -25,8 +25,7 @@ from swimmer_model.physics.spectral import DEFAULT_TOL, NetMotion, Sampler, net_
 TWO_PI = 2.0 * math.pi
 
 
-def harmonic_sampler(amplitudes: np.ndarray, phases: np.ndarray,
-                     offsets: np.ndarray) -> Sampler:
+def harmonic_sampler(amplitudes: np.ndarray, phases: np.ndarray, offsets: np.ndarray) -> Sampler:
     """Sampler of theta_k = offsets_k + amplitudes_k cos(2*pi*s + phases_k), arrays (G, N-1)."""
     amp, ph, off = (np.ascontiguousarray(x.T)[:, :, None] for x in (amplitudes, phases, offsets))
 
@@ -40,6 +39,7 @@ def harmonic_sampler(amplitudes: np.ndarray, phases: np.ndarray,
 
 def gait_sampler(gaits: Sequence[Gait]) -> Sampler:
     """Sampler of arbitrary periodic gait objects (each over its own period)."""
+
     def sample(s: np.ndarray, which: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         theta, rate = [], []
         for index in which:
@@ -53,28 +53,43 @@ def gait_sampler(gaits: Sequence[Gait]) -> Sampler:
 
 
 def _reshape(motion: NetMotion, shape: tuple[int, ...]) -> NetMotion:
-    return NetMotion(*(np.reshape(x, shape) for x in (motion.X, motion.Y, motion.dbeta)),
-                     motion.length, np.reshape(motion.error, shape),
-                     np.reshape(motion.samples, shape))
+    return NetMotion(
+        *(np.reshape(x, shape) for x in (motion.X, motion.Y, motion.dbeta)),
+        motion.length,
+        np.reshape(motion.error, shape),
+        np.reshape(motion.samples, shape),
+    )
 
 
-def harmonic_arrays(swimmer: Swimmer, amplitudes: ArrayLike, phases: ArrayLike,
-                    offsets: ArrayLike | None, error: type[ValueError] = GaitError
-                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def harmonic_arrays(
+    swimmer: Swimmer,
+    amplitudes: ArrayLike,
+    phases: ArrayLike,
+    offsets: ArrayLike | None,
+    error: type[ValueError] = GaitError,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Harmonic gait parameters broadcast together to (..., N-1), finite; else error."""
     offsets = 0.0 if offsets is None else offsets
-    amp, ph, off = np.broadcast_arrays(*(np.asarray(x, dtype=float)
-                                         for x in (amplitudes, phases, offsets)))
+    amp, ph, off = np.broadcast_arrays(
+        *(np.asarray(x, dtype=float) for x in (amplitudes, phases, offsets))
+    )
     if amp.ndim == 0 or amp.shape[-1] != swimmer.n_joints:
-        raise error(f"harmonic parameters need a last axis of {swimmer.n_joints} joints, "
-                    f"got shape {amp.shape}")
+        raise error(
+            f'harmonic parameters need a last axis of {swimmer.n_joints} joints, '
+            f'got shape {amp.shape}'
+        )
     if not (np.all(np.isfinite(amp)) and np.all(np.isfinite(ph)) and np.all(np.isfinite(off))):
-        raise error("harmonic parameters must be finite")
+        raise error('harmonic parameters must be finite')
     return amp, ph, off
 
 
-def net_motion_harmonic(swimmer: Swimmer, amplitudes: ArrayLike, phases: ArrayLike,
-                        offsets: ArrayLike | None = None, tol: float = DEFAULT_TOL) -> NetMotion:
+def net_motion_harmonic(
+    swimmer: Swimmer,
+    amplitudes: ArrayLike,
+    phases: ArrayLike,
+    offsets: ArrayLike | None = None,
+    tol: float = DEFAULT_TOL,
+) -> NetMotion:
     """Net motion per period of harmonic gaits; parameters broadcast to (..., N-1) [rad].
 
     theta_k = offsets_k + amplitudes_k cos(omega*t + phases_k); the result does not depend
@@ -88,28 +103,37 @@ def net_motion_harmonic(swimmer: Swimmer, amplitudes: ArrayLike, phases: ArrayLi
     return _reshape(motion, lead)
 
 
-def net_motion_three_link(swimmer: Swimmer, eps: ArrayLike, phi: ArrayLike,
-                          gamma: ArrayLike = 0.0, tol: float = DEFAULT_TOL) -> NetMotion:
+def net_motion_three_link(
+    swimmer: Swimmer,
+    eps: ArrayLike,
+    phi: ArrayLike,
+    gamma: ArrayLike = 0.0,
+    tol: float = DEFAULT_TOL,
+) -> NetMotion:
     """Net motion of 3-link harmonic gaits (eps, phi, gamma), broadcast together [rad]."""
     if swimmer.n_joints != 2:
-        raise GaitError(f"the 3-link gait needs a 2-joint swimmer, this one has "
-                        f"{swimmer.n_joints} joints")
+        raise GaitError(
+            f'the 3-link gait needs a 2-joint swimmer, this one has {swimmer.n_joints} joints'
+        )
     return net_motion_harmonic(swimmer, *three_link_parameters(eps, phi, gamma), tol=tol)
 
 
-def net_motion_wave(swimmer: Swimmer, amplitude: ArrayLike, phi: ArrayLike,
-                    tol: float = DEFAULT_TOL) -> NetMotion:
+def net_motion_wave(
+    swimmer: Swimmer, amplitude: ArrayLike, phi: ArrayLike, tol: float = DEFAULT_TOL
+) -> NetMotion:
     """Net motion of travelling waves theta_k = A sin(omega*t + k*phi), broadcast (A, phi)."""
     return net_motion_harmonic(
-        swimmer, *travelling_wave_parameters(swimmer.n_joints, amplitude, phi), tol=tol)
+        swimmer, *travelling_wave_parameters(swimmer.n_joints, amplitude, phi), tol=tol
+    )
 
 
-def net_motion_gaits(swimmer: Swimmer, gaits: Sequence[Gait],
-                     tol: float = DEFAULT_TOL) -> NetMotion:
+def net_motion_gaits(
+    swimmer: Swimmer, gaits: Sequence[Gait], tol: float = DEFAULT_TOL
+) -> NetMotion:
     """Net motion per period of a list of periodic gait objects: arrays of shape (len(gaits),)."""
     for gait in gaits:
         if gait.n_joints != swimmer.n_joints:
-            raise GaitError(f"gait has {gait.n_joints} joints, swimmer {swimmer.n_joints}")
+            raise GaitError(f'gait has {gait.n_joints} joints, swimmer {swimmer.n_joints}')
         if not gait.is_periodic:
-            raise GaitError("net motion per period needs a periodic gait (no ramp)")
+            raise GaitError('net motion per period needs a periodic gait (no ramp)')
     return net_motion_sampled(swimmer, gait_sampler(gaits), len(gaits), tol)

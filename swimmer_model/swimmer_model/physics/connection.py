@@ -63,8 +63,9 @@ def locked_inertia(swimmer: Swimmer, theta: np.ndarray) -> LockedInertia:
     m13 = h_x.sum(axis=0)
     m23 = h_y.sum(axis=0)
     m33 = (rx * h_y - ry * h_x).sum(axis=0) + diag[:, 2].sum()
-    return LockedInertia(frames, g_xx, g_xy, g_yy, h_x, h_y,
-                         _symmetric_inverse(m11, m12, m13, m22, m23, m33))
+    return LockedInertia(
+        frames, g_xx, g_xy, g_yy, h_x, h_y, _symmetric_inverse(m11, m12, m13, m22, m23, m33)
+    )
 
 
 def _symmetric_inverse(m11, m12, m13, m22, m23, m33) -> tuple[np.ndarray, ...]:
@@ -76,27 +77,38 @@ def _symmetric_inverse(m11, m12, m13, m22, m23, m33) -> tuple[np.ndarray, ...]:
     c23 = m12 * m13 - m11 * m23
     c33 = m11 * m22 - m12 * m12
     inv_det = 1.0 / (m11 * c11 + m12 * c12 + m13 * c13)
-    return (c11 * inv_det, c12 * inv_det, c13 * inv_det,
-            c22 * inv_det, c23 * inv_det, c33 * inv_det)
+    return (
+        c11 * inv_det,
+        c12 * inv_det,
+        c13 * inv_det,
+        c22 * inv_det,
+        c23 * inv_det,
+        c33 * inv_det,
+    )
 
 
-def velocity_from_inertia(swimmer: Swimmer, locked: LockedInertia,
-                          theta_dot: np.ndarray) -> np.ndarray:
+def velocity_from_inertia(
+    swimmer: Swimmer, locked: LockedInertia, theta_dot: np.ndarray
+) -> np.ndarray:
     """Body velocity (3, B) for joint-major shape rates (N-1, B) or (N-1, 1) [rad/s]."""
     frames = locked.frames
     sign = chain_matrices(swimmer).rotation_sign
-    rate = sign @ theta_dot                      # link angular rates from the shape, (N, B)
+    rate = sign @ theta_dot  # link angular rates from the shape, (N, B)
     qx = sign @ (theta_dot * frames.joint_x)
     qy = sign @ (theta_dot * frames.joint_y)
-    wx = qy - rate * frames.centre_y             # J (rate * r_k - q_k)
+    wx = qy - rate * frames.centre_y  # J (rate * r_k - q_k)
     wy = rate * frames.centre_x - qx
     p_x = (locked.g_xx * wx + locked.g_xy * wy).sum(axis=0)
     p_y = (locked.g_xy * wx + locked.g_yy * wy).sum(axis=0)
     p_w = (locked.h_x * wx + locked.h_y * wy).sum(axis=0) + swimmer.link_inertia()[:, 2] @ rate
     i11, i12, i13, i22, i23, i33 = locked.inverse
-    return -np.stack([i11 * p_x + i12 * p_y + i13 * p_w,
-                      i12 * p_x + i22 * p_y + i23 * p_w,
-                      i13 * p_x + i23 * p_y + i33 * p_w])
+    return -np.stack(
+        [
+            i11 * p_x + i12 * p_y + i13 * p_w,
+            i12 * p_x + i22 * p_y + i23 * p_w,
+            i13 * p_x + i23 * p_y + i33 * p_w,
+        ]
+    )
 
 
 def body_velocity_jm(swimmer: Swimmer, theta: np.ndarray, theta_dot: np.ndarray) -> np.ndarray:
@@ -112,8 +124,9 @@ def body_velocity(swimmer: Swimmer, theta: np.ndarray, theta_dot: np.ndarray) ->
     theta_jm, lead = as_joint_major(swimmer, theta)
     rate = np.asarray(theta_dot)
     if rate.shape != np.shape(theta):
-        raise GeometryError(f"theta_dot shape {rate.shape} differs from theta shape "
-                            f"{np.shape(theta)}")
+        raise GeometryError(
+            f'theta_dot shape {rate.shape} differs from theta shape {np.shape(theta)}'
+        )
     rate_jm, _ = as_joint_major(swimmer, rate)
     return body_velocity_jm(swimmer, theta_jm, rate_jm).T.reshape(*lead, 3)
 
@@ -126,7 +139,8 @@ def connection(swimmer: Swimmer, theta: np.ndarray) -> np.ndarray:
     theta_jm, lead = as_joint_major(swimmer, theta)
     locked = locked_inertia(swimmer, theta_jm)
     unit = np.eye(swimmer.n_joints)
-    columns = [velocity_from_inertia(swimmer, locked, unit[:, j:j + 1])
-               for j in range(swimmer.n_joints)]
-    stacked = np.stack(columns, axis=-1)         # (3, B, N-1)
+    columns = [
+        velocity_from_inertia(swimmer, locked, unit[:, j : j + 1]) for j in range(swimmer.n_joints)
+    ]
+    stacked = np.stack(columns, axis=-1)  # (3, B, N-1)
     return np.moveaxis(stacked, 1, 0).reshape(*lead, 3, swimmer.n_joints)

@@ -26,8 +26,8 @@ from swimmer_model.physics.kinematics import as_joint_major, chain_frames
 AMPLITUDE_LIMIT = math.pi
 """Largest joint angle magnitude of the amplitude rule [rad]."""
 
-RULE_OVERLAP = "overlap"
-RULE_AMPLITUDE = "amplitude"
+RULE_OVERLAP = 'overlap'
+RULE_AMPLITUDE = 'amplitude'
 
 CYCLE_SAMPLES = 128
 """Shapes per cycle at which a gait's overlap is checked."""
@@ -54,16 +54,16 @@ def _pairs(swimmer: Swimmer) -> tuple[np.ndarray, np.ndarray]:
     first, second = [], []
     for i in range(swimmer.n_links):
         for j in range(i + 1, swimmer.n_links):
-            touching = (j == i + 1 and not swimmer.links[i].has_gap
-                        and not swimmer.links[j].has_gap)
+            touching = j == i + 1 and not swimmer.links[i].has_gap and not swimmer.links[j].has_gap
             if not touching:
                 first.append(i)
                 second.append(j)
     return np.array(first, dtype=int), np.array(second, dtype=int)
 
 
-def _pair_geometry(swimmer: Swimmer, theta: np.ndarray,
-                   pairs: tuple[np.ndarray, np.ndarray]) -> tuple[tuple[np.ndarray, ...], ...]:
+def _pair_geometry(
+    swimmer: Swimmer, theta: np.ndarray, pairs: tuple[np.ndarray, np.ndarray]
+) -> tuple[tuple[np.ndarray, ...], ...]:
     """Ellipse matrices (xx, xy, yy) of both links of each pair and their centre offset,
     each (P, B), for joint-major shapes (N-1, B)."""
     frames = chain_frames(swimmer, theta)
@@ -75,8 +75,9 @@ def _pair_geometry(swimmer: Swimmer, theta: np.ndarray,
     return (sxx[i], sxy[i], syy[i]), (sxx[j], sxy[j], syy[j]), offset
 
 
-def _max_contact(first: tuple[np.ndarray, ...], second: tuple[np.ndarray, ...],
-                 offset: tuple[np.ndarray, ...]) -> np.ndarray:
+def _max_contact(
+    first: tuple[np.ndarray, ...], second: tuple[np.ndarray, ...], offset: tuple[np.ndarray, ...]
+) -> np.ndarray:
     """max over lambda of the contact function, elementwise (golden section: F is concave)."""
     rx, ry = offset
 
@@ -95,8 +96,10 @@ def _max_contact(first: tuple[np.ndarray, ...], second: tuple[np.ndarray, ...],
         left_new = np.where(move_right, right, hi - _GOLDEN * (hi - lo))
         right_new = np.where(move_right, lo + _GOLDEN * (hi - lo), left)
         f_new = contact(np.where(move_right, right_new, left_new))
-        f_left, f_right = (np.where(move_right, f_right, f_new),
-                           np.where(move_right, f_new, f_left))
+        f_left, f_right = (
+            np.where(move_right, f_right, f_new),
+            np.where(move_right, f_new, f_left),
+        )
         left, right = left_new, right_new
     return np.maximum(f_left, f_right)
 
@@ -143,8 +146,9 @@ def _neighbour_limits(swimmer: Swimmer) -> dict[int, tuple[float, float]]:
             inside, outside = scan[crossing - 1], scan[crossing]
             for _ in range(NEIGHBOUR_BISECTIONS):
                 middle = 0.5 * (inside + outside)
-                inside, outside = ((middle, outside) if apart(np.array([middle]))[0]
-                                   else (inside, middle))
+                inside, outside = (
+                    (middle, outside) if apart(np.array([middle]))[0] else (inside, middle)
+                )
             bounds.append(float(inside))
         if len(bounds) == 2:
             limits[int(i)] = (bounds[0], bounds[1])
@@ -164,8 +168,10 @@ def _overlapping(swimmer: Swimmer, theta: np.ndarray) -> np.ndarray:
         angle = np.mod(theta[joint] + math.pi, 2.0 * math.pi) - math.pi
         hit |= (angle <= lower) | (angle >= upper)
     first, second = _pairs(swimmer)
-    general = np.array([not (j == i + 1 and int(i) in limits)
-                        for i, j in zip(first, second, strict=True)], dtype=bool)
+    general = np.array(
+        [not (j == i + 1 and int(i) in limits) for i, j in zip(first, second, strict=True)],
+        dtype=bool,
+    )
     rest = np.flatnonzero(~hit)
     if not general.any() or rest.size == 0:
         return hit
@@ -177,8 +183,9 @@ def _overlapping(swimmer: Swimmer, theta: np.ndarray) -> np.ndarray:
     touching = distance < (inner[pairs[0]] + inner[pairs[1]])[:, None]
     unsure = ~(apart | touching)
     if np.any(unsure):
-        geometry_i, geometry_j, offset = (tuple(p[unsure] for p in parts)
-                                          for parts in (geometry_i, geometry_j, offset))
+        geometry_i, geometry_j, offset = (
+            tuple(p[unsure] for p in parts) for parts in (geometry_i, geometry_j, offset)
+        )
         touching[unsure] = _max_contact(geometry_i, geometry_j, offset) < 1.0
     hit[rest] = np.any(touching, axis=0)
     return hit
@@ -195,17 +202,22 @@ def shapes_feasible(swimmer: Swimmer, theta: ArrayLike) -> np.ndarray:
     return ~_overlapping(swimmer, theta_jm).reshape(lead)
 
 
-def harmonic_feasible(swimmer: Swimmer, amplitudes: ArrayLike, phases: ArrayLike,
-                      offsets: ArrayLike | None = None,
-                      samples: int = CYCLE_SAMPLES) -> np.ndarray:
+def harmonic_feasible(
+    swimmer: Swimmer,
+    amplitudes: ArrayLike,
+    phases: ArrayLike,
+    offsets: ArrayLike | None = None,
+    samples: int = CYCLE_SAMPLES,
+) -> np.ndarray:
     """Feasibility of harmonic gaits, parameters broadcast to (..., N-1): bool (...).
 
     The amplitude rule is exact (max |theta_k| = |offset_k| + |amplitude_k|); the overlap
     rule checks `samples` shapes per cycle.
     """
     offsets = 0.0 if offsets is None else offsets
-    amp, ph, off = np.broadcast_arrays(*(np.asarray(x, dtype=float)
-                                         for x in (amplitudes, phases, offsets)))
+    amp, ph, off = np.broadcast_arrays(
+        *(np.asarray(x, dtype=float) for x in (amplitudes, phases, offsets))
+    )
     if rule(swimmer) == RULE_AMPLITUDE:
         return np.all(np.abs(off) + np.abs(amp) < AMPLITUDE_LIMIT, axis=-1)
     s = 2.0 * math.pi * np.arange(samples) / samples

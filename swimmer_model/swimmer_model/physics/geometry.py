@@ -36,16 +36,20 @@ class Link:
     a: float
     b: float
     l: float  # noqa: E741 -- the paper's name for the joint offset
-    name: str = ""
+    name: str = ''
 
     def __post_init__(self) -> None:
-        for label, value in (("a", self.a), ("b", self.b), ("l", self.l)):
+        for label, value in (('a', self.a), ('b', self.b), ('l', self.l)):
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
-                raise GeometryError(f"link {self.name or '?'}: {label} must be a positive "
-                                    f"finite number, got {value!r}")
+                raise GeometryError(
+                    f'link {self.name or "?"}: {label} must be a positive '
+                    f'finite number, got {value!r}'
+                )
         if self.l < self.a:
-            raise GeometryError(f"link {self.name or '?'}: joint offset l = {self.l} is shorter "
-                                f"than the semi-axis a = {self.a} (need l >= a)")
+            raise GeometryError(
+                f'link {self.name or "?"}: joint offset l = {self.l} is shorter '
+                f'than the semi-axis a = {self.a} (need l >= a)'
+            )
 
     @property
     def has_gap(self) -> bool:
@@ -64,29 +68,34 @@ class Swimmer:
     base_link: int
     delta: float = 1.0
     density: float = WATER_DENSITY
-    name: str = ""
+    name: str = ''
     _arrays: dict[str, np.ndarray] = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "links", tuple(self.links))
+        object.__setattr__(self, 'links', tuple(self.links))
         if len(self.links) < 2:
-            raise GeometryError(f"a swimmer needs at least 2 links, got {len(self.links)}")
+            raise GeometryError(f'a swimmer needs at least 2 links, got {len(self.links)}')
         if not all(isinstance(link, Link) for link in self.links):
-            raise GeometryError("links must be Link instances")
-        if not (isinstance(self.base_link, (int, np.integer))
-                and 0 <= self.base_link < len(self.links)):
-            raise GeometryError(f"base_link must be an index in [0, {len(self.links) - 1}], "
-                                f"got {self.base_link!r}")
+            raise GeometryError('links must be Link instances')
+        if not (
+            isinstance(self.base_link, (int, np.integer)) and 0 <= self.base_link < len(self.links)
+        ):
+            raise GeometryError(
+                f'base_link must be an index in [0, {len(self.links) - 1}], got {self.base_link!r}'
+            )
         if not (isinstance(self.delta, (int, float)) and 0 < self.delta <= 1):
-            raise GeometryError(f"added-mass factor delta must be in (0, 1], got {self.delta!r}")
-        if not (isinstance(self.density, (int, float)) and math.isfinite(self.density)
-                and self.density > 0):
-            raise GeometryError(f"density must be positive and finite, got {self.density!r}")
+            raise GeometryError(f'added-mass factor delta must be in (0, 1], got {self.delta!r}')
+        if not (
+            isinstance(self.density, (int, float))
+            and math.isfinite(self.density)
+            and self.density > 0
+        ):
+            raise GeometryError(f'density must be positive and finite, got {self.density!r}')
         a = np.array([link.a for link in self.links])
         b = np.array([link.b for link in self.links])
         l_ = np.array([link.l for link in self.links])
-        object.__setattr__(self, "_arrays", {"a": a, "b": b, "l": l_})
-        self._arrays["inertia"] = self._link_inertia()
+        object.__setattr__(self, '_arrays', {'a': a, 'b': b, 'l': l_})
+        self._arrays['inertia'] = self._link_inertia()
         for array in self._arrays.values():
             array.setflags(write=False)
 
@@ -102,17 +111,17 @@ class Swimmer:
     @property
     def a(self) -> np.ndarray:
         """Semi-axes along the links, shape (N,) [length]."""
-        return self._arrays["a"]
+        return self._arrays['a']
 
     @property
     def b(self) -> np.ndarray:
         """Transverse semi-axes, shape (N,) [length]."""
-        return self._arrays["b"]
+        return self._arrays['b']
 
     @property
     def l(self) -> np.ndarray:  # noqa: E743 -- the paper's name
         """Joint offsets, shape (N,) [length]."""
-        return self._arrays["l"]
+        return self._arrays['l']
 
     @property
     def length(self) -> float:
@@ -129,14 +138,18 @@ class Swimmer:
 
         Columns: along the major axis [mass], across it [mass], rotation [mass*length^2].
         """
-        return self._arrays["inertia"]
+        return self._arrays['inertia']
 
     def _link_inertia(self) -> np.ndarray:
         a, b, rho = self.a, self.b, self.density
         mass = rho * math.pi * a * b
         inertia = mass * (a**2 + b**2) / 4.0
-        added = self.delta * rho * math.pi * np.stack(
-            [b**2, a**2, (a**2 - b**2) ** 2 / ROTATIONAL_ADDED_MASS_DIVISOR], axis=1)
+        added = (
+            self.delta
+            * rho
+            * math.pi
+            * np.stack([b**2, a**2, (a**2 - b**2) ** 2 / ROTATIONAL_ADDED_MASS_DIVISOR], axis=1)
+        )
         return np.stack([mass, mass, inertia], axis=1) + added
 
     # ---- variants -----------------------------------------------------------------------
@@ -154,33 +167,44 @@ class Swimmer:
 
     # ---- the paper's cases --------------------------------------------------------------
     @classmethod
-    def uniform(cls, n_links: int, a: float, b: float, l: float,  # noqa: E741
-                delta: float = 1.0, base_link: int | None = None, name: str = "") -> Swimmer:
+    def uniform(
+        cls,
+        n_links: int,
+        a: float,
+        b: float,
+        l: float,  # noqa: E741
+        delta: float = 1.0,
+        base_link: int | None = None,
+        name: str = '',
+    ) -> Swimmer:
         """N identical links; the base is the middle link (the lower middle for even N)."""
         if not (isinstance(n_links, (int, np.integer)) and n_links >= 2):
-            raise GeometryError(f"n_links must be an integer >= 2, got {n_links!r}")
-        links = tuple(Link(a, b, l, name=f"link_{k + 1}") for k in range(n_links))
+            raise GeometryError(f'n_links must be an integer >= 2, got {n_links!r}')
+        links = tuple(Link(a, b, l, name=f'link_{k + 1}') for k in range(n_links))
         base = (n_links - 1) // 2 if base_link is None else base_link
         return cls(links, base, delta=delta, name=name)
 
     @classmethod
-    def three_link(cls, eta: float, alpha: float, delta: float = 1.0,
-                   length: float = 1.0) -> Swimmer:
+    def three_link(
+        cls, eta: float, alpha: float, delta: float = 1.0, length: float = 1.0
+    ) -> Swimmer:
         """The paper's 3-link theory: a_k = l_k, b_k = alpha*a_k, eta = 2*l_middle / L.
 
         eta in (0, 1), alpha in (0, 1]; total length `length` (default L = 1).
         """
         if not (0.0 < eta < 1.0):
-            raise GeometryError(f"length ratio eta must be in (0, 1), got {eta!r}")
+            raise GeometryError(f'length ratio eta must be in (0, 1), got {eta!r}')
         if not (0.0 < alpha <= 1.0):
-            raise GeometryError(f"aspect ratio alpha = b/a must be in (0, 1], got {alpha!r}")
+            raise GeometryError(f'aspect ratio alpha = b/a must be in (0, 1], got {alpha!r}')
         if not (length > 0 and math.isfinite(length)):
-            raise GeometryError(f"length must be positive, got {length!r}")
+            raise GeometryError(f'length must be positive, got {length!r}')
         middle = eta * length / 2.0
         outer = (1.0 - eta) * length / 4.0
-        links = tuple(Link(s, alpha * s, s, name=f"link_{k + 1}")
-                      for k, s in enumerate((outer, middle, outer)))
-        return cls(links, 1, delta=delta, name=f"three_link_eta{eta:.4g}_alpha{alpha:.4g}")
+        links = tuple(
+            Link(s, alpha * s, s, name=f'link_{k + 1}')
+            for k, s in enumerate((outer, middle, outer))
+        )
+        return cls(links, 1, delta=delta, name=f'three_link_eta{eta:.4g}_alpha{alpha:.4g}')
 
     @classmethod
     def paper_three_link(cls, delta: float = 1.0) -> Swimmer:
@@ -190,37 +214,47 @@ class Swimmer:
     @classmethod
     def paper_five_link(cls, delta: float = 1.0) -> Swimmer:
         """The paper's 5-link theory case: a = 1, b = 0.5, l = 1.1 per link."""
-        return cls.uniform(5, 1.0, 0.5, 1.1, delta=delta, name="paper_five_link")
+        return cls.uniform(5, 1.0, 0.5, 1.1, delta=delta, name='paper_five_link')
 
     @classmethod
     def prototype_three_link(cls, delta: float = 0.05) -> Swimmer:
         """The 3-link prototype: a = 0.15 m, b = 0.07 m, l = 0.175 m per link."""
-        return cls.uniform(3, 0.15, 0.07, 0.175, delta=delta, name="three_link_prototype")
+        return cls.uniform(3, 0.15, 0.07, 0.175, delta=delta, name='three_link_prototype')
 
     @classmethod
     def prototype_five_link(cls, delta: float = 0.05) -> Swimmer:
         """The 5-link prototype: a = 0.10 m, b = 0.07 m, l = 0.125 m per link."""
-        return cls.uniform(5, 0.10, 0.07, 0.125, delta=delta, name="five_link_prototype")
+        return cls.uniform(5, 0.10, 0.07, 0.125, delta=delta, name='five_link_prototype')
 
     # ---- robot configuration files ------------------------------------------------------
     @classmethod
     def from_robot_dict(cls, config: Mapping[str, Any]) -> Swimmer:
         """Build from the `robot:` mapping of a swimmer_bringup robot YAML."""
-        robot = config.get("robot", config) if isinstance(config, Mapping) else None
+        robot = config.get('robot', config) if isinstance(config, Mapping) else None
         if not isinstance(robot, Mapping):
             raise GeometryError("robot configuration must be a mapping with a 'robot' key")
-        entries = robot.get("links")
+        entries = robot.get('links')
         if not isinstance(entries, list) or not entries:
             raise GeometryError("robot configuration needs a non-empty 'links' list")
         links = []
         for index, entry in enumerate(entries):
-            if not isinstance(entry, Mapping) or not {"a", "b", "l"} <= set(entry):
-                raise GeometryError(f"link {index}: needs keys a, b, l, got {entry!r}")
-            links.append(Link(_number(entry["a"]), _number(entry["b"]), _number(entry["l"]),
-                              name=str(entry.get("name", f"link_{index + 1}"))))
-        base = robot.get("base_link", (len(links) - 1) // 2)
-        return cls(tuple(links), base, delta=_number(robot.get("delta", 1.0)),
-                   name=str(robot.get("name", "")))
+            if not isinstance(entry, Mapping) or not {'a', 'b', 'l'} <= set(entry):
+                raise GeometryError(f'link {index}: needs keys a, b, l, got {entry!r}')
+            links.append(
+                Link(
+                    _number(entry['a']),
+                    _number(entry['b']),
+                    _number(entry['l']),
+                    name=str(entry.get('name', f'link_{index + 1}')),
+                )
+            )
+        base = robot.get('base_link', (len(links) - 1) // 2)
+        return cls(
+            tuple(links),
+            base,
+            delta=_number(robot.get('delta', 1.0)),
+            name=str(robot.get('name', '')),
+        )
 
     @classmethod
     def from_robot_yaml(cls, path: str | Path) -> Swimmer:
@@ -232,5 +266,5 @@ class Swimmer:
 def _number(value: Any) -> float:
     """A YAML scalar as a float, or a GeometryError."""
     if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise GeometryError(f"expected a number, got {value!r}")
+        raise GeometryError(f'expected a number, got {value!r}')
     return float(value)

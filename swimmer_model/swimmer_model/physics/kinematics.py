@@ -47,7 +47,7 @@ def _chain_matrices(n_links: int, base: int) -> ChainMatrices:
         if k != base:
             direction = 1.0 if k > base else -1.0
             inner, outer = sorted((base, k))
-            centre[k, inner:outer + 1] = 2.0 * direction
+            centre[k, inner : outer + 1] = 2.0 * direction
             centre[k, base] = direction
             centre[k, k] = direction
     joint = centre[:n_joints].copy()
@@ -85,17 +85,25 @@ def chain_frames(swimmer: Swimmer, theta: np.ndarray) -> ChainFrames:
     cos, sin = np.cos(angle), np.sin(angle)
     offsets = swimmer.l[:, None]
     lc, ls = offsets * cos, offsets * sin
-    return ChainFrames(angle, cos, sin,
-                       mats.centre_from_offsets @ lc, mats.centre_from_offsets @ ls,
-                       mats.joint_from_offsets @ lc, mats.joint_from_offsets @ ls)
+    return ChainFrames(
+        angle,
+        cos,
+        sin,
+        mats.centre_from_offsets @ lc,
+        mats.centre_from_offsets @ ls,
+        mats.joint_from_offsets @ lc,
+        mats.joint_from_offsets @ ls,
+    )
 
 
 def as_joint_major(swimmer: Swimmer, theta: np.ndarray) -> tuple[np.ndarray, tuple[int, ...]]:
     """Shapes (..., N-1) as a joint-major (N-1, B) array plus the leading shape."""
     theta = np.asarray(theta)
     if theta.ndim == 0 or theta.shape[-1] != swimmer.n_joints:
-        raise GeometryError(f"joint angles must have a last axis of length {swimmer.n_joints}, "
-                            f"got shape {theta.shape}")
+        raise GeometryError(
+            f'joint angles must have a last axis of length {swimmer.n_joints}, '
+            f'got shape {theta.shape}'
+        )
     lead = theta.shape[:-1]
     if not np.issubdtype(theta.dtype, np.complexfloating):
         theta = theta.astype(float, copy=False)

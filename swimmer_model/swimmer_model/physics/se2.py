@@ -33,7 +33,7 @@ def exp(twist: np.ndarray) -> np.ndarray:
     """Displacement after moving with a constant body-frame twist (..., 3) for unit time."""
     twist = np.asarray(twist)
     u, w, angle = twist[..., 0], twist[..., 1], twist[..., 2]
-    sin_term = np.sinc(angle / np.pi)                      # sin(a)/a
+    sin_term = np.sinc(angle / np.pi)  # sin(a)/a
     cos_term = 0.5 * angle * np.sinc(angle / (2.0 * np.pi)) ** 2  # (1 - cos a)/a
     return np.stack([sin_term * u - cos_term * w, cos_term * u + sin_term * w, angle], axis=-1)
 

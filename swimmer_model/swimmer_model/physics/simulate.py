@@ -64,33 +64,50 @@ class Trajectory:
 
     def write_csv(self, path: str | Path) -> Path:
         """Columns t [s], x, y [length], beta [rad], theta_1.. [rad]."""
-        joints = ",".join(f"theta_{k + 1}" for k in range(self.theta.shape[1]))
+        joints = ','.join(f'theta_{k + 1}' for k in range(self.theta.shape[1]))
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
-        np.savetxt(path, np.column_stack([self.t, self.pose, self.theta]), delimiter=",",
-                   header=f"t,x,y,beta,{joints}", comments="", fmt="%.12g")
+        np.savetxt(
+            path,
+            np.column_stack([self.t, self.pose, self.theta]),
+            delimiter=',',
+            header=f't,x,y,beta,{joints}',
+            comments='',
+            fmt='%.12g',
+        )
         return path
 
 
 def net_motion(swimmer: Swimmer, gait: Gait, tol: float = DEFAULT_TOL) -> NetMotion:
     """Net motion over one period of a periodic gait, scalars (see spectral.py for `tol`)."""
     motion = net_motion_gaits(swimmer, [gait], tol)
-    return NetMotion(float(motion.X[0]), float(motion.Y[0]), float(motion.dbeta[0]),
-                     motion.length, float(motion.error[0]), int(motion.samples[0]))
+    return NetMotion(
+        float(motion.X[0]),
+        float(motion.Y[0]),
+        float(motion.dbeta[0]),
+        motion.length,
+        float(motion.error[0]),
+        int(motion.samples[0]),
+    )
 
 
-def trajectory(swimmer: Swimmer, gait: Gait, periods: int = 1, samples_per_period: int = 200,
-               pose0: ArrayLike = (0.0, 0.0, 0.0), tol: float = DEFAULT_TOL) -> Trajectory:
+def trajectory(
+    swimmer: Swimmer,
+    gait: Gait,
+    periods: int = 1,
+    samples_per_period: int = 200,
+    pose0: ArrayLike = (0.0, 0.0, 0.0),
+    tol: float = DEFAULT_TOL,
+) -> Trajectory:
     """Body trajectory over `periods` whole periods, `samples_per_period` poses per period.
 
     Starts from rest at pose0. A gait of finite duration (a ramp with an end) is followed
     to its end instead, whatever `periods` says.
     """
     if gait.n_joints != swimmer.n_joints:
-        raise GaitError(f"gait has {gait.n_joints} joints, swimmer {swimmer.n_joints}")
-    if not (isinstance(periods, (int, np.integer)) and periods >= 1
-            and samples_per_period >= 2):
-        raise GaitError("need periods >= 1 and samples_per_period >= 2")
+        raise GaitError(f'gait has {gait.n_joints} joints, swimmer {swimmer.n_joints}')
+    if not (isinstance(periods, (int, np.integer)) and periods >= 1 and samples_per_period >= 2):
+        raise GaitError('need periods >= 1 and samples_per_period >= 2')
     pose0 = np.asarray(pose0, dtype=float)
     if gait.is_periodic:
         return _periodic_trajectory(swimmer, gait, periods, samples_per_period, pose0, tol)
@@ -99,8 +116,9 @@ def trajectory(swimmer: Swimmer, gait: Gait, periods: int = 1, samples_per_perio
     return _ode_trajectory(swimmer, gait, int(periods), samples_per_period, pose0)
 
 
-def _periodic_trajectory(swimmer: Swimmer, gait: Gait, periods: int, samples: int,
-                         pose0: np.ndarray, tol: float) -> Trajectory:
+def _periodic_trajectory(
+    swimmer: Swimmer, gait: Gait, periods: int, samples: int, pose0: np.ndarray, tol: float
+) -> Trajectory:
     resolution = net_motion(swimmer, gait, tol).samples
     twist = sampled_twists(swimmer, gait_sampler([gait]), np.array([0]), resolution)
     s = np.arange(samples) / samples
@@ -117,6 +135,7 @@ def _periodic_trajectory(swimmer: Swimmer, gait: Gait, periods: int, samples: in
 
 def _ode_rhs(swimmer: Swimmer, gait: Gait) -> Callable[[float, np.ndarray], np.ndarray]:
     """q_dot = R(beta) A(theta(t)) theta_dot(t) for solve_ivp."""
+
     def rhs(time: float, q: np.ndarray) -> np.ndarray:
         u, w, omega = body_velocity(swimmer, gait.theta(time), gait.theta_dot(time))
         x_dot, y_dot = se2.rotate(q[2], u, w)
@@ -125,24 +144,36 @@ def _ode_rhs(swimmer: Swimmer, gait: Gait) -> Callable[[float, np.ndarray], np.n
     return rhs
 
 
-def ode_net_motion(swimmer: Swimmer, gait: Gait, method: str = "DOP853", rtol: float = 1e-12,
-                   atol_per_length: float = 1e-14) -> NetMotion:
+def ode_net_motion(
+    swimmer: Swimmer,
+    gait: Gait,
+    method: str = 'DOP853',
+    rtol: float = 1e-12,
+    atol_per_length: float = 1e-14,
+) -> NetMotion:
     """Net motion over one period by a generic ODE solver (solve_ivp), one gait at a time.
 
     The straightforward route, kept as the independent reference for the spectral engine;
     `samples` reports the number of right-hand-side evaluations, `error` is NaN (unknown).
     """
     atol = atol_per_length * np.array([swimmer.length, swimmer.length, 1.0])
-    sol = solve_ivp(_ode_rhs(swimmer, gait), (0.0, gait.period), np.zeros(3), method=method,
-                    rtol=rtol, atol=atol)
+    sol = solve_ivp(
+        _ode_rhs(swimmer, gait),
+        (0.0, gait.period),
+        np.zeros(3),
+        method=method,
+        rtol=rtol,
+        atol=atol,
+    )
     if not sol.success:
-        raise GaitError(f"ODE integration failed: {sol.message}")
+        raise GaitError(f'ODE integration failed: {sol.message}')
     x, y, beta = sol.y[:, -1]
     return NetMotion(float(x), float(y), float(beta), swimmer.length, math.nan, int(sol.nfev))
 
 
-def _ode_trajectory(swimmer: Swimmer, gait: Gait, periods: int, samples: int,
-                    pose0: np.ndarray) -> Trajectory:
+def _ode_trajectory(
+    swimmer: Swimmer, gait: Gait, periods: int, samples: int, pose0: np.ndarray
+) -> Trajectory:
     rhs = _ode_rhs(swimmer, gait)
     atol = ODE_ATOL_PER_LENGTH * np.array([swimmer.length, swimmer.length, 1.0])
     fractions = np.arange(1, samples + 1) / samples
@@ -150,8 +181,15 @@ def _ode_trajectory(swimmer: Swimmer, gait: Gait, periods: int, samples: int,
     # one solve per period: the ramp's rate has kinks at cycle boundaries
     for k in range(periods):
         t_eval = (k + fractions) * gait.period
-        sol = solve_ivp(rhs, (k * gait.period, t_eval[-1]), q, method="DOP853",
-                        t_eval=t_eval, rtol=ODE_RTOL, atol=atol)
+        sol = solve_ivp(
+            rhs,
+            (k * gait.period, t_eval[-1]),
+            q,
+            method='DOP853',
+            t_eval=t_eval,
+            rtol=ODE_RTOL,
+            atol=atol,
+        )
         times.append(t_eval)
         poses.append(sol.y.T)
         q = sol.y[:, -1]
@@ -160,9 +198,14 @@ def _ode_trajectory(swimmer: Swimmer, gait: Gait, periods: int, samples: int,
 
 
 # ---- sampled histories -------------------------------------------------------------------
-def interval_increments(swimmer: Swimmer, dt: np.ndarray, theta0: np.ndarray,
-                        theta1: np.ndarray, rate0: np.ndarray | None,
-                        rate1: np.ndarray | None) -> np.ndarray:
+def interval_increments(
+    swimmer: Swimmer,
+    dt: np.ndarray,
+    theta0: np.ndarray,
+    theta1: np.ndarray,
+    rate0: np.ndarray | None,
+    rate1: np.ndarray | None,
+) -> np.ndarray:
     """Body-frame displacements (K, 3) over K intervals of length dt (K,) [s] between shapes
     theta0, theta1 (K, N-1) [rad] with rates rate0, rate1 (K, N-1) [rad/s] or None (chord)."""
     h = dt[:, None, None]
@@ -174,30 +217,42 @@ def interval_increments(swimmer: Swimmer, dt: np.ndarray, theta0: np.ndarray,
     else:
         r0, r1 = rate0[:, None, :] * h, rate1[:, None, :] * h
         t2, t3 = tau * tau, tau * tau * tau
-        shape = (theta0[:, None, :] + (t3 - 2 * t2 + tau) * r0 + (3 * t2 - 2 * t3) * delta
-                 + (t3 - t2) * r1)
-        shape_rate = ((6 * tau - 6 * t2) * delta + (3 * t2 - 4 * tau + 1) * r0
-                      + (3 * t2 - 2 * tau) * r1) / h
+        shape = (
+            theta0[:, None, :]
+            + (t3 - 2 * t2 + tau) * r0
+            + (3 * t2 - 2 * t3) * delta
+            + (t3 - t2) * r1
+        )
+        shape_rate = (
+            (6 * tau - 6 * t2) * delta + (3 * t2 - 4 * tau + 1) * r0 + (3 * t2 - 2 * tau) * r1
+        ) / h
     n_joints = swimmer.n_joints
-    xi = body_velocity_jm(swimmer, shape.reshape(-1, n_joints).T,
-                          shape_rate.reshape(-1, n_joints).T).T.reshape(-1, 2, 3)
+    xi = body_velocity_jm(
+        swimmer, shape.reshape(-1, n_joints).T, shape_rate.reshape(-1, n_joints).T
+    ).T.reshape(-1, 2, 3)
     first, second = xi[:, 0] * h[:, 0], xi[:, 1] * h[:, 0]
     return se2.exp(0.5 * (first + second) + MAGNUS_BRACKET_WEIGHT * se2.bracket(first, second))
 
 
 def _check_history(swimmer: Swimmer, t: np.ndarray, theta: np.ndarray) -> None:
     if t.ndim != 1 or theta.shape != (t.size, swimmer.n_joints):
-        raise HistoryError(f"need t of shape (K,) and theta of shape (K, {swimmer.n_joints}), "
-                           f"got {t.shape} and {theta.shape}")
+        raise HistoryError(
+            f'need t of shape (K,) and theta of shape (K, {swimmer.n_joints}), '
+            f'got {t.shape} and {theta.shape}'
+        )
     if not (np.all(np.isfinite(t)) and np.all(np.isfinite(theta))):
-        raise HistoryError("timestamps and joint angles must be finite")
+        raise HistoryError('timestamps and joint angles must be finite')
     if np.any(np.diff(t) <= 0):
-        raise HistoryError("timestamps must be strictly increasing")
+        raise HistoryError('timestamps must be strictly increasing')
 
 
-def predict_history(swimmer: Swimmer, t: ArrayLike, theta: ArrayLike,
-                    theta_dot: ArrayLike | None = None,
-                    pose0: ArrayLike = (0.0, 0.0, 0.0)) -> Trajectory:
+def predict_history(
+    swimmer: Swimmer,
+    t: ArrayLike,
+    theta: ArrayLike,
+    theta_dot: ArrayLike | None = None,
+    pose0: ArrayLike = (0.0, 0.0, 0.0),
+) -> Trajectory:
     """Predicted body poses at sample times t (K,) [s] from joint angles theta (K, N-1) [rad].
 
     Rates theta_dot (K, N-1) [rad/s] give the Hermite path; without them the rates are
@@ -211,10 +266,15 @@ def predict_history(swimmer: Swimmer, t: ArrayLike, theta: ArrayLike,
     else:
         rates = np.asarray(theta_dot, dtype=float)
         if rates.shape != theta.shape or not np.all(np.isfinite(rates)):
-            raise HistoryError(f"theta_dot must be finite with shape {theta.shape}")
-    steps = interval_increments(swimmer, np.diff(t), theta[:-1], theta[1:],
-                                None if rates is None else rates[:-1],
-                                None if rates is None else rates[1:])
+            raise HistoryError(f'theta_dot must be finite with shape {theta.shape}')
+    steps = interval_increments(
+        swimmer,
+        np.diff(t),
+        theta[:-1],
+        theta[1:],
+        None if rates is None else rates[:-1],
+        None if rates is None else rates[1:],
+    )
     pose0 = np.asarray(pose0, dtype=float)
     beta = pose0[2] + np.concatenate([[0.0], np.cumsum(steps[:, 2])])
     dx, dy = se2.rotate(beta[:-1], steps[:, 0], steps[:, 1])
@@ -252,18 +312,26 @@ class PoseIntegrator:
         theta = np.asarray(theta, dtype=float).reshape(-1)
         rate = None if theta_dot is None else np.asarray(theta_dot, dtype=float).reshape(-1)
         if theta.size != self.swimmer.n_joints or (rate is not None and rate.size != theta.size):
-            raise HistoryError(f"need {self.swimmer.n_joints} joint angles (and rates)")
-        if not (math.isfinite(t) and np.all(np.isfinite(theta))
-                and (rate is None or np.all(np.isfinite(rate)))):
-            raise HistoryError("sample must be finite")
+            raise HistoryError(f'need {self.swimmer.n_joints} joint angles (and rates)')
+        if not (
+            math.isfinite(t)
+            and np.all(np.isfinite(theta))
+            and (rate is None or np.all(np.isfinite(rate)))
+        ):
+            raise HistoryError('sample must be finite')
         if self._last is not None:
             t0, theta0, rate0 = self._last
             if t <= t0:
-                raise HistoryError(f"timestamp {t} does not follow {t0}")
+                raise HistoryError(f'timestamp {t} does not follow {t0}')
             use_rates = rate is not None and rate0 is not None
-            step = interval_increments(self.swimmer, np.array([t - t0]), theta0[None, :],
-                                       theta[None, :], rate0[None, :] if use_rates else None,
-                                       rate[None, :] if use_rates else None)[0]
+            step = interval_increments(
+                self.swimmer,
+                np.array([t - t0]),
+                theta0[None, :],
+                theta[None, :],
+                rate0[None, :] if use_rates else None,
+                rate[None, :] if use_rates else None,
+            )[0]
             self._pose = se2.compose(self._pose, step)
         self._last = (float(t), theta, rate)
         return self.pose

@@ -86,8 +86,9 @@ class NetMotion:
         return self.d / self.length
 
 
-def sampled_twists(swimmer: Swimmer, sampler: Sampler, which: np.ndarray,
-                   samples: int) -> np.ndarray:
+def sampled_twists(
+    swimmer: Swimmer, sampler: Sampler, which: np.ndarray, samples: int
+) -> np.ndarray:
     """Body velocity per unit normalised time, (3, len(which), samples), at s = m/samples."""
     s = np.arange(samples) / samples
     theta, rate = sampler(s, which)
@@ -118,8 +119,8 @@ def _periodic_rotation(anti: np.ndarray, m: int, times: np.ndarray | None) -> np
         beta_p = np.fft.irfft(anti, n=m, axis=-1)
     else:
         k = np.arange(anti.shape[-1])
-        phases = np.exp(2j * np.pi * k[None, :] * times[:, None])      # (T, K)
-        beta_p = 2.0 * (phases @ anti.T).T.real / m                      # anti_0 = 0
+        phases = np.exp(2j * np.pi * k[None, :] * times[:, None])  # (T, K)
+        beta_p = 2.0 * (phases @ anti.T).T.real / m  # anti_0 = 0
     start = np.fft.irfft(anti, n=m, axis=-1)[:, :1]
     return beta_p - start
 
@@ -129,8 +130,14 @@ def _filon_weights(rate: np.ndarray, times: np.ndarray) -> np.ndarray:
     return times * np.exp(0.5j * rate * times) * np.sinc(rate * times / (2.0 * np.pi))
 
 
-def _spectral_positions(u: np.ndarray, w: np.ndarray, mean: np.ndarray, beta_p: np.ndarray,
-                        freqs: np.ndarray, times: np.ndarray) -> np.ndarray:
+def _spectral_positions(
+    u: np.ndarray,
+    w: np.ndarray,
+    mean: np.ndarray,
+    beta_p: np.ndarray,
+    freqs: np.ndarray,
+    times: np.ndarray,
+) -> np.ndarray:
     """x + i*y at `times` (G, T) from the integrand samples: exact for the trigonometric
     interpolant of g = exp(i*beta_p)(u + i*w); the Nyquist weight is averaged over +/-."""
     m = freqs.size
@@ -140,7 +147,7 @@ def _spectral_positions(u: np.ndarray, w: np.ndarray, mean: np.ndarray, beta_p: 
     if m % 2 == 0:
         other = _filon_weights(mean[:, None] + np.pi * m, times[None, :])
         weights[..., m // 2] = 0.5 * (weights[..., m // 2] + other)
-    return np.einsum("gk,gtk->gt", g_hat, weights)
+    return np.einsum('gk,gtk->gt', g_hat, weights)
 
 
 def net_from_twists(twist: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -162,32 +169,38 @@ def trajectory_from_twists(twist: np.ndarray, times: np.ndarray) -> np.ndarray:
     return np.stack([z.real, z.imag, beta], axis=-1)
 
 
-def _net_with_estimate(swimmer: Swimmer, sampler: Sampler, which: np.ndarray,
-                       samples: int) -> tuple[np.ndarray, np.ndarray]:
+def _net_with_estimate(
+    swimmer: Swimmer, sampler: Sampler, which: np.ndarray, samples: int
+) -> tuple[np.ndarray, np.ndarray]:
     """(X, Y, dbeta) as (3, len(which)) at `samples`, and the error estimate vs samples/2."""
     out = np.empty((3, len(which)))
     err = np.empty(len(which))
     chunk = max(1, CHUNK_SAMPLES // samples)
     scale = np.array([1.0 / swimmer.length, 1.0 / swimmer.length, 1.0])[:, None]
     for start in range(0, len(which), chunk):
-        part = which[start:start + chunk]
+        part = which[start : start + chunk]
         twist = sampled_twists(swimmer, sampler, part, samples)
         fine = np.array(net_from_twists(twist))
         coarse = np.array(net_from_twists(twist[:, :, ::2]))
-        out[:, start:start + chunk] = fine
-        err[start:start + chunk] = np.max(np.abs(fine - coarse) * scale, axis=0)
+        out[:, start : start + chunk] = fine
+        err[start : start + chunk] = np.max(np.abs(fine - coarse) * scale, axis=0)
     return out, err
 
 
-def net_motion_sampled(swimmer: Swimmer, sampler: Sampler, n_gaits: int,
-                       tol: float = DEFAULT_TOL, min_samples: int = MIN_SAMPLES,
-                       max_samples: int = MAX_SAMPLES) -> NetMotion:
+def net_motion_sampled(
+    swimmer: Swimmer,
+    sampler: Sampler,
+    n_gaits: int,
+    tol: float = DEFAULT_TOL,
+    min_samples: int = MIN_SAMPLES,
+    max_samples: int = MAX_SAMPLES,
+) -> NetMotion:
     """Net motion of `n_gaits` gaits given by `sampler`, each to accuracy `tol` (see module).
 
     Arrays of shape (n_gaits,) in the returned NetMotion.
     """
     if not tol > 0:
-        raise ToleranceError(f"tol must be positive, got {tol!r}")
+        raise ToleranceError(f'tol must be positive, got {tol!r}')
     result = np.zeros((3, n_gaits))
     error = np.full(n_gaits, np.inf)
     used = np.zeros(n_gaits, dtype=int)
@@ -203,7 +216,10 @@ def net_motion_sampled(swimmer: Swimmer, sampler: Sampler, n_gaits: int,
             break
         samples *= 2
     if pending.size:
-        warnings.warn(f"{pending.size} gait(s) reached only error {np.max(error[pending]):.2e} "
-                      f"with {max_samples} samples per period (tol {tol:.1e})",
-                      ConvergenceWarning, stacklevel=2)
+        warnings.warn(
+            f'{pending.size} gait(s) reached only error {np.max(error[pending]):.2e} '
+            f'with {max_samples} samples per period (tol {tol:.1e})',
+            ConvergenceWarning,
+            stacklevel=2,
+        )
     return NetMotion(result[0], result[1], result[2], swimmer.length, error, used)

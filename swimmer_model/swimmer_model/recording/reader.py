@@ -51,10 +51,10 @@ class RecordingError(Exception):
 class TopicInfo:
     """One recorded topic."""
 
-    type_name: str              # schema name, e.g. swimmer_msgs/msg/SwimmerState
+    type_name: str  # schema name, e.g. swimmer_msgs/msg/SwimmerState
     message_count: int
-    schema_encoding: str        # 'ros2msg', or '' when the recorder had no definition
-    offered_qos: list[dict]     # the publishers' QoS profiles as recorded
+    schema_encoding: str  # 'ros2msg', or '' when the recorder had no definition
+    offered_qos: list[dict]  # the publishers' QoS profiles as recorded
 
 
 def recording_files(path: str | Path) -> list[Path]:
@@ -92,7 +92,7 @@ class _Scan:
                 for record in StreamReader(stream, validate_crcs=True).records:
                     self._add(record)
             except TRUNCATED:
-                pass    # the unfinished end: everything before it is kept
+                pass  # the unfinished end: everything before it is kept
 
     def _add(self, record: object) -> None:
         if isinstance(record, Message) and record.channel_id in self.channels:
@@ -153,15 +153,21 @@ class _Part:
     def messages(self, topics: set[str] | None, start_time: int | None) -> Iterator[Entry]:
         """Messages in log-time order, of topics (None: all), from start_time [ns] on."""
         if self.entries is not None:
-            yield from (e for e in self.entries if (topics is None or e[1].topic in topics)
-                        and (start_time is None or e[2].log_time >= start_time))
+            yield from (
+                e
+                for e in self.entries
+                if (topics is None or e[1].topic in topics)
+                and (start_time is None or e[2].log_time >= start_time)
+            )
             return
         with _open(self.path) as stream:
             reader = make_reader(stream, validate_crcs=True)
             try:
                 yield from reader.iter_messages(
-                    topics=None if topics is None else sorted(topics), start_time=start_time,
-                    log_time_order=True)
+                    topics=None if topics is None else sorted(topics),
+                    start_time=start_time,
+                    log_time_order=True,
+                )
             except TRUNCATED as error:
                 raise RecordingError(f'{self.path}: unreadable: {error}') from None
 
@@ -193,13 +199,19 @@ class Recording:
                 counts[channel.topic] += part.counts[channel.id]
                 schema = part.schemas.get(channel.schema_id)
                 infos[channel.topic] = TopicInfo(
-                    schema.name if schema else '', 0, schema.encoding if schema else '',
-                    parse_offered_qos(channel.metadata.get('offered_qos_profiles', '')))
-        return {topic: TopicInfo(info.type_name, counts[topic], info.schema_encoding,
-                                 info.offered_qos) for topic, info in infos.items()}
+                    schema.name if schema else '',
+                    0,
+                    schema.encoding if schema else '',
+                    parse_offered_qos(channel.metadata.get('offered_qos_profiles', '')),
+                )
+        return {
+            topic: TopicInfo(info.type_name, counts[topic], info.schema_encoding, info.offered_qos)
+            for topic, info in infos.items()
+        }
 
-    def messages(self, topics: Iterable[str] | None = None,
-                 start_time: int | None = None) -> Iterator[Entry]:
+    def messages(
+        self, topics: Iterable[str] | None = None, start_time: int | None = None
+    ) -> Iterator[Entry]:
         """Messages in log-time order over all parts, optionally of some topics only."""
         wanted = None if topics is None else set(topics)
         parts = [part.messages(wanted, start_time) for part in self._parts]
@@ -210,8 +222,9 @@ class Recording:
         return next((entry[2].log_time for entry in self.messages()), None)
 
 
-def read_topics(recording: str | Path | Recording,
-                topics: Sequence[str] | None = None) -> dict[str, Columns]:
+def read_topics(
+    recording: str | Path | Recording, topics: Sequence[str] | None = None
+) -> dict[str, Columns]:
     """Per topic, columns of equal length: log_time, publish_time [ns] and every leaf field.
 
     Fields are flattened to names like body_pose.x, joint_angles[0], links[2].yaw; a
@@ -225,9 +238,11 @@ def read_topics(recording: str | Path | Recording,
     wanted = set(known if topics is None else topics)
     undecodable = {t for t in wanted if t not in known or known[t].schema_encoding != ROS2MSG}
     if topics is not None and undecodable:
-        raise RecordingError(f'{recording.files[0]}: no topic with a ros2msg schema named '
-                             f'{", ".join(sorted(undecodable))}')
-    decoders: dict[int, tuple[Schema, Callable]] = {}   # by schema object: ids are per file
+        raise RecordingError(
+            f'{recording.files[0]}: no topic with a ros2msg schema named '
+            f'{", ".join(sorted(undecodable))}'
+        )
+    decoders: dict[int, tuple[Schema, Callable]] = {}  # by schema object: ids are per file
     tables: dict[str, _Table] = {}
     if wanted == undecodable:
         return {}
@@ -239,8 +254,10 @@ def read_topics(recording: str | Path | Recording,
         except Exception as error:  # noqa: BLE001 whatever the decoder raises: bad data
             raise RecordingError(f'{channel.topic}: cannot decode message: {error}') from None
         table = tables.setdefault(channel.topic, _Table())
-        table.add([('log_time', message.log_time), ('publish_time', message.publish_time)]
-                  + flatten(decoded))
+        table.add(
+            [('log_time', message.log_time), ('publish_time', message.publish_time)]
+            + flatten(decoded)
+        )
     return {topic: tables[topic].columns() for topic in sorted(tables)}
 
 
@@ -339,8 +356,10 @@ def _cells(column: np.ndarray) -> list:
 
 def describe(recording: Recording) -> str:
     """Topics with type, count and rate; metadata names; completeness."""
-    lines = [f'{", ".join(str(f) for f in recording.files)}'
-             + ('' if recording.complete else ' (no summary: recovered complete chunks)')]
+    lines = [
+        f'{", ".join(str(f) for f in recording.files)}'
+        + ('' if recording.complete else ' (no summary: recovered complete chunks)')
+    ]
     times: dict[str, list[int]] = {}
     for _, channel, message in recording.messages():
         times.setdefault(channel.topic, []).append(message.log_time)
@@ -358,8 +377,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     parser.add_argument('file', help='recording: an .mcap file or the name of a split one')
     parser.add_argument('--csv', metavar='DIR', help='write one CSV per topic into DIR')
-    parser.add_argument('--topics', nargs='+', metavar='TOPIC',
-                        help='with --csv: only these topics')
+    parser.add_argument(
+        '--topics', nargs='+', metavar='TOPIC', help='with --csv: only these topics'
+    )
     args = parser.parse_args(argv)
     try:
         recording = Recording(args.file)

@@ -22,9 +22,25 @@ import yaml
 
 ROS2MSG = 'ros2msg'
 SEPARATOR = '=' * 80
-PRIMITIVE_TYPES = frozenset((
-    'bool', 'byte', 'char', 'float32', 'float64', 'int8', 'uint8', 'int16', 'uint16', 'int32',
-    'uint32', 'int64', 'uint64', 'string', 'wstring'))
+PRIMITIVE_TYPES = frozenset(
+    (
+        'bool',
+        'byte',
+        'char',
+        'float32',
+        'float64',
+        'int8',
+        'uint8',
+        'int16',
+        'uint16',
+        'int32',
+        'uint32',
+        'int64',
+        'uint64',
+        'string',
+        'wstring',
+    )
+)
 HEADER_TYPES = frozenset(('std_msgs/Header', 'std_msgs/msg/Header'))
 # A field's type at the start of a line ("pkg/Name" in "pkg/Name[] name"), as rosbag2 matches it.
 FIELD_TYPE = re.compile(r'(?:^|\n)\s*([a-zA-Z0-9_/]+)(?:\[[^\]]*\])?\s+')
@@ -32,7 +48,7 @@ FIELD_TYPE = re.compile(r'(?:^|\n)\s*([a-zA-Z0-9_/]+)(?:\[[^\]]*\])?\s+')
 STAMP_OFFSET = 4
 STAMP_LE = struct.Struct('<iI')
 STAMP_BE = struct.Struct('>iI')
-LITTLE_ENDIAN_FLAG = 0x01     # second encapsulation byte: CDR_LE = 0x01, CDR_BE = 0x00
+LITTLE_ENDIAN_FLAG = 0x01  # second encapsulation byte: CDR_LE = 0x01, CDR_BE = 0x00
 
 
 class DefinitionNotFound(LookupError):
@@ -43,8 +59,8 @@ class DefinitionNotFound(LookupError):
 class MessageDefinition:
     """A message type's complete definition as an MCAP schema stores it."""
 
-    type_name: str        # 'pkg/msg/Name', the schema name of the ros2 profile
-    encoding: str         # 'ros2msg', or '' when no definition was found (schema data empty)
+    type_name: str  # 'pkg/msg/Name', the schema name of the ros2 profile
+    encoding: str  # 'ros2msg', or '' when no definition was found (schema data empty)
     text: str
 
     @property
@@ -55,6 +71,7 @@ class MessageDefinition:
 
 def _share_directory(package: str) -> Path:
     from ament_index_python.packages import get_package_share_directory
+
     return Path(get_package_share_directory(package))
 
 
@@ -150,8 +167,17 @@ def header_stamp_ns(data: bytes) -> int | None:
 
 
 # offered_qos_profiles, rosbag2's YAML (format version 9: policy names, durations sec/nsec).
-QOS_KEYS = ('history', 'depth', 'reliability', 'durability', 'deadline', 'lifespan',
-            'liveliness', 'liveliness_lease_duration', 'avoid_ros_namespace_conventions')
+QOS_KEYS = (
+    'history',
+    'depth',
+    'reliability',
+    'durability',
+    'deadline',
+    'lifespan',
+    'liveliness',
+    'liveliness_lease_duration',
+    'avoid_ros_namespace_conventions',
+)
 
 
 def duration_yaml(nanoseconds: int) -> dict[str, int]:
@@ -162,8 +188,10 @@ def duration_yaml(nanoseconds: int) -> dict[str, int]:
 
 def offered_qos_yaml(profiles: Sequence[Mapping]) -> str:
     """The offered_qos_profiles text of a channel: the profiles in rosbag2's key order."""
-    return yaml.safe_dump([{key: profile[key] for key in QOS_KEYS if key in profile}
-                           for profile in profiles], sort_keys=False)
+    return yaml.safe_dump(
+        [{key: profile[key] for key in QOS_KEYS if key in profile} for profile in profiles],
+        sort_keys=False,
+    )
 
 
 def parse_offered_qos(text: str) -> list[dict]:
@@ -183,5 +211,4 @@ def adapted_qos(profiles: Sequence[Mapping]) -> tuple[str, str]:
     """
     reliable = all(p.get('reliability') == 'reliable' for p in profiles)
     latched = bool(profiles) and all(p.get('durability') == 'transient_local' for p in profiles)
-    return ('reliable' if reliable else 'best_effort',
-            'transient_local' if latched else 'volatile')
+    return ('reliable' if reliable else 'best_effort', 'transient_local' if latched else 'volatile')

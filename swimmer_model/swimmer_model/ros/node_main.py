@@ -22,23 +22,30 @@ from rclpy.utilities import remove_ros_args
 
 from swimmer_model.ros.params import ParamSpec, help_text
 
-READY = 'ready'     # printed on stdout once the node is constructed
-SPIN_PERIOD = 0.1   # [s] longest wait in the spin loop before the stop flag is looked at
+READY = 'ready'  # printed on stdout once the node is constructed
+SPIN_PERIOD = 0.1  # [s] longest wait in the spin loop before the stop flag is looked at
 
 
 class NodeStartError(RuntimeError):
     """A node cannot start (bad config file, port in use): reported in one line, exit 1."""
 
 
-def run(make_node: Callable[[], Node], prog: str, description: str,
-        params: tuple[ParamSpec, ...] = (), argv: Sequence[str] | None = None,
-        threads: int = 1) -> int:
+def run(
+    make_node: Callable[[], Node],
+    prog: str,
+    description: str,
+    params: tuple[ParamSpec, ...] = (),
+    argv: Sequence[str] | None = None,
+    threads: int = 1,
+) -> int:
     """Parse --help, then spin the node made by make_node until a signal or the node ends
     its context; return the exit code."""
     argv = list(sys.argv if argv is None else argv)
     parser = argparse.ArgumentParser(
-        prog=prog, description=help_text(description, params),
-        formatter_class=argparse.RawDescriptionHelpFormatter)
+        prog=prog,
+        description=help_text(description, params),
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     parser.parse_args(remove_ros_args(argv)[1:])
     stop = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
@@ -48,7 +55,7 @@ def run(make_node: Callable[[], Node], prog: str, description: str,
     code = 0
     try:
         node = make_node()
-        print(f'{prog}: {READY}', flush=True)   # the session runner starts the next node now
+        print(f'{prog}: {READY}', flush=True)  # the session runner starts the next node now
         executor = MultiThreadedExecutor(threads) if threads > 1 else SingleThreadedExecutor()
         executor.add_node(node)
         while not stop.is_set() and node.context.ok():

@@ -25,10 +25,12 @@ class ParamSpec:
                 raise ValueError(f'{self.name}: a bool parameter has no range')
             if isinstance(self.default, int):
                 descriptor.integer_range = [
-                    IntegerRange(from_value=int(self.low), to_value=int(self.high), step=1)]
+                    IntegerRange(from_value=int(self.low), to_value=int(self.high), step=1)
+                ]
             else:
                 descriptor.floating_point_range = [
-                    FloatingPointRange(from_value=float(self.low), to_value=float(self.high))]
+                    FloatingPointRange(from_value=float(self.low), to_value=float(self.high))
+                ]
         return descriptor
 
     def help_line(self) -> str:
@@ -49,4 +51,3 @@ def help_text(description: str, specs: tuple[ParamSpec, ...]) -> str:
     lines = [description, '', 'parameters (set with --ros-args -p NAME:=VALUE):']
     lines += [spec.help_line() for spec in specs]
     return '\n'.join(lines)
-

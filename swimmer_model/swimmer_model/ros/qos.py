@@ -12,17 +12,26 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 DATA_HISTORY = 500  # messages: 5 s of mocap at 100 Hz, longer than any discovery delay
 
 DATA_QOS = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST, depth=DATA_HISTORY,
-    reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    history=HistoryPolicy.KEEP_LAST,
+    depth=DATA_HISTORY,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+)
 """Publishers of /swimmer/* data topics."""
 
 SUBSCRIBER_QOS = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST, depth=50,
-    reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
+    history=HistoryPolicy.KEEP_LAST,
+    depth=50,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE,
+)
 """Live subscribers (model, driver): compatible with DATA_QOS, no history replayed."""
 
 HISTORY_QOS = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST, depth=DATA_HISTORY,
-    reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    history=HistoryPolicy.KEEP_LAST,
+    depth=DATA_HISTORY,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+)
 """Subscribers that need every message since the publisher started (the model node): on
 matching they receive DATA_QOS's history, so a late match loses nothing."""

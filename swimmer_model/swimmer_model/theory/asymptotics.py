@@ -83,6 +83,7 @@ class ThreeLinkCoefficients:
 # ---- polynomial-times-periodic functions on [0, 1] -----------------------------------
 # f(s) = sum_p s^p g_p(s), stored as an array (P+1, ..., M) of samples of periodic g_p.
 
+
 def _periodic_antiderivative(g: np.ndarray) -> np.ndarray:
     """Zero-mean periodic antiderivative (period 1) of the zero-mean part of g (..., M)."""
     m = g.shape[-1]
@@ -105,21 +106,22 @@ def _antiderivative_term(power: int, g: np.ndarray) -> np.ndarray:
         out[0] += anti - anti[..., :1]
     else:  # integrate by parts: s^p G(s) - p int_0^s tau^(p-1) G
         out[power] += anti
-        out[:power + 1] -= power * _antiderivative_term(power - 1, anti)
+        out[: power + 1] -= power * _antiderivative_term(power - 1, anti)
     return out
 
 
 def _antiderivative(f: np.ndarray) -> np.ndarray:
     out = np.zeros((f.shape[0] + 1,) + f.shape[1:], dtype=complex)
     for power in range(f.shape[0]):
-        out[:power + 2] += _antiderivative_term(power, f[power])
+        out[: power + 2] += _antiderivative_term(power, f[power])
     return out
 
 
 def _product(f: np.ndarray, g: np.ndarray) -> np.ndarray:
-    out = np.zeros((f.shape[0] + g.shape[0] - 1,) + np.broadcast_shapes(f.shape[1:],
-                                                                         g.shape[1:]),
-                   dtype=complex)
+    out = np.zeros(
+        (f.shape[0] + g.shape[0] - 1,) + np.broadcast_shapes(f.shape[1:], g.shape[1:]),
+        dtype=complex,
+    )
     for p in range(f.shape[0]):
         for q in range(g.shape[0]):
             out[p + q] += f[p] * g[q]
@@ -130,7 +132,7 @@ def _add(f: np.ndarray, g: np.ndarray) -> np.ndarray:
     if f.shape[0] < g.shape[0]:
         f, g = g, f
     out = f.astype(complex, copy=True)
-    out[:g.shape[0]] += g
+    out[: g.shape[0]] += g
     return out
 
 
@@ -140,38 +142,47 @@ def _at_one(f: np.ndarray) -> np.ndarray:
 
 
 # ---- the series route -------------------------------------------------------------------
-def twist_taylor(swimmer: Swimmer, amplitudes: ArrayLike, phases: ArrayLike,
-                 offsets: ArrayLike | None = None, order: int = 4) -> np.ndarray:
+def twist_taylor(
+    swimmer: Swimmer,
+    amplitudes: ArrayLike,
+    phases: ArrayLike,
+    offsets: ArrayLike | None = None,
+    order: int = 4,
+) -> np.ndarray:
     """Taylor coefficients in eps of the body velocity per unit normalised time for
     theta = offsets + eps*amplitudes*cos(2 pi s + phases): (order+1, 3, ..., SERIES_SAMPLES)."""
     amp, ph, off = harmonic_arrays(swimmer, amplitudes, phases, offsets, AsymptoticError)
     lead = amp.shape[:-1]
     s = np.arange(SERIES_SAMPLES) / SERIES_SAMPLES
-    arg = 2.0 * np.pi * s + ph[..., None]                           # (..., N-1, M)
+    arg = 2.0 * np.pi * s + ph[..., None]  # (..., N-1, M)
     psi, psi_rate = amp[..., None] * np.cos(arg), -2.0 * np.pi * amp[..., None] * np.sin(arg)
     circle = CAUCHY_RADIUS * np.exp(2j * np.pi * np.arange(CAUCHY_POINTS) / CAUCHY_POINTS)
     grow = (slice(None),) + (None,) * (len(lead) + 2)
-    theta = off[..., None] + circle[grow] * psi                     # (K, ..., N-1, M)
+    theta = off[..., None] + circle[grow] * psi  # (K, ..., N-1, M)
     rate = circle[grow] * psi_rate
-    theta_jm, rate_jm = (np.moveaxis(x, -2, 0).reshape(swimmer.n_joints, -1)
-                         for x in (theta, rate))
+    theta_jm, rate_jm = (np.moveaxis(x, -2, 0).reshape(swimmer.n_joints, -1) for x in (theta, rate))
     xi = body_velocity_jm(swimmer, theta_jm, rate_jm)
     xi = xi.reshape((3, CAUCHY_POINTS) + lead + (SERIES_SAMPLES,))
-    coeffs = np.fft.fft(xi, axis=1)[:, :order + 1] / CAUCHY_POINTS
+    coeffs = np.fft.fft(xi, axis=1)[:, : order + 1] / CAUCHY_POINTS
     radius_powers = CAUCHY_RADIUS ** np.arange(order + 1)
     coeffs = coeffs / radius_powers[(None, slice(None)) + (None,) * (len(lead) + 1)]
     return np.moveaxis(coeffs.real, 1, 0)
 
 
-def series_coefficients(swimmer: Swimmer, amplitudes: ArrayLike, phases: ArrayLike,
-                        offsets: ArrayLike | None = None, order: int = 4) -> Coefficients:
+def series_coefficients(
+    swimmer: Swimmer,
+    amplitudes: ArrayLike,
+    phases: ArrayLike,
+    offsets: ArrayLike | None = None,
+    order: int = 4,
+) -> Coefficients:
     """Coefficients of eps^n (n <= order) of the net motion by the perturbation series.
 
     The gait is theta_k = offsets_k + eps*amplitudes_k*cos(omega t + phases_k); parameters
     broadcast to (..., N-1) and the coefficient arrays have shape (order+1, ...).
     """
     if not (isinstance(order, int) and 1 <= order <= 8):
-        raise AsymptoticError(f"order must be an integer in [1, 8], got {order!r}")
+        raise AsymptoticError(f'order must be an integer in [1, 8], got {order!r}')
     xi = twist_taylor(swimmer, amplitudes, phases, offsets, order)
     rotation = [None] + [_antiderivative(xi[n, 2][None]) for n in range(1, order + 1)]
     exp_terms = [np.ones((1,) + xi.shape[2:], dtype=complex)]
@@ -194,8 +205,13 @@ def series_coefficients(swimmer: Swimmer, amplitudes: ArrayLike, phases: ArrayLi
 
 
 # ---- the fit route ----------------------------------------------------------------------
-def fit_coefficients(swimmer: Swimmer, amplitudes: ArrayLike, phases: ArrayLike,
-                     offsets: ArrayLike | None = None, order: int = 4) -> Coefficients:
+def fit_coefficients(
+    swimmer: Swimmer,
+    amplitudes: ArrayLike,
+    phases: ArrayLike,
+    offsets: ArrayLike | None = None,
+    order: int = 4,
+) -> Coefficients:
     """Coefficients of eps^n (n <= order) by fitting the numerical net motion at small eps.
 
     Same gait convention and shapes as `series_coefficients`; slower, used as a check.
@@ -203,7 +219,8 @@ def fit_coefficients(swimmer: Swimmer, amplitudes: ArrayLike, phases: ArrayLike,
     amp, ph, off = harmonic_arrays(swimmer, amplitudes, phases, offsets, AsymptoticError)
     lo, hi = FIT_AMPLITUDES
     nodes = 0.5 * (lo + hi) + 0.5 * (hi - lo) * np.cos(
-        np.pi * (np.arange(FIT_POINTS) + 0.5) / FIT_POINTS)
+        np.pi * (np.arange(FIT_POINTS) + 0.5) / FIT_POINTS
+    )
     eps = nodes.reshape((-1,) + (1,) * amp.ndim)
     motion = net_motion_harmonic(swimmer, eps * amp, ph, off, tol=1e-14)
     design = nodes[:, None] ** np.arange(1, FIT_DEGREE + 1)
@@ -219,40 +236,49 @@ def fit_coefficients(swimmer: Swimmer, amplitudes: ArrayLike, phases: ArrayLike,
     return Coefficients(fit(motion.X), fit(motion.Y), fit(motion.dbeta), swimmer.length)
 
 
-def coefficients(swimmer: Swimmer, amplitudes: ArrayLike, phases: ArrayLike,
-                 offsets: ArrayLike | None = None, order: int = 4,
-                 method: str = "series") -> Coefficients:
+def coefficients(
+    swimmer: Swimmer,
+    amplitudes: ArrayLike,
+    phases: ArrayLike,
+    offsets: ArrayLike | None = None,
+    order: int = 4,
+    method: str = 'series',
+) -> Coefficients:
     """Net-motion coefficients by `method` "series" (default) or "fit" (see module)."""
-    routes = {"series": series_coefficients, "fit": fit_coefficients}
+    routes = {'series': series_coefficients, 'fit': fit_coefficients}
     if method not in routes:
-        raise AsymptoticError(f"method must be one of {sorted(routes)}, got {method!r}")
+        raise AsymptoticError(f'method must be one of {sorted(routes)}, got {method!r}')
     return routes[method](swimmer, amplitudes, phases, offsets, order)
 
 
 # ---- the 3-link case ----------------------------------------------------------------------
-def three_link_coefficients(swimmer: Swimmer, phi: ArrayLike, gamma: ArrayLike = 0.0,
-                            order: int = 4, method: str = "series") -> Coefficients:
+def three_link_coefficients(
+    swimmer: Swimmer, phi: ArrayLike, gamma: ArrayLike = 0.0, order: int = 4, method: str = 'series'
+) -> Coefficients:
     """Coefficients of eps^n of the 3-link gait (eps, phi, gamma) [rad], broadcast (phi, gamma)."""
     _require_three_links(swimmer)
-    return coefficients(swimmer, *three_link_parameters(1.0, phi, gamma), order=order,
-                        method=method)
+    return coefficients(
+        swimmer, *three_link_parameters(1.0, phi, gamma), order=order, method=method
+    )
 
 
-def three_link_f(swimmer: Swimmer, method: str = "series") -> ThreeLinkCoefficients:
+def three_link_f(swimmer: Swimmer, method: str = 'series') -> ThreeLinkCoefficients:
     """f1, f2, f3 of the symmetric 3-link gait [length], by least squares over phases."""
     coeffs = three_link_coefficients(swimmer, THREE_LINK_FIT_PHASES, method=method)
     phi = THREE_LINK_FIT_PHASES
     f1 = float(np.dot(np.sin(phi), coeffs.X[2]) / np.dot(np.sin(phi), np.sin(phi)))
     basis = np.stack([np.sin(phi), np.sin(2.0 * phi)], axis=1)
     (f2, f3), *_ = np.linalg.lstsq(basis, coeffs.X[4], rcond=None)
-    residual = max(np.max(np.abs(coeffs.X[2] - f1 * np.sin(phi))),
-                   np.max(np.abs(coeffs.X[4] - basis @ np.array([f2, f3]))))
+    residual = max(
+        np.max(np.abs(coeffs.X[2] - f1 * np.sin(phi))),
+        np.max(np.abs(coeffs.X[4] - basis @ np.array([f2, f3]))),
+    )
     return ThreeLinkCoefficients(f1, float(f2), float(f3), swimmer.length, float(residual))
 
 
 def _require_three_links(swimmer: Swimmer) -> None:
     if swimmer.n_links != 3:
-        raise AsymptoticError(f"this needs a 3-link swimmer, got {swimmer.n_links} links")
+        raise AsymptoticError(f'this needs a 3-link swimmer, got {swimmer.n_links} links')
 
 
 # ---- what the coefficients predict ----------------------------------------------------------
@@ -262,8 +288,10 @@ def optimal_amplitude(x2: float, x4: float) -> tuple[float, float]:
     Needs X2 > 0 > X4 (forward motion that saturates).
     """
     if not (x2 > 0 > x4):
-        raise AsymptoticError(f"the truncated series has no forward maximum (X2 = {x2:.3g}, "
-                              f"X4 = {x4:.3g}; need X2 > 0 > X4)")
+        raise AsymptoticError(
+            f'the truncated series has no forward maximum (X2 = {x2:.3g}, '
+            f'X4 = {x4:.3g}; need X2 > 0 > X4)'
+        )
     eps = math.sqrt(x2 / (2.0 * abs(x4)))
     return eps, x2 * eps**2 + x4 * eps**4
 
@@ -279,8 +307,9 @@ def optimal_phase(f: ThreeLinkCoefficients, eps: float) -> tuple[float, float]:
         candidates = [math.pi / 2.0]
     else:
         root = math.sqrt(a * a + 32.0 * b * b)
-        candidates = [math.acos(c) for c in ((-a + root) / (8 * b), (-a - root) / (8 * b))
-                      if -1.0 <= c <= 1.0]
+        candidates = [
+            math.acos(c) for c in ((-a + root) / (8 * b), (-a - root) / (8 * b)) if -1.0 <= c <= 1.0
+        ]
     values = [a * math.sin(p) + b * math.sin(2 * p) for p in candidates]
     best = int(np.argmax(values))
     return candidates[best], values[best]

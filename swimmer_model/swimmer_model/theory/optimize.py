@@ -65,10 +65,16 @@ class Optimum:
 
     def as_dict(self) -> dict:
         """Plain-number summary for JSON."""
-        return {"parameters": dict(self.parameters), "value": self.value,
-                "objective": self.objective, "on_boundary": self.on_boundary,
-                "excluded": [{"reason": e.reason, "parameters": dict(e.parameters),
-                              "value": e.value} for e in self.excluded]}
+        return {
+            'parameters': dict(self.parameters),
+            'value': self.value,
+            'objective': self.objective,
+            'on_boundary': self.on_boundary,
+            'excluded': [
+                {'reason': e.reason, 'parameters': dict(e.parameters), 'value': e.value}
+                for e in self.excluded
+            ],
+        }
 
 
 Objective = Callable[[np.ndarray], np.ndarray]
@@ -87,8 +93,15 @@ def _boundary(feasible: Objective, inside: float, outside: float) -> float:
     return inside
 
 
-def _refine(objective: Objective, feasible: Objective, grid: np.ndarray, values: np.ndarray,
-            ok: np.ndarray, lo: float, hi: float) -> tuple[float, float, bool]:
+def _refine(
+    objective: Objective,
+    feasible: Objective,
+    grid: np.ndarray,
+    values: np.ndarray,
+    ok: np.ndarray,
+    lo: float,
+    hi: float,
+) -> tuple[float, float, bool]:
     """Refine the best admissible grid point: (argmax, max, on_boundary)."""
     best = int(np.argmax(np.where(ok, values, -np.inf)))
     left = grid[best - 1] if best > 0 else lo
@@ -101,8 +114,12 @@ def _refine(objective: Objective, feasible: Objective, grid: np.ndarray, values:
         right = _boundary(feasible, grid[best], right)
     if right - left <= BRENT_XTOL:
         return float(grid[best]), float(values[best]), left_cut or right_cut
-    result = minimize_scalar(lambda x: -objective(np.array([x]))[0], bounds=(left, right),
-                             method="bounded", options={"xatol": BRENT_XTOL})
+    result = minimize_scalar(
+        lambda x: -objective(np.array([x]))[0],
+        bounds=(left, right),
+        method='bounded',
+        options={'xatol': BRENT_XTOL},
+    )
     x, value = float(result.x), float(-result.fun)
     if value < values[best]:
         x, value = float(grid[best]), float(values[best])
@@ -115,95 +132,145 @@ def _refine(objective: Objective, feasible: Objective, grid: np.ndarray, values:
     return x, value, at_edge
 
 
-def _excluded(params: dict[str, np.ndarray], values: np.ndarray, feasible_mask: np.ndarray,
-              optimum: float, signed: bool) -> tuple[Excluded, ...]:
+def _excluded(
+    params: dict[str, np.ndarray],
+    values: np.ndarray,
+    feasible_mask: np.ndarray,
+    optimum: float,
+    signed: bool,
+) -> tuple[Excluded, ...]:
     """Scan points beating the optimum that the rules exclude: the largest infeasible value
     and (signed objectives) the largest reversed |value|. params: name -> grid of values."""
     values, feasible_mask = values.ravel(), feasible_mask.ravel()
     flat = {name: grid.ravel() for name, grid in params.items()}
 
     def at(i: int, reason: str) -> Excluded:
-        return Excluded(reason, {name: float(grid[i]) for name, grid in flat.items()},
-                        float(values[i]))
+        return Excluded(
+            reason, {name: float(grid[i]) for name, grid in flat.items()}, float(values[i])
+        )
 
     found = []
     infeasible = ~feasible_mask & (values > optimum)
     if np.any(infeasible):
-        found.append(at(int(np.argmax(np.where(infeasible, values, -np.inf))), "infeasible"))
+        found.append(at(int(np.argmax(np.where(infeasible, values, -np.inf))), 'infeasible'))
     reversed_ = -values > optimum
     if signed and np.any(reversed_):
         i = int(np.argmin(np.where(reversed_, values, np.inf)))
-        found.append(at(i, "reversed" if feasible_mask[i] else "reversed, infeasible"))
+        found.append(at(i, 'reversed' if feasible_mask[i] else 'reversed, infeasible'))
     return tuple(found)
 
 
-def _maximize_1d(name: str, objective: Objective, feasible: Objective, lo: float, hi: float,
-                 label: str, signed: bool, scan: int = SCAN_POINTS,
-                 fixed: dict[str, float] | None = None) -> Optimum:
+def _maximize_1d(
+    name: str,
+    objective: Objective,
+    feasible: Objective,
+    lo: float,
+    hi: float,
+    label: str,
+    signed: bool,
+    scan: int = SCAN_POINTS,
+    fixed: dict[str, float] | None = None,
+) -> Optimum:
     grid = np.linspace(lo, hi, scan + 2)[1:-1]
     values, feasible_mask = objective(grid), feasible(grid)
     ok = feasible_mask & np.isfinite(values)
     if not np.any(ok):
-        raise OptimizationError(f"no feasible {name} in ({lo:.4g}, {hi:.4g})")
+        raise OptimizationError(f'no feasible {name} in ({lo:.4g}, {hi:.4g})')
     x, value, edge = _refine(objective, feasible, grid, values, ok, lo, hi)
-    return Optimum({**(fixed or {}), name: x}, value, label, edge,
-                   _excluded({name: grid}, values, feasible_mask, value, signed))
+    return Optimum(
+        {**(fixed or {}), name: x},
+        value,
+        label,
+        edge,
+        _excluded({name: grid}, values, feasible_mask, value, signed),
+    )
 
 
 # ---- gait families ------------------------------------------------------------------------
-def _family_objective(swimmer: Swimmer, family: str, quantity: str,
-                      gamma: float = 0.0) -> tuple[Callable, Callable]:
+def _family_objective(
+    swimmer: Swimmer, family: str, quantity: str, gamma: float = 0.0
+) -> tuple[Callable, Callable]:
     """Objective (X/L or d/L) and feasibility of a gait family at (amplitude, phi)."""
+
     def objective(amplitude: np.ndarray, phi: np.ndarray) -> np.ndarray:
         params = family_parameters(family, swimmer.n_joints, amplitude, phi, gamma)
         motion = net_motion_harmonic(swimmer, *params)
-        return motion.X_over_L if quantity == "X" else motion.d_over_L
+        return motion.X_over_L if quantity == 'X' else motion.d_over_L
 
     def feasible(amplitude: np.ndarray, phi: np.ndarray) -> np.ndarray:
-        return harmonic_feasible(swimmer, *family_parameters(family, swimmer.n_joints,
-                                                             amplitude, phi, gamma))
+        return harmonic_feasible(
+            swimmer, *family_parameters(family, swimmer.n_joints, amplitude, phi, gamma)
+        )
 
     return objective, feasible
 
 
 def _require_joints(swimmer: Swimmer, n_joints: int) -> None:
     if swimmer.n_joints != n_joints:
-        raise OptimizationError(f"this optimiser needs {n_joints} joints, the swimmer has "
-                                f"{swimmer.n_joints}")
+        raise OptimizationError(
+            f'this optimiser needs {n_joints} joints, the swimmer has {swimmer.n_joints}'
+        )
 
 
-def optimal_eps(swimmer: Swimmer, phi: float, gamma: float = 0.0,
-                eps_max: float = FEASIBLE_UPPER, scan: int = SCAN_POINTS) -> Optimum:
+def optimal_eps(
+    swimmer: Swimmer,
+    phi: float,
+    gamma: float = 0.0,
+    eps_max: float = FEASIBLE_UPPER,
+    scan: int = SCAN_POINTS,
+) -> Optimum:
     """3-link amplitude eps in (0, eps_max) maximising forward X at fixed phi, gamma [rad]."""
     _require_joints(swimmer, 2)
-    objective, feasible = _family_objective(swimmer, "harmonic3", "X", gamma)
-    return _maximize_1d("eps", lambda e: objective(e, phi), lambda e: feasible(e, phi),
-                        0.0, eps_max, "X", True, scan, {"phi": phi})
+    objective, feasible = _family_objective(swimmer, 'harmonic3', 'X', gamma)
+    return _maximize_1d(
+        'eps',
+        lambda e: objective(e, phi),
+        lambda e: feasible(e, phi),
+        0.0,
+        eps_max,
+        'X',
+        True,
+        scan,
+        {'phi': phi},
+    )
 
 
-def optimal_phi(swimmer: Swimmer, eps: float, gamma: float = 0.0,
-                scan: int = SCAN_POINTS) -> Optimum:
+def optimal_phi(
+    swimmer: Swimmer, eps: float, gamma: float = 0.0, scan: int = SCAN_POINTS
+) -> Optimum:
     """3-link phase phi in (0, pi) maximising forward X at fixed eps, gamma [rad]."""
     _require_joints(swimmer, 2)
-    objective, feasible = _family_objective(swimmer, "harmonic3", "X", gamma)
+    objective, feasible = _family_objective(swimmer, 'harmonic3', 'X', gamma)
     if not np.all(feasible(np.array([eps]), np.array([math.pi / 2]))):
-        raise OptimizationError(f"amplitude eps = {eps} is not feasible for {swimmer.name}")
-    return _maximize_1d("phi", lambda p: objective(eps, p), lambda p: feasible(eps, p),
-                        0.0, math.pi, "X", True, scan, {"eps": eps})
+        raise OptimizationError(f'amplitude eps = {eps} is not feasible for {swimmer.name}')
+    return _maximize_1d(
+        'phi',
+        lambda p: objective(eps, p),
+        lambda p: feasible(eps, p),
+        0.0,
+        math.pi,
+        'X',
+        True,
+        scan,
+        {'eps': eps},
+    )
 
 
-def optimal_eta(eps: float, phi: float, alpha: float, delta: float = 1.0,
-                scan: int = 40) -> Optimum:
+def optimal_eta(
+    eps: float, phi: float, alpha: float, delta: float = 1.0, scan: int = 40
+) -> Optimum:
     """Length ratio eta in (0, 1) of the paper's 3-link family (a_k = l_k, b = alpha*a)
     maximising forward X / L of the fixed gait (eps, phi) [rad]."""
+
     def objective(eta: np.ndarray) -> np.ndarray:
         return np.array([_three_link_x(float(e), alpha, delta, eps, phi) for e in eta])
 
     def feasible(eta: np.ndarray) -> np.ndarray:
         return np.full(eta.shape, abs(eps) < FEASIBLE_UPPER)
 
-    return _maximize_1d("eta", objective, feasible, 0.0, 1.0, "X", True, scan,
-                        {"eps": eps, "phi": phi})
+    return _maximize_1d(
+        'eta', objective, feasible, 0.0, 1.0, 'X', True, scan, {'eps': eps, 'phi': phi}
+    )
 
 
 def _three_link_x(eta: float, alpha: float, delta: float, eps: float, phi: float) -> float:
@@ -217,11 +284,13 @@ def _three_link_x(eta: float, alpha: float, delta: float, eps: float, phi: float
 def optimal_eta_leading_order(alpha: float, delta: float = 1.0, scan: int = 40) -> Optimum:
     """Length ratio eta in (0, 1) maximising the leading-order coefficient f1(eta) / L of the
     paper's 3-link family (X2 = f1 sin(phi), so the optimum holds for every phi)."""
+
     def objective(eta: np.ndarray) -> np.ndarray:
         return np.array([_three_link_f1(float(e), alpha, delta) for e in eta])
 
-    return _maximize_1d("eta", objective, lambda eta: np.ones(eta.shape, dtype=bool),
-                        0.0, 1.0, "f1", False, scan)
+    return _maximize_1d(
+        'eta', objective, lambda eta: np.ones(eta.shape, dtype=bool), 0.0, 1.0, 'f1', False, scan
+    )
 
 
 def _three_link_f1(eta: float, alpha: float, delta: float) -> float:
@@ -233,24 +302,39 @@ def _three_link_f1(eta: float, alpha: float, delta: float) -> float:
 
 
 # ---- two parameters -----------------------------------------------------------------------
-def _maximize_2d(names: tuple[str, str], objective: Callable, feasible: Callable,
-                 label: str, signed: bool, scan: int) -> Optimum:
+def _maximize_2d(
+    names: tuple[str, str],
+    objective: Callable,
+    feasible: Callable,
+    label: str,
+    signed: bool,
+    scan: int,
+) -> Optimum:
     """Maximise over (amplitude, phi) in (0, pi) x (0, pi): scan, then nested Brent."""
     amp_name, phase_name = names
     grid = np.linspace(0.0, FEASIBLE_UPPER, scan + 2)[1:-1]
-    amp, phase = np.meshgrid(grid, grid, indexing="ij")
+    amp, phase = np.meshgrid(grid, grid, indexing='ij')
     values, feasible_mask = objective(amp, phase), feasible(amp, phase)
     ok = feasible_mask & np.isfinite(values)
     if not np.any(ok):
-        raise OptimizationError("no feasible gait on the scan grid")
+        raise OptimizationError('no feasible gait on the scan grid')
     i, j = np.unravel_index(np.argmax(np.where(ok, values, -np.inf)), values.shape)
     # the amplitude optimum moves little with phi: search two scan steps either side
     amp_lo = grid[i - 2] if i >= 2 else 0.0
     amp_hi = grid[i + 2] if i + 2 < scan else FEASIBLE_UPPER
 
     def inner(phi: float) -> Optimum:
-        return _maximize_1d(amp_name, lambda a: objective(a, phi), lambda a: feasible(a, phi),
-                            amp_lo, amp_hi, label, False, INNER_SCAN_POINTS, {phase_name: phi})
+        return _maximize_1d(
+            amp_name,
+            lambda a: objective(a, phi),
+            lambda a: feasible(a, phi),
+            amp_lo,
+            amp_hi,
+            label,
+            False,
+            INNER_SCAN_POINTS,
+            {phase_name: phi},
+        )
 
     def outer(phi: np.ndarray) -> np.ndarray:
         out = []
@@ -263,28 +347,37 @@ def _maximize_2d(names: tuple[str, str], objective: Callable, feasible: Callable
 
     phi_lo = grid[j - 1] if j > 0 else 0.0
     phi_hi = grid[j + 1] if j + 1 < scan else math.pi
-    result = minimize_scalar(lambda p: -outer(np.array([p]))[0], bounds=(phi_lo, phi_hi),
-                             method="bounded", options={"xatol": BRENT_XTOL})
+    result = minimize_scalar(
+        lambda p: -outer(np.array([p]))[0],
+        bounds=(phi_lo, phi_hi),
+        method='bounded',
+        options={'xatol': BRENT_XTOL},
+    )
     best = inner(float(result.x))
     if best.value < values[i, j]:
-        best = Optimum({amp_name: float(grid[i]), phase_name: float(grid[j])},
-                       float(values[i, j]), label)
-    return Optimum(best.parameters, best.value, label, best.on_boundary,
-                   _excluded({amp_name: amp, phase_name: phase}, values, feasible_mask,
-                             best.value, signed))
+        best = Optimum(
+            {amp_name: float(grid[i]), phase_name: float(grid[j])}, float(values[i, j]), label
+        )
+    return Optimum(
+        best.parameters,
+        best.value,
+        label,
+        best.on_boundary,
+        _excluded({amp_name: amp, phase_name: phase}, values, feasible_mask, best.value, signed),
+    )
 
 
 def optimal_three_link(swimmer: Swimmer, gamma: float = 0.0, scan: int = SCAN_POINTS) -> Optimum:
     """The 3-link global optimum of forward X over (eps, phi) in (0, pi) x (0, pi)."""
     _require_joints(swimmer, 2)
-    objective, feasible = _family_objective(swimmer, "harmonic3", "X", gamma)
-    return _maximize_2d(("eps", "phi"), objective, feasible, "X", True, scan)
+    objective, feasible = _family_objective(swimmer, 'harmonic3', 'X', gamma)
+    return _maximize_2d(('eps', 'phi'), objective, feasible, 'X', True, scan)
 
 
 def optimal_wave(swimmer: Swimmer, scan: int = SCAN_POINTS) -> Optimum:
     """The travelling-wave optimum of the distance d over (A, phi) in (0, pi) x (0, pi)."""
-    objective, feasible = _family_objective(swimmer, "wave", "d")
-    return _maximize_2d(("A", "phi"), objective, feasible, "d", False, scan)
+    objective, feasible = _family_objective(swimmer, 'wave', 'd')
+    return _maximize_2d(('A', 'phi'), objective, feasible, 'd', False, scan)
 
 
 # ---- turning ------------------------------------------------------------------------------
@@ -292,8 +385,9 @@ TURNING_OFFSET = 1e-3
 """Offset gamma [rad] of the central difference giving kappa * L / gamma at gamma -> 0."""
 
 
-def turning_curvature(swimmer: Swimmer, eps: np.ndarray, phi: float = math.pi / 2.0,
-                      gamma: float = TURNING_OFFSET) -> np.ndarray:
+def turning_curvature(
+    swimmer: Swimmer, eps: np.ndarray, phi: float = math.pi / 2.0, gamma: float = TURNING_OFFSET
+) -> np.ndarray:
     """kappa * L / gamma of the 3-link gait at amplitudes eps [rad], in the small-gamma limit.
 
     kappa = Delta_beta / X; Delta_beta is odd and X even in gamma, so the central difference

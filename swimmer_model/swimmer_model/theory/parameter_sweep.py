@@ -21,7 +21,7 @@ from swimmer_model.physics.feasibility import harmonic_feasible, rule
 from swimmer_model.physics.geometry import Swimmer
 from swimmer_model.physics.spectral import DEFAULT_TOL
 
-AMPLITUDE_NAMES = {"harmonic3": "eps", "wave": "A"}
+AMPLITUDE_NAMES = {'harmonic3': 'eps', 'wave': 'A'}
 CHUNK_GAITS = 500
 """Gaits per task: big enough to vectorise well, small enough for a smooth progress bar."""
 
@@ -56,14 +56,26 @@ class SweepResult:
     def write_csv(self, path: str | Path) -> Path:
         """One row per grid point: amplitude, phi [rad], X/L, Y/L, dbeta [rad], d/L,
         feasible (0/1), error estimate."""
-        grid_a, grid_p = np.meshgrid(self.amplitude, self.phi, indexing="ij")
-        table = np.column_stack([x.ravel() for x in (grid_a, grid_p, self.X, self.Y,
-                                                     self.dbeta, self.d, self.feasible,
-                                                     self.error)])
-        header = f"{self.amplitude_name},phi,X_over_L,Y_over_L,dbeta,d_over_L,feasible,error"
+        grid_a, grid_p = np.meshgrid(self.amplitude, self.phi, indexing='ij')
+        table = np.column_stack(
+            [
+                x.ravel()
+                for x in (
+                    grid_a,
+                    grid_p,
+                    self.X,
+                    self.Y,
+                    self.dbeta,
+                    self.d,
+                    self.feasible,
+                    self.error,
+                )
+            ]
+        )
+        header = f'{self.amplitude_name},phi,X_over_L,Y_over_L,dbeta,d_over_L,feasible,error'
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
-        np.savetxt(path, table, delimiter=",", header=header, comments="", fmt="%.12g")
+        np.savetxt(path, table, delimiter=',', header=header, comments='', fmt='%.12g')
         return path
 
 
@@ -72,23 +84,39 @@ def _chunk(task: tuple) -> np.ndarray:
     swimmer, family, amplitude, phi, gamma, tol = task
     params = family_parameters(family, swimmer.n_joints, amplitude, phi, gamma)
     motion = net_motion_harmonic(swimmer, *params, tol=tol)
-    return np.stack([motion.X_over_L, motion.Y_over_L, motion.dbeta, motion.error,
-                     harmonic_feasible(swimmer, *params)])
+    return np.stack(
+        [
+            motion.X_over_L,
+            motion.Y_over_L,
+            motion.dbeta,
+            motion.error,
+            harmonic_feasible(swimmer, *params),
+        ]
+    )
 
 
-def sweep(swimmer: Swimmer, family: str, amplitude: np.ndarray, phi: np.ndarray,
-          gamma: float = 0.0, workers: int = 1, tol: float = DEFAULT_TOL,
-          progress: Callable[[int], None] | None = None) -> SweepResult:
+def sweep(
+    swimmer: Swimmer,
+    family: str,
+    amplitude: np.ndarray,
+    phi: np.ndarray,
+    gamma: float = 0.0,
+    workers: int = 1,
+    tol: float = DEFAULT_TOL,
+    progress: Callable[[int], None] | None = None,
+) -> SweepResult:
     """Evaluate the grid amplitude x phi [rad] with `workers` processes (1: in this one)."""
     amplitude, phi = np.asarray(amplitude, dtype=float), np.asarray(phi, dtype=float)
     family_parameters(family, swimmer.n_joints, amplitude[:1], phi[:1], gamma)  # validate
-    grid_a, grid_p = np.meshgrid(amplitude, phi, indexing="ij")
+    grid_a, grid_p = np.meshgrid(amplitude, phi, indexing='ij')
     flat_a, flat_p = grid_a.ravel(), grid_p.ravel()
-    tasks = [(swimmer, family, flat_a[i:i + CHUNK_GAITS], flat_p[i:i + CHUNK_GAITS], gamma, tol)
-             for i in range(0, flat_a.size, CHUNK_GAITS)]
+    tasks = [
+        (swimmer, family, flat_a[i : i + CHUNK_GAITS], flat_p[i : i + CHUNK_GAITS], gamma, tol)
+        for i in range(0, flat_a.size, CHUNK_GAITS)
+    ]
     parts = []
     if workers > 1 and len(tasks) > 1:
-        with get_context("fork").Pool(min(workers, len(tasks))) as pool:
+        with get_context('fork').Pool(min(workers, len(tasks))) as pool:
             for part in pool.imap(_chunk, tasks):
                 parts.append(part)
                 if progress:
@@ -99,5 +127,15 @@ def sweep(swimmer: Swimmer, family: str, amplitude: np.ndarray, phi: np.ndarray,
             if progress:
                 progress(parts[-1].shape[1])
     x, y, dbeta, error, feasible = np.concatenate(parts, axis=1).reshape(5, *grid_a.shape)
-    return SweepResult(family, rule(swimmer), amplitude, phi, float(gamma), x, y, dbeta,
-                       feasible.astype(bool), error)
+    return SweepResult(
+        family,
+        rule(swimmer),
+        amplitude,
+        phi,
+        float(gamma),
+        x,
+        y,
+        dbeta,
+        feasible.astype(bool),
+        error,
+    )
