@@ -16,6 +16,7 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from swimmer_msgs.msg import SwimmerState
 
+from swimmer_model.physics.se2 import wrap
 from swimmer_model.ros.qos import DATA_QOS
 
 CONFIG = Path(__file__).resolve().parents[1] / 'swimmer_bringup' / 'config'
@@ -58,10 +59,6 @@ def spin_until(executor, condition, timeout: float = TIMEOUT) -> None:
 
 def rms(errors) -> float:
     return float(np.sqrt(np.mean(np.square(errors))))
-
-
-def wrap(angle):
-    return (np.asarray(angle) + math.pi) % (2 * math.pi) - math.pi
 
 
 def test_pool_to_swimmer_state_matches_the_truth(ros, spawn, python, tmp_path):

@@ -27,7 +27,7 @@ from rclpy.time import Time
 from sensor_msgs.msg import JointState
 from swimmer_msgs.msg import SwimmerState
 
-from swimmer_driver.mocap.planar import wrap, yaw_quaternion
+from swimmer_driver.mocap.planar import yaw_quaternion
 from swimmer_driver.natnet.model_def import RigidBodyDescription
 from swimmer_driver.natnet.server import NatNetServer, ServerConfig
 from swimmer_driver.sim.markers import MocapBody, MotiveSettings, MotiveView
@@ -35,6 +35,7 @@ from swimmer_model.config.robot import load_robot
 from swimmer_model.gaits.families import ThreeLinkHarmonic
 from swimmer_model.physics import se2
 from swimmer_model.physics.kinematics import link_poses
+from swimmer_model.physics.se2 import wrap
 from swimmer_model.ros.qos import DATA_QOS
 
 pytestmark = pytest.mark.ros

@@ -11,7 +11,7 @@ from scipy.spatial.transform import Rotation
 from swimmer_driver.mocap.diagnostics import ERROR, OK, WARN, BridgeHealth
 from swimmer_driver.mocap.mapping import MocapConfigError, load_mocap, mapping_from_dict
 from swimmer_driver.mocap.natnet_input import FrameClock, FrameConverter
-from swimmer_driver.mocap.planar import PlanarPose, planar_pose, unwrap, wrap, yaw_quaternion
+from swimmer_driver.mocap.planar import PlanarPose, planar_pose, unwrap, yaw_quaternion
 from swimmer_driver.mocap.pose_sync import PoseFrameAssembler
 from swimmer_driver.mocap.smoothing import FrameWindow
 from swimmer_driver.mocap.tracker import MocapSample, SwimmerTracker
@@ -20,6 +20,7 @@ from swimmer_driver.natnet.model_def import ModelDefinitions, RigidBodyDescripti
 from swimmer_model.physics import se2
 from swimmer_model.physics.geometry import Swimmer
 from swimmer_model.physics.kinematics import link_poses
+from swimmer_model.physics.se2 import wrap
 
 CONFIG = Path(__file__).resolve().parents[2] / 'swimmer_bringup' / 'config'
 # Motive axes of pool vectors for Motive's default Y-up: pool (x, y, z) -> Motive (x, z, -y).

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from swimmer_driver.mocap.planar import planar_pose, wrap
+from swimmer_driver.mocap.planar import planar_pose
 from swimmer_driver.sim.markers import (
     FrameDrops,
     MocapBody,
@@ -22,6 +22,7 @@ from swimmer_driver.sim.pool import PoolSettings, SimulatedPool, TruthRecorder
 from swimmer_model.gaits.families import ThreeLinkHarmonic, TravellingWave
 from swimmer_model.physics import se2
 from swimmer_model.physics.geometry import Swimmer
+from swimmer_model.physics.se2 import wrap
 from swimmer_model.physics.simulate import net_motion
 
 FREQUENCY = 0.25  # [Hz], the sessions' gait frequency

@@ -12,13 +12,13 @@ import math
 from collections.abc import Sequence
 from typing import NamedTuple
 
+from swimmer_model.physics.se2 import wrap
+
 UP_AXES = ('y', 'z')
 """Up axes of the tracker frame: 'y' (Motive's default) or 'z' (already the pool frame)."""
 
 MIN_QUATERNION_NORM = 0.5
 """A quaternion shorter than this is no rotation (an untracked body's zeros), not a pose."""
-
-TWO_PI = 2.0 * math.pi
 
 
 class PlanarPose(NamedTuple):
@@ -62,11 +62,6 @@ def planar_pose(
 def yaw_quaternion(yaw: float) -> tuple[float, float, float, float]:
     """The quaternion (qx, qy, qz, qw) of a rotation by yaw [rad] about the pool's z axis."""
     return 0.0, 0.0, math.sin(yaw / 2.0), math.cos(yaw / 2.0)
-
-
-def wrap(angle: float) -> float:
-    """The angle [rad] wrapped to [-pi, pi)."""
-    return (angle + math.pi) % TWO_PI - math.pi
 
 
 def unwrap(previous: float, angle: float) -> float:

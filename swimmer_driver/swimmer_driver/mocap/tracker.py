@@ -17,8 +17,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from swimmer_driver.mocap.planar import PlanarPose, unwrap, wrap
+from swimmer_driver.mocap.planar import PlanarPose, unwrap
 from swimmer_driver.mocap.smoothing import FrameWindow
+from swimmer_model.physics.se2 import wrap
 
 log = logging.getLogger(__name__)
 

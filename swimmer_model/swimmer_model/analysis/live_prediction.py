@@ -28,11 +28,6 @@ MAX_GAP = 0.25  # [s] of invalid samples after which integrating across the gap 
 SETPOINT_WAIT = 0.2  # [s] a state waits at most for the setpoints that cover its time
 
 
-def wrap(angle: float) -> float:
-    """An angle in [-pi, pi) [rad]."""
-    return (angle + np.pi) % (2 * np.pi) - np.pi
-
-
 @dataclass(frozen=True)
 class Sample:
     """One measured swimmer state."""
@@ -61,7 +56,7 @@ class Prediction:
     def error(self) -> np.ndarray:
         """predicted - measured, the angle wrapped to [-pi, pi)."""
         diff = self.predicted - self.measured
-        diff[2] = wrap(diff[2])
+        diff[2] = se2.wrap(diff[2])
         return diff
 
 
@@ -189,7 +184,7 @@ class LivePrediction:
         self._last_valid = sample.t
         start_inverse = se2.inverse(cycle.start_pose)
         measured = se2.compose(start_inverse, sample.pose)
-        measured[2] = wrap(measured[2])  # the measured heading may be wrapped, the model's not
+        measured[2] = se2.wrap(measured[2])  # the measured heading may be wrapped, the model's not
         predicted = se2.compose(start_inverse, self._cycle_model.pose)
         return CycleResult(
             cycle.index,

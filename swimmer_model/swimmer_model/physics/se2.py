@@ -6,6 +6,8 @@ a twist is a body-frame velocity times a duration (..., 3) = (u*dt, w*dt, Omega*
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 
@@ -44,3 +46,8 @@ def bracket(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     x = -a[..., 2] * b[..., 1] + b[..., 2] * a[..., 1]
     y = a[..., 2] * b[..., 0] - b[..., 2] * a[..., 0]
     return np.stack([x, y, np.zeros_like(x)], axis=-1)
+
+
+def wrap(angle):
+    """An angle [rad] (a float or an array) wrapped to [-pi, pi)."""
+    return (angle + math.pi) % (2.0 * math.pi) - math.pi
