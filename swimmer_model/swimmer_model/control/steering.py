@@ -1,0 +1,257 @@
+"""Steering by gait modulation: hold a heading, or patrol the pool, and keep off the walls.
+
+Once per cycle, at the cycle boundary, the controller reads the measured base-link pose
+(x, y, beta) in the pool frame and chooses the gait of the cycle after the next one (the
+next one is already on its way to the servos): the offset for the turn, the phase's sign
+for the direction of travel. Its feedforward is the model's motion per cycle for the robot's
+geometry (CycleMap); its feedback is the measured motion per cycle. What the model gets
+wrong (a servo's calibration offset turns the swimmer, drag shortens the stride, a wall)
+is learned online as a turn bias [rad/cycle] and a stride scale, each an exponential average
+of the measured residual.
+
+Headings are directions of travel: the base link's yaw plus the direction of the net
+displacement in the body frame (CycleMap.travel_angle), so swimming backwards (phase
+reversed) travels at beta + pi, roughly. Lengths in metres, angles in radians.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from swimmer_model.control.cycle_map import CycleMap, SteeredGait
+from swimmer_model.physics import se2
+from swimmer_model.physics.kinematics import link_poses
+
+TURN_GAIN = 0.35  # fraction of the heading error corrected per cycle
+LEARNING_RATE = 0.25  # weight of the latest cycle in the learned bias and scale
+LOOKAHEAD_CYCLES = 20  # cycles each candidate arc is rolled out
+CANDIDATE_OFFSETS = 9  # held offsets tried per direction
+GUARD_FACTOR = 1.2  # rollouts must keep this many margins from the walls
+OUTLINE_POINTS = 12  # points per link ellipse in the footprint
+FOOTPRINT_PHASES = 16  # shapes per cycle in the footprint
+
+
+@dataclass(frozen=True)
+class Pool:
+    """The pool's inner rectangle [0, length] x [0, width] [m] and the wall margin [m]."""
+
+    length: float
+    width: float
+    margin: float = 0.10
+
+
+@dataclass(frozen=True)
+class HoldHeading:
+    heading: float  # direction of travel [rad]
+
+
+@dataclass(frozen=True)
+class StayInPool:
+    """Swim up and down the pool's long axis, reversing before a wall."""
+
+
+Goal = HoldHeading | StayInPool
+
+
+@dataclass(frozen=True)
+class Decision:
+    """What the controller chose at a cycle boundary: the gait (None: stop), why, and where
+    it aims (the target point or heading, for the record)."""
+
+    gait: SteeredGait | None
+    mode: str
+    target: tuple[float, ...]
+    heading_error: float  # [rad]
+    bias: float  # learned turn bias [rad/cycle]
+    stride_scale: float  # learned measured/model stride ratio
+    clearance: float  # predicted wall clearance of the footprint [m]; inf without a pool
+
+
+@dataclass
+class SteeringController:
+    """Per-cycle steering of one gait (family, amplitude, phase) by its offset and direction.
+
+    Call `decide(pose)` at every cycle boundary with the measured base-link pose; the
+    returned gait is for the cycle after the one that is starting now.
+    """
+
+    cycle_map: CycleMap
+    goal: Goal
+    pool: Pool | None = None
+    bias: float = 0.0
+    stride_scale: float = 1.0
+    _commands: list[SteeredGait] = field(default_factory=list)  # cycles k-1 and k
+    _ended: tuple[SteeredGait, SteeredGait] | None = None  # cycles k-2 and k-1
+    _last_pose: np.ndarray | None = None
+
+    def __post_init__(self) -> None:
+        base = replace(self.cycle_map.gait, offset=0.0, direction=1)
+        self._commands = [base, base]
+        self._ended = (base, base)
+        self._footprint = self._footprint_points()
+
+    def set_goal(self, goal: Goal) -> None:
+        """A new goal from the next decision on."""
+        self.goal = goal
+
+    # -- prediction -------------------------------------------------------------------------
+    def _cycle_motion(self, old: SteeredGait, new: SteeredGait) -> np.ndarray:
+        """Motion of a cycle that blends from old to new, corrected by what was learned."""
+        motion = 0.5 * (
+            self.cycle_map.motion(old.offset, old.direction)
+            + self.cycle_map.motion(new.offset, new.direction)
+        )
+        return np.array(
+            [motion[0] * self.stride_scale, motion[1] * self.stride_scale, motion[2] + self.bias]
+        )
+
+    def _learn(self, pose: np.ndarray) -> None:
+        if self._last_pose is None:
+            return
+        measured = se2.compose(se2.inverse(self._last_pose), pose)
+        measured[2] = se2.wrap(pose[2] - self._last_pose[2])
+        model = self._cycle_motion(*self._ended)
+        model_turn = model[2] - self.bias
+        self.bias += LEARNING_RATE * (measured[2] - model_turn - self.bias)
+        stride = math.hypot(*(model[:2] / self.stride_scale))
+        if stride > 1e-6:
+            ratio = math.hypot(*measured[:2]) / stride
+            self.stride_scale += LEARNING_RATE * (min(max(ratio, 0.2), 5.0) - self.stride_scale)
+
+    # -- geometry ---------------------------------------------------------------------------
+    def _footprint_points(self) -> np.ndarray:
+        """Outline points (M, 2) of every link over a cycle, in the body frame at its start."""
+        swimmer = self.cycle_map.swimmer
+        amps, phases, offsets = self.cycle_map.gait.params().arrays()
+        s = np.linspace(0.0, 2.0 * math.pi, FOOTPRINT_PHASES, endpoint=False)
+        poses = link_poses(swimmer, offsets + amps * np.cos(s[:, None] + phases))  # (S, N, 3)
+        u = np.linspace(0.0, 2.0 * math.pi, OUTLINE_POINTS, endpoint=False)
+        ex = np.asarray(swimmer.a)[:, None] * np.cos(u)  # (N, U), along each link
+        ey = np.asarray(swimmer.b)[:, None] * np.sin(u)
+        c, s_ = np.cos(poses[..., 2:3]), np.sin(poses[..., 2:3])  # (S, N, 1)
+        x = poses[..., 0:1] + c * ex - s_ * ey
+        y = poses[..., 1:2] + s_ * ex + c * ey
+        return np.stack([x.ravel(), y.ravel()], axis=-1)
+
+    def clearance(self, pose: np.ndarray) -> float:
+        """Smallest distance [m] from the footprint at a base pose to a wall (negative: through)."""
+        if self.pool is None:
+            return math.inf
+        c, s = math.cos(pose[2]), math.sin(pose[2])
+        x = pose[0] + c * self._footprint[:, 0] - s * self._footprint[:, 1]
+        y = pose[1] + s * self._footprint[:, 0] + c * self._footprint[:, 1]
+        return float(min(x.min(), self.pool.length - x.max(), y.min(), self.pool.width - y.max()))
+
+    # -- decisions --------------------------------------------------------------------------
+    def _travel(self, beta: float, direction: int) -> float:
+        return beta + self.cycle_map.travel_angle(0.0, direction)
+
+    def _turn_gait(
+        self, predicted: np.ndarray, heading: float, direction: int, gain: float = TURN_GAIN
+    ) -> tuple[SteeredGait, float]:
+        error = se2.wrap(heading - self._travel(predicted[2], direction))
+        want = gain * error - self.bias
+        offset = self.cycle_map.offset_for_turn(want, direction)
+        return replace(self.cycle_map.gait, offset=offset, direction=direction), error
+
+    def decide(self, pose: Sequence[float]) -> Decision:
+        """At the boundary starting cycle k, from the measured pose there, choose cycle k+1.
+
+        Cycle k (decided one boundary ago) blends from cycle k-1's gait to its own; the
+        pose at its end is predicted from the model and what was learned, and cycle k+1's
+        gait is chosen from that prediction.
+        """
+        pose = np.asarray(pose, dtype=float)
+        self._learn(pose)
+        previous, current = self._commands
+        predicted = se2.compose(pose, self._cycle_motion(previous, current))
+        gait, mode, target, error = self._choose(predicted)
+        clearance = self.clearance(predicted)
+        if gait is not None and self.pool is not None:
+            gait, mode = self._guard(predicted, gait, mode)
+        self._ended = (previous, current)
+        self._commands = [current, gait if gait is not None else current]
+        self._last_pose = pose
+        return Decision(gait, mode, target, error, self.bias, self.stride_scale, clearance)
+
+    def _choose(
+        self, predicted: np.ndarray
+    ) -> tuple[SteeredGait | None, str, tuple[float, ...], float]:
+        goal = self.goal
+        if isinstance(goal, HoldHeading):
+            direction = self._commands[-1].direction
+            gait, error = self._turn_gait(predicted, goal.heading, direction)
+            return gait, 'heading', (goal.heading,), error
+        return self._patrol(predicted)
+
+    def _candidates(self, allow_reverse: bool) -> list[SteeredGait]:
+        directions = (1, -1) if allow_reverse else (self._commands[-1].direction,)
+        return [
+            replace(self.cycle_map.gait, offset=float(g), direction=d)
+            for d in directions
+            for g in np.linspace(
+                -self.cycle_map.max_offset, self.cycle_map.max_offset, CANDIDATE_OFFSETS
+            )
+        ]
+
+    def _search(self, predicted: np.ndarray, cost, allow_reverse: bool) -> SteeredGait:
+        """The lowest-cost candidate whose rollout stays clear of the walls (else the one
+        that stays clearest)."""
+        best, best_cost, safest, safest_clearance = None, math.inf, None, -math.inf
+        for gait in self._candidates(allow_reverse):
+            poses = self._rollout(predicted, gait, LOOKAHEAD_CYCLES)
+            clear = min(self.clearance(pose) for pose in poses)
+            if clear > safest_clearance:
+                safest, safest_clearance = gait, clear
+            if self.pool is not None and clear < self.pool.margin * GUARD_FACTOR:
+                continue
+            value = cost(gait, poses)
+            if value < best_cost:
+                best, best_cost = gait, value
+        return best if best is not None else safest
+
+    def _rollout(self, pose: np.ndarray, gait: SteeredGait, cycles: int) -> np.ndarray:
+        """Poses (cycles, 3) after each of `cycles` cycles: one blending into gait, then
+        straight on in its direction (the controller can always straighten out)."""
+        straight = replace(gait, offset=self.cycle_map.offset_for_turn(-self.bias, gait.direction))
+        poses = []
+        step = self._cycle_motion(self._commands[-1], gait)
+        for cycle in range(cycles):
+            pose = se2.compose(pose, step)
+            poses.append(pose)
+            step = self._cycle_motion(gait if cycle == 0 else straight, straight)
+        return np.array(poses)
+
+    def _patrol(self, predicted: np.ndarray) -> tuple[SteeredGait, str, tuple[float, ...], float]:
+        direction = self._commands[-1].direction
+        travel = self._travel(predicted[2], direction)
+        heading = 0.0 if math.cos(travel) >= 0.0 else math.pi  # along the long axis
+        centre = self.pool.width / 2.0 if self.pool else predicted[1]
+        heading += math.copysign(
+            min(0.3, abs(centre - predicted[1]) * 2.0), (centre - predicted[1]) * math.cos(heading)
+        )
+        gait, error = self._turn_gait(predicted, heading, direction)
+        return gait, 'stay in pool', (heading,), error
+
+    def _guard(
+        self, predicted: np.ndarray, gait: SteeredGait, mode: str
+    ) -> tuple[SteeredGait, str]:
+        """Keep the chosen gait unless its rollout brings the footprint within the margin of
+        a wall; then the candidate nearest to it in turn that stays clear."""
+        poses = self._rollout(predicted, gait, LOOKAHEAD_CYCLES)
+        if min(self.clearance(pose) for pose in poses) >= self.pool.margin * GUARD_FACTOR:
+            return gait, mode
+        wanted = self._cycle_motion(gait, gait)
+
+        def cost(candidate: SteeredGait, _poses: np.ndarray) -> float:
+            turn = self._cycle_motion(candidate, candidate)
+            travel = se2.wrap(
+                self._travel(0.0, candidate.direction) - self._travel(0.0, gait.direction)
+            )
+            return abs(turn[2] - wanted[2]) + abs(travel)
+
+        return self._search(predicted, cost, True), f'{mode} (wall)'

@@ -1,0 +1,106 @@
+"""The steering controller against the simulated pool, faster than real time (no ROS).
+
+The pool integrates the true joint angles (commanded gait plus a servo calibration offset
+the controller is not told of); the controller sees only the pool's base-link poses at cycle
+boundaries, as it would see the mocap. Numbers are the pool's truth, not the controller's.
+"""
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from swimmer_driver.sim.pool import PoolSettings
+from swimmer_driver.sim.steering_run import run_steering
+from swimmer_model.config.robot import load_robot
+from swimmer_model.control.cycle_map import CycleMap, SteeredGait
+from swimmer_model.control.steering import (
+    Decision,
+    HoldHeading,
+    Pool,
+    StayInPool,
+    SteeringController,
+)
+from swimmer_model.gaits.families import ThreeLinkHarmonic
+from swimmer_model.gaits.modulated import HarmonicParams, ModulatedHarmonic
+from swimmer_model.physics import se2
+from swimmer_model.physics.simulate import net_motion
+
+CONFIG = Path(__file__).resolve().parents[1] / 'swimmer_bringup' / 'config'
+FREQUENCY = 0.5  # [Hz]
+SERVO_OFFSET = (0.22, 0.0)  # [rad] joint_1's servo holds 0.22 rad when told 0
+SETTINGS = PoolSettings(step=1e-2)  # 200 samples per cycle: enough for these smooth gaits
+POOL = Pool(4.01, 1.51, 0.10)
+START = (2.0, 0.755, 0.0)
+
+
+@pytest.fixture(scope='module')
+def cycle_map():
+    robot = load_robot(CONFIG / 'robot_3link.yaml')
+    return CycleMap(robot.swimmer, SteeredGait('harmonic_3link', 2, 0.78, math.pi / 2), 0.4)
+
+
+class OpenLoop:
+    """The same gait every cycle, whatever the pose: today's open-loop swimmer."""
+
+    def __init__(self, cycle_map):
+        self.cycle_map = cycle_map
+
+    def decide(self, pose):
+        return Decision(self.cycle_map.gait, 'open loop', (), 0.0, 0.0, 1.0, math.inf)
+
+
+def test_cycle_map_matches_the_model_and_reverses_with_the_phase(cycle_map):
+    swimmer = cycle_map.swimmer
+    for offset in (0.0, 0.13, -0.3):
+        direct = net_motion(swimmer, ThreeLinkHarmonic(0.78, math.pi / 2, offset))
+        expected = np.array([direct.X * direct.length, direct.Y * direct.length, direct.dbeta])
+        # table interpolation over 41 offsets: the turn is close to linear in the offset
+        assert cycle_map.motion(offset) == pytest.approx(expected, abs=2e-5)
+    # The phase reversed runs the mirrored gait backwards in time: the same turn, travelling
+    # the other way (the stride seen from the cycle's start differs: another start shape).
+    forward, backward = cycle_map.motion(0.2, 1), cycle_map.motion(-0.2, -1)
+    assert backward[2] == pytest.approx(forward[2], rel=0.02)
+    assert forward[0] > 0 > backward[0]
+    turn = cycle_map.motion(0.2)[2]
+    assert cycle_map.offset_for_turn(turn) == pytest.approx(0.2, abs=1e-3)
+
+
+def test_modulated_gait_is_continuous_and_ends_each_blend_on_the_new_gait():
+    start = HarmonicParams((0.78, 0.78), (-0.4, 0.4), (0.0, 0.0))
+    new = HarmonicParams((0.78, 0.78), (0.4, -0.4), (0.3, 0.3))
+    gait = ModulatedHarmonic(start, 2 * math.pi)
+    gait.set_cycle(1, new)
+    t = np.linspace(0.0, 3.0, 30001)
+    theta, rate = gait.theta(t), gait.theta_dot(t)
+    assert np.max(np.abs(np.diff(theta, axis=0))) < 0.001  # no step anywhere
+    numeric = np.gradient(theta, t, axis=0)
+    assert np.max(np.abs(numeric[1:-1] - rate[1:-1])) < 1e-3  # theta_dot is theta's rate
+    later = t >= 2.0
+    expected = 0.3 + 0.78 * np.cos(2 * math.pi * t[later, None] + np.array([0.4, -0.4]))
+    assert theta[later] == pytest.approx(expected, abs=1e-12)
+
+
+def test_heading_held_within_3_degrees_where_the_open_loop_swimmer_turns(cycle_map):
+    open_loop = run_steering(OpenLoop(cycle_map), FREQUENCY, 50, START, SERVO_OFFSET, SETTINGS)
+    drift = math.degrees(open_loop[-1].pose[2] - open_loop[0].pose[2])
+    assert abs(drift) >= 20.0  # the calibration offset turns the open-loop swimmer
+
+    controller = SteeringController(cycle_map, HoldHeading(0.0), POOL)
+    records = run_steering(controller, FREQUENCY, 50, START, SERVO_OFFSET, SETTINGS)
+    travel = cycle_map.travel_angle()
+    errors = [abs(math.degrees(se2.wrap(r.pose[2] + travel))) for r in records]
+    assert np.mean(errors) < 3.0
+    assert records[-1].pose[0] - records[0].pose[0] > 0.1  # and it still swims forward
+    assert controller.bias == pytest.approx(open_loop[-1].pose[2] / 50, rel=0.3)  # learned
+
+
+def test_patrol_never_comes_within_10_cm_of_a_wall_in_500_cycles(cycle_map):
+    controller = SteeringController(cycle_map, StayInPool(), POOL)
+    records = run_steering(controller, FREQUENCY, 500, (2.0, 0.755, 0.3), SERVO_OFFSET, SETTINGS)
+    assert len(records) == 501
+    assert min(r.clearance for r in records) > 0.10  # the pool's truth, sampled in each cycle
+    xs = [r.pose[0] for r in records]
+    assert max(xs) - min(xs) > 1.0  # it swims, reversing before the walls
+    assert any('wall' in r.decision.mode for r in records)
