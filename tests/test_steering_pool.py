@@ -17,8 +17,10 @@ from swimmer_model.config.robot import load_robot
 from swimmer_model.control.cycle_map import CycleMap, SteeredGait
 from swimmer_model.control.steering import (
     Decision,
+    FollowWaypoints,
     HoldHeading,
     Pool,
+    ReturnTo,
     StayInPool,
     SteeringController,
 )
@@ -31,6 +33,7 @@ CONFIG = Path(__file__).resolve().parents[1] / 'swimmer_bringup' / 'config'
 FREQUENCY = 0.5  # [Hz]
 SERVO_OFFSET = (0.22, 0.0)  # [rad] joint_1's servo holds 0.22 rad when told 0
 SETTINGS = PoolSettings(step=1e-2)  # 200 samples per cycle: enough for these smooth gaits
+COARSE = PoolSettings(step=2e-2)  # for the long runs: poses within 1e-6 m of the fine step
 POOL = Pool(4.01, 1.51, 0.10)
 START = (2.0, 0.755, 0.0)
 
@@ -104,3 +107,23 @@ def test_patrol_never_comes_within_10_cm_of_a_wall_in_500_cycles(cycle_map):
     xs = [r.pose[0] for r in records]
     assert max(xs) - min(xs) > 1.0  # it swims, reversing before the walls
     assert any('wall' in r.decision.mode for r in records)
+
+
+def test_rectangle_of_waypoints_then_back_to_the_start(cycle_map):
+    # The corners of a 1.0 x 0.5 m rectangle at the pool's centre, with the servo offset
+    # that turns the open-loop swimmer; then the return to the start pose.
+    corners = ((1.505, 0.505), (2.505, 0.505), (2.505, 1.005), (1.505, 1.005))
+    controller = SteeringController(cycle_map, FollowWaypoints(corners, 0.05), POOL)
+    records = run_steering(controller, FREQUENCY, 4000, START, SERVO_OFFSET, COARSE)
+    assert records[-1].decision.mode == 'waypoints: done'
+    for k, corner in enumerate(corners):
+        closest = min(math.dist(r.pose[:2], corner) for r in records)
+        assert closest < 0.05, f'corner {k} missed by {closest:.3f} m'
+    assert min(r.clearance for r in records) > 0.10
+
+    controller.set_goal(ReturnTo(START))
+    back = run_steering(controller, FREQUENCY, 2000, records[-1].pose, SERVO_OFFSET, COARSE)
+    assert back[-1].decision.mode == 'return: done'
+    assert math.dist(back[-1].pose[:2], START[:2]) < 0.05
+    assert abs(math.degrees(se2.wrap(back[-1].pose[2] - START[2]))) < 5.0
+    assert min(r.clearance for r in back) > 0.10

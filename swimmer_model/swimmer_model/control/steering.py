@@ -1,4 +1,4 @@
-"""Steering by gait modulation: hold a heading, or patrol the pool, and keep off the walls.
+"""Steering by gait modulation: hold a heading, follow waypoints, patrol, return; off the walls.
 
 Once per cycle, at the cycle boundary, the controller reads the measured base-link pose
 (x, y, beta) in the pool frame and chooses the gait of the cycle after the next one (the
@@ -31,6 +31,11 @@ LEARNING_RATE = 0.25  # weight of the latest cycle in the learned bias and scale
 LOOKAHEAD_CYCLES = 20  # cycles each candidate arc is rolled out
 CANDIDATE_OFFSETS = 9  # held offsets tried per direction
 GUARD_FACTOR = 1.2  # rollouts must keep this many margins from the walls
+LANE_ANGLE = math.radians(12.0)  # steepest tilt of the body across the long axis
+LANE_LENGTH = 0.3  # [m] distance over which a cross-track error is steered out
+LANE_RUN = 0.3  # [m] past the point before the lane approach reverses
+ARRIVAL_FACTOR = 0.6  # a point counts as reached within this fraction of its tolerance
+FINAL_APPROACH = 0.10  # [m] from a return's target, steer to its heading
 OUTLINE_POINTS = 12  # points per link ellipse in the footprint
 FOOTPRINT_PHASES = 16  # shapes per cycle in the footprint
 
@@ -54,7 +59,24 @@ class StayInPool:
     """Swim up and down the pool's long axis, reversing before a wall."""
 
 
-Goal = HoldHeading | StayInPool
+@dataclass(frozen=True)
+class FollowWaypoints:
+    """Reach each point (x, y) [m] of the base link in turn, within tolerance [m]."""
+
+    points: tuple[tuple[float, float], ...]
+    tolerance: float = 0.05
+
+
+@dataclass(frozen=True)
+class ReturnTo:
+    """Bring the base link back to a pose (x, y, beta) [m, m, rad]."""
+
+    pose: tuple[float, float, float]
+    tolerance: float = 0.05  # [m]
+    heading_tolerance: float = math.radians(5.0)
+
+
+Goal = HoldHeading | StayInPool | FollowWaypoints | ReturnTo
 
 
 @dataclass(frozen=True)
@@ -87,6 +109,8 @@ class SteeringController:
     _commands: list[SteeredGait] = field(default_factory=list)  # cycles k-1 and k
     _ended: tuple[SteeredGait, SteeredGait] | None = None  # cycles k-2 and k-1
     _last_pose: np.ndarray | None = None
+    _waypoint: int = 0
+    _lane_direction: int = 0  # travel direction of the lane approach, 0 not yet chosen
 
     def __post_init__(self) -> None:
         base = replace(self.cycle_map.gait, offset=0.0, direction=1)
@@ -95,8 +119,8 @@ class SteeringController:
         self._footprint = self._footprint_points()
 
     def set_goal(self, goal: Goal) -> None:
-        """A new goal from the next decision on."""
-        self.goal = goal
+        """A new goal from the next decision on (waypoints from the first)."""
+        self.goal, self._waypoint, self._lane_direction = goal, 0, 0
 
     # -- prediction -------------------------------------------------------------------------
     def _cycle_motion(self, old: SteeredGait, new: SteeredGait) -> np.ndarray:
@@ -186,7 +210,54 @@ class SteeringController:
             direction = self._commands[-1].direction
             gait, error = self._turn_gait(predicted, goal.heading, direction)
             return gait, 'heading', (goal.heading,), error
-        return self._patrol(predicted)
+        if isinstance(goal, StayInPool):
+            return self._patrol(predicted)
+        if isinstance(goal, FollowWaypoints):
+            points = goal.points
+            while self._waypoint < len(points) and (
+                math.dist(predicted[:2], points[self._waypoint]) < goal.tolerance * ARRIVAL_FACTOR
+            ):
+                self._waypoint += 1
+            if self._waypoint == len(points):
+                return None, 'waypoints: done', (), 0.0
+            gait, error = self._lane(predicted, points[self._waypoint], None)
+            return gait, f'waypoint {self._waypoint}', tuple(points[self._waypoint]), error
+        distance = math.dist(predicted[:2], goal.pose[:2])
+        heading_error = se2.wrap(goal.pose[2] - predicted[2])
+        if distance < goal.tolerance * ARRIVAL_FACTOR and abs(heading_error) < (
+            goal.heading_tolerance * ARRIVAL_FACTOR
+        ):
+            return None, 'return: done', tuple(goal.pose), heading_error
+        final = goal.pose[2] if distance < FINAL_APPROACH else None
+        gait, error = self._lane(predicted, goal.pose[:2], final)
+        return gait, 'return', tuple(goal.pose), error
+
+    def _lane(
+        self, predicted: np.ndarray, point: Sequence[float], final_yaw: float | None
+    ) -> tuple[SteeredGait, float]:
+        """Reach a point along a lane: the line through it parallel to the pool's long axis.
+
+        In a pool barely wider than the swimmer is long it cannot turn across the pool near
+        the side walls, but it swims forward and back equally well. So the body stays along
+        the long axis (0 or pi), the travel direction (the phase's sign) carries it toward
+        the point's x, and the body tilts toward the lane by atan(cross-track / LANE_LENGTH),
+        at most LANE_ANGLE (a Stanley-type law: the cross-track error decays along the way).
+        It runs on past the point by LANE_RUN, then comes back: shuttling along the lane
+        until it passes within the tolerance. final_yaw, when given,
+        replaces the tilt (the last centimetres of a return, to arrive at a heading).
+        """
+        axis = 0.0 if math.cos(predicted[2]) >= 0.0 else math.pi
+        along = (point[0] - predicted[0]) * math.cos(axis)  # ahead (+) or behind (-)
+        cross = (predicted[1] - point[1]) * math.cos(axis)  # left of the lane (+)
+        if self._lane_direction == 0 or self._lane_direction * along < -LANE_RUN:
+            self._lane_direction = 1 if along >= 0.0 else -1  # shuttle back past the point
+        direction = self._lane_direction
+        tilt = max(-LANE_ANGLE, min(LANE_ANGLE, math.atan(cross / LANE_LENGTH)))
+        yaw = axis - direction * tilt if final_yaw is None else final_yaw
+        error = se2.wrap(yaw - predicted[2])
+        want = TURN_GAIN * error - self.bias
+        offset = self.cycle_map.offset_for_turn(want, direction)
+        return replace(self.cycle_map.gait, offset=offset, direction=direction), error
 
     def _candidates(self, allow_reverse: bool) -> list[SteeredGait]:
         directions = (1, -1) if allow_reverse else (self._commands[-1].direction,)

@@ -101,12 +101,30 @@ class ModulatedHarmonic(Gait):
         b, db = _blend(s)
         return old, new, b[..., None], db[..., None] / self.period, t[..., None]
 
+    def _scalar(self, t: float) -> tuple[np.ndarray, np.ndarray]:
+        """Blended (amp, phase, offset) (3, N) at one time t [s] and their rates: the
+        simulated pool samples one instant at a time, so this path avoids the masks."""
+        cycle = math.floor(t / self.period)
+        s = t / self.period - cycle
+        old = self._stacked[self._index(cycle - 1)]
+        new = self._stacked[self._index(cycle)]
+        b = 0.5 * (1.0 - math.cos(math.pi * s))
+        db = 0.5 * math.pi * math.sin(math.pi * s) / self.period
+        return old + b * (new - old), db * (new - old)
+
     def theta(self, t: ArrayLike) -> np.ndarray:
+        if np.ndim(t) == 0:
+            (amp, ph, off), _ = self._scalar(float(t))
+            return off + amp * np.cos(self.omega * float(t) + ph)
         old, new, b, _, t = self._at(t)
         amp, ph, off = old + b * (new - old)
         return off + amp * np.cos(self.omega * t + ph)
 
     def theta_dot(self, t: ArrayLike) -> np.ndarray:
+        if np.ndim(t) == 0:
+            (amp, ph, off), (d_amp, d_ph, d_off) = self._scalar(float(t))
+            arg = self.omega * float(t) + ph
+            return d_off + d_amp * np.cos(arg) - amp * np.sin(arg) * (self.omega + d_ph)
         old, new, b, db, t = self._at(t)
         amp, ph, off = old + b * (new - old)
         d_amp, d_ph, d_off = db * (new - old)
