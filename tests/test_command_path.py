@@ -9,16 +9,13 @@ the servo lag and the sampling delays of the path allow; frames come at the set 
 import cmath
 import math
 import signal
-import threading
 import time
 from pathlib import Path
 
 import numpy as np
 import pytest
-import rclpy
-from rclpy.executors import SingleThreadedExecutor
-from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from ros_probe import wait_until
 from swimmer_msgs.msg import JointSetpoints, ServoFrame
 
 from swimmer_driver.servo.calibration import load_calibration
@@ -64,45 +61,6 @@ def tracking_error_bounds() -> tuple[float, float]:
     return lower, upper
 
 
-class Listener:
-    """This test's node: every setpoint and every servo frame, from the first."""
-
-    def __init__(self) -> None:
-        self.context = rclpy.Context()
-        rclpy.init(context=self.context)
-        self.node = Node('command_path_test', context=self.context)
-        self.setpoints: list[JointSetpoints] = []
-        self.frames: list[ServoFrame] = []
-        self.node.create_subscription(
-            JointSetpoints, '/swimmer/joint_setpoints', self.setpoints.append, KEEP_ALL
-        )
-        self.node.create_subscription(
-            ServoFrame, '/swimmer/servo_frames', self.frames.append, KEEP_ALL
-        )
-        self.executor = SingleThreadedExecutor(context=self.context)
-        self.executor.add_node(self.node)
-        threading.Thread(target=self.executor.spin, daemon=True).start()
-
-    def close(self) -> None:
-        self.executor.shutdown()
-        self.node.destroy_node()
-        rclpy.shutdown(context=self.context)
-
-
-@pytest.fixture
-def listener():
-    listener = Listener()
-    yield listener
-    listener.close()
-
-
-def wait_until(condition, what: str) -> None:
-    deadline = time.monotonic() + TIMEOUT
-    while not condition():
-        assert time.monotonic() < deadline, f'timed out waiting for {what}'
-        time.sleep(0.02)
-
-
 def stamp_seconds(msg) -> float:
     return msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
 
@@ -115,7 +73,9 @@ def stop(proc) -> str:
     return out
 
 
-def test_gait_to_servos_through_a_pty(tmp_path, spawn, python, listener):
+def test_gait_to_servos_through_a_pty(tmp_path, spawn, python, ros_probe):
+    setpoints = ros_probe.collect(JointSetpoints, '/swimmer/joint_setpoints', KEEP_ALL)
+    frames = ros_probe.collect(ServoFrame, '/swimmer/servo_frames', KEEP_ALL)
     log = tmp_path / 'servos.csv'
     transmitter = spawn(
         python,
@@ -161,21 +121,18 @@ def test_gait_to_servos_through_a_pty(tmp_path, spawn, python, listener):
 
     def running_time() -> float:
         running = [
-            stamp_seconds(s)
-            for s in list(listener.setpoints)
-            if s.state == JointSetpoints.STATE_RUNNING
+            stamp_seconds(s) for s in list(setpoints) if s.state == JointSetpoints.STATE_RUNNING
         ]
         return running[-1] - running[0] if running else 0.0
 
-    wait_until(lambda: running_time() >= RUNNING_TIME, f'{RUNNING_TIME} s of running gait')
+    wait_until(lambda: running_time() >= RUNNING_TIME, f'{RUNNING_TIME} s of running gait', TIMEOUT)
     assert 'gait_generator: published' in stop(gait)
     published = int(stop(driver).split('servo_driver: published ')[1].split()[0])
     stop(transmitter)
-    wait_until(lambda: len(listener.frames) >= published, f'{published} servo frames')
+    wait_until(lambda: len(frames) >= published, f'{published} servo frames', TIMEOUT)
 
     # Frame by frame, the wire carries exactly the echo (the log holds the joints' angles
     # the receiver decoded; channel = neutral + counts_per_rad * angle inverts exactly).
-    frames = listener.frames
     assert [f.sequence for f in frames] == list(range(1, published + 1))
     rows = np.loadtxt(log, delimiter=',', skiprows=1, ndmin=2)
     assert len(rows) >= published
@@ -198,7 +155,7 @@ def test_gait_to_servos_through_a_pty(tmp_path, spawn, python, listener):
     # The servos follow the gait within the lag: servo angles at each frame's arrival
     # (monotonic clock, shared across processes) against the setpoints (system clock).
     offset = time.time() - time.monotonic()
-    running = [s for s in listener.setpoints if s.state == JointSetpoints.STATE_RUNNING]
+    running = [s for s in setpoints if s.state == JointSetpoints.STATE_RUNNING]
     stamps = np.array([stamp_seconds(s) for s in running])
     reference = np.array([s.position for s in running])
     times = arrivals + offset

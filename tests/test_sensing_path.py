@@ -5,15 +5,12 @@ pool's ground truth CSV."""
 import csv
 import math
 import signal
-import time
 from pathlib import Path
 
 import numpy as np
 import pytest
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
-from rclpy.executors import SingleThreadedExecutor
-from rclpy.node import Node
+from ros_probe import wait_until
 from swimmer_msgs.msg import SwimmerState
 
 from swimmer_model.physics.se2 import wrap
@@ -36,36 +33,13 @@ SIM = (
 pytestmark = pytest.mark.ros
 
 
-@pytest.fixture
-def ros():
-    """A node in its own context and the executor to spin it."""
-    context = rclpy.Context()
-    rclpy.init(context=context)
-    node = Node('sensing_path_test', context=context)
-    executor = SingleThreadedExecutor(context=context)
-    executor.add_node(node)
-    yield node, executor
-    executor.shutdown()
-    node.destroy_node()
-    rclpy.shutdown(context=context)
-
-
-def spin_until(executor, condition, timeout: float = TIMEOUT) -> None:
-    deadline = time.monotonic() + timeout
-    while not condition():
-        assert time.monotonic() < deadline, 'timed out'
-        executor.spin_once(timeout_sec=0.05)
-
-
 def rms(errors) -> float:
     return float(np.sqrt(np.mean(np.square(errors))))
 
 
-def test_pool_to_swimmer_state_matches_the_truth(ros, spawn, python, tmp_path):
-    node, executor = ros
-    states, diagnostics = [], []
-    node.create_subscription(SwimmerState, '/swimmer/state', states.append, DATA_QOS)
-    node.create_subscription(DiagnosticArray, '/diagnostics', diagnostics.append, 10)
+def test_pool_to_swimmer_state_matches_the_truth(ros_probe, spawn, python, tmp_path):
+    states = ros_probe.collect(SwimmerState, '/swimmer/state', DATA_QOS)
+    diagnostics = ros_probe.collect(DiagnosticArray, '/diagnostics', 10)
     truth_csv = tmp_path / 'truth.csv'
     sim = spawn(
         python,
@@ -107,11 +81,11 @@ def test_pool_to_swimmer_state_matches_the_truth(ros, spawn, python, tmp_path):
         '-p',
         'diagnostics_period:=0.5',
     )
-    spin_until(executor, lambda: len(states) >= STATES)
+    wait_until(lambda: len(states) >= STATES, f'{STATES} states', TIMEOUT)
     sim.send_signal(signal.SIGINT)
     assert sim.wait(timeout=10) == 0
     count = len(diagnostics)
-    spin_until(executor, lambda: len(diagnostics) >= count + 2)
+    wait_until(lambda: len(diagnostics) >= count + 2, 'two more diagnostics', TIMEOUT)
     bridge.send_signal(signal.SIGINT)
     out, _ = bridge.communicate(timeout=10)
     assert bridge.returncode == 0 and 'Traceback' not in out, out

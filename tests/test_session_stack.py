@@ -132,9 +132,9 @@ def recorded(path: Path, topic: str) -> list:
         return [msg for _, _, _, msg in reader.iter_decoded_messages(topics=[topic])]
 
 
-def test_replay_into_a_fresh_model_node_reproduces_the_predictions(session_run, spawn, tmp_path):
-    import rclpy
-    from rclpy.executors import SingleThreadedExecutor
+def test_replay_into_a_fresh_model_node_reproduces_the_predictions(
+    session_run, spawn, tmp_path, ros_probe
+):
     from rclpy.qos import QoSProfile, ReliabilityPolicy
     from swimmer_msgs.msg import ModelPrediction
 
@@ -161,55 +161,42 @@ def test_replay_into_a_fresh_model_node_reproduces_the_predictions(session_run, 
             }
         )
     )
-    context = rclpy.Context()
-    rclpy.init(context=context)
-    node = rclpy.create_node('replay_collector', context=context)
-    received = []
-    collector = node.create_subscription(
+    received = ros_probe.collect(
         ModelPrediction,
         '/replayed/prediction',
-        received.append,
         QoSProfile(depth=10000, reliability=ReliabilityPolicy.RELIABLE),
     )
-    executor = SingleThreadedExecutor(context=context)
-    executor.add_node(node)
-    try:
-        spawn(
-            str(INSTALL / 'swimmer_model' / 'lib' / 'swimmer_model' / 'model'),
-            '--ros-args',
-            '--params-file',
-            str(params),
-            '-r',
-            '/swimmer/prediction:=/replayed/prediction',
-            '-r',
-            '/swimmer/cycles:=/replayed/cycles',
-            '-r',
-            '/swimmer/outlines:=/replayed/o',
-        )
-        deadline = time.monotonic() + 30
-        while collector.get_publisher_count() == 0:  # matched before anything is predicted
-            assert time.monotonic() < deadline, 'the model node never matched the collector'
-            executor.spin_once(timeout_sec=0.05)
-        replay = spawn(
-            str(INSTALL / 'swimmer_bringup' / 'lib' / 'swimmer_bringup' / 'replay'),
-            '--ros-args',
-            '--params-file',
-            str(params),
-        )
-        deadline = time.monotonic() + DURATION + 60
-        while replay.poll() is None and time.monotonic() < deadline:
-            executor.spin_once(timeout_sec=0.05)
-        assert replay.returncode == 0, replay.stdout.read()
-        quiet_until = time.monotonic() + 2.0
-        while time.monotonic() < quiet_until:
-            before = len(received)
-            executor.spin_once(timeout_sec=0.1)
-            if len(received) != before:
-                quiet_until = time.monotonic() + 2.0
-    finally:
-        executor.shutdown()
-        node.destroy_node()
-        rclpy.shutdown(context=context)
+    spawn(
+        str(INSTALL / 'swimmer_model' / 'lib' / 'swimmer_model' / 'model'),
+        '--ros-args',
+        '--params-file',
+        str(params),
+        '-r',
+        '/swimmer/prediction:=/replayed/prediction',
+        '-r',
+        '/swimmer/cycles:=/replayed/cycles',
+        '-r',
+        '/swimmer/outlines:=/replayed/o',
+    )
+    ros_probe.wait_until(  # matched before anything is predicted
+        lambda: ros_probe.matched_publishers('/replayed/prediction'),
+        'the model node to match the collector',
+        30,
+    )
+    replay = spawn(
+        str(INSTALL / 'swimmer_bringup' / 'lib' / 'swimmer_bringup' / 'replay'),
+        '--ros-args',
+        '--params-file',
+        str(params),
+    )
+    ros_probe.wait_until(lambda: replay.poll() is not None, 'the replay to end', DURATION + 60)
+    assert replay.returncode == 0, replay.stdout.read()
+    quiet_until = time.monotonic() + 2.0
+    while time.monotonic() < quiet_until:
+        before = len(received)
+        time.sleep(0.1)
+        if len(received) != before:
+            quiet_until = time.monotonic() + 2.0
 
     def by_stamp(messages):
         return {(m.header.stamp.sec, m.header.stamp.nanosec): m for m in messages}

@@ -1,16 +1,23 @@
 """The project's pytest plugin (loaded by ros_ws/pytest.ini for every test directory).
 
 Fixtures that package tests and cross-package tests share: child processes that are always
-reaped, the built environment's interpreter, and the guard that keeps ROS traffic to this
-run (its own ROS_DOMAIN_ID, discovery on this machine only).
+reaped, the built environment's interpreter, a probe node on the ROS graph (ros_probe.py),
+and the guard that keeps ROS traffic to this run (its own ROS_DOMAIN_ID, discovery on this
+machine only).
 """
+
+from __future__ import annotations
 
 import os
 import subprocess
 import sys
 from collections.abc import Callable, Iterator
+from typing import TYPE_CHECKING
 
 import pytest
+
+if TYPE_CHECKING:
+    from ros_probe import RosProbe
 
 STOP_TIMEOUT = 10.0  # s a child gets after SIGTERM before it is killed
 
@@ -53,3 +60,14 @@ def spawn() -> Iterator[Callable[..., subprocess.Popen]]:
 def python() -> str:
     """The interpreter of the built environment."""
     return sys.executable
+
+
+@pytest.fixture
+def ros_probe(request: pytest.FixtureRequest) -> Iterator[RosProbe]:
+    """A probe node (own context and executor thread) named for the test; closed at teardown.
+    Imported here, not at the top: tests of the pure modules never load rclpy."""
+    from ros_probe import RosProbe
+
+    probe = RosProbe(f'probe_{os.getpid()}_{request.node.name.split("[")[0]}'[:200])
+    yield probe
+    probe.close()

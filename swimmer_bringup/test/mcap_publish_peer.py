@@ -18,6 +18,7 @@ import time
 import rclpy
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
+from ros_probe import wait_until
 from swimmer_msgs.msg import JointSetpoints, LinkPose, SwimmerState
 
 RATES = {'state': 100.0, 'setpoints': 50.0, 'late': 20.0}
@@ -82,11 +83,10 @@ def main() -> int:
 
 
 def wait_for_subscriber(publisher) -> bool:
-    deadline = time.monotonic() + MATCH_TIMEOUT
-    while publisher.get_subscription_count() == 0:
-        if time.monotonic() > deadline:
-            return False
-        time.sleep(0.01)
+    try:
+        wait_until(publisher.get_subscription_count, 'a subscriber', MATCH_TIMEOUT)
+    except TimeoutError:
+        return False
     return True
 
 

@@ -10,20 +10,17 @@ import os
 import signal
 import subprocess
 import sys
-import threading
 import time
 from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 import pytest
-import rclpy
 import yaml
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped
-from rclpy.executors import SingleThreadedExecutor
-from rclpy.node import Node
 from rclpy.time import Time
+from ros_probe import wait_until
 from sensor_msgs.msg import JointState
 from swimmer_msgs.msg import SwimmerState
 
@@ -97,42 +94,6 @@ class PrescribedMotion:
         return (*bodies, replace(bodies[0], id=STRAY.id))
 
 
-class Listener:
-    """A test node in its own context, spun on a thread, collecting messages per topic."""
-
-    def __init__(self) -> None:
-        self.context = rclpy.Context()
-        rclpy.init(context=self.context)
-        self.node = Node(f'mocap_test_{os.getpid()}', context=self.context)
-        self.executor = SingleThreadedExecutor(context=self.context)
-        self.executor.add_node(self.node)
-        self.received: dict[str, list] = {}
-        self._thread = threading.Thread(target=self.executor.spin, daemon=True)
-        self._thread.start()
-
-    def listen(self, msg_type, topic: str, qos=DATA_QOS) -> list:
-        """Messages on topic, each as (receipt time [ns, ROS clock], message)."""
-        messages = self.received.setdefault(topic, [])
-        clock = self.node.get_clock()
-        self.node.create_subscription(
-            msg_type, topic, lambda msg: messages.append((clock.now().nanoseconds, msg)), qos
-        )
-        return messages
-
-    def close(self) -> None:
-        self.executor.shutdown()
-        self._thread.join()
-        self.node.destroy_node()
-        rclpy.shutdown(context=self.context)
-
-
-@pytest.fixture
-def listener():
-    ros = Listener()
-    yield ros
-    ros.close()
-
-
 @pytest.fixture
 def bridge():
     """Start mocap_bridge processes with parameters; SIGINT (then kill) at teardown."""
@@ -168,13 +129,6 @@ def stop(proc: subprocess.Popen) -> tuple[str, str]:
     return out, err
 
 
-def wait_for(condition, timeout: float = TIMEOUT) -> None:
-    deadline = time.monotonic() + timeout
-    while not condition():
-        assert time.monotonic() < deadline, 'timed out'
-        time.sleep(0.05)
-
-
 def rms(errors) -> float:
     return float(np.sqrt(np.mean(np.square(errors))))
 
@@ -184,7 +138,7 @@ def windowed_mean(values: dict[int, np.ndarray], frame: int) -> np.ndarray:
     return np.mean([values[f] for f in range(frame - WINDOW + 1, frame + 1) if f in values], axis=0)
 
 
-def test_natnet_stream_becomes_the_swimmer_state(listener, bridge, tmp_path):
+def test_natnet_stream_becomes_the_swimmer_state(ros_probe, bridge, tmp_path):
     motion = PrescribedMotion()
     dropped = frozenset(n for n in range(100_000) if n % 100 in DROPPED_PER_100)
     server = NatNetServer(
@@ -207,10 +161,10 @@ def test_natnet_stream_becomes_the_swimmer_state(listener, bridge, tmp_path):
             }
         )
     )
-    states = listener.listen(SwimmerState, '/swimmer/state')
-    joints = listener.listen(JointState, '/swimmer/joint_states')
-    tail = listener.listen(PoseStamped, '/swimmer/links/link_3')
-    diagnostics = listener.listen(DiagnosticArray, '/diagnostics', 10)
+    states = ros_probe.collect(SwimmerState, '/swimmer/state', DATA_QOS, stamped=True)
+    joints = ros_probe.collect(JointState, '/swimmer/joint_states', DATA_QOS, stamped=True)
+    tail = ros_probe.collect(PoseStamped, '/swimmer/links/link_3', DATA_QOS, stamped=True)
+    diagnostics = ros_probe.collect(DiagnosticArray, '/diagnostics', 10, stamped=True)
     with server:
         proc = bridge(
             robot_config=ROBOT,
@@ -220,9 +174,10 @@ def test_natnet_stream_becomes_the_swimmer_state(listener, bridge, tmp_path):
             smoothing_window=WINDOW,
             diagnostics_period=0.5,
         )
-        wait_for(lambda: len(states) >= FRAMES)
+        wait_until(lambda: len(states) >= FRAMES, f'{FRAMES} states', TIMEOUT)
     count = len(diagnostics)
-    wait_for(lambda: len(diagnostics) >= count + 2)  # a whole period with the server gone
+    # A whole period with the server gone.
+    wait_until(lambda: len(diagnostics) >= count + 2, 'two more diagnostics', TIMEOUT)
     out, err = stop(proc)
 
     by_frame = {msg.frame_number: msg for _, msg in states}
@@ -341,15 +296,15 @@ def test_natnet_stream_becomes_the_swimmer_state(listener, bridge, tmp_path):
         assert (msg.pose.position.x, msg.header.frame_id) == (state.links[2].x, 'pool')
 
 
-def test_pose_topics_input(listener, bridge):
+def test_pose_topics_input(ros_probe, bridge):
     robot = load_robot(ROBOT)
     gait = ThreeLinkHarmonic(0.78, 0.25, omega=2 * math.pi)
     prefix = f'/mocap_test_{os.getpid()}'
     pubs = [
-        listener.node.create_publisher(PoseStamped, f'{prefix}/{name}/pose', 10)
+        ros_probe.node.create_publisher(PoseStamped, f'{prefix}/{name}/pose', 10)
         for name in robot.link_names
     ]
-    states = listener.listen(SwimmerState, '/swimmer/state')
+    states = ros_probe.collect(SwimmerState, '/swimmer/state', DATA_QOS, stamped=True)
     proc = bridge(
         robot_config=ROBOT,
         mocap_config=ROBOT.with_name('mocap_3link.yaml'),
@@ -358,8 +313,12 @@ def test_pose_topics_input(listener, bridge):
         smoothing_window=1,
         sync_timeout=0.03,
     )
-    wait_for(lambda: all(pub.get_subscription_count() == 1 for pub in pubs))
-    start_ns = listener.node.get_clock().now().nanoseconds
+    wait_until(
+        lambda: all(pub.get_subscription_count() == 1 for pub in pubs),
+        "the bridge's pose subscriptions",
+        TIMEOUT,
+    )
+    start_ns = ros_probe.node.get_clock().now().nanoseconds
     truth = {}
     for n in range(200):
         stamp_ns = start_ns + n * 10_000_000
@@ -375,7 +334,7 @@ def test_pose_topics_input(listener, bridge):
             o.x, o.y, o.z, o.w = yaw_quaternion(links[k, 2])
             pubs[k].publish(msg)
         time.sleep(0.01)
-    wait_for(lambda: len(states) >= 150 and states[-1][1].frame_number >= 190, 10.0)
+    wait_until(lambda: len(states) >= 150 and states[-1][1].frame_number >= 190, 'the states', 10.0)
     stop(proc)
 
     # Best effort may lose a pose on a loaded machine: what is valid must be exact, what the

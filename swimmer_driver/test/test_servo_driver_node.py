@@ -8,22 +8,18 @@ decodes; a probe node in this process publishes setpoints, calls /swimmer/arm an
 """
 
 import math
-import os
 import signal
 import subprocess
 import sys
-import threading
 import time
 from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 
 import pytest
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rclpy.duration import Duration
-from rclpy.executors import SingleThreadedExecutor
-from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from ros_probe import RosProbe, wait_until
 from std_srvs.srv import SetBool
 from swimmer_msgs.msg import JointSetpoints, ServoFrame
 
@@ -49,23 +45,6 @@ TIMEOUT = 20.0  # [s] discovery and delivery on a loaded 2-core machine
 SHUTDOWN_NEUTRAL_FRAMES = 5
 FRAME_HISTORY = 2000  # frames the probe keeps: the whole run of any test here
 IN_FLIGHT = 0.1  # [s] after the last setpoint, every one has been delivered
-
-
-@pytest.fixture(scope='module', autouse=True)
-def ros_isolation() -> None:
-    if os.environ.get('ROS_AUTOMATIC_DISCOVERY_RANGE') != 'LOCALHOST' or not os.environ.get(
-        'ROS_DOMAIN_ID'
-    ):
-        pytest.exit('run the tests through ros_ws/swimmer test (ROS isolation not set)', 2)
-
-
-def wait_until(condition: Callable[[], object], what: str, timeout: float = TIMEOUT):
-    deadline = time.monotonic() + timeout
-    while not (result := condition()):
-        if time.monotonic() > deadline:
-            raise AssertionError(f'timed out after {timeout} s waiting for {what}')
-        time.sleep(0.01)
-    return result
 
 
 def joint_channels(channels: Sequence[int]) -> tuple[int, ...]:
@@ -107,32 +86,27 @@ class Wire:
 class Probe:
     """The test's node: publishes setpoints, arms, records servo frames and diagnostics."""
 
-    def __init__(self) -> None:
-        self.context = rclpy.Context()
-        rclpy.init(context=self.context)
-        self.node = Node('servo_driver_probe', context=self.context)
-        self.frames: list[ServoFrame] = []
+    def __init__(self, ros: RosProbe) -> None:
+        self.ros = ros
+        self.node = ros.node
         self.sent = 0
-        self.diagnostics: list[DiagnosticStatus] = []
         self.setpoints = self.node.create_publisher(JointSetpoints, '/swimmer/joint_setpoints', 50)
         # Transient local: the driver's history gives this probe every frame from the first.
-        self.node.create_subscription(
+        self.frames: list[ServoFrame] = ros.collect(
             ServoFrame,
             '/swimmer/servo_frames',
-            self.frames.append,
             QoSProfile(
                 depth=FRAME_HISTORY,
                 reliability=ReliabilityPolicy.RELIABLE,
                 durability=DurabilityPolicy.TRANSIENT_LOCAL,
             ),
         )
-        self.node.create_subscription(
-            DiagnosticArray, '/diagnostics', lambda m: self.diagnostics.extend(m.status), 50
-        )
-        self.arm_client = self.node.create_client(SetBool, '/swimmer/arm')
-        self.executor = SingleThreadedExecutor(context=self.context)
-        self.executor.add_node(self.node)
-        threading.Thread(target=self.executor.spin, daemon=True).start()
+        self._diagnostics: list[DiagnosticArray] = ros.collect(DiagnosticArray, '/diagnostics', 50)
+
+    @property
+    def diagnostics(self) -> list[DiagnosticStatus]:
+        """Every status received, in order."""
+        return [status for array in list(self._diagnostics) for status in array.status]
 
     def wait_for_driver(self) -> None:
         wait_until(
@@ -161,9 +135,7 @@ class Probe:
             time.sleep(SETPOINT_PERIOD)
 
     def arm(self, on: bool) -> SetBool.Response:
-        assert self.arm_client.wait_for_service(timeout_sec=TIMEOUT)
-        future = self.arm_client.call_async(SetBool.Request(data=on))
-        return wait_until(future.result, 'the /swimmer/arm response')
+        return self.ros.call(SetBool, '/swimmer/arm', SetBool.Request(data=on), TIMEOUT)
 
     def diagnostics_where(
         self, condition: Callable[[dict], bool], what: str, since: int | None = None
@@ -182,17 +154,10 @@ class Probe:
 
         return wait_until(match, what)
 
-    def close(self) -> None:
-        self.executor.shutdown()
-        self.node.destroy_node()
-        rclpy.shutdown(context=self.context)
-
 
 @pytest.fixture
-def probe() -> Iterator[Probe]:
-    probe = Probe()
-    yield probe
-    probe.close()
+def probe(ros_probe: RosProbe) -> Probe:
+    return Probe(ros_probe)
 
 
 @pytest.fixture

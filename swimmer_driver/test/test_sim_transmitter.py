@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from ros_probe import wait_until
 
 from swimmer_driver.servo.calibration import load_calibration
 from swimmer_driver.servo.multi import (
@@ -32,14 +33,6 @@ WAIT = 3.0  # [s] longest wait for the transmitter thread in the real-time tests
 
 def pose_frame(angles, **fields) -> MultiFrame:
     return MultiFrame(CALIBRATION.angles_to_channels(angles).channels, **fields)
-
-
-def wait_for(condition, timeout=WAIT):
-    deadline = time.monotonic() + timeout
-    while not condition():
-        if time.monotonic() > deadline:
-            raise AssertionError('timed out waiting for the simulated transmitter')
-        time.sleep(0.002)
 
 
 # --- servo model -------------------------------------------------------------------------
@@ -183,7 +176,7 @@ def test_channels_arrive_exactly(tcp_port):
         with SerialLink(port) as link:
             for frame in sent:
                 assert link.write(encode_frame(frame))
-            wait_for(lambda: len(received) == len(sent))
+            wait_until(lambda: len(received) == len(sent), 'every frame received', WAIT, 0.002)
         assert received == sent
         assert sim.receiver.decoder.skipped_bytes == 0
     finally:
@@ -202,8 +195,8 @@ def test_failsafe_and_servo_motion_through_a_pty():
                 assert link.write(step)
                 time.sleep(0.011)
                 assert not receiver.in_failsafe
-            wait_for(lambda: receiver.counters.frames == 20)
-            wait_for(lambda: receiver.in_failsafe)
+            wait_until(lambda: receiver.counters.frames == 20, '20 frames', WAIT, 0.002)
+            wait_until(lambda: receiver.in_failsafe, 'the failsafe', WAIT, 0.002)
         gap = receiver.failsafe_since - receiver.last_frame_time
         assert 0.1 <= gap < 0.1 + 0.05
         t0 = arrivals[0]  # the step: the first frame's arrival

@@ -1,8 +1,8 @@
 """Benchmark of the command path: setpoint publish -> servo_driver -> bytes on a pty.
 
-    python tests/bench/bench_command_path.py [--duration S] [--rate HZ]
+    ros_ws/swimmer exec python tests/bench/bench_command_path.py [--duration S] [--rate HZ]
 
-(inside the environment, with ROS_DOMAIN_ID and ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST set).
+(with ROS_DOMAIN_ID and ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST set).
 A peer process publishes setpoints with distinct positions at --rate, stamped with their
 publish time (system clock); servo_driver runs as its own process at its default frame
 period; this process holds the pty master (the simulated transmitter's reader thread
@@ -28,15 +28,12 @@ import os
 import signal
 import subprocess
 import sys
-import threading
 import time
 from pathlib import Path
 
 import numpy as np
-import rclpy
-from rclpy.executors import SingleThreadedExecutor
-from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from ros_probe import RosProbe, wait_until
 from swimmer_msgs.msg import JointSetpoints, ServoFrame
 
 from swimmer_driver.servo.calibration import load_calibration
@@ -71,38 +68,13 @@ def summary(values_s) -> dict[str, float]:
 
 
 class Listener:
-    """Setpoints with their receipt time and servo frames, every one of them."""
+    """Setpoints with their receipt time [ns, system clock] and servo frames, every one."""
 
-    def __init__(self) -> None:
-        rclpy.init()
-        self.node = Node('bench_command_path')
-        self.setpoints: list[tuple[JointSetpoints, float]] = []
-        self.frames: list[ServoFrame] = []
-        self.node.create_subscription(
-            JointSetpoints,
-            '/swimmer/joint_setpoints',
-            lambda m: self.setpoints.append((m, time.time())),
-            KEEP_ALL,
+    def __init__(self, probe: RosProbe) -> None:
+        self.setpoints = probe.collect(
+            JointSetpoints, '/swimmer/joint_setpoints', KEEP_ALL, stamped=True
         )
-        self.node.create_subscription(
-            ServoFrame, '/swimmer/servo_frames', self.frames.append, KEEP_ALL
-        )
-        self.executor = SingleThreadedExecutor()
-        self.executor.add_node(self.node)
-        threading.Thread(target=self.executor.spin, daemon=True).start()
-
-    def close(self) -> None:
-        self.executor.shutdown()
-        self.node.destroy_node()
-        rclpy.try_shutdown()
-
-
-def wait_until(condition, what: str) -> None:
-    deadline = time.monotonic() + TIMEOUT
-    while not condition():
-        if time.monotonic() > deadline:
-            sys.exit(f'timed out waiting for {what}')
-        time.sleep(0.01)
+        self.frames: list[ServoFrame] = probe.collect(ServoFrame, '/swimmer/servo_frames', KEEP_ALL)
 
 
 def run(duration: float, rate: float) -> dict:
@@ -112,7 +84,8 @@ def run(duration: float, rate: float) -> dict:
         calibration, clock=time.time, on_frame=lambda frame, t: wire.append((t, frame.channels))
     )
     port = transmitter.start()
-    listener = Listener()
+    probe = RosProbe('bench_command_path')
+    listener = Listener(probe)
     driver = subprocess.Popen(
         [
             sys.executable,
@@ -133,7 +106,7 @@ def run(duration: float, rate: float) -> dict:
         text=True,
     )
     try:
-        wait_until(lambda: listener.frames, 'the first servo frame')
+        wait_until(lambda: listener.frames, 'the first servo frame', TIMEOUT)
         peer = subprocess.run(
             [sys.executable, str(PEER), str(rate), str(duration), '2'],
             capture_output=True,
@@ -143,16 +116,16 @@ def run(duration: float, rate: float) -> dict:
         if peer.returncode:
             sys.exit(f'setpoint peer failed: {peer.stderr.strip()}')
         sent = int(peer.stdout.split()[-1])
-        wait_until(lambda: len(listener.setpoints) >= sent, f'{sent} setpoints')
+        wait_until(lambda: len(listener.setpoints) >= sent, f'{sent} setpoints', TIMEOUT)
         # Stop while the last setpoints are still fresh: the later frames hold the pose.
         driver.send_signal(signal.SIGINT)
         out, _ = driver.communicate(timeout=TIMEOUT)
         published = int(out.split()[-4])  # servo_driver: published N messages on ...
-        wait_until(lambda: len(listener.frames) >= published, f'{published} servo frames')
+        wait_until(lambda: len(listener.frames) >= published, f'{published} servo frames', TIMEOUT)
     finally:
         if driver.poll() is None:
             driver.kill()
-        listener.close()
+        probe.close()
         transmitter.stop()
     return analyse(calibration, listener, wire, rate)
 
@@ -165,8 +138,8 @@ def analyse(calibration, listener: Listener, wire, rate: float) -> dict:
     arrivals = np.array([t for t, _ in wire[: len(frames)]])
     channels = [tuple(f.channels) for f in frames]
     latency, publish_to_write, write_to_wire, delivery = [], [], [], []
-    for msg, received in listener.setpoints:
-        published = stamp_seconds(msg)
+    for received_ns, msg in listener.setpoints:
+        published, received = stamp_seconds(msg), received_ns * 1e-9
         target = calibration.angles_to_channels(msg.position).channels
         # Its frame comes before the next setpoint's (one setpoint period) plus a margin.
         start, end = np.searchsorted(write_times, [published, published + MATCH_WINDOW / rate])
@@ -217,7 +190,10 @@ def main() -> None:
     ):
         sys.exit('set ROS_DOMAIN_ID and ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST first')
     sys.setswitchinterval(SWITCH_INTERVAL)
-    print(json.dumps(run(args.duration, args.rate), indent=2))
+    try:
+        print(json.dumps(run(args.duration, args.rate), indent=2))
+    except TimeoutError as error:
+        sys.exit(f'bench_command_path: {error}')
 
 
 if __name__ == '__main__':

@@ -89,10 +89,8 @@ def cpu_seconds(pid: int) -> float:
 
 def measure(rate: float, seconds: float, env: dict[str, str]) -> dict:
     """One run at `rate` [Hz]: sender, bridge and this subscriber."""
-    import rclpy
-    from rclpy.executors import SingleThreadedExecutor
-    from rclpy.node import Node
     from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from ros_probe import RosProbe, wait_until
     from swimmer_msgs.msg import SwimmerState
 
     sender = subprocess.Popen(
@@ -117,9 +115,7 @@ def measure(rate: float, seconds: float, env: dict[str, str]) -> dict:
         text=True,
         env=env,
     )
-    context = rclpy.Context()
-    rclpy.init(context=context)
-    node = Node('bench_mocap', context=context)
+    probe = RosProbe('bench_mocap')
     received: dict[int, tuple[int, int]] = {}  # frame -> (arrival, dispatch) [ns]
 
     def on_state(msg: SwimmerState, info: dict) -> None:
@@ -127,34 +123,20 @@ def measure(rate: float, seconds: float, env: dict[str, str]) -> dict:
 
     # A queue deep enough that a stall of this process loses nothing: losses are the bridge's.
     qos = QoSProfile(depth=SUBSCRIBER_DEPTH, reliability=ReliabilityPolicy.RELIABLE)
-    node.create_subscription(SwimmerState, '/swimmer/state', on_state, qos)
-    executor = SingleThreadedExecutor(context=context)
-    executor.add_node(node)
+    probe.node.create_subscription(SwimmerState, '/swimmer/state', on_state, qos)
     try:
-
-        def spin_for(duration: float) -> None:
-            end = time.monotonic() + duration
-            while time.monotonic() < end:
-                executor.spin_once(timeout_sec=0.01)
-
-        deadline = time.monotonic() + 30.0
-        while not received:
-            if time.monotonic() > deadline:
-                raise RuntimeError('no SwimmerState within 30 s')
-            executor.spin_once(timeout_sec=0.05)
-        spin_for(WARM_UP)
+        wait_until(lambda: received, 'the first SwimmerState', 30.0)
+        time.sleep(WARM_UP)
         start_ns, cpu_start = time.time_ns(), cpu_seconds(bridge.pid)
-        spin_for(seconds)
+        time.sleep(seconds)
         end_ns, cpu_end = time.time_ns(), cpu_seconds(bridge.pid)
-        spin_for(DRAIN)
+        time.sleep(DRAIN)
     finally:
         sender.send_signal(signal.SIGINT)
         sent = {int(k): v for k, v in json.loads(sender.communicate(timeout=10)[0]).items()}
         bridge.send_signal(signal.SIGINT)
         bridge.communicate(timeout=10)
-        executor.shutdown()
-        node.destroy_node()
-        rclpy.shutdown(context=context)
+        probe.close()
     window = [f for f, t in sent.items() if start_ns <= t < end_ns]
     latencies = (
         np.array([np.subtract(received[f], sent[f]) for f in window if f in received]) * MS_PER_NS
@@ -198,7 +180,10 @@ def main() -> None:
     env.setdefault('ROS_DOMAIN_ID', str(random.randint(5, 95)))
     env.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     os.environ.update({k: env[k] for k in ('ROS_DOMAIN_ID', 'ROS_AUTOMATIC_DISCOVERY_RANGE')})
-    runs = [measure(rate, args.seconds, env) for rate in RATES]
+    try:
+        runs = [measure(rate, args.seconds, env) for rate in RATES]
+    except TimeoutError as error:
+        sys.exit(f'bench_mocap: {error}')
     at_100 = runs[0]['latency_to_arrival_ms']['p99'] * 1e-3
     print(
         json.dumps(

@@ -61,21 +61,18 @@ def state_template() -> tuple[bytes, int]:
 
 def publish(rate: float, seconds: float) -> None:
     """The publisher process: frames 0, 1, ... at rate (0: flat out); prints JSON counts."""
-    import rclpy
-    from rclpy.node import Node
     from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from ros_probe import RosProbe
     from swimmer_msgs.msg import SwimmerState
 
-    rclpy.init()
-    node = Node('bench_recorder_publisher')
-    publisher = node.create_publisher(
+    probe = RosProbe('bench_recorder_publisher')
+    publisher = probe.node.create_publisher(
         SwimmerState, TOPIC, QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
     )
-    deadline = time.monotonic() + MATCH_TIMEOUT
-    while publisher.get_subscription_count() == 0:
-        if time.monotonic() > deadline:
-            sys.exit('publisher: the recorder did not subscribe')
-        time.sleep(0.01)
+    try:
+        probe.wait_until(publisher.get_subscription_count, 'the recorder', MATCH_TIMEOUT)
+    except TimeoutError:
+        sys.exit('publisher: the recorder did not subscribe')
     time.sleep(SETTLE)
     template, offset = state_template()
     data = bytearray(template)
@@ -93,8 +90,7 @@ def publish(rate: float, seconds: float) -> None:
     elapsed = time.monotonic() - start
     print(json.dumps({'sent': sent, 'seconds': elapsed, 'bytes': len(template)}), flush=True)
     time.sleep(SETTLE)  # let reliable retransmissions finish before the writer goes
-    node.destroy_node()
-    rclpy.try_shutdown()
+    probe.close()
 
 
 def measure(rate: float, seconds: float, directory: Path) -> dict:

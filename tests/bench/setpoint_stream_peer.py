@@ -12,8 +12,7 @@ publish(). Prints `DONE N` with the count published.
 import sys
 import time
 
-import rclpy
-from rclpy.node import Node
+from ros_probe import RosProbe, wait_until
 from swimmer_msgs.msg import JointSetpoints
 
 from swimmer_model.ros.qos import DATA_QOS
@@ -34,15 +33,16 @@ def triangle(k: int) -> float:
 
 def main() -> None:
     rate, duration, subscribers = float(sys.argv[1]), float(sys.argv[2]), int(sys.argv[3])
-    rclpy.init()
-    node = Node('setpoint_stream_peer')
+    probe = RosProbe('setpoint_stream_peer')
+    node = probe.node
     # The gait generator's QoS, so this process's transient-local listener matches too.
     pub = node.create_publisher(JointSetpoints, '/swimmer/joint_setpoints', DATA_QOS)
-    deadline = time.monotonic() + MATCH_TIMEOUT
-    while pub.get_subscription_count() < subscribers:
-        if time.monotonic() > deadline:
-            sys.exit(f'only {pub.get_subscription_count()} of {subscribers} subscribers')
-        time.sleep(0.05)
+    try:
+        wait_until(
+            lambda: pub.get_subscription_count() >= subscribers, 'subscribers', MATCH_TIMEOUT
+        )
+    except TimeoutError:
+        sys.exit(f'only {pub.get_subscription_count()} of {subscribers} subscribers')
     time.sleep(0.5)  # let both ends finish matching before the clock starts
     clock = node.get_clock()
     count = round(rate * duration)
@@ -55,8 +55,7 @@ def main() -> None:
         pub.publish(msg)
     time.sleep(0.2)  # reliable delivery of the last ones before the node goes
     print(f'DONE {count}', flush=True)
-    node.destroy_node()
-    rclpy.try_shutdown()
+    probe.close()
 
 
 if __name__ == '__main__':
