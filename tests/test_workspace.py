@@ -11,7 +11,8 @@ ROOT = Path(__file__).resolve().parents[1]
 INSTALL = ROOT / 'ros_ws' / 'install'
 SWIMMER = ROOT / 'ros_ws' / 'swimmer'
 PYTHON_PACKAGES = ('swimmer_model', 'swimmer_driver', 'swimmer_bringup')
-# What architecture.md and the issues name; each must be registered and installed.
+# What swimmer_bringup/doc/architecture.md and the issues name; each must be registered and
+# installed.
 REQUIRED = {
     'swimmer_model': ('gait_generator', 'model'),
     'swimmer_driver': ('servo_driver', 'mocap_bridge', 'sim_hardware', 'sim_transmitter'),

@@ -1,4 +1,4 @@
-# The 3-link prototype of model.md: foam ellipses, a = 15 cm, b = 7 cm, joint offset l = 17.5 cm.
+# The 3-link prototype of swimmer_model/doc/model.md: foam ellipses, a = 15 cm, b = 7 cm, joint offset l = 17.5 cm.
 robot:
   name: three_link_prototype
   base_link: 1                 # 0-based index of the body-frame link (the middle one)

@@ -1,4 +1,4 @@
-# The 5-link prototype of model.md: a = 10 cm, b = 7 cm, joint offset l = 12.5 cm.
+# The 5-link prototype of swimmer_model/doc/model.md: a = 10 cm, b = 7 cm, joint offset l = 12.5 cm.
 robot:
   name: five_link_prototype
   base_link: 2

@@ -6,7 +6,7 @@
 #   throttle port a failsafe position of its own.
 # neutral: channel value at 0 rad; 1024 (0 %) nominally, trim per servo on the bench.
 # counts_per_rad: signed; a servo mounted mirrored gets a negative value. Check on the bench
-#   that a positive angle bends link j+1 counter-clockwise from link j (theta_j of model.md).
+#   that a positive angle bends link j+1 counter-clockwise from link j (theta_j of swimmer_model/doc/model.md).
 #   The MULTI range 204..1843 (-100..+100 %) is 1100..1900 us at the receiver. Out of the box
 #   an HS-5685MH turns roughly 0.1 deg/us (assumed, check the datasheet), i.e. about +/-40 deg
 #   over that range, less than the +/-1.2 rad (+/-69 deg) joints need. The servo is

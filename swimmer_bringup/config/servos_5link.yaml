@@ -6,7 +6,7 @@
 #   the throttle port a failsafe position of its own.
 # neutral: channel value at 0 rad; 1024 (0 %) nominally, trim per servo on the bench.
 # counts_per_rad: signed; a servo mounted mirrored gets a negative value. Check on the bench
-#   that a positive angle bends link j+1 counter-clockwise from link j (theta_j of model.md).
+#   that a positive angle bends link j+1 counter-clockwise from link j (theta_j of swimmer_model/doc/model.md).
 #   Same servos and travel setting as the 3-link prototype (see servos_3link.yaml): +/-80 deg
 #   over the +/-100 % range 204..1843, 587 counts/rad. The +/-1.0 rad joint limits map to
 #   1024 -/+ 587 = 437..1611.

@@ -102,7 +102,7 @@ def _add_swimmer(parser: argparse.ArgumentParser, default: str = 'paper-3link') 
         '--swimmer',
         choices=sorted(SWIMMERS),
         default=default,
-        help=f'a paper case or prototype of model.md (default {default})',
+        help=f'a paper case or prototype of swimmer_model/doc/model.md (default {default})',
     )
     group.add_argument(
         '--robot', type=Path, help='robot YAML (swimmer_bringup/config); overrides --swimmer'
@@ -459,7 +459,7 @@ def build_parser() -> argparse.ArgumentParser:
     optimize = commands.add_parser(
         'optimize',
         help='optimal amplitude, phase, eta, turning',
-        description='Feasible forward optima (model.md): eps at '
+        description='Feasible forward optima (swimmer_model/doc/model.md): eps at '
         'fixed phi, phi at fixed eps, eta at a fixed gait, eta of '
         'the leading order, the global (amplitude, phi) optimum, '
         'and the turning curvature kappa L / gamma.',

@@ -1,4 +1,4 @@
-"""Gaits: formulas of model.md, vectorisation, derivatives, ramps."""
+"""Gaits: formulas of swimmer_model/doc/model.md, vectorisation, derivatives, ramps."""
 
 import math
 

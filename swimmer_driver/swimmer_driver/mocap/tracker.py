@@ -1,6 +1,7 @@
 """The swimmer from per-link planar poses, frame by frame: joint angles, body pose, rates.
 
-Chain convention (model.md): joint j joins links j and j+1, theta_j = beta_{j+1} - beta_j.
+Chain convention (swimmer_model/doc/model.md): joint j joins links j and j+1,
+theta_j = beta_{j+1} - beta_j.
 Angles are continuous over time: each link's yaw and each joint angle takes the branch
 nearest its previous value (the first one in [-pi, pi)), so nothing jumps by 2*pi. Link
 poses and joint angles are smoothed with a causal moving average of the unwrapped values

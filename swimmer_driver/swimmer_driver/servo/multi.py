@@ -11,8 +11,8 @@ Frame layout (100000 baud, 8 data bits, even parity, 2 stop bits):
 
 Channel values: 204 = -100 %, 1024 = 0 %, 1843 = +100 % (0 and 2047 are -/+125 %).
 
-Scope: this stack uses the header 0x55 only, as docs/architecture.md defines it. The module's
-firmware also accepts 0x54 (protocol numbers 32..63) and 0x56 / 0x57 (failsafe frames); we
+Scope: this stack uses the header 0x55 only, as swimmer_driver/doc/protocols.md defines it. The
+module's firmware also accepts 0x54 (protocol numbers 32..63) and 0x56 / 0x57 (failsafe frames); we
 never send them, and the decoder treats them as bytes outside a frame. Protocol numbers are
 therefore 1..31 (0 is reserved).
 

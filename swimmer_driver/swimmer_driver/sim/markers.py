@@ -6,8 +6,8 @@ is fitted to them by least squares (Kabsch), as Motive solves a rigid body from 
 The rigid body's pivot is the link's centre on the water plane, oriented along the link (as
 the lab sets them up), so without noise the fit is the link pose itself.
 
-Frames: the pool frame is z-up (model.md: x along the pool's long side, origin at a corner,
-water surface z = 0). Motive streams Y-up by default: pool (x, y, z) -> Motive (x, z, -y),
+Frames: the pool frame is z-up (swimmer_model/doc/model.md: x along the pool's long side, origin at
+a corner, water surface z = 0). Motive streams Y-up by default: pool (x, y, z) -> Motive (x, z, -y),
 so a link yaw beta about pool z is a rotation by beta about Motive +y, quaternion
 (qx, qy, qz, qw) = (0, sin(beta/2), 0, cos(beta/2)). With Motive set to Z-up the frames agree.
 This is the inverse of the mocap bridge's conversion (swimmer_driver/mocap/planar.py).

@@ -40,7 +40,7 @@ POOL_LENGTH = 4.01
 POOL_WIDTH = 1.51
 """Inner width of the pool along its y axis [m]."""
 DEFAULT_POOL_DELTA = 0.05
-"""Added-mass factor that fits the floating prototypes (model.md)."""
+"""Added-mass factor that fits the floating prototypes (swimmer_model/doc/model.md)."""
 DEFAULT_STEP = 1e-3
 """Longest internal integration step [s]."""
 

@@ -41,7 +41,7 @@ from swimmer_model.physics import se2
 from swimmer_model.physics.geometry import GeometryError, Swimmer
 from swimmer_model.physics.kinematics import link_poses
 
-POOL_SIZE = (4.01, 1.51)  # [m] the pool of model.md, origin at a corner
+POOL_SIZE = (4.01, 1.51)  # [m] the pool of swimmer_model/doc/model.md, origin at a corner
 OUTLINE_PERIOD = 2.0  # [s] between drawn outlines on the path plot
 STATE_TOPIC = '/swimmer/state'
 SETPOINT_TOPIC = '/swimmer/joint_setpoints'

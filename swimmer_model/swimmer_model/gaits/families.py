@@ -1,4 +1,5 @@
-"""Gaits: periodic joint-angle paths theta(t) in the chain convention (model.md "Gaits").
+"""Gaits: periodic joint-angle paths theta(t) in the chain convention
+(swimmer_model/doc/model.md "Gaits").
 
 Every gait answers theta(t) and theta_dot(t) for t of any shape (result (*t.shape, N-1),
 [rad] and [rad/s]) and knows its period [s], its number of joints and its duration
@@ -171,7 +172,8 @@ class ThreeLinkHarmonic(HarmonicGait):
 
 
 class TravellingWave(HarmonicGait):
-    """theta_k(t) = A*sin(omega*t + k*phi) [rad], k = 1..N-1 (model.md N-link wave)."""
+    """theta_k(t) = A*sin(omega*t + k*phi) [rad], k = 1..N-1
+    (swimmer_model/doc/model.md N-link wave)."""
 
     def __init__(self, n_joints: int, amplitude: float, phi: float, omega: float = 1.0) -> None:
         super().__init__(*travelling_wave_parameters(n_joints, amplitude, phi), omega)

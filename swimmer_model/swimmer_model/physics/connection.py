@@ -1,4 +1,5 @@
-"""The local connection A(theta): body velocity from shape velocity (model.md "Reduced dynamics").
+"""The local connection A(theta): body velocity from shape velocity
+(swimmer_model/doc/model.md "Locked inertia and the local connection").
 
 Zero body-frame momentum of bodies plus fluid gives v_b = A(theta) theta_dot with
 A = -M_bb^{-1} M_bs. M_bb and M_bs are assembled in closed form from the link frames

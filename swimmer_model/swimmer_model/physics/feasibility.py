@@ -1,4 +1,4 @@
-"""Which gaits a real chain can follow (model.md "What the model answers", feasibility).
+"""Which gaits a real chain can follow (swimmer_model/doc/model.md "Feasibility").
 
 Two rules, chosen by the geometry:
 - "overlap" (every link stops short of its joints, l_k > a_k): a gait is feasible when no two

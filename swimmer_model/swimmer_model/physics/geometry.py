@@ -1,7 +1,7 @@
 """Swimmer geometry: a chain of elliptic links, the base link and the added-mass factor.
 
-A `Swimmer` is the body only (model.md "Bodies"); gaits are separate objects (gaits.py).
-Lengths are in any consistent unit (metres for the prototypes, L = 1 for the paper's
+A `Swimmer` is the body only (swimmer_model/doc/model.md "Bodies"); gaits are separate objects
+(gaits.py). Lengths are in any consistent unit (metres for the prototypes, L = 1 for the paper's
 3-link theory); every kinematic result scales with that unit and is reported as a
 fraction of the total length L = 2 * sum(l_k).
 """

@@ -23,7 +23,8 @@ class ChainMatrices:
     """Constant matrices of a chain with a given base link.
 
     rotation_sign[k, j] = d(beta_k - beta_base)/d(theta_j): +1 for joints between the base
-    and link k on the far side, -1 on the near side, 0 otherwise (model.md chain convention).
+    and link k on the far side, -1 on the near side, 0 otherwise (swimmer_model/doc/model.md
+    chain convention).
     centre_from_offsets[k, i]: link centre r_k = sum_i C[k, i] * l_i * e(phi_i).
     joint_from_offsets[j, i]: joint position p_j = sum_i P[j, i] * l_i * e(phi_i).
     """

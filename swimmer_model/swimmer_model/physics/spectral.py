@@ -9,8 +9,8 @@ and the last integral is exact for the trigonometric interpolant of g (a Filon r
 Both steps converge exponentially in the number of samples M per period, and everything
 is vectorised over a batch of gaits.
 
-Time invariance (model.md) lets the engine work in normalised time s in [0, 1): a gait of
-any period is sampled as theta(s*T) with d(theta)/ds = T*theta_dot. Net motion does not
+Time invariance (swimmer_model/doc/model.md) lets the engine work in normalised time s in [0, 1): a
+gait of any period is sampled as theta(s*T) with d(theta)/ds = T*theta_dot. Net motion does not
 depend on T; dense trajectories are rescaled by the caller.
 
 Accuracy contract: every result carries `error`, the difference between the M-sample and
@@ -55,7 +55,7 @@ class ConvergenceWarning(UserWarning):
 
 @dataclass(frozen=True)
 class NetMotion:
-    """Net motion over one period from rest at the origin, heading 0 (model.md).
+    """Net motion over one period from rest at the origin, heading 0 (swimmer_model/doc/model.md).
 
     X, Y [length], dbeta [rad] (scalars or arrays of the gait batch's shape); length: L;
     error: estimated error (units of L for X, Y; rad for dbeta); samples: per period used.

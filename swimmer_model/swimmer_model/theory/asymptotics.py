@@ -1,4 +1,4 @@
-"""Small-amplitude expansion of the net motion, for any geometry (model.md).
+"""Small-amplitude expansion of the net motion, for any geometry (swimmer_model/doc/model.md).
 
 For a harmonic gait theta = theta0 + eps*psi(t) the net motion is analytic in eps:
 X = sum_n eps^n X_n (likewise Y, Delta_beta). Two independent routes give the coefficients:
@@ -64,7 +64,8 @@ class Coefficients:
 
 @dataclass(frozen=True)
 class ThreeLinkCoefficients:
-    """f1, f2, f3 of model.md [length]: X2 = f1 sin(phi), X4 = f2 sin(phi) + f3 sin(2 phi)."""
+    """f1, f2, f3 of swimmer_model/doc/model.md [length]:
+    X2 = f1 sin(phi), X4 = f2 sin(phi) + f3 sin(2 phi)."""
 
     f1: float
     f2: float

@@ -1,4 +1,4 @@
-"""Optimal gaits and geometry (model.md "Optima"), with feasibility made explicit.
+"""Optimal gaits and geometry (swimmer_model/doc/model.md "Optima"), with feasibility made explicit.
 
 Every optimiser maximises a signed objective in units of L over feasible parameters only:
 - the 3-link objective is X, the displacement in the forward direction (the direction of
@@ -29,7 +29,8 @@ from swimmer_model.physics.geometry import GeometryError, Swimmer
 from swimmer_model.theory.asymptotics import three_link_coefficients
 
 FEASIBLE_UPPER = math.pi
-"""Upper end of the amplitude and phase ranges searched [rad] (model.md: eps < pi)."""
+"""Upper end of the amplitude and phase ranges searched [rad]
+(swimmer_model/doc/model.md: eps < pi)."""
 
 SCAN_POINTS = 48
 INNER_SCAN_POINTS = 9
