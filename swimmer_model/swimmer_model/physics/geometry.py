@@ -62,6 +62,11 @@ class Swimmer:
     """N elliptic links in a chain, the body-frame (base) link and the added-mass factor.
 
     Joint j (0-based) joins links j and j+1, theta_j = beta_{j+1} - beta_j.
+    depths: per-link immersed depth [length] (the draft of a floating link), or None for the
+    planar model's per-unit-depth inertia; it scales each link's mass and added mass, so with
+    depths the inertia is the link's real one [mass] and external forces are real forces.
+    added_mass_factors: per-link multipliers of delta (a link that floats lower carries more
+    added mass), or None for 1 on every link. Neither changes a result when uniform.
     """
 
     links: tuple[Link, ...]
@@ -69,6 +74,8 @@ class Swimmer:
     delta: float = 1.0
     density: float = WATER_DENSITY
     name: str = ''
+    depths: tuple[float, ...] | None = None
+    added_mass_factors: tuple[float, ...] | None = None
     _arrays: dict[str, np.ndarray] = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
@@ -91,6 +98,18 @@ class Swimmer:
             and self.density > 0
         ):
             raise GeometryError(f'density must be positive and finite, got {self.density!r}')
+        for label in ('depths', 'added_mass_factors'):
+            values = getattr(self, label)
+            if values is None:
+                continue
+            values = tuple(float(v) for v in values)
+            object.__setattr__(self, label, values)
+            if len(values) != len(self.links) or not all(
+                math.isfinite(v) and v > 0 for v in values
+            ):
+                raise GeometryError(
+                    f'{label} must be {len(self.links)} positive finite numbers, got {values!r}'
+                )
         a = np.array([link.a for link in self.links])
         b = np.array([link.b for link in self.links])
         l_ = np.array([link.l for link in self.links])
@@ -150,7 +169,12 @@ class Swimmer:
             * math.pi
             * np.stack([b**2, a**2, (a**2 - b**2) ** 2 / ROTATIONAL_ADDED_MASS_DIVISOR], axis=1)
         )
-        return np.stack([mass, mass, inertia], axis=1) + added
+        if self.added_mass_factors is not None:
+            added = added * np.array(self.added_mass_factors)[:, None]
+        total = np.stack([mass, mass, inertia], axis=1) + added
+        if self.depths is not None:
+            total = total * np.array(self.depths)[:, None]
+        return total
 
     # ---- variants -----------------------------------------------------------------------
     def with_base_link(self, base_link: int) -> Swimmer:
@@ -160,6 +184,14 @@ class Swimmer:
     def with_delta(self, delta: float) -> Swimmer:
         """The same body with another added-mass factor."""
         return replace(self, delta=delta)
+
+    def immersed(
+        self,
+        depths: tuple[float, ...] | None,
+        added_mass_factors: tuple[float, ...] | None = None,
+    ) -> Swimmer:
+        """The same body with per-link immersed depths [length] and added-mass factors."""
+        return replace(self, depths=depths, added_mass_factors=added_mass_factors)
 
     def with_density(self, density: float) -> Swimmer:
         """The same body in another (common) density of links and fluid [kg/m^3]."""

@@ -198,6 +198,39 @@ def _ode_trajectory(
 
 
 # ---- sampled histories -------------------------------------------------------------------
+def gauss_shapes(
+    dt: np.ndarray,
+    theta0: np.ndarray,
+    theta1: np.ndarray,
+    rate0: np.ndarray | None,
+    rate1: np.ndarray | None,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Shapes and shape rates (K, 2, N-1) at the two Gauss points of K intervals of length
+    dt (K,) [s] between shapes theta0, theta1 (K, N-1) [rad] with rates rate0, rate1
+    (K, N-1) [rad/s] (the cubic Hermite path) or None (the chord)."""
+    h = dt[:, None, None]
+    tau = GAUSS_NODES[None, :, None]
+    delta = (theta1 - theta0)[:, None, :]
+    if rate0 is None or rate1 is None:
+        shape = theta0[:, None, :] + tau * delta
+        return shape, np.broadcast_to(delta / h, shape.shape)
+    r0, r1 = rate0[:, None, :] * h, rate1[:, None, :] * h
+    t2, t3 = tau * tau, tau * tau * tau
+    shape = (
+        theta0[:, None, :] + (t3 - 2 * t2 + tau) * r0 + (3 * t2 - 2 * t3) * delta + (t3 - t2) * r1
+    )
+    shape_rate = (
+        (6 * tau - 6 * t2) * delta + (3 * t2 - 4 * tau + 1) * r0 + (3 * t2 - 2 * tau) * r1
+    ) / h
+    return shape, shape_rate
+
+
+def magnus_step(first: np.ndarray, second: np.ndarray) -> np.ndarray:
+    """Body-frame displacements (..., 3) of intervals whose twists times the interval length
+    at the two Gauss points are `first` and `second` (..., 3): the 4th-order Magnus step."""
+    return se2.exp(0.5 * (first + second) + MAGNUS_BRACKET_WEIGHT * se2.bracket(first, second))
+
+
 def interval_increments(
     swimmer: Swimmer,
     dt: np.ndarray,
@@ -208,30 +241,27 @@ def interval_increments(
 ) -> np.ndarray:
     """Body-frame displacements (K, 3) over K intervals of length dt (K,) [s] between shapes
     theta0, theta1 (K, N-1) [rad] with rates rate0, rate1 (K, N-1) [rad/s] or None (chord)."""
-    h = dt[:, None, None]
-    tau = GAUSS_NODES[None, :, None]
-    delta = (theta1 - theta0)[:, None, :]
-    if rate0 is None or rate1 is None:
-        shape = theta0[:, None, :] + tau * delta
-        shape_rate = np.broadcast_to(delta / h, shape.shape)
-    else:
-        r0, r1 = rate0[:, None, :] * h, rate1[:, None, :] * h
-        t2, t3 = tau * tau, tau * tau * tau
-        shape = (
-            theta0[:, None, :]
-            + (t3 - 2 * t2 + tau) * r0
-            + (3 * t2 - 2 * t3) * delta
-            + (t3 - t2) * r1
-        )
-        shape_rate = (
-            (6 * tau - 6 * t2) * delta + (3 * t2 - 4 * tau + 1) * r0 + (3 * t2 - 2 * tau) * r1
-        ) / h
+    shape, shape_rate = gauss_shapes(dt, theta0, theta1, rate0, rate1)
     n_joints = swimmer.n_joints
     xi = body_velocity_jm(
         swimmer, shape.reshape(-1, n_joints).T, shape_rate.reshape(-1, n_joints).T
     ).T.reshape(-1, 2, 3)
-    first, second = xi[:, 0] * h[:, 0], xi[:, 1] * h[:, 0]
-    return se2.exp(0.5 * (first + second) + MAGNUS_BRACKET_WEIGHT * se2.bracket(first, second))
+    return magnus_step(xi[:, 0] * dt[:, None], xi[:, 1] * dt[:, None])
+
+
+def history_rates(t: np.ndarray, theta: np.ndarray) -> np.ndarray | None:
+    """Joint rates (K, N-1) [rad/s] of samples theta (K, N-1) at times t (K,) by second-order
+    finite differences, or None (the chord) for fewer than three samples."""
+    return np.gradient(theta, t, axis=0, edge_order=2) if t.size > 2 else None
+
+
+def accumulate(pose0: np.ndarray, steps: np.ndarray) -> np.ndarray:
+    """Poses (K+1, 3) from pose0 (3,) after body-frame displacements steps (K, 3) in turn."""
+    beta = pose0[2] + np.concatenate([[0.0], np.cumsum(steps[:, 2])])
+    dx, dy = se2.rotate(beta[:-1], steps[:, 0], steps[:, 1])
+    x = pose0[0] + np.concatenate([[0.0], np.cumsum(dx)])
+    y = pose0[1] + np.concatenate([[0.0], np.cumsum(dy)])
+    return np.stack([x, y, beta], axis=1)
 
 
 def _check_history(swimmer: Swimmer, t: np.ndarray, theta: np.ndarray) -> None:
@@ -262,7 +292,7 @@ def predict_history(
     theta = np.asarray(theta, dtype=float)
     _check_history(swimmer, t, theta)
     if theta_dot is None:
-        rates = np.gradient(theta, t, axis=0, edge_order=2) if t.size > 2 else None
+        rates = history_rates(t, theta)
     else:
         rates = np.asarray(theta_dot, dtype=float)
         if rates.shape != theta.shape or not np.all(np.isfinite(rates)):
@@ -275,12 +305,7 @@ def predict_history(
         None if rates is None else rates[:-1],
         None if rates is None else rates[1:],
     )
-    pose0 = np.asarray(pose0, dtype=float)
-    beta = pose0[2] + np.concatenate([[0.0], np.cumsum(steps[:, 2])])
-    dx, dy = se2.rotate(beta[:-1], steps[:, 0], steps[:, 1])
-    x = pose0[0] + np.concatenate([[0.0], np.cumsum(dx)])
-    y = pose0[1] + np.concatenate([[0.0], np.cumsum(dy)])
-    return Trajectory(t, np.stack([x, y, beta], axis=1), theta)
+    return Trajectory(t, accumulate(np.asarray(pose0, dtype=float), steps), theta)
 
 
 class PoseIntegrator:
