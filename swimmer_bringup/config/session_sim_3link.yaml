@@ -7,14 +7,12 @@ session:
   mocap: mocap_3link.yaml
   hardware:
     kind: sim                  # sim: simulated transmitter, servos and pool in one process
-    sim:
+    sim:                       # swimmer_driver doc/pool.md; every key overrides the preset's
+      preset: perfect          # perfect: the model's own pool; lab: drag, walls, floating
+                               # links, imperfect servos and mocap (ros_ws/swimmer demo --pool lab)
       pool_delta: 0.05         # the simulated water's added-mass factor
       natnet_version: "4.1"
       mocap_rate: 100.0        # [Hz]
-      marker_noise: 0.0        # [m], standard deviation per marker
-      occlusion_rate: 0.0      # fraction of link-frames reported untracked
-      drop_rate: 0.0           # fraction of frames never sent
-      drag: 0.0                # unmodelled linear drag [1/s], 0 = perfect fluid
       start_pose: [2.0, 0.755, 0.0]  # [m, m, rad] in the pool frame: the pool's centre
   gait:
     family: harmonic_3link

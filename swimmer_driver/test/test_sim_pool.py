@@ -13,17 +13,23 @@ from swimmer_driver.sim.markers import (
     MocapBody,
     MotiveSettings,
     MotiveView,
-    Occlusions,
+    Spells,
     fit_rigid_body,
     link_marker_offsets,
     pose_to_motive,
 )
-from swimmer_driver.sim.pool import PoolSettings, SimulatedPool, TruthRecorder
+from swimmer_driver.sim.pool import (
+    PoolSettings,
+    SimulatedPool,
+    TruthRecorder,
+    wall_penetration,
+)
 from swimmer_model.gaits.families import ThreeLinkHarmonic, TravellingWave
 from swimmer_model.physics import se2
+from swimmer_model.physics.drag import LinkResistance
 from swimmer_model.physics.geometry import Swimmer
 from swimmer_model.physics.se2 import wrap
-from swimmer_model.physics.simulate import net_motion
+from swimmer_model.physics.simulate import net_motion, predict_history
 
 FREQUENCY = 0.25  # [Hz], the sessions' gait frequency
 OMEGA = 2.0 * math.pi * FREQUENCY
@@ -100,25 +106,96 @@ def test_current_carries_the_swimmer_with_the_flow():
     np.testing.assert_allclose(flowing - still, [0.01 * PERIOD, -0.02 * PERIOD, 0.0], atol=1e-12)
 
 
-def test_drag_lets_the_swimmer_coast_after_the_shape_stops():
+FLOATING = (0.0021, 0.0045, 0.0021)  # [m] drafts of the 3-link prototype (doc/pool.md)
+
+
+def test_with_every_effect_off_the_pool_is_todays_pool_and_the_model():
+    """The forced path (walls on, far from them; zero drag) gives the perfect pool's poses,
+    and the perfect pool advanced in one go gives the model's predict_history."""
+    gait = ThreeLinkHarmonic(0.7, 1.0, gamma=0.3, omega=OMEGA)
+    start = (2.0, 0.755, 0.3)
+    perfect = quiet_pool(THREE, gait.theta, start_pose=start)
+    forced = quiet_pool(
+        THREE,
+        gait.theta,
+        start_pose=start,
+        settings=PoolSettings(walls=True, resistance=LinkResistance.none(3)),
+    )
+    for a, b in zip(run(perfect, 2 * PERIOD, 360.0), run(forced, 2 * PERIOD, 360.0), strict=True):
+        np.testing.assert_allclose(b.pose, a.pose, rtol=0, atol=1e-10)
+        np.testing.assert_allclose(b.link_poses, a.link_poses, rtol=0, atol=1e-10)
+    assert forced.contact_count == 0 and not np.any(forced.momentum)
+    once = quiet_pool(THREE, gait.theta, start_pose=start).advance(PERIOD).pose
+    times = np.linspace(0.0, PERIOD, round(PERIOD / 1e-3) + 1)
+    model = predict_history(THREE.with_delta(0.05), times, gait.theta(times), pose0=start)
+    np.testing.assert_allclose(once, model.pose[-1], rtol=0, atol=1e-10)
+
+
+def test_drag_lets_the_swimmer_coast_to_rest_after_the_shape_stops():
     gait = ThreeLinkHarmonic(0.78, math.pi / 2, omega=OMEGA)
 
     def stopping(t):
         return gait.theta(min(t, 0.8 * PERIOD))  # stops mid-stroke, bent, moving
 
-    def poses(drag):
-        pool = quiet_pool(THREE, stopping, settings=PoolSettings(drag=drag))
-        return [
-            pool.advance(t).pose for t in (0.8 * PERIOD, 0.8 * PERIOD + 3.0, 0.8 * PERIOD + 6.0)
-        ]
+    def poses(resistance, depths=None):
+        settings = PoolSettings(resistance=resistance, depths=depths)
+        pool = quiet_pool(THREE, stopping, settings=settings)
+        times = 0.8 * PERIOD + np.array([0.0, 0.5, 1.0, 3.0, 6.0, 12.0])
+        return np.array([pool.advance(t).pose for t in times])
 
-    stop, later, much_later = poses(0.0)
-    np.testing.assert_array_equal(later, stop)  # a perfect fluid stops with the shape
-    np.testing.assert_array_equal(much_later, stop)
-    stop, later, much_later = poses(2.0)
-    coast = np.linalg.norm(later[:2] - stop[:2])
-    assert coast > 1e-3  # momentum left at the stop carries it on
-    assert np.linalg.norm(much_later[:2] - later[:2]) < 0.01 * coast  # and decays as e^-2t
+    still = poses(None)
+    np.testing.assert_array_equal(still[1:], still[:-1])  # a perfect fluid stops with the shape
+    immersed = THREE.with_delta(0.05).immersed(FLOATING)
+    coasting = poses(LinkResistance.from_geometry(immersed), FLOATING)
+    steps = np.linalg.norm(np.diff(coasting[:, :2], axis=0), axis=1) / np.diff(
+        [0.0, 0.5, 1.0, 3.0, 6.0, 12.0]
+    )
+    assert steps[0] > 1e-3  # momentum left at the stop carries it on [m/s]
+    assert np.all(np.diff(steps) < 0.0)  # ever slower: it never speeds up
+    assert steps[-1] < 0.1 * steps[0]  # the viscous part: e^-t/3.4 s
+
+
+def test_walls_are_never_crossed_and_the_swimmer_slides_along_them():
+    """The 5-link, swimming at 30 degrees towards the x_max wall from 15 cm off it with
+    drag: every link stays inside at every frame; the contact is counted; it slides."""
+    gait = TravellingWave(4, 0.48, -math.pi / 4, omega=2.0 * OMEGA)
+    immersed = FIVE.with_delta(0.05).immersed((0.003,) * 5)
+    lines = []
+    pool = SimulatedPool(
+        FIVE,
+        gait.theta,
+        0.0,
+        start_pose=(3.2, 0.75, math.radians(-150.0)),
+        settings=PoolSettings(
+            walls=True,
+            wall_friction=0.3,
+            resistance=LinkResistance.from_geometry(immersed),
+            depths=(0.003,) * 5,
+        ),
+        log=lines.append,
+    )
+    states = run(pool, 12.0, 100.0)
+    reach = max(
+        max(r.max() for r in wall_penetration(pool.swimmer, s.link_poses).values()) for s in states
+    )
+    assert reach <= 1e-12
+    assert pool.contact_count >= 1 and pool.wall_corrections > 0 and lines
+    assert any(s.wall_contact for s in states)
+    touching = [s for s in states if s.wall_contact]
+    assert abs(touching[-1].pose[1] - touching[0].pose[1]) > 0.01  # moved along the wall
+
+
+@pytest.mark.parametrize('friction', [0.0, 1.0])
+def test_a_current_pins_the_swimmer_to_a_wall_instead_of_through_it(friction):
+    pool = quiet_pool(
+        THREE,
+        lambda t: np.zeros(2),
+        start_pose=(0.6, 0.755, 0.0),
+        settings=PoolSettings(current=(-0.05, 0.0), walls=True, wall_friction=friction),
+    )
+    states = run(pool, 4.0, 100.0)
+    tip = states[-1].link_poses[0, 0] - 0.15  # link_1's tip, end-on to x_min
+    assert tip == pytest.approx(0.0, abs=1e-12) and pool.contact_count == 1
 
 
 @pytest.mark.parametrize(
@@ -284,9 +361,36 @@ def test_occlusions_flag_links_untracked_at_the_configured_rate_and_duration():
         assert np.all((edges[1::2] - edges[::2]) % 5 == 0)
 
 
+def test_a_flip_turns_the_link_by_pi_about_its_markers_centroid():
+    settings = MotiveSettings(flip_rate=0.2, flip_duration=0.05)
+    view = MotiveView(THREE, BODIES_3, 100.0, settings, seed=8)
+    plain = MotiveView(THREE, BODIES_3, 100.0)
+    poses = np.array([[1.65, 0.755, 0.2], [2.0, 0.755, -0.4], [2.35, 0.755, 1.0]])
+    centroids = plain.markers(poses).mean(axis=-2)  # Motive axes
+    flipped = []
+    for _ in range(2000):
+        bodies, truth = view.observe(poses), plain.observe(poses)
+        for k, (body, true) in enumerate(zip(bodies, truth, strict=True)):
+            measured = planar_pose(body.position, body.orientation, 'y')
+            expected = planar_pose(true.position, true.orientation, 'y')
+            turned = not math.isclose(wrap(measured.yaw - expected.yaw), 0.0, abs_tol=1e-9)
+            flipped.append(turned)
+            if turned:  # by pi, about the vertical through the centroid, still tracked
+                assert abs(wrap(measured.yaw - expected.yaw + math.pi)) < 1e-9
+                middle = np.array([centroids[k][0], -centroids[k][2]])  # pool (x, y)
+                np.testing.assert_allclose(
+                    [measured.x, measured.y],
+                    2 * middle - [expected.x, expected.y],
+                    atol=1e-9,
+                )
+                assert body.tracking_valid
+    assert np.mean(flipped) == pytest.approx(0.2, abs=0.03)
+    assert view.flipped_frames == sum(flipped)
+
+
 def test_an_unreachable_occlusion_rate_is_refused():
     with pytest.raises(ValueError, match='unreachable'):
-        Occlusions(3, 0.6, 1, np.random.default_rng())
+        Spells(3, 0.6, 1, np.random.default_rng())
 
 
 def test_dropped_frames_are_a_seeded_fraction_of_frame_numbers():

@@ -21,7 +21,13 @@ from swimmer_driver.servo.multi import (
     encode_frame,
 )
 from swimmer_driver.servo.serial_link import SerialLink
-from swimmer_driver.sim.servos import HS5685MH_MAX_RATE, ServoBank, ServoParams, evolve
+from swimmer_driver.sim.servos import (
+    HS5685MH_MAX_RATE,
+    ServoBank,
+    ServoErrors,
+    ServoParams,
+    evolve,
+)
 from swimmer_driver.sim.transmitter import FailsafeMode, SimReceiver, SimTransmitter
 
 CONFIG = Path(__file__).resolve().parents[2] / 'swimmer_bringup' / 'config'
@@ -74,6 +80,42 @@ def test_closed_form_is_independent_of_the_step():
     for _ in range(37):
         many = evolve(many, command, 0.01, PARAMS)
     np.testing.assert_allclose(many, one, atol=1e-12)
+
+
+def test_an_imperfect_servo_reaches_scale_times_command_plus_offset_at_its_loaded_rate():
+    errors = ServoErrors((0.03, -0.02), (1.05, 0.97), (0.0, 0.0), (3.0, 5.0))
+    now = [0.0]
+    bank = ServoBank(['a', 'b'], PARAMS, errors=errors, clock=lambda: now[0])
+    bank.command([0.5, -0.6], t=0.0)
+    # ramps at each servo's own loaded rate, not the model's 6 rad/s
+    np.testing.assert_allclose(bank.angles(0.05), [3.0 * 0.05, -5.0 * 0.05], atol=1e-12)
+    settled = bank.angles(5.0)
+    targets = np.array([1.05 * 0.5 + 0.03, 0.97 * -0.6 - 0.02])
+    np.testing.assert_allclose(settled, targets, atol=PARAMS.deadband + 1e-12)
+    assert bank.sample(5.0).commands.tolist() == [0.5, -0.6]  # what was asked
+
+
+def test_backlash_leaves_the_output_where_the_motor_last_pushed_it():
+    play = 0.02
+    errors = ServoErrors((0.0,), (1.0,), (play,))
+    bank = ServoBank(['a'], ServoParams(6.0, 0.03, 0.0), errors=errors, clock=lambda: 0.0)
+    bank.command([0.3], t=0.0)
+    up = bank.angles(2.0)[0]
+    assert up == pytest.approx(0.3 - play / 2, abs=1e-9)  # trails the motor by half the play
+    bank.command([0.29], t=2.0)  # back by less than the play: the output does not move
+    assert bank.angles(4.0)[0] == pytest.approx(up, abs=1e-12)
+    bank.command([0.0], t=4.0)  # back by more: pushed from the other side
+    assert bank.angles(6.0)[0] == pytest.approx(play / 2, abs=1e-9)
+    times = np.linspace(4.0, 6.0, 401)
+    path = np.array([bank.angles(t)[0] for t in times])
+    assert np.all(np.diff(path) <= 1e-15)  # monotone, never ahead of the motor
+
+
+def test_servo_imperfections_need_one_value_per_servo():
+    with pytest.raises(ValueError, match='scale must be 2'):
+        ServoErrors((0.0, 0.0), (1.0,), (0.0, 0.0))
+    with pytest.raises(ValueError, match='need imperfections for 3 servos'):
+        ServoBank(['a', 'b', 'c'], errors=ServoErrors.none(2))
 
 
 def test_default_rate_is_the_hs5685mh():

@@ -9,13 +9,13 @@ servos from the session's gait itself (`gait_standalone`) for a pool without a d
 `load_sim_session` reads what it needs from a session description (swimmer_bringup's
 session YAML): session.robot/servos/mocap (relative to the session file) and
 session.hardware.sim, after `key.sub=value` overrides of the session mapping (YAML values).
-No ROS.
+No ROS. The settings, their presets and effects are sim/settings.py's.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import math
+import random
 import sys
 import threading
 import time
@@ -26,26 +26,13 @@ from typing import Any, NamedTuple
 
 from swimmer_driver.mocap.mapping import MocapConfigError, load_mocap
 from swimmer_driver.natnet.frame import RigidBody
-from swimmer_driver.natnet.server import DEFAULT_RATE_HZ, MAX_RATE_HZ, NatNetServer, ServerConfig
-from swimmer_driver.natnet.version import SUPPORTED_VERSIONS, Version
+from swimmer_driver.natnet.server import NatNetServer, ServerConfig
 from swimmer_driver.servo.calibration import Calibration, CalibrationError, load_calibration
 from swimmer_driver.servo.multi import FRAME_PERIOD
-from swimmer_driver.sim.markers import (
-    DEFAULT_OCCLUSION_DURATION,
-    FrameDrops,
-    MocapBody,
-    MotiveSettings,
-    MotiveView,
-)
-from swimmer_driver.sim.pool import (
-    DEFAULT_POOL_DELTA,
-    POOL_LENGTH,
-    POOL_WIDTH,
-    PoolSettings,
-    SimulatedPool,
-    TruthRecorder,
-)
+from swimmer_driver.sim.markers import FrameDrops, MocapBody, MotiveSettings, MotiveView
+from swimmer_driver.sim.pool import POOL_LENGTH, POOL_WIDTH, SimulatedPool, TruthRecorder
 from swimmer_driver.sim.servos import ServoBank
+from swimmer_driver.sim.settings import SimConfigError, SimSettings
 from swimmer_driver.sim.transmitter import LOOPBACK, SimTransmitter
 from swimmer_model.config.robot import RobotConfig, RobotConfigError, load_robot
 from swimmer_model.config.yaml_file import read_section
@@ -53,129 +40,10 @@ from swimmer_model.gaits.schedule import GaitRefused, GaitSchedule, GaitSpec
 
 DEFAULT_START_POSE = (POOL_LENGTH / 2.0, POOL_WIDTH / 2.0, 0.0)
 """The pool's centre, heading along x [m, m, rad]."""
-DEFAULT_NATNET_VERSION = Version(4, 1)
-
-
-class SimConfigError(ValueError):
-    """A session that the simulated hardware cannot run; the message names file and key."""
 
 
 def _stderr(line: str) -> None:
     print(line, file=sys.stderr, flush=True)
-
-
-class _Interval(NamedTuple):
-    """Allowed values of a setting: low..high, each end open or closed."""
-
-    low: float
-    high: float
-    low_open: bool = False
-    high_open: bool = False
-
-    def __contains__(self, value: float) -> bool:
-        above = value > self.low if self.low_open else value >= self.low
-        below = value < self.high if self.high_open else value <= self.high
-        return above and below
-
-    def __str__(self) -> str:
-        return (
-            f'{"(" if self.low_open else "["}{self.low:g}, {self.high:g}'
-            f'{")" if self.high_open else "]"}'
-        )
-
-
-_INTERVALS = {
-    'pool_delta': _Interval(0.0, 1.0, low_open=True),
-    'mocap_rate': _Interval(0.0, MAX_RATE_HZ, low_open=True),
-    'marker_noise': _Interval(0.0, math.inf),
-    'occlusion_rate': _Interval(0.0, 1.0, high_open=True),
-    'occlusion_duration': _Interval(0.0, math.inf, low_open=True),
-    'drop_rate': _Interval(0.0, 1.0, high_open=True),
-    'drag': _Interval(0.0, math.inf),
-}
-
-
-def _number(value: Any, where: str, interval: _Interval) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-        raise SimConfigError(f'{where}: must be a finite number, got {value!r}')
-    if value not in interval:
-        raise SimConfigError(f'{where}: must be in {interval}, got {value!r}')
-    return float(value)
-
-
-def _vector(value: Any, size: int, where: str) -> tuple[float, ...]:
-    if not (
-        isinstance(value, list)
-        and len(value) == size
-        and all(
-            isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
-            for v in value
-        )
-    ):
-        raise SimConfigError(f'{where}: must be a list of {size} finite numbers, got {value!r}')
-    return tuple(float(v) for v in value)
-
-
-def _natnet_version(value: Any, where: str) -> Version:
-    try:
-        version = Version.parse(str(value))
-    except ValueError:
-        version = None
-    if version not in SUPPORTED_VERSIONS:
-        raise SimConfigError(
-            f'{where}.natnet_version: must be one of '
-            f'{", ".join(map(str, SUPPORTED_VERSIONS))}, got {value!r}'
-        )
-    return version
-
-
-@dataclass(frozen=True)
-class SimSettings:
-    """session.hardware.sim: the simulated water, Motive and start.
-
-    pool_delta: added-mass factor of the pool's water; natnet_version: bitstream;
-    mocap_rate [Hz]; marker_noise [m] per coordinate; occlusion_rate: fraction of
-    link-frames untracked; occlusion_duration [s]; drop_rate: fraction of frames never sent;
-    drag [1/s]; current (vx, vy) [m/s]; start_pose (x, y, beta) [m, m, rad] of the base link
-    in the pool frame; seed of the noise, occlusions and drops.
-    """
-
-    pool_delta: float = DEFAULT_POOL_DELTA
-    natnet_version: Version = DEFAULT_NATNET_VERSION
-    mocap_rate: float = DEFAULT_RATE_HZ
-    marker_noise: float = 0.0
-    occlusion_rate: float = 0.0
-    occlusion_duration: float = DEFAULT_OCCLUSION_DURATION
-    drop_rate: float = 0.0
-    drag: float = 0.0
-    current: tuple[float, float] = (0.0, 0.0)
-    start_pose: tuple[float, float, float] = DEFAULT_START_POSE
-    seed: int = 0
-
-    @classmethod
-    def from_mapping(cls, data: Mapping[str, Any], where: str) -> SimSettings:
-        """Validate a parsed session.hardware.sim mapping; `where` prefixes errors."""
-        known = {f.name for f in dataclasses.fields(cls)}
-        unknown = sorted(set(data) - known)
-        if unknown:
-            raise SimConfigError(
-                f'{where}: unknown key {unknown[0]!r} (known: {", ".join(sorted(known))})'
-            )
-        values: dict[str, Any] = {}
-        for key, interval in _INTERVALS.items():
-            if key in data:
-                values[key] = _number(data[key], f'{where}.{key}', interval)
-        if 'natnet_version' in data:
-            values['natnet_version'] = _natnet_version(data['natnet_version'], where)
-        for key, size in (('current', 2), ('start_pose', 3)):
-            if key in data:
-                values[key] = _vector(data[key], size, f'{where}.{key}')
-        if 'seed' in data:
-            seed = data['seed']
-            if not isinstance(seed, int) or isinstance(seed, bool) or seed < 0:
-                raise SimConfigError(f'{where}.seed: must be an integer >= 0, got {seed!r}')
-            values['seed'] = seed
-        return cls(**values)
 
 
 @dataclass(frozen=True)
@@ -310,13 +178,19 @@ class SimHardware:
     ) -> None:
         settings = session.settings
         self.session = session
-        self.transmitter = SimTransmitter(session.calibration, tcp_port=tcp_port, clock=clock)
+        swimmer = session.robot.swimmer
+        self.transmitter = SimTransmitter(
+            session.calibration,
+            tcp_port=tcp_port,
+            servo_errors=settings.servo_errors(swimmer.n_joints),
+            clock=clock,
+        )
         self.pool = SimulatedPool(
-            session.robot.swimmer,
+            swimmer,
             self.transmitter.servos.angles,
             clock(),
-            settings.start_pose,
-            PoolSettings(delta=settings.pool_delta, drag=settings.drag, current=settings.current),
+            DEFAULT_START_POSE if settings.start_pose is None else settings.start_pose,
+            settings.pool_settings(swimmer, POOL_LENGTH, POOL_WIDTH),
             log,
         )
         self.view = MotiveView(
@@ -328,11 +202,14 @@ class SimHardware:
                 settings.occlusion_rate,
                 settings.occlusion_duration,
                 session.up_axis,
+                settings.flip_rate,
+                settings.flip_duration,
             ),
             settings.seed,
         )
+        self._jitter = random.Random(f'{settings.seed}:latency')
         self._server_config = ServerConfig(
-            version=settings.natnet_version,
+            version=settings.version,
             rate_hz=settings.mocap_rate,
             address=LOOPBACK,
             command_port=natnet_port,
@@ -387,6 +264,9 @@ class SimHardware:
         bodies = self.view.observe(state.link_poses)
         if self._truth is not None:
             self._truth.record(state, frame_number, timestamp)
+        jitter = self.session.settings.latency_jitter
+        if jitter > 0.0:  # Motive's processing time varies: the frame leaves later
+            time.sleep(min(abs(self._jitter.gauss(0.0, jitter)), 0.5 / self._server_config.rate_hz))
         return bodies
 
     def stop(self) -> None:
@@ -422,7 +302,9 @@ class SimHardware:
         )
         return (
             f'{streamed}multi_frames={receiver.counters.frames} '
-            f'failsafes={receiver.counters.failsafes}'
+            f'failsafes={receiver.counters.failsafes} '
+            f'wall_contacts={self.pool.contact_count} '
+            f'flipped_link_frames={self.view.flipped_frames}'
         )
 
     def __enter__(self) -> SimHardware:

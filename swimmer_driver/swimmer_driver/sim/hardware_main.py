@@ -36,9 +36,10 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(
         prog='sim_hardware',
         description=__doc__.split('\n\n')[0],
-        epilog="The session's hardware.sim keys: pool_delta, natnet_version, mocap_rate, "
-        'marker_noise, occlusion_rate, occlusion_duration, drop_rate, drag, current, '
-        'start_pose, seed.',
+        epilog="The session's hardware.sim keys (swimmer_driver doc/pool.md): preset (perfect "
+        'or lab), pool_delta, natnet_version, mocap_rate, marker_noise, occlusion_rate, '
+        'occlusion_duration, drop_rate, flip_rate, flip_duration, latency_jitter, current, '
+        'start_pose, seed, step, and the effects drag, immersion, walls, servos.',
     )
     parser.add_argument('--session', required=True, type=Path, help='session description YAML')
     parser.add_argument('--truth', type=Path, metavar='CSV', help='write the ground truth here')

@@ -14,7 +14,10 @@ This is the inverse of the mocap bridge's conversion (swimmer_driver/mocap/plana
 
 A link that is untracked in a frame (occlusion) is streamed as Motive does: its last tracked
 pose with tracking_valid false and zero mean error. Dropped frames are frame numbers the
-server never sends (`FrameDrops`). Lengths in metres, angles in radians.
+server never sends (`FrameDrops`). A flipped link is what Motive streams when it labels a
+nearly symmetric marker set the wrong way round: the pose turned by pi about the vertical
+through the markers' centroid, tracked and with a small residual, for the spell's length.
+Lengths in metres, angles in radians.
 """
 
 from __future__ import annotations
@@ -39,6 +42,8 @@ MARKER_HEIGHT = 0.01
 """Height of the markers above the water [m]."""
 DEFAULT_OCCLUSION_DURATION = 0.1
 """Length of one occlusion [s]."""
+DEFAULT_FLIP_DURATION = 0.2
+"""Length of one 180-degree flip [s]."""
 UNTRACKED_POSE = ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0, 1.0))
 """What an untracked rigid body reports before it was ever tracked (position, quaternion)."""
 
@@ -143,30 +148,35 @@ class MocapBody:
     id: int
 
 
-class Occlusions:
-    """Per-link occlusions: each lasts `duration_frames`; they start at random so that a
-    fraction `rate` of link-frames is untracked in the long run."""
+class Spells:
+    """Per-link spells (occlusions, flips): each lasts `duration_frames`; they start at
+    random so that a fraction `rate` of link-frames is in a spell in the long run."""
 
     def __init__(
-        self, n_links: int, rate: float, duration_frames: int, rng: np.random.Generator
+        self,
+        n_links: int,
+        rate: float,
+        duration_frames: int,
+        rng: np.random.Generator,
+        what: str = 'occlusion',
     ) -> None:
         if not (0.0 <= rate < 1.0):
-            raise ValueError(f'occlusion rate must be in [0, 1), got {rate}')
+            raise ValueError(f'{what} rate must be in [0, 1), got {rate}')
         if not (isinstance(duration_frames, int) and duration_frames >= 1):
-            raise ValueError(f'occlusion duration must be >= 1 frame, got {duration_frames}')
-        # Tracked spells last 1/p frames on average, occluded ones D: D / (D + 1/p) = rate.
+            raise ValueError(f'{what} duration must be >= 1 frame, got {duration_frames}')
+        # Normal spells last 1/p frames on average, the others D: D / (D + 1/p) = rate.
         self.start_probability = rate / (duration_frames * (1.0 - rate))
         if self.start_probability > 1.0:
             raise ValueError(
-                f'occlusion rate {rate} is unreachable with occlusions of '
-                f'{duration_frames} frame(s); longer occlusions are needed'
+                f'{what} rate {rate} is unreachable with spells of '
+                f'{duration_frames} frame(s); longer {what}s are needed'
             )
         self.duration_frames = duration_frames
         self._remaining = np.zeros(n_links, dtype=int)
         self._rng = rng
 
     def step(self) -> np.ndarray:
-        """Advance one frame; return which links are untracked in it, shape (N,) bool."""
+        """Advance one frame; return which links are in a spell in it, shape (N,) bool."""
         ongoing = self._remaining > 0
         starting = ~ongoing & (self._rng.random(self._remaining.size) < self.start_probability)
         self._remaining[ongoing] -= 1
@@ -177,19 +187,24 @@ class Occlusions:
 @dataclass(frozen=True)
 class MotiveSettings:
     """Measurement imperfections: marker_noise [m] (standard deviation per coordinate),
-    occlusion_rate (fraction of link-frames untracked), occlusion_duration [s]; and Motive's
-    up axis ("y" or "z")."""
+    occlusion_rate (fraction of link-frames untracked), occlusion_duration [s], flip_rate
+    (fraction of link-frames streamed turned by pi), flip_duration [s]; and Motive's up axis
+    ("y" or "z")."""
 
     marker_noise: float = 0.0
     occlusion_rate: float = 0.0
     occlusion_duration: float = DEFAULT_OCCLUSION_DURATION
     up_axis: str = 'y'
+    flip_rate: float = 0.0
+    flip_duration: float = DEFAULT_FLIP_DURATION
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.marker_noise) and self.marker_noise >= 0.0):
             raise ValueError(f'marker noise must be >= 0 m, got {self.marker_noise}')
-        if not (math.isfinite(self.occlusion_duration) and self.occlusion_duration > 0.0):
-            raise ValueError(f'occlusion duration must be > 0 s, got {self.occlusion_duration}')
+        for name in ('occlusion_duration', 'flip_duration'):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0.0):
+                raise ValueError(f'{name.replace("_", " ")} must be > 0 s, got {value}')
         pool_to_motive(self.up_axis)
 
 
@@ -217,10 +232,12 @@ class MotiveView:
         self._body_offsets = link_offsets @ self._to_motive.T  # (B, 3, 3) Motive axes
         self._rng = np.random.default_rng(seed)
         duration = max(1, round(settings.occlusion_duration * frame_rate))
-        self._occlusions = Occlusions(
-            len(self.bodies), settings.occlusion_rate, duration, self._rng
-        )
+        self._occlusions = Spells(len(self.bodies), settings.occlusion_rate, duration, self._rng)
+        flip_frames = max(1, round(settings.flip_duration * frame_rate))
+        self._flips = Spells(len(self.bodies), settings.flip_rate, flip_frames, self._rng, 'flip')
         self._last = [UNTRACKED_POSE] * len(self.bodies)
+        self.flipped_frames = 0
+        """Link-frames streamed flipped so far."""
 
     def descriptions(self) -> tuple[RigidBodyDescription, ...]:
         """The rigid bodies' model definitions, marker offsets in Motive axes."""
@@ -250,17 +267,39 @@ class MotiveView:
     def observe(self, link_poses: np.ndarray) -> tuple[RigidBody, ...]:
         """One frame: the rigid bodies (in mocap YAML order) for true link poses (N, 3)."""
         untracked = self._occlusions.step()
-        fit = fit_rigid_body(self._body_offsets, self.markers(link_poses))
+        flipped = self._flips.step() & ~untracked
+        markers = self.markers(link_poses)
+        fit = fit_rigid_body(self._body_offsets, markers)
+        position, quaternion = fit.position, fit.quaternion
+        if np.any(flipped):
+            self.flipped_frames += int(flipped.sum())
+            turned_position, turned_quaternion = self._flip(markers.mean(axis=-2), fit)
+            position = np.where(flipped[:, None], turned_position, position)
+            quaternion = np.where(flipped[:, None], turned_quaternion, quaternion)
         result = []
         for index, body in enumerate(self.bodies):
             if untracked[index]:
-                position, orientation = self._last[index]
-                result.append(RigidBody(body.id, position, orientation, 0.0, False))
+                position_, orientation = self._last[index]
+                result.append(RigidBody(body.id, position_, orientation, 0.0, False))
                 continue
-            pose = (tuple(fit.position[index].tolist()), tuple(fit.quaternion[index].tolist()))
+            pose = (tuple(position[index].tolist()), tuple(quaternion[index].tolist()))
             self._last[index] = pose
             result.append(RigidBody(body.id, *pose, float(fit.mean_error[index]), True))
         return tuple(result)
+
+    def _flip(self, centroid: np.ndarray, fit: RigidFit) -> tuple[np.ndarray, np.ndarray]:
+        """The fitted poses turned by pi about the vertical through the markers' centroid:
+        positions (B, 3) and quaternions (B, 4), qw >= 0."""
+        up = self._to_motive[:, 2]
+        half_turn = 2.0 * np.outer(up, up) - np.eye(3)
+        position = centroid + (fit.position - centroid) @ half_turn.T
+        # q_pi (x) q with q_pi = (up, 0): the vector part w*up + up x v, the scalar -up . v
+        vector, scalar = fit.quaternion[:, :3], fit.quaternion[:, 3:]
+        turned = np.concatenate(
+            [scalar * up + np.cross(up, vector), -(vector @ up)[:, None]], axis=-1
+        )
+        turned *= np.where(turned[:, 3:] < 0.0, -1.0, 1.0)
+        return position, turned
 
 
 class FrameDrops:

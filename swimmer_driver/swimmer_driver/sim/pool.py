@@ -1,20 +1,23 @@
 """The simulated pool: the swimmer's body pose from its true joint angles, walls, ground truth.
 
 `SimulatedPool` samples the joint angles (the servos' true angles, or any function of time)
-at a fine internal step and integrates the body pose with the library's perfect-fluid model
-at the pool's own added-mass factor: swimmer_model's `predict_history`, the model's answer
-for a sampled joint history (rates by finite differences). Optional unmodelled effects, all
-off by default:
-- drag [1/s]: a force -drag * M_bb * v_b on the locked body, so the body-frame momentum
-  P = M_bb v_b + M_bs theta_dot is no longer zero but follows dP/dt = ad*_{v_b} P + force
-  (SE(2) Euler-Poincare); the body moves with v_b = A(theta) theta_dot + M_bb^-1 P;
+at a fine internal step and integrates the body pose at the pool's own added-mass factor.
+With every effect off that is exactly the library's perfect-fluid model: swimmer_model's
+`predict_history`, the model's answer for a sampled joint history (rates by finite
+differences). Effects the model leaves out, each switchable (doc/pool.md):
+- drag: per-link resistive forces (swimmer_model.physics.drag) on each link's velocity
+  through the water; the body-frame momentum then evolves under them
+  (swimmer_model.physics.dynamics) instead of staying zero;
+- immersion: per-link immersed depths and added-mass factors (a link that floats lower);
+- rigid walls: no link's ellipse passes a wall; a link that reaches one is put back on it
+  and an inelastic impulse at the contact point stops the swimmer's motion into the wall,
+  with Coulomb friction along it (it slides); contacts are counted;
 - current [m/s]: a uniform flow in the pool frame, which carries the swimmer along with it.
-With both off the pool is exactly the library's model.
 
-The pool knows its walls (4.01 x 1.51 m; pool frame z-up, origin at a corner, x along the
-long side) and reports each new contact of a link's ellipse with a wall once, on stderr.
-`TruthRecorder` writes the ground truth to a CSV, flushed row by row. Lengths in metres,
-angles in radians, times in seconds.
+The pool knows its walls (the lab's pool: length x width, pool frame z-up, origin at a
+corner, x along the long side) and reports each new contact of a link's ellipse with a wall
+once, on stderr. `TruthRecorder` writes the ground truth to a CSV, flushed row by row.
+Lengths in metres, angles in radians, times in seconds.
 """
 
 from __future__ import annotations
@@ -30,10 +33,17 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from swimmer_model.physics import se2
-from swimmer_model.physics.connection import locked_inertia, velocity_from_inertia
+from swimmer_model.physics.drag import LinkResistance
+from swimmer_model.physics.dynamics import (
+    ShapeTerms,
+    body_twist,
+    forced_history,
+    link_velocities,
+    shape_terms,
+)
 from swimmer_model.physics.geometry import Swimmer
 from swimmer_model.physics.kinematics import link_poses
-from swimmer_model.physics.simulate import interval_increments, predict_history
+from swimmer_model.physics.simulate import history_rates, predict_history
 
 POOL_LENGTH = 4.01
 """Inner length of the pool along its x axis [m]."""
@@ -43,6 +53,11 @@ DEFAULT_POOL_DELTA = 0.05
 """Added-mass factor that fits the floating prototypes (model.md)."""
 DEFAULT_STEP = 1e-3
 """Longest internal integration step [s]."""
+CONTACT_TOLERANCE = 1e-9
+"""A link within this distance of a wall [m] touches it (a link put back on a wall sits on it
+to rounding)."""
+WALLS = ('x_min', 'x_max', 'y_min', 'y_max')
+_INWARD = {'x_min': (1.0, 0.0), 'x_max': (-1.0, 0.0), 'y_min': (0.0, 1.0), 'y_max': (0.0, -1.0)}
 
 JointAngles = Callable[[float], ArrayLike]
 """Time [s] -> the joints' true angles [rad], chain order."""
@@ -54,25 +69,36 @@ def _stderr(line: str) -> None:
 
 @dataclass(frozen=True)
 class PoolSettings:
-    """The water and the tank: added-mass factor delta, drag [1/s], current (vx, vy) [m/s],
-    internal step [s], inner length and width [m]."""
+    """The water and the tank: added-mass factor delta, current (vx, vy) [m/s], internal
+    step [s], inner length and width [m]; and the effects: resistance (per-link drag, None:
+    none), depths [m] and added_mass_factors per link (None: the planar model's uniform
+    links), walls (rigid, on or off) and wall_friction (Coulomb coefficient along a wall)."""
 
     delta: float = DEFAULT_POOL_DELTA
-    drag: float = 0.0
     current: tuple[float, float] = (0.0, 0.0)
     step: float = DEFAULT_STEP
     length: float = POOL_LENGTH
     width: float = POOL_WIDTH
+    resistance: LinkResistance | None = None
+    depths: tuple[float, ...] | None = None
+    added_mass_factors: tuple[float, ...] | None = None
+    walls: bool = False
+    wall_friction: float = 0.0
 
     def __post_init__(self) -> None:
-        if not (math.isfinite(self.drag) and self.drag >= 0.0):
-            raise ValueError(f'drag must be >= 0 1/s, got {self.drag}')
         if len(self.current) != 2 or not all(map(math.isfinite, self.current)):
             raise ValueError(f'current must be two finite velocities [m/s], got {self.current}')
         for name in ('step', 'length', 'width'):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0.0):
                 raise ValueError(f'{name} must be positive, got {value}')
+        if not (math.isfinite(self.wall_friction) and self.wall_friction >= 0.0):
+            raise ValueError(f'wall friction must be >= 0, got {self.wall_friction}')
+
+    @property
+    def forced(self) -> bool:
+        """True when the swimmer's momentum can leave zero (drag or walls)."""
+        return self.walls or (self.resistance is not None and self.resistance.nonzero)
 
 
 @dataclass(frozen=True)
@@ -99,27 +125,48 @@ class PoolState:
         return bool(self.contacts)
 
 
+def _half_extents(swimmer: Swimmer, poses: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Half extents along x and y (N,) of each link's ellipse at link poses (N, 3)."""
+    c, s = np.cos(poses[:, 2]), np.sin(poses[:, 2])
+    a, b = swimmer.a, swimmer.b
+    return np.sqrt((a * c) ** 2 + (b * s) ** 2), np.sqrt((a * s) ** 2 + (b * c) ** 2)
+
+
+def wall_penetration(
+    swimmer: Swimmer, poses: np.ndarray, length: float = POOL_LENGTH, width: float = POOL_WIDTH
+) -> dict[str, np.ndarray]:
+    """How far each link's ellipse (N,) reaches past each wall [m] (<= 0: inside), for link
+    poses (N, 3) in the pool frame."""
+    half_x, half_y = _half_extents(swimmer, poses)
+    x, y = poses[:, 0], poses[:, 1]
+    return {
+        'x_min': half_x - x,
+        'x_max': x + half_x - length,
+        'y_min': half_y - y,
+        'y_max': y + half_y - width,
+    }
+
+
 def wall_contacts(
     swimmer: Swimmer, poses: np.ndarray, length: float = POOL_LENGTH, width: float = POOL_WIDTH
 ) -> tuple[WallContact, ...]:
     """Links whose ellipse reaches a wall, for link poses (N, 3) in the pool frame."""
-    c, s = np.cos(poses[:, 2]), np.sin(poses[:, 2])
-    a, b = swimmer.a, swimmer.b
-    half_x = np.sqrt((a * c) ** 2 + (b * s) ** 2)  # half extents of each rotated ellipse
-    half_y = np.sqrt((a * s) ** 2 + (b * c) ** 2)
-    x, y = poses[:, 0], poses[:, 1]
-    walls = {
-        'x_min': x - half_x <= 0.0,
-        'x_max': x + half_x >= length,
-        'y_min': y - half_y <= 0.0,
-        'y_max': y + half_y >= width,
-    }
+    reach = wall_penetration(swimmer, poses, length, width)
     return tuple(
         WallContact(link.name, wall)
         for k, link in enumerate(swimmer.links)
-        for wall, touching in walls.items()
-        if touching[k]
+        for wall in WALLS
+        if reach[wall][k] >= -CONTACT_TOLERANCE
     )
+
+
+def _support_point(swimmer: Swimmer, pose: np.ndarray, k: int, outward: np.ndarray) -> np.ndarray:
+    """The point of link k's ellipse (pose (3,)) farthest along the unit vector `outward`."""
+    c, s = math.cos(pose[2]), math.sin(pose[2])
+    rotation = np.array([[c, -s], [s, c]])
+    shape = rotation @ np.diag([swimmer.a[k] ** 2, swimmer.b[k] ** 2]) @ rotation.T
+    reach = shape @ outward
+    return pose[:2] + reach / math.sqrt(outward @ reach)
 
 
 class SimulatedPool:
@@ -134,7 +181,9 @@ class SimulatedPool:
         settings: PoolSettings = PoolSettings(),
         log: Callable[[str], None] = _stderr,
     ) -> None:
-        self.swimmer = swimmer.with_delta(settings.delta)
+        self.swimmer = swimmer.with_delta(settings.delta).immersed(
+            settings.depths, settings.added_mass_factors
+        )
         self.settings = settings
         self._joint_angles = joint_angles
         self._log = log
@@ -145,13 +194,25 @@ class SimulatedPool:
         if self._pose.shape != (3,) or not np.all(np.isfinite(self._pose)):
             raise ValueError(f'start pose must be finite (x, y, beta), got {start_pose!r}')
         self._momentum = np.zeros(3)
+        self.contact_count = 0
+        """New contacts of a link with a wall so far."""
+        self.wall_corrections = 0
+        """Steps in which a wall stopped a link passing it."""
         self._state = self._make_state()
+        if settings.walls and self._state.contacts:
+            raise ValueError(f'start pose {start_pose!r} puts the swimmer into a wall')
         self._report(self._state.contacts)
 
     @property
     def state(self) -> PoolState:
         """The truth at the latest time advanced to."""
         return self._state
+
+    @property
+    def momentum(self) -> np.ndarray:
+        """Body-frame momentum of swimmer plus water P (3,) [kg m/s, kg m/s, kg m^2/s] with
+        depths, per unit depth without; zero in a perfect fluid started from rest."""
+        return self._momentum.copy()
 
     def _sample(self, t: float) -> np.ndarray:
         theta = np.asarray(self._joint_angles(t), dtype=float).reshape(-1)
@@ -169,51 +230,75 @@ class SimulatedPool:
         steps = max(1, math.ceil((t - self._t) / self.settings.step - 1e-9))
         times = np.linspace(self._t, t, steps + 1)
         theta = np.vstack([self._theta] + [self._sample(time) for time in times[1:]])
-        if self.settings.drag > 0.0:
-            pose = self._integrate_with_drag(times, theta)
+        if self.settings.forced or np.any(self._momentum):
+            history = forced_history(
+                self.swimmer, self.settings.resistance, times, theta, self._pose, self._momentum
+            )
+            pose, self._momentum = history.pose[-1].copy(), history.momentum[-1].copy()
         else:
             pose = predict_history(self.swimmer, times, theta, pose0=self._pose).pose[-1].copy()
         # A uniform current translates the fluid, and the swimmer with it, in the pool frame.
         pose[:2] += np.asarray(self.settings.current) * (t - self._t)
         previous = set(self._state.contacts)
         self._t, self._theta, self._pose = float(t), theta[-1], pose
+        if self.settings.walls:
+            rates = history_rates(times, theta)
+            rate = np.diff(theta, axis=0)[-1] / np.diff(times)[-1] if rates is None else rates[-1]
+            self._enforce_walls(rate)
         self._state = self._make_state()
-        self._report(tuple(c for c in self._state.contacts if c not in previous))
+        new = tuple(c for c in self._state.contacts if c not in previous)
+        self.contact_count += len(new)
+        self._report(new)
         return self._state
 
-    def _integrate_with_drag(self, times: np.ndarray, theta: np.ndarray) -> np.ndarray:
-        """The pose after the steps between samples theta (K+1, N-1) at times (K+1,): each
-        step's model increment (over its chord) composed with the momentum's drift."""
-        dt = np.diff(times)
-        increments = interval_increments(self.swimmer, dt, theta[:-1], theta[1:], None, None)
-        midpoint = 0.5 * (theta[:-1] + theta[1:]).T  # joint-major (N-1, K)
-        locked = locked_inertia(self.swimmer, midpoint)
-        shape_velocity = velocity_from_inertia(
-            self.swimmer, locked, np.diff(theta, axis=0).T / dt
-        ).T  # (K, 3)
-        i11, i12, i13, i22, i23, i33 = locked.inverse
-        inverse = np.stack(
-            [
-                np.stack([i11, i12, i13], -1),
-                np.stack([i12, i22, i23], -1),
-                np.stack([i13, i23, i33], -1),
-            ],
-            -2,
-        )  # (K, 3, 3)
-        inertia = np.linalg.inv(inverse)
-        drag, momentum, pose = self.settings.drag, self._momentum, self._pose
-        for k, h in enumerate(dt):
-            drift = inverse[k] @ momentum
-            pose = se2.compose(se2.compose(pose, increments[k]), se2.exp(h * drift))
-            u, w, omega = shape_velocity[k] + drift
-            px, py, _ = momentum
-            coadjoint = np.array([omega * py, -omega * px, w * px - u * py])
-            # Implicit in the -drag * P part of the force, so any drag is stable.
-            momentum = (momentum + h * (coadjoint - drag * inertia[k] @ shape_velocity[k])) / (
-                1.0 + drag * h
-            )
-        self._momentum = momentum
-        return pose
+    def _enforce_walls(self, rate: np.ndarray) -> None:
+        """Put links that passed a wall back on it and stop the motion into it: per wall, the
+        deepest link's contact point gets the impulse that zeroes its velocity into the wall
+        (inelastic) and at most wall_friction times that along the wall."""
+        swimmer, settings = self.swimmer, self.settings
+        for wall in WALLS:
+            world = se2.compose(self._pose, link_poses(swimmer, self._theta))
+            reach = wall_penetration(swimmer, world, settings.length, settings.width)[wall]
+            k = int(np.argmax(reach))
+            if reach[k] < 0.0:
+                continue
+            inward = np.array(_INWARD[wall])
+            self._pose[:2] += reach[k] * inward
+            world[:, :2] += reach[k] * inward
+            point = _support_point(swimmer, world[k], k, -inward)
+            terms = shape_terms(swimmer, self._theta, rate)
+            self._momentum = self._momentum + self._contact_impulse(terms, world, k, point, inward)
+            self.wall_corrections += 1
+
+    def _contact_impulse(
+        self, terms: ShapeTerms, world: np.ndarray, k: int, point: np.ndarray, inward: np.ndarray
+    ) -> np.ndarray:
+        """Body-frame momentum change (3,) from an impulse at `point` (pool frame) on link k."""
+        beta = self._pose[2]
+        twist = body_twist(terms, self._momentum)
+        link_u, link_w, link_rate = link_velocities(terms, twist)[:, k]
+        vx, vy = se2.rotate(world[k, 2], link_u, link_w)
+        arm = point - world[k, :2]
+        velocity = np.array([vx - link_rate * arm[1], vy + link_rate * arm[0]])  # pool frame
+        lever = np.array(se2.rotate(-beta, *(point - self._pose[:2])))  # base frame
+
+        def generator(direction: np.ndarray) -> np.ndarray:
+            d = np.array(se2.rotate(-beta, *direction))
+            return np.array([d[0], d[1], lever[0] * d[1] - lever[1] * d[0]])
+
+        i11, i12, i13, i22, i23, i33 = terms.inverse
+        inverse = np.array([[i11, i12, i13], [i12, i22, i23], [i13, i23, i33]])
+        normal = generator(inward)
+        into = velocity @ inward
+        if into >= 0.0:
+            return np.zeros(3)
+        push = -into / (normal @ inverse @ normal)
+        along = np.array([-inward[1], inward[0]])
+        tangent = generator(along)
+        slide = velocity @ along
+        limit = self.settings.wall_friction * push
+        friction = float(np.clip(-slide / (tangent @ inverse @ tangent), -limit, limit))
+        return push * normal + friction * tangent
 
     def _make_state(self) -> PoolState:
         local = link_poses(self.swimmer, self._theta)

@@ -32,7 +32,7 @@ from swimmer_driver.servo.multi import (
     MultiFrame,
     MultiStreamDecoder,
 )
-from swimmer_driver.sim.servos import HS5685MH, ServoBank, ServoParams
+from swimmer_driver.sim.servos import HS5685MH, ServoBank, ServoErrors, ServoParams
 
 FAILSAFE_TIMEOUT = 0.1
 """Seconds without a frame before the receiver goes to failsafe."""
@@ -151,6 +151,7 @@ class SimTransmitter:
         tcp_port: int | None = None,
         failsafe: FailsafeMode = FailsafeMode.NEUTRAL,
         servo_params: ServoParams = HS5685MH,
+        servo_errors: ServoErrors | None = None,
         sub_protocol: int = DEFAULT_DSM_SUB_PROTOCOL,
         rx_num: int = 0,
         clock: Callable[[], float] = time.monotonic,
@@ -158,7 +159,11 @@ class SimTransmitter:
         on_frame: FrameCallback | None = None,
     ) -> None:
         self.servos = ServoBank(
-            calibration.names, servo_params, clock=clock, history_csv=history_csv
+            calibration.names,
+            servo_params,
+            errors=servo_errors,
+            clock=clock,
+            history_csv=history_csv,
         )
         self.receiver = SimReceiver(
             calibration,
