@@ -8,16 +8,15 @@ import pytest
 from scipy.integrate import solve_ivp
 from test_connection import STEP, _world_link_poses
 
-from swimmer_model.gaits.families import ThreeLinkHarmonic, TravellingWave
+from swimmer_model.gaits.families import ThreeLinkHarmonic, TravellingWave, three_link_parameters
 from swimmer_model.physics import se2
-from swimmer_model.physics.batch import harmonic_sampler
 from swimmer_model.physics.connection import connection
 from swimmer_model.physics.drag import DragCoefficients, LinkResistance, drag_power
 from swimmer_model.physics.dynamics import (
     forced_history,
+    harmonic_motion,
     kinetic_energy,
     link_velocities,
-    periodic_motion,
     shape_terms,
 )
 from swimmer_model.physics.geometry import GeometryError, Swimmer
@@ -218,31 +217,18 @@ def test_the_rotational_drag_is_the_normal_drag_summed_along_the_link():
     assert resistance.quadratic[1, 1] == pytest.approx(0.5 * 1000.0 * 1.6 * 2 * a * depth)
 
 
-def _three_link_sampler(eps, phi):
-    amp = np.stack([eps, eps], 1)
-    ph = np.stack([-phi / 2, phi / 2], 1)
-    sample = harmonic_sampler(amp, ph, np.zeros_like(amp))
-    which = np.arange(eps.size)
-
-    def theta(s):
-        shape, ds = sample(np.array([s]), which)
-        return shape[:, :, 0].T, ds[:, :, 0].T
-
-    return theta
-
-
 def test_periodic_motion_is_frequency_independent_only_without_drag():
     eps, phi = np.array([0.78, 0.78, 0.5]), np.array([0.25, 1.5, 1.0])
-    theta = _three_link_sampler(eps, phi)
+    gait = three_link_parameters(eps, phi)
     swimmer = FLOATING_THREE
-    for period in (4.0, 1.0):
-        nets = periodic_motion(swimmer, None, theta, np.full(3, period), cycles=2)
+    for frequency in (0.25, 1.0):
+        nets = harmonic_motion(swimmer, None, *gait, frequency, cycles=2, steps_per_cycle=200)
         for k in range(3):
             expected = net_motion(swimmer, ThreeLinkHarmonic(eps[k], phi[k]))
             np.testing.assert_allclose(
                 nets[k, 1], [expected.X, expected.Y, expected.dbeta], atol=1e-9
             )
     drag = LinkResistance.from_geometry(swimmer)
-    slow = periodic_motion(swimmer, drag, theta, np.full(3, 4.0), cycles=3)[:, -1, 0]
-    fast = periodic_motion(swimmer, drag, theta, np.full(3, 1.0), cycles=3)[:, -1, 0]
+    slow = harmonic_motion(swimmer, drag, *gait, 0.25)[:, -1, 0]
+    fast = harmonic_motion(swimmer, drag, *gait, 1.0)[:, -1, 0]
     assert np.all(np.abs(fast - slow) > 0.02 * np.abs(slow))

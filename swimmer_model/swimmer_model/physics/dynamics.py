@@ -24,6 +24,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from swimmer_model.physics import se2
+from swimmer_model.physics.batch import harmonic_arrays, harmonic_sampler
 from swimmer_model.physics.connection import locked_inertia, velocity_from_inertia
 from swimmer_model.physics.drag import LinkResistance
 from swimmer_model.physics.geometry import GeometryError, Swimmer
@@ -40,7 +41,7 @@ SQRT3_6 = math.sqrt(3.0) / 6.0
 GAUSS_MATRIX = np.array([[0.25, 0.25 - SQRT3_6], [0.25 + SQRT3_6, 0.25]])
 """Butcher matrix of the two-stage Gauss-Legendre method (nodes GAUSS_NODES)."""
 MAX_ITERATIONS = 8
-ITERATION_TOL = 1e-9
+ITERATION_TOL = 1e-8
 """The collocation's fixed-point iteration stops at this relative change of the stages."""
 
 
@@ -184,6 +185,7 @@ def gauss_step(
         guess = (k0, k0)
     stage = list(guess)
     forced = resistance is not None and resistance.nonzero
+    last = None
     for _ in range(MAX_ITERATIONS if forced or np.any(momentum) else 1):
         p1 = momentum + a[..., 0, 0] * stage[0] + a[..., 0, 1] * stage[1]
         p2 = momentum + a[..., 1, 0] * stage[0] + a[..., 1, 1] * stage[1]
@@ -192,8 +194,11 @@ def gauss_step(
         change = np.abs(k1 - stage[0]).max() + np.abs(k2 - stage[1]).max()
         scale = np.abs(k1).max() + np.abs(k2).max()
         stage = [k1, k2]
-        if change <= ITERATION_TOL * scale or scale == 0.0:
+        # the error left is about the change times the contraction seen (change / last)
+        left = change if last is None or last == 0.0 else change * min(1.0, change / last)
+        if left <= ITERATION_TOL * scale or scale == 0.0:
             break
+        last = change
     p1 = momentum + a[..., 0, 0] * stage[0] + a[..., 0, 1] * stage[1]
     p2 = momentum + a[..., 1, 0] * stage[0] + a[..., 1, 1] * stage[1]
     v1, v2 = body_twist(first, p1), body_twist(second, p2)
@@ -235,9 +240,14 @@ def forced_history(
     )
     terms = shape_terms(swimmer, shape, shape_rate)  # batch (K, 2)
     momentum = np.array(momentum0, dtype=float)
-    momenta, steps, guess = [momentum], [], None
+    momenta, steps, guess, previous = [momentum], [], None, None
     for k, h in enumerate(dt):
-        step, momentum, guess = gauss_step(terms[k, 0], terms[k, 1], resistance, h, momentum, guess)
+        step, momentum, stages = gauss_step(
+            terms[k, 0], terms[k, 1], resistance, h, momentum, guess
+        )
+        # the next step's stages, extrapolated from the last two steps'
+        guess = stages if previous is None else tuple(2 * s - p for s, p in zip(stages, previous))
+        previous = stages
         steps.append(step)
         momenta.append(momentum)
     pose = accumulate(np.asarray(pose0, dtype=float), np.array(steps))
@@ -276,6 +286,40 @@ def periodic_motion(
             nets.append(se2.compose(se2.inverse(starts), pose))
             starts = pose.copy()
     return np.stack(nets, axis=1)
+
+
+def harmonic_motion(
+    swimmer: Swimmer,
+    resistance: LinkResistance | None,
+    amplitudes: ArrayLike,
+    phases: ArrayLike,
+    offsets: ArrayLike | None,
+    frequency: ArrayLike,
+    cycles: int = 3,
+    steps_per_cycle: int = 100,
+) -> np.ndarray:
+    """Net displacement per cycle (..., cycles, 3) of harmonic gaits started from rest,
+    theta_k = offsets_k + amplitudes_k cos(2 pi f t + phases_k), parameters broadcast to
+    (..., N-1) [rad] with the frequency f (...) [Hz]; the last cycle is the steady one."""
+    amp, ph, off = harmonic_arrays(swimmer, amplitudes, phases, offsets, GeometryError)
+    frequency = np.asarray(frequency, dtype=float)
+    lead = np.broadcast_shapes(amp.shape[:-1], frequency.shape)
+    flat = [
+        np.broadcast_to(x, (*lead, swimmer.n_joints)).reshape(-1, swimmer.n_joints)
+        for x in (amp, ph, off)
+    ]
+    period = 1.0 / np.broadcast_to(frequency, lead).reshape(-1)
+    if not np.all(np.isfinite(period) & (period > 0)):
+        raise GeometryError('gait frequencies must be positive and finite')
+    sample = harmonic_sampler(*flat)
+    which = np.arange(period.size)
+
+    def theta(s: float) -> tuple[np.ndarray, np.ndarray]:
+        shape, rate = sample(np.array([s]), which)
+        return shape[:, :, 0].T, rate[:, :, 0].T
+
+    nets = periodic_motion(swimmer, resistance, theta, period, cycles, steps_per_cycle)
+    return nets.reshape(*lead, cycles, 3)
 
 
 def kinetic_energy(terms: ShapeTerms, momentum: np.ndarray) -> np.ndarray:
