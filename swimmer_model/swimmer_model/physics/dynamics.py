@@ -246,7 +246,11 @@ def forced_history(
             terms[k, 0], terms[k, 1], resistance, h, momentum, guess
         )
         # the next step's stages, extrapolated from the last two steps'
-        guess = stages if previous is None else tuple(2 * s - p for s, p in zip(stages, previous))
+        guess = (
+            stages
+            if previous is None
+            else (2 * stages[0] - previous[0], 2 * stages[1] - previous[1])
+        )
         previous = stages
         steps.append(step)
         momenta.append(momentum)
