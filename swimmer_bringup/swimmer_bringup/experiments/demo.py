@@ -1,10 +1,13 @@
 """The main job: a simulated pool session, its recording, and its report.
 
-    ros_ws/swimmer demo [--five-link] [--cycles N] [--set key.sub=value ...] [--sweep]
+    ros_ws/swimmer demo [--five-link] [--cycles N] [--pool perfect|lab]
+                        [--set key.sub=value ...] [--sweep]
 
 By default: the 3-link prototype in the simulated pool, the paper's run (eps = 0.78 rad,
 phi = 0.25 rad) for 10 cycles, recorded to runs/<timestamp>/session.mcap, and the run
-report in runs/<timestamp>/report/. --sweep runs a short phase sweep instead.
+report in runs/<timestamp>/report/. --sweep runs a short phase sweep instead. --pool lab
+runs it in the lab-like simulated pool (drag, walls, floating links, imperfect servos and
+mocap: hardware.sim.preset=lab) instead of the model's own perfect one.
 """
 
 import argparse
@@ -33,6 +36,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--five-link', action='store_true', help='the 5-link travelling wave')
     parser.add_argument('--cycles', type=int, default=10, help='gait cycles (default 10)')
     parser.add_argument(
+        '--pool',
+        choices=('perfect', 'lab'),
+        default='perfect',
+        help="the simulated pool's preset (default perfect: the model's own fluid)",
+    )
+    parser.add_argument(
         '--set',
         action='append',
         default=[],
@@ -47,6 +56,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--runs', type=Path, default=Path('runs'), help='parent directory')
     args = parser.parse_args(sys.argv[1:] if argv is None else argv)
     name = 'session_sim_5link.yaml' if args.five_link else 'session_sim_3link.yaml'
+    args.set = [f'hardware.sim.preset={args.pool}', *args.set]
     run_dir = (args.runs / datetime.now().strftime('%Y%m%d-%H%M%S')).resolve()
     try:
         if args.sweep:

@@ -51,7 +51,7 @@ PRESETS: dict[str, dict[str, Any]] = {
         'immersion': {'enabled': True},
         'walls': {'enabled': True},
         'servos': {'enabled': True},
-        'step': 0.003,
+        'step': 0.01,
     },
 }
 """The named pools: keys of SimSettings over its defaults (doc/pool.md, 'Presets')."""
