@@ -1,0 +1,154 @@
+"""Fit the model to measured runs: delta alone, or delta with drag (swimmer_model doc/dynamics.md).
+
+Each run is one continuous joint-angle history with its measured per-cycle displacements.
+The model with drag has memory (the momentum carries over from cycle to cycle), so it is
+integrated over the whole run from rest and cut at the cycle windows; the perfect fluid has
+none, so for it this is the per-cycle prediction. The drag is a template resistance (the
+links' drag from their geometry at a nominal draft) whose quadratic and linear parts are
+scaled by fitted factors. Least squares on the cycles' (dx, dy); standard errors from the
+Jacobian and the residual variance. Which model explains the data: the residual against the
+measurement noise (the scatter of successive cycles). Pure numpy/scipy.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.optimize import least_squares
+
+from swimmer_model.physics import se2
+from swimmer_model.physics.drag import LinkResistance
+from swimmer_model.physics.dynamics import forced_history
+from swimmer_model.physics.geometry import Swimmer
+
+DELTA_BOUNDS = (1e-3, 1.0)
+SCALE_BOUNDS = (0.0, 50.0)
+PARAMETERS = ('delta', 'quadratic', 'linear')
+EXPLAINED = 2.0
+"""A model explains the data when its rms residual is within this many noise levels."""
+
+
+@dataclass(frozen=True)
+class RunCycles:
+    """One run: samples t (K,) [s], theta and theta_dot (K, N-1) [rad, rad/s], and its cycle
+    windows as sample index pairs (first, last) with the measured (dx, dy) (C, 2) [m] in the
+    body frame at each cycle's start. Samples must be valid (drop occluded ones first)."""
+
+    t: np.ndarray
+    theta: np.ndarray
+    theta_dot: np.ndarray
+    windows: tuple[tuple[int, int], ...]
+    measured: np.ndarray
+
+
+@dataclass(frozen=True)
+class ModelFit:
+    """Fitted parameters by name with their standard errors, the rms residual [m] of the
+    cycles' (dx, dy), the noise [m] it is judged against, and the cycle count."""
+
+    values: dict[str, float]
+    stderr: dict[str, float]
+    rms_residual: float
+    noise: float
+    cycles: int
+
+    @property
+    def explains(self) -> bool:
+        """True when the residual is within EXPLAINED noise levels."""
+        return self.rms_residual <= EXPLAINED * self.noise
+
+    def line(self) -> str:
+        """One line: parameters +- errors, residual against noise, verdict."""
+        fitted = ', '.join(f'{k} = {v:.4g} +- {self.stderr[k]:.2g}' for k, v in self.values.items())
+        verdict = 'explains the data' if self.explains else 'does not explain the data'
+        return (
+            f'{fitted}: rms residual {1e3 * self.rms_residual:.2f} mm against noise '
+            f'{1e3 * self.noise:.2f} mm over {self.cycles} cycles ({verdict})'
+        )
+
+
+def predicted_cycles(
+    swimmer: Swimmer, resistance: LinkResistance | None, run: RunCycles, stride: int = 1
+) -> np.ndarray:
+    """Predicted (dx, dy) (C, 2) of a run's cycles: one integration from rest over the run
+    (every `stride`-th sample and every window end), cut at the windows."""
+    keep = np.zeros(run.t.size, dtype=bool)
+    keep[::stride] = True
+    for first, last in run.windows:
+        keep[[first, last]] = True
+    index = np.flatnonzero(keep)
+    history = forced_history(
+        swimmer, resistance, run.t[index], run.theta[index], theta_dot=run.theta_dot[index]
+    )
+    position = {sample: k for k, sample in enumerate(index)}
+    nets = [
+        se2.compose(se2.inverse(history.pose[position[first]]), history.pose[position[last]])[:2]
+        for first, last in run.windows
+    ]
+    return np.array(nets).reshape(-1, 2)
+
+
+def measurement_noise(runs: Sequence[RunCycles]) -> float:
+    """Noise of one measured dx or dy [m] from the scatter of successive cycles of each run:
+    second differences m[k+1] - 2 m[k] + m[k-1] have variance 6 sigma^2 and ignore a slow
+    trend (the momentum of a swimmer in drag settling over several cycles)."""
+    second = [np.diff(r.measured, n=2, axis=0) for r in runs if len(r.windows) >= 3]
+    count = sum(d.size for d in second)
+    if count == 0:
+        return math.nan
+    return float(math.sqrt(sum(float((d**2).sum()) for d in second) / (6.0 * count)))
+
+
+def fit_model(
+    swimmer: Swimmer,
+    runs: Sequence[RunCycles],
+    template: LinkResistance | None = None,
+    free: Sequence[str] = ('delta',),
+    stride: int = 1,
+) -> ModelFit:
+    """Fit the free parameters (of 'delta', 'quadratic', 'linear': delta and the scales of
+    the template's quadratic and linear drag) to the runs' measured cycles. swimmer carries
+    the model's geometry (and the template's immersed depths); fixed scales are 1 when a
+    template is given, 0 without one."""
+    unknown = sorted(set(free) - set(PARAMETERS))
+    if unknown or not free:
+        raise ValueError(f'free parameters must be some of {PARAMETERS}, got {tuple(free)}')
+    if template is None and set(free) & {'quadratic', 'linear'}:
+        raise ValueError('fitting drag needs a template resistance')
+    if not any(r.windows for r in runs):
+        raise ValueError('no complete cycle to fit the model on')
+    measured = np.concatenate([r.measured.ravel() for r in runs])
+    fixed = {'delta': swimmer.delta, 'quadratic': 1.0, 'linear': 1.0}
+    names = [p for p in PARAMETERS if p in free]
+
+    def model(x: np.ndarray) -> np.ndarray:
+        values = {**fixed, **dict(zip(names, x, strict=True))}
+        resistance = (
+            None if template is None else template.scaled(values['linear'], values['quadratic'])
+        )
+        body = swimmer.with_delta(float(values['delta']))
+        return np.concatenate([predicted_cycles(body, resistance, r, stride).ravel() for r in runs])
+
+    bounds = np.array([DELTA_BOUNDS if n == 'delta' else SCALE_BOUNDS for n in names]).T
+    start = np.array([min(max(fixed[n], bounds[0][i]), bounds[1][i]) for i, n in enumerate(names)])
+    result = least_squares(
+        lambda x: model(x) - measured, start, bounds=bounds, diff_step=1e-3, xtol=1e-6
+    )
+    residual = result.fun
+    dof = max(residual.size - len(names), 1)
+    sigma2 = float(residual @ residual) / dof
+    try:
+        covariance = np.linalg.inv(result.jac.T @ result.jac) * sigma2
+        errors = np.sqrt(np.clip(np.diag(covariance), 0.0, None))
+    except np.linalg.LinAlgError:
+        errors = np.full(len(names), math.inf)
+    return ModelFit(
+        {n: float(v) for n, v in zip(names, result.x, strict=True)},
+        {n: float(e) for n, e in zip(names, errors, strict=True)},
+        float(np.sqrt(np.mean(residual**2))),
+        measurement_noise(runs),
+        sum(len(r.windows) for r in runs),
+    )
