@@ -23,6 +23,7 @@ from swimmer_model.physics import se2
 from swimmer_model.physics.drag import LinkResistance
 from swimmer_model.physics.dynamics import forced_history
 from swimmer_model.physics.geometry import Swimmer
+from swimmer_model.physics.simulate import predict_history
 
 DELTA_BOUNDS = (1e-3, 1.0)
 SCALE_BOUNDS = (0.0, 50.0)
@@ -80,12 +81,14 @@ def predicted_cycles(
     for first, last in run.windows:
         keep[[first, last]] = True
     index = np.flatnonzero(keep)
-    history = forced_history(
-        swimmer, resistance, run.t[index], run.theta[index], theta_dot=run.theta_dot[index]
-    )
+    t, theta, rate = run.t[index], run.theta[index], run.theta_dot[index]
+    if resistance is None or not resistance.nonzero:  # no memory: the vectorised model
+        pose = predict_history(swimmer, t, theta, rate).pose
+    else:
+        pose = forced_history(swimmer, resistance, t, theta, theta_dot=rate).pose
     position = {sample: k for k, sample in enumerate(index)}
     nets = [
-        se2.compose(se2.inverse(history.pose[position[first]]), history.pose[position[last]])[:2]
+        se2.compose(se2.inverse(pose[position[first]]), pose[position[last]])[:2]
         for first, last in run.windows
     ]
     return np.array(nets).reshape(-1, 2)
