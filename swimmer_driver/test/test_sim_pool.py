@@ -24,6 +24,8 @@ from swimmer_driver.sim.pool import (
     TruthRecorder,
     wall_penetration,
 )
+from swimmer_driver.sim.servos import ServoBank
+from swimmer_driver.sim.settings import SimSettings
 from swimmer_model.gaits.families import ThreeLinkHarmonic, TravellingWave
 from swimmer_model.physics import se2
 from swimmer_model.physics.drag import LinkResistance
@@ -402,3 +404,48 @@ def test_dropped_frames_are_a_seeded_fraction_of_frame_numbers():
     assert not any(n in FrameDrops(0.0) for n in range(1000))
     with pytest.raises(ValueError):
         FrameDrops(1.0)
+
+
+# --- the lab pool against frequency ---------------------------------------------------------
+
+
+def lab_x_per_cycle(preset: str, frequency: float, cycles: int = 2, settle: int = 2) -> float:
+    """X of the 3-link's last cycle in a pool of the preset, the servos commanded every 11 ms
+    from eps = 0.78, phi = 1.0 at `frequency` [Hz]; truth, in the cycle's start frame."""
+    settings = SimSettings.from_mapping({'preset': preset}, 'test')
+    omega = 2.0 * math.pi * frequency
+    gait = ThreeLinkHarmonic(0.78, 1.0, omega=omega)
+    now = [0.0]
+    servos = ServoBank(['j1', 'j2'], errors=settings.servo_errors(2), clock=lambda: now[0])
+    pool = SimulatedPool(
+        Swimmer.prototype_three_link(),
+        servos.angles,
+        0.0,
+        (2.0, 0.755, 0.0),
+        settings.pool_settings(Swimmer.prototype_three_link(), 4.01, 1.51),
+        log=lambda line: None,
+    )
+    period, frame = 1.0 / frequency, 0.01
+    poses = {}
+    for k in range(1, round((settle + cycles) * period / frame) + 1):
+        t = k * frame
+        servos.command(gait.theta(t), t)
+        now[0] = t
+        state = pool.advance(t)
+        if k % round(period / frame) == 0:
+            poses[round(t / period)] = state.pose
+    nets = [
+        se2.compose(se2.inverse(poses[c]), poses[c + 1])[0] for c in range(settle, settle + cycles)
+    ]
+    return float(np.mean(nets))
+
+
+def test_the_lab_pools_x_depends_on_frequency_and_the_perfect_pools_does_not():
+    frequencies = (0.25, 0.5, 1.0)
+    perfect = np.array([lab_x_per_cycle('perfect', f) for f in frequencies])
+    lab = np.array([lab_x_per_cycle('lab', f) for f in frequencies])
+    # perfect: the connection is time invariant; only the servos' 30 ms lag shrinks the
+    # amplitude at 1 Hz by 2 %, so X by 4 %
+    assert np.ptp(perfect) < 0.05 * abs(perfect.mean())
+    # lab: drag, servo errors and the loaded speed limit make X a function of frequency
+    assert np.ptp(lab) > 0.2 * abs(lab.mean())
