@@ -28,9 +28,10 @@ def _world_link_poses(swimmer: Swimmer, q: np.ndarray) -> list[np.ndarray]:
     return [np.array([centre[k][0], centre[k][1], angle[k]]) for k in range(n)]
 
 
-def _brute_force_connection(swimmer: Swimmer, theta: np.ndarray) -> np.ndarray:
-    """A = -H_bb^-1 H_bs with H = sum J_k^T (M_k + delta M'_k) J_k, Jacobians by complex step,
-    evaluated at the identity pose where world and body velocities coincide."""
+def _link_jacobians(swimmer: Swimmer, theta: np.ndarray) -> list[np.ndarray]:
+    """Per link, d(link velocity in its own frame)/d(x_dot, y_dot, beta_dot, theta_dot),
+    (3, 3 + N-1), by complex step at the identity pose (where world and body velocities
+    coincide)."""
     dof = 3 + swimmer.n_joints
     q0 = np.concatenate([np.zeros(3), theta]).astype(complex)
     jacobians = [np.zeros((3, dof)) for _ in range(swimmer.n_links)]
@@ -39,20 +40,26 @@ def _brute_force_connection(swimmer: Swimmer, theta: np.ndarray) -> np.ndarray:
         q[i] += 1j * STEP
         for k, pose in enumerate(_world_link_poses(swimmer, q)):
             jacobians[k][:, i] = pose.imag / STEP
-    rho, delta = swimmer.density, swimmer.delta
     poses = _world_link_poses(swimmer, q0.real)
+    result = []
+    for k in range(swimmer.n_links):
+        c, s = np.cos(poses[k][2]), np.sin(poses[k][2])
+        result.append(np.array([[c, s, 0], [-s, c, 0], [0, 0, 1]]) @ jacobians[k])
+    return result
+
+
+def _brute_force_connection(swimmer: Swimmer, theta: np.ndarray) -> np.ndarray:
+    """A = -H_bb^-1 H_bs with H = sum J_k^T (M_k + delta M'_k) J_k, the inertia written out
+    here and the Jacobians by complex step."""
+    dof = 3 + swimmer.n_joints
+    rho, delta = swimmer.density, swimmer.delta
     h = np.zeros((dof, dof))
-    for k, link in enumerate(swimmer.links):
-        angle = poses[k][2]
-        to_link = np.array(
-            [[np.cos(angle), np.sin(angle), 0], [-np.sin(angle), np.cos(angle), 0], [0, 0, 1]]
-        )
+    for link, j in zip(swimmer.links, _link_jacobians(swimmer, theta), strict=True):
         mass = rho * np.pi * link.a * link.b
         inertia = np.diag([mass, mass, mass * (link.a**2 + link.b**2) / 4])
         added = (
             delta * rho * np.pi * np.diag([link.b**2, link.a**2, (link.a**2 - link.b**2) ** 2 / 8])
         )
-        j = to_link @ jacobians[k]
         h += j.T @ (inertia + added) @ j
     return -np.linalg.solve(h[:3, :3], h[:3, 3:])
 

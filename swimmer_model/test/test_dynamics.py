@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
-from test_connection import STEP, _world_link_poses
+from test_connection import _link_jacobians
 
 from swimmer_model.gaits.families import ThreeLinkHarmonic, TravellingWave, three_link_parameters
 from swimmer_model.physics import se2
@@ -105,20 +105,9 @@ def _independent_rhs(swimmer, resistance, gait):
 
     def rhs(time, state):
         theta, rate = gait.theta(time), gait.theta_dot(time)
-        q0 = np.concatenate([np.zeros(3), theta]).astype(complex)
-        jac = [np.zeros((3, dof)) for _ in range(swimmer.n_links)]
-        for i in range(dof):
-            q = q0.copy()
-            q[i] += 1j * STEP
-            for k, pose in enumerate(_world_link_poses(swimmer, q)):
-                jac[k][:, i] = pose.imag / STEP
-        poses = _world_link_poses(swimmer, q0.real)
-        link_jac = []
+        link_jac = _link_jacobians(swimmer, theta)
         h = np.zeros((dof, dof))
-        for k in range(swimmer.n_links):
-            c, s = np.cos(poses[k][2]), np.sin(poses[k][2])
-            j = np.array([[c, s, 0], [-s, c, 0], [0, 0, 1]]) @ jac[k]
-            link_jac.append(j)
+        for k, j in enumerate(link_jac):
             h += j.T @ np.diag(diag[k]) @ j
         momentum = state[3:]
         v_b = np.linalg.solve(h[:3, :3], momentum - h[:3, 3:] @ rate)
