@@ -24,9 +24,10 @@ import numpy as np
 
 from swimmer_driver.servo.multi import FRAME_PERIOD
 from swimmer_driver.sim.markers import MocapBody, MotiveSettings, MotiveView
-from swimmer_driver.sim.pool import POOL_LENGTH, POOL_WIDTH, SimulatedPool
+from swimmer_driver.sim.pool import SimulatedPool
 from swimmer_driver.sim.servos import ServoBank
 from swimmer_driver.sim.settings import SimSettings
+from swimmer_model.config.pool import LAB_POOL
 from swimmer_model.gaits.families import ThreeLinkHarmonic, TravellingWave, three_link_parameters
 from swimmer_model.physics.dynamics import harmonic_motion
 from swimmer_model.physics.geometry import Swimmer
@@ -44,8 +45,8 @@ def _lab_pool(swimmer: Swimmer, gait, seconds: float) -> dict[str, float]:
         swimmer,
         servos.angles,
         0.0,
-        (POOL_LENGTH / 2, POOL_WIDTH / 2, 0.0),
-        lab.pool_settings(swimmer, POOL_LENGTH, POOL_WIDTH),
+        (*LAB_POOL.centre, 0.0),
+        lab.pool_settings(swimmer, LAB_POOL.length, LAB_POOL.width),
         log=lambda line: None,
     )
     bodies = [MocapBody(k, f'link_{k + 1}', k + 1) for k in range(swimmer.n_links)]
@@ -85,13 +86,13 @@ def _lab_pool(swimmer: Swimmer, gait, seconds: float) -> dict[str, float]:
 
 
 def pool_start() -> np.ndarray:
-    return np.array([POOL_LENGTH / 2, POOL_WIDTH / 2])
+    return np.array(LAB_POOL.centre)
 
 
 def _drag_map() -> dict[str, float]:
     lab = SimSettings.from_mapping({'preset': 'lab'}, 'bench')
     swimmer = Swimmer.prototype_three_link()
-    settings = lab.pool_settings(swimmer, POOL_LENGTH, POOL_WIDTH)
+    settings = lab.pool_settings(swimmer, LAB_POOL.length, LAB_POOL.width)
     immersed = swimmer.immersed(settings.depths, settings.added_mass_factors)
     eps, phi = np.meshgrid(
         np.linspace(math.pi / GRID, math.pi / 2, GRID),

@@ -30,15 +30,16 @@ from swimmer_driver.natnet.server import NatNetServer, ServerConfig
 from swimmer_driver.servo.calibration import Calibration, CalibrationError, load_calibration
 from swimmer_driver.servo.multi import FRAME_PERIOD
 from swimmer_driver.sim.markers import FrameDrops, MocapBody, MotiveSettings, MotiveView
-from swimmer_driver.sim.pool import POOL_LENGTH, POOL_WIDTH, SimulatedPool, TruthRecorder
+from swimmer_driver.sim.pool import SimulatedPool, TruthRecorder
 from swimmer_driver.sim.servos import ServoBank
 from swimmer_driver.sim.settings import SimConfigError, SimSettings
 from swimmer_driver.sim.transmitter import LOOPBACK, SimTransmitter
+from swimmer_model.config.pool import LAB_POOL
 from swimmer_model.config.robot import RobotConfig, RobotConfigError, load_robot
 from swimmer_model.config.yaml_file import read_section
 from swimmer_model.gaits.schedule import GaitRefused, GaitSchedule, GaitSpec
 
-DEFAULT_START_POSE = (POOL_LENGTH / 2.0, POOL_WIDTH / 2.0, 0.0)
+DEFAULT_START_POSE = (*LAB_POOL.centre, 0.0)
 """The pool's centre, heading along x [m, m, rad]."""
 
 
@@ -190,7 +191,7 @@ class SimHardware:
             self.transmitter.servos.angles,
             clock(),
             DEFAULT_START_POSE if settings.start_pose is None else settings.start_pose,
-            settings.pool_settings(swimmer, POOL_LENGTH, POOL_WIDTH),
+            settings.pool_settings(swimmer, LAB_POOL.length, LAB_POOL.width),
             log,
         )
         self.view = MotiveView(

@@ -14,9 +14,9 @@ differences). Effects the model leaves out, each switchable (doc/pool.md):
   with Coulomb friction along it (it slides); contacts are counted;
 - current [m/s]: a uniform flow in the pool frame, which carries the swimmer along with it.
 
-The pool knows its walls (the lab's pool: length x width, pool frame z-up, origin at a
-corner, x along the long side) and reports each new contact of a link's ellipse with a wall
-once, on stderr. `TruthRecorder` writes the ground truth to a CSV, flushed row by row.
+The pool knows its walls (the lab's pool, swimmer_model.config.pool: length x width, pool
+frame z-up, origin at a corner, x along the long side) and reports each new contact of a
+link's ellipse with a wall once, on stderr. `TruthRecorder` writes the ground truth to a CSV, flushed row by row.
 Lengths in metres, angles in radians, times in seconds.
 """
 
@@ -32,6 +32,7 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import ArrayLike
 
+from swimmer_model.config.pool import LAB_POOL
 from swimmer_model.physics import se2
 from swimmer_model.physics.drag import LinkResistance
 from swimmer_model.physics.dynamics import (
@@ -45,10 +46,6 @@ from swimmer_model.physics.geometry import Swimmer
 from swimmer_model.physics.kinematics import link_poses
 from swimmer_model.physics.simulate import history_rates, predict_history
 
-POOL_LENGTH = 4.01
-"""Inner length of the pool along its x axis [m]."""
-POOL_WIDTH = 1.51
-"""Inner width of the pool along its y axis [m]."""
 DEFAULT_POOL_DELTA = 0.05
 """Added-mass factor that fits the floating prototypes (swimmer_model/doc/model.md)."""
 DEFAULT_STEP = 1e-3
@@ -77,8 +74,8 @@ class PoolSettings:
     delta: float = DEFAULT_POOL_DELTA
     current: tuple[float, float] = (0.0, 0.0)
     step: float = DEFAULT_STEP
-    length: float = POOL_LENGTH
-    width: float = POOL_WIDTH
+    length: float = LAB_POOL.length
+    width: float = LAB_POOL.width
     resistance: LinkResistance | None = None
     depths: tuple[float, ...] | None = None
     added_mass_factors: tuple[float, ...] | None = None
@@ -133,7 +130,10 @@ def _half_extents(swimmer: Swimmer, poses: np.ndarray) -> tuple[np.ndarray, np.n
 
 
 def wall_penetration(
-    swimmer: Swimmer, poses: np.ndarray, length: float = POOL_LENGTH, width: float = POOL_WIDTH
+    swimmer: Swimmer,
+    poses: np.ndarray,
+    length: float = LAB_POOL.length,
+    width: float = LAB_POOL.width,
 ) -> dict[str, np.ndarray]:
     """How far each link's ellipse (N,) reaches past each wall [m] (<= 0: inside), for link
     poses (N, 3) in the pool frame."""
@@ -148,7 +148,10 @@ def wall_penetration(
 
 
 def wall_contacts(
-    swimmer: Swimmer, poses: np.ndarray, length: float = POOL_LENGTH, width: float = POOL_WIDTH
+    swimmer: Swimmer,
+    poses: np.ndarray,
+    length: float = LAB_POOL.length,
+    width: float = LAB_POOL.width,
 ) -> tuple[WallContact, ...]:
     """Links whose ellipse reaches a wall, for link poses (N, 3) in the pool frame."""
     reach = wall_penetration(swimmer, poses, length, width)
