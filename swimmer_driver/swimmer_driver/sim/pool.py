@@ -16,8 +16,8 @@ differences). Effects the model leaves out, each switchable (doc/pool.md):
 
 The pool knows its walls (the lab's pool, swimmer_model.config.pool: length x width, pool
 frame z-up, origin at a corner, x along the long side) and reports each new contact of a
-link's ellipse with a wall once, on stderr. `TruthRecorder` writes the ground truth to a CSV, flushed row by row.
-Lengths in metres, angles in radians, times in seconds.
+link's ellipse with a wall once, on stderr. `TruthRecorder` writes the ground truth to a
+CSV, flushed row by row. Lengths in metres, angles in radians, times in seconds.
 """
 
 from __future__ import annotations
