@@ -105,6 +105,20 @@ def test_rclpy_only_in_nodes_and_ros_folders():
     )
 
 
+LAYERS = ('swimmer_model', 'swimmer_driver', 'swimmer_bringup')  # lower to higher
+
+
+def test_no_package_imports_a_higher_one():
+    wrong = [
+        f'{module} imports {imported}'
+        for module, edges in import_graph().items()
+        for imported in edges
+        if imported != 'rclpy'
+        and LAYERS.index(imported.split('.')[0]) > LAYERS.index(module.split('.')[0])
+    ]
+    assert not wrong, 'imports from a higher layer:\n' + '\n'.join(sorted(wrong))
+
+
 def test_ruff_check_and_format_clean():
     ruff = [sys.executable, '-m', 'ruff']
     check = subprocess.run(

@@ -10,12 +10,8 @@ from mcap_ros2.decoder import DecoderFactory
 from rclpy.serialization import serialize_message
 from swimmer_msgs.msg import JointSetpoints, SwimmerState
 
-from swimmer_bringup.recording.writer import (
-    BackgroundWriter,
-    RecordingWriter,
-    WriterOptions,
-    part_path,
-)
+from swimmer_bringup.recording.writer import BackgroundWriter, RecordingWriter, WriterOptions
+from swimmer_model.recording.files import part_path
 from swimmer_model.recording.reader import recording_files, recover
 from swimmer_model.recording.schema import MessageDefinitions
 

@@ -26,6 +26,7 @@ from typing import BinaryIO
 
 from mcap.writer import LIBRARY_IDENTIFIER, CompressionType, Writer
 
+from swimmer_model.recording.files import part_path
 from swimmer_model.recording.schema import MessageDefinition
 
 PROFILE = 'ros2'
@@ -63,11 +64,6 @@ class WriterOptions:
     @property
     def split(self) -> bool:
         return bool(self.split_size or self.split_duration)
-
-
-def part_path(output: Path, index: int) -> Path:
-    """Part index of a split recording: run/session.mcap -> run/session_<index>.mcap."""
-    return output.with_name(f'{output.stem}_{index}{output.suffix or ".mcap"}')
 
 
 @dataclass(frozen=True)

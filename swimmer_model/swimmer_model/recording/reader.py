@@ -31,7 +31,7 @@ from mcap.records import Channel, Message, Metadata, Schema
 from mcap.stream_reader import StreamReader
 from mcap_ros2.decoder import DecoderFactory
 
-from swimmer_bringup.recording.writer import part_path
+from swimmer_model.recording.files import part_path
 from swimmer_model.recording.schema import ROS2MSG, parse_offered_qos
 
 MAGIC = b'\x89MCAP0\r\n'
