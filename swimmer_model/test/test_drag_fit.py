@@ -5,12 +5,18 @@ import math
 import numpy as np
 import pytest
 
-from swimmer_model.analysis.drag_fit import RunCycles, fit_model, measurement_noise
-from swimmer_model.gaits.families import ThreeLinkHarmonic
+from swimmer_model.analysis.drag_fit import (
+    RunCycles,
+    fit_model,
+    measurement_noise,
+    model_against_frequency,
+)
+from swimmer_model.gaits.families import ThreeLinkHarmonic, three_link_parameters
 from swimmer_model.physics import se2
 from swimmer_model.physics.drag import LinkResistance
 from swimmer_model.physics.dynamics import forced_history
 from swimmer_model.physics.geometry import Swimmer
+from swimmer_model.physics.simulate import net_motion
 
 SWIMMER = Swimmer.prototype_three_link(delta=0.05).immersed((0.003, 0.003, 0.003))
 TEMPLATE = LinkResistance.from_geometry(SWIMMER)
@@ -56,3 +62,22 @@ def test_bad_requests_are_refused():
         fit_model(SWIMMER, runs, TEMPLATE, free=('viscosity',))
     with pytest.raises(ValueError, match='template'):
         fit_model(SWIMMER, runs, None, free=('delta', 'linear'))
+
+
+def test_the_frequency_curves_are_flat_for_the_perfect_fluid_and_rise_with_drag():
+    amplitudes, phases, offsets = three_link_parameters(0.78, 1.0)
+    curves = model_against_frequency(
+        SWIMMER,
+        amplitudes,
+        phases,
+        offsets,
+        [0.1, 0.25, 0.5, 1.0],
+        0.05,
+        {'delta': 0.1, 'quadratic': 1.0, 'linear': 1.0},
+        TEMPLATE,
+    )
+    assert np.ptp(curves.perfect[:, 0]) == 0.0
+    expected = net_motion(SWIMMER, ThreeLinkHarmonic(0.78, 1.0)).X
+    assert curves.perfect[0, 0] == pytest.approx(expected, rel=1e-9)
+    x = curves.drag[:, 0]
+    assert np.all(np.diff(x) > 0) and x[-1] > 1.5 * x[0]  # viscous drag weighs most slowly

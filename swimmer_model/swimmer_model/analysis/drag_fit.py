@@ -20,8 +20,9 @@ import numpy as np
 from scipy.optimize import least_squares
 
 from swimmer_model.physics import se2
+from swimmer_model.physics.batch import net_motion_harmonic
 from swimmer_model.physics.drag import LinkResistance
-from swimmer_model.physics.dynamics import forced_history
+from swimmer_model.physics.dynamics import forced_history, harmonic_motion
 from swimmer_model.physics.geometry import Swimmer
 from swimmer_model.physics.simulate import predict_history
 
@@ -155,3 +156,44 @@ def fit_model(
         measurement_noise(runs),
         sum(len(r.windows) for r in runs),
     )
+
+
+@dataclass(frozen=True)
+class FrequencyCurves:
+    """The two models' net displacement per cycle (F, 3) [m, m, rad] at gait frequencies
+    (F,) [Hz]: the perfect fluid (the same at every frequency) and the model with drag
+    (its steady cycle, after `cycles` - 1 from rest)."""
+
+    frequency: np.ndarray
+    perfect: np.ndarray
+    drag: np.ndarray
+
+
+def model_against_frequency(
+    swimmer: Swimmer,
+    amplitudes: np.ndarray,
+    phases: np.ndarray,
+    offsets: np.ndarray | None,
+    frequency: Sequence[float],
+    perfect_delta: float,
+    drag_values: dict[str, float],
+    template: LinkResistance,
+    cycles: int = 4,
+) -> FrequencyCurves:
+    """The frequency experiment's model curves for a harmonic gait (parameters (N-1,) [rad]):
+    the perfect fluid at perfect_delta and the drag model at its fitted values (delta,
+    quadratic and linear scales of the template; swimmer carries the template's depths)."""
+    frequency = np.asarray(frequency, dtype=float)
+    perfect = net_motion_harmonic(swimmer.with_delta(perfect_delta), amplitudes, phases, offsets)
+    flat = np.array([perfect.X, perfect.Y, perfect.dbeta], dtype=float)
+    values = {'delta': swimmer.delta, 'quadratic': 1.0, 'linear': 1.0, **drag_values}
+    nets = harmonic_motion(
+        swimmer.with_delta(values['delta']),
+        template.scaled(values['linear'], values['quadratic']),
+        amplitudes,
+        phases,
+        offsets,
+        frequency,
+        cycles=cycles,
+    )
+    return FrequencyCurves(frequency, np.tile(flat, (frequency.size, 1)), nets[:, -1])
