@@ -314,7 +314,7 @@ def test_joint_angles_body_pose_and_body_velocity_from_link_poses():
     np.testing.assert_allclose(state.links_raw[1], base)
 
 
-def test_angles_stay_continuous_across_pi():
+def test_link_yaws_stay_continuous_and_joints_principal_across_pi():
     tracker = SwimmerTracker(2, 0, window=1)
     yaws, joints = [], []
     for frame in range(40):
@@ -325,7 +325,9 @@ def test_angles_stay_continuous_across_pi():
         yaws.append(state.links_raw[:, 2].copy())
         joints.append(state.joint_angles[0])
     np.testing.assert_allclose(np.array(yaws)[:, 0], 2.9 + 0.05 * np.arange(40), atol=1e-12)
-    np.testing.assert_allclose(joints, 3.0 + 0.01 * np.arange(40), atol=1e-12)
+    # A joint angle is the principal value: past +pi it continues from -pi, on no other branch.
+    np.testing.assert_allclose(joints, wrap(3.0 + 0.01 * np.arange(40)), atol=1e-12)
+    assert min(joints) < -3.0 and max(joints) < math.pi
     assert state.joint_rates[0] == pytest.approx(1.0)  # 0.01 rad per 10 ms frame
 
 

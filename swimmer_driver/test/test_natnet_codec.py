@@ -49,7 +49,7 @@ from swimmer_driver.natnet import (
 )
 from swimmer_driver.natnet.packet import HEADER
 
-V30, V31, V40, V41 = SUPPORTED_VERSIONS
+V30, V31, V40, V41, V42 = SUPPORTED_VERSIONS
 INT32_MAX = 2**31 - 1
 UINT32_MAX = 2**32 - 1
 UINT64_MAX = 2**64 - 1
@@ -418,7 +418,7 @@ def test_every_truncation_is_rejected() -> None:
     rng = random.Random(17)
     attempts = rejected = 0
     for i in range(80):
-        version = SUPPORTED_VERSIONS[i % 4]
+        version = SUPPORTED_VERSIONS[i % len(SUPPORTED_VERSIONS)]
         message = [
             random_frame(rng, version),
             random_model_definitions(rng, version),
@@ -471,4 +471,4 @@ def test_random_and_misversioned_packets_raise_natnet_error_only() -> None:
                 decode_packet(packet, other)
             except NatNetError:
                 rejected += 1
-    assert rejected > 3000
+    assert rejected > 2900  # most: connects shorter than a sender block decode as 3.x pings

@@ -1,7 +1,11 @@
 """Mocap input from OptiTrack Motive over NatNet: a receive thread and the frame conversion.
 
 The thread polls a `NatNetClient` and hands over each frame at once (not on an executor
-timer), stamped on the caller's clock from Motive's frame times (`FrameClock`).
+timer), stamped on the caller's clock from Motive's frame times (`FrameClock`). Every frame
+passes `FrameCheck` first: a frame with a bad wire value is dropped and counted by reason
+before any number of it reaches the clock or the tracker. Whatever fails in the input path
+(a socket, the client, a bug) is caught: the failure is counted and kept for diagnostics
+(ERROR), and the input restarts with a new client after RESTART_DELAY.
 `FrameConverter` maps rigid bodies to links through the mocap mapping, re-resolving names
 whenever the server sends new model definitions (a mapping that names rigid bodies waits for
 the first ones); rigid bodies of no link are reported once each and ignored.
@@ -14,6 +18,8 @@ import math
 import threading
 from collections.abc import Callable, Sequence
 
+from swimmer_driver.mocap.diagnostics import InputCounters
+from swimmer_driver.mocap.frame_check import FrameCheck
 from swimmer_driver.mocap.mapping import MocapMapping
 from swimmer_driver.mocap.planar import PlanarPose, planar_pose
 from swimmer_driver.mocap.tracker import NS_PER_S, MocapSample, SampleSink
@@ -23,7 +29,9 @@ from swimmer_driver.natnet.model_def import ModelDefinitions
 
 log = logging.getLogger(__name__)
 
+MAX_LATENCY = 10.0  # [s] a tick-stamp latency beyond this is corrupt, reported as 0
 POLL_TIMEOUT = 0.1  # [s] longest wait for a frame before checking for stop
+RESTART_DELAY = 0.5  # [s] after an input failure, before the input starts again
 
 
 class FrameConverter:
@@ -59,6 +67,7 @@ class FrameConverter:
             self.early += 1
             return None
         links: list[PlanarPose | None] = [None] * self.n_links
+        errors = [math.nan] * self.n_links
         for body in frame.rigid_bodies:
             link = self._link_of_id.get(body.id)
             if link is None:
@@ -73,12 +82,15 @@ class FrameConverter:
             pose = planar_pose(body.position, body.orientation, self.mapping.up_axis)
             if pose is None:
                 self.unusable += 1
+            else:
+                errors[link] = body.mean_error
             links[link] = pose
         return MocapSample(
             frame.frame_number,
             frame.timestamp,
             tuple(links),
             _system_latency(frame, clock_frequency_hz),
+            tuple(errors),
         )
 
 
@@ -107,6 +119,8 @@ class FrameClock:
         `received_ns`."""
         result = []
         for time in times:
+            if not math.isfinite(time):
+                raise ValueError(f'frame time {time} is not a finite number')
             delay_ns = received_ns - round(time * NS_PER_S)
             step = time - self._last_time
             if self._offset_ns is None or not 0 <= step < self.JUMP:
@@ -125,7 +139,8 @@ def _system_latency(frame: Frame, clock_frequency_hz: int) -> float:
     """Motive's exposure-to-transmit latency [s]; 0 when the frame carries no tick stamps."""
     if clock_frequency_hz <= 0 or not 0 < frame.camera_mid_exposure <= frame.transmit:
         return 0.0
-    return frame.system_latency(clock_frequency_hz)
+    latency = frame.system_latency(clock_frequency_hz)
+    return latency if latency <= MAX_LATENCY else 0.0
 
 
 class NatNetInput:
@@ -138,11 +153,15 @@ class NatNetInput:
         sink: SampleSink,
         clock_ns: Callable[[], int],
     ) -> None:
+        self.config = config
         self.client = NatNetClient(config)
         self.converter = converter
+        self.check = FrameCheck()
         self._sink = sink
         self._clock_ns = clock_ns
         self.sink_errors = 0  # frames whose handling raised
+        self.failures = 0  # times the input path failed and was restarted
+        self.last_failure = ''
         self._frame_clock = FrameClock()
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._receive, name='natnet-input', daemon=True)
@@ -162,6 +181,7 @@ class NatNetInput:
     def status(self) -> dict[str, str]:
         """Input counters for diagnostics."""
         stats, info = self.client.stats, self.client.server_info
+        dropped = self.check.dropped
         return {
             'input': 'natnet',
             'server': f'{self.client.config.server_address}:{self.client.config.command_port}',
@@ -174,28 +194,74 @@ class NatNetInput:
             'unusable poses': str(self.converter.unusable),
             'frames before model definitions': str(self.converter.early),
             'unhandled frames': str(self.sink_errors),
+            'frames dropped by check': str(self.check.dropped_total),
+            **{f'dropped: {reason}': str(count) for reason, count in sorted(dropped.items())},
+            'stream restarts seen': str(self.check.restarts),
+            'input failures': str(self.failures),
+            'last input failure': self.last_failure,
+            'receiving': 'yes' if self.running else 'no',
             'last error': stats.last_error,
         }
 
+    def counters(self) -> InputCounters:
+        """Totals for the bridge's health report."""
+        rejected = self.check.dropped_total + self.client.stats.decode_errors
+        return InputCounters(rejected, self.failures, self.running)
+
+    @property
+    def running(self) -> bool:
+        """The receive thread is alive (it ends only on stop())."""
+        return self._thread.is_alive()
+
     def _receive(self) -> None:
         while not self._stop.is_set():
-            frames = self.client.poll(POLL_TIMEOUT)
-            if not frames:
-                continue
-            stamps = self._frame_clock.stamps(self._clock_ns(), [f.timestamp for f in frames])
-            self.converter.set_definitions(self.client.model_definitions)
-            info = self.client.server_info
-            frequency = info.clock_frequency_hz if info else 0
-            for frame, stamp_ns in zip(frames, stamps, strict=True):
-                try:
-                    sample = self.converter.convert(frame, frequency)
-                    if sample is not None:
-                        self._sink(sample, stamp_ns)
-                except Exception as error:  # keep receiving: one bad frame must not end input
-                    self.sink_errors += 1
-                    log.error(
-                        'frame %d not handled: %s: %s',
-                        frame.frame_number,
-                        type(error).__name__,
-                        error,
-                    )
+            try:
+                self._receive_once()
+            except Exception as error:  # the input path failed: say so, start it again
+                self._restart(error)
+
+    def _receive_once(self) -> None:
+        frames = self.client.poll(POLL_TIMEOUT)
+        if not frames:
+            return
+        received_ns = self._clock_ns()
+        good = [frame for frame in frames if not self.check.check(frame)]
+        if not good:
+            return
+        stamps = self._frame_clock.stamps(received_ns, [f.timestamp for f in good])
+        self.converter.set_definitions(self.client.model_definitions)
+        info = self.client.server_info
+        frequency = info.clock_frequency_hz if info else 0
+        for frame, stamp_ns in zip(good, stamps, strict=True):
+            try:
+                sample = self.converter.convert(frame, frequency)
+                if sample is not None:
+                    self._sink(sample, stamp_ns)
+            except Exception as error:  # keep receiving: one bad frame must not end input
+                self.sink_errors += 1
+                log.error(
+                    'frame %d not handled: %s: %s',
+                    frame.frame_number,
+                    type(error).__name__,
+                    error,
+                )
+
+    def _restart(self, error: Exception) -> None:
+        """Replace the client after a failure (its sockets may be broken)."""
+        self.failures += 1
+        self.last_failure = f'{type(error).__name__}: {error}'
+        log.error('NatNet input failed (%s): restarting in %g s', self.last_failure, RESTART_DELAY)
+        try:
+            self.client.close()
+        except Exception as close_error:  # a broken socket may not even close
+            log.error('closing the failed NatNet client: %s', close_error)
+        if self._stop.wait(RESTART_DELAY):
+            return
+        self.client = NatNetClient(self.config)
+        self._frame_clock = FrameClock()
+        try:
+            self.client.open()
+        except OSError as open_error:
+            self.failures += 1
+            self.last_failure = f'cannot open the NatNet sockets: {open_error}'
+            log.error('NatNet input: %s', self.last_failure)

@@ -18,7 +18,10 @@ UP_AXES = ('y', 'z')
 """Up axes of the tracker frame: 'y' (Motive's default) or 'z' (already the pool frame)."""
 
 MIN_QUATERNION_NORM = 0.5
-"""A quaternion shorter than this is no rotation (an untracked body's zeros), not a pose."""
+"""A quaternion shorter than this is no rotation (an untracked body's zeros), not a pose; one
+with a component that is not finite is none either (its norm may still look fine)."""
+MAX_COORDINATE = 1e3
+"""[m] a position coordinate beyond this is no pose in any pool."""
 
 
 class PlanarPose(NamedTuple):
@@ -49,13 +52,18 @@ def planar_pose(
     position: Sequence[float], orientation: Sequence[float], up_axis: str
 ) -> PlanarPose | None:
     """The planar pool-frame pose of a tracker pose (metres, quaternion (qx, qy, qz, qw));
-    None when the pose holds no usable number (NaN, or a zero quaternion)."""
+    None when the pose holds no usable number (NaN or infinite, out of range, or a quaternion
+    that is no rotation)."""
     px, py, _ = to_pool_frame(position, up_axis)
     qx, qy, qz = to_pool_frame(orientation[:3], up_axis)
     qw = orientation[3]
     norm = math.sqrt(qx * qx + qy * qy + qz * qz + qw * qw)
-    if not (math.isfinite(px) and math.isfinite(py) and norm >= MIN_QUATERNION_NORM):
-        return None  # a NaN norm fails the comparison too
+    if not (
+        abs(px) <= MAX_COORDINATE
+        and abs(py) <= MAX_COORDINATE
+        and MIN_QUATERNION_NORM <= norm < math.inf
+    ):
+        return None  # NaN fails every comparison; an infinite component makes the norm inf
     return PlanarPose(px, py, yaw_of((qx / norm, qy / norm, qz / norm, qw / norm)))
 
 

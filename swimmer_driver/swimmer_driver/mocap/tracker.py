@@ -1,9 +1,19 @@
 """The swimmer from per-link planar poses, frame by frame: joint angles, body pose, rates.
 
 Chain convention (model.md): joint j joins links j and j+1, theta_j = beta_{j+1} - beta_j.
-Angles are continuous over time: each link's yaw and each joint angle takes the branch
-nearest its previous value (the first one in [-pi, pi)), so nothing jumps by 2*pi. Link
-poses and joint angles are smoothed with a causal moving average of the unwrapped values
+A joint angle is always published as a principal value in [-pi, pi): the relative yaw of its
+two links, smoothed on a series re-anchored to the principal value at every tracking loss,
+so no history can leave it on another 2*pi branch.
+Each link's yaw is continuous over time (the branch nearest its last accepted value), so the
+body heading beta counts whole turns.
+
+A link whose yaw moves further between frames than `max_yaw_rate` allows (plus
+YAW_TOLERANCE for noise) is flagged untracked for that frame and not integrated: Motive flips
+a symmetric marker set by 180 degrees now and then. The yaw is compared with the last two
+accepted values, so one implausible but accepted outlier cannot make the next good frame
+look like a jump; after a gap of pi / max_yaw_rate any yaw is plausible again.
+
+Link poses and joint angles are smoothed with a causal moving average
 (smoothing.FrameWindow); the body pose is the base link's, its velocity is expressed in the
 body frame. Values that a frame did not measure are NaN and flagged invalid, never held.
 """
@@ -24,6 +34,8 @@ from swimmer_model.physics.se2 import wrap
 log = logging.getLogger(__name__)
 
 LINK_CHANNELS = 3  # x, y, yaw
+DEFAULT_MAX_YAW_RATE = 20.0  # [rad/s] no link of a servo-driven swimmer turns faster
+YAW_TOLERANCE = 0.2  # [rad] allowed beyond max_yaw_rate between two frames (noise, fit)
 NS_PER_S = 1_000_000_000  # stamps are integer nanoseconds of ROS time
 
 
@@ -39,6 +51,8 @@ class MocapSample:
     time: float
     links: tuple[PlanarPose | None, ...]
     latency: float = 0.0
+    mean_errors: tuple[float, ...] = ()  # per link, the tracker's mean marker error [m]; NaN
+    #                                      where untracked; () when the input reports none
 
 
 SampleSink = Callable[[MocapSample, int], None]
@@ -56,7 +70,9 @@ class TrackedState:
     time: float
     latency: float
     valid: bool  # every link tracked and every value defined
-    link_valid: np.ndarray
+    link_valid: np.ndarray  # tracked and accepted (not an implausible yaw jump)
+    link_tracked: np.ndarray  # reported tracked by the input
+    mean_errors: np.ndarray  # per link [m], NaN where not reported
     links: np.ndarray  # smoothed
     links_raw: np.ndarray  # this frame's measurement, yaw on the same continuous branch
     body_pose: np.ndarray
@@ -73,48 +89,84 @@ class TrackerStats:
     dropped_frames: int = 0  # frame numbers missing between consecutive frames
     restarts: int = 0  # frame number or time went backwards: history cleared
     untracked: list[int] = field(default_factory=list)  # frames each link was untracked
+    yaw_jumps: list[int] = field(default_factory=list)  # frames each link's yaw jumped
 
 
 class SwimmerTracker:
     """Turns MocapSamples into TrackedStates for an N-link chain with a given base link."""
 
-    def __init__(self, n_links: int, base_link: int, window: int) -> None:
+    def __init__(
+        self,
+        n_links: int,
+        base_link: int,
+        window: int,
+        max_yaw_rate: float = DEFAULT_MAX_YAW_RATE,
+    ) -> None:
         if not 0 <= base_link < n_links:
             raise ValueError(f'base link {base_link} outside [0, {n_links - 1}]')
+        if not max_yaw_rate > 0.0:
+            raise ValueError(f'max_yaw_rate must be positive, got {max_yaw_rate}')
         self.n_links = n_links
         self.base_link = base_link
-        self.stats = TrackerStats(untracked=[0] * n_links)
+        self.max_yaw_rate = max_yaw_rate
+        self.stats = TrackerStats(untracked=[0] * n_links, yaw_jumps=[0] * n_links)
         self._window = FrameWindow(LINK_CHANNELS * n_links + n_links - 1, window)
-        self._yaw: list[float | None] = [None] * n_links
-        self._theta: list[float | None] = [None] * (n_links - 1)
+        # Per link, its last two accepted (continuous yaw [rad], time [s]), newest last.
+        self._yaws: list[list[tuple[float, float]]] = [[] for _ in range(n_links)]
+        self._theta: list[float | None] = [None] * (n_links - 1)  # continuous joint angles
         self._last: tuple[int, float] | None = None
 
     def update(self, sample: MocapSample) -> TrackedState:
-        """Take the next frame; return the state it measures."""
-        if len(sample.links) != self.n_links:
-            raise ValueError(f'{len(sample.links)} link poses for {self.n_links} links')
-        self._check_order(sample)
+        """Take the next frame; return the state it measures. ValueError for a sample that
+        cannot be one (wrong link count, a time that is not a finite number)."""
         n = self.n_links
+        if len(sample.links) != n:
+            raise ValueError(f'{len(sample.links)} link poses for {n} links')
+        if not math.isfinite(sample.time):
+            raise ValueError(f'sample time {sample.time} is not a finite number')
+        self._check_order(sample)
         raw = np.full((n, LINK_CHANNELS), np.nan)
-        tracked = np.array([pose is not None for pose in sample.links])
+        reported = np.array([_usable(pose) for pose in sample.links])
+        tracked = reported.copy()
+        jumps = np.zeros(n, dtype=bool)
         for k, pose in enumerate(sample.links):
-            if pose is None:
+            if not reported[k]:
                 self.stats.untracked[k] += 1
                 continue
-            previous = self._yaw[k]
-            yaw = wrap(pose.yaw) if previous is None else unwrap(previous, pose.yaw)
-            self._yaw[k] = yaw
+            yaw = self._accept_yaw(k, pose.yaw, sample.time)
+            if yaw is None:
+                self.stats.yaw_jumps[k] += 1
+                jumps[k], tracked[k] = True, False
+                continue
             raw[k] = pose.x, pose.y, yaw
         theta = np.full(n - 1, np.nan)
-        for j in range(n - 1):
-            if tracked[j] and tracked[j + 1]:
-                angle = wrap(raw[j + 1, 2] - raw[j, 2])
-                previous = self._theta[j]
-                self._theta[j] = angle if previous is None else unwrap(previous, angle)
-                theta[j] = self._theta[j]
+        for j, angle in enumerate(wrap(raw[1:, 2] - raw[:-1, 2]).tolist()):
+            # Smoothed on a series continuous since the joint was last re-anchored (at each
+            # tracking loss) to the principal value, so averages across +-pi mean something.
+            if not math.isfinite(angle):
+                self._theta[j] = None
+                continue
+            previous = self._theta[j]
+            self._theta[j] = angle if previous is None else unwrap(previous, angle)
+            theta[j] = self._theta[j]
         self._window.push(sample.frame_number, sample.time, np.concatenate([raw.ravel(), theta]))
         self.stats.frames += 1
-        return self._state(sample, tracked, raw)
+        return self._state(sample, tracked, reported, raw)
+
+    def _accept_yaw(self, link: int, yaw: float, time: float) -> float | None:
+        """The link's continuous yaw [rad] for a measured `yaw`, or None if it jumped."""
+        history = self._yaws[link]
+        if not history:
+            history.append((wrap(yaw), time))
+            return history[-1][0]
+        for index in range(len(history) - 1, -1, -1):
+            reference, then = history[index]
+            continuous = unwrap(reference, yaw)
+            allowed = self.max_yaw_rate * (time - then) + YAW_TOLERANCE
+            if abs(continuous - reference) <= min(allowed, math.pi):
+                self._yaws[link] = [history[index], (continuous, time)]
+                return continuous
+        return None
 
     def _check_order(self, sample: MocapSample) -> None:
         if self._last is not None:
@@ -130,18 +182,22 @@ class SwimmerTracker:
                 )
                 self.stats.restarts += 1
                 self._window.clear()
+                self._yaws = [[] for _ in range(self.n_links)]
+                self._theta = [None] * (self.n_links - 1)
             else:
                 self.stats.dropped_frames += sample.frame_number - last_frame - 1
         self._last = (sample.frame_number, sample.time)
 
-    def _state(self, sample: MocapSample, tracked: np.ndarray, raw: np.ndarray) -> TrackedState:
+    def _state(
+        self, sample: MocapSample, tracked: np.ndarray, reported: np.ndarray, raw: np.ndarray
+    ) -> TrackedState:
         n = self.n_links
         split = LINK_CHANNELS * n
         mean, rate = self._window.mean(), self._window.rate()
         joint_tracked = tracked[:-1] & tracked[1:]
         links = np.where(tracked[:, None], mean[:split].reshape(n, LINK_CHANNELS), np.nan)
         link_rates = np.where(tracked[:, None], rate[:split].reshape(n, LINK_CHANNELS), np.nan)
-        joint_angles = np.where(joint_tracked, mean[split:], np.nan)
+        joint_angles = np.where(joint_tracked, wrap(mean[split:]), np.nan)
         joint_rates = np.where(joint_tracked, rate[split:], np.nan)
         body_pose = links[self.base_link]
         x_dot, y_dot, beta_dot = link_rates[self.base_link]
@@ -156,6 +212,8 @@ class SwimmerTracker:
             sample.latency,
             valid,
             tracked,
+            reported,
+            _mean_errors(sample, n),
             links,
             raw,
             body_pose,
@@ -163,3 +221,14 @@ class SwimmerTracker:
             joint_angles,
             joint_rates,
         )
+
+
+def _usable(pose: PlanarPose | None) -> bool:
+    """A pose whose every number is finite (an input's None is no pose)."""
+    return pose is not None and all(map(math.isfinite, pose))
+
+
+def _mean_errors(sample: MocapSample, n_links: int) -> np.ndarray:
+    if len(sample.mean_errors) != n_links:
+        return np.full(n_links, np.nan)
+    return np.array(sample.mean_errors, dtype=float)

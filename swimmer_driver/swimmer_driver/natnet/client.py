@@ -9,12 +9,21 @@ in `stats` and logged, never raised.
 
 Multicast: frames arrive on a data socket bound to `data_port` and joined to the group.
 Unicast: the server sends frames to the command socket the client connected from, and the
-client sends keep-alives.
+client sends keep-alives. The server's answer decides: when Motive announces a different mode,
+group or data port than configured, the client follows it and says so at WARN (and why no
+frames can arrive, when it cannot follow).
+
+Trust: server info and model definitions are taken only from the server's address, server
+info only as the answer to a connect request, and only well-formed (a bitstream this codec
+knows, a clock frequency, a multicast group and port when multicast). A server streaming a
+bitstream this client cannot decode is refused with one ERROR line naming the version
+(state `refused`; it asks again every `refused_retry` seconds).
 """
 
 from __future__ import annotations
 
 import enum
+import ipaddress
 import logging
 import select
 import socket
@@ -44,12 +53,12 @@ from swimmer_driver.natnet.sockets import (
     join_multicast,
     udp_socket,
 )
-from swimmer_driver.natnet.version import Version, layout_of
+from swimmer_driver.natnet.version import NEWEST_VERSION, Version, layout_of
 
 log = logging.getLogger(__name__)
 
 CLIENT_NAME = 'swimmer_driver'
-CLIENT_NATNET_VERSION = Version(4, 1)  # the newest bitstream this client decodes
+CLIENT_NATNET_VERSION = NEWEST_VERSION  # the newest bitstream this client decodes
 MAX_PACKETS_PER_DRAIN = 1000  # bound the work of one poll under a flood
 
 
@@ -60,13 +69,16 @@ class ClientState(enum.Enum):
     CONNECTING = 'connecting'  # sending NAT_CONNECT until NAT_SERVERINFO arrives
     DESCRIBING = 'describing'  # sending NAT_REQUEST_MODELDEF until NAT_MODELDEF arrives
     STREAMING = 'streaming'
+    REFUSED = 'refused'  # the server streams a bitstream this client cannot decode
 
 
 _RECEIVING = (ClientState.DESCRIBING, ClientState.STREAMING)  # where silence means trouble
+_ASKING = (ClientState.CONNECTING, ClientState.REFUSED)  # where server info answers a connect
 
 
-def _connect_message() -> Connect:
-    return Connect(CLIENT_NAME, CLIENT_NATNET_VERSION, CLIENT_NATNET_VERSION)
+def _connect_message(bitstream: Version) -> Connect:
+    """NAT_CONNECT as the 4.x SDK sends it: the sender block and the bitstream requested."""
+    return Connect(CLIENT_NAME, CLIENT_NATNET_VERSION, CLIENT_NATNET_VERSION, False, bitstream)
 
 
 @dataclass(frozen=True)
@@ -83,6 +95,8 @@ class ClientConfig:
     keepalive_interval: float = 1.0  # unicast
     frame_timeout: float = 2.0  # no frames for this long: handshake again
     max_decode_errors: int = 5  # consecutive undecodable frames: handshake again
+    bitstream_version: Version = CLIENT_NATNET_VERSION  # asked for in NAT_CONNECT
+    refused_retry: float = 5.0  # between connect requests to a server whose bitstream is unknown
 
 
 @dataclass
@@ -95,6 +109,7 @@ class ClientStats:
     dropped_frames: int = 0  # frame numbers missing from the stream
     ignored: int = 0  # datagrams not used: foreign senders, frames before any server info
     handshakes: int = 0  # server infos adopted
+    refused: int = 0  # server infos refused: malformed, or a bitstream this codec cannot read
     reconnects: int = 0  # handshakes restarted after the stream stopped, broke or restarted
     socket_errors: int = 0
     last_error: str = ''
@@ -118,6 +133,16 @@ class NatNetClient:
         self._last_frame_time = 0.0
         self._last_frame_number: int | None = None
         self._consecutive_errors = 0
+        self._back_to: int | None = None  # a frame number that went back, until the next frame
+        self._refused_version: Version | None = None
+        self._multicast = config.multicast  # the mode, group and port followed (the server's)
+        self._group = config.multicast_group
+        self._port = config.data_port
+
+    @property
+    def multicast(self) -> bool:
+        """Whether frames are received by multicast (the server's announced mode once known)."""
+        return self._multicast
 
     @property
     def version(self) -> Version | None:
@@ -137,13 +162,26 @@ class NatNetClient:
         config = self.config
         self._server_ip = socket.gethostbyname(config.server_address)
         self._command = udp_socket(config.local_address, 0)
+        self._multicast, self._group, self._port = (
+            config.multicast,
+            config.multicast_group,
+            config.data_port,
+        )
         if config.multicast:
             try:
-                self._data = udp_socket(ANY_ADDRESS, config.data_port, reuse=True)
-                join_multicast(self._data, config.multicast_group, config.local_address)
+                self._data = self._multicast_socket(self._group, self._port)
             except OSError:
                 self.close()
                 raise
+
+    def _multicast_socket(self, group: str, port: int) -> socket.socket:
+        sock = udp_socket(ANY_ADDRESS, port, reuse=True)
+        try:
+            join_multicast(sock, group, self.config.local_address)
+        except OSError:
+            sock.close()
+            raise
+        return sock
 
     def connect(self, timeout: float = 5.0) -> ServerInfo:
         """Handshake now: return once server info and model definitions have arrived.
@@ -189,14 +227,15 @@ class NatNetClient:
         self.close()
 
     def _pump(self, deadline: float, done: Callable[[], bool]) -> None:
-        sockets = [s for s in (self._command, self._data) if s is not None]
         while True:
             self._run_timers(time.monotonic())
-            for sock in sockets:
-                self._drain(sock)
+            for sock in (self._command, self._data):
+                if sock is not None:
+                    self._drain(sock)  # may replace the data socket (following the server)
             now = time.monotonic()
             if done() or now >= deadline:
                 return
+            sockets = [s for s in (self._command, self._data) if s is not None]
             select.select(sockets, [], [], max(0.0, min(deadline, self._next_timer()) - now))
 
     def _drain(self, sock: socket.socket) -> None:
@@ -209,13 +248,21 @@ class NatNetClient:
                 self._error('socket_errors', f'receive failed: {err}')
                 return
             self.stats.packets += 1
-            if sock is self._command and ip != self._server_ip:
+            from_server = ip == self._server_ip
+            if sock is self._command and not from_server:
                 self.stats.ignored += 1
             else:
-                self._handle(data)
+                self._handle(data, from_server)
+            if sock is not self._command and sock is not self._data:
+                return  # the data socket was replaced while draining it
 
-    def _handle(self, data: bytes) -> None:
+    def _handle(self, data: bytes, from_server: bool = True) -> None:
         is_frame = peek_message_id(data) == MessageId.FRAME_OF_DATA
+        if not is_frame and not from_server:
+            # Multicast frames may come from any of the server's interfaces; what configures
+            # the client comes from the server it connected to, or is ignored.
+            self.stats.ignored += 1
+            return
         if is_frame and self.version is None:
             # Nothing decodes frames before the server has said which bitstream it streams.
             self.stats.ignored += 1
@@ -238,7 +285,7 @@ class NatNetClient:
         now = time.monotonic()
         if isinstance(message, Frame):
             self._on_frame(message, now)
-        elif isinstance(message, ServerInfo):
+        elif isinstance(message, ServerInfo) and self.state in _ASKING:
             self._on_server_info(message, now)
         elif isinstance(message, ModelDefinitions) and self.state is not ClientState.CONNECTING:
             self.model_definitions = message
@@ -249,15 +296,17 @@ class NatNetClient:
             self.stats.ignored += 1
 
     def _on_server_info(self, info: ServerInfo, now: float) -> None:
-        if info == self.server_info and self.state is not ClientState.CONNECTING:
-            return
         try:
             layout_of(info.natnet_version)
-        except NatNetError as err:
-            if self.stats.last_error != str(err):
-                log.warning('NatNet server %s: %s', info.app_name, err)
-            self._error('decode_errors', str(err))
+        except NatNetError:
+            self._refuse(info, now)
             return
+        problem = _malformed(info)
+        if problem:
+            self._error('refused', f'server info refused: {problem}')
+            return
+        self._refused_version = None
+        self._follow(info)
         log.info(
             'NatNet server %s %s streaming NatNet %s',
             info.app_name,
@@ -271,12 +320,75 @@ class NatNetClient:
         self._last_frame_time = now
         self._request(RequestModelDef(), now)
 
+    def _refuse(self, info: ServerInfo, now: float) -> None:
+        """One ERROR line per refused version; ask again now and then (Motive's streaming
+        settings may change)."""
+        self.stats.refused += 1
+        message = (
+            f'NatNet server {info.app_name} {info.app_version} streams NatNet '
+            f'{info.natnet_version}, which this client cannot decode (it reads 3.x and 4.0 to '
+            f'{CLIENT_NATNET_VERSION.major}.{CLIENT_NATNET_VERSION.minor}): not streaming'
+        )
+        self.stats.last_error = message
+        if self._refused_version != info.natnet_version:
+            self._refused_version = info.natnet_version
+            log.error('%s', message)
+        self.state = ClientState.REFUSED
+        self._next_request = now + self.config.refused_retry
+
+    def _follow(self, info: ServerInfo) -> None:
+        """Receive the way the server announces it streams: multicast to its group and data
+        port, or unicast to the command socket."""
+        if not info.multicast:
+            if self._multicast:
+                log.warning(
+                    'NatNet server streams unicast, configured multicast %s:%d: following the '
+                    'server (frames on the command socket, keep-alives sent)',
+                    self._group,
+                    self._port,
+                )
+                if self._data is not None:
+                    self._data.close()
+                self._data, self._multicast = None, False
+            return
+        wanted = (info.multicast_group, info.data_port)
+        if self._multicast and (self._group, self._port) == wanted:
+            return
+        was = f'multicast {self._group}:{self._port}' if self._multicast else 'unicast'
+        try:
+            sock = self._multicast_socket(*wanted)
+        except OSError as err:
+            message = (
+                f'NatNet server streams multicast to {wanted[0]}:{wanted[1]}, configured '
+                f'{was}, and that group cannot be joined ({err}): no frames will arrive'
+            )
+            log.warning('%s', message)
+            self._error('socket_errors', message)
+            return
+        log.warning(
+            'NatNet server streams multicast to %s:%d, configured %s: following the server',
+            *wanted,
+            was,
+        )
+        if self._data is not None:
+            self._data.close()
+        self._data, self._multicast = sock, True
+        self._group, self._port = wanted
+
     def _on_frame(self, frame: Frame, now: float) -> None:
         self._consecutive_errors = 0
         self._last_frame_time = now
         last = self._last_frame_number
         if last is not None and frame.frame_number < last:
-            self._begin_handshake(f'frame number went back from {last} to {frame.frame_number}')
+            # One corrupt frame number must not restart the handshake: a restart is a frame
+            # number that goes back and is continued by the next frame.
+            back_to, self._back_to = self._back_to, frame.frame_number
+            if back_to is None or not back_to < frame.frame_number:
+                self.stats.frames += 1
+                self._pending.append(frame)
+                return
+            self._back_to = None
+            self._begin_handshake(f'frame number went back from {last} to {back_to}')
         elif last is not None and frame.frame_number > last + 1:
             self.stats.dropped_frames += frame.frame_number - last - 1
         if frame.tracked_models_changed and self.state is ClientState.STREAMING:
@@ -293,23 +405,26 @@ class NatNetClient:
             log.warning('NatNet handshake again: %s', reason)
         self.state = ClientState.CONNECTING
         self._last_frame_number = None
-        self._request(_connect_message(), time.monotonic())
+        self._back_to = None
+        self._request(_connect_message(self.config.bitstream_version), time.monotonic())
 
     def _run_timers(self, now: float) -> None:
         config = self.config
-        if self.state is ClientState.CONNECTING and now >= self._next_request:
-            self._request(_connect_message(), now)
+        if self.state in _ASKING and now >= self._next_request:
+            self._send(_connect_message(config.bitstream_version))
+            retry = config.refused_retry if self.state is ClientState.REFUSED else None
+            self._next_request = now + (retry or config.retry_interval)
         elif self.state is ClientState.DESCRIBING and now >= self._next_request:
             self._request(RequestModelDef(), now)
         if self.state in _RECEIVING and now - self._last_frame_time > config.frame_timeout:
-            self._begin_handshake(f'no frames for {config.frame_timeout} s')
+            self._begin_handshake(f'no frames for {config.frame_timeout} s ({self._mode()})')
         if self._keeps_alive() and now >= self._next_keepalive:
             self._send(KeepAlive())
             self._next_keepalive = now + config.keepalive_interval
 
     def _next_timer(self) -> float:
         due = []
-        if self.state in (ClientState.CONNECTING, ClientState.DESCRIBING):
+        if self.state in (*_ASKING, ClientState.DESCRIBING):
             due.append(self._next_request)
         if self.state in _RECEIVING:
             due.append(self._last_frame_time + self.config.frame_timeout)
@@ -318,7 +433,13 @@ class NatNetClient:
         return min(due, default=float('inf'))
 
     def _keeps_alive(self) -> bool:
-        return not self.config.multicast and self.version is not None
+        return not self._multicast and self.version is not None
+
+    def _mode(self) -> str:
+        """How frames are expected, for the warning when none arrive."""
+        if self._multicast:
+            return f'listening for multicast {self._group}:{self._port}'
+        return 'listening for unicast on the command socket, sending keep-alives'
 
     def _request(self, message: Message, now: float) -> None:
         self._send(message)
@@ -335,3 +456,17 @@ class NatNetClient:
         setattr(self.stats, counter, getattr(self.stats, counter) + 1)
         self.stats.last_error = message
         log.debug('NatNet client: %s', message)
+
+
+def _malformed(info: ServerInfo) -> str:
+    """What makes a decodable server info unusable ('' if nothing): a corrupt datagram
+    decodes as often as not, and adopting one would re-handshake or re-route the stream."""
+    if info.clock_frequency_hz <= 0:
+        return f'clock frequency {info.clock_frequency_hz} Hz'
+    if info.multicast and not ipaddress.IPv4Address(info.multicast_group).is_multicast:
+        return f'multicast group {info.multicast_group} is not a multicast address'
+    if info.multicast and info.data_port == 0:
+        return 'multicast data port 0'
+    if not info.app_name.isprintable():
+        return f'application name {info.app_name!r}'
+    return ''

@@ -13,6 +13,7 @@ from swimmer_driver.natnet.errors import NatNetError
 from swimmer_driver.natnet.version import Version
 
 SENDER_NAME_SIZE = 256  # bytes of the fixed name field of NatNet's sSender
+SENDER_BLOCK_SIZE = SENDER_NAME_SIZE + 4 + 4  # sSender: name, application and NatNet versions
 
 
 class MessageId(IntEnum):
@@ -86,7 +87,8 @@ class Connect(Message):
 
     NatNet 4 clients append connection options (subscribed-data-only flag and the requested
     bitstream version); `bitstream_version` is None when they are absent. Bytes after them
-    (the 4.x SDK pads) are ignored.
+    (the 4.x SDK pads) are ignored. A payload shorter than the sender block is a NatNet 3.x
+    "Ping": its text becomes `name`, the versions stay 0.
     """
 
     MESSAGE_ID: ClassVar[MessageId] = MessageId.CONNECT
@@ -98,6 +100,9 @@ class Connect(Message):
 
     @classmethod
     def read(cls, buf: ParseBuffer, version: Version) -> Connect:
+        if buf.remaining < SENDER_BLOCK_SIZE:
+            # NatNet 3.x clients (and PyPI natnet) send only the text "Ping" and its NUL.
+            return cls(buf.fixed_string(buf.remaining, 'client ping'))
         name = buf.fixed_string(SENDER_NAME_SIZE, 'client name')
         app_version = Version.read(buf, 'client version')
         natnet_version = Version.read(buf, 'client NatNet version')

@@ -70,7 +70,8 @@ class RigidBodyMarker:
 
 @dataclass(frozen=True)
 class RigidBodyDescription:
-    """A rigid body: name, streaming id, parent id (-1 for none), offset from parent (m)."""
+    """A rigid body: name, streaming id, parent id (-1 for none), offset from parent (m),
+    orientation relative to the parent (qx, qy, qz, qw; on the wire from NatNet 4.2)."""
 
     DATA_TYPE: ClassVar[DataType] = DataType.RIGID_BODY
     name: str
@@ -78,6 +79,7 @@ class RigidBodyDescription:
     parent_id: int = -1
     offset: Vec3 = (0.0, 0.0, 0.0)
     markers: tuple[RigidBodyMarker, ...] = ()
+    orientation: Quat = (0.0, 0.0, 0.0, 1.0)
 
     @classmethod
     def read(cls, buf: ParseBuffer, layout: Layout) -> RigidBodyDescription:
@@ -85,6 +87,11 @@ class RigidBodyDescription:
         body_id = buf.int32('rigid body id')
         parent_id = buf.int32('rigid body parent id')
         offset = buf.vec3('rigid body offset')
+        orientation = (
+            buf.quat('rigid body orientation')
+            if layout.rigid_body_orientation
+            else (0.0, 0.0, 0.0, 1.0)
+        )
         count = buf.count('rigid body marker', 12 + 4)
         offsets = buf.unpack_array(VEC3, count, 'rigid body marker offsets')
         labels = [buf.int32('rigid body marker active label') for _ in range(count)]
@@ -93,13 +100,15 @@ class RigidBodyDescription:
             for _ in range(count)
         ]
         markers = tuple(map(RigidBodyMarker, offsets, labels, names))
-        return cls(name, body_id, parent_id, offset, markers)
+        return cls(name, body_id, parent_id, offset, markers, orientation)
 
     def write(self, out: PackBuffer, layout: Layout) -> None:
         out.cstring(self.name)
         out.int32(self.id)
         out.int32(self.parent_id)
         out.vec3(self.offset)
+        if layout.rigid_body_orientation:
+            out.quat(self.orientation)
         out.int32(len(self.markers))
         for marker in self.markers:
             out.vec3(marker.offset)

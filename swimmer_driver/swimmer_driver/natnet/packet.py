@@ -81,3 +81,15 @@ def decode_packet(data: bytes, version: Version) -> Message:
 def peek_message_id(data: bytes) -> int | None:
     """The message id of a datagram, or None if it is shorter than a header."""
     return HEADER.unpack_from(data)[0] if len(data) >= HEADER.size else None
+
+
+def trim_trailing_nuls(data: bytes) -> bytes:
+    """The datagram without NUL bytes after its declared payload (the NatNet SDK's sample
+    clients append a NUL to every request, even one whose header declares no payload);
+    anything else is returned as it is, for `decode_packet` to judge."""
+    if len(data) < HEADER.size:
+        return data
+    end = HEADER.size + HEADER.unpack_from(data)[1]
+    if end < len(data) and not data[end:].strip(b'\0'):
+        return data[:end]
+    return data

@@ -1,7 +1,11 @@
 """A Motive-like NatNet server for the simulated pool.
 
-It answers connect, server-info, model-definition, echo and 'FrameRate' requests on its
-command port and streams frames, at a fixed rate against absolute deadlines, either to the
+It answers what Motive answers on its command port: connect (the NatNet 4.x sender block or
+a 3.x "Ping"), model-definition, frame, keep-alive, echo, and the 'FrameRate',
+'AnalogSamplesPerMocapFrame' and 'Bitstream' commands, tolerating the trailing NUL the SDK's
+sample clients append; anything else gets NAT_UNRECOGNIZED_REQUEST with Motive's 264-byte
+payload. Multicast frames leave from the data port when it is free, as Motive's do. It
+streams frames at a fixed rate against absolute deadlines, either to the
 unicast clients that connected or to a multicast group. Poses come from a callable; the
 server adds nothing to them (noise, occlusion and physics belong to the simulation).
 
@@ -21,10 +25,11 @@ import time
 from collections.abc import Callable, Container, Sequence
 from dataclasses import dataclass
 
-from swimmer_driver.natnet.buffer import FLOAT32
+from swimmer_driver.natnet.buffer import FLOAT32, INT32
 from swimmer_driver.natnet.errors import NatNetError
 from swimmer_driver.natnet.frame import FRAME_MODELS_CHANGED, Frame, RigidBody
 from swimmer_driver.natnet.messages import (
+    SENDER_BLOCK_SIZE,
     Connect,
     Disconnect,
     Discovery,
@@ -40,7 +45,7 @@ from swimmer_driver.natnet.messages import (
     UnrecognizedRequest,
 )
 from swimmer_driver.natnet.model_def import ModelDefinitions, RigidBodyDescription
-from swimmer_driver.natnet.packet import decode_packet, encode_packet
+from swimmer_driver.natnet.packet import decode_packet, encode_packet, trim_trailing_nuls
 from swimmer_driver.natnet.sockets import (
     DEFAULT_COMMAND_PORT,
     DEFAULT_DATA_PORT,
@@ -57,6 +62,9 @@ DEFAULT_RATE_HZ = 100.0
 MAX_RATE_HZ = 360.0
 TICKS_PER_SECOND = 1_000_000_000
 FRAME_RATE_REQUEST = 'FrameRate'
+ANALOG_SAMPLES_REQUEST = 'AnalogSamplesPerMocapFrame'  # Motive answers 0 without analog devices
+BITSTREAM_REQUEST = 'Bitstream'  # Motive answers 'Bitstream,<major>.<minor>'
+UNRECOGNIZED_PAYLOAD = bytes(SENDER_BLOCK_SIZE)  # Motive's NAT_UNRECOGNIZED_REQUEST carries 264
 COMMAND_POLL_S = 0.05  # how often the command thread checks for stop
 
 PoseSource = Callable[[int, float], Sequence[RigidBody]]
@@ -97,6 +105,7 @@ class ServerStats:
     frames_dropped: int = 0  # configured drops
     frames_skipped: int = 0  # behind schedule by more than max_lag
     requests: int = 0
+    unrecognized: int = 0  # requests answered NAT_UNRECOGNIZED_REQUEST
     bad_packets: int = 0
     pose_errors: int = 0  # the pose callable raised
     send_errors: int = 0
@@ -125,7 +134,7 @@ class NatNetServer:
         # No SO_REUSEADDR: a second server on a taken command port must fail, not share it.
         self._command = udp_socket(config.address, config.command_port)
         try:
-            self._data = udp_socket(config.address, 0)
+            self._data = self._data_socket(config)
             if config.multicast:
                 send_multicast_from(self._data, config.address, config.multicast_ttl)
         except OSError:
@@ -143,6 +152,22 @@ class NatNetServer:
             ),
             config.version,
         )
+
+    @staticmethod
+    def _data_socket(config: ServerConfig) -> socket.socket:
+        """Multicast leaves from the data port, as Motive's does, when that port is free on
+        the interface; otherwise (another server or a client holds it) from any port."""
+        if config.multicast:
+            try:
+                return udp_socket(config.address, config.data_port, reuse=True)
+            except OSError:
+                log.info('data port %d is taken: multicast from another port', config.data_port)
+        return udp_socket(config.address, 0)
+
+    @property
+    def data_source_port(self) -> int:
+        """The port frames leave from."""
+        return self._data.getsockname()[1]
 
     @property
     def command_port(self) -> int:
@@ -197,7 +222,7 @@ class NatNetServer:
             except OSError:
                 continue
             try:
-                request = decode_packet(data, self.config.version)
+                request = decode_packet(trim_trailing_nuls(data), self.config.version)
             except NatNetError as err:
                 self.stats.bad_packets += 1
                 log.debug('bad command packet from %s: %s', address, err)
@@ -235,9 +260,23 @@ class NatNetServer:
             return encode_packet(
                 EchoResponse(request.timestamp, time.monotonic_ns()), self.config.version
             )
-        if isinstance(request, Request) and request.command == FRAME_RATE_REQUEST:
-            return encode_packet(Response(FLOAT32.pack(self.config.rate_hz)), self.config.version)
-        return encode_packet(UnrecognizedRequest(), self.config.version)
+        if isinstance(request, Request):
+            answer = self._command_answer(request.command.strip())
+            if answer is not None:
+                return encode_packet(Response(answer), self.config.version)
+        self.stats.unrecognized += 1
+        return encode_packet(UnrecognizedRequest(UNRECOGNIZED_PAYLOAD), self.config.version)
+
+    def _command_answer(self, command: str) -> bytes | None:
+        """The NAT_RESPONSE payload of a text command, None for one Motive would not know."""
+        if command == FRAME_RATE_REQUEST:
+            return FLOAT32.pack(self.config.rate_hz)
+        if command == ANALOG_SAMPLES_REQUEST:
+            return INT32.pack(0)
+        if command == BITSTREAM_REQUEST:
+            version = self.config.version
+            return f'{BITSTREAM_REQUEST},{version.major}.{version.minor}'.encode() + b'\0'
+        return None
 
     def _stream(self) -> None:
         config = self.config

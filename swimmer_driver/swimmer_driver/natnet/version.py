@@ -45,8 +45,10 @@ class Version(NamedTuple):
         return '.'.join(str(part) for part in self)
 
 
-# Bitstreams whose layouts are implemented and tested (Motive 2.x streams 3.x, Motive 3.x 4.x).
-SUPPORTED_VERSIONS = (Version(3, 0), Version(3, 1), Version(4, 0), Version(4, 1))
+# Bitstreams whose layouts are implemented and tested (Motive 2.x streams 3.x, Motive 3.x 4.x;
+# 4.2 is Motive 3.1 and later, the newest the current NatNet SDK documents).
+SUPPORTED_VERSIONS = (Version(3, 0), Version(3, 1), Version(4, 0), Version(4, 1), Version(4, 2))
+NEWEST_VERSION = SUPPORTED_VERSIONS[-1]
 
 
 @dataclass(frozen=True)
@@ -62,17 +64,25 @@ class Layout:
     assets: bool  # 4.1+: an asset section in frames (and asset data descriptions)
     precision_timestamp: bool  # 4.1+: two uint32 (seconds, fraction) after the tick stamps
     rigid_body_marker_names: bool  # 4.0+: marker names in rigid body descriptions
+    rigid_body_orientation: bool  # 4.2+: an orientation quaternion after a rigid body
+    #                               description's offset
 
 
 @cache
 def layout_of(version: Version) -> Layout:
-    """The layout of a bitstream version; NatNetError for versions before 3.0 or after 4.x."""
-    if version.major not in (3, 4):
-        raise NatNetError(f'unsupported NatNet version {version}: this codec reads 3.x and 4.x')
+    """The layout of a bitstream version; NatNetError for a version whose layout this codec
+    does not know (before 3.0, or a 4.x minor after the newest supported one): guessing
+    would misread every frame."""
+    if version.major != 3 and not (version.major == 4 and version.minor <= NEWEST_VERSION.minor):
+        raise NatNetError(
+            f'unsupported NatNet version {version}: this codec reads 3.x and 4.0 to '
+            f'{NEWEST_VERSION.major}.{NEWEST_VERSION.minor}'
+        )
     v41 = version >= (4, 1)
     return Layout(
         section_sizes=v41,
         assets=v41,
         precision_timestamp=v41,
         rigid_body_marker_names=version.major >= 4,
+        rigid_body_orientation=version >= (4, 2),
     )

@@ -5,6 +5,11 @@ receipt time on the node clock) or per-link PoseStamped topics of another mocap 
 Publishes swimmer_msgs/SwimmerState on /swimmer/state, sensor_msgs/JointState on
 /swimmer/joint_states (tracked joints only), each tracked link's smoothed planar pose on
 /swimmer/links/<link name>, and diagnostics on /diagnostics.
+
+No frame can stop or poison it: NatNet frames with a bad wire value are dropped and counted
+by reason (mocap.frame_check), a link whose yaw jumps beyond max_yaw_rate is untracked for
+that frame, a frame whose handling fails is counted and logged, and a failure of the input
+path is reported at ERROR on /diagnostics while the input restarts by itself.
 """
 
 import logging
@@ -25,7 +30,13 @@ from swimmer_driver.mocap.mapping import MocapConfigError, load_mocap
 from swimmer_driver.mocap.natnet_input import FrameConverter, NatNetInput
 from swimmer_driver.mocap.planar import yaw_quaternion
 from swimmer_driver.mocap.pose_sync import PoseFrameAssembler
-from swimmer_driver.mocap.tracker import NS_PER_S, MocapSample, SwimmerTracker, TrackedState
+from swimmer_driver.mocap.tracker import (
+    DEFAULT_MAX_YAW_RATE,
+    NS_PER_S,
+    MocapSample,
+    SwimmerTracker,
+    TrackedState,
+)
 from swimmer_driver.natnet.client import ClientConfig
 from swimmer_driver.nodes.pose_topics_input import PoseTopicsInput
 from swimmer_model.config.robot import RobotConfigError, load_robot
@@ -81,6 +92,14 @@ PARAMS = (
         1000,
         read_only=True,
     ),
+    ParamSpec(
+        'max_yaw_rate',
+        DEFAULT_MAX_YAW_RATE,
+        'a link turning faster between frames is untracked for that frame [rad/s]',
+        0.1,
+        1000.0,
+        read_only=True,
+    ),
     ParamSpec('frame_id', 'pool', 'frame of the published poses', read_only=True),
     ParamSpec('diagnostics_period', 1.0, 'diagnostics period [s]', 0.1, 60.0, read_only=True),
 )
@@ -104,10 +123,14 @@ class MocapBridge(Node):
             raise NodeStartError(error) from None
         swimmer = self.robot.swimmer
         self.tracker = SwimmerTracker(
-            swimmer.n_links, swimmer.base_link, self.values['smoothing_window']
+            swimmer.n_links,
+            swimmer.base_link,
+            self.values['smoothing_window'],
+            self.values['max_yaw_rate'],
         )
         self.health = BridgeHealth(self.robot.link_names)
         self.published = 0
+        self.unhandled = 0  # samples whose tracking or publishing raised
         self.state_pub = self.create_publisher(SwimmerState, STATE_TOPIC, DATA_QOS)
         self.joints_pub = self.create_publisher(JointState, JOINT_STATES_TOPIC, DATA_QOS)
         self.link_pubs = [
@@ -166,9 +189,18 @@ class MocapBridge(Node):
         raise NodeStartError(f'input {values["input"]!r} is not one of {", ".join(INPUTS)}')
 
     def on_sample(self, sample: MocapSample, stamp_ns: int) -> None:
-        """Track one frame and publish it (from the input's thread)."""
+        """Track one frame and publish it (from the input's thread or the executor's)."""
         if not self.context.ok():
             return  # shutting down: the publishers are going away
+        try:
+            self._track(sample, stamp_ns)
+        except Exception as error:  # one sample must not stop the input that delivered it
+            self.unhandled += 1
+            self.get_logger().error(
+                f'frame {sample.frame_number} not handled: {type(error).__name__}: {error}'
+            )
+
+    def _track(self, sample: MocapSample, stamp_ns: int) -> None:
         state = self.tracker.update(sample)
         header = Header(
             stamp=TimeMsg(sec=stamp_ns // NS_PER_S, nanosec=stamp_ns % NS_PER_S),
@@ -194,8 +226,8 @@ class MocapBridge(Node):
             joint_names=list(self.robot.joint_names),
             joint_angles=state.joint_angles.tolist(),
             joint_rates=state.joint_rates.tolist(),
-            links=_link_poses(state.links.tolist(), state.link_valid.tolist()),
-            links_raw=_link_poses(state.links_raw.tolist(), state.link_valid.tolist()),
+            links=_link_poses(state, state.links),
+            links_raw=_link_poses(state, state.links_raw),
             latency=state.latency,
         )
 
@@ -223,7 +255,8 @@ class MocapBridge(Node):
                 pub.publish(msg)
 
     def on_diagnostics(self) -> None:
-        report = self.health.report(self.tracker.stats, self.input.status())
+        status = {**self.input.status(), 'unhandled samples': str(self.unhandled)}
+        report = self.health.report(self.tracker.stats, status, self.input.counters())
         status = DiagnosticStatus(
             level=bytes([report.level]),
             name=f'{self.get_name()}: mocap tracking',
@@ -240,9 +273,16 @@ class MocapBridge(Node):
         print(f'mocap_bridge: published {self.published} messages on {STATE_TOPIC}', flush=True)
 
 
-def _link_poses(poses: list[list[float]], valid: list[bool]) -> list[LinkPose]:
+def _link_poses(state: TrackedState, poses: np.ndarray) -> list[LinkPose]:
     return [
-        LinkPose(x=x, y=y, yaw=yaw, valid=ok) for (x, y, yaw), ok in zip(poses, valid, strict=True)
+        LinkPose(x=x, y=y, yaw=yaw, valid=valid, tracked=tracked, mean_error=error)
+        for (x, y, yaw), valid, tracked, error in zip(
+            poses.tolist(),
+            state.link_valid.tolist(),
+            state.link_tracked.tolist(),
+            state.mean_errors.tolist(),
+            strict=True,
+        )
     ]
 
 

@@ -14,6 +14,7 @@ from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.time import Time
 
+from swimmer_driver.mocap.diagnostics import InputCounters
 from swimmer_driver.mocap.planar import planar_pose
 from swimmer_driver.mocap.pose_sync import PoseFrameAssembler
 from swimmer_driver.mocap.tracker import SampleSink
@@ -38,6 +39,7 @@ class PoseTopicsInput:
         self.topics = tuple(pattern.format(name=name) for name in names)
         self._assembler = assembler
         self._sink = sink
+        self.unusable = 0  # poses with a NaN, infinite or out-of-range number
         for link, topic in enumerate(self.topics):
             node.create_subscription(PoseStamped, topic, partial(self._on_pose, link), POSE_QOS)
 
@@ -55,7 +57,12 @@ class PoseTopicsInput:
             'topics': ' '.join(self.topics),
             'incomplete frames': str(stats.incomplete),
             'late poses': str(stats.late),
+            'unusable poses': str(self.unusable),
         }
+
+    def counters(self) -> InputCounters:
+        """Totals for the bridge's health report: poses that held no usable number."""
+        return InputCounters(rejected=self.unusable)
 
     def _on_pose(self, link: int, msg: PoseStamped) -> None:
         position, orientation = msg.pose.position, msg.pose.orientation
@@ -64,6 +71,7 @@ class PoseTopicsInput:
             (orientation.x, orientation.y, orientation.z, orientation.w),
             UP_AXIS,
         )
+        self.unusable += pose is None
         stamp_ns = Time.from_msg(msg.header.stamp).nanoseconds
         for sample, frame_stamp_ns in self._assembler.add(link, stamp_ns, pose):
             self._sink(sample, frame_stamp_ns)

@@ -1,0 +1,135 @@
+"""Wire values checked before any of them is used: a decoded NatNet frame is accepted or
+dropped with a reason, so that no NaN, infinity, absurd number or stray frame reaches the
+clock-offset filter, the tracker or the smoothing windows.
+
+A decoder only proves that a datagram has the right shape; corrupt bytes still decode into
+NaN timestamps, infinite quaternions or frame numbers from nowhere. `FrameCheck` refuses:
+
+- a timestamp that is not finite or outside [0, MAX_TIMESTAMP] s;
+- a frame out of sequence: Motive's frame numbers and times advance together (time step =
+  frame step x frame period, to within half a period), so a frame whose number or time does
+  not continue the stream is dropped. A real restart (a new take, Motive restarted, the rate
+  changed) is a frame out of sequence that the next frame continues: it costs one frame;
+- a tracked rigid body whose position is not finite or beyond MAX_POSITION m, whose
+  orientation is not finite or not a unit quaternion (within QUATERNION_NORM_RANGE), or whose
+  mean marker error is not finite or outside [0, MAX_MEAN_ERROR] m;
+- two rigid bodies with the same id.
+
+Untracked rigid bodies (Motive streams zeros for them) are not checked: nothing uses them.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import Counter
+from dataclasses import dataclass
+
+from swimmer_driver.natnet.frame import Frame
+
+MAX_TIMESTAMP = 1e7  # [s] Motive's time since start: 115 days
+MAX_POSITION = 1e3  # [m] from the tracker's origin
+QUATERNION_NORM_RANGE = (0.5, 1.5)  # a stream of float32 unit quaternions is within 1e-6 of 1
+MAX_MEAN_ERROR = 1.0  # [m] mean marker residual
+MAX_FRAME_STEP = 100_000  # frames a stream may skip and still continue (278 s at 360 Hz)
+MAX_PERIOD = 1.0  # [s] the longest frame period of a stream (1 Hz)
+PERIOD_TOLERANCE = 0.5  # a time step may differ from frames x period by this many periods
+
+TIMESTAMP_NOT_FINITE = 'timestamp not finite'
+TIMESTAMP_OUT_OF_RANGE = 'timestamp out of range'
+OUT_OF_SEQUENCE = 'frame number or time out of sequence'
+POSITION_BAD = 'position not finite or out of range'
+ORIENTATION_BAD = 'orientation not finite or not a unit quaternion'
+MEAN_ERROR_BAD = 'mean marker error not finite or out of range'
+DUPLICATE_ID = 'rigid body id repeated'
+REASONS = (
+    TIMESTAMP_NOT_FINITE,
+    TIMESTAMP_OUT_OF_RANGE,
+    OUT_OF_SEQUENCE,
+    POSITION_BAD,
+    ORIENTATION_BAD,
+    MEAN_ERROR_BAD,
+    DUPLICATE_ID,
+)
+
+
+@dataclass
+class _Point:
+    frame_number: int
+    time: float
+
+
+class FrameCheck:
+    """Accepts or drops frames; `dropped` counts the drops by reason."""
+
+    def __init__(self) -> None:
+        self.dropped: Counter[str] = Counter()
+        self.restarts = 0  # streams restarted (a new sequence continued by its next frame)
+        self._last: _Point | None = None
+        self._candidate: _Point | None = None
+        self._period: float | None = None  # [s] per frame, once two frames have been accepted
+
+    def check(self, frame: Frame) -> str:
+        """'' if the frame may be used, else why not (and it is counted)."""
+        reason = _value_problem(frame) or self._sequence_problem(frame)
+        if reason:
+            self.dropped[reason] += 1
+        return reason
+
+    @property
+    def dropped_total(self) -> int:
+        return sum(self.dropped.values())
+
+    def _sequence_problem(self, frame: Frame) -> str:
+        point = _Point(frame.frame_number, frame.timestamp)
+        last = self._last
+        if last is None or self._continues(last, point, self._period):
+            self._accept(point, last)
+            return ''
+        candidate = self._candidate
+        if candidate is not None and self._continues(candidate, point, None):
+            self.restarts += 1
+            self._accept(point, candidate)
+            return ''
+        self._candidate = point
+        return OUT_OF_SEQUENCE
+
+    def _accept(self, point: _Point, previous: _Point | None) -> None:
+        if previous is not None:
+            frames = point.frame_number - previous.frame_number
+            self._period = (point.time - previous.time) / frames
+        self._last, self._candidate = point, None
+
+    @staticmethod
+    def _continues(previous: _Point, point: _Point, period: float | None) -> bool:
+        """Whether `point` can follow `previous` in one stream of frame period `period`
+        (None: not known yet, any up to MAX_PERIOD)."""
+        frames = point.frame_number - previous.frame_number
+        step = point.time - previous.time
+        if not 1 <= frames <= MAX_FRAME_STEP or not 0.0 < step <= frames * MAX_PERIOD:
+            return False
+        return period is None or abs(step - frames * period) <= PERIOD_TOLERANCE * period
+
+
+def _value_problem(frame: Frame) -> str:
+    if not math.isfinite(frame.timestamp):
+        return TIMESTAMP_NOT_FINITE
+    if not 0.0 <= frame.timestamp <= MAX_TIMESTAMP:
+        return TIMESTAMP_OUT_OF_RANGE
+    ids = set()
+    for body in frame.rigid_bodies:
+        if body.id in ids:
+            return DUPLICATE_ID
+        ids.add(body.id)
+        if not body.tracking_valid:
+            continue
+        if not all(math.isfinite(v) and abs(v) <= MAX_POSITION for v in body.position):
+            return POSITION_BAD
+        q = body.orientation
+        if not all(map(math.isfinite, q)):
+            return ORIENTATION_BAD
+        low, high = QUATERNION_NORM_RANGE
+        if not low * low <= q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3] <= high * high:
+            return ORIENTATION_BAD
+        if not (math.isfinite(body.mean_error) and 0.0 <= body.mean_error <= MAX_MEAN_ERROR):
+            return MEAN_ERROR_BAD
+    return ''
