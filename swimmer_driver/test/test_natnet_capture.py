@@ -23,6 +23,7 @@ from natnet_capture import (
     read_sample_client_server,
 )
 
+from swimmer_driver.mocap.frame_check import FrameCheck
 from swimmer_driver.natnet import (
     Connect,
     Discovery,
@@ -263,3 +264,10 @@ def test_occluded_marker_frame() -> None:
     assert body.id == 7 and body.tracking_valid
     # The occluded marker is still listed in the marker set, at its model-filled position.
     assert frame.labeled_markers[0].position in frame.marker_sets[0].markers
+
+
+def test_every_captured_frame_passes_the_bridges_frame_check(frames: list[Frame]) -> None:
+    """Motive's frame numbers and times advance together exactly: nothing real is dropped."""
+    check = FrameCheck()
+    assert [check.check(frame) for frame in frames] == [''] * len(frames)
+    assert check.restarts == 0 and len(frames) > 500

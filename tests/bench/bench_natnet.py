@@ -1,5 +1,6 @@
 #!/usr/bin/env python3
-"""NatNet codec throughput: frames/s decoded (and encoded) for a 5-link swimmer's frame.
+"""NatNet codec throughput: frames/s decoded (and encoded) for a 5-link swimmer's frame, and
+decoded then checked (mocap.frame_check: every wire value, the sequence) as the bridge does.
 
 Prints JSON. Two payloads per version: the five rigid bodies alone, and the same with what
 Motive streams by default besides (three labeled markers per body, a marker set per body and
@@ -21,6 +22,7 @@ from pathlib import Path
 # Benchmark the working tree's code, installed or not.
 sys.path.insert(0, str(Path(__file__).resolve().parents[2] / 'swimmer_driver'))
 
+from swimmer_driver.mocap.frame_check import FrameCheck  # noqa: E402
 from swimmer_driver.natnet import (  # noqa: E402
     Frame,
     LabeledMarker,
@@ -34,7 +36,7 @@ from swimmer_driver.natnet import (  # noqa: E402
 LINKS = 5
 MARKERS_PER_LINK = 3
 TARGET_FRAMES_PER_S = 5000.0
-VERSIONS = (Version(3, 1), Version(4, 1))
+VERSIONS = (Version(3, 1), Version(4, 1), Version(4, 2))
 
 
 def swimmer_frame(with_markers: bool) -> Frame:
@@ -60,6 +62,18 @@ def swimmer_frame(with_markers: bool) -> Frame:
         marker_sets=sets + (MarkerSet('all', tuple(m.position for m in markers)),),
         timestamp=1234.5,
     )
+
+
+_CHECK = FrameCheck()
+_NUMBER = [0]
+
+
+def checked(packet: bytes, version: Version) -> str:
+    """Decode and check as the bridge's input does: each call is the stream's next frame."""
+    _NUMBER[0] += 1
+    frame = decode_packet(packet, version)
+    frame = Frame(_NUMBER[0], frame.rigid_bodies, timestamp=_NUMBER[0] / 360.0)
+    return _CHECK.check(frame)
 
 
 def rate(operation: Callable[[], object], seconds: float) -> float:
@@ -106,6 +120,9 @@ def main() -> None:
                     'decode_frames_per_s': round(
                         rate(lambda p=packet, v=version: decode_packet(p, v), seconds)
                     ),
+                    'decode_and_check_frames_per_s': round(
+                        rate(lambda p=packet, v=version: checked(p, v), seconds)
+                    ),
                     'encode_frames_per_s': round(
                         rate(lambda f=frame, v=version: encode_packet(f, v), seconds)
                     ),
@@ -119,7 +136,7 @@ def main() -> None:
                 'machine': platform.machine(),
                 'target_decode_frames_per_s': TARGET_FRAMES_PER_S,
                 'meets_target': all(
-                    r['decode_frames_per_s'] >= TARGET_FRAMES_PER_S for r in results
+                    r['decode_and_check_frames_per_s'] >= TARGET_FRAMES_PER_S for r in results
                 ),
                 'results': results,
             },

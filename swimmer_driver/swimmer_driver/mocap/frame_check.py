@@ -7,9 +7,10 @@ NaN timestamps, infinite quaternions or frame numbers from nowhere. `FrameCheck`
 
 - a timestamp that is not finite or outside [0, MAX_TIMESTAMP] s;
 - a frame out of sequence: Motive's frame numbers and times advance together (time step =
-  frame step x frame period, to within half a period), so a frame whose number or time does
-  not continue the stream is dropped. A real restart (a new take, Motive restarted, the rate
-  changed) is a frame out of sequence that the next frame continues: it costs one frame;
+  frame step x frame period, within PERIOD_TOLERANCE; Motive's agree to 1e-13 s), so a
+  frame whose number or time does not continue the stream is dropped. A real restart (a new
+  take, Motive restarted, the rate changed) is a frame out of sequence that the next frame
+  continues: it costs one frame;
 - a tracked rigid body whose position is not finite or beyond MAX_POSITION m, whose
   orientation is not finite or not a unit quaternion (within QUATERNION_NORM_RANGE), or whose
   mean marker error is not finite or outside [0, MAX_MEAN_ERROR] m;
@@ -32,7 +33,7 @@ QUATERNION_NORM_RANGE = (0.5, 1.5)  # a stream of float32 unit quaternions is wi
 MAX_MEAN_ERROR = 1.0  # [m] mean marker residual
 MAX_FRAME_STEP = 100_000  # frames a stream may skip and still continue (278 s at 360 Hz)
 MAX_PERIOD = 1.0  # [s] the longest frame period of a stream (1 Hz)
-PERIOD_TOLERANCE = 0.5  # a time step may differ from frames x period by this many periods
+PERIOD_TOLERANCE = 0.02  # a time step may differ from frames x period by this many periods
 
 TIMESTAMP_NOT_FINITE = 'timestamp not finite'
 TIMESTAMP_OUT_OF_RANGE = 'timestamp out of range'

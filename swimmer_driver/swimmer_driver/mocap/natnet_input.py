@@ -222,19 +222,32 @@ class NatNetInput:
 
     def _receive_once(self) -> None:
         frames = self.client.poll(POLL_TIMEOUT)
-        if not frames:
-            return
-        received_ns = self._clock_ns()
+        if frames:
+            info = self.client.server_info
+            self.handle(
+                frames,
+                self._clock_ns(),
+                self.client.model_definitions,
+                info.clock_frequency_hz if info else 0,
+            )
+
+    def handle(
+        self,
+        frames: Sequence[Frame],
+        received_ns: int,
+        definitions: ModelDefinitions | None,
+        clock_frequency_hz: int,
+    ) -> None:
+        """Check, stamp, convert and hand over frames that arrived together at
+        `received_ns` [ns], under the server's current model definitions."""
         good = [frame for frame in frames if not self.check.check(frame)]
         if not good:
             return
         stamps = self._frame_clock.stamps(received_ns, [f.timestamp for f in good])
-        self.converter.set_definitions(self.client.model_definitions)
-        info = self.client.server_info
-        frequency = info.clock_frequency_hz if info else 0
+        self.converter.set_definitions(definitions)
         for frame, stamp_ns in zip(good, stamps, strict=True):
             try:
-                sample = self.converter.convert(frame, frequency)
+                sample = self.converter.convert(frame, clock_frequency_hz)
                 if sample is not None:
                     self._sink(sample, stamp_ns)
             except Exception as error:  # keep receiving: one bad frame must not end input

@@ -60,6 +60,7 @@ log = logging.getLogger(__name__)
 CLIENT_NAME = 'swimmer_driver'
 CLIENT_NATNET_VERSION = NEWEST_VERSION  # the newest bitstream this client decodes
 MAX_PACKETS_PER_DRAIN = 1000  # bound the work of one poll under a flood
+MAX_FRAME_GAP = 100_000  # frames a stream may skip and still be the same stream
 
 
 class ClientState(enum.Enum):
@@ -133,7 +134,7 @@ class NatNetClient:
         self._last_frame_time = 0.0
         self._last_frame_number: int | None = None
         self._consecutive_errors = 0
-        self._back_to: int | None = None  # a frame number that went back, until the next frame
+        self._jumped_to: int | None = None  # a frame number off the sequence, until the next
         self._refused_version: Version | None = None
         self._multicast = config.multicast  # the mode, group and port followed (the server's)
         self._group = config.multicast_group
@@ -378,23 +379,23 @@ class NatNetClient:
     def _on_frame(self, frame: Frame, now: float) -> None:
         self._consecutive_errors = 0
         self._last_frame_time = now
-        last = self._last_frame_number
-        if last is not None and frame.frame_number < last:
-            # One corrupt frame number must not restart the handshake: a restart is a frame
-            # number that goes back and is continued by the next frame.
-            back_to, self._back_to = self._back_to, frame.frame_number
-            if back_to is None or not back_to < frame.frame_number:
-                self.stats.frames += 1
-                self._pending.append(frame)
-                return
-            self._back_to = None
-            self._begin_handshake(f'frame number went back from {last} to {back_to}')
-        elif last is not None and frame.frame_number > last + 1:
-            self.stats.dropped_frames += frame.frame_number - last - 1
+        number, last = frame.frame_number, self._last_frame_number
+        if last is None or last < number <= last + MAX_FRAME_GAP:
+            if last is not None:
+                self.stats.dropped_frames += number - last - 1
+            self._last_frame_number, self._jumped_to = number, None
+        else:
+            # A frame number that does not continue the stream is a new sequence only when
+            # the next frame continues it: one corrupt number must not restart the handshake.
+            jumped_to, self._jumped_to = self._jumped_to, number
+            if jumped_to is not None and jumped_to < number <= jumped_to + MAX_FRAME_GAP:
+                self._jumped_to = None
+                if number < last:
+                    self._begin_handshake(f'frame number went back from {last} to {jumped_to}')
+                self._last_frame_number = number
         if frame.tracked_models_changed and self.state is ClientState.STREAMING:
             self.state = ClientState.DESCRIBING
             self._request(RequestModelDef(), now)
-        self._last_frame_number = frame.frame_number
         self.stats.frames += 1
         self._pending.append(frame)
 
@@ -405,7 +406,7 @@ class NatNetClient:
             log.warning('NatNet handshake again: %s', reason)
         self.state = ClientState.CONNECTING
         self._last_frame_number = None
-        self._back_to = None
+        self._jumped_to = None
         self._request(_connect_message(self.config.bitstream_version), time.monotonic())
 
     def _run_timers(self, now: float) -> None:

@@ -169,12 +169,16 @@ class ServerInfo(Message):
 
 
 class _Empty(Message):
-    """A message without payload."""
+    """A message without payload (NUL bytes are tolerated: clients built on the SDK's
+    samples, PyPI natnet among them, send an empty string, its NUL counted in the size)."""
 
     __slots__ = ()
 
     @classmethod
     def read(cls: type[M], buf: ParseBuffer, version: Version) -> M:
+        offset = buf.offset
+        if buf.raw(buf.remaining, f'{cls.__name__} padding').strip(b'\0'):
+            raise NatNetError(f'{cls.__name__} carries a payload at offset {offset}')
         return cls()
 
     def write(self, out: PackBuffer, version: Version) -> None:

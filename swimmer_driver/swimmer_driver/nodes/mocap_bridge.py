@@ -206,30 +206,11 @@ class MocapBridge(Node):
             stamp=TimeMsg(sec=stamp_ns // NS_PER_S, nanosec=stamp_ns % NS_PER_S),
             frame_id=self.values['frame_id'],
         )
-        self.state_pub.publish(self._state_msg(state, header))
+        self.state_pub.publish(state_message(state, header, list(self.robot.joint_names)))
         self._publish_joints(state, header)
         self._publish_links(state, header)
         self.published += 1
         self.health.record(state, (self.get_clock().now().nanoseconds - stamp_ns) / NS_PER_S)
-
-    def _state_msg(self, state: TrackedState, header: Header) -> SwimmerState:
-        x, y, beta = state.body_pose.tolist()
-        u, w, omega = state.body_velocity.tolist()
-        body_velocity = Twist()
-        body_velocity.linear.x, body_velocity.linear.y, body_velocity.angular.z = u, w, omega
-        return SwimmerState(
-            header=header,
-            frame_number=state.frame_number,
-            valid=state.valid,
-            body_pose=Pose2D(x=x, y=y, theta=beta),
-            body_velocity=body_velocity,
-            joint_names=list(self.robot.joint_names),
-            joint_angles=state.joint_angles.tolist(),
-            joint_rates=state.joint_rates.tolist(),
-            links=_link_poses(state, state.links),
-            links_raw=_link_poses(state, state.links_raw),
-            latency=state.latency,
-        )
 
     def _publish_joints(self, state: TrackedState, header: Header) -> None:
         tracked = np.flatnonzero(np.isfinite(state.joint_angles) & np.isfinite(state.joint_rates))
@@ -271,6 +252,27 @@ class MocapBridge(Node):
     def shutdown(self) -> None:
         self.input.stop()
         print(f'mocap_bridge: published {self.published} messages on {STATE_TOPIC}', flush=True)
+
+
+def state_message(state: TrackedState, header: Header, joint_names: list[str]) -> SwimmerState:
+    """The SwimmerState message of a tracked state."""
+    x, y, beta = state.body_pose.tolist()
+    u, w, omega = state.body_velocity.tolist()
+    body_velocity = Twist()
+    body_velocity.linear.x, body_velocity.linear.y, body_velocity.angular.z = u, w, omega
+    return SwimmerState(
+        header=header,
+        frame_number=state.frame_number,
+        valid=state.valid,
+        body_pose=Pose2D(x=x, y=y, theta=beta),
+        body_velocity=body_velocity,
+        joint_names=joint_names,
+        joint_angles=state.joint_angles.tolist(),
+        joint_rates=state.joint_rates.tolist(),
+        links=_link_poses(state, state.links),
+        links_raw=_link_poses(state, state.links_raw),
+        latency=state.latency,
+    )
 
 
 def _link_poses(state: TrackedState, poses: np.ndarray) -> list[LinkPose]:
