@@ -45,7 +45,7 @@ class Pipeline:
     def __init__(self) -> None:
         self.tracker = SwimmerTracker(3, 0, window=1)
         self.input = NatNetInput(ClientConfig(), FrameConverter(MAPPING, 3), self.sink, int)
-        self.states: dict[int, tuple] = {}
+        self.states: dict[int, tuple] = {}  # the last frame's
         self.undecodable = 0
         self.worst = 0.0  # [s] the longest one packet took
         self.times: list[float] = []
@@ -54,7 +54,7 @@ class Pipeline:
         state = self.tracker.update(sample)
         header = Header(frame_id='pool')
         header.stamp.sec, header.stamp.nanosec = divmod(stamp_ns, 1_000_000_000)
-        self.states[state.frame_number] = (state, state_message(state, header, JOINTS), stamp_ns)
+        self.states = {state.frame_number: (state, state_message(state, header, JOINTS), stamp_ns)}
 
     def feed(self, packet: bytes, received_ns: int) -> None:
         started = time.perf_counter()

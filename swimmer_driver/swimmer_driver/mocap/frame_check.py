@@ -60,14 +60,20 @@ class _Point:
 
 
 class FrameCheck:
-    """Accepts or drops frames; `dropped` counts the drops by reason."""
+    """Accepts or drops frames; `dropped` counts the drops by reason.
+
+    The stream's timing is its first accepted frame (the anchor) and the period from the
+    anchor to the last accepted frame: a frame must fall where that line predicts, so one
+    accepted frame with a slightly corrupt time moves the prediction by a fraction of its
+    error divided by the frames since the anchor, not by the whole error.
+    """
 
     def __init__(self) -> None:
         self.dropped: Counter[str] = Counter()
         self.restarts = 0  # streams restarted (a new sequence continued by its next frame)
+        self._anchor: _Point | None = None
         self._last: _Point | None = None
         self._candidate: _Point | None = None
-        self._period: float | None = None  # [s] per frame, once two frames have been accepted
 
     def check(self, frame: Frame) -> str:
         """'' if the frame may be used, else why not (and it is counted)."""
@@ -82,33 +88,36 @@ class FrameCheck:
 
     def _sequence_problem(self, frame: Frame) -> str:
         point = _Point(frame.frame_number, frame.timestamp)
-        last = self._last
-        if last is None or self._continues(last, point, self._period):
-            self._accept(point, last)
+        if self._anchor is None or self._continues(point):
+            self._anchor = self._anchor or point
+            self._last, self._candidate = point, None
             return ''
         candidate = self._candidate
-        if candidate is not None and self._continues(candidate, point, None):
+        if candidate is not None and _follows(candidate, point):
             self.restarts += 1
-            self._accept(point, candidate)
+            self._anchor, self._last, self._candidate = candidate, point, None
             return ''
         self._candidate = point
         return OUT_OF_SEQUENCE
 
-    def _accept(self, point: _Point, previous: _Point | None) -> None:
-        if previous is not None:
-            frames = point.frame_number - previous.frame_number
-            self._period = (point.time - previous.time) / frames
-        self._last, self._candidate = point, None
-
-    @staticmethod
-    def _continues(previous: _Point, point: _Point, period: float | None) -> bool:
-        """Whether `point` can follow `previous` in one stream of frame period `period`
-        (None: not known yet, any up to MAX_PERIOD)."""
-        frames = point.frame_number - previous.frame_number
-        step = point.time - previous.time
-        if not 1 <= frames <= MAX_FRAME_STEP or not 0.0 < step <= frames * MAX_PERIOD:
+    def _continues(self, point: _Point) -> bool:
+        """Whether `point` continues the accepted stream."""
+        anchor, last = self._anchor, self._last
+        if not _follows(last, point):
             return False
-        return period is None or abs(step - frames * period) <= PERIOD_TOLERANCE * period
+        if last.frame_number == anchor.frame_number:
+            return True  # the second frame: no period yet
+        period = (last.time - anchor.time) / (last.frame_number - anchor.frame_number)
+        predicted = anchor.time + (point.frame_number - anchor.frame_number) * period
+        return abs(point.time - predicted) <= PERIOD_TOLERANCE * period
+
+
+def _follows(previous: _Point, point: _Point) -> bool:
+    """Whether `point` can come after `previous` in one stream: later in number and time,
+    by no more than MAX_FRAME_STEP frames and MAX_PERIOD per frame."""
+    frames = point.frame_number - previous.frame_number
+    step = point.time - previous.time
+    return 1 <= frames <= MAX_FRAME_STEP and 0.0 < step <= frames * MAX_PERIOD
 
 
 def _value_problem(frame: Frame) -> str:
