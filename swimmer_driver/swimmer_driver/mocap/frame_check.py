@@ -25,13 +25,14 @@ import math
 from collections import Counter
 from dataclasses import dataclass
 
+from swimmer_driver.natnet.client import MAX_FRAME_GAP
 from swimmer_driver.natnet.frame import Frame
 
 MAX_TIMESTAMP = 1e7  # [s] Motive's time since start: 115 days
 MAX_POSITION = 1e3  # [m] from the tracker's origin
 QUATERNION_NORM_RANGE = (0.5, 1.5)  # a stream of float32 unit quaternions is within 1e-6 of 1
 MAX_MEAN_ERROR = 1.0  # [m] mean marker residual
-MAX_FRAME_STEP = 100_000  # frames a stream may skip and still continue (278 s at 360 Hz)
+MAX_FRAME_STEP = MAX_FRAME_GAP  # frames a stream may skip and still continue (278 s at 360 Hz)
 MAX_PERIOD = 1.0  # [s] the longest frame period of a stream (1 Hz)
 PERIOD_TOLERANCE = 0.02  # a time step may differ from frames x period by this many periods
 
