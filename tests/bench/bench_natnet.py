@@ -12,6 +12,8 @@ Motive's 'all' set).
 from __future__ import annotations
 
 import argparse
+import dataclasses
+import itertools
 import json
 import platform
 import sys
@@ -64,16 +66,20 @@ def swimmer_frame(with_markers: bool) -> Frame:
     )
 
 
-_CHECK = FrameCheck()
-_NUMBER = [0]
+STREAM_FRAMES = 20_000  # consecutive frames the decode-and-check loop cycles through
 
 
-def checked(packet: bytes, version: Version) -> str:
-    """Decode and check as the bridge's input does: each call is the stream's next frame."""
-    _NUMBER[0] += 1
-    frame = decode_packet(packet, version)
-    frame = Frame(_NUMBER[0], frame.rigid_bodies, timestamp=_NUMBER[0] / 360.0)
-    return _CHECK.check(frame)
+def checked_stream(frame: Frame, version: Version) -> Callable[[], str]:
+    """Decode and check, as the bridge's input does, the next packet of a stream of
+    consecutive frames (at 360 Hz) on each call."""
+    packets = itertools.cycle(
+        [
+            encode_packet(dataclasses.replace(frame, frame_number=n, timestamp=n / 360.0), version)
+            for n in range(STREAM_FRAMES)
+        ]
+    )
+    check = FrameCheck()
+    return lambda: check.check(decode_packet(next(packets), version))
 
 
 def rate(operation: Callable[[], object], seconds: float) -> float:
@@ -121,7 +127,7 @@ def main() -> None:
                         rate(lambda p=packet, v=version: decode_packet(p, v), seconds)
                     ),
                     'decode_and_check_frames_per_s': round(
-                        rate(lambda p=packet, v=version: checked(p, v), seconds)
+                        rate(checked_stream(frame, version), seconds)
                     ),
                     'encode_frames_per_s': round(
                         rate(lambda f=frame, v=version: encode_packet(f, v), seconds)

@@ -11,9 +11,10 @@ NaN timestamps, infinite quaternions or frame numbers from nowhere. `FrameCheck`
   frame whose number or time does not continue the stream is dropped. A real restart (a new
   take, Motive restarted, the rate changed) is a frame out of sequence that the next frame
   continues: it costs one frame;
-- a tracked rigid body whose position is not finite or beyond MAX_POSITION m, whose
-  orientation is not finite or not a unit quaternion (within QUATERNION_NORM_RANGE), or whose
-  mean marker error is not finite or outside [0, MAX_MEAN_ERROR] m;
+- a tracked rigid body whose position is not finite or beyond MAX_POSITION m from the
+  origin, whose orientation is not finite or not a unit quaternion (within
+  QUATERNION_NORM_RANGE), or whose mean marker error is not finite or outside
+  [0, MAX_MEAN_ERROR] m;
 - two rigid bodies with the same id.
 
 Untracked rigid bodies (Motive streams zeros for them) are not checked: nothing uses them.
@@ -34,6 +35,8 @@ QUATERNION_NORM_RANGE = (0.5, 1.5)  # a stream of float32 unit quaternions is wi
 MAX_MEAN_ERROR = 1.0  # [m] mean marker residual
 MAX_FRAME_STEP = MAX_FRAME_GAP  # frames a stream may skip and still continue (278 s at 360 Hz)
 MAX_PERIOD = 1.0  # [s] the longest frame period of a stream (1 Hz)
+MAX_POSITION_SQUARED = MAX_POSITION * MAX_POSITION
+NORM_SQUARED_RANGE = tuple(norm * norm for norm in QUATERNION_NORM_RANGE)
 PERIOD_TOLERANCE = 0.02  # a time step may differ from frames x period by this many periods
 
 TIMESTAMP_NOT_FINITE = 'timestamp not finite'
@@ -122,25 +125,27 @@ def _follows(previous: _Point, point: _Point) -> bool:
 
 
 def _value_problem(frame: Frame) -> str:
-    if not math.isfinite(frame.timestamp):
-        return TIMESTAMP_NOT_FINITE
-    if not 0.0 <= frame.timestamp <= MAX_TIMESTAMP:
-        return TIMESTAMP_OUT_OF_RANGE
-    ids = set()
-    for body in frame.rigid_bodies:
-        if body.id in ids:
-            return DUPLICATE_ID
-        ids.add(body.id)
+    """Each range test is written so that NaN fails it (every comparison with NaN is false)
+    and an infinity falls outside it: one comparison per value, on the hot path."""
+    timestamp = frame.timestamp
+    if not 0.0 <= timestamp <= MAX_TIMESTAMP:
+        return TIMESTAMP_OUT_OF_RANGE if math.isfinite(timestamp) else TIMESTAMP_NOT_FINITE
+    bodies = frame.rigid_bodies
+    if len({body.id for body in bodies}) != len(bodies):
+        return DUPLICATE_ID
+    for body in bodies:
         if not body.tracking_valid:
             continue
-        if not all(math.isfinite(v) and abs(v) <= MAX_POSITION for v in body.position):
+        x, y, z = body.position
+        if not x * x + y * y + z * z <= MAX_POSITION_SQUARED:
             return POSITION_BAD
-        q = body.orientation
-        if not all(map(math.isfinite, q)):
+        qx, qy, qz, qw = body.orientation
+        if (
+            not NORM_SQUARED_RANGE[0]
+            <= qx * qx + qy * qy + qz * qz + qw * qw
+            <= NORM_SQUARED_RANGE[1]
+        ):
             return ORIENTATION_BAD
-        low, high = QUATERNION_NORM_RANGE
-        if not low * low <= q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3] <= high * high:
-            return ORIENTATION_BAD
-        if not (math.isfinite(body.mean_error) and 0.0 <= body.mean_error <= MAX_MEAN_ERROR):
+        if not 0.0 <= body.mean_error <= MAX_MEAN_ERROR:
             return MEAN_ERROR_BAD
     return ''
