@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from swimmer_driver.mocap.diagnostics import ERROR, OK, WARN, BridgeHealth
+from swimmer_driver.mocap.diagnostics import ERROR, OK, WARN, BridgeHealth, InputCounters
+from swimmer_driver.mocap.frame_check import OUT_OF_SEQUENCE, TIMESTAMP_NOT_FINITE, FrameCheck
 from swimmer_driver.mocap.mapping import MocapConfigError, load_mocap, mapping_from_dict
 from swimmer_driver.mocap.natnet_input import FrameClock, FrameConverter
 from swimmer_driver.mocap.planar import PlanarPose, planar_pose, unwrap, yaw_quaternion
@@ -435,3 +436,101 @@ def test_health_reports_each_interval():
     assert health.report(tracker.stats, {}).level == ERROR
     health.record(tracker.update(sample_of(201, [(0, 0, 0), (0, 0, 0)])), 0.0)
     assert health.report(tracker.stats, {}).level == OK
+
+
+# ---- trust: yaw jumps, principal joints, no NaN kept, frame checks ---------------------------
+
+
+def test_a_flip_is_untracked_for_its_frames_and_a_lasting_one_is_taken_after_pi_over_rate():
+    tracker = SwimmerTracker(2, 0, window=1, max_yaw_rate=20.0)
+    for frame in range(10):
+        state = tracker.update(sample_of(frame, [(0, 0, 0.01 * frame), (0.3, 0, 0.2)]))
+    # Motive flips link 1 by half a turn for 15 frames (0.15 s): refused while pi is more
+    # than 20 rad/s x the time since the older of its two last accepted yaws (frame 8) plus
+    # the 0.2 rad tolerance.
+    flips = []
+    for frame in range(10, 25):
+        state = tracker.update(sample_of(frame, [(0, 0, 0.01 * frame), (0.3, 0, 0.2 + math.pi)]))
+        flips.append(state.link_valid.tolist())
+    refused = sum(not valid[1] for valid in flips)
+    assert refused == math.floor((math.pi - 0.2) / 20.0 / 0.01) - 1  # 13 frames, then taken
+    assert all(valid[0] for valid in flips) and tracker.stats.yaw_jumps == [0, refused]
+    assert state.link_valid.all() and state.joint_angles[0] == pytest.approx(
+        wrap(0.2 + math.pi - 0.24)
+    )
+    # It flips back: the first frame is a jump again, then the principal value, not 2 pi off.
+    state = tracker.update(sample_of(25, [(0, 0, 0.25), (0.3, 0, 0.2)]))
+    assert not state.link_valid[1]
+
+
+def test_one_accepted_outlier_does_not_make_the_next_good_frame_a_jump():
+    tracker = SwimmerTracker(2, 0, window=1, max_yaw_rate=5.0)
+    for frame in range(5):
+        tracker.update(sample_of(frame, [(0, 0, 0.0), (0, 0, 0.1)]))
+    outlier = tracker.update(sample_of(5, [(0, 0, 0.0), (0, 0, 0.1 + 0.24)]))  # within 0.25
+    good = tracker.update(sample_of(6, [(0, 0, 0.0), (0, 0, 0.1 - 0.02)]))  # 0.26 from it
+    assert outlier.link_valid.all() and good.link_valid.all()
+    assert good.joint_angles[0] == pytest.approx(0.08)
+
+
+def test_joint_angles_re_anchor_to_the_principal_value_after_a_loss():
+    tracker = SwimmerTracker(2, 0, window=3, max_yaw_rate=1000.0)  # no yaw-jump refusals
+    for frame in range(3):  # the joint near +pi: its smoothed value stays near +-pi
+        state = tracker.update(sample_of(frame, [(0, 0, 0.0), (0, 0, wrap(3.1 + 0.03 * frame))]))
+    assert abs(state.joint_angles[0]) == pytest.approx(3.13, abs=1e-9)
+    state = tracker.update(sample_of(3, [(0, 0, 0.0), (0, 0, 0.0)], missing=(1,)))
+    assert math.isnan(state.joint_angles[0])
+    for frame in range(4, 8):  # after the loss, the principal value of the relative yaw
+        state = tracker.update(sample_of(frame, [(0, 0, 0.0), (0, 0, 0.5)]))
+    assert state.joint_angles[0] == pytest.approx(0.5)
+
+
+def test_non_finite_numbers_never_enter_the_tracker():
+    tracker = SwimmerTracker(2, 0, window=5)
+    for frame in range(5):
+        tracker.update(sample_of(frame, [(0, 0, 0.1), (0, 0, 0.3)]))
+    state = tracker.update(sample_of(5, [(0, 0, 0.1), (math.inf, 0, math.nan)]))
+    assert state.link_valid.tolist() == [True, False] and state.link_tracked.tolist() == [
+        True,
+        False,
+    ]
+    with pytest.raises(ValueError, match='not a finite number'):
+        tracker.update(sample_of(6, [(0, 0, 0.1), (0, 0, 0.3)], time=math.nan))
+    state = tracker.update(sample_of(7, [(0, 0, 0.1), (0, 0, 0.3)]))
+    assert state.valid and state.joint_angles[0] == pytest.approx(0.2)
+    assert planar_pose((0, 0, 0), (0.0, math.inf, 0.0, 1.0), 'y') is None
+    assert planar_pose((1e9, 0, 0), (0.0, 0.0, 0.0, 1.0), 'z') is None
+
+
+def test_a_restart_costs_one_frame_and_a_stray_frame_only_itself():
+    check = FrameCheck()
+    frames = [Frame(n, timestamp=n / 100) for n in range(100, 110)]
+    assert [check.check(f) for f in frames] == [''] * 10
+    assert check.check(Frame(5_000, timestamp=1.095)) == OUT_OF_SEQUENCE  # stray number
+    assert check.check(Frame(110, timestamp=1.10)) == ''
+    assert check.check(Frame(111, timestamp=1.1101)) == ''  # 1 % of a period off: kept
+    assert check.check(Frame(112, timestamp=1.125)) == OUT_OF_SEQUENCE  # half a period off
+    assert check.check(Frame(0, timestamp=0.0)) == OUT_OF_SEQUENCE  # Motive restarted...
+    assert check.check(Frame(1, timestamp=0.01)) == ''  # ...and the stream goes on from there
+    assert check.restarts == 1 and check.dropped == {OUT_OF_SEQUENCE: 3}
+    assert check.check(Frame(2, timestamp=math.nan)) == TIMESTAMP_NOT_FINITE
+    assert check.check(Frame(3, timestamp=0.03)) == ''
+
+
+def test_health_reports_tracking_quality_and_input_failures():
+    now = [0.0]
+    health = BridgeHealth(('a', 'b'), clock=lambda: now[0])
+    tracker = SwimmerTracker(2, 0, window=1)
+    for frame in range(4):
+        sample = sample_of(frame, [(0, 0, 0), (0, 0, 0)])
+        sample = MocapSample(sample.frame_number, sample.time, sample.links, 0.0, (1e-3, 3e-4))
+        health.record(tracker.update(sample), 0.001)
+    now[0] = 1.0
+    report = health.report(tracker.stats, {}, InputCounters(rejected=2))
+    values = dict(report.values)
+    assert values['a mean marker error [mm]'] == '1.000'
+    assert values['b mean marker error [mm]'] == '0.300'
+    assert report.level == WARN and report.message.endswith('2 bad frames')
+    now[0] = 2.0
+    stopped = health.report(tracker.stats, {}, InputCounters(2, 0, receiving=False))
+    assert stopped.level == ERROR and stopped.message == 'mocap input stopped'
