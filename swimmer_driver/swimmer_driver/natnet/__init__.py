@@ -1,9 +1,10 @@
 """NatNet (OptiTrack Motive streaming) without ROS: codec, client and a simulated server.
 
-Decodes and encodes NatNet 3.0 and 3.1 (Motive 2.x) and 4.0 and 4.1 (Motive 3.x): server
-info, model definitions, frames of data and the command-port messages. The bitstream version
-is always a parameter; every read is bounds-checked and every truncated or corrupt packet
-raises `NatNetError` (a ValueError) saying what was being read at which offset.
+Decodes and encodes NatNet 3.0 and 3.1 (Motive 2.x) and 4.0 to 4.2 (Motive 3.x; 4.2's
+rigid-body descriptions carry an orientation): server info, model definitions, frames of data
+and the command-port messages. A version past those is refused by name (`layout_of`). The
+bitstream version is always a parameter; every read is bounds-checked and every truncated or
+corrupt packet raises `NatNetError` (a ValueError) saying what was being read at which offset.
 
 Receiving frames (from a ROS node's thread)::
 
