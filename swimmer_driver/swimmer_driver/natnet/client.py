@@ -230,9 +230,9 @@ class NatNetClient:
     def _pump(self, deadline: float, done: Callable[[], bool]) -> None:
         while True:
             self._run_timers(time.monotonic())
-            for sock in (self._command, self._data):
-                if sock is not None:
-                    self._drain(sock)  # may replace the data socket (following the server)
+            self._drain(self._command)  # may replace the data socket (following the server)
+            if self._data is not None:
+                self._drain(self._data)
             now = time.monotonic()
             if done() or now >= deadline:
                 return
