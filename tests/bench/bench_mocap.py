@@ -12,8 +12,9 @@ the DDS reception time of the subscriber's reader (MessageInfo received_timestam
 dispatch the time the subscriber's Python callback runs (adding rclpy's executor).
 Per rate (100 Hz, the lab's, and 360 Hz, Motive's fastest) prints JSON: frames sent vs states
 received in the measured window, latency to arrival and to dispatch, p50/p99/max [ms], the
-bridge's CPU use [% of one core], and whether it keeps up. Targets: p99 (to arrival) under
-2 ms at 100 Hz; keeping up at 360 Hz.
+bridge's CPU use [% of one core], and whether it keeps up; then the bridge's own work per
+frame in process (decode, frame check, clock, tracker, message), p50/p99/max [ms].
+Targets: p99 (to arrival) under 2 ms at 100 Hz; keeping up at 360 Hz.
 """
 
 from __future__ import annotations
@@ -173,12 +174,57 @@ def measure(rate: float, seconds: float, env: dict[str, str]) -> dict:
     }
 
 
+def pipeline_cost(frames: int) -> dict:
+    """The bridge's own work per frame, in process and without DDS: decode, frame check,
+    clock, planar fit, tracker (25-frame smoothing) and the SwimmerState message, for a
+    3-link swimmer at 360 Hz."""
+    from std_msgs.msg import Header
+
+    from swimmer_driver.mocap.mapping import MocapMapping, RigidBodyEntry
+    from swimmer_driver.mocap.natnet_input import FrameConverter, NatNetInput
+    from swimmer_driver.mocap.tracker import SwimmerTracker
+    from swimmer_driver.natnet.client import ClientConfig
+    from swimmer_driver.natnet.frame import Frame, RigidBody
+    from swimmer_driver.natnet.packet import decode_packet, encode_packet
+    from swimmer_driver.natnet.version import Version
+    from swimmer_driver.nodes.mocap_bridge import state_message
+
+    version, period_ns = Version(4, 1), round(NS_PER_S / 360.0)
+    mapping = MocapMapping('y', tuple(RigidBodyEntry(k, id=k + 1) for k in range(3)))
+    tracker = SwimmerTracker(3, 1, 25)
+
+    def sink(sample, stamp_ns: int) -> None:
+        state_message(tracker.update(sample), Header(frame_id='pool'), ['joint_1', 'joint_2'])
+
+    natnet = NatNetInput(ClientConfig(), FrameConverter(mapping, 3), sink, int)
+
+    def packet(n: int) -> bytes:
+        yaws = [0.1 * k + 0.5 * math.sin(n / 60.0 + k) for k in range(3)]
+        bodies = tuple(
+            RigidBody(k + 1, (0.3 * k, 0.0, 0.0), (0.0, math.sin(y / 2), 0.0, math.cos(y / 2)))
+            for k, y in enumerate(yaws)
+        )
+        return encode_packet(Frame(n, rigid_bodies=bodies, timestamp=n / 360.0), version)
+
+    packets = [packet(n) for n in range(frames)]
+    times = np.empty(frames)
+    for n, data in enumerate(packets):
+        started = time.perf_counter_ns()
+        natnet.handle([decode_packet(data, version)], n * period_ns + 1_000_000, None, NS_PER_S)
+        times[n] = time.perf_counter_ns() - started
+    assert tracker.stats.frames == frames and natnet.check.dropped_total == 0
+    return {'frames': frames, **percentiles(times * MS_PER_NS)}
+
+
 def percentiles(values: np.ndarray) -> dict[str, float]:
     return {
         'p50': round(float(np.percentile(values, 50)), 3),
         'p99': round(float(np.percentile(values, 99)), 3),
         'max': round(float(values.max()), 3),
     }
+
+
+PIPELINE_FRAMES = 3600  # ten seconds at 360 Hz
 
 
 def main() -> None:
@@ -206,6 +252,7 @@ def main() -> None:
                 'benchmark': 'mocap_bridge NatNet -> /swimmer/state',
                 'machine': {'cpus': os.cpu_count(), 'python': platform.python_version()},
                 'runs': runs,
+                'pipeline_per_frame_ms': pipeline_cost(PIPELINE_FRAMES),
                 'targets': {'p99_latency_ms_at_100hz': TARGET_P99 * 1e3, 'keeps_up_at_360hz': True},
                 'meets_targets': bool(at_100 < TARGET_P99 and runs[1]['keeps_up']),
             },
