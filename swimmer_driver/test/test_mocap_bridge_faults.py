@@ -26,8 +26,9 @@ from mocap_stream import (
     flipped,
     mutated,
 )
+from ros_probe import wait_until
 from swimmer_msgs.msg import SwimmerState
-from test_mocap_bridge import ROBOT, bridge, listener, stop, wait_for  # noqa: F401
+from test_mocap_bridge import ROBOT, bridge, stop  # noqa: F401
 from test_natnet_client import running, server_config
 
 from swimmer_driver.mocap.diagnostics import ERROR, BridgeHealth
@@ -38,6 +39,7 @@ from swimmer_driver.natnet.client import ClientConfig
 from swimmer_driver.natnet.messages import Connect, KeepAlive, RequestModelDef, ServerInfo
 from swimmer_driver.natnet.packet import decode_packet, encode_packet, trim_trailing_nuls
 from swimmer_model.physics.se2 import wrap
+from swimmer_model.ros.qos import DATA_QOS
 
 pytestmark = pytest.mark.ros
 
@@ -91,12 +93,12 @@ class ScriptedMotive:
                 next_send = max(next_send + 1.0 / SEND_RATE, now - 0.05)
 
 
-def run_bridge(listener, bridge, tmp_path, packets):  # noqa: F811
+def run_bridge(ros_probe, bridge, tmp_path, packets):  # noqa: F811
     mocap = tmp_path / 'mocap.yaml'
     entries = [{'link': e.link, 'name': e.name, 'id': e.id} for e in MAPPING.entries]
     mocap.write_text(f'mocap:\n  up_axis: y\n  rigid_bodies: {entries}\n'.replace("'", '"'))
-    states = listener.listen(SwimmerState, '/swimmer/state')
-    diagnostics = listener.listen(DiagnosticArray, '/diagnostics', 10)
+    states = ros_probe.collect(SwimmerState, '/swimmer/state', DATA_QOS, stamped=True)
+    diagnostics = ros_probe.collect(DiagnosticArray, '/diagnostics', 10, stamped=True)
     with ScriptedMotive(packets) as motive:
         proc = bridge(
             robot_config=ROBOT,
@@ -106,10 +108,10 @@ def run_bridge(listener, bridge, tmp_path, packets):  # noqa: F811
             smoothing_window=1,
             diagnostics_period=0.5,
         )
-        wait_for(lambda: motive.sent == len(packets), timeout=60.0)
+        wait_until(lambda: motive.sent == len(packets), 'the script sent', 60.0)
         time.sleep(0.5)
         count = len(diagnostics)
-        wait_for(lambda: len(diagnostics) >= count + 1)
+        wait_until(lambda: len(diagnostics) >= count + 1, 'a diagnostics period', 30.0)
     out, err = stop(proc)
     return {msg.frame_number: msg for _, msg in states}, diagnostics, err
 
@@ -129,7 +131,7 @@ def totals(diagnostics) -> dict[str, str]:
 
 
 def test_bad_frames_mixed_into_a_stream_are_refused_and_the_rest_is_the_truth(
-    listener,  # noqa: F811
+    ros_probe,
     bridge,  # noqa: F811
     tmp_path,
 ):
@@ -147,7 +149,7 @@ def test_bad_frames_mixed_into_a_stream_are_refused_and_the_rest_is_the_truth(
             flips.add(frame)
         else:
             packets.append(motion.packet(frame))
-    by_frame, diagnostics, err = run_bridge(listener, bridge, tmp_path, packets)
+    by_frame, diagnostics, err = run_bridge(ros_probe, bridge, tmp_path, packets)
 
     valid = [f for f in range(WARM_UP, FRAMES) if f not in bad | flips]
     assert set(valid) <= set(by_frame), sorted(set(valid) - set(by_frame))[:10]
@@ -179,7 +181,7 @@ def test_bad_frames_mixed_into_a_stream_are_refused_and_the_rest_is_the_truth(
     )
 
 
-def test_udp_fuzz_through_the_running_bridge(listener, bridge, tmp_path):  # noqa: F811
+def test_udp_fuzz_through_the_running_bridge(ros_probe, bridge, tmp_path):  # noqa: F811
     rng = random.Random(1311)
     motion = Motion()
     packets, corrupted = [], set()
@@ -189,7 +191,7 @@ def test_udp_fuzz_through_the_running_bridge(listener, bridge, tmp_path):  # noq
             corrupted.add(frame)
         else:
             packets.append(motion.packet(frame))
-    by_frame, diagnostics, err = run_bridge(listener, bridge, tmp_path, packets)
+    by_frame, diagnostics, err = run_bridge(ros_probe, bridge, tmp_path, packets)
     valid = [f for f in range(WARM_UP, FRAMES) if f not in corrupted]
     assert set(valid) <= set(by_frame)
     for frame in valid:
@@ -215,8 +217,8 @@ def test_a_failing_input_path_is_an_error_and_restarts_by_itself():
         broken.poll = poll
         natnet.start()
         try:
-            wait_for(lambda: natnet.failures >= 1 and natnet.client is not broken, 10.0)
-            wait_for(lambda: natnet.client.stats.frames > 10, 10.0)
+            wait_until(lambda: natnet.failures and natnet.client is not broken, 'a restart', 10.0)
+            wait_until(lambda: natnet.client.stats.frames > 10, 'frames again', 10.0)
             assert natnet.running  # the same thread, receiving again
             health = BridgeHealth(())
             report = health.report(TrackerStats(), natnet.status(), natnet.counters())

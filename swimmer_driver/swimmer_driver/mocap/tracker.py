@@ -1,6 +1,7 @@
 """The swimmer from per-link planar poses, frame by frame: joint angles, body pose, rates.
 
-Chain convention (model.md): joint j joins links j and j+1, theta_j = beta_{j+1} - beta_j.
+Chain convention (swimmer_model/doc/model.md): joint j joins links j and j+1,
+theta_j = beta_{j+1} - beta_j.
 A joint angle is always published as a principal value in [-pi, pi): the relative yaw of its
 two links, smoothed on a series re-anchored to the principal value at every tracking loss,
 so no history can leave it on another 2*pi branch.
