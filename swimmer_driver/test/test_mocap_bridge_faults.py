@@ -58,6 +58,7 @@ class ScriptedMotive:
         self.sock.bind(('127.0.0.1', 0))
         self.port = self.sock.getsockname()[1]
         self.sent = 0
+        self.go = threading.Event()  # stream only once the test listens
         self._client = None
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, daemon=True)
@@ -87,7 +88,8 @@ class ScriptedMotive:
                 elif not isinstance(request, KeepAlive):
                     raise AssertionError(f'unexpected request {request}')
             now = time.monotonic()
-            if self._client and self.sent < len(self.packets) and now >= next_send:
+            streaming = self._client and self.go.is_set() and self.sent < len(self.packets)
+            if streaming and now >= next_send:
                 self.sock.sendto(self.packets[self.sent], self._client)
                 self.sent += 1
                 next_send = max(next_send + 1.0 / SEND_RATE, now - 0.05)
@@ -108,6 +110,8 @@ def run_bridge(ros_probe, bridge, tmp_path, packets):  # noqa: F811
             smoothing_window=1,
             diagnostics_period=0.5,
         )
+        wait_until(lambda: ros_probe.matched_publishers('/swimmer/state'), 'the bridge', 30.0)
+        motive.go.set()
         wait_until(lambda: motive.sent == len(packets), 'the script sent', 60.0)
         time.sleep(0.5)
         count = len(diagnostics)
