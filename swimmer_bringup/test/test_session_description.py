@@ -73,8 +73,8 @@ def test_overrides_are_parsed_as_yaml_and_applied():
     'text,reason',
     [
         ('session: [1, 2', 'not valid YAML'),
-        ('other: {}', "'session' key"),
-        (f'session: {{robot: {CONFIG}/robot_3link.yaml}}', "missing session key 'servos'"),
+        ('other: {}', 'session: missing'),
+        (f'session: {{robot: {CONFIG}/robot_3link.yaml}}', 'session.servos: missing'),
     ],
 )
 def test_broken_descriptions_are_rejected_with_the_reason(tmp_path, text, reason):
@@ -86,18 +86,19 @@ def test_broken_descriptions_are_rejected_with_the_reason(tmp_path, text, reason
 
 def test_unknown_family_node_and_missing_file_are_rejected(tmp_path):
     text = (CONFIG / 'session_sim_3link.yaml').read_text()
+    text = text.replace(': robot_', f': {CONFIG}/robot_').replace(
+        ': servos_', f': {CONFIG}/servos_'
+    )
+    text = text.replace(': mocap_', f': {CONFIG}/mocap_')
     for bad, reason in (
-        (text.replace('harmonic_3link', 'wiggle'), 'family must be one of'),
-        (text.replace('    model: {', '    modle: {'), 'unknown node'),
-        (text.replace('servos_3link', 'nope'), 'does not exist'),
+        (text.replace('harmonic_3link', 'wiggle'), "'wiggle' is not one of the choices"),
+        (text.replace('    model: {', '    modle: {'), r"unknown key \(did you mean 'model'\?\)"),
+        (text.replace('servos_3link', 'nope'), 'session.servos: .*nope.yaml: cannot read'),
     ):
-        path = CONFIG / '_test_bad_session.yaml'
-        try:
-            path.write_text(bad)
-            with pytest.raises(SessionError, match=reason):
-                load(path)
-        finally:
-            path.unlink()
+        path = tmp_path / 'bad_session.yaml'
+        path.write_text(bad)
+        with pytest.raises(SessionError, match=reason):
+            load(path)
 
 
 def test_launch_plan_uses_the_same_description_with_loopback_sim_endpoints():

@@ -6,11 +6,8 @@ import numpy as np
 import pytest
 import yaml
 
-from swimmer_driver.servo.calibration import (
-    CalibrationError,
-    calibration_from_mapping,
-    load_calibration,
-)
+from swimmer_driver.servo.calibration import calibration_from_mapping, load_calibration
+from swimmer_model.config.schema import ConfigError as CalibrationError
 
 CONFIG = Path(__file__).resolve().parents[2] / 'swimmer_bringup' / 'config'
 JOINT = {
@@ -112,23 +109,23 @@ def test_missing_file_names_the_file(tmp_path):
 
 def test_broken_yaml_names_the_file(tmp_path):
     path = write(tmp_path, 'servo_calibration:\n  joints: [\n')
-    with pytest.raises(CalibrationError, match=f'{path}: not valid YAML'):
+    with pytest.raises(CalibrationError, match=f'{path}:3: not valid YAML'):
         load_calibration(path)
 
 
 @pytest.mark.parametrize(
     ('text', 'message'),
     [
-        ('other: 1\n', "missing key 'servo_calibration'"),
-        ('servo_calibration: {}\n', "missing key 'joints'"),
-        ('servo_calibration: {joints: []}\n', 'no joints'),
-        ('servo_calibration: {joints: [], colour: red}\n', "unknown key 'colour'"),
+        ('other: 1\n', 'servo_calibration: missing'),
+        ('servo_calibration: {}\n', 'servo_calibration.joints: missing'),
+        ('servo_calibration: {joints: []}\n', 'servo_calibration.joints: .* too few entries'),
+        ('servo_calibration: {joints: [], colour: red}\n', 'servo_calibration.colour: unknown key'),
         (
             'servo_calibration:\n  joints:\n'
             '    - {name: a, channel: 0, neutral: 1024, counts_per_rad: 587, lower: -1,'
             ' upper: 1, max_rate: 6}\n'
             '    - {name: b, channel: 1, neutral: 1024, lower: -1, upper: 1, max_rate: 6}\n',
-            r"joints\[1\]: missing key 'counts_per_rad'",
+            r'joints\[1\]\.counts_per_rad: missing',
         ),
     ],
 )
@@ -142,18 +139,18 @@ def test_missing_keys_name_file_and_key(tmp_path, text, message):
 @pytest.mark.parametrize(
     ('change', 'message'),
     [
-        ({'channel': 'one'}, r'joints\[0\]\.channel: must be an integer'),
-        ({'channel': 1.0}, r'joints\[0\]\.channel: must be an integer'),
-        ({'neutral': True}, r'joints\[0\]\.neutral: must be an integer'),
-        ({'counts_per_rad': '587'}, r'joints\[0\]\.counts_per_rad: must be a number'),
-        ({'channel': 16}, 'channel: must be 0..15'),
-        ({'neutral': 100}, 'neutral: must be 204..1843'),
-        ({'counts_per_rad': 0.0}, 'counts_per_rad: must be finite and non-zero'),
-        ({'counts_per_rad': 800.0}, 'counts_per_rad: limits map to channel values 64..1984'),
-        ({'lower': 0.1}, 'need lower <= 0 <= upper'),
-        ({'max_rate': -1.0}, 'max_rate: must be finite and positive'),
-        ({'max_rate': float('inf')}, 'max_rate: must be finite and positive'),
-        ({'unit': 'deg'}, "unknown key 'unit'"),
+        ({'channel': 'one'}, r"joints\[0\]\.channel: 'one' is not an integer"),
+        ({'channel': 1.0}, r'joints\[0\]\.channel: 1.0 is not an integer'),
+        ({'neutral': True}, r'joints\[0\]\.neutral: True is not an integer'),
+        ({'counts_per_rad': '587'}, r"joints\[0\]\.counts_per_rad: '587' is not a number"),
+        ({'channel': 16}, r'channel: 16 is out of range; allowed: an integer in \[0, 15\]'),
+        ({'neutral': 100}, r'neutral: 100 is out of range; allowed: .* \[204, 1843\] counts'),
+        ({'counts_per_rad': 0.0}, 'counts_per_rad: is 0'),
+        ({'counts_per_rad': 800.0}, 'counts_per_rad: the limits map to channel values 64..1984'),
+        ({'lower': 0.1}, r'lower: 0.1 is out of range; allowed: a number in \[-3.14159, 0\] rad'),
+        ({'max_rate': -1.0}, r'max_rate: -1.0 is out of range; allowed: a number in \(0, 100\]'),
+        ({'max_rate': float('inf')}, 'max_rate: inf is not finite'),
+        ({'unit': 'deg'}, r'joints\[0\]\.unit: unknown key'),
     ],
 )
 def test_bad_values_name_the_key(change, message):
@@ -163,7 +160,9 @@ def test_bad_values_name_the_key(change, message):
 
 
 def test_duplicate_channels_and_names():
-    with pytest.raises(CalibrationError, match=r'duplicate channel \[0\]'):
+    with pytest.raises(CalibrationError, match='servo_calibration.joints: channel 0 appears twice'):
         calibration_from_mapping(mapping({}, {'name': 'joint_2'}))
-    with pytest.raises(CalibrationError, match=r"duplicate name \['joint_1'\]"):
+    with pytest.raises(
+        CalibrationError, match="servo_calibration.joints: name 'joint_1' appears twice"
+    ):
         calibration_from_mapping(mapping({}, {'channel': 1}))

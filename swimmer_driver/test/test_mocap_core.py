@@ -9,7 +9,7 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from swimmer_driver.mocap.diagnostics import ERROR, OK, WARN, BridgeHealth
-from swimmer_driver.mocap.mapping import MocapConfigError, load_mocap, mapping_from_dict
+from swimmer_driver.mocap.mapping import load_mocap, mapping_from_dict
 from swimmer_driver.mocap.natnet_input import FrameClock, FrameConverter
 from swimmer_driver.mocap.planar import PlanarPose, planar_pose, unwrap, yaw_quaternion
 from swimmer_driver.mocap.pose_sync import PoseFrameAssembler
@@ -17,6 +17,7 @@ from swimmer_driver.mocap.smoothing import FrameWindow
 from swimmer_driver.mocap.tracker import MocapSample, SwimmerTracker
 from swimmer_driver.natnet.frame import Frame, RigidBody
 from swimmer_driver.natnet.model_def import ModelDefinitions, RigidBodyDescription
+from swimmer_model.config.schema import ConfigError
 from swimmer_model.physics import se2
 from swimmer_model.physics.geometry import Swimmer
 from swimmer_model.physics.kinematics import link_poses
@@ -130,27 +131,27 @@ def test_a_name_wins_over_a_stale_id_and_missing_names_fall_back_or_untrack():
         ),
         ([{'link': 0, 'id': 1}, {'link': 1, 'id': 1}, {'link': 2, 'id': 3}], 'id 1 appears twice'),
         ([{'link': 0, 'name': 'a'}, {'link': 1, 'name': 'a'}, {'link': 2, 'id': 3}], "'a' appears"),
-        ([{'link': 3, 'id': 1}], r'link must be an index in \[0, 2\]'),
-        ([{'link': 0}], 'needs a name or an id'),
-        ([{'link': 0, 'id': '1'}], 'id must be an integer'),
-        (['link_1'], 'expected a mapping'),
+        ([{'link': 3, 'id': 1}], r'rigid_bodies\[0\]\.link: 3 is not a link .*; allowed: 0..2'),
+        ([{'link': 0}], r'rigid_bodies\[0\]\.name: neither a name nor an id'),
+        ([{'link': 0, 'id': '1'}], r"rigid_bodies\[0\]\.id: '1' is not an integer"),
+        (['link_1'], r"rigid_bodies\[0\]: 'link_1' is not a mapping"),
     ],
 )
 def test_bad_mappings_are_refused_with_the_entry(entries, message):
-    with pytest.raises(MocapConfigError, match=message):
+    with pytest.raises(ConfigError, match=message):
         mapping_of(*entries)
 
 
 def test_bad_files_are_refused_with_the_file(tmp_path):
-    with pytest.raises(MocapConfigError, match='must be one of'):
+    with pytest.raises(ConfigError, match="mocap.up_axis: 'x' is not one of the choices"):
         mapping_of({'link': 0, 'id': 1}, up_axis='x', n_links=1)
     path = tmp_path / 'mocap.yaml'
     path.write_text('mocap: [1, 2')
-    with pytest.raises(MocapConfigError, match=f'{path}: not valid YAML'):
+    with pytest.raises(ConfigError, match=f'{path}:1: not valid YAML'):
         load_mocap(path, 3)
-    with pytest.raises(MocapConfigError, match='cannot read'):
+    with pytest.raises(ConfigError, match='cannot read'):
         load_mocap(tmp_path / 'absent.yaml', 3)
-    with pytest.raises(MocapConfigError, match=r'need names here: link 1 \(rigid body id 2\)'):
+    with pytest.raises(ValueError, match=r'need names here: link 1 \(rigid body id 2\)'):
         mapping_of({'link': 0, 'name': 'a'}, {'link': 1, 'id': 2}, n_links=2).names()
 
 

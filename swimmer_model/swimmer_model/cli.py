@@ -18,7 +18,11 @@ from typing import TextIO
 
 import numpy as np
 
+from swimmer_model.config.robot import load_robot
+from swimmer_model.config.schema import ConfigError
 from swimmer_model.gaits.families import (
+    GAIT_FAMILIES,
+    TWO_PARAMETER_FAMILIES,
     AmplitudeRamp,
     Gait,
     GaitError,
@@ -122,7 +126,7 @@ def _add_swimmer(parser: argparse.ArgumentParser, default: str = 'paper-3link') 
 
 def _swimmer(args: argparse.Namespace) -> Swimmer:
     if args.robot is not None:
-        swimmer = Swimmer.from_robot_yaml(args.robot)
+        swimmer = load_robot(args.robot).swimmer
     else:
         swimmer = SWIMMERS[args.swimmer](args.eta, args.alpha)
     if args.delta is not None:
@@ -135,11 +139,11 @@ def _swimmer(args: argparse.Namespace) -> Swimmer:
 def _add_gait(parser: argparse.ArgumentParser, timing: bool = True) -> None:
     group = parser.add_argument_group('gait')
     group.add_argument(
-        '--gait',
-        choices=('harmonic3', 'wave', 'harmonic'),
+        '--family',
+        choices=GAIT_FAMILIES,
         help='3-link harmonic (eps, phi, gamma), travelling wave (amplitude, '
-        'phi) or per-joint harmonic (default: harmonic3 for 3 links, '
-        'wave otherwise)',
+        'phi) or per-joint harmonic (default: harmonic_3link for 3 links, '
+        'travelling_wave otherwise)',
     )
     group.add_argument('--eps', type=float, default=math.pi / 4, help='3-link amplitude [rad]')
     group.add_argument('--phi', type=float, default=math.pi / 2, help='phase difference [rad]')
@@ -164,16 +168,21 @@ def _add_gait(parser: argparse.ArgumentParser, timing: bool = True) -> None:
     )
 
 
+def _family(args: argparse.Namespace, swimmer: Swimmer) -> str:
+    """--family, or the default: the 3-link harmonic for 3 links, else the travelling wave."""
+    return args.family or ('harmonic_3link' if swimmer.n_joints == 2 else 'travelling_wave')
+
+
 def _gait(args: argparse.Namespace, swimmer: Swimmer) -> Gait:
-    family = args.gait or ('harmonic3' if swimmer.n_joints == 2 else 'wave')
+    family = _family(args, swimmer)
     omega = 2.0 * math.pi * args.frequency
-    if family == 'harmonic3':
+    if family == 'harmonic_3link':
         gait: Gait = ThreeLinkHarmonic(args.eps, args.phi, args.gamma, omega)
-    elif family == 'wave':
+    elif family == 'travelling_wave':
         gait = TravellingWave(swimmer.n_joints, args.amplitude, args.phi, omega)
     else:
         if args.amplitudes is None or args.phases is None:
-            raise GaitError('--gait harmonic needs --amplitudes and --phases')
+            raise GaitError('--family harmonic needs --amplitudes and --phases')
         gait = HarmonicGait(args.amplitudes, args.phases, args.offsets, omega)
     if gait.n_joints != swimmer.n_joints:
         raise GaitError(f'the gait has {gait.n_joints} joints, the swimmer {swimmer.n_joints}')
@@ -232,8 +241,8 @@ def cmd_sweep(args: argparse.Namespace, out: TextIO) -> int:
     from swimmer_model.theory.plots import plot_sweep
 
     swimmer = _swimmer(args)
-    family = args.family or ('harmonic3' if swimmer.n_joints == 2 else 'wave')
-    quantity = args.quantity or ('X' if family == 'harmonic3' else 'd')
+    family = _family(args, swimmer)
+    quantity = args.quantity or ('X' if family == 'harmonic_3link' else 'd')
     family_parameters(family, swimmer.n_joints, 0.0, 0.0, args.gamma)  # validate early
     amplitude = np.linspace(0.0, args.amp_max, args.n_amp + 1)[1:]
     phi = np.linspace(0.0, args.phi_max, args.n_phi)
@@ -241,9 +250,9 @@ def cmd_sweep(args: argparse.Namespace, out: TextIO) -> int:
     result = sweep(swimmer, family, amplitude, phi, args.gamma, args.workers, progress=progress)
     optimum = None  # the optimisers search (0, pi) x (0, pi): mark theirs on that grid
     if args.amp_max == math.pi and args.phi_max == math.pi:
-        if family == 'harmonic3' and quantity == 'X':
+        if family == 'harmonic_3link' and quantity == 'X':
             optimum = optimal_three_link(swimmer, args.gamma)
-        elif family == 'wave' and quantity == 'd':
+        elif family == 'travelling_wave' and quantity == 'd':
             optimum = optimal_wave(swimmer)
     csv = result.write_csv(args.out / 'sweep.csv')
     png = plot_sweep(
@@ -298,7 +307,7 @@ def cmd_optimize(args: argparse.Namespace, out: TextIO) -> int:
                 if swimmer.n_joints == 2
                 else optimal_wave(swimmer)
             ),
-            'wave': lambda: optimal_wave(swimmer),
+            'travelling_wave': lambda: optimal_wave(swimmer),
         }
         optimum = optimizers[what]()
         result, text = optimum.as_dict(), _describe(optimum)
@@ -311,10 +320,10 @@ def cmd_optimize(args: argparse.Namespace, out: TextIO) -> int:
 
 def cmd_asymptotic(args: argparse.Namespace, out: TextIO) -> int:
     swimmer = _swimmer(args)
-    family = args.gait or ('harmonic3' if swimmer.n_joints == 2 else 'wave')
+    family = _family(args, swimmer)
     if family == 'harmonic':
         if args.amplitudes is None or args.phases is None:
-            raise GaitError('--gait harmonic needs --amplitudes and --phases')
+            raise GaitError('--family harmonic needs --amplitudes and --phases')
         params = (
             np.array(args.amplitudes),
             np.array(args.phases),
@@ -339,7 +348,7 @@ def cmd_asymptotic(args: argparse.Namespace, out: TextIO) -> int:
         result['eps_opt_asymptotic'] = {'eps': eps, 'X_over_L': value / length}
     except AsymptoticError as error:
         result['eps_opt_asymptotic'] = str(error)
-    if family == 'harmonic3' and swimmer.n_links == 3:
+    if family == 'harmonic_3link' and swimmer.n_links == 3:
         f = three_link_f(swimmer, args.method)
         phase, value = optimal_phase(f, args.eps)
         result.update(
@@ -433,13 +442,13 @@ def build_parser() -> argparse.ArgumentParser:
     _add_swimmer(sweep)
     sweep.add_argument(
         '--family',
-        choices=('harmonic3', 'wave'),
-        help='gait family (default: harmonic3 for 3 links, wave otherwise)',
+        choices=TWO_PARAMETER_FAMILIES,
+        help='gait family (default: harmonic_3link for 3 links, travelling_wave otherwise)',
     )
     sweep.add_argument(
         '--quantity',
         choices=('X', 'd'),
-        help='plotted quantity (default X for harmonic3, d for wave)',
+        help='plotted quantity (default X for harmonic_3link, d for travelling_wave)',
     )
     sweep.add_argument('--gamma', type=float, default=0.0, help='3-link offset [rad]')
     sweep.add_argument('--n-amp', type=int, default=100, help='amplitudes in (0, amp-max]')
@@ -466,7 +475,8 @@ def build_parser() -> argparse.ArgumentParser:
     )
     _add_swimmer(optimize)
     optimize.add_argument(
-        'what', choices=('eps', 'phi', 'eta', 'eta-leading', 'global', 'wave', 'turning')
+        'what',
+        choices=('eps', 'phi', 'eta', 'eta-leading', 'global', 'travelling_wave', 'turning'),
     )
     optimize.add_argument('--eps', type=float, default=math.pi / 4, help='fixed eps [rad]')
     optimize.add_argument('--phi', type=float, default=math.pi / 2, help='fixed phi [rad]')
@@ -524,6 +534,6 @@ def main(argv: Sequence[str] | None = None, out: TextIO | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         return args.run(args, out or sys.stdout)
-    except (GeometryError, GaitError, OptimizationError, AsymptoticError) as error:
+    except (GeometryError, GaitError, OptimizationError, AsymptoticError, ConfigError) as error:
         parser.exit(2, f'error: {error}\n')
     return 0

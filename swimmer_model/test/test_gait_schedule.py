@@ -6,7 +6,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from swimmer_model.config.robot import RobotConfigError, load_robot
+from swimmer_model.config.robot import load_robot
+from swimmer_model.config.schema import ConfigError
 from swimmer_model.gaits.schedule import GaitRefused, GaitSchedule, GaitSpec, GaitState
 
 CONFIG = Path(__file__).resolve().parents[2] / 'swimmer_bringup' / 'config'
@@ -174,6 +175,11 @@ def test_five_link_wave_and_a_broken_robot_file(tmp_path):
     expected = [0.48 * math.sin(k * -math.pi / 4) for k in range(1, 5)]
     np.testing.assert_allclose(point.position, expected, atol=1e-12)
     bad = tmp_path / 'robot.yaml'
-    bad.write_text('robot: {links: [{a: 1, b: 0.5, l: 1}, {a: 1, b: 0.5, l: 1}], joints: []}')
-    with pytest.raises(RobotConfigError, match='1 entries'):
+    bad.write_text(
+        'robot: {name: r, delta: 1, joints: [],'
+        ' links: [{name: a, a: 1, b: 0.5, l: 1}, {name: b, a: 1, b: 0.5, l: 1}]}'
+    )
+    with pytest.raises(
+        ConfigError, match='robot.joints: 0 entries for 2 links; allowed: 1 entries'
+    ):
         load_robot(bad)

@@ -45,15 +45,15 @@ def test_vectorised_in_time_with_exact_rates():
 
 
 def test_family_parameters_match_gait_objects():
-    amp, ph, off = family_parameters('harmonic3', 2, 0.7, 0.9, 0.1)
+    amp, ph, off = family_parameters('harmonic_3link', 2, 0.7, 0.9, 0.1)
     gait = ThreeLinkHarmonic(0.7, 0.9, 0.1)
     np.testing.assert_allclose(HarmonicGait(amp, ph, off).theta(0.4), gait.theta(0.4))
-    amp, ph, off = family_parameters('wave', 4, 0.5, 0.3)
+    amp, ph, off = family_parameters('travelling_wave', 4, 0.5, 0.3)
     np.testing.assert_allclose(
         HarmonicGait(amp, ph, off).theta(0.4), TravellingWave(4, 0.5, 0.3).theta(0.4)
     )
     with pytest.raises(GaitError):
-        family_parameters('harmonic3', 4, 0.5, 0.3)
+        family_parameters('harmonic_3link', 4, 0.5, 0.3)
     with pytest.raises(GaitError):
         family_parameters('spiral', 2, 0.5, 0.3)
 

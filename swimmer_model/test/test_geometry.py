@@ -6,6 +6,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from swimmer_model.config.robot import load_robot
+from swimmer_model.config.schema import ConfigError
 from swimmer_model.physics.geometry import GeometryError, Link, Swimmer
 from swimmer_model.physics.kinematics import joint_positions, link_poses
 
@@ -70,24 +72,33 @@ def test_paper_and_prototype_cases():
 
 
 def test_robot_yaml_matches_prototypes():
-    three = Swimmer.from_robot_yaml(CONFIG / 'robot_3link.yaml')
-    five = Swimmer.from_robot_yaml(CONFIG / 'robot_5link.yaml')
+    three = load_robot(CONFIG / 'robot_3link.yaml').swimmer
+    five = load_robot(CONFIG / 'robot_5link.yaml').swimmer
     assert three.links == Swimmer.prototype_three_link().links
     assert five.links == Swimmer.prototype_five_link().links
     assert (three.base_link, five.base_link, three.delta) == (1, 2, 0.05)
 
 
-def test_robot_dict_errors(tmp_path):
-    with pytest.raises(GeometryError, match='links'):
-        Swimmer.from_robot_dict({'robot': {'links': []}})
-    with pytest.raises(GeometryError, match='a, b, l'):
-        Swimmer.from_robot_dict({'robot': {'links': [{'a': 1, 'b': 0.5}] * 2}})
-    with pytest.raises(GeometryError, match='number'):
-        Swimmer.from_robot_dict({'robot': {'links': [{'a': 'x', 'b': 0.5, 'l': 1}] * 2}})
+def test_robot_file_errors(tmp_path):
     bad = tmp_path / 'bad.yaml'
-    bad.write_text('robot: [unclosed')
-    with pytest.raises(GeometryError, match='not valid YAML'):
-        Swimmer.from_robot_yaml(bad)
+    link = '{name: a, a: 1, b: 0.5, l: 1}'
+    joints = '[{name: j, lower: -1, upper: 1, max_rate: 6}]'
+    for text, message in (
+        ('robot: [unclosed', 'bad.yaml:1: not valid YAML'),
+        (f'robot: {{name: r, delta: 1, links: [], joints: {joints}}}', 'robot.links: .*too few'),
+        (
+            f'robot: {{name: r, delta: 1, links: [{{a: 1, b: 0.5}}, {link}], joints: {joints}}}',
+            r'robot.links\[0\]\.name: missing',
+        ),
+        (
+            f'robot: {{name: r, delta: 1, links: [{{name: a, a: x, b: 0.5, l: 1}}, {link}], '
+            f'joints: {joints}}}',
+            r"robot.links\[0\]\.a: 'x' is not a number; allowed: a number > 0 m",
+        ),
+    ):
+        bad.write_text(text)
+        with pytest.raises(ConfigError, match=message):
+            load_robot(bad)
 
 
 def test_link_inertia_by_hand():

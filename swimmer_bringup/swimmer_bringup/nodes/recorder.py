@@ -28,6 +28,7 @@ from rclpy.subscription import Subscription
 from rclpy.topic_endpoint_info import TopicEndpointInfo
 from rclpy.topic_or_service_is_hidden import topic_or_service_is_hidden
 
+from swimmer_bringup.recording.parameters import RecorderParams
 from swimmer_bringup.recording.writer import BackgroundWriter, RecordingWriter, WriterOptions
 from swimmer_model.recording.schema import (
     DefinitionNotFound,
@@ -39,66 +40,10 @@ from swimmer_model.recording.schema import (
     offered_qos_yaml,
 )
 from swimmer_model.ros.node_main import NodeStartError, run
-from swimmer_model.ros.params import ParamSpec, declare
+from swimmer_model.ros.params import declare, param_specs
 
 DESCRIPTION = __doc__.split('\n\n')[0]
-PARAMS = (
-    ParamSpec(
-        'output',
-        '',
-        "recording file, e.g. run/session.mcap ('' = "
-        'recording_<date>_<time>.mcap here); split, its parts are NAME_0.mcap, '
-        'NAME_1.mcap, ... instead; never overwritten',
-        read_only=True,
-    ),
-    ParamSpec(
-        'topics', [''], "topics to record, [''] = every topic, joined as it appears", read_only=True
-    ),
-    ParamSpec(
-        'session_file', '', "session description YAML, stored as metadata 'session'", read_only=True
-    ),
-    ParamSpec('robot_config', '', "robot config YAML, stored as metadata 'robot'", read_only=True),
-    ParamSpec(
-        'chunk_size', 256 * 1024, 'bytes of messages per chunk', 1024, 64 * 2**20, read_only=True
-    ),
-    ParamSpec(
-        'chunk_duration',
-        1.0,
-        's a chunk stays open at most: what SIGKILL can lose',
-        0.01,
-        3600.0,
-        read_only=True,
-    ),
-    ParamSpec('compression', 'zstd', 'chunk compression: zstd, lz4 or none', read_only=True),
-    ParamSpec(
-        'split_size_mb',
-        0.0,
-        'start a new part after this many MB (1e6 bytes), 0 = never',
-        0.0,
-        1e6,
-        read_only=True,
-    ),
-    ParamSpec(
-        'split_duration',
-        0.0,
-        'start a new part after this many s, 0 = never',
-        0.0,
-        1e6,
-        read_only=True,
-    ),
-    ParamSpec('qos_depth', 1000, 'subscription queue depth per topic', 1, 100000, read_only=True),
-    ParamSpec(
-        'discovery_period',
-        0.2,
-        's between scans of the graph for new topics',
-        0.01,
-        60.0,
-        read_only=True,
-    ),
-    ParamSpec(
-        'diagnostics_period', 1.0, 's between /diagnostics reports', 0.05, 3600.0, read_only=True
-    ),
-)
+PARAMS = param_specs(RecorderParams)
 NS_PER_S = 1_000_000_000
 BYTES_PER_MB = 1_000_000
 DRAIN_LIMIT = 1000  # messages one callback takes before other callbacks get their turn

@@ -5,16 +5,27 @@ or `real`), the gait, per-node parameters and the recording options. From it com
 nodes to start, in order, each with its full parameter set. Pure Python, no ROS.
 """
 
-from dataclasses import dataclass, field
+import os
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from swimmer_model.config.yaml_file import read_section
+import yaml
 
-GAIT_FAMILIES = ('harmonic_3link', 'travelling_wave', 'harmonic')
-HARDWARE_KINDS = ('sim', 'real')
-DEFAULT_NATNET_COMMAND_PORT = 1510
-DEFAULT_NATNET_DATA_PORT = 1511
+from swimmer_bringup.session.schema import (
+    NATNET_COMMAND_PORT,
+    NATNET_DATA_PORT,
+    SessionFacts,
+    SessionFile,
+    SessionSection,
+)
+from swimmer_driver.mocap.mapping import load_mocap
+from swimmer_driver.servo.calibration import Calibration, load_calibration
+from swimmer_driver.sim.schema import SimConfig
+from swimmer_model.config.gait import GaitContext, joint_limits
+from swimmer_model.config.robot import RobotConfig, load_robot
+from swimmer_model.config.schema import ConfigError, Loc, Problem, line_of, validate
+from swimmer_model.config.yaml_file import apply_overrides, read_yaml
 
 # Start order: the recorder first so it is listening before anything publishes; then the
 # consumers, the driver, and the gait last. Stopping runs the order of STOP_ORDER.
@@ -30,8 +41,8 @@ PACKAGE_OF = {
 }
 
 
-class SessionError(ValueError):
-    """A session description that cannot be used, with the file and key at fault."""
+class SessionError(ConfigError):
+    """A session description that cannot be used: one line per problem, with file and key."""
 
 
 @dataclass(frozen=True)
@@ -50,56 +61,123 @@ class Endpoints:
 
     serial_port: str
     natnet_server: str
-    natnet_command_port: int = DEFAULT_NATNET_COMMAND_PORT
-    natnet_data_port: int = DEFAULT_NATNET_DATA_PORT
+    natnet_command_port: int = NATNET_COMMAND_PORT
+    natnet_data_port: int = NATNET_DATA_PORT
     natnet_multicast: str = ''
     natnet_local: str = '0.0.0.0'
 
 
 @dataclass(frozen=True)
+class Limit:
+    """One joint's limits in force and where each comes from (robot, servos or both)."""
+
+    joint: str
+    lower: float  # [rad]
+    upper: float  # [rad]
+    max_rate: float  # [rad/s]
+    source: str
+
+    def __str__(self) -> str:
+        return (
+            f'{self.joint}: [{self.lower:g}, {self.upper:g}] rad, {self.max_rate:g} rad/s '
+            f'({self.source})'
+        )
+
+
+@dataclass(frozen=True)
 class Session:
-    """A loaded, validated session description."""
+    """A loaded, validated session description: the schema's values after overrides, its
+    files resolved, and the joint limits in force (the tighter of robot and servos)."""
 
     path: Path
-    name: str
+    config: SessionSection
     robot: Path
     servos: Path
     mocap: Path
-    hardware: dict[str, Any]
-    gait: dict[str, Any]
-    nodes: dict[str, dict[str, Any]] = field(default_factory=dict)
-    recording: dict[str, Any] = field(default_factory=dict)
+    robot_config: RobotConfig
+    calibration: Calibration
+    limits: tuple[Limit, ...]
     text: str = ''
 
     @property
+    def name(self) -> str:
+        return self.config.name
+
+    @property
+    def hardware(self) -> dict[str, Any]:
+        return self.config.hardware.model_dump()
+
+    @property
+    def gait(self) -> dict[str, Any]:
+        return self.config.gait.model_dump()
+
+    @property
+    def nodes(self) -> dict[str, dict[str, Any]]:
+        """The node parameters the file sets (the rest are the nodes' defaults)."""
+        return {k: v for k, v in self.config.nodes.model_dump(exclude_unset=True).items() if v}
+
+    @property
+    def recording(self) -> dict[str, Any]:
+        return self.config.recording.model_dump()
+
+    @property
     def simulated(self) -> bool:
-        return self.hardware['kind'] == 'sim'
+        return self.config.hardware.kind == 'sim'
 
     @property
     def enabled_nodes(self) -> tuple[str, ...]:
         """Nodes in start order; the recorder only when recording is enabled."""
-        recording = bool(self.recording.get('enabled', True))
+        recording = self.config.recording.enabled
         return tuple(n for n in START_ORDER if n != 'recorder' or recording)
 
     def gait_duration(self) -> float | None:
         """Seconds from gait start to the end of its ramp-out, None if it runs until stopped."""
-        cycles = int(self.gait.get('cycles', 0))
-        if cycles == 0:
+        gait = self.config.gait
+        if gait.cycles == 0:
             return None
-        ramps = 2 * int(self.gait.get('ramp_cycles', 0))
-        return (cycles + ramps) / float(self.gait['frequency'])
+        return (gait.cycles + 2 * gait.ramp_cycles) / gait.frequency
 
     def real_endpoints(self) -> Endpoints:
         """The real hardware's endpoints as configured (hardware.kind == real)."""
-        hw = self.hardware
+        hw = self.config.hardware
         return Endpoints(
-            serial_port=str(_require(hw, 'serial_port', self.path)),
-            natnet_server=str(_require(hw, 'natnet_server', self.path)),
-            natnet_command_port=int(hw.get('natnet_command_port', DEFAULT_NATNET_COMMAND_PORT)),
-            natnet_data_port=int(hw.get('natnet_data_port', DEFAULT_NATNET_DATA_PORT)),
-            natnet_multicast=str(hw.get('natnet_multicast', '') or ''),
-            natnet_local=str(hw.get('natnet_local', '0.0.0.0')),
+            serial_port=hw.serial_port,
+            natnet_server=hw.natnet_server,
+            natnet_command_port=hw.natnet_command_port,
+            natnet_data_port=hw.natnet_data_port,
+            natnet_multicast=hw.natnet_multicast,
+            natnet_local=hw.natnet_local,
         )
+
+    def effective(self) -> dict[str, Any]:
+        """The description as run: every value (defaults included) after the overrides, with
+        absolute file paths; what every process reads and what the recording keeps."""
+        data = self.config.model_dump(mode='json')
+        data.update(robot=str(self.robot), servos=str(self.servos), mocap=str(self.mocap))
+        data['nodes'] = self.config.nodes.model_dump(mode='json', exclude_unset=True)
+        hardware = self.config.hardware
+        if self.simulated:
+            data['hardware'] = {
+                'kind': 'sim',
+                'sim': (hardware.sim or SimConfig()).model_dump(mode='json'),
+            }
+        else:
+            data['hardware'] = hardware.model_dump(mode='json', exclude={'sim'})
+        return {'session': data}
+
+    def effective_yaml(self) -> str:
+        return yaml.safe_dump(self.effective(), sort_keys=False)
+
+    def check_report(self) -> str:
+        """What --check prints after the effective description: the limits in force and the
+        nodes that would start."""
+        lines = [
+            '# checked: the files, the overrides and the cross-file rules',
+            '# joint limits in force:',
+        ]
+        lines += [f'#   {limit}' for limit in self.limits]
+        lines.append(f'# nodes: {", ".join(self.enabled_nodes)}')
+        return '\n'.join(lines)
 
     def node_specs(
         self,
@@ -112,7 +190,11 @@ class Session:
                 'robot_config': str(self.robot),
                 'autostart': True,
                 'autostart_subscribers': len(set(SETPOINT_SUBSCRIBERS) & set(self.enabled_nodes)),
-                **_gait_parameters(self.gait),
+                'lower': [limit.lower for limit in self.limits],
+                'upper': [limit.upper for limit in self.limits],
+                'max_rate': [limit.max_rate for limit in self.limits],
+                'servo_bandwidth': self.calibration.bandwidth,
+                **_gait_parameters(self.config),
             },
             'servo_driver': {'port': endpoints.serial_port, 'calibration': str(self.servos)},
             'mocap_bridge': {
@@ -128,7 +210,7 @@ class Session:
             'recorder': {
                 'session_file': str(self.path),
                 'robot_config': str(self.robot),
-                **_recording_parameters(self.recording, recording_path),
+                **_recording_parameters(self.config, recording_path),
             },
         }
         return [
@@ -138,81 +220,116 @@ class Session:
 
 
 def load(path: str | Path, overrides: list[str] | None = None) -> Session:
-    """Read, override (``key.sub=value`` items, values parsed as YAML) and validate a session."""
-    path = Path(path).resolve()
-    data, text = read_section(path, 'session', overrides or [], SessionError)
-    return _validate(data, path, text)
+    """Read, override (``key.sub=value`` items, values parsed as YAML) and check a session
+    and its robot, servo and mocap files; SessionError with one line per problem."""
+    try:
+        return _load(Path(path).resolve(), overrides or [])
+    except ConfigError as error:
+        raise SessionError(error.problems) from None
 
 
-def _validate(data: dict, path: Path, text: str) -> Session:
-    base = path.parent
-    files = {}
-    for key in ('robot', 'servos', 'mocap'):
-        file = (base / str(_require(data, key, path))).resolve()
-        if not file.is_file():
-            raise SessionError(f'{path}: session.{key}: {file} does not exist')
-        files[key] = file
-    hardware = _mapping(data, 'hardware', path)
-    if hardware.get('kind') not in HARDWARE_KINDS:
-        raise SessionError(f'{path}: session.hardware.kind must be one of {HARDWARE_KINDS}')
-    gait = _mapping(data, 'gait', path)
-    if gait.get('family') not in GAIT_FAMILIES:
-        raise SessionError(f'{path}: session.gait.family must be one of {GAIT_FAMILIES}')
-    frequency = gait.get('frequency')
-    if not isinstance(frequency, (int, float)) or not frequency > 0:
-        raise SessionError(f'{path}: session.gait.frequency must be a positive number [Hz]')
-    nodes = data.get('nodes') or {}
-    unknown = set(nodes) - set(START_ORDER)
-    if unknown:
-        raise SessionError(f'{path}: session.nodes: unknown node(s) {sorted(unknown)}')
+def _load(path: Path, overrides: list[str]) -> Session:
+    document, lines, text = read_yaml(path, 'a session YAML file')
+    sources = apply_overrides(document, ('session',), overrides)
+    source = str(path)
+    first = validate(SessionFile, document, source, lines, sources).session
+    files = {
+        key: (path.parent / getattr(first, key)).resolve() for key in ('robot', 'servos', 'mocap')
+    }
+    robot = _sub_file(load_robot, files, 'robot', path, lines)
+    calibration = _sub_file(load_calibration, files, 'servos', path, lines)
+    mocap = _sub_file(lambda p: load_mocap(p, robot.swimmer.n_links), files, 'mocap', path, lines)
+    limited = joint_limits(robot, calibration.lower, calibration.upper, calibration.max_rate)
+    facts = SessionFacts(limited, calibration, mocap)
+    context = GaitContext(limited, first.nodes.gait_generator.rate, calibration.bandwidth)
+    config = validate(
+        SessionFile, document, source, lines, sources, {'gait': context, 'facts': facts}
+    ).session
     return Session(
         path=path,
-        name=str(data.get('name', path.stem)),
-        hardware=hardware,
-        gait=gait,
-        nodes={k: dict(v or {}) for k, v in nodes.items()},
-        recording=dict(data.get('recording') or {}),
+        config=config,
+        robot_config=limited,
+        calibration=calibration,
+        limits=_limits(robot, calibration),
         text=text,
         **files,
     )
 
 
-def _require(data: dict, key: str, path: Path) -> Any:
-    if data.get(key) in (None, ''):
-        raise SessionError(f'{path}: missing session key {key!r}')
-    return data[key]
+def _sub_file(loader, files: dict[str, Path], key: str, path: Path, lines: dict[Loc, int]):
+    """loader(files[key]); a file that cannot be read is the session key's problem."""
+    try:
+        return loader(files[key])
+    except ConfigError as error:
+        unreadable = [p for p in error.problems if p.problem.startswith('cannot read')]
+        if not unreadable:
+            raise
+        problem = unreadable[0]
+        raise ConfigError(
+            [
+                Problem(
+                    str(path),
+                    line_of(lines, ('session', key)),
+                    f'session.{key}',
+                    f'{files[key]}: {problem.problem}',
+                    problem.allowed,
+                )
+            ]
+        ) from None
 
 
-def _mapping(data: dict, key: str, path: Path) -> dict:
-    value = _require(data, key, path)
-    if not isinstance(value, dict):
-        raise SessionError(f'{path}: session.{key} must be a mapping')
-    return dict(value)
+def _limits(robot: RobotConfig, calibration: Calibration) -> tuple[Limit, ...]:
+    """Per joint: the tighter of the robot's and the servos' limits, and whose they are."""
+    limits = []
+    for j, servo in enumerate(calibration.joints):
+        own = (robot.lower[j], robot.upper[j], robot.max_rate[j])
+        theirs = (servo.lower, servo.upper, servo.max_rate)
+        chosen = (max(own[0], theirs[0]), min(own[1], theirs[1]), min(own[2], theirs[2]))
+        if own == theirs:
+            source = 'robot and servos agree'
+        else:
+            parts = [
+                f'{name} from the {"servos" if chosen[i] != own[i] else "robot"}'
+                for i, name in enumerate(('lower', 'upper', 'max_rate'))
+                if own[i] != theirs[i]
+            ]
+            source = 'robot and servos differ, the tighter in force: ' + ', '.join(parts)
+        limits.append(Limit(robot.joint_names[j], *map(float, chosen), source))
+    return tuple(limits)
 
 
-def _gait_parameters(gait: dict) -> dict[str, Any]:
-    """The gait as gait_generator parameters (floats where ROS expects doubles)."""
-    params: dict[str, Any] = {'family': gait['family']}
-    for key in ('amplitude', 'frequency', 'phase', 'offset'):
-        if key in gait:
-            params[key] = float(gait[key])
-    for key in ('amplitudes', 'phases', 'offsets'):
-        if gait.get(key):
-            params[key] = [float(v) for v in gait[key]]
-    for key in ('ramp_cycles', 'cycles'):
-        if key in gait:
-            params[key] = int(gait[key])
-    return params
+def check_run_folder(
+    directory: Path, source: str, key: str = 'session.recording.directory'
+) -> None:
+    """ConfigError unless a run directory could be created under `directory` (nothing is
+    created here)."""
+    existing = directory
+    while not existing.exists() and existing != existing.parent:
+        existing = existing.parent
+    if not existing.is_dir():
+        problem = f'{directory}: {existing} is not a directory'
+    elif not os.access(existing, os.W_OK | os.X_OK):
+        problem = f'{directory}: {existing} is not writable'
+    else:
+        return
+    raise SessionError([Problem(source, None, key, problem, 'a writable directory')])
 
 
-def _recording_parameters(recording: dict, path: Path | None) -> dict[str, Any]:
+def _gait_parameters(config: SessionSection) -> dict[str, Any]:
+    """The gait as gait_generator parameters (per-joint lists only when set)."""
+    gait = config.gait.model_dump()
+    return {k: v for k, v in gait.items() if not isinstance(v, list) or v}
+
+
+def _recording_parameters(config: SessionSection, path: Path | None) -> dict[str, Any]:
+    recording = config.recording
     params: dict[str, Any] = {}
     if path is not None:
         params['output'] = str(path)
-    if recording.get('topics'):
-        params['topics'] = [str(t) for t in recording['topics']]
-    if recording.get('split_size_mb'):
-        params['split_size_mb'] = float(recording['split_size_mb'])
+    if recording.topics:
+        params['topics'] = list(recording.topics)
+    if recording.split_size_mb:
+        params['split_size_mb'] = recording.split_size_mb
     return params
 
 

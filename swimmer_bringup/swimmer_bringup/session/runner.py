@@ -1,6 +1,6 @@
 """The session runner: one pool session from its description, each node its own process.
 
-    session FILE [--duration S] [--cycles N] [--set key.sub=value ...] [--runs DIR]
+    session FILE [--duration S] [--cycles N] [--set key.sub=value ...] [--runs DIR] [--check]
 
 Starts the simulated hardware when the session's hardware is `sim`, then every node from
 its installed executable with a generated parameter file; prefixes and collects their logs
@@ -30,6 +30,7 @@ from swimmer_bringup.session.description import (
     NodeSpec,
     Session,
     SessionError,
+    check_run_folder,
     load,
 )
 
@@ -129,20 +130,10 @@ class SessionRunner:
         return 0
 
     def _write_effective_session(self) -> Path:
-        """The description as run (overrides applied, absolute config paths); its path."""
-        data = yaml.safe_load(self.session.text)['session']
-        data.update(
-            name=self.session.name,
-            robot=str(self.session.robot),
-            servos=str(self.session.servos),
-            mocap=str(self.session.mocap),
-            hardware=self.session.hardware,
-            gait=self.session.gait,
-            nodes=self.session.nodes,
-            recording=self.session.recording,
-        )
+        """The description as run (overrides applied, defaults filled in, absolute config
+        paths); its path."""
         path = self.run_dir / 'session.yaml'
-        path.write_text(yaml.safe_dump({'session': data}, sort_keys=False))
+        path.write_text(self.session.effective_yaml())
         return path
 
     def _spawn(self, name: str, command: list[str]) -> Managed:
@@ -283,6 +274,12 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
     )
     parser.add_argument('--run-dir', type=Path, help='exact run directory to use')
     parser.add_argument('--quiet', action='store_true', help='only log to the run directory')
+    parser.add_argument(
+        '--check',
+        action='store_true',
+        help='check the description, its files and the overrides, print the effective '
+        'description and start nothing (exit 2 on a configuration error)',
+    )
     return parser.parse_args(argv)
 
 
@@ -296,11 +293,18 @@ def main(argv: list[str] | None = None) -> int:
         overrides.append(f'gait.cycles={args.cycles}')
     try:
         session = load(args.file, overrides)
+        if args.run_dir or args.runs:
+            check_run_folder(args.run_dir or args.runs, '--run-dir' if args.run_dir else '--runs')
+        else:
+            check_run_folder(Path(session.config.recording.directory), str(session.path))
     except SessionError as error:
-        print(f'session: {error}', file=sys.stderr)
+        print(error, file=sys.stderr)
         return 2
+    if args.check:
+        print(session.effective_yaml() + session.check_report())
+        return 0
     stamp = datetime.now().strftime('%Y%m%d-%H%M%S')
-    runs = args.runs or Path(session.recording.get('directory', 'runs'))
+    runs = args.runs or Path(session.config.recording.directory)
     run_dir = args.run_dir or runs / f'{session.name}-{stamp}'
     runner = SessionRunner(session, run_dir.resolve(), args.duration, echo=not args.quiet)
     for sig in (signal.SIGINT, signal.SIGTERM):

@@ -16,23 +16,26 @@ from __future__ import annotations
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
-from swimmer_driver.mocap.planar import UP_AXES
-from swimmer_model.config.yaml_file import read_yaml
+from pydantic import Field, ValidationInfo, model_validator
 
-
-class MocapConfigError(ValueError):
-    """A mocap mapping that cannot be used; the message names the file and the entry."""
+from swimmer_model.config.schema import Strict, declared, refuse, validate
+from swimmer_model.config.yaml_file import load_model
 
 
-@dataclass(frozen=True)
-class RigidBodyEntry:
+class RigidBodyEntry(Strict):
     """One link's rigid body: link index along the chain (0-based), name and/or id."""
 
-    link: int
-    name: str | None = None
-    id: int | None = None
+    link: int = declared(description='0-based link index along the chain', ge=0)
+    name: str | None = Field(None, min_length=1)
+    id: int | None = declared(None, description='Motive streaming id', ge=0)
+
+    @model_validator(mode='after')
+    def _named(self) -> RigidBodyEntry:
+        if self.name is None and self.id is None:
+            raise refuse('name', 'neither a name nor an id', 'a name, an id or both')
+        return self
 
     def __str__(self) -> str:
         label = ' '.join(
@@ -41,6 +44,46 @@ class RigidBodyEntry:
             if part
         )
         return f'link {self.link} (rigid body {label})'
+
+
+class MocapSection(Strict):
+    """mocap: the tracker's up axis and one rigid body per link."""
+
+    up_axis: Literal['y', 'z'] = 'y'
+    rigid_bodies: list[RigidBodyEntry] = Field(min_length=1)
+
+    @model_validator(mode='after')
+    def _one_per_link(self, info: ValidationInfo) -> MocapSection:
+        n_links = (info.context or {}).get('n_links')
+        for index, entry in enumerate(self.rigid_bodies):
+            if n_links is not None and entry.link >= n_links:
+                raise refuse(
+                    f'rigid_bodies.{index}.link',
+                    f'{entry.link} is not a link of the {n_links}-link robot',
+                    f'0..{n_links - 1}',
+                )
+        for key in ('link', 'name', 'id'):
+            values = [getattr(e, key) for e in self.rigid_bodies if getattr(e, key) is not None]
+            repeated = sorted({v for v in values if values.count(v) > 1}, key=str)
+            if repeated:
+                raise refuse(
+                    'rigid_bodies', f'{key} {repeated[0]!r} appears twice', f'unique {key}s'
+                )
+        if n_links is not None:
+            missing = sorted(set(range(n_links)) - {e.link for e in self.rigid_bodies})
+            if missing:
+                raise refuse(
+                    'rigid_bodies',
+                    f'no rigid body for link(s) {missing} of the {n_links}-link robot',
+                    f'one entry per link 0..{n_links - 1}',
+                )
+        return self
+
+
+class MocapFile(Strict):
+    """A mocap mapping YAML file."""
+
+    mocap: MocapSection
 
 
 @dataclass(frozen=True)
@@ -79,10 +122,10 @@ class MocapMapping:
         return Resolution(link_of_id, tuple(warnings))
 
     def names(self) -> tuple[str, ...]:
-        """Rigid body names in link order; MocapConfigError if an entry has only an id."""
+        """Rigid body names in link order; ValueError if an entry has only an id."""
         missing = [str(entry) for entry in self.entries if not entry.name]
         if missing:
-            raise MocapConfigError(f'rigid bodies need names here: {", ".join(missing)}')
+            raise ValueError(f'rigid bodies need names here: {", ".join(missing)}')
         return tuple(entry.name for entry in self.entries)
 
 
@@ -106,57 +149,18 @@ def _resolve_entry(
 
 
 def load_mocap(path: str | Path, n_links: int) -> MocapMapping:
-    """Read and validate a mocap mapping for a swimmer of n_links links."""
-    path = Path(path)
-    document, _ = read_yaml(path, MocapConfigError)
-    try:
-        return mapping_from_dict(document, n_links)
-    except MocapConfigError as error:
-        raise MocapConfigError(f'{path}: {error}') from None
+    """Read and validate a mocap mapping for a swimmer of n_links links; ConfigError."""
+    document, _ = load_model(
+        path, MocapFile, what='a mocap mapping YAML file', context={'n_links': n_links}
+    )
+    return _mapping(document.mocap)
 
 
-def mapping_from_dict(document: Any, n_links: int) -> MocapMapping:
-    """Validate the parsed YAML document of a mocap mapping."""
-    mocap = document.get('mocap') if isinstance(document, Mapping) else None
-    if not isinstance(mocap, Mapping):
-        raise MocapConfigError('the top level must be a mapping with a "mocap" key')
-    up_axis = mocap.get('up_axis', 'y')
-    if up_axis not in UP_AXES:
-        raise MocapConfigError(f'mocap.up_axis must be one of {UP_AXES}, got {up_axis!r}')
-    items = mocap.get('rigid_bodies')
-    if not isinstance(items, list):
-        raise MocapConfigError('mocap.rigid_bodies must be a list')
-    entries = [_entry(index, item, n_links) for index, item in enumerate(items)]
-    for key in ('link', 'name', 'id'):
-        values = [getattr(e, key) for e in entries if getattr(e, key) is not None]
-        repeated = sorted({v for v in values if values.count(v) > 1}, key=str)
-        if repeated:
-            raise MocapConfigError(f'mocap.rigid_bodies: {key} {repeated[0]!r} appears twice')
-    missing = sorted(set(range(n_links)) - {e.link for e in entries})
-    if missing:
-        raise MocapConfigError(
-            f'mocap.rigid_bodies: no rigid body for link(s) {missing} of the {n_links}-link robot'
-        )
-    return MocapMapping(up_axis, tuple(sorted(entries, key=lambda e: e.link)))
+def mapping_from_dict(document: Any, n_links: int, source: str = '<memory>') -> MocapMapping:
+    """Validate the parsed YAML document of a mocap mapping; ConfigError."""
+    return _mapping(validate(MocapFile, document, source, context={'n_links': n_links}).mocap)
 
 
-def _entry(index: int, item: Any, n_links: int) -> RigidBodyEntry:
-    where = f'mocap.rigid_bodies[{index}]'
-    if not isinstance(item, Mapping):
-        raise MocapConfigError(f'{where}: expected a mapping with link and name and/or id')
-    link, name, body_id = item.get('link'), item.get('name'), item.get('id')
-    if not _is_int(link) or not 0 <= link < n_links:
-        raise MocapConfigError(
-            f'{where}: link must be an index in [0, {n_links - 1}], got {link!r}'
-        )
-    if name is not None and (not isinstance(name, str) or not name):
-        raise MocapConfigError(f'{where}: name must be a non-empty string, got {name!r}')
-    if body_id is not None and not _is_int(body_id):
-        raise MocapConfigError(f'{where}: id must be an integer, got {body_id!r}')
-    if name is None and body_id is None:
-        raise MocapConfigError(f'{where}: needs a name or an id')
-    return RigidBodyEntry(link, name, body_id)
-
-
-def _is_int(value: Any) -> bool:
-    return isinstance(value, int) and not isinstance(value, bool)
+def _mapping(section: MocapSection) -> MocapMapping:
+    entries = tuple(sorted(section.rigid_bodies, key=lambda e: e.link))
+    return MocapMapping(section.up_axis, entries)

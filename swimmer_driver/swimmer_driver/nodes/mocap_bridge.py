@@ -21,69 +21,21 @@ from std_msgs.msg import Header
 from swimmer_msgs.msg import LinkPose, SwimmerState
 
 from swimmer_driver.mocap.diagnostics import BridgeHealth
-from swimmer_driver.mocap.mapping import MocapConfigError, load_mocap
+from swimmer_driver.mocap.mapping import load_mocap
 from swimmer_driver.mocap.natnet_input import FrameConverter, NatNetInput
+from swimmer_driver.mocap.parameters import INPUTS, MocapBridgeParams
 from swimmer_driver.mocap.planar import yaw_quaternion
 from swimmer_driver.mocap.pose_sync import PoseFrameAssembler
 from swimmer_driver.mocap.tracker import NS_PER_S, MocapSample, SwimmerTracker, TrackedState
 from swimmer_driver.natnet.client import ClientConfig
 from swimmer_driver.nodes.pose_topics_input import PoseTopicsInput
-from swimmer_model.config.robot import RobotConfigError, load_robot
+from swimmer_model.config.robot import load_robot
+from swimmer_model.config.schema import ConfigError
 from swimmer_model.ros.node_main import NodeStartError, run
-from swimmer_model.ros.params import ParamSpec, declare
+from swimmer_model.ros.params import declare, param_specs
 from swimmer_model.ros.qos import DATA_QOS
 
-INPUTS = ('natnet', 'pose_topics')
-PARAMS = (
-    ParamSpec(
-        'robot_config', '', 'robot YAML (geometry, base link, link and joint names)', read_only=True
-    ),
-    ParamSpec(
-        'mocap_config', '', 'mocap YAML (rigid body name/id -> link, up axis)', read_only=True
-    ),
-    ParamSpec('input', 'natnet', f'mocap input, one of {", ".join(INPUTS)}', read_only=True),
-    ParamSpec(
-        'server_address', '127.0.0.1', 'natnet: the Motive host name or address', read_only=True
-    ),
-    ParamSpec(
-        'local_address', '0.0.0.0', 'natnet: local interface address to receive on', read_only=True
-    ),
-    ParamSpec('multicast_address', '', "natnet: multicast group, '' for unicast", read_only=True),
-    ParamSpec('command_port', 1510, 'natnet: server command port', 1, 65535, read_only=True),
-    ParamSpec('data_port', 1511, 'natnet: multicast data port', 1, 65535, read_only=True),
-    ParamSpec(
-        'pose_topic_pattern',
-        '/vrpn_client_node/{name}/pose',
-        'pose_topics: PoseStamped topic of a rigid body ({name}: its name), z up',
-        read_only=True,
-    ),
-    ParamSpec(
-        'sync_tolerance',
-        0.002,
-        'pose_topics: poses this close in stamp are one frame [s]',
-        0.0,
-        0.1,
-        read_only=True,
-    ),
-    ParamSpec(
-        'sync_timeout',
-        0.05,
-        'pose_topics: hand over an incomplete frame once poses this much newer arrive [s]',
-        0.0,
-        1.0,
-        read_only=True,
-    ),
-    ParamSpec(
-        'smoothing_window',
-        25,
-        'causal moving average [frames]; 1: raw values, least latency',
-        1,
-        1000,
-        read_only=True,
-    ),
-    ParamSpec('frame_id', 'pool', 'frame of the published poses', read_only=True),
-    ParamSpec('diagnostics_period', 1.0, 'diagnostics period [s]', 0.1, 60.0, read_only=True),
-)
+PARAMS = param_specs(MocapBridgeParams)
 STATE_TOPIC = '/swimmer/state'
 JOINT_STATES_TOPIC = '/swimmer/joint_states'
 LINK_TOPIC = '/swimmer/links/{name}'
@@ -100,7 +52,7 @@ class MocapBridge(Node):
         try:
             self.robot = load_robot(self.values['robot_config'])
             self.mapping = load_mocap(self.values['mocap_config'], self.robot.swimmer.n_links)
-        except (RobotConfigError, MocapConfigError) as error:
+        except ConfigError as error:
             raise NodeStartError(error) from None
         swimmer = self.robot.swimmer
         self.tracker = SwimmerTracker(
@@ -149,9 +101,10 @@ class MocapBridge(Node):
             pattern = values['pose_topic_pattern']
             try:
                 names = self.mapping.names()
-                pattern.format(name='')
-            except MocapConfigError as error:
+            except ValueError as error:
                 raise NodeStartError(error) from None
+            try:
+                pattern.format(name='')
             except (KeyError, IndexError, ValueError):
                 raise NodeStartError(
                     f'pose_topic_pattern {pattern!r}: only {{name}} may be substituted'

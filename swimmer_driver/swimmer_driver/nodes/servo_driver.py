@@ -21,69 +21,23 @@ from rclpy.time import Time
 from std_srvs.srv import SetBool
 from swimmer_msgs.msg import JointSetpoints, ServoFrame
 
-from swimmer_driver.servo.calibration import CalibrationError, load_calibration
-from swimmer_driver.servo.core import DEFAULT_WATCHDOG_TIMEOUT, FrameCommand, ServoDriverCore
+from swimmer_driver.servo.calibration import load_calibration
+from swimmer_driver.servo.core import FrameCommand, ServoDriverCore
 from swimmer_driver.servo.multi import (
-    DEFAULT_DSM_SUB_PROTOCOL,
-    DSM_DEFAULT_CHANNELS,
-    DSM_MAX_CHANNELS,
-    DSM_MIN_CHANNELS,
-    FRAME_PERIOD,
     PROTOCOL_DSM,
-    RX_NUM_MASK,
     MultiFrame,
     MultiFrameError,
     dsm_option,
     encode_frame,
     parse_dsm_sub_protocol,
 )
+from swimmer_driver.servo.parameters import ServoDriverParams
 from swimmer_driver.servo.serial_link import FrameScheduler, SerialLink
 from swimmer_model.ros.node_main import NodeStartError, run
-from swimmer_model.ros.params import ParamSpec, declare
+from swimmer_model.ros.params import declare, param_specs
 from swimmer_model.ros.qos import DATA_QOS, SUBSCRIBER_QOS
 
-PARAMS = (
-    ParamSpec(
-        'calibration', '', 'servo calibration YAML (joints, channels, limits)', read_only=True
-    ),
-    ParamSpec(
-        'port',
-        '',
-        'pyserial URL of the MULTI module: a device, a pty, socket://host:port',
-        read_only=True,
-    ),
-    ParamSpec('frame_period', FRAME_PERIOD, 'time between frames [s]', 0.005, 0.1, read_only=True),
-    ParamSpec(
-        'watchdog_timeout',
-        DEFAULT_WATCHDOG_TIMEOUT,
-        'setpoint age after which the pose held returns to neutral [s]',
-        0.02,
-        10.0,
-        read_only=True,
-    ),
-    ParamSpec(
-        'sub_protocol',
-        DEFAULT_DSM_SUB_PROTOCOL.name,
-        'DSM sub-type: DSM2_1F, DSM2_2F, DSMX_1F, DSMX_2F, AUTO, LEGACY_DSM2, '
-        'LEGACY_DSMX (older firmware) or a number 0..7',
-        read_only=True,
-    ),
-    ParamSpec(
-        'rx_num', 0, 'receiver number the module is bound to', 0, RX_NUM_MASK, read_only=True
-    ),
-    ParamSpec('low_power', False, 'transmit at the low RF power (bench)', read_only=True),
-    ParamSpec(
-        'dsm_channels',
-        DSM_DEFAULT_CHANNELS,
-        'channels the DSM receiver has',
-        DSM_MIN_CHANNELS,
-        DSM_MAX_CHANNELS,
-        read_only=True,
-    ),
-    ParamSpec(
-        'arm_on_start', False, 'follow setpoints at once (simulated sessions)', read_only=True
-    ),
-)
+PARAMS = param_specs(ServoDriverParams)
 SETPOINT_TOPIC = '/swimmer/joint_setpoints'
 FRAME_TOPIC = '/swimmer/servo_frames'
 DIAGNOSTICS_PERIOD = 1.0  # [s]
@@ -116,7 +70,7 @@ class ServoDriver(Node):
                 option=dsm_option(self.values['dsm_channels']),
                 low_power=self.values['low_power'],
             )
-        except (CalibrationError, ValueError) as error:
+        except ValueError as error:
             raise NodeStartError(error) from None
         highest = max(j.channel for j in self.calibration.joints)
         if highest >= self.values['dsm_channels']:

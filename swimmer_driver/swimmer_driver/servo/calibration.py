@@ -9,6 +9,7 @@ YAML layout (swimmer_bringup/config/servos_*.yaml):
 
     servo_calibration:
       servo: Hitec HS-5685MH            # optional, informational
+      bandwidth: 4.0                    # [Hz], optional: gaits must stay below half of it
       joints:
         - {name: joint_1, channel: 0, neutral: 1024, counts_per_rad: 587.0,
            lower: -1.2, upper: 1.2, max_rate: 6.0}
@@ -17,12 +18,13 @@ YAML layout (swimmer_bringup/config/servos_*.yaml):
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, NamedTuple
 
 import numpy as np
+from pydantic import Field, model_validator
 
 from swimmer_driver.servo.multi import (
     CHANNEL_CENTER,
@@ -32,21 +34,18 @@ from swimmer_driver.servo.multi import (
     CHANNEL_MINUS_100,
     CHANNEL_PLUS_100,
 )
-from swimmer_model.config.yaml_file import read_yaml
+from swimmer_model.config.robot import MAX_JOINT_ANGLE
+from swimmer_model.config.schema import Strict, declared, refuse, validate
+from swimmer_model.config.yaml_file import load_model
 
 ROOT_KEY = 'servo_calibration'
-_OPTIONAL_ROOT_KEYS = frozenset({'servo'})
-_JOINT_KEYS = ('name', 'channel', 'neutral', 'counts_per_rad', 'lower', 'upper', 'max_rate')
 UNUSED_CHANNEL = CHANNEL_CENTER
 """Value sent on channels no joint uses."""
+DEFAULT_BANDWIDTH = 4.0
+"""[Hz] a hobby servo's small-signal bandwidth when the file states none (measure yours)."""
 
 
-class CalibrationError(ValueError):
-    """A calibration that is unreadable, incomplete or unsafe; the message names file and key."""
-
-
-@dataclass(frozen=True)
-class JointCalibration:
+class JointCalibration(Strict):
     """Mapping of one joint to its MULTI channel.
 
     channel: 0-based MULTI channel index; neutral: channel value at 0 rad;
@@ -54,44 +53,30 @@ class JointCalibration:
     max_rate: joint speed limit [rad/s].
     """
 
-    name: str
-    channel: int
-    neutral: int
-    counts_per_rad: float
-    lower: float
-    upper: float
-    max_rate: float
+    name: str = Field(min_length=1)
+    channel: int = declared(description='0-based MULTI channel', ge=0, le=CHANNEL_COUNT - 1)
+    neutral: int = declared(
+        unit='counts', description='value at 0 rad', ge=CHANNEL_MINUS_100, le=CHANNEL_PLUS_100
+    )
+    counts_per_rad: float = declared(unit='counts/rad', description='signed', ge=-1e4, le=1e4)
+    lower: float = declared(unit='rad', ge=-MAX_JOINT_ANGLE, le=0.0)
+    upper: float = declared(unit='rad', ge=0.0, le=MAX_JOINT_ANGLE)
+    max_rate: float = declared(unit='rad/s', gt=0.0, le=100.0)
 
-    def __post_init__(self) -> None:
-        def fail(key: str, problem: str) -> None:
-            raise CalibrationError(f'{self.name}.{key}: {problem}')
-
-        if not self.name:
-            fail('name', 'must not be empty')
-        if not 0 <= self.channel < CHANNEL_COUNT:
-            fail('channel', f'must be 0..{CHANNEL_COUNT - 1}, got {self.channel}')
-        if not CHANNEL_MINUS_100 <= self.neutral <= CHANNEL_PLUS_100:
-            fail('neutral', f'must be {CHANNEL_MINUS_100}..{CHANNEL_PLUS_100}, got {self.neutral}')
-        if not math.isfinite(self.counts_per_rad) or self.counts_per_rad == 0:
-            fail('counts_per_rad', f'must be finite and non-zero, got {self.counts_per_rad}')
-        for key in ('lower', 'upper'):
-            if not math.isfinite(getattr(self, key)):
-                fail(key, f'must be finite, got {getattr(self, key)}')
-        if not self.lower <= 0.0 <= self.upper or self.lower == self.upper:
-            fail(
-                'lower',
-                f'need lower <= 0 <= upper and lower < upper, got lower '
-                f'{self.lower}, upper {self.upper}',
-            )
-        if not math.isfinite(self.max_rate) or self.max_rate <= 0:
-            fail('max_rate', f'must be finite and positive, got {self.max_rate}')
+    @model_validator(mode='after')
+    def _safe(self) -> JointCalibration:
+        if self.counts_per_rad == 0:
+            raise refuse('counts_per_rad', 'is 0', 'a non-zero number in [-10000, 10000]')
+        if self.lower >= self.upper:
+            raise refuse('upper', f'{self.upper:g} is not above lower {self.lower:g}', '> lower')
         low, high = self.channel_range
         if low < CHANNEL_MINUS_100 or high > CHANNEL_PLUS_100:
-            fail(
+            raise refuse(
                 'counts_per_rad',
-                f'limits map to channel values {low}..{high}, outside '
-                f'{CHANNEL_MINUS_100}..{CHANNEL_PLUS_100}',
+                f'the limits map to channel values {low}..{high}',
+                f'limits inside {CHANNEL_MINUS_100}..{CHANNEL_PLUS_100}',
             )
+        return self
 
     @property
     def channel_range(self) -> tuple[int, int]:
@@ -130,23 +115,38 @@ class ChannelCommand(NamedTuple):
     clamped: tuple[bool, ...]
 
 
+class ServoSection(Strict):
+    """servo_calibration: the servo model, its bandwidth and the joints in chain order."""
+
+    servo: str = ''
+    bandwidth: float = declared(
+        DEFAULT_BANDWIDTH, unit='Hz', description='small-signal bandwidth', gt=0.0, le=100.0
+    )
+    joints: list[JointCalibration] = Field(min_length=1)
+
+    @model_validator(mode='after')
+    def _unique(self) -> ServoSection:
+        for attr in ('name', 'channel'):
+            values = [getattr(j, attr) for j in self.joints]
+            repeated = sorted({v for v in values if values.count(v) > 1})
+            if repeated:
+                raise refuse('joints', f'{attr} {repeated[0]!r} appears twice', f'unique {attr}s')
+        return self
+
+
+class ServoFile(Strict):
+    """A servo calibration YAML file."""
+
+    servo_calibration: ServoSection
+
+
 @dataclass(frozen=True)
 class Calibration:
     """All joints of a robot, in chain order; `source` names where it was loaded from."""
 
     joints: tuple[JointCalibration, ...]
     source: str = '<memory>'
-
-    def __post_init__(self) -> None:
-        if not self.joints:
-            raise CalibrationError(f'{self.source}: {ROOT_KEY}.joints: no joints')
-        for attr in ('name', 'channel'):
-            values = [getattr(j, attr) for j in self.joints]
-            duplicates = sorted({v for v in values if values.count(v) > 1})
-            if duplicates:
-                raise CalibrationError(
-                    f'{self.source}: {ROOT_KEY}.joints: duplicate {attr} {duplicates}'
-                )
+    bandwidth: float = DEFAULT_BANDWIDTH  # [Hz]
 
     @property
     def names(self) -> tuple[str, ...]:
@@ -199,65 +199,16 @@ class Calibration:
         return tuple(limits)
 
 
-def _number(value: Any, where: str, *, integer: bool) -> int | float:
-    kind = 'an integer' if integer else 'a number'
-    if isinstance(value, bool) or not isinstance(value, int | float):
-        raise CalibrationError(f'{where}: must be {kind}, got {value!r}')
-    if integer and not isinstance(value, int):
-        raise CalibrationError(f'{where}: must be {kind}, got {value!r}')
-    return value if integer else float(value)
-
-
-def _joint_from_mapping(item: Any, where: str) -> JointCalibration:
-    if not isinstance(item, Mapping):
-        raise CalibrationError(f'{where}: must be a mapping, got {item!r}')
-    missing = [k for k in _JOINT_KEYS if k not in item]
-    if missing:
-        raise CalibrationError(f'{where}: missing key {missing[0]!r}')
-    unknown = sorted(set(item) - set(_JOINT_KEYS))
-    if unknown:
-        raise CalibrationError(f'{where}: unknown key {unknown[0]!r}')
-    if not isinstance(item['name'], str):
-        raise CalibrationError(f'{where}.name: must be a string, got {item["name"]!r}')
-    return JointCalibration(
-        name=item['name'],
-        channel=_number(item['channel'], f'{where}.channel', integer=True),
-        neutral=_number(item['neutral'], f'{where}.neutral', integer=True),
-        counts_per_rad=_number(item['counts_per_rad'], f'{where}.counts_per_rad', integer=False),
-        lower=_number(item['lower'], f'{where}.lower', integer=False),
-        upper=_number(item['upper'], f'{where}.upper', integer=False),
-        max_rate=_number(item['max_rate'], f'{where}.max_rate', integer=False),
-    )
-
-
 def calibration_from_mapping(data: Any, source: str = '<memory>') -> Calibration:
-    """Build a `Calibration` from parsed YAML; raises `CalibrationError` naming `source`."""
-    if not isinstance(data, Mapping) or ROOT_KEY not in data:
-        raise CalibrationError(f'{source}: missing key {ROOT_KEY!r}')
-    root = data[ROOT_KEY]
-    if not isinstance(root, Mapping):
-        raise CalibrationError(f'{source}: {ROOT_KEY}: must be a mapping')
-    unknown = sorted(set(root) - {'joints'} - _OPTIONAL_ROOT_KEYS)
-    if unknown:
-        raise CalibrationError(f'{source}: {ROOT_KEY}: unknown key {unknown[0]!r}')
-    if 'joints' not in root:
-        raise CalibrationError(f"{source}: {ROOT_KEY}: missing key 'joints'")
-    items = root['joints']
-    if not isinstance(items, list):
-        raise CalibrationError(f'{source}: {ROOT_KEY}.joints: must be a list')
-    joints = []
-    for i, item in enumerate(items):
-        where = f'{ROOT_KEY}.joints[{i}]'
-        try:
-            joints.append(_joint_from_mapping(item, where))
-        except CalibrationError as exc:
-            message = str(exc)
-            prefix = '' if message.startswith(where) else f'{where}: '
-            raise CalibrationError(f'{source}: {prefix}{message}') from None
-    return Calibration(tuple(joints), source)
+    """Build a `Calibration` from parsed YAML; ConfigError naming `source` and the key."""
+    return _calibration(validate(ServoFile, data, source).servo_calibration, source)
 
 
 def load_calibration(path: str | Path) -> Calibration:
-    """Read a servo calibration YAML file; any problem raises `CalibrationError`."""
-    data, _ = read_yaml(path, CalibrationError)
-    return calibration_from_mapping(data, str(path))
+    """Read a servo calibration YAML file; any problem raises ConfigError."""
+    document, _ = load_model(path, ServoFile, what='a servo calibration YAML file')
+    return _calibration(document.servo_calibration, str(path))
+
+
+def _calibration(section: ServoSection, source: str) -> Calibration:
+    return Calibration(tuple(section.joints), source, section.bandwidth)

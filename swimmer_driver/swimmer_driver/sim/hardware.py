@@ -14,168 +14,43 @@ No ROS.
 
 from __future__ import annotations
 
-import dataclasses
-import math
 import sys
 import threading
 import time
-from collections.abc import Callable, Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, NamedTuple
+from typing import NamedTuple
 
-from swimmer_driver.mocap.mapping import MocapConfigError, load_mocap
+from swimmer_driver.mocap.mapping import load_mocap
 from swimmer_driver.natnet.frame import RigidBody
-from swimmer_driver.natnet.server import DEFAULT_RATE_HZ, MAX_RATE_HZ, NatNetServer, ServerConfig
-from swimmer_driver.natnet.version import SUPPORTED_VERSIONS, Version
-from swimmer_driver.servo.calibration import Calibration, CalibrationError, load_calibration
+from swimmer_driver.natnet.server import NatNetServer, ServerConfig
+from swimmer_driver.natnet.version import Version
+from swimmer_driver.servo.calibration import Calibration, load_calibration
 from swimmer_driver.servo.multi import FRAME_PERIOD
 from swimmer_driver.sim.markers import (
-    DEFAULT_OCCLUSION_DURATION,
     FrameDrops,
     MocapBody,
     MotiveSettings,
     MotiveView,
 )
 from swimmer_driver.sim.pool import (
-    DEFAULT_POOL_DELTA,
-    POOL_LENGTH,
-    POOL_WIDTH,
     PoolSettings,
     SimulatedPool,
     TruthRecorder,
 )
+from swimmer_driver.sim.schema import SimConfig, SimSessionView
 from swimmer_driver.sim.servos import ServoBank
 from swimmer_driver.sim.transmitter import LOOPBACK, SimTransmitter
-from swimmer_model.config.robot import RobotConfig, RobotConfigError, load_robot
-from swimmer_model.config.yaml_file import read_section
-from swimmer_model.gaits.schedule import GaitRefused, GaitSchedule, GaitSpec
-
-DEFAULT_START_POSE = (POOL_LENGTH / 2.0, POOL_WIDTH / 2.0, 0.0)
-"""The pool's centre, heading along x [m, m, rad]."""
-DEFAULT_NATNET_VERSION = Version(4, 1)
-
-
-class SimConfigError(ValueError):
-    """A session that the simulated hardware cannot run; the message names file and key."""
+from swimmer_model.config.gait import GaitConfig
+from swimmer_model.config.robot import RobotConfig, load_robot
+from swimmer_model.config.schema import ConfigError, Problem
+from swimmer_model.config.yaml_file import load_model
+from swimmer_model.gaits.schedule import GaitRefused, GaitSchedule
 
 
 def _stderr(line: str) -> None:
     print(line, file=sys.stderr, flush=True)
-
-
-class _Interval(NamedTuple):
-    """Allowed values of a setting: low..high, each end open or closed."""
-
-    low: float
-    high: float
-    low_open: bool = False
-    high_open: bool = False
-
-    def __contains__(self, value: float) -> bool:
-        above = value > self.low if self.low_open else value >= self.low
-        below = value < self.high if self.high_open else value <= self.high
-        return above and below
-
-    def __str__(self) -> str:
-        return (
-            f'{"(" if self.low_open else "["}{self.low:g}, {self.high:g}'
-            f'{")" if self.high_open else "]"}'
-        )
-
-
-_INTERVALS = {
-    'pool_delta': _Interval(0.0, 1.0, low_open=True),
-    'mocap_rate': _Interval(0.0, MAX_RATE_HZ, low_open=True),
-    'marker_noise': _Interval(0.0, math.inf),
-    'occlusion_rate': _Interval(0.0, 1.0, high_open=True),
-    'occlusion_duration': _Interval(0.0, math.inf, low_open=True),
-    'drop_rate': _Interval(0.0, 1.0, high_open=True),
-    'drag': _Interval(0.0, math.inf),
-}
-
-
-def _number(value: Any, where: str, interval: _Interval) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-        raise SimConfigError(f'{where}: must be a finite number, got {value!r}')
-    if value not in interval:
-        raise SimConfigError(f'{where}: must be in {interval}, got {value!r}')
-    return float(value)
-
-
-def _vector(value: Any, size: int, where: str) -> tuple[float, ...]:
-    if not (
-        isinstance(value, list)
-        and len(value) == size
-        and all(
-            isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
-            for v in value
-        )
-    ):
-        raise SimConfigError(f'{where}: must be a list of {size} finite numbers, got {value!r}')
-    return tuple(float(v) for v in value)
-
-
-def _natnet_version(value: Any, where: str) -> Version:
-    try:
-        version = Version.parse(str(value))
-    except ValueError:
-        version = None
-    if version not in SUPPORTED_VERSIONS:
-        raise SimConfigError(
-            f'{where}.natnet_version: must be one of '
-            f'{", ".join(map(str, SUPPORTED_VERSIONS))}, got {value!r}'
-        )
-    return version
-
-
-@dataclass(frozen=True)
-class SimSettings:
-    """session.hardware.sim: the simulated water, Motive and start.
-
-    pool_delta: added-mass factor of the pool's water; natnet_version: bitstream;
-    mocap_rate [Hz]; marker_noise [m] per coordinate; occlusion_rate: fraction of
-    link-frames untracked; occlusion_duration [s]; drop_rate: fraction of frames never sent;
-    drag [1/s]; current (vx, vy) [m/s]; start_pose (x, y, beta) [m, m, rad] of the base link
-    in the pool frame; seed of the noise, occlusions and drops.
-    """
-
-    pool_delta: float = DEFAULT_POOL_DELTA
-    natnet_version: Version = DEFAULT_NATNET_VERSION
-    mocap_rate: float = DEFAULT_RATE_HZ
-    marker_noise: float = 0.0
-    occlusion_rate: float = 0.0
-    occlusion_duration: float = DEFAULT_OCCLUSION_DURATION
-    drop_rate: float = 0.0
-    drag: float = 0.0
-    current: tuple[float, float] = (0.0, 0.0)
-    start_pose: tuple[float, float, float] = DEFAULT_START_POSE
-    seed: int = 0
-
-    @classmethod
-    def from_mapping(cls, data: Mapping[str, Any], where: str) -> SimSettings:
-        """Validate a parsed session.hardware.sim mapping; `where` prefixes errors."""
-        known = {f.name for f in dataclasses.fields(cls)}
-        unknown = sorted(set(data) - known)
-        if unknown:
-            raise SimConfigError(
-                f'{where}: unknown key {unknown[0]!r} (known: {", ".join(sorted(known))})'
-            )
-        values: dict[str, Any] = {}
-        for key, interval in _INTERVALS.items():
-            if key in data:
-                values[key] = _number(data[key], f'{where}.{key}', interval)
-        if 'natnet_version' in data:
-            values['natnet_version'] = _natnet_version(data['natnet_version'], where)
-        for key, size in (('current', 2), ('start_pose', 3)):
-            if key in data:
-                values[key] = _vector(data[key], size, f'{where}.{key}')
-        if 'seed' in data:
-            seed = data['seed']
-            if not isinstance(seed, int) or isinstance(seed, bool) or seed < 0:
-                raise SimConfigError(f'{where}.seed: must be an integer >= 0, got {seed!r}')
-            values['seed'] = seed
-        return cls(**values)
 
 
 @dataclass(frozen=True)
@@ -187,58 +62,50 @@ class SimSession:
     calibration: Calibration
     bodies: tuple[MocapBody, ...]
     up_axis: str
-    settings: SimSettings
-    gait: Mapping[str, Any]
-
-    def gait_spec(self) -> GaitSpec:
-        """The session's gait (session.gait) as the gait generator would run it, unchecked
-        (GaitSchedule.start checks it)."""
-        fields = {f.name for f in dataclasses.fields(GaitSpec)}
-        return GaitSpec(
-            **{
-                key: tuple(value) if isinstance(value, list) else value
-                for key, value in self.gait.items()
-                if key in fields
-            }
-        )
+    settings: SimConfig
+    gait: GaitConfig
 
 
 def load_sim_session(path: str | Path, overrides: Iterable[str] = ()) -> SimSession:
-    """Read a session description and its robot, servo and mocap files for the simulation."""
+    """Read a session description and its robot, servo and mocap files for the simulation;
+    ConfigError (one line per problem) if any of them is bad."""
     path = Path(path).resolve()
-    session, _ = read_section(path, 'session', overrides, SimConfigError)
-    files = {}
-    for key in ('robot', 'servos', 'mocap'):
-        if not isinstance(session.get(key), str) or not session[key]:
-            raise SimConfigError(f'{path}: session.{key} must name a file')
-        files[key] = path.parent / session[key]
-    hardware = session.get('hardware')
-    sim = hardware.get('sim', {}) if isinstance(hardware, dict) else None
-    if not isinstance(sim, dict):
-        raise SimConfigError(f'{path}: session.hardware.sim must be a mapping')
-    gait = session.get('gait', {})
-    if not isinstance(gait, dict):
-        raise SimConfigError(f'{path}: session.gait must be a mapping')
-    try:
-        robot = load_robot(files['robot'])
-        calibration = load_calibration(files['servos'])
-        mapping = load_mocap(files['mocap'], robot.swimmer.n_links)
-    except (RobotConfigError, CalibrationError, MocapConfigError) as error:
-        raise SimConfigError(f'{path}: {error}') from None
+    view, _ = load_model(path, SimSessionView, overrides, root=('session',))
+    session = view.session
+    robot = load_robot(path.parent / session.robot)
+    calibration = load_calibration(path.parent / session.servos)
+    mocap_file = path.parent / session.mocap
+    mapping = load_mocap(mocap_file, robot.swimmer.n_links)
     if calibration.names != robot.joint_names:
-        raise SimConfigError(
-            f'{path}: servo calibration joints {calibration.names} differ '
-            f"from the robot's joints {robot.joint_names}"
+        raise ConfigError(
+            [
+                Problem(
+                    str(path),
+                    None,
+                    'session.servos',
+                    f'servo calibration joints {calibration.names} differ '
+                    f"from the robot's joints {robot.joint_names}",
+                )
+            ]
         )
     bodies = []
     for entry in mapping.entries:
         if entry.name is None or entry.id is None:
-            raise SimConfigError(
-                f'{files["mocap"]}: {entry}: the simulated Motive needs both a name and an id'
+            raise ConfigError(
+                [
+                    Problem(
+                        str(mocap_file),
+                        None,
+                        'mocap.rigid_bodies',
+                        f'{entry}: the simulated Motive needs both a name and an id',
+                    )
+                ]
             )
         bodies.append(MocapBody(entry.link, entry.name, entry.id))
-    settings = SimSettings.from_mapping(sim, f'{path}: session.hardware.sim')
-    return SimSession(path, robot, calibration, tuple(bodies), mapping.up_axis, settings, gait)
+    settings = session.hardware.sim
+    return SimSession(
+        path, robot, calibration, tuple(bodies), mapping.up_axis, settings, session.gait
+    )
 
 
 class StandaloneGait:
@@ -332,7 +199,7 @@ class SimHardware:
             settings.seed,
         )
         self._server_config = ServerConfig(
-            version=settings.natnet_version,
+            version=Version.parse(settings.natnet_version),
             rate_hz=settings.mocap_rate,
             address=LOOPBACK,
             command_port=natnet_port,
@@ -343,9 +210,11 @@ class SimHardware:
         if gait_standalone:
             schedule = GaitSchedule(session.robot)
             try:
-                schedule.start(session.gait_spec())
-            except (GaitRefused, TypeError) as error:  # TypeError: a value of the wrong type
-                raise SimConfigError(f'{session.path}: session.gait: {error}') from None
+                schedule.start(session.gait.spec())
+            except GaitRefused as error:
+                raise ConfigError(
+                    [Problem(str(session.path), None, f'session.gait.{error.key}', str(error))]
+                ) from None
             self._gait = StandaloneGait(
                 schedule, session.calibration, self.transmitter.servos, clock
             )

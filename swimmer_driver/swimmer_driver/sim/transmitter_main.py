@@ -17,10 +17,11 @@ import threading
 from collections.abc import Sequence
 from pathlib import Path
 
-from swimmer_driver.servo.calibration import CalibrationError, load_calibration
+from swimmer_driver.servo.calibration import load_calibration
 from swimmer_driver.servo.multi import DEFAULT_DSM_SUB_PROTOCOL, parse_dsm_sub_protocol
 from swimmer_driver.sim.servos import DEFAULT_TIME_CONSTANT, ServoParams
 from swimmer_driver.sim.transmitter import FailsafeMode, SimTransmitter
+from swimmer_model.config.schema import ConfigError
 
 EXIT_USAGE = 2
 _WAKE_INTERVAL = 0.5  # [s] the main thread re-checks for a stop request this often
@@ -85,7 +86,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = _parse_args(argv)
     try:
         calibration = load_calibration(args.calibration)
-    except CalibrationError as exc:
+    except ConfigError as exc:
         print(f'error: {exc}', file=sys.stderr)
         return EXIT_USAGE
     stop = threading.Event()

@@ -19,7 +19,6 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-import yaml
 from matplotlib.figure import Figure
 from matplotlib.patches import Ellipse, Rectangle
 from mcap.exceptions import McapError
@@ -37,8 +36,10 @@ from swimmer_model.analysis.cycles import (
     predicted_net,
     predicted_trajectory,
 )
+from swimmer_model.config.robot import load_robot, robot_from_text
+from swimmer_model.config.schema import ConfigError
 from swimmer_model.physics import se2
-from swimmer_model.physics.geometry import GeometryError, Swimmer
+from swimmer_model.physics.geometry import Swimmer
 from swimmer_model.physics.kinematics import link_poses
 
 POOL_SIZE = (4.01, 1.51)  # [m] the pool of model.md, origin at a corner
@@ -128,12 +129,10 @@ def _swimmer(metadata: dict[str, dict[str, str]], robot: Path | None, path: Path
     """The robot geometry: from --robot, else from the recording's 'robot' metadata."""
     try:
         if robot is not None:
-            return Swimmer.from_robot_yaml(robot)
+            return load_robot(robot).swimmer
         for text in metadata.get('robot', {}).values():
-            document = yaml.safe_load(text)
-            if isinstance(document, dict) and 'robot' in document:
-                return Swimmer.from_robot_dict(document)
-    except (GeometryError, yaml.YAMLError) as error:
+            return robot_from_text(text, f"{path}: metadata 'robot'").swimmer
+    except ConfigError as error:
         raise ReportError(f'robot configuration: {error}') from None
     raise ReportError(f'{path}: no robot configuration in the metadata; pass --robot')
 

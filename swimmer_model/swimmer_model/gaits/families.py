@@ -96,8 +96,10 @@ def travelling_wave_parameters(
     return amplitudes, phi[..., None] * k - math.pi / 2.0, np.zeros_like(amplitudes)
 
 
-GAIT_FAMILIES = ('harmonic3', 'wave')
-"""Two-parameter families (amplitude, phase): the 3-link gait (eps, phi) and the wave (A, phi)."""
+GAIT_FAMILIES = ('harmonic_3link', 'travelling_wave', 'harmonic')
+"""The gait families, in the order of swimmer_msgs/Gait's FAMILY_* constants."""
+TWO_PARAMETER_FAMILIES = GAIT_FAMILIES[:2]
+"""Families of one amplitude and one phase: the 3-link gait (eps, phi), the wave (A, phi)."""
 
 
 def family_parameters(
@@ -105,15 +107,15 @@ def family_parameters(
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Harmonic (amplitudes, phases, offsets) of a family at broadcast (amplitude, phi) [rad];
     gamma is the 3-link offset (the wave has none)."""
-    if family == 'harmonic3':
+    if family == 'harmonic_3link':
         if n_joints != 2:
-            raise GaitError(f'the harmonic3 family needs 2 joints, got {n_joints}')
+            raise GaitError(f'the harmonic_3link family needs 2 joints, got {n_joints}')
         return three_link_parameters(amplitude, phi, gamma)
-    if family == 'wave':
+    if family == 'travelling_wave':
         if np.any(np.asarray(gamma) != 0.0):
             raise GaitError('the wave family has no offset')
         return travelling_wave_parameters(n_joints, amplitude, phi)
-    raise GaitError(f'family must be one of {GAIT_FAMILIES}, got {family!r}')
+    raise GaitError(f'family must be one of {TWO_PARAMETER_FAMILIES}, got {family!r}')
 
 
 class HarmonicGait(Gait):

@@ -17,6 +17,7 @@ import numpy as np
 
 from swimmer_model.config.robot import RobotConfig
 from swimmer_model.gaits.families import (
+    GAIT_FAMILIES,
     AmplitudeRamp,
     Gait,
     HarmonicGait,
@@ -25,7 +26,6 @@ from swimmer_model.gaits.families import (
 )
 
 TWO_PI = 2.0 * math.pi
-FAMILIES = ('harmonic_3link', 'travelling_wave', 'harmonic')
 CHECK_SAMPLES_PER_CYCLE = 256  # samples per cycle when checking a gait against the limits
 MAX_STEP = 0.5  # [s]: a longer gap between steps (a stalled clock) is not followed
 
@@ -41,7 +41,13 @@ class GaitState(IntEnum):
 
 
 class GaitRefused(ValueError):
-    """A gait the robot cannot follow; the message says why."""
+    """A gait the robot cannot follow; the message says why, `key` which gait field to change
+    and `allowed` what would do."""
+
+    def __init__(self, message: str, key: str = '', allowed: str = '') -> None:
+        super().__init__(message)
+        self.key = key
+        self.allowed = allowed
 
 
 @dataclass(frozen=True)
@@ -64,17 +70,23 @@ class GaitSpec:
         if self.family == 'harmonic_3link':
             if n_joints != 2:
                 raise GaitRefused(
-                    f'the 3-link harmonic gait needs 2 joints, the robot has {n_joints}'
+                    f'the 3-link harmonic gait needs 2 joints, the robot has {n_joints}',
+                    'family',
+                    'travelling_wave or harmonic',
                 )
             return ThreeLinkHarmonic(self.amplitude, self.phase, self.offset)
         if self.family == 'travelling_wave':
             return TravellingWave(n_joints, self.amplitude, self.phase)
         if self.family == 'harmonic':
             if not (len(self.amplitudes) == len(self.phases) == n_joints):
-                raise GaitRefused(f'the harmonic gait needs {n_joints} amplitudes and phases')
+                raise GaitRefused(
+                    f'the harmonic gait needs {n_joints} amplitudes and phases',
+                    'amplitudes',
+                    f'{n_joints} amplitudes and {n_joints} phases',
+                )
             offsets = self.offsets or (0.0,) * n_joints
             return HarmonicGait(self.amplitudes, self.phases, offsets)
-        raise GaitRefused(f'unknown gait family {self.family!r}; one of {FAMILIES}')
+        raise GaitRefused(f'unknown gait family {self.family!r}', 'family', str(GAIT_FAMILIES))
 
     def ramped(self, n_joints: int) -> AmplitudeRamp:
         hold = self.cycles if self.cycles > 0 else None
@@ -101,13 +113,16 @@ def check_feasible(spec: GaitSpec, robot: RobotConfig) -> AmplitudeRamp:
         low, high = theta[:, j].min(), theta[:, j].max()
         if low < robot.lower[j] or high > robot.upper[j]:
             raise GaitRefused(
-                f'{name} would reach [{low:.3f}, {high:.3f}] rad, beyond its limits '
-                f'[{robot.lower[j]:.3f}, {robot.upper[j]:.3f}] rad'
+                f'{name} would reach [{low:.3f}, {high:.3f}] rad, beyond its limits',
+                'amplitudes' if spec.family == 'harmonic' else 'amplitude',
+                f'{name} within [{robot.lower[j]:.3f}, {robot.upper[j]:.3f}] rad '
+                '(amplitude and offset together)',
             )
         if rate[:, j].max() > robot.max_rate[j]:
             raise GaitRefused(
-                f'{name} would move at {rate[:, j].max():.2f} rad/s, beyond its '
-                f'rate limit {robot.max_rate[j]:.2f} rad/s'
+                f'{name} would move at {rate[:, j].max():.2f} rad/s, beyond its rate limit',
+                'frequency',
+                f'a peak rate 2 pi f amplitude of {name} <= {robot.max_rate[j]:.2f} rad/s',
             )
     return gait
 

@@ -13,90 +13,54 @@ from rclpy.parameter import Parameter
 from swimmer_msgs.msg import Gait, JointSetpoints
 from swimmer_msgs.srv import SetGait
 
-from swimmer_model.config.robot import RobotConfigError, load_robot
-from swimmer_model.gaits.schedule import (
-    FAMILIES,
-    GaitRefused,
-    GaitSchedule,
-    GaitSpec,
-    check_feasible,
+from swimmer_model.config.gait import (
+    PER_JOINT,
+    GaitConfig,
+    GaitContext,
+    check_gait,
+    joint_limits,
 )
+from swimmer_model.config.parameters import GaitGeneratorParams
+from swimmer_model.config.robot import load_robot
+from swimmer_model.config.schema import ConfigError
+from swimmer_model.gaits.families import GAIT_FAMILIES
+from swimmer_model.gaits.schedule import GaitRefused, GaitSchedule, GaitSpec
 from swimmer_model.ros.node_main import NodeStartError, run
-from swimmer_model.ros.params import ParamSpec, declare
+from swimmer_model.ros.params import declare, param_specs
 from swimmer_model.ros.qos import DATA_QOS
 
-PARAMS = (
-    ParamSpec('robot_config', '', 'robot YAML (geometry, joint names and limits)', read_only=True),
-    ParamSpec('rate', 50.0, 'setpoint rate [Hz]', 1.0, 200.0, read_only=True),
-    ParamSpec('autostart', False, 'start the gait of the parameters at once', read_only=True),
-    ParamSpec(
-        'autostart_subscribers',
-        0,
-        'with autostart, wait until this many subscribers '
-        '(driver, model, recorder) have matched, so none misses the first cycle',
-        0,
-        100,
-        read_only=True,
-    ),
-    ParamSpec('family', 'harmonic_3link', f'gait family, one of {", ".join(FAMILIES)}'),
-    ParamSpec('amplitude', 0.78, 'eps or A [rad]', 0.0, 3.14159),
-    ParamSpec('frequency', 0.25, 'gait frequency [Hz]', 0.01, 5.0),
-    ParamSpec('phase', 0.25, 'phi [rad]', -6.28319, 6.28319),
-    ParamSpec('offset', 0.0, 'gamma, the 3-link offset [rad]', -3.14159, 3.14159),
-    ParamSpec('amplitudes', [0.0], 'per-joint amplitudes of the harmonic family [rad]'),
-    ParamSpec('phases', [0.0], 'per-joint phases of the harmonic family [rad]'),
-    ParamSpec('offsets', [0.0], 'per-joint offsets of the harmonic family [rad]'),
-    ParamSpec('ramp_cycles', 1, 'whole cycles to ramp the amplitude in and out', 0, 20),
-    ParamSpec('cycles', 0, 'cycles at full amplitude, 0 = until stopped', 0, 1000000),
-)
-GAIT_KEYS = (
-    'family',
-    'amplitude',
-    'frequency',
-    'phase',
-    'offset',
-    'amplitudes',
-    'phases',
-    'offsets',
-    'ramp_cycles',
-    'cycles',
-)
+PARAMS = param_specs(GaitGeneratorParams) + param_specs(GaitConfig, {'family': GAIT_FAMILIES[0]})
+GAIT_KEYS = tuple(GaitConfig.model_fields)
 TOPIC = '/swimmer/joint_setpoints'
 
 
-def spec_from_values(values: dict) -> GaitSpec:
-    """A GaitSpec from parameter values (the per-joint arrays only for the harmonic family)."""
-    harmonic = values['family'] == 'harmonic'
-    return GaitSpec(
-        family=values['family'],
-        amplitude=values['amplitude'],
-        frequency=values['frequency'],
-        phase=values['phase'],
-        offset=values['offset'],
-        amplitudes=tuple(values['amplitudes']) if harmonic else (),
-        phases=tuple(values['phases']) if harmonic else (),
-        offsets=tuple(values['offsets']) if harmonic else (),
-        ramp_cycles=values['ramp_cycles'],
-        cycles=values['cycles'],
-    )
+def gait_from_values(values: dict) -> dict:
+    """The gait parameters as a gait mapping (the per-joint lists only for the harmonic family:
+    otherwise they hold ROS's placeholder)."""
+    gait = {key: values[key] for key in GAIT_KEYS}
+    for key in PER_JOINT:
+        gait[key] = [float(v) for v in gait[key]]  # ROS gives array('d')
+        if gait['family'] != 'harmonic':
+            gait.pop(key)
+    return gait
 
 
-def spec_from_msg(gait: Gait) -> GaitSpec:
-    """A GaitSpec from a swimmer_msgs/Gait."""
-    if gait.family >= len(FAMILIES):
-        raise GaitRefused(f'unknown gait family {gait.family}')
-    return GaitSpec(
-        family=FAMILIES[gait.family],
-        amplitude=gait.amplitude,
-        frequency=gait.frequency,
-        phase=gait.phase,
-        offset=gait.offset,
-        amplitudes=tuple(gait.amplitudes),
-        phases=tuple(gait.phases),
-        offsets=tuple(gait.offsets),
-        ramp_cycles=gait.ramp_cycles,
-        cycles=gait.cycles,
-    )
+def gait_from_msg(gait: Gait) -> dict:
+    """A swimmer_msgs/Gait as a gait mapping (family by name; an unknown index stays a
+    number, which the schema refuses; empty per-joint lists left out)."""
+    data = {
+        'family': GAIT_FAMILIES[gait.family] if gait.family < len(GAIT_FAMILIES) else gait.family,
+        'amplitude': gait.amplitude,
+        'frequency': gait.frequency,
+        'phase': gait.phase,
+        'offset': gait.offset,
+        'ramp_cycles': gait.ramp_cycles,
+        'cycles': gait.cycles,
+    }
+    for key in PER_JOINT:
+        if len(getattr(gait, key)):
+            data[key] = [float(v) for v in getattr(gait, key)]
+    return data
 
 
 class GaitGenerator(Node):
@@ -106,9 +70,20 @@ class GaitGenerator(Node):
         super().__init__('gait_generator')
         self.values = declare(self, PARAMS)
         try:
-            self.robot = load_robot(self.values['robot_config'])
-        except RobotConfigError as error:
+            robot = load_robot(self.values['robot_config'])
+        except ConfigError as error:
             raise NodeStartError(error) from None
+        limits = {}
+        for key in ('lower', 'upper', 'max_rate'):
+            given = [float(v) for v in self.values[key]]
+            limits[key] = [] if given == [0.0] else given  # ROS's placeholder for "none"
+            if limits[key] and len(given) != robot.swimmer.n_joints:
+                raise NodeStartError(
+                    f'{key}: {len(given)} values for {robot.swimmer.n_joints} joints'
+                )
+        self.robot = joint_limits(robot, **limits)
+        bandwidth = self.values['servo_bandwidth'] or None
+        self.context = GaitContext(self.robot, self.values['rate'], bandwidth)
         self.schedule = GaitSchedule(self.robot)
         self.published = 0
         self.pub = self.create_publisher(JointSetpoints, TOPIC, DATA_QOS)
@@ -116,12 +91,17 @@ class GaitGenerator(Node):
         self.add_on_set_parameters_callback(self.on_parameters)
         self.pending_start = None
         if self.values['autostart']:
-            self.pending_start = spec_from_values(self.values)
             try:
-                check_feasible(self.pending_start, self.robot)
-            except GaitRefused as error:
+                self.pending_start = self.checked(gait_from_values(self.values), 'parameters')
+            except ConfigError as error:
                 raise NodeStartError(f'gait refused: {error}') from None
         self.create_timer(1.0 / self.values['rate'], self.on_timer)
+
+    def checked(self, gait: dict, source: str) -> GaitSpec:
+        """The gait checked by the session file's rules (swimmer_model.config.gait)."""
+        return check_gait(
+            gait, self.context, source, prefix=('gait',) if source == 'set_gait' else ()
+        )
 
     def start_when_subscribed(self) -> None:
         """Start the autostart gait once enough subscribers have matched."""
@@ -159,13 +139,14 @@ class GaitGenerator(Node):
             return SetParametersResult(successful=True)
         values = {**self.values, **changed}
         try:
+            spec = self.checked(gait_from_values(values), 'parameters')
             if set(changed) == {'frequency'}:
-                self.schedule.set_frequency(values['frequency'])
+                self.schedule.set_frequency(spec.frequency)
             else:
-                gait_id = self.schedule.start(spec_from_values(values))
+                gait_id = self.schedule.start(spec)
                 self.pending_start = None  # an explicit gait replaces the autostart one
                 self.get_logger().info(f'parameters changed: {gait_id} follows')
-        except GaitRefused as error:
+        except (ConfigError, GaitRefused) as error:
             return SetParametersResult(successful=False, reason=str(error))
         self.values = values
         return SetParametersResult(successful=True)
@@ -174,7 +155,8 @@ class GaitGenerator(Node):
         command = request.command
         try:
             if command == SetGait.Request.COMMAND_SET:
-                response.gait_id = self.schedule.start(spec_from_msg(request.gait))
+                spec = self.checked(gait_from_msg(request.gait), 'set_gait')
+                response.gait_id = self.schedule.start(spec)
                 self.pending_start = None
                 response.message = f'{response.gait_id} accepted'
             elif command == SetGait.Request.COMMAND_STOP:
@@ -188,7 +170,7 @@ class GaitGenerator(Node):
             else:
                 raise GaitRefused(f'unknown command {command}')
             response.accepted = True
-        except GaitRefused as error:
+        except (ConfigError, GaitRefused) as error:
             response.accepted = False
             response.message = str(error)
         self.get_logger().info(f'set_gait: {response.message}')

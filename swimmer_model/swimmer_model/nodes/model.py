@@ -26,26 +26,16 @@ from swimmer_model.analysis.live_prediction import (
     Result,
     Sample,
 )
-from swimmer_model.config.robot import RobotConfigError, load_robot
+from swimmer_model.config.parameters import ModelParams
+from swimmer_model.config.robot import load_robot
+from swimmer_model.config.schema import ConfigError
 from swimmer_model.physics import se2
 from swimmer_model.physics.kinematics import link_poses
 from swimmer_model.ros.node_main import NodeStartError, run
-from swimmer_model.ros.params import ParamSpec, declare
+from swimmer_model.ros.params import declare, param_specs
 from swimmer_model.ros.qos import DATA_QOS, HISTORY_QOS
 
-PARAMS = (
-    ParamSpec('robot_config', '', 'robot YAML (geometry, joints)', read_only=True),
-    ParamSpec('delta', 0.05, 'added-mass factor of the prediction', 0.001, 1.0, read_only=True),
-    ParamSpec(
-        'outline_rate',
-        10.0,
-        'rate of the outline markers [Hz], 0 = none',
-        0.0,
-        100.0,
-        read_only=True,
-    ),
-    ParamSpec('frame_id', 'pool', 'frame of the outline markers', read_only=True),
-)
+PARAMS = param_specs(ModelParams)
 BUSY_WINDOW = 100_000  # processing times kept for the shutdown report
 OUTLINE_THICKNESS = 0.01  # [m] drawn height of a link ellipse
 MEASURED_RGBA = (0.1, 0.7, 0.2, 0.8)
@@ -73,7 +63,7 @@ class ModelNode(Node):
         values = declare(self, PARAMS)
         try:
             robot = load_robot(values['robot_config'])
-        except RobotConfigError as error:
+        except ConfigError as error:
             raise NodeStartError(error) from None
         self.swimmer = robot.swimmer.with_delta(values['delta'])
         self.delta = values['delta']

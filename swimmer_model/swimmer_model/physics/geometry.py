@@ -9,14 +9,9 @@ fraction of the total length L = 2 * sum(l_k).
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
-from pathlib import Path
-from typing import Any
 
 import numpy as np
-
-from swimmer_model.config.yaml_file import read_yaml
 
 WATER_DENSITY = 1000.0
 """Density of links and fluid [kg/m^3]; it cancels out of every kinematic result."""
@@ -225,46 +220,3 @@ class Swimmer:
     def prototype_five_link(cls, delta: float = 0.05) -> Swimmer:
         """The 5-link prototype: a = 0.10 m, b = 0.07 m, l = 0.125 m per link."""
         return cls.uniform(5, 0.10, 0.07, 0.125, delta=delta, name='five_link_prototype')
-
-    # ---- robot configuration files ------------------------------------------------------
-    @classmethod
-    def from_robot_dict(cls, config: Mapping[str, Any]) -> Swimmer:
-        """Build from the `robot:` mapping of a swimmer_bringup robot YAML."""
-        robot = config.get('robot', config) if isinstance(config, Mapping) else None
-        if not isinstance(robot, Mapping):
-            raise GeometryError("robot configuration must be a mapping with a 'robot' key")
-        entries = robot.get('links')
-        if not isinstance(entries, list) or not entries:
-            raise GeometryError("robot configuration needs a non-empty 'links' list")
-        links = []
-        for index, entry in enumerate(entries):
-            if not isinstance(entry, Mapping) or not {'a', 'b', 'l'} <= set(entry):
-                raise GeometryError(f'link {index}: needs keys a, b, l, got {entry!r}')
-            links.append(
-                Link(
-                    _number(entry['a']),
-                    _number(entry['b']),
-                    _number(entry['l']),
-                    name=str(entry.get('name', f'link_{index + 1}')),
-                )
-            )
-        base = robot.get('base_link', (len(links) - 1) // 2)
-        return cls(
-            tuple(links),
-            base,
-            delta=_number(robot.get('delta', 1.0)),
-            name=str(robot.get('name', '')),
-        )
-
-    @classmethod
-    def from_robot_yaml(cls, path: str | Path) -> Swimmer:
-        """Load a robot YAML (swimmer_bringup/config/robot_*.yaml)."""
-        config, _ = read_yaml(path, GeometryError)
-        return cls.from_robot_dict(config)
-
-
-def _number(value: Any) -> float:
-    """A YAML scalar as a float, or a GeometryError."""
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise GeometryError(f'expected a number, got {value!r}')
-    return float(value)

@@ -1,9 +1,20 @@
-"""Node parameters declared once, as data: the same specs declare them and print --help."""
+"""Node parameters declared once, as data: the same specs declare them and print --help.
 
+`param_specs` derives the specs from a node's parameter schema (swimmer_model.config.schema
+models: default, unit, range, description), so the node, its --help and the session check
+share one declaration.
+"""
+
+import typing
+from collections.abc import Mapping
 from dataclasses import dataclass
+from typing import Any, Literal
 
+from pydantic import BaseModel
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.node import Node
+
+from swimmer_model.config.schema import bounds
 
 
 @dataclass(frozen=True)
@@ -51,3 +62,28 @@ def help_text(description: str, specs: tuple[ParamSpec, ...]) -> str:
     lines = [description, '', 'parameters (set with --ros-args -p NAME:=VALUE):']
     lines += [spec.help_line() for spec in specs]
     return '\n'.join(lines)
+
+
+_EMPTY_LIST = {float: [0.0], str: [''], int: [0]}  # ROS infers a list's type from its default
+
+
+def param_specs(model: type[BaseModel], defaults: Mapping[str, Any] | None = None) -> tuple:
+    """One ParamSpec per field of a parameter schema; `defaults` replaces a field's default
+    (a field without one must get one here: a ROS parameter always has a value)."""
+    specs = []
+    for name, field in model.model_fields.items():
+        default = (defaults or {}).get(name, field.default)
+        annotation = field.annotation
+        if typing.get_origin(annotation) is list and default == []:
+            default = _EMPTY_LIST[typing.get_args(annotation)[0]]
+        extra = field.json_schema_extra or {}
+        description = field.description or name
+        if extra.get('unit'):
+            description += f' [{extra["unit"]}]'
+        if typing.get_origin(annotation) is Literal:
+            description += ', one of ' + ', '.join(map(str, typing.get_args(annotation)))
+        low, high = bounds(field)
+        specs.append(
+            ParamSpec(name, default, description, low, high, read_only=not extra.get('dynamic'))
+        )
+    return tuple(specs)

@@ -221,7 +221,7 @@ def optimal_eps(
 ) -> Optimum:
     """3-link amplitude eps in (0, eps_max) maximising forward X at fixed phi, gamma [rad]."""
     _require_joints(swimmer, 2)
-    objective, feasible = _family_objective(swimmer, 'harmonic3', 'X', gamma)
+    objective, feasible = _family_objective(swimmer, 'harmonic_3link', 'X', gamma)
     return _maximize_1d(
         'eps',
         lambda e: objective(e, phi),
@@ -240,7 +240,7 @@ def optimal_phi(
 ) -> Optimum:
     """3-link phase phi in (0, pi) maximising forward X at fixed eps, gamma [rad]."""
     _require_joints(swimmer, 2)
-    objective, feasible = _family_objective(swimmer, 'harmonic3', 'X', gamma)
+    objective, feasible = _family_objective(swimmer, 'harmonic_3link', 'X', gamma)
     if not np.all(feasible(np.array([eps]), np.array([math.pi / 2]))):
         raise OptimizationError(f'amplitude eps = {eps} is not feasible for {swimmer.name}')
     return _maximize_1d(
@@ -370,13 +370,13 @@ def _maximize_2d(
 def optimal_three_link(swimmer: Swimmer, gamma: float = 0.0, scan: int = SCAN_POINTS) -> Optimum:
     """The 3-link global optimum of forward X over (eps, phi) in (0, pi) x (0, pi)."""
     _require_joints(swimmer, 2)
-    objective, feasible = _family_objective(swimmer, 'harmonic3', 'X', gamma)
+    objective, feasible = _family_objective(swimmer, 'harmonic_3link', 'X', gamma)
     return _maximize_2d(('eps', 'phi'), objective, feasible, 'X', True, scan)
 
 
 def optimal_wave(swimmer: Swimmer, scan: int = SCAN_POINTS) -> Optimum:
     """The travelling-wave optimum of the distance d over (A, phi) in (0, pi) x (0, pi)."""
-    objective, feasible = _family_objective(swimmer, 'wave', 'd')
+    objective, feasible = _family_objective(swimmer, 'travelling_wave', 'd')
     return _maximize_2d(('A', 'phi'), objective, feasible, 'd', False, scan)
 
 

@@ -1,7 +1,7 @@
 """Net motion over a grid of (amplitude, phase) of a gait family, optionally on several cores.
 
-Families: "harmonic3" (the 3-link gait, amplitude eps, phase phi, fixed offset gamma) and
-"wave" (travelling wave, amplitude A, phase phi). Each grid point also gets its feasibility
+Families: "harmonic_3link" (the 3-link gait, amplitude eps, phase phi, fixed offset gamma)
+and "travelling_wave" (amplitude A, phase phi). Each grid point also gets its feasibility
 (feasibility.py). The grid is cut into chunks evaluated in order by a process pool, and a
 callback hears the count of finished gaits, for a progress bar.
 """
@@ -21,7 +21,7 @@ from swimmer_model.physics.feasibility import harmonic_feasible, rule
 from swimmer_model.physics.geometry import Swimmer
 from swimmer_model.physics.spectral import DEFAULT_TOL
 
-AMPLITUDE_NAMES = {'harmonic3': 'eps', 'wave': 'A'}
+AMPLITUDE_NAMES = {'harmonic_3link': 'eps', 'travelling_wave': 'A'}
 CHUNK_GAITS = 500
 """Gaits per task: big enough to vectorise well, small enough for a smooth progress bar."""
 

@@ -238,7 +238,7 @@ def reproduce(
     say(f'3-link map {grid_3link} x {grid_3link}')
     amplitude = np.linspace(0.0, math.pi, grid_3link + 1)[1:]
     phi = np.linspace(0.0, math.pi, grid_3link)
-    map3 = sweep(sw3, 'harmonic3', amplitude, phi, workers=workers)
+    map3 = sweep(sw3, 'harmonic_3link', amplitude, phi, workers=workers)
     map3.write_csv(out / 'map_3link.csv')
     plots.plot_sweep(
         map3,
@@ -250,7 +250,7 @@ def reproduce(
     say(f'5-link map {grid_5link} x {grid_5link}')
     amplitude = np.linspace(0.0, math.pi, grid_5link + 1)[1:]
     phi = np.linspace(0.0, math.pi, grid_5link)
-    map5 = sweep(sw5, 'wave', amplitude, phi, workers=workers)
+    map5 = sweep(sw5, 'travelling_wave', amplitude, phi, workers=workers)
     map5.write_csv(out / 'map_5link.csv')
     plots.plot_sweep(
         map5, 'd', out / 'map_5link.png', five, '5-link (a = 1, b = 0.5, l = 1.1): d / L'

@@ -1,0 +1,229 @@
+"""The session file's schema, composed of one model per section.
+
+    session:
+      name, robot, servos, mocap      # the robot's three files, relative to the session file
+      hardware: HardwareSection       # kind sim (+ sim: SimConfig) or real (+ endpoints)
+      gait: GaitConfig                # swimmer_model.config.gait: the rules set_gait shares
+      nodes: NodesSection             # per-node parameters, each node's own schema
+      recording: RecordingSection
+      ros: RosSection                 # domain id, namespace, external commands
+      foxglove: FoxgloveSection       # the live viewer's WebSocket
+
+A new section is a `Strict` model (swimmer_model.config.schema) in its own module and one
+field of `SessionSection`; its defaults make older session files stay valid. Rules that
+need the robot's other files (limits, rates, joint names, channels) run when the validation
+context carries `facts` (a `SessionFacts`), in the session loader's second pass. Pure.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Annotated, Literal
+
+from pydantic import Field, ValidationInfo, model_validator
+
+from swimmer_bringup.recording.parameters import RecorderParams
+from swimmer_driver.mocap.mapping import MocapMapping
+from swimmer_driver.mocap.parameters import MocapBridgeParams
+from swimmer_driver.servo.calibration import Calibration
+from swimmer_driver.servo.parameters import ServoDriverParams
+from swimmer_driver.sim.schema import SimConfig
+from swimmer_model.config.gait import MIN_SETPOINTS_PER_CYCLE, GaitConfig
+from swimmer_model.config.parameters import GaitGeneratorParams, ModelParams
+from swimmer_model.config.robot import RobotConfig
+from swimmer_model.config.schema import Strict, declared, refuse
+
+HARDWARE_KINDS = ('sim', 'real')
+NATNET_COMMAND_PORT = 1510
+NATNET_DATA_PORT = 1511
+MAX_DOMAIN_ID = 101
+MIN_WATCHDOG_SETPOINTS = 3  # the watchdog must outlast this many setpoint periods
+REAL_KEYS = (
+    'serial_port',
+    'natnet_server',
+    'natnet_local',
+    'natnet_multicast',
+    'natnet_command_port',
+    'natnet_data_port',
+)
+
+
+class HardwareSection(Strict):
+    """hardware: `sim` (the simulated pool, settings under sim:) or `real` (its endpoints)."""
+
+    kind: Literal[HARDWARE_KINDS]
+    sim: SimConfig | None = None
+    serial_port: str = Field('', description="the MULTI module's serial port (pyserial URL)")
+    natnet_server: str = Field('', description='the Motive PC (host name or address)')
+    natnet_local: str = Field('0.0.0.0', description='interface to receive on')
+    natnet_multicast: str = Field('', description="multicast group, '' for unicast")
+    natnet_command_port: int = declared(
+        NATNET_COMMAND_PORT, '', 'NatNet command port', ge=1, le=65535
+    )
+    natnet_data_port: int = declared(NATNET_DATA_PORT, '', 'NatNet data port', ge=1, le=65535)
+
+    @model_validator(mode='after')
+    def _for_kind(self) -> HardwareSection:
+        if self.kind == 'sim':
+            stray = [key for key in REAL_KEYS if key in self.model_fields_set]
+            if stray:
+                raise refuse(stray[0], 'is for real hardware; this session is simulated', 'sim:')
+        else:
+            if self.sim is not None:
+                raise refuse(
+                    'sim', 'is for simulated hardware; this session is real', 'leave it out'
+                )
+            for key in ('serial_port', 'natnet_server'):
+                if not getattr(self, key):
+                    raise refuse(key, 'missing for real hardware', 'a non-empty string')
+        return self
+
+
+DERIVED = {  # node parameters the session sets itself, and from what
+    'gait_generator': {
+        'robot_config': 'session.robot',
+        'autostart': 'the session',
+        'autostart_subscribers': 'the nodes started',
+        'lower': 'the robot and servo files',
+        'upper': 'the robot and servo files',
+        'max_rate': 'the robot and servo files',
+        'servo_bandwidth': 'session.servos',
+    },
+    'servo_driver': {'port': 'session.hardware', 'calibration': 'session.servos'},
+    'mocap_bridge': {
+        'mocap_config': 'session.mocap',
+        'robot_config': 'session.robot',
+        'server_address': 'session.hardware',
+        'command_port': 'session.hardware',
+        'data_port': 'session.hardware',
+        'multicast_address': 'session.hardware',
+        'local_address': 'session.hardware',
+    },
+    'model': {'robot_config': 'session.robot'},
+    'recorder': {
+        'session_file': 'the session',
+        'robot_config': 'session.robot',
+        'output': 'the run directory',
+        'topics': 'session.recording.topics',
+        'split_size_mb': 'session.recording.split_size_mb',
+    },
+}
+
+
+class NodesSection(Strict):
+    """nodes: parameters per node, on top of those the session derives."""
+
+    gait_generator: GaitGeneratorParams = Field(default_factory=GaitGeneratorParams)
+    model: ModelParams = Field(default_factory=ModelParams)
+    mocap_bridge: MocapBridgeParams = Field(default_factory=MocapBridgeParams)
+    servo_driver: ServoDriverParams = Field(default_factory=ServoDriverParams)
+    recorder: RecorderParams = Field(default_factory=RecorderParams)
+
+    @model_validator(mode='after')
+    def _not_derived(self) -> NodesSection:
+        for node, keys in DERIVED.items():
+            for key in sorted(getattr(self, node).model_fields_set & set(keys)):
+                raise refuse(
+                    f'{node}.{key}', f'is set by the session from {keys[key]}', 'leave it out'
+                )
+        return self
+
+
+class RecordingSection(Strict):
+    """recording: whether, where and what the recorder writes."""
+
+    enabled: bool = True
+    directory: str = Field('runs', min_length=1, description='relative to the working directory')
+    topics: list[str] = Field([], description='topics to record, [] = every topic')
+    split_size_mb: float = declared(0.0, 'MB', 'start a new part after this many MB', ge=0.0)
+
+
+class RosSection(Strict):
+    """ros: where on the ROS graph the session runs."""
+
+    domain_id: Annotated[int, Field(ge=0, le=MAX_DOMAIN_ID)] | Literal['auto'] = Field(
+        'auto', description="ROS_DOMAIN_ID, 'auto': the environment's"
+    )
+    namespace: str | None = Field(None, description='node namespace, null = from the robot name')
+    allow_external_commands: bool = Field(
+        False, description='accept set_gait and arm from outside the session'
+    )
+
+
+class FoxgloveSection(Strict):
+    """foxglove: the live viewer's WebSocket server."""
+
+    enabled: bool = False
+    port: int = declared(0, '', 'TCP port, 0 = any free port', ge=0, le=65535)
+
+
+@dataclass(frozen=True)
+class SessionFacts:
+    """The other files' facts the cross-file rules need: the robot (with the limits in force),
+    the servo calibration and the mocap mapping."""
+
+    robot: RobotConfig
+    calibration: Calibration
+    mocap: MocapMapping
+
+
+class SessionSection(Strict):
+    """session: one pool session."""
+
+    name: str = Field(min_length=1)
+    robot: str = Field(min_length=1, description='robot YAML, relative to the session file')
+    servos: str = Field(min_length=1, description='servo YAML, relative to the session file')
+    mocap: str = Field(min_length=1, description='mocap YAML, relative to the session file')
+    hardware: HardwareSection
+    gait: GaitConfig
+    nodes: NodesSection = Field(default_factory=NodesSection)
+    recording: RecordingSection = Field(default_factory=RecordingSection)
+    ros: RosSection = Field(default_factory=RosSection)
+    foxglove: FoxgloveSection = Field(default_factory=FoxgloveSection)
+
+    @model_validator(mode='after')
+    def _across_files(self, info: ValidationInfo) -> SessionSection:
+        facts: SessionFacts | None = (info.context or {}).get('facts')
+        if facts is None:
+            return self
+        robot, calibration = facts.robot, facts.calibration
+        if calibration.names != robot.joint_names:
+            raise refuse(
+                'servos',
+                f'servo joints {list(calibration.names)} differ from the robot joints '
+                f'{list(robot.joint_names)}',
+                'the same joint names in the same order',
+            )
+        driver = self.nodes.servo_driver
+        highest = max(j.channel for j in calibration.joints)
+        if highest >= driver.dsm_channels:
+            raise refuse(
+                'nodes.servo_driver.dsm_channels',
+                f'{driver.dsm_channels} channels, but the servos use channel {highest}',
+                f'>= {highest + 1}',
+            )
+        frames = 1.0 / driver.frame_period
+        if self.gait.frequency > frames / MIN_SETPOINTS_PER_CYCLE:
+            raise refuse(
+                'gait.frequency',
+                f'{self.gait.frequency:g} Hz leaves {frames / self.gait.frequency:.1f} servo '
+                f'frames per cycle (aliasing)',
+                f'<= {frames / MIN_SETPOINTS_PER_CYCLE:g} Hz, the frame rate / '
+                f'{MIN_SETPOINTS_PER_CYCLE}',
+            )
+        setpoint_period = 1.0 / self.nodes.gait_generator.rate
+        if driver.watchdog_timeout < MIN_WATCHDOG_SETPOINTS * setpoint_period:
+            raise refuse(
+                'nodes.servo_driver.watchdog_timeout',
+                f'{driver.watchdog_timeout:g} s is under {MIN_WATCHDOG_SETPOINTS} setpoint '
+                f'periods ({setpoint_period:g} s each): the servos would drop to neutral '
+                'between setpoints',
+                f'>= {MIN_WATCHDOG_SETPOINTS * setpoint_period:g} s',
+            )
+        return self
+
+
+class SessionFile(Strict):
+    """A session YAML file."""
+
+    session: SessionSection

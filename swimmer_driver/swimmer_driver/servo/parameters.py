@@ -1,0 +1,47 @@
+"""servo_driver's parameters, declared once: the node declares its ROS parameters from this
+schema and a session's `nodes.servo_driver` section is checked against it. Pure."""
+
+from pydantic import Field
+
+from swimmer_driver.servo.core import DEFAULT_WATCHDOG_TIMEOUT
+from swimmer_driver.servo.multi import (
+    DEFAULT_DSM_SUB_PROTOCOL,
+    DSM_DEFAULT_CHANNELS,
+    DSM_MAX_CHANNELS,
+    DSM_MIN_CHANNELS,
+    FRAME_PERIOD,
+    RX_NUM_MASK,
+)
+from swimmer_model.config.schema import Strict, declared
+
+
+class ServoDriverParams(Strict):
+    """servo_driver: the MULTI module's port and protocol, frame timing and the watchdog."""
+
+    calibration: str = Field('', description='servo calibration YAML (joints, channels, limits)')
+    port: str = Field(
+        '', description='pyserial URL of the MULTI module: a device, a pty, socket://host:port'
+    )
+    frame_period: float = declared(FRAME_PERIOD, 's', 'time between frames', ge=0.005, le=0.1)
+    watchdog_timeout: float = declared(
+        DEFAULT_WATCHDOG_TIMEOUT,
+        's',
+        'setpoint age after which the pose held returns to neutral',
+        ge=0.02,
+        le=10.0,
+    )
+    sub_protocol: str = Field(
+        DEFAULT_DSM_SUB_PROTOCOL.name,
+        description='DSM sub-type: DSM2_1F, DSM2_2F, DSMX_1F, DSMX_2F, AUTO, LEGACY_DSM2, '
+        'LEGACY_DSMX (older firmware) or a number 0..7',
+    )
+    rx_num: int = declared(0, '', 'receiver number the module is bound to', ge=0, le=RX_NUM_MASK)
+    low_power: bool = Field(False, description='transmit at the low RF power (bench)')
+    dsm_channels: int = declared(
+        DSM_DEFAULT_CHANNELS,
+        '',
+        'channels the DSM receiver has',
+        ge=DSM_MIN_CHANNELS,
+        le=DSM_MAX_CHANNELS,
+    )
+    arm_on_start: bool = Field(False, description='follow setpoints at once (simulated sessions)')

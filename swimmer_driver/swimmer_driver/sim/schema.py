@@ -1,0 +1,68 @@
+"""The simulated pool's settings (a session's `hardware.sim:` section), declared once.
+
+`SimConfig` is what the session check validates and what the simulated hardware runs with;
+`SimSessionView` is the part of a session file the simulated hardware reads by itself (the
+files, hardware.sim and the gait; the session check has validated the rest). Pure.
+"""
+
+from typing import Literal
+
+from pydantic import BaseModel, ConfigDict, Field
+
+from swimmer_driver.natnet.server import DEFAULT_RATE_HZ, MAX_RATE_HZ
+from swimmer_driver.natnet.version import SUPPORTED_VERSIONS
+from swimmer_driver.sim.markers import DEFAULT_OCCLUSION_DURATION
+from swimmer_driver.sim.pool import DEFAULT_POOL_DELTA, POOL_LENGTH, POOL_WIDTH
+from swimmer_model.config.gait import GaitConfig
+from swimmer_model.config.schema import Strict, declared
+
+NATNET_VERSIONS = tuple(f'{v[0]}.{v[1]}' for v in SUPPORTED_VERSIONS)  # as written: '4.1'
+
+
+class SimConfig(Strict):
+    """hardware.sim: the simulated water, Motive and start pose."""
+
+    pool_delta: float = declared(
+        DEFAULT_POOL_DELTA, '', "added-mass factor of the pool's water", gt=0.0, le=1.0
+    )
+    natnet_version: Literal[NATNET_VERSIONS] = Field('4.1', description='NatNet bitstream')
+    mocap_rate: float = declared(DEFAULT_RATE_HZ, 'Hz', 'mocap frame rate', gt=0.0, le=MAX_RATE_HZ)
+    marker_noise: float = declared(0.0, 'm', 'standard deviation per marker coordinate', ge=0.0)
+    occlusion_rate: float = declared(0.0, '', 'fraction of link-frames untracked', ge=0.0, lt=1.0)
+    occlusion_duration: float = declared(
+        DEFAULT_OCCLUSION_DURATION, 's', 'mean length of an occlusion', gt=0.0
+    )
+    drop_rate: float = declared(0.0, '', 'fraction of frames never sent', ge=0.0, lt=1.0)
+    drag: float = declared(0.0, '1/s', 'unmodelled linear drag, 0 = perfect fluid', ge=0.0)
+    current: list[float] = Field(
+        [0.0, 0.0], min_length=2, max_length=2, description='water current (vx, vy) [m/s]'
+    )
+    start_pose: list[float] = Field(
+        [POOL_LENGTH / 2.0, POOL_WIDTH / 2.0, 0.0],
+        min_length=3,
+        max_length=3,
+        description='base link (x, y, beta) in the pool frame [m, m, rad]',
+    )
+    seed: int = declared(0, '', 'of the noise, occlusions and drops', ge=0)
+
+
+class _Lenient(BaseModel):
+    model_config = ConfigDict(extra='ignore', strict=True, frozen=True)
+
+
+class _SimHardware(_Lenient):
+    sim: SimConfig = Field(default_factory=SimConfig)
+
+
+class _SimSession(_Lenient):
+    robot: str = Field(min_length=1)
+    servos: str = Field(min_length=1)
+    mocap: str = Field(min_length=1)
+    hardware: _SimHardware = Field(default_factory=_SimHardware)
+    gait: GaitConfig
+
+
+class SimSessionView(_Lenient):
+    """What the simulated hardware reads of a session file."""
+
+    session: _SimSession
