@@ -13,10 +13,12 @@
 #   programmable; we assume its travel widened to +/-80 deg (1.396 rad) over +/-100 %:
 #   819.5 counts / 1.396 rad = 587 counts/rad. The joint limits then map to
 #   1024 -/+ 704 = 320..1728, inside 204..1843 with margin. Measure it on the bench.
+# bandwidth [Hz]: the session check keeps gaits at or below half of it.
 # lower, upper [rad], max_rate [rad/s]: as in robot_3link.yaml. The HS-5685MH does about
 #   0.17 s per 60 deg (6.2 rad/s), so 6.0 rad/s stays within what the servo can follow.
 servo_calibration:
   servo: Hitec HS-5685MH
+  bandwidth: 4.0               # [Hz] small-signal bandwidth (assumed; measure it on the bench)
   joints:
     - {name: joint_1, channel: 0, neutral: 1024, counts_per_rad: 587.0, lower: -1.2, upper: 1.2, max_rate: 6.0}
     - {name: joint_2, channel: 1, neutral: 1024, counts_per_rad: 587.0, lower: -1.2, upper: 1.2, max_rate: 6.0}

@@ -1,6 +1,6 @@
 """The main job: a simulated pool session, its recording, and its report.
 
-    ros_ws/swimmer demo [--five-link] [--cycles N] [--set key.sub=value ...] [--sweep]
+    ros_ws/swimmer demo [--five-link] [--cycles N] [--set key.sub=value ...] [--sweep] [--check]
 
 By default: the 3-link prototype in the simulated pool, the paper's run (eps = 0.78 rad,
 phi = 0.25 rad) for 10 cycles, recorded to runs/<timestamp>/session.mcap, and the run
@@ -15,7 +15,7 @@ from pathlib import Path
 from ament_index_python.packages import get_package_share_directory
 
 from swimmer_bringup.experiments.sweep import SweepPlan, run_sweep
-from swimmer_bringup.session.description import SessionError, load
+from swimmer_bringup.session.description import SessionError, check_run_folder, load
 from swimmer_bringup.session.runner import SessionFailure, SessionRunner
 from swimmer_model.analysis.report import ReportError, read_recording, summary_text, write_report
 
@@ -45,9 +45,23 @@ def main(argv: list[str] | None = None) -> int:
         help='a short phase sweep (see python -m swimmer_bringup.experiments.sweep)',
     )
     parser.add_argument('--runs', type=Path, default=Path('runs'), help='parent directory')
+    parser.add_argument(
+        '--check',
+        action='store_true',
+        help='check the session the demo would run and print it; start nothing',
+    )
     args = parser.parse_args(sys.argv[1:] if argv is None else argv)
     name = 'session_sim_5link.yaml' if args.five_link else 'session_sim_3link.yaml'
     run_dir = (args.runs / datetime.now().strftime('%Y%m%d-%H%M%S')).resolve()
+    try:
+        session = load(config_dir() / name, [*args.set, f'gait.cycles={args.cycles}'])
+        check_run_folder(args.runs, '--runs')
+    except SessionError as error:
+        print(error, file=sys.stderr)
+        return 2
+    if args.check:
+        print(session.effective_yaml() + session.check_report())
+        return 0
     try:
         if args.sweep:
             plan = SweepPlan(
@@ -61,13 +75,12 @@ def main(argv: list[str] | None = None) -> int:
             run_sweep(plan, run_dir)
             print(f'demo: sweep written to {run_dir}')
             return 0
-        session = load(config_dir() / name, [*args.set, f'gait.cycles={args.cycles}'])
         code = SessionRunner(session, run_dir, duration=None, echo=False).run()
         if code != 0:
             print(f'demo: the session failed; logs in {run_dir / "logs"}', file=sys.stderr)
             return code
         summary = write_report(read_recording(run_dir / 'session.mcap'), run_dir / 'report')
-    except (SessionError, SessionFailure, ReportError) as error:
+    except (SessionFailure, ReportError) as error:
         print(f'demo: {error}', file=sys.stderr)
         return 1
     print(summary_text(summary))

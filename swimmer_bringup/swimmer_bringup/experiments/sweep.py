@@ -185,7 +185,10 @@ def main(argv: list[str] | None = None) -> int:
     )
     try:
         summary = run_sweep(plan, args.out.resolve())
-    except (SessionError, SessionFailure, ReportError, ValueError) as error:
+    except SessionError as error:
+        print(error, file=sys.stderr)
+        return 2
+    except (SessionFailure, ReportError, ValueError) as error:
         print(f'sweep: {error}', file=sys.stderr)
         return 1
     print(json.dumps({k: v for k, v in summary.items() if k != 'points'}, indent=2))

@@ -29,18 +29,13 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import ArrayLike
 
+from swimmer_driver.sim.schema import DEFAULT_POOL_DELTA, POOL_LENGTH, POOL_WIDTH
 from swimmer_model.physics import se2
 from swimmer_model.physics.connection import locked_inertia, velocity_from_inertia
 from swimmer_model.physics.geometry import Swimmer
 from swimmer_model.physics.kinematics import link_poses
 from swimmer_model.physics.simulate import interval_increments, predict_history
 
-POOL_LENGTH = 4.01
-"""Inner length of the pool along its x axis [m]."""
-POOL_WIDTH = 1.51
-"""Inner width of the pool along its y axis [m]."""
-DEFAULT_POOL_DELTA = 0.05
-"""Added-mass factor that fits the floating prototypes (model.md)."""
 DEFAULT_STEP = 1e-3
 """Longest internal integration step [s]."""
 

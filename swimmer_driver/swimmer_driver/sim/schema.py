@@ -2,7 +2,8 @@
 
 `SimConfig` is what the session check validates and what the simulated hardware runs with;
 `SimSessionView` is the part of a session file the simulated hardware reads by itself (the
-files, hardware.sim and the gait; the session check has validated the rest). Pure.
+files, hardware.sim and the gait; the session check has validated the rest). The pool's
+size lives here too: the default start pose is its centre. Pure.
 """
 
 from typing import Literal
@@ -12,10 +13,15 @@ from pydantic import BaseModel, ConfigDict, Field
 from swimmer_driver.natnet.server import DEFAULT_RATE_HZ, MAX_RATE_HZ
 from swimmer_driver.natnet.version import SUPPORTED_VERSIONS
 from swimmer_driver.sim.markers import DEFAULT_OCCLUSION_DURATION
-from swimmer_driver.sim.pool import DEFAULT_POOL_DELTA, POOL_LENGTH, POOL_WIDTH
 from swimmer_model.config.gait import GaitConfig
 from swimmer_model.config.schema import Strict, declared
 
+POOL_LENGTH = 4.01
+"""Inner length of the pool along its x axis [m]."""
+POOL_WIDTH = 1.51
+"""Inner width of the pool along its y axis [m]."""
+DEFAULT_POOL_DELTA = 0.05
+"""Added-mass factor that fits the floating prototypes (model.md)."""
 NATNET_VERSIONS = tuple(f'{v[0]}.{v[1]}' for v in SUPPORTED_VERSIONS)  # as written: '4.1'
 
 

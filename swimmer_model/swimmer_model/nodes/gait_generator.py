@@ -83,7 +83,7 @@ class GaitGenerator(Node):
                 )
         self.robot = joint_limits(robot, **limits)
         bandwidth = self.values['servo_bandwidth'] or None
-        self.context = GaitContext(self.robot, self.values['rate'], bandwidth)
+        self.gait_context = GaitContext(self.robot, self.values['rate'], bandwidth)
         self.schedule = GaitSchedule(self.robot)
         self.published = 0
         self.pub = self.create_publisher(JointSetpoints, TOPIC, DATA_QOS)
@@ -100,7 +100,7 @@ class GaitGenerator(Node):
     def checked(self, gait: dict, source: str) -> GaitSpec:
         """The gait checked by the session file's rules (swimmer_model.config.gait)."""
         return check_gait(
-            gait, self.context, source, prefix=('gait',) if source == 'set_gait' else ()
+            gait, self.gait_context, source, prefix=('gait',) if source == 'set_gait' else ()
         )
 
     def start_when_subscribed(self) -> None:
