@@ -20,7 +20,16 @@ import numpy as np
 from pydantic import ValidationInfo, model_validator
 
 from swimmer_model.config.robot import MAX_JOINT_ANGLE, RobotConfig
-from swimmer_model.config.schema import Loc, Strict, declared, refuse, validate
+from swimmer_model.config.schema import (
+    ConfigError,
+    Loc,
+    Problem,
+    Strict,
+    declared,
+    key_path,
+    refuse,
+    validate,
+)
 from swimmer_model.gaits.families import GAIT_FAMILIES
 from swimmer_model.gaits.schedule import GaitRefused, GaitSpec, check_feasible
 
@@ -136,6 +145,12 @@ def joint_limits(
         own = getattr(robot, name)
         narrowed[name] = own if len(given) == 0 else pick(own, np.asarray(given, dtype=float))
     return replace(robot, **narrowed)
+
+
+def refusal(error: GaitRefused, source: str, prefix: Loc = ('gait',)) -> ConfigError:
+    """A GaitRefused of the running schedule as the one-line error the session file gets."""
+    key = key_path((*prefix, error.key)) if error.key else key_path(prefix)
+    return ConfigError([Problem(source, None, key, str(error), error.allowed)])
 
 
 def check_gait(

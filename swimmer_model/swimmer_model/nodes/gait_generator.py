@@ -19,10 +19,11 @@ from swimmer_model.config.gait import (
     GaitContext,
     check_gait,
     joint_limits,
+    refusal,
 )
 from swimmer_model.config.parameters import GaitGeneratorParams
 from swimmer_model.config.robot import load_robot
-from swimmer_model.config.schema import ConfigError
+from swimmer_model.config.schema import ConfigError, Problem
 from swimmer_model.gaits.families import GAIT_FAMILIES
 from swimmer_model.gaits.schedule import GaitRefused, GaitSchedule, GaitSpec
 from swimmer_model.ros.node_main import NodeStartError, run
@@ -32,6 +33,7 @@ from swimmer_model.ros.qos import DATA_QOS
 PARAMS = param_specs(GaitGeneratorParams) + param_specs(GaitConfig, {'family': GAIT_FAMILIES[0]})
 GAIT_KEYS = tuple(GaitConfig.model_fields)
 TOPIC = '/swimmer/joint_setpoints'
+PREFIX = {'set_gait': ('gait',), 'parameters': ()}  # key paths of the errors: gait.frequency
 
 
 def gait_from_values(values: dict) -> dict:
@@ -99,9 +101,7 @@ class GaitGenerator(Node):
 
     def checked(self, gait: dict, source: str) -> GaitSpec:
         """The gait checked by the session file's rules (swimmer_model.config.gait)."""
-        return check_gait(
-            gait, self.gait_context, source, prefix=('gait',) if source == 'set_gait' else ()
-        )
+        return check_gait(gait, self.gait_context, source, prefix=PREFIX[source])
 
     def start_when_subscribed(self) -> None:
         """Start the autostart gait once enough subscribers have matched."""
@@ -146,7 +146,10 @@ class GaitGenerator(Node):
                 gait_id = self.schedule.start(spec)
                 self.pending_start = None  # an explicit gait replaces the autostart one
                 self.get_logger().info(f'parameters changed: {gait_id} follows')
-        except (ConfigError, GaitRefused) as error:
+        except GaitRefused as error:
+            reason = str(refusal(error, 'parameters', PREFIX['parameters']))
+            return SetParametersResult(successful=False, reason=reason)
+        except ConfigError as error:
             return SetParametersResult(successful=False, reason=str(error))
         self.values = values
         return SetParametersResult(successful=True)
@@ -168,9 +171,14 @@ class GaitGenerator(Node):
                     'paused' if command == SetGait.Request.COMMAND_PAUSE else ('resumed')
                 )
             else:
-                raise GaitRefused(f'unknown command {command}')
+                problem = f'{command} is not a command'
+                allowed = '0 set, 1 stop, 2 pause, 3 resume'
+                raise ConfigError([Problem('set_gait', None, 'command', problem, allowed)])
             response.accepted = True
-        except (ConfigError, GaitRefused) as error:
+        except GaitRefused as error:
+            response.accepted = False
+            response.message = str(refusal(error, 'set_gait', PREFIX['set_gait']))
+        except ConfigError as error:
             response.accepted = False
             response.message = str(error)
         self.get_logger().info(f'set_gait: {response.message}')
