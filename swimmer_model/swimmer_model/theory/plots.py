@@ -13,7 +13,7 @@ import matplotlib.pyplot as plt  # noqa: E402 -- the backend must be chosen firs
 import numpy as np  # noqa: E402
 from matplotlib.patches import Ellipse  # noqa: E402
 
-from swimmer_model import se2  # noqa: E402
+from swimmer_model.physics import se2  # noqa: E402
 from swimmer_model.physics.feasibility import RULE_AMPLITUDE, RULE_OVERLAP  # noqa: E402
 from swimmer_model.physics.geometry import Swimmer  # noqa: E402
 from swimmer_model.physics.kinematics import link_poses  # noqa: E402
