@@ -294,9 +294,9 @@ def test_drops_frames_and_occludes_links_on_a_natnet_3_1_stream():
 
 def test_standalone_gait_drives_the_servos_without_a_driver(tmp_path):
     truth = tmp_path / 'truth.csv'
-    settings = ['gait.frequency=1.0', 'gait.ramp_cycles=0', 'gait.cycles=0']
+    settings = ['gait.frequency=1.0', 'gait.ramp_cycles=1', 'gait.cycles=0']
     with SimProcess('--truth', str(truth), '--gait-standalone', '--set', *settings) as sim:
-        time.sleep(2.0)
+        time.sleep(3.0)  # a 1-cycle ramp in, then the gait at full amplitude
         code, err = sim.terminate()
     assert code == 0 and 'multi_frames=0' in err
     rows = truth_rows(truth)

@@ -19,6 +19,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from swimmer_driver.sim.hardware import SimHardware, load_sim_session
+from swimmer_model.config.schema import ConfigError
 
 EXIT_FAILURE = 1
 EXIT_USAGE = 2
@@ -84,7 +85,10 @@ def main(argv: Sequence[str] | None = None) -> int:
             natnet_port=args.natnet_port,
             gait_standalone=args.gait_standalone,
         )
-    except ValueError as error:  # SimConfigError, or a component refusing a setting
+    except ConfigError as error:  # one line per problem, naming file and key
+        print(error, file=sys.stderr)
+        return EXIT_USAGE
+    except ValueError as error:  # a component refusing a setting
         print(f'sim_hardware: {error}', file=sys.stderr)
         return EXIT_USAGE
     try:
