@@ -118,9 +118,9 @@ CASES = {
         [],
         'mocap.rigid_bodies[0].id',
     ),
-    'float-for-version': (
+    'unsupported-version': (
         {},
-        ['hardware.sim.natnet_version=4.1'],
+        ['hardware.sim.natnet_version=2.0'],
         [],
         'session.hardware.sim.natnet_version',
     ),

@@ -437,9 +437,13 @@ def test_frame_header_follows_the_parameters(probe, driver):
 def test_start_errors_are_one_line(tmp_path, driver, problem):
     if problem == 'calibration':
         bad = tmp_path / 'servos.yaml'
-        bad.write_text(CALIBRATION_PATH.read_text().replace('upper: 1.2', 'upper: 9.0', 1))
+        bad.write_text(CALIBRATION_PATH.read_text().replace('upper: 1.2', 'upper: 1.5', 1))
         proc = driver(calibration=bad, port='/dev/null')
-        expected = f'servo_driver: {bad}: servo_calibration.joints[0]: joint_1.counts_per_rad:'
+        line = next(n for n, t in enumerate(bad.read_text().splitlines(), 1) if 'upper: 1.5' in t)
+        expected = (
+            f'servo_driver: {bad}:{line}: servo_calibration.joints[0].counts_per_rad: '
+            'the limits map to channel values 320..1904'
+        )
     elif problem == 'port':
         proc = driver(port=str(tmp_path / 'no_such_tty'))
         expected = f'servo_driver: cannot open port {tmp_path / "no_such_tty"}: '

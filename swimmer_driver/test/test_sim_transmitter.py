@@ -282,5 +282,5 @@ def test_cli_rejects_a_bad_calibration(tmp_path):
         env=os.environ.copy(),
     )
     assert result.returncode == 2
-    assert f"{bad}: servo_calibration: missing key 'joints'" in result.stderr
+    assert f'{bad}:1: servo_calibration.joints: missing' in result.stderr
     assert result.stdout == ''

@@ -8,7 +8,7 @@ size lives here too: the default start pose is its centre. Pure.
 
 from typing import Literal
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, field_validator
 
 from swimmer_driver.natnet.server import DEFAULT_RATE_HZ, MAX_RATE_HZ
 from swimmer_driver.natnet.version import SUPPORTED_VERSIONS
@@ -32,6 +32,13 @@ class SimConfig(Strict):
         DEFAULT_POOL_DELTA, '', "added-mass factor of the pool's water", gt=0.0, le=1.0
     )
     natnet_version: Literal[NATNET_VERSIONS] = Field('4.1', description='NatNet bitstream')
+
+    @field_validator('natnet_version', mode='before')
+    @classmethod
+    def _version_as_written(cls, value: object) -> object:
+        """4.1 unquoted (a YAML number) is the version '4.1'."""
+        return f'{value:.1f}' if isinstance(value, float) else value
+
     mocap_rate: float = declared(DEFAULT_RATE_HZ, 'Hz', 'mocap frame rate', gt=0.0, le=MAX_RATE_HZ)
     marker_noise: float = declared(0.0, 'm', 'standard deviation per marker coordinate', ge=0.0)
     occlusion_rate: float = declared(0.0, '', 'fraction of link-frames untracked', ge=0.0, lt=1.0)

@@ -320,6 +320,8 @@ def _type_words(annotation: Any) -> str:
 
 
 def _plural(words: str) -> str:
+    if words.startswith('a mapping'):
+        return 'mappings' + words[len('a mapping') :]
     for article in ('a ', 'an '):
         if words.startswith(article):
             return words[len(article) :] + 's'
