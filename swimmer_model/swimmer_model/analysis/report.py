@@ -130,7 +130,8 @@ def _swimmer(metadata: dict[str, dict[str, str]], robot: Path | None, path: Path
     try:
         if robot is not None:
             return load_robot(robot).swimmer
-        for text in metadata.get('robot', {}).values():
+        text = metadata.get('robot', {}).get('yaml')
+        if text is not None:
             return robot_from_text(text, f"{path}: metadata 'robot'").swimmer
     except ConfigError as error:
         raise ReportError(f'robot configuration: {error}') from None
