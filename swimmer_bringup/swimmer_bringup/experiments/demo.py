@@ -15,7 +15,7 @@ from pathlib import Path
 from ament_index_python.packages import get_package_share_directory
 
 from swimmer_bringup.experiments.sweep import SweepPlan, run_sweep
-from swimmer_bringup.session.description import SessionError, check_run_folder, load
+from swimmer_bringup.session.description import prepare
 from swimmer_bringup.session.runner import SessionFailure, SessionRunner
 from swimmer_model.analysis.report import ReportError, read_recording, summary_text, write_report
 
@@ -53,15 +53,10 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(sys.argv[1:] if argv is None else argv)
     name = 'session_sim_5link.yaml' if args.five_link else 'session_sim_3link.yaml'
     run_dir = (args.runs / datetime.now().strftime('%Y%m%d-%H%M%S')).resolve()
-    try:
-        session = load(config_dir() / name, [*args.set, f'gait.cycles={args.cycles}'])
-        check_run_folder(args.runs, '--runs')
-    except SessionError as error:
-        print(error, file=sys.stderr)
-        return 2
-    if args.check:
-        print(session.effective_yaml() + session.check_report())
-        return 0
+    overrides = [*args.set, f'gait.cycles={args.cycles}']
+    session = prepare(config_dir() / name, overrides, args.runs, '--runs', args.check)
+    if isinstance(session, int):
+        return session
     try:
         if args.sweep:
             plan = SweepPlan(

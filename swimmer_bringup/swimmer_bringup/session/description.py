@@ -6,6 +6,7 @@ nodes to start, in order, each with its full parameter set. Pure Python, no ROS.
 """
 
 import os
+import sys
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -39,6 +40,9 @@ PACKAGE_OF = {
     'mocap_bridge': 'swimmer_driver',
     'recorder': 'swimmer_bringup',
 }
+
+
+EXIT_CONFIG = 2  # exit status of every command for a configuration error
 
 
 class SessionError(ConfigError):
@@ -313,6 +317,28 @@ def check_run_folder(
     else:
         return
     raise SessionError([Problem(source, None, key, problem, 'a writable directory')])
+
+
+def prepare(
+    path: str | Path, overrides: list[str], runs: Path | None, runs_option: str, check: bool
+) -> Session | int:
+    """The checked session to run, with its run folder (`runs`, named by `runs_option`, or
+    the session's recording.directory) checked; or the exit code: EXIT_CONFIG when refused
+    (the problems printed, one line each), 0 when only checking (the effective description
+    printed)."""
+    try:
+        session = load(path, overrides)
+        if runs is None:
+            check_run_folder(Path(session.config.recording.directory), str(session.path))
+        else:
+            check_run_folder(runs, runs_option)
+    except SessionError as error:
+        print(error, file=sys.stderr)
+        return EXIT_CONFIG
+    if check:
+        print(session.effective_yaml() + session.check_report())
+        return 0
+    return session
 
 
 def _gait_parameters(config: SessionSection) -> dict[str, Any]:

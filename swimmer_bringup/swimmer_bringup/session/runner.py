@@ -29,9 +29,8 @@ from swimmer_bringup.session.description import (
     Endpoints,
     NodeSpec,
     Session,
-    SessionError,
-    check_run_folder,
     load,
+    prepare,
 )
 
 SIM_EXECUTABLE = ('swimmer_driver', 'sim_hardware')
@@ -291,18 +290,10 @@ def main(argv: list[str] | None = None) -> int:
             print('session: --cycles must be at least 1', file=sys.stderr)
             return 2
         overrides.append(f'gait.cycles={args.cycles}')
-    try:
-        session = load(args.file, overrides)
-        if args.run_dir or args.runs:
-            check_run_folder(args.run_dir or args.runs, '--run-dir' if args.run_dir else '--runs')
-        else:
-            check_run_folder(Path(session.config.recording.directory), str(session.path))
-    except SessionError as error:
-        print(error, file=sys.stderr)
-        return 2
-    if args.check:
-        print(session.effective_yaml() + session.check_report())
-        return 0
+    option = '--run-dir' if args.run_dir else '--runs'
+    session = prepare(args.file, overrides, args.run_dir or args.runs, option, args.check)
+    if isinstance(session, int):
+        return session
     stamp = datetime.now().strftime('%Y%m%d-%H%M%S')
     runs = args.runs or Path(session.config.recording.directory)
     run_dir = args.run_dir or runs / f'{session.name}-{stamp}'

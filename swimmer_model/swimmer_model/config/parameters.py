@@ -25,11 +25,11 @@ class GaitGeneratorParams(Strict):
         le=100,
     )
     lower: list[float] = declared(
-        [], 'rad', "per-joint lower limits in force (the servos' if tighter), [] = the robot's"
+        [], 'rad', "per-joint lower limits in force (the servos' if tighter); unset: the robot's"
     )
-    upper: list[float] = declared([], 'rad', "per-joint upper limits in force, [] = the robot's")
+    upper: list[float] = declared([], 'rad', "per-joint upper limits in force; unset: the robot's")
     max_rate: list[float] = declared(
-        [], 'rad/s', "per-joint rate limits in force, [] = the robot's"
+        [], 'rad/s', "per-joint rate limits in force; unset: the robot's"
     )
     servo_bandwidth: float = declared(
         0.0, 'Hz', 'bandwidth of the servos, 0 = not known (no bandwidth check)', ge=0.0, le=100.0
