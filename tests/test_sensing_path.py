@@ -30,7 +30,7 @@ SIM = (
     'hardware.sim.drop_rate=0.02',
     'hardware.sim.seed=4',
     'gait.frequency=0.5',
-    'gait.ramp_cycles=0',
+    'gait.ramp_cycles=1',  # a 0-cycle ramp is refused: it steps the joints
 )
 
 pytestmark = pytest.mark.ros
