@@ -342,11 +342,19 @@ def _range(field: Any) -> str:
             high = item.le
     if low is None and high is None:
         return ''
+    low_text, high_text = _number_text(low), _number_text(high)
     if high is None:
-        return f' {">" if low_open else ">="} {low:g}'
+        return f' {">" if low_open else ">="} {low_text}'
     if low is None:
-        return f' {"<" if high_open else "<="} {high:g}'
-    return f' in {"(" if low_open else "["}{low:g}, {high:g}{")" if high_open else "]"}'
+        return f' {"<" if high_open else "<="} {high_text}'
+    return f' in {"(" if low_open else "["}{low_text}, {high_text}{")" if high_open else "]"}'
+
+
+def _number_text(value: float | None) -> str:
+    """An integer as written, a float in its shortest form (0.5, 3.14159)."""
+    if value is None:
+        return ''
+    return str(value) if isinstance(value, int) else f'{value:g}'
 
 
 def bounds(field: Any) -> tuple[float | None, float | None]:
