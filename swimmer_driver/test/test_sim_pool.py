@@ -24,8 +24,10 @@ from swimmer_driver.sim.pool import (
     TruthRecorder,
     wall_penetration,
 )
+from swimmer_driver.sim.schema import SimConfig
 from swimmer_driver.sim.servos import ServoBank
-from swimmer_driver.sim.settings import SimSettings
+from swimmer_driver.sim.settings import pool_settings, servo_errors
+from swimmer_model.config.pool import LAB_POOL
 from swimmer_model.gaits.families import ThreeLinkHarmonic, TravellingWave
 from swimmer_model.physics import se2
 from swimmer_model.physics.drag import LinkResistance
@@ -412,17 +414,17 @@ def test_dropped_frames_are_a_seeded_fraction_of_frame_numbers():
 def lab_x_per_cycle(preset: str, frequency: float, cycles: int = 2, settle: int = 2) -> float:
     """X of the 3-link's last cycle in a pool of the preset, the servos commanded every 11 ms
     from eps = 0.78, phi = 1.0 at `frequency` [Hz]; truth, in the cycle's start frame."""
-    settings = SimSettings.from_mapping({'preset': preset}, 'test')
+    settings = SimConfig.model_validate({'preset': preset})
     omega = 2.0 * math.pi * frequency
     gait = ThreeLinkHarmonic(0.78, 1.0, omega=omega)
     now = [0.0]
-    servos = ServoBank(['j1', 'j2'], errors=settings.servo_errors(2), clock=lambda: now[0])
+    servos = ServoBank(['j1', 'j2'], errors=servo_errors(settings, 2), clock=lambda: now[0])
     pool = SimulatedPool(
         Swimmer.prototype_three_link(),
         servos.angles,
         0.0,
         (2.0, 0.755, 0.0),
-        settings.pool_settings(Swimmer.prototype_three_link(), 4.01, 1.51),
+        pool_settings(settings, Swimmer.prototype_three_link(), LAB_POOL),
         log=lambda line: None,
     )
     period, frame = 1.0 / frequency, 0.01

@@ -25,8 +25,9 @@ import numpy as np
 from swimmer_driver.servo.multi import FRAME_PERIOD
 from swimmer_driver.sim.markers import MocapBody, MotiveSettings, MotiveView
 from swimmer_driver.sim.pool import SimulatedPool
+from swimmer_driver.sim.schema import SimConfig
 from swimmer_driver.sim.servos import ServoBank
-from swimmer_driver.sim.settings import SimSettings
+from swimmer_driver.sim.settings import pool_settings, servo_errors
 from swimmer_model.config.pool import LAB_POOL
 from swimmer_model.gaits.families import ThreeLinkHarmonic, TravellingWave, three_link_parameters
 from swimmer_model.physics.dynamics import harmonic_motion
@@ -37,16 +38,16 @@ GRID = 100
 
 
 def _lab_pool(swimmer: Swimmer, gait, seconds: float) -> dict[str, float]:
-    lab = SimSettings.from_mapping({'preset': 'lab', 'mocap_rate': MOCAP_RATE}, 'bench')
+    lab = SimConfig.model_validate({'preset': 'lab', 'mocap_rate': MOCAP_RATE})
     now = [0.0]
     names = [f'joint_{k + 1}' for k in range(swimmer.n_joints)]
-    servos = ServoBank(names, errors=lab.servo_errors(swimmer.n_joints), clock=lambda: now[0])
+    servos = ServoBank(names, errors=servo_errors(lab, swimmer.n_joints), clock=lambda: now[0])
     pool = SimulatedPool(
         swimmer,
         servos.angles,
         0.0,
         (*LAB_POOL.centre, 0.0),
-        lab.pool_settings(swimmer, LAB_POOL.length, LAB_POOL.width),
+        pool_settings(lab, swimmer, LAB_POOL),
         log=lambda line: None,
     )
     bodies = [MocapBody(k, f'link_{k + 1}', k + 1) for k in range(swimmer.n_links)]
@@ -90,9 +91,9 @@ def pool_start() -> np.ndarray:
 
 
 def _drag_map() -> dict[str, float]:
-    lab = SimSettings.from_mapping({'preset': 'lab'}, 'bench')
+    lab = SimConfig.model_validate({'preset': 'lab'})
     swimmer = Swimmer.prototype_three_link()
-    settings = lab.pool_settings(swimmer, LAB_POOL.length, LAB_POOL.width)
+    settings = pool_settings(lab, swimmer, LAB_POOL)
     immersed = swimmer.immersed(settings.depths, settings.added_mass_factors)
     eps, phi = np.meshgrid(
         np.linspace(math.pi / GRID, math.pi / 2, GRID),

@@ -9,38 +9,38 @@ servos from the session's gait itself (`gait_standalone`) for a pool without a d
 `load_sim_session` reads what it needs from a session description (swimmer_bringup's
 session YAML): session.robot/servos/mocap (relative to the session file) and
 session.hardware.sim, after `key.sub=value` overrides of the session mapping (YAML values).
-No ROS. The settings, their presets and effects are sim/settings.py's.
+No ROS. The settings, their presets and effects: sim/schema.py and sim/settings.py.
 """
 
 from __future__ import annotations
 
-import dataclasses
 import random
 import sys
 import threading
 import time
-from collections.abc import Callable, Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, NamedTuple
+from typing import NamedTuple
 
-from swimmer_driver.mocap.mapping import MocapConfigError, load_mocap
+from swimmer_driver.mocap.mapping import load_mocap
 from swimmer_driver.natnet.frame import RigidBody
 from swimmer_driver.natnet.server import NatNetServer, ServerConfig
-from swimmer_driver.servo.calibration import Calibration, CalibrationError, load_calibration
+from swimmer_driver.natnet.version import Version
+from swimmer_driver.servo.calibration import Calibration, load_calibration
 from swimmer_driver.servo.multi import FRAME_PERIOD
 from swimmer_driver.sim.markers import FrameDrops, MocapBody, MotiveSettings, MotiveView
 from swimmer_driver.sim.pool import SimulatedPool, TruthRecorder
+from swimmer_driver.sim.schema import SimConfig, SimSessionView
 from swimmer_driver.sim.servos import ServoBank
-from swimmer_driver.sim.settings import SimConfigError, SimSettings
+from swimmer_driver.sim.settings import pool_settings, servo_errors
 from swimmer_driver.sim.transmitter import LOOPBACK, SimTransmitter
+from swimmer_model.config.gait import GaitConfig
 from swimmer_model.config.pool import LAB_POOL
-from swimmer_model.config.robot import RobotConfig, RobotConfigError, load_robot
-from swimmer_model.config.yaml_file import read_section
-from swimmer_model.gaits.schedule import GaitRefused, GaitSchedule, GaitSpec
-
-DEFAULT_START_POSE = (*LAB_POOL.centre, 0.0)
-"""The pool's centre, heading along x [m, m, rad]."""
+from swimmer_model.config.robot import RobotConfig, load_robot
+from swimmer_model.config.schema import ConfigError, Problem
+from swimmer_model.config.yaml_file import load_model
+from swimmer_model.gaits.schedule import GaitRefused, GaitSchedule
 
 
 def _stderr(line: str) -> None:
@@ -56,58 +56,50 @@ class SimSession:
     calibration: Calibration
     bodies: tuple[MocapBody, ...]
     up_axis: str
-    settings: SimSettings
-    gait: Mapping[str, Any]
-
-    def gait_spec(self) -> GaitSpec:
-        """The session's gait (session.gait) as the gait generator would run it, unchecked
-        (GaitSchedule.start checks it)."""
-        fields = {f.name for f in dataclasses.fields(GaitSpec)}
-        return GaitSpec(
-            **{
-                key: tuple(value) if isinstance(value, list) else value
-                for key, value in self.gait.items()
-                if key in fields
-            }
-        )
+    settings: SimConfig
+    gait: GaitConfig
 
 
 def load_sim_session(path: str | Path, overrides: Iterable[str] = ()) -> SimSession:
-    """Read a session description and its robot, servo and mocap files for the simulation."""
+    """Read a session description and its robot, servo and mocap files for the simulation;
+    ConfigError (one line per problem) if any of them is bad."""
     path = Path(path).resolve()
-    session, _ = read_section(path, 'session', overrides, SimConfigError)
-    files = {}
-    for key in ('robot', 'servos', 'mocap'):
-        if not isinstance(session.get(key), str) or not session[key]:
-            raise SimConfigError(f'{path}: session.{key} must name a file')
-        files[key] = path.parent / session[key]
-    hardware = session.get('hardware')
-    sim = hardware.get('sim', {}) if isinstance(hardware, dict) else None
-    if not isinstance(sim, dict):
-        raise SimConfigError(f'{path}: session.hardware.sim must be a mapping')
-    gait = session.get('gait', {})
-    if not isinstance(gait, dict):
-        raise SimConfigError(f'{path}: session.gait must be a mapping')
-    try:
-        robot = load_robot(files['robot'])
-        calibration = load_calibration(files['servos'])
-        mapping = load_mocap(files['mocap'], robot.swimmer.n_links)
-    except (RobotConfigError, CalibrationError, MocapConfigError) as error:
-        raise SimConfigError(f'{path}: {error}') from None
+    view, _ = load_model(path, SimSessionView, overrides, root=('session',))
+    session = view.session
+    robot = load_robot(path.parent / session.robot)
+    calibration = load_calibration(path.parent / session.servos)
+    mocap_file = path.parent / session.mocap
+    mapping = load_mocap(mocap_file, robot.swimmer.n_links)
     if calibration.names != robot.joint_names:
-        raise SimConfigError(
-            f'{path}: servo calibration joints {calibration.names} differ '
-            f"from the robot's joints {robot.joint_names}"
+        raise ConfigError(
+            [
+                Problem(
+                    str(path),
+                    None,
+                    'session.servos',
+                    f'servo calibration joints {calibration.names} differ '
+                    f"from the robot's joints {robot.joint_names}",
+                )
+            ]
         )
     bodies = []
     for entry in mapping.entries:
         if entry.name is None or entry.id is None:
-            raise SimConfigError(
-                f'{files["mocap"]}: {entry}: the simulated Motive needs both a name and an id'
+            raise ConfigError(
+                [
+                    Problem(
+                        str(mocap_file),
+                        None,
+                        'mocap.rigid_bodies',
+                        f'{entry}: the simulated Motive needs both a name and an id',
+                    )
+                ]
             )
         bodies.append(MocapBody(entry.link, entry.name, entry.id))
-    settings = SimSettings.from_mapping(sim, f'{path}: session.hardware.sim')
-    return SimSession(path, robot, calibration, tuple(bodies), mapping.up_axis, settings, gait)
+    settings = session.hardware.sim
+    return SimSession(
+        path, robot, calibration, tuple(bodies), mapping.up_axis, settings, session.gait
+    )
 
 
 class StandaloneGait:
@@ -183,15 +175,15 @@ class SimHardware:
         self.transmitter = SimTransmitter(
             session.calibration,
             tcp_port=tcp_port,
-            servo_errors=settings.servo_errors(swimmer.n_joints),
+            servo_errors=servo_errors(settings, swimmer.n_joints),
             clock=clock,
         )
         self.pool = SimulatedPool(
             swimmer,
             self.transmitter.servos.angles,
             clock(),
-            DEFAULT_START_POSE if settings.start_pose is None else settings.start_pose,
-            settings.pool_settings(swimmer, LAB_POOL.length, LAB_POOL.width),
+            settings.start_pose,
+            pool_settings(settings, swimmer, LAB_POOL),
             log,
         )
         self.view = MotiveView(
@@ -210,7 +202,7 @@ class SimHardware:
         )
         self._jitter = random.Random(f'{settings.seed}:latency')
         self._server_config = ServerConfig(
-            version=settings.version,
+            version=Version.parse(settings.natnet_version),
             rate_hz=settings.mocap_rate,
             address=LOOPBACK,
             command_port=natnet_port,
@@ -221,9 +213,11 @@ class SimHardware:
         if gait_standalone:
             schedule = GaitSchedule(session.robot)
             try:
-                schedule.start(session.gait_spec())
-            except (GaitRefused, TypeError) as error:  # TypeError: a value of the wrong type
-                raise SimConfigError(f'{session.path}: session.gait: {error}') from None
+                schedule.start(session.gait.spec())
+            except GaitRefused as error:
+                raise ConfigError(
+                    [Problem(str(session.path), None, f'session.gait.{error.key}', str(error))]
+                ) from None
             self._gait = StandaloneGait(
                 schedule, session.calibration, self.transmitter.servos, clock
             )
