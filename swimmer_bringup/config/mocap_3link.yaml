@@ -5,3 +5,7 @@ mocap:
     - {link: 0, name: link_1, id: 1}
     - {link: 1, name: link_2, id: 2}
     - {link: 2, name: link_3, id: 3}
+  pool:                        # the water the pool frame is calibrated to: origin at a corner,
+    length: 4.01               # x along the long side [m]
+    width: 1.51                # [m]
+    water_depth: 0.06          # [m]

@@ -7,3 +7,7 @@ mocap:
     - {link: 2, name: link_3, id: 3}
     - {link: 3, name: link_4, id: 4}
     - {link: 4, name: link_5, id: 5}
+  pool:                        # the water the pool frame is calibrated to: origin at a corner,
+    length: 4.01               # x along the long side [m]
+    width: 1.51                # [m]
+    water_depth: 0.06          # [m]

@@ -5,6 +5,7 @@ import math
 import numpy as np
 import pytest
 
+from swimmer_driver.mocap.mapping import mapping_from_dict
 from swimmer_driver.sim.schema import PRESETS, SimConfig
 from swimmer_driver.sim.settings import pool_settings, servo_errors
 from swimmer_model.config.pool import LAB_POOL
@@ -72,3 +73,21 @@ def test_listed_servo_offsets_need_one_per_servo():
     with pytest.raises(ConfigError, match='one value per servo'):
         servo_errors(settings, 2)
     assert servo_errors(settings, 3).offset == (0.01, 0.02, 0.03)
+
+
+def test_the_pool_size_comes_from_the_mocap_configuration():
+    document = {
+        'mocap': {
+            'rigid_bodies': [{'link': k, 'name': f'link_{k + 1}', 'id': k + 1} for k in range(3)],
+            'pool': {'length': 2.5, 'width': 1.2},
+        }
+    }
+    mapping = mapping_from_dict(document, 3)
+    assert (mapping.pool.length, mapping.pool.width, mapping.pool.water_depth) == (2.5, 1.2, 0.06)
+    pool = pool_settings(sim({'preset': 'lab'}), THREE, mapping.pool)
+    assert (pool.length, pool.width) == (2.5, 1.2)
+    del document['mocap']['pool']
+    assert mapping_from_dict(document, 3).pool == LAB_POOL  # the paper's pool by default
+    document['mocap']['pool'] = {'length': -1.0}
+    with pytest.raises(ConfigError, match='mocap.pool.length'):
+        mapping_from_dict(document, 3)

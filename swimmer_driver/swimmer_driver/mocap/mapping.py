@@ -20,6 +20,7 @@ from typing import Any, Literal
 
 from pydantic import Field, ValidationInfo, model_validator
 
+from swimmer_model.config.pool import LAB_POOL, PoolGeometry
 from swimmer_model.config.schema import Strict, declared, refuse, validate
 from swimmer_model.config.yaml_file import load_model
 
@@ -47,10 +48,12 @@ class RigidBodyEntry(Strict):
 
 
 class MocapSection(Strict):
-    """mocap: the tracker's up axis and one rigid body per link."""
+    """mocap: the tracker's up axis, one rigid body per link, and the pool the frame is
+    calibrated to (its size; default the paper's pool)."""
 
     up_axis: Literal['y', 'z'] = 'y'
     rigid_bodies: list[RigidBodyEntry] = Field(min_length=1)
+    pool: PoolGeometry = Field(default_factory=PoolGeometry)
 
     @model_validator(mode='after')
     def _one_per_link(self, info: ValidationInfo) -> MocapSection:
@@ -96,10 +99,11 @@ class Resolution:
 
 @dataclass(frozen=True)
 class MocapMapping:
-    """Rigid bodies of the links, in link order, and the tracker frame's up axis."""
+    """Rigid bodies of the links, in link order, the tracker frame's up axis and its pool."""
 
     up_axis: str
     entries: tuple[RigidBodyEntry, ...]
+    pool: PoolGeometry = LAB_POOL
 
     def resolve(self, defined: Mapping[str, int] | None = None) -> Resolution:
         """Map streaming ids to links, given the server's rigid body names -> ids (None
@@ -163,4 +167,4 @@ def mapping_from_dict(document: Any, n_links: int, source: str = '<memory>') -> 
 
 def _mapping(section: MocapSection) -> MocapMapping:
     entries = tuple(sorted(section.rigid_bodies, key=lambda e: e.link))
-    return MocapMapping(section.up_axis, entries)
+    return MocapMapping(section.up_axis, entries, section.pool)

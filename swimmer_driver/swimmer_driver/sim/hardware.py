@@ -36,7 +36,7 @@ from swimmer_driver.sim.servos import ServoBank
 from swimmer_driver.sim.settings import pool_settings, servo_errors
 from swimmer_driver.sim.transmitter import LOOPBACK, SimTransmitter
 from swimmer_model.config.gait import GaitConfig
-from swimmer_model.config.pool import LAB_POOL
+from swimmer_model.config.pool import LAB_POOL, PoolGeometry
 from swimmer_model.config.robot import RobotConfig, load_robot
 from swimmer_model.config.schema import ConfigError, Problem
 from swimmer_model.config.yaml_file import load_model
@@ -58,6 +58,7 @@ class SimSession:
     up_axis: str
     settings: SimConfig
     gait: GaitConfig
+    pool: PoolGeometry = LAB_POOL  # the mocap configuration's pool
 
 
 def load_sim_session(path: str | Path, overrides: Iterable[str] = ()) -> SimSession:
@@ -98,7 +99,14 @@ def load_sim_session(path: str | Path, overrides: Iterable[str] = ()) -> SimSess
         bodies.append(MocapBody(entry.link, entry.name, entry.id))
     settings = session.hardware.sim
     return SimSession(
-        path, robot, calibration, tuple(bodies), mapping.up_axis, settings, session.gait
+        path,
+        robot,
+        calibration,
+        tuple(bodies),
+        mapping.up_axis,
+        settings,
+        session.gait,
+        mapping.pool,
     )
 
 
@@ -183,7 +191,7 @@ class SimHardware:
             self.transmitter.servos.angles,
             clock(),
             settings.start_pose,
-            pool_settings(settings, swimmer, LAB_POOL),
+            pool_settings(settings, swimmer, session.pool),
             log,
         )
         self.view = MotiveView(

@@ -1,30 +1,23 @@
 """The lab's pool: its inner size in the pool frame (the frame the mocap is calibrated to).
 
 The pool frame is z-up with its origin at a corner of the water and x along the long side
-(swimmer_model/doc/model.md); the mocap configuration describes that frame, so the pool's
-size is part of it (`mocap.pool` in swimmer_bringup/config/mocap_*.yaml). The simulated
-pool's walls and the run report's drawing of the pool both take it from here. Pure.
+(swimmer_model/doc/model.md). The mocap configuration describes that frame, so the pool's size
+is part of it (`mocap.pool` in swimmer_bringup/config/mocap_*.yaml, read by
+swimmer_driver.mocap.mapping). The simulated pool's walls and the run report's drawing of the
+pool both take it from there; `LAB_POOL` is the paper's pool, the default. Pure.
 """
 
 from __future__ import annotations
 
-import math
-from dataclasses import dataclass
+from swimmer_model.config.schema import Strict, declared
 
 
-@dataclass(frozen=True)
-class PoolGeometry:
-    """Inner length along x and width along y [m] of the water, and its depth [m]."""
+class PoolGeometry(Strict):
+    """mocap.pool: the water's inner length along x, width along y and depth [m]."""
 
-    length: float = 4.01
-    width: float = 1.51
-    water_depth: float = 0.06
-
-    def __post_init__(self) -> None:
-        for name in ('length', 'width', 'water_depth'):
-            value = getattr(self, name)
-            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
-                raise ValueError(f'pool {name} must be a positive number of metres, got {value!r}')
+    length: float = declared(4.01, 'm', 'inner length along the pool x axis', gt=0.0)
+    width: float = declared(1.51, 'm', 'inner width along the pool y axis', gt=0.0)
+    water_depth: float = declared(0.06, 'm', 'depth of the water', gt=0.0)
 
     @property
     def centre(self) -> tuple[float, float]:
