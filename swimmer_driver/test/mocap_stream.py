@@ -34,7 +34,9 @@ POSITION_TOLERANCE = 1e-5  # [m]
 DEFINITIONS = ModelDefinitions(
     tuple(RigidBodyDescription(n, i) for n, i in zip(NAMES, IDS, strict=True))
 )
-MAPPING = MocapMapping('y', tuple(RigidBodyEntry(k, NAMES[k], IDS[k]) for k in range(3)))
+MAPPING = MocapMapping(
+    'y', tuple(RigidBodyEntry(link=k, name=NAMES[k], id=IDS[k]) for k in range(3))
+)
 RIGID_BODY_COUNT_OFFSET = 24  # 4.1: header, frame number, marker sets and unlabeled sections
 TIMESTAMP_FROM_END = 2 + 4 + 8 + 8 + 8 + 8 + 8  # params, tag, precision, three ticks, time
 

@@ -172,7 +172,7 @@ def pipeline_cost(frames: int) -> dict:
     from swimmer_driver.nodes.mocap_bridge import state_message
 
     version, period_ns = Version(4, 1), round(NS_PER_S / 360.0)
-    mapping = MocapMapping('y', tuple(RigidBodyEntry(k, id=k + 1) for k in range(3)))
+    mapping = MocapMapping('y', tuple(RigidBodyEntry(link=k, id=k + 1) for k in range(3)))
     tracker = SwimmerTracker(3, 1, 25)
 
     def sink(sample, stamp_ns: int) -> None:
