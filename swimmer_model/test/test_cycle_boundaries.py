@@ -19,8 +19,9 @@ def test_cycle_starts_are_recovered_between_generator_ticks():
     expected = 10.0 + np.arange(1, starts.size + 1) / frequency
     np.testing.assert_allclose(starts, expected, atol=1e-9)
     # The first tick of each cycle came up to 20 ms later than the start it reports.
-    assert boundaries.at(expected[3] + 1e-6) == (4, 'wave-1')
-    assert boundaries.at(expected[3] - 1e-6) == (3, 'wave-1')
+    assert boundaries.cycles[boundaries.at(expected[3] + 1e-6)].key == (4, 'wave-1')
+    assert boundaries.cycles[boundaries.at(expected[3] - 1e-6)].key == (3, 'wave-1')
+    assert all(c.frequencies == [pytest.approx(frequency)] for c in boundaries.cycles)
 
 
 def test_a_new_gait_starts_at_its_first_setpoint_and_late_setpoints_are_ignored():
@@ -30,4 +31,5 @@ def test_a_new_gait_starts_at_its_first_setpoint_and_late_setpoints_are_ignored(
     assert boundaries.times[-1] == pytest.approx(1.02)
     boundaries.add(0.50, 0.1, 1, 'b-2')  # out of order: ignored
     assert boundaries.keys == [(7, 'a-1'), (0, 'b-2')]
-    assert boundaries.at(1.01) == (7, 'a-1') and boundaries.at(0.9) is None
+    assert boundaries.cycles[boundaries.at(1.01)].key == (7, 'a-1')
+    assert boundaries.at(0.9) is None

@@ -14,3 +14,4 @@ uint8 STATE_RAMP_IN = 1     # amplitude ramping in
 uint8 STATE_RUNNING = 2     # full amplitude
 uint8 STATE_RAMP_OUT = 3    # amplitude ramping out towards the neutral shape
 uint8 STATE_PAUSED = 4      # shape held, phase frozen
+Gait gait                   # the active gait's parameters (family 0 and amplitude 0 when idle)

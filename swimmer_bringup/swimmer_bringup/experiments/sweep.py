@@ -1,14 +1,19 @@
 """The paper's phase sweep as one command, on simulated or real hardware.
 
-    python -m swimmer_bringup.experiments.sweep SESSION.yaml [--from DEG] [--to DEG] [--step DEG]
-        [--cycles K] [--rest S] [--set key.sub=value ...] [--out DIR]
+At the session's amplitude, the phase goes from --from to --to in --step degrees; each
+point runs --cycles cycles at full amplitude between the session's ramps, as its own
+session and recording (PHASE_DIR/session.mcap under --out), with --rest seconds between
+points. Each point's usable cycles (steady full-amplitude gait, valid mocap: the run
+report's definition) give X per cycle (the 3-link) or the distance d = sqrt(dx^2 + dy^2)
+(the 5-link travelling wave), mean and standard deviation. sweep.csv is rewritten after
+every point, so an interrupted sweep keeps what it measured and --resume continues it.
+At the end: delta fitted over every usable cycle of the sweep, the model curves at
+delta = 1 and at the fitted delta, and the phase of maximal X (or d) with its
+uncertainty, in sweep.json and sweep.png.
 
-At the session's amplitude, the phase goes from --from to --to in --step degrees (default
-5); each point runs K cycles at full amplitude (default 3) between one-cycle ramps, as its
-own session and recording, with a rest between points. Then the report: X per cycle
-(mean and standard deviation over the point's cycles) against the model with delta = 1
-and with the delta fitted over the whole sweep, and the phase of maximal X. For the
-5-link travelling wave the measure is the distance d = sqrt(dx^2 + dy^2) against phi.
+The paper's sweeps are one command each:
+    python -m swimmer_bringup.experiments.sweep --preset paper-3link   # 0..180 deg, 5 deg steps
+    python -m swimmer_bringup.experiments.sweep --preset paper-5link   # -180..0 deg, 10 deg steps
 """
 
 from __future__ import annotations
@@ -17,22 +22,54 @@ import argparse
 import csv
 import json
 import math
+import os
 import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+from ament_index_python.packages import get_package_share_directory
 from matplotlib.figure import Figure
+from tqdm import tqdm
 
 from swimmer_bringup.session.description import SessionError, load
 from swimmer_bringup.session.runner import SessionFailure, SessionRunner
-from swimmer_model.analysis.cycles import cycle_windows, fit_delta, measured_net
+from swimmer_model.analysis import palette
+from swimmer_model.analysis.cycles import Cycle, cycles
+from swimmer_model.analysis.fit import cycle_noise, fit, perfect_fluid
 from swimmer_model.analysis.report import ReportError, read_recording
 from swimmer_model.gaits.families import ThreeLinkHarmonic, TravellingWave
 from swimmer_model.physics.simulate import net_motion
 
 MODEL_CURVE_POINTS = 181
+PEAK_DRAWS = 4000  # Monte Carlo draws for the uncertainty of the phase of the maximum
+DONE = 'point.json'  # written into a point's directory once it is measured
+CSV_FIELDS = (
+    'phase [deg]',
+    'cycles [count]',
+    'mean [m]',
+    'std [m]',
+    'sem [m]',
+    'excluded [count]',
+)
+PRESETS = {
+    'paper-3link': {
+        'session': 'session_sim_3link.yaml',
+        'start': 0.0,
+        'stop': 180.0,
+        'step': 5.0,
+        'cycles': 3,
+    },
+    'paper-5link': {
+        'session': 'session_sim_5link.yaml',
+        'start': -180.0,
+        'stop': 0.0,
+        'step': 10.0,
+        'cycles': 3,
+    },
+}
+DEFAULTS = {'start': 0.0, 'stop': 180.0, 'step': 5.0, 'cycles': 3, 'rest': 0.0}
 
 
 @dataclass(frozen=True)
@@ -41,33 +78,45 @@ class SweepPlan:
 
     session: Path
     overrides: list[str] = field(default_factory=list)
-    start_deg: float = 0.0
-    stop_deg: float = 180.0
-    step_deg: float = 5.0
-    cycles: int = 3
-    rest: float = 0.0  # [s] between points (the real pool needs the water to settle)
+    start_deg: float = DEFAULTS['start']
+    stop_deg: float = DEFAULTS['stop']
+    step_deg: float = DEFAULTS['step']
+    cycles: int = DEFAULTS['cycles']
+    rest: float = DEFAULTS['rest']  # [s] between points (the real pool needs the water to settle)
 
     def phases_deg(self) -> np.ndarray:
         count = int(math.floor((self.stop_deg - self.start_deg) / self.step_deg + 1e-9)) + 1
         return self.start_deg + self.step_deg * np.arange(count)
 
 
-def measure(dx: np.ndarray, wave: bool) -> np.ndarray:
-    """X for the 3-link gait; the distance d for the travelling wave."""
-    return np.hypot(dx[..., 0], dx[..., 1]) if wave else dx[..., 0]
+@dataclass(frozen=True)
+class Point:
+    """One measured phase: its recording and usable cycles."""
+
+    phase_deg: float
+    directory: Path
+    usable: list[Cycle]
+    excluded: int
+    noise: float  # [m] per-cycle noise rms of its mocap
 
 
-def run_sweep(plan: SweepPlan, out: Path) -> dict:
-    """Run every point, then analyse and write sweep.csv, sweep.json and sweep.png."""
-    out.mkdir(parents=True, exist_ok=True)
-    base = load(plan.session, plan.overrides)
-    wave = base.gait['family'] == 'travelling_wave'
-    ramp = int(base.gait.get('ramp_cycles', 1))
-    points = []
-    for i, phase_deg in enumerate(plan.phases_deg()):
-        if i and plan.rest > 0:
-            time.sleep(plan.rest)
-        point_dir = out / f'phase_{phase_deg:+07.2f}'
+def measure(net: np.ndarray, wave: bool) -> np.ndarray:
+    """X (dx) for the 3-link gait; the distance d for the travelling wave."""
+    net = np.asarray(net, dtype=float).reshape(-1, 3)
+    return np.hypot(net[:, 0], net[:, 1]) if wave else net[:, 0]
+
+
+def point_directory(out: Path, phase_deg: float) -> Path:
+    return out / f'phase_{phase_deg:+07.2f}'
+
+
+def run_point(plan: SweepPlan, phase_deg: float, directory: Path, resume: bool):
+    """Run (or, resuming, reuse) the session at one phase; return its recording."""
+    done = directory / DONE
+    if not (resume and done.is_file()):
+        if directory.exists() and any(directory.iterdir()):
+            # never mix two runs in one directory: the old one moves aside
+            directory.rename(directory.with_name(f'{directory.name}.{time.strftime("%H%M%S")}'))
         session = load(
             plan.session,
             [
@@ -76,35 +125,111 @@ def run_sweep(plan: SweepPlan, out: Path) -> dict:
                 f'gait.cycles={plan.cycles}',
             ],
         )
-        print(f'sweep: phase {phase_deg:.1f} deg -> {point_dir}', flush=True)
-        if SessionRunner(session, point_dir, duration=None, echo=False).run() != 0:
+        if SessionRunner(session, directory, duration=None, echo=False).run() != 0:
             raise SessionFailure(
-                f'the session at phase {phase_deg} deg failed; logs in {point_dir / "logs"}'
+                f'the session at phase {phase_deg} deg failed; logs in {directory / "logs"}'
             )
-        rec = read_recording(point_dir / 'session.mcap')
-        # Only the cycles at full amplitude, between the ramps.
-        windows = [w for w in cycle_windows(rec.run) if ramp <= w.cycle < ramp + plan.cycles]
-        points.append((phase_deg, rec, windows))
-    swimmer = points[0][1].swimmer
-    fit = fit_delta(swimmer, [(rec.run, w) for _, rec, w in points])
-    rows = []
-    for phase_deg, rec, windows in points:
-        values = measure(np.array([measured_net(rec.run, w) for w in windows]), wave)
+    rec = read_recording(directory / 'session.mcap')
+    done.write_text(json.dumps({'phase_deg': phase_deg}))
+    return rec
+
+
+def write_rows(rows: list[dict], path: Path) -> None:
+    """The CSV, replaced whole (a reader never sees half of it)."""
+    partial = path.with_suffix('.csv.partial')
+    with open(partial, 'w', newline='') as f:
+        writer = csv.DictWriter(f, fieldnames=CSV_FIELDS)
+        writer.writeheader()
+        writer.writerows(rows)
+    os.replace(partial, path)
+
+
+def peak(phases: np.ndarray, means: np.ndarray, sems: np.ndarray, seed: int = 0) -> dict:
+    """Phase of the maximum: the vertex of the parabola through the best point and its
+    neighbours, and its standard deviation over draws of the means within their errors."""
+    finite = np.isfinite(means)
+    i = int(np.nanargmax(np.where(finite, means, -np.inf)))
+    result = {'phase_deg': float(phases[i]), 'stderr_deg': math.nan, 'method': 'best point'}
+    if i == 0 or i == phases.size - 1 or not np.all(finite[i - 1 : i + 2]):
+        result['method'] = 'best point (at the edge of the sweep or beside a missing point)'
+        return result
+    x, y = phases[i - 1 : i + 2], means[i - 1 : i + 2]
+    e = np.nan_to_num(sems[i - 1 : i + 2], nan=0.0)
+    rng = np.random.default_rng(seed)
+    draws = y + rng.standard_normal((PEAK_DRAWS, 3)) * e
+
+    def vertex(values: np.ndarray) -> np.ndarray:
+        a, b, _ = np.polyfit(x, values.T, 2)
+        return np.where(a < 0, -b / (2 * a), np.nan)
+
+    best = float(vertex(y[None, :])[0])
+    spread = vertex(draws)
+    spread = spread[np.isfinite(spread)]
+    return {
+        'phase_deg': best,
+        'stderr_deg': float(spread.std()) if spread.size > 1 else math.nan,
+        'method': 'parabola through the best point and its neighbours',
+    }
+
+
+def run_sweep(plan: SweepPlan, out: Path, resume: bool = False, progress: bool = True) -> dict:
+    """Run every point, then analyse and write sweep.csv, sweep.json and sweep.png."""
+    out.mkdir(parents=True, exist_ok=True)
+    base = load(plan.session, plan.overrides)
+    wave = base.gait['family'] == 'travelling_wave'
+    phases = plan.phases_deg()
+    points: list[Point] = []
+    rows: list[dict] = []
+    swimmer = None
+    bar = tqdm(phases, desc='sweep', unit='point', disable=not progress, file=sys.stderr)
+    for k, phase_deg in enumerate(bar):
+        bar.set_postfix_str(f'phase {phase_deg:.1f} deg')
+        directory = point_directory(out, phase_deg)
+        reused = resume and (directory / DONE).is_file()
+        if k and plan.rest > 0 and not reused:
+            time.sleep(plan.rest)
+        rec = run_point(plan, float(phase_deg), directory, resume)
+        swimmer = swimmer or rec.swimmer
+        found = cycles(rec.run, rec.boundaries)
+        usable = [c for c in found if c.usable]
+        point = Point(
+            float(phase_deg), directory, usable, len(found) - len(usable), cycle_noise(rec.run)
+        )
+        points.append(point)
+        values = measure(np.array([c.measured for c in usable]), wave)
+        n = values.size
+        std = float(values.std(ddof=1)) if n > 1 else math.nan
         rows.append(
             {
-                'phase_deg': phase_deg,
-                'cycles': len(values),
-                'mean_m': float(values.mean()) if values.size else float('nan'),
-                'std_m': float(values.std()) if values.size else float('nan'),
+                'phase [deg]': float(phase_deg),
+                'cycles [count]': n,
+                'mean [m]': float(values.mean()) if n else math.nan,
+                'std [m]': std,
+                'sem [m]': std / math.sqrt(n) if n > 1 else math.nan,
+                'excluded [count]': point.excluded,
             }
         )
-    curve_deg = np.linspace(
-        min(plan.start_deg, plan.stop_deg), max(plan.start_deg, plan.stop_deg), MODEL_CURVE_POINTS
+        write_rows(rows, out / 'sweep.csv')
+        bar.write(
+            f'sweep: phase {phase_deg:.1f} deg: {n} usable cycles, '
+            f'{rows[-1]["mean [m]"] * 1e3:.4g} mm' + (' (resumed)' if reused else '')
+        )
+    bar.close()
+    usable = [c for p in points for c in p.usable]
+    if not usable:
+        raise ReportError('no usable cycle in the whole sweep')
+    noise = float(np.nanmean([p.noise for p in points]))
+    result = fit(
+        perfect_fluid(swimmer, [c.path for c in usable]),
+        np.array([c.measured for c in usable]),
+        noise,
     )
+    delta = result['delta']
+    curve_deg = np.linspace(phases.min(), phases.max(), MODEL_CURVE_POINTS)
     amplitude, n_joints = float(base.gait['amplitude']), swimmer.n_joints
 
-    def model_curve(delta: float) -> np.ndarray:
-        model = swimmer.with_delta(delta)
+    def model_curve(d: float) -> np.ndarray:
+        model = swimmer.with_delta(d)
         gaits = [
             TravellingWave(n_joints, amplitude, math.radians(p))
             if wave
@@ -112,84 +237,187 @@ def run_sweep(plan: SweepPlan, out: Path) -> dict:
             for p in curve_deg
         ]
         nets = [net_motion(model, g) for g in gaits]
-        return measure(np.array([[n.X, n.Y] for n in nets]), wave)
+        return measure(np.array([[m.X, m.Y, m.dbeta] for m in nets]), wave)
 
-    full, fitted = model_curve(1.0), model_curve(fit.delta)
-    means = np.array([r['mean_m'] for r in rows])
+    full, fitted = model_curve(1.0), model_curve(delta.value)
+    means = np.array([r['mean [m]'] for r in rows])
+    sems = np.array([r['sem [m]'] for r in rows])
+    measured_peak = peak(phases, means, sems)
     summary = {
         'measure': 'd' if wave else 'X',
+        'session': str(plan.session),
         'amplitude_rad': amplitude,
         'length_m': swimmer.length,
-        'delta_fit': fit.delta,
-        'delta_stderr': fit.stderr,
-        'points': rows,
-        'phase_of_max_measured_deg': float(plan.phases_deg()[int(np.nanargmax(means))]),
+        'cycles_used': len(usable),
+        'fitted_delta': {
+            'value': delta.value,
+            'stderr': delta.stderr,
+            'at_bound': delta.at_bound,
+            'bounds': list(delta.bounds),
+        },
+        'residual_rms_m': result.residual_rms,
+        'noise_rms_m': result.noise_rms,
+        'warnings': list(result.warnings),
+        'points': [
+            {
+                'phase_deg': r['phase [deg]'],
+                'cycles': r['cycles [count]'],
+                'mean_m': r['mean [m]'],
+                'std_m': r['std [m]'],
+                'sem_m': r['sem [m]'],
+                'excluded': r['excluded [count]'],
+            }
+            for r in rows
+        ],
+        'phase_of_max_measured': measured_peak,
         'phase_of_max_model_delta1_deg': float(curve_deg[int(np.argmax(full))]),
         'phase_of_max_model_fitted_deg': float(curve_deg[int(np.argmax(fitted))]),
     }
-    with open(out / 'sweep.csv', 'w', newline='') as f:
-        writer = csv.DictWriter(f, fieldnames=list(rows[0]))
-        writer.writeheader()
-        writer.writerows(rows)
-    (out / 'sweep.json').write_text(json.dumps(summary, indent=2))
-    fig = Figure(figsize=(7, 4.5), layout='constrained')
+    (out / 'sweep.json').write_text(json.dumps(_finite(summary), indent=2, allow_nan=False))
+    plot(out / 'sweep.png', phases, rows, curve_deg, full, fitted, summary)
+    return summary
+
+
+def plot(path, phases, rows, curve_deg, full, fitted, summary) -> None:
+    fig = Figure(figsize=(8, 5), layout='constrained')
     ax = fig.subplots()
     ax.errorbar(
-        plan.phases_deg(),
-        means * 1e3,
-        yerr=[r['std_m'] * 1e3 for r in rows],
-        fmt='o',
-        color='#2a7',
+        phases,
+        [r['mean [m]'] * 1e3 for r in rows],
+        yerr=[r['std [m]'] * 1e3 for r in rows],
         capsize=3,
-        label='experiment (mean, std over cycles)',
+        label='experiment (mean, std over usable cycles)',
+        **palette.points(palette.MEASURED),
     )
-    ax.plot(curve_deg, full * 1e3, color='#c33', label='model, delta = 1')
+    ax.plot(curve_deg, full * 1e3, label='model, delta = 1', **palette.line(palette.DELTA_ONE))
+    d = summary['fitted_delta']
     ax.plot(
         curve_deg,
         fitted * 1e3,
-        '--',
-        color='#f80',
-        label=f'model, delta = {fit.delta:.3f} (fitted)',
+        label=f'model, fitted delta = {d["value"]:.3g} +- {d["stderr"]:.2g}',
+        **palette.line(palette.FITTED),
     )
-    ax.set_xlabel('phase [deg]')
+    top = summary['phase_of_max_measured']
+    ax.axvline(top['phase_deg'], color=palette.MEASURED['color'], lw=0.8)
+    if math.isfinite(top['stderr_deg']):
+        ax.axvspan(
+            top['phase_deg'] - top['stderr_deg'],
+            top['phase_deg'] + top['stderr_deg'],
+            color=palette.MEASURED['color'],
+            alpha=0.12,
+            label=f'measured maximum {top["phase_deg"]:.1f} +- {top["stderr_deg"]:.1f} deg',
+        )
+    ax.set_xlabel('phase phi [deg]')
     ax.set_ylabel(f'{summary["measure"]} per cycle [mm]')
-    ax.set_title(f'phase sweep at amplitude {amplitude:.2f} rad')
+    ax.set_title(f'phase sweep at amplitude {summary["amplitude_rad"]:.3g} rad')
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
-    fig.savefig(out / 'sweep.png', dpi=110)
-    return summary
+    for warning in summary['warnings']:
+        fig.suptitle(f'WARNING: {warning}', fontsize=8, color=palette.FITTED['color'])
+    fig.savefig(path, dpi=110)
+
+
+def _finite(value):
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if isinstance(value, dict):
+        return {k: _finite(v) for k, v in value.items()}
+    if isinstance(value, list):
+        return [_finite(v) for v in value]
+    return value
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         prog='python -m swimmer_bringup.experiments.sweep',
-        description=__doc__.split('\n\n')[1],
+        description=__doc__,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    parser.add_argument('session', type=Path)
-    parser.add_argument('--from', dest='start', type=float, default=0.0, help='[deg]')
-    parser.add_argument('--to', dest='stop', type=float, default=180.0, help='[deg]')
-    parser.add_argument('--step', type=float, default=5.0, help='[deg]')
-    parser.add_argument('--cycles', type=int, default=3, help='cycles per point')
-    parser.add_argument('--rest', type=float, default=0.0, help='[s] between points')
-    parser.add_argument('--set', action='append', default=[], metavar='KEY=VALUE')
     parser.add_argument(
-        '--out', type=Path, default=Path('runs') / time.strftime('sweep-%Y%m%d-%H%M%S')
+        'session',
+        type=Path,
+        nargs='?',
+        help="session YAML (default: the preset's, from the installed swimmer_bringup config)",
+    )
+    parser.add_argument(
+        '--preset',
+        choices=sorted(PRESETS),
+        help="one of the paper's sweeps: its session, phases and cycles (default none); "
+        'explicit options override it',
+    )
+    parser.add_argument(
+        '--from',
+        dest='start',
+        type=float,
+        help=f'first phase [deg] (default {DEFAULTS["start"]:g})',
+    )
+    parser.add_argument(
+        '--to', dest='stop', type=float, help=f'last phase [deg] (default {DEFAULTS["stop"]:g})'
+    )
+    parser.add_argument(
+        '--step', type=float, help=f'phase step [deg] (default {DEFAULTS["step"]:g})'
+    )
+    parser.add_argument(
+        '--cycles', type=int, help=f'full-amplitude cycles per point (default {DEFAULTS["cycles"]})'
+    )
+    parser.add_argument(
+        '--rest', type=float, default=DEFAULTS['rest'], help='[s] between points (default 0)'
+    )
+    parser.add_argument(
+        '--set',
+        action='append',
+        default=[],
+        metavar='KEY=VALUE',
+        help='override a session key, e.g. gait.frequency=0.5 (repeatable; default none)',
+    )
+    parser.add_argument(
+        '--out', type=Path, help='output directory (default runs/sweep-<date>-<time>)'
+    )
+    parser.add_argument(
+        '--resume',
+        action='store_true',
+        help='reuse the points already measured in --out (default: off; needs --out)',
+    )
+    parser.add_argument(
+        '--no-progress',
+        action='store_true',
+        help='no progress bar (default: a bar with ETA on stderr)',
     )
     args = parser.parse_args(argv)
-    if args.step <= 0 or args.cycles < 1 or args.stop < args.start:
-        print('sweep: need --step > 0, --cycles >= 1 and --to >= --from', file=sys.stderr)
-        return 2
+    preset = PRESETS.get(args.preset, {})
+    values = {key: getattr(args, key) for key in ('start', 'stop', 'step', 'cycles')}
+    values = {k: v if v is not None else preset.get(k, DEFAULTS[k]) for k, v in values.items()}
+    session = args.session
+    if session is None and preset:
+        session = (
+            Path(get_package_share_directory('swimmer_bringup')) / 'config' / preset['session']
+        )
+    if session is None:
+        parser.error('give a session YAML or a --preset')
+    if values['step'] <= 0 or values['cycles'] < 1 or values['stop'] < values['start']:
+        parser.error('need --step > 0, --cycles >= 1 and --to >= --from')
+    if args.resume and args.out is None:
+        parser.error('--resume needs the --out of the sweep to continue')
+    out = args.out or Path('runs') / time.strftime('sweep-%Y%m%d-%H%M%S')
     plan = SweepPlan(
-        args.session, args.set, args.start, args.stop, args.step, args.cycles, args.rest
+        session,
+        args.set,
+        values['start'],
+        values['stop'],
+        values['step'],
+        values['cycles'],
+        args.rest,
     )
     try:
-        summary = run_sweep(plan, args.out.resolve())
+        summary = run_sweep(plan, out.resolve(), resume=args.resume, progress=not args.no_progress)
     except (SessionError, SessionFailure, ReportError, ValueError) as error:
         print(f'sweep: {error}', file=sys.stderr)
         return 1
-    print(json.dumps({k: v for k, v in summary.items() if k != 'points'}, indent=2))
-    print(f'sweep: written to {args.out}')
+    except KeyboardInterrupt:
+        print(f'sweep: interrupted; continue with --resume --out {out}', file=sys.stderr)
+        return 130
+    print(json.dumps({k: v for k, v in _finite(summary).items() if k != 'points'}, indent=2))
+    print(f'sweep: written to {out}')
     return 0
 
 

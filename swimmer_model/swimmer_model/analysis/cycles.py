@@ -1,149 +1,283 @@
-"""Analysis of a measured run: per-cycle motion, the model's prediction, the fitted delta.
+"""One gait cycle of a measured run: its net motion, the model's prediction, its quality.
 
-The measured joint angles of each gait cycle are fed to the perfect-fluid model (the paper's
-method: "measured and predicted motion were compared by feeding the measured joint angles
-to the model") for any added-mass factor delta; the delta that best explains the measured
-per-cycle displacements is fitted with its standard error. Pure numpy/scipy.
+A cycle runs from one cycle start to the next (cycle_boundaries: times from the setpoints'
+phases, never moved to a sample). The measured pose at a boundary is interpolated by the
+cubic through the two valid samples on either side. The model is fed the measured joint
+angles (the paper's method) along a shape path through the valid samples:
+
+- between neighbouring samples (at most GAP_FACTOR nominal periods apart), the cubic
+  Hermite of the recorded angles and rates, as the live model integrates;
+- across a gap (frames lost or invalid) up to MAX_GAP long, the cubic through the two
+  valid samples on each side, integrated in steps of one nominal period;
+- across a longer gap, nothing: the cycle's prediction is invalid and it is excluded.
+
+The model node (live), the run report and the sweep (offline) all cut and integrate cycles
+here, so they give the same numbers. Pure numpy/scipy.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import math
+from dataclasses import dataclass, fields
 
 import numpy as np
-from scipy.optimize import minimize_scalar
+from scipy.interpolate import make_interp_spline
 
 from swimmer_model.analysis.cycle_boundaries import CycleBoundaries
 from swimmer_model.physics import se2
 from swimmer_model.physics.geometry import Swimmer
-from swimmer_model.physics.simulate import predict_history
+from swimmer_model.physics.simulate import interval_increments
 
-DELTA_BOUNDS = (1e-3, 1.0)
-FIT_XTOL = 1e-6
-DERIVATIVE_STEP = 1e-4  # relative step in delta for the standard error's sensitivity
+GAP_FACTOR = 1.5  # an interval longer than this many nominal sample periods is a gap
+MAX_GAP = 0.25  # [s] longest gap the shape path bridges
+SIDE = 2  # valid samples on each side that an interpolation across a gap goes through
 
 
 @dataclass(frozen=True)
 class MeasuredRun:
-    """What the mocap saw, and the gait cycle each sample belongs to."""
+    """What the mocap saw (one row per received state, in time order)."""
 
     t: np.ndarray  # (K,) [s]
     pose: np.ndarray  # (K, 3) body pose (x, y, beta) [m, m, rad]
     theta: np.ndarray  # (K, N-1) [rad]
     theta_dot: np.ndarray  # (K, N-1) [rad/s]
     valid: np.ndarray  # (K,) bool
-    cycle: np.ndarray  # (K,) gait cycle index, -1 before the first setpoint
-    gait_id: np.ndarray  # (K,) str
+
+    def period(self) -> float:
+        """The nominal sample period [s]: the median interval between received states."""
+        steps = np.diff(self.t)
+        steps = steps[steps > 0]
+        return float(np.median(steps)) if steps.size else math.nan
 
 
 @dataclass(frozen=True)
-class CycleWindow:
-    """The samples of one complete cycle: start index to the next cycle's first sample."""
+class Quality:
+    """How well the mocap covered a cycle, and why it is excluded if it is."""
 
-    cycle: int
+    expected: int  # samples at the nominal rate over the cycle
+    received: int  # states received in [start, end)
+    invalid: int  # of which invalid (not integrated)
+    longest_gap: float  # [s] longest time without a valid sample, boundaries included
+    excluded: str  # '' when usable
+
+    @property
+    def lost(self) -> int:
+        """Frames never received (expected - received, at least 0)."""
+        return max(self.expected - self.received, 0)
+
+
+@dataclass(frozen=True)
+class ShapePath:
+    """The joint angles over a cycle as intervals: ends (t, theta, rate) of each."""
+
+    t0: np.ndarray  # (M,) [s]
+    t1: np.ndarray
+    theta0: np.ndarray  # (M, N-1) [rad]
+    theta1: np.ndarray
+    rate0: np.ndarray  # (M, N-1) [rad/s]
+    rate1: np.ndarray
+
+
+@dataclass(frozen=True)
+class Cycle:
+    """One cycle: where it lies, the measured net motion, the path to predict along."""
+
+    position: int  # index in the CycleBoundaries
+    index: int  # the generator's cycle counter
     gait_id: str
-    first: int
-    last: int  # inclusive: the first sample of the next cycle
+    start: float  # [s]
+    end: float  # [s]
+    start_pose: np.ndarray  # measured (x, y, beta) at the start, interpolated; NaN if unknown
+    measured: np.ndarray  # (dx, dy, dbeta) in the body frame at the start; NaN if unknown
+    quality: Quality
+    path: ShapePath | None  # None: no prediction (a gap too long, no samples at an end)
 
-    def indices(self, run: MeasuredRun) -> np.ndarray:
-        span = np.arange(self.first, self.last + 1)
-        return span[run.valid[span]]
-
-
-def assign_cycles(
-    sample_t: np.ndarray,
-    set_t: np.ndarray,
-    set_phase: np.ndarray,
-    set_cycle: np.ndarray,
-    set_gait: np.ndarray,
-) -> tuple[np.ndarray, np.ndarray]:
-    """Cycle and gait id of each sample, from the cycle starts the setpoints give (the same
-    cut as the model node's)."""
-    boundaries = CycleBoundaries()
-    for i in np.argsort(set_t, kind='stable'):
-        boundaries.add(float(set_t[i]), float(set_phase[i]), int(set_cycle[i]), str(set_gait[i]))
-    index = np.searchsorted(np.array(boundaries.times), sample_t, side='right') - 1
-    keys = boundaries.keys or [(-1, '')]
-    cycle = np.array([keys[i][0] if i >= 0 else -1 for i in index], dtype=int)
-    gait = np.array([keys[i][1] if i >= 0 else '' for i in index], dtype=object)
-    return cycle, gait
+    @property
+    def usable(self) -> bool:
+        return not self.quality.excluded
 
 
-def cycle_windows(run: MeasuredRun) -> list[CycleWindow]:
-    """Every complete cycle of a gait (with an id), with valid samples at both ends."""
-    key = np.char.add(run.gait_id.astype(str), np.char.add('#', run.cycle.astype(str)))
-    starts = np.flatnonzero(np.r_[True, key[1:] != key[:-1]])
-    windows = []
-    for a, b in zip(starts[:-1], starts[1:], strict=True):
-        if run.gait_id[a] == '' or run.gait_id[a] != run.gait_id[b]:
+def cycles(run: MeasuredRun, boundaries: CycleBoundaries) -> list[Cycle]:
+    """Every finished gait cycle of the run, usable or not (with the reason); the time
+    before, between and after gaits (idle) is no cycle."""
+    period = run.period()
+    valid = np.flatnonzero(run.valid)
+    found = []
+    for i in range(len(boundaries.cycles) - 1):
+        start, end = boundaries.times[i], boundaries.times[i + 1]
+        if not boundaries.cycles[i].gait_id or end <= run.t[0] or start >= run.t[-1]:
             continue
-        first = a + int(np.argmax(run.valid[a:b])) if run.valid[a:b].any() else None
-        if first is None or not run.valid[b]:
-            continue
-        windows.append(CycleWindow(int(run.cycle[a]), str(run.gait_id[a]), first, int(b)))
-    return windows
+        found.append(cycle_of(run, valid, i, boundaries, period))
+    return found
 
 
-def measured_net(run: MeasuredRun, window: CycleWindow) -> np.ndarray:
-    """Measured (dx, dy, dbeta) over the cycle, in the body frame at its start."""
-    net = se2.compose(se2.inverse(run.pose[window.first]), run.pose[window.last])
-    net[2] = (net[2] + np.pi) % (2 * np.pi) - np.pi
-    return net
-
-
-def predicted_trajectory(
-    swimmer: Swimmer, run: MeasuredRun, window: CycleWindow
-) -> tuple[np.ndarray, np.ndarray]:
-    """Times and poses the model predicts over the cycle from its measured joint angles,
-    anchored at the measured start pose."""
-    idx = window.indices(run)
-    traj = predict_history(
-        swimmer, run.t[idx], run.theta[idx], run.theta_dot[idx], pose0=run.pose[window.first]
+def cycle_of(
+    run: MeasuredRun, valid: np.ndarray, i: int, boundaries: CycleBoundaries, period: float
+) -> Cycle:
+    """The i-th cycle of the boundaries over a run (valid: indices of its valid samples)."""
+    info = boundaries.cycles[i]
+    start, end = boundaries.times[i], boundaries.times[i + 1]
+    tv = run.t[valid]
+    first = int(np.searchsorted(tv, start, side='right')) - 1  # last valid at or before start
+    last = int(np.searchsorted(tv, end, side='left'))  # first valid at or after end
+    inside = np.searchsorted(run.t, [start, end], side='left')
+    received = int(inside[1] - inside[0])
+    invalid = received - int(np.count_nonzero(run.valid[inside[0] : inside[1]]))
+    span = tv[max(first, 0) : min(last, tv.size - 1) + 1]
+    longest = float(np.max(np.diff(span))) if span.size > 1 else math.inf
+    reason = boundaries.exclusion(i)
+    nan = np.full(3, math.nan)
+    start_pose = end_pose = None
+    path = None
+    if first < 0 or last >= tv.size:
+        reason = reason or 'no valid mocap at ' + ('its start' if first < 0 else 'its end')
+        longest = math.inf
+    else:
+        # The pose at a boundary is interpolated across at most MAX_GAP.
+        if tv[first + 1] - tv[first] <= MAX_GAP:
+            start_pose = _pose_at(run, valid, first, start)
+        if tv[last] - tv[last - 1] <= MAX_GAP:
+            end_pose = _pose_at(run, valid, last - 1, end)
+        if longest > MAX_GAP:
+            reason = reason or f'mocap gap of {longest:.3f} s (longer than {MAX_GAP} s)'
+        else:
+            path = shape_path(run, valid, first, last, start, end, period)
+    if start_pose is None or end_pose is None:
+        measured = nan
+    else:
+        measured = se2.compose(se2.inverse(start_pose), end_pose)
+        measured[2] = se2.wrap(measured[2])  # the measured heading may be wrapped
+    quality = Quality(
+        int(round((end - start) / period)) if period > 0 else 0,
+        received,
+        invalid,
+        longest,
+        reason,
     )
-    return traj.t, traj.pose
+    return Cycle(
+        i,
+        info.index,
+        info.gait_id,
+        start,
+        end,
+        nan if start_pose is None else start_pose,
+        measured,
+        quality,
+        path,
+    )
 
 
-def predicted_net(swimmer: Swimmer, run: MeasuredRun, window: CycleWindow) -> np.ndarray:
-    """Predicted (dx, dy, dbeta) over the cycle, in the body frame at its start."""
-    _, pose = predicted_trajectory(swimmer, run, window)
-    return se2.compose(se2.inverse(pose[0]), pose[-1])
+def _side(valid: np.ndarray, lo: int, size: int) -> np.ndarray:
+    """Positions (in valid) of up to SIDE valid samples each side of the pair (lo, lo + 1)."""
+    return np.arange(max(lo - SIDE + 1, 0), min(lo + 1 + SIDE, size))
+
+
+def _pose_at(run: MeasuredRun, valid: np.ndarray, lo: int, t: float) -> np.ndarray:
+    """Measured pose at time t between the valid samples lo and lo + 1 (positions in valid):
+    the cubic through two on each side, the heading unwrapped over them."""
+    if run.t[valid[lo]] == t:
+        return run.pose[valid[lo]].copy()
+    rows = valid[_side(valid, lo, valid.size)]
+    pose = run.pose[rows].copy()
+    pose[:, 2] = np.unwrap(pose[:, 2])
+    return _interpolant(run.t[rows], pose)(t)
+
+
+def _interpolant(t: np.ndarray, y: np.ndarray):
+    """The polynomial through the points (degree up to 3), in time relative to the first."""
+    return _Shifted(make_interp_spline(t - t[0], y, k=min(3, t.size - 1)), float(t[0]))
 
 
 @dataclass(frozen=True)
-class DeltaFit:
-    """The added-mass factor that best explains the measured per-cycle displacements."""
+class _Shifted:
+    spline: object
+    t0: float
 
-    delta: float
-    stderr: float
-    rms_residual: float  # [m] of dx, dy at the fitted delta
-    cycles: int
+    def __call__(self, t, nu: int = 0) -> np.ndarray:
+        return self.spline(np.asarray(t) - self.t0, nu)
 
 
-def fit_delta(swimmer: Swimmer, runs: list[tuple[MeasuredRun, list[CycleWindow]]]) -> DeltaFit:
-    """Least squares over every cycle of every run of the (dx, dy) residuals; the standard
-    error from the residual variance and the sensitivity to delta."""
-    cycles = [(run, w) for run, windows in runs for w in windows]
-    if not cycles:
-        raise ValueError('no complete cycle to fit delta on')
-    measured = np.array([measured_net(run, w)[:2] for run, w in cycles]).ravel()
-
-    def predicted(delta: float) -> np.ndarray:
-        model = swimmer.with_delta(float(delta))
-        return np.array([predicted_net(model, run, w)[:2] for run, w in cycles]).ravel()
-
-    result = minimize_scalar(
-        lambda d: float(np.sum((predicted(d) - measured) ** 2)),
-        bounds=DELTA_BOUNDS,
-        method='bounded',
-        options={'xatol': FIT_XTOL},
+def _hermite(theta0, rate0, theta1, rate1, h, s) -> tuple[np.ndarray, np.ndarray]:
+    """Value and rate of the cubic Hermite with the given end values at fraction s."""
+    s = s[:, None]
+    h = h[:, None]
+    s2, s3 = s * s, s * s * s
+    delta = theta1 - theta0
+    value = (
+        theta0 + (s3 - 2 * s2 + s) * h * rate0 + (3 * s2 - 2 * s3) * delta + (s3 - s2) * h * rate1
     )
-    delta = float(result.x)
-    residual = predicted(delta) - measured
-    dof = max(residual.size - 1, 1)
-    sigma2 = float(residual @ residual) / dof
-    h = DERIVATIVE_STEP * max(delta, 1e-2)
-    lo, hi = max(delta - h, DELTA_BOUNDS[0]), min(delta + h, DELTA_BOUNDS[1])
-    sensitivity = (predicted(hi) - predicted(lo)) / (hi - lo)
-    information = float(sensitivity @ sensitivity)
-    stderr = float(np.sqrt(sigma2 / information)) if information > 0 else float('inf')
-    return DeltaFit(delta, stderr, float(np.sqrt(np.mean(residual**2))), len(cycles))
+    rate = ((6 * s - 6 * s2) * delta) / h + (3 * s2 - 4 * s + 1) * rate0 + (3 * s2 - 2 * s) * rate1
+    return value, rate
+
+
+def shape_path(
+    run: MeasuredRun,
+    valid: np.ndarray,
+    first: int,
+    last: int,
+    start: float,
+    end: float,
+    period: float,
+) -> ShapePath:
+    """The joint angles from start to end [s] through the valid samples first .. last
+    (positions in valid, first at or before start, last at or after end; gaps <= MAX_GAP)."""
+    rows = valid[first : last + 1]
+    t = run.t[rows]
+    lo_t, hi_t = np.maximum(t[:-1], start), np.minimum(t[1:], end)
+    keep = np.flatnonzero(hi_t > lo_t)
+    h = np.diff(t)
+    th, rate = run.theta[rows], run.theta_dot[rows]
+    a, b = keep, keep + 1
+    theta0, rate0 = _hermite(th[a], rate[a], th[b], rate[b], h[a], (lo_t[a] - t[a]) / h[a])
+    theta1, rate1 = _hermite(th[a], rate[a], th[b], rate[b], h[a], (hi_t[a] - t[a]) / h[a])
+    pieces = [[lo_t[a], hi_t[a], theta0, theta1, rate0, rate1]]
+    gaps = keep[h[keep] > GAP_FACTOR * period]
+    if gaps.size:
+        bridged = np.isin(keep, gaps)
+        pieces[0] = [column[~bridged] for column in pieces[0]]
+        for g in gaps:
+            pieces.append(bridge(run, valid, first + g, lo_t[g], hi_t[g], period))
+    joined = [np.concatenate([p[k] for p in pieces]) for k in range(6)]
+    order = np.argsort(joined[0], kind='stable')
+    return ShapePath(*(column[order] for column in joined))
+
+
+def bridge(run: MeasuredRun, valid: np.ndarray, lo: int, t0: float, t1: float, period: float):
+    """Pieces of at most one period from t0 to t1 [s] along the cubic through the valid
+    samples on both sides of the gap after position lo."""
+    rows = valid[_side(valid, lo, valid.size)]
+    curve = _interpolant(run.t[rows], run.theta[rows])
+    knots = np.linspace(t0, t1, max(int(math.ceil((t1 - t0) / period - 1e-3)), 1) + 1)
+    value, rate = curve(knots), curve(knots, 1)
+    return [knots[:-1], knots[1:], value[:-1], value[1:], rate[:-1], rate[1:]]
+
+
+def predicted_poses(
+    swimmer: Swimmer, paths: list[ShapePath]
+) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Per path: knot times (M+1,) [s] and poses (M+1, 3) predicted from the identity at its
+    start, all paths integrated in one vectorised pass."""
+    lengths = np.array([p.t0.size for p in paths])
+    if not paths or lengths.sum() == 0:
+        return [(np.array([p.t0[:1]]), np.zeros((1, 3))) for p in paths]
+    column = [np.concatenate([getattr(p, f.name) for p in paths]) for f in fields(ShapePath)]
+    t0, t1, theta0, theta1, rate0, rate1 = column
+    steps = interval_increments(swimmer, t1 - t0, theta0, theta1, rate0, rate1)
+    # One chain of poses through every interval; a path's poses are relative to its first.
+    beta = np.concatenate([[0.0], np.cumsum(steps[:, 2])])
+    dx, dy = se2.rotate(beta[:-1], steps[:, 0], steps[:, 1])
+    chain = np.stack(
+        [np.concatenate([[0.0], np.cumsum(dx)]), np.concatenate([[0.0], np.cumsum(dy)]), beta],
+        axis=1,
+    )
+    out, at = [], 0
+    for path, m in zip(paths, lengths, strict=True):
+        poses = se2.compose(se2.inverse(chain[at]), chain[at : at + m + 1])
+        out.append((np.concatenate([path.t0[:1], path.t1]), poses))
+        at += m
+    return out
+
+
+def predicted_nets(swimmer: Swimmer, paths: list[ShapePath]) -> np.ndarray:
+    """(dx, dy, dbeta) the model predicts over each path, in the body frame at its start."""
+    return np.array([poses[-1] for _, poses in predicted_poses(swimmer, paths)]).reshape(-1, 3)

@@ -1,11 +1,17 @@
 """The model node's core: the perfect-fluid prediction next to the measured motion, live.
 
-Measured samples (time, body pose, joint angles and rates, validity) go in one at a time.
-Two predictions come out: one re-anchored at the measured pose at the start of each gait
-cycle (so its error is the model's error over one cycle) and one open-loop from the
-trial's start. At each cycle boundary a summary gives the measured and predicted net
-motion over the cycle in the body frame at its start. Invalid samples are flagged and not
-integrated through; a gap longer than MAX_GAP re-anchors the cycle prediction.
+Measured samples (time, body pose, joint angles and rates, validity) go in one at a time and
+every one gets a prediction. Two predictions: one re-anchored at the measured pose at the
+first valid sample of each gait cycle (its error is the model's error over one cycle) and
+one open-loop from the trial's start. Invalid samples are not integrated through: a gap up
+to MAX_GAP is bridged along the cubic through the joint angles on both sides (so the first
+valid sample after a gap waits for the next one); a longer gap ends the cycle prediction
+(invalid until the next cycle) and re-anchors the open-loop one, which reports when.
+
+Each finished cycle is summarised by analysis.cycles, the same code the run report uses:
+boundaries from the setpoint phases, the measured pose there interpolated, usable or
+excluded with the reason, quality counts. A summary waits for two valid samples after the
+cycle's end (through a mocap outage, until it ends).
 
 States and setpoints come on two topics whose callbacks may run in either order. A state is
 processed once a setpoint at or after its time has arrived (or SETPOINT_WAIT later without
@@ -14,18 +20,22 @@ one), so its cycle is known: live and replayed runs give the same predictions. P
 
 from __future__ import annotations
 
+import math
 from collections import deque
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from swimmer_model.analysis.cycle_boundaries import CycleBoundaries
+from swimmer_model.analysis import cycles as cyc
+from swimmer_model.analysis.cycle_boundaries import CycleBoundaries, CycleInfo
 from swimmer_model.physics import se2
 from swimmer_model.physics.geometry import Swimmer
-from swimmer_model.physics.simulate import PoseIntegrator
+from swimmer_model.physics.simulate import PoseIntegrator, interval_increments
 
-MAX_GAP = 0.25  # [s] of invalid samples after which integrating across the gap is not trusted
-SETPOINT_WAIT = 0.2  # [s] a state waits at most for the setpoints that cover its time
+MAX_GAP = cyc.MAX_GAP
+SETPOINT_WAIT = 0.2  # [s] a state waits at most for the setpoints (or the samples) it needs
+PERIOD_WINDOW = 64  # intervals over which the nominal sample period is the median
+NAN_POSE = np.full(3, math.nan)
 
 
 @dataclass(frozen=True)
@@ -45,11 +55,13 @@ class Prediction:
     """The model's answer for one sample."""
 
     t: float
-    cycle: int
+    cycle: int  # the generator's cycle counter, -1 before the first setpoint
     measured: np.ndarray  # (x, y, beta)
-    predicted: np.ndarray  # re-anchored at each cycle start
-    open_loop: np.ndarray  # from the trial's start
-    valid: bool
+    predicted: np.ndarray  # re-anchored at each cycle start; NaN when not valid
+    open_loop: np.ndarray  # from the trial's start (or its last re-anchoring)
+    valid: bool  # the sample's own validity
+    predicted_valid: bool  # False before the first valid sample and after a too long gap
+    open_loop_anchor: float  # [s] when the open-loop prediction was last anchored (NaN: never)
     key: object = None  # the sample's key
 
     @property
@@ -62,29 +74,14 @@ class Prediction:
 
 @dataclass(frozen=True)
 class CycleResult:
-    """Net motion over one cycle, in the body frame at the cycle's start."""
+    """A finished cycle, as the run report would analyse it."""
 
-    cycle: int
-    gait_id: str
-    start: float  # [s]
-    end: float  # [s]
-    measured: np.ndarray  # (dx, dy, dbeta)
-    predicted: np.ndarray  # (dx, dy, dbeta)
-    samples: int
-    invalid_samples: int
+    cycle: cyc.Cycle
+    info: CycleInfo  # what its setpoints said (gait, states)
+    predicted: np.ndarray  # (dx, dy, dbeta) in the body frame at its start; NaN if invalid
 
 
 Result = tuple[Prediction | None, CycleResult | None]
-
-
-@dataclass
-class _Cycle:
-    index: int
-    gait_id: str
-    start: float
-    start_pose: np.ndarray
-    samples: int = 0
-    invalid: int = 0
 
 
 @dataclass
@@ -93,106 +90,196 @@ class LivePrediction:
 
     swimmer: Swimmer
     boundaries: CycleBoundaries = field(default_factory=CycleBoundaries)
-    _cycle: _Cycle | None = None
     _cycle_model: PoseIntegrator | None = None
     _open_loop: PoseIntegrator | None = None
-    _last_valid: float | None = None
+    _anchor: float = math.nan  # [s] the open-loop prediction's last anchoring
+    _cycle_key: tuple[int, str] | None = None
+    _cycle_ok: bool = False  # the cycle prediction holds (no too long gap since its anchor)
+    _last_valid: Sample | None = None
+    _recent: deque[Sample] = field(default_factory=lambda: deque(maxlen=cyc.SIDE))
+    _intervals: deque[float] = field(default_factory=lambda: deque(maxlen=PERIOD_WINDOW))
+    _last_t: float | None = None
     _pending: deque[Sample] = field(default_factory=deque)
-    _setpoint_time: float = -np.inf
+    _buffer: list[Sample] = field(default_factory=list)  # processed, for the cycle summaries
+    _next_summary: int = 0  # position in boundaries.cycles of the next cycle to summarise
+    _setpoint_time: float = -math.inf
 
-    def add_setpoint(self, stamp: float, phase: float, cycle: int, gait_id: str) -> list[Result]:
+    def add_setpoint(
+        self,
+        stamp: float,
+        phase: float,
+        cycle: int,
+        gait_id: str,
+        state: int = 2,
+        gait: object = None,
+        frequency: float | None = None,
+    ) -> list[Result]:
         """A setpoint arrived: its cycle boundary, and the states it lets through."""
-        self.boundaries.add(stamp, phase, cycle, gait_id)
+        self.boundaries.add(stamp, phase, cycle, gait_id, state, gait, frequency)
         self._setpoint_time = max(self._setpoint_time, stamp)
-        return self._drain()
+        return self._drain(-math.inf)
 
     def add_state(self, sample: Sample) -> list[Result]:
         """A measured state arrived: the results of every state that can now be processed."""
         self._pending.append(sample)
-        return self._drain()
+        return self._drain(-math.inf)
 
-    def _drain(self) -> list[Result]:
-        results = []
-        newest = self._pending[-1].t if self._pending else -np.inf
-        while self._pending and (
-            self._pending[0].t <= self._setpoint_time or newest - self._pending[0].t > SETPOINT_WAIT
-        ):
-            results.append(self.update(self._pending.popleft()))
+    def expire(self, now: float) -> list[Result]:
+        """Process the states older than now - SETPOINT_WAIT [s] whatever they wait for (the
+        end of a session: no later setpoint or sample will come)."""
+        return self._drain(now - SETPOINT_WAIT)
+
+    def flush(self) -> list[Result]:
+        """Process every waiting state and summarise every finished cycle."""
+        results = self._drain(math.inf)
+        results += [(None, c) for c in self._summaries(final=True)]
         return results
 
-    def update(self, sample: Sample) -> Result:
-        """Process one sample: its prediction (None before the first valid one) and the
-        summary of the cycle it closed, if any."""
-        if sample.valid and self._last_valid is not None and sample.t <= self._last_valid:
-            return None, None  # a repeated (or older) stamp: no interval to integrate
-        current = self.boundaries.at(sample.t)
-        finished = None
-        if sample.valid and self._open_loop is None:
-            self._start(sample, current)
+    @property
+    def period(self) -> float:
+        """Nominal sample period [s] so far (NaN before two samples)."""
+        return float(np.median(self._intervals)) if self._intervals else math.nan
+
+    def _drain(self, expired: float) -> list[Result]:
+        results = []
+        while self._pending and self._ready(expired):
+            results.extend(self.update(self._pending.popleft()))
+        return results
+
+    def _ready(self, expired: float) -> bool:
+        head = self._pending[0]
+        newest = self._pending[-1].t
+        waited = newest - head.t > SETPOINT_WAIT or head.t <= expired
+        if not (head.t <= self._setpoint_time or waited):
+            return False
+        if self._after_gap(head):  # the bridge needs the valid samples after the gap
+            after = sum(1 for s in self._pending if s.valid) - 1
+            return after >= cyc.SIDE - 1 or waited
+        return True
+
+    def _after_gap(self, sample: Sample) -> bool:
+        last = self._last_valid
+        return (
+            sample.valid
+            and last is not None
+            and cyc.GAP_FACTOR * self.period < sample.t - last.t <= MAX_GAP
+        )
+
+    def update(self, sample: Sample) -> list[Result]:
+        """Process one sample: its prediction, and the summaries of the cycles it finished."""
+        if self._last_t is not None and sample.t > self._last_t:
+            self._intervals.append(sample.t - self._last_t)
+        if self._last_t is not None and sample.t <= self._last_t:
+            return [(self._held(sample), None)]  # a repeated (or older) stamp: no interval
+        self._last_t = sample.t
+        self._buffer.append(sample)
+        position = self.boundaries.at(sample.t)
+        info = self.boundaries.cycles[position] if position is not None else None
+        if sample.valid:
+            self._advance(sample, info)
+        prediction = self._held(sample, info)
+        return [(prediction, None)] + [(None, c) for c in self._summaries()]
+
+    def _advance(self, sample: Sample, info: CycleInfo | None) -> None:
+        """Integrate both predictions to this valid sample; re-anchor where they must."""
+        last = self._last_valid
+        key = info.key if info is not None else None
         if self._open_loop is None:
-            return None, None
-        cycle = self._cycle
-        # A boundary closes the cycle at the first valid sample of the next one.
-        if sample.valid and current is not None and current != (cycle.index, cycle.gait_id):
-            finished = self._finish(sample)
-            if not finished.gait_id:
-                finished = None  # the time before any gait ran: no cycle to summarise
-            if current[1] != cycle.gait_id:
-                self._start(sample, current)
-            else:
-                self._cycle = _Cycle(current[0], current[1], sample.t, sample.pose.copy())
-                self._cycle_model.reset(sample.pose)
-            cycle = self._cycle
-        cycle.samples += 1
-        if not sample.valid:
-            cycle.invalid += 1
-        elif self._last_valid is not None and sample.t - self._last_valid > MAX_GAP:
+            self._open_loop = PoseIntegrator(self.swimmer, sample.pose)
+            self._cycle_model = PoseIntegrator(self.swimmer, sample.pose)
+            self._anchor = sample.t
+            self._cycle_ok = True
+        elif sample.t - last.t > MAX_GAP:
+            self._open_loop.reset(sample.pose, keep_sample=False)
+            self._anchor = sample.t
+            self._cycle_ok = False
+        elif self._after_gap(sample):
+            step = self._bridge(last, sample)
+            for model in (self._open_loop, self._cycle_model):
+                model.reset(se2.compose(model.pose, step), keep_sample=False)
+        if key != self._cycle_key:  # the first valid sample of a cycle: re-anchor
+            self._cycle_key = key
             self._cycle_model.reset(sample.pose, keep_sample=False)
-            self._cycle_model.step(sample.t, sample.theta, sample.theta_dot)
-            self._open_loop.step(sample.t, sample.theta, sample.theta_dot)
-            self._last_valid = sample.t
-        elif sample.t > self._last_valid:
-            self._cycle_model.step(sample.t, sample.theta, sample.theta_dot)
-            self._open_loop.step(sample.t, sample.theta, sample.theta_dot)
-            self._last_valid = sample.t
-        prediction = Prediction(
+            self._cycle_ok = True
+        for model in (self._open_loop, self._cycle_model):
+            model.step(sample.t, sample.theta, sample.theta_dot)
+        self._last_valid = sample
+        self._recent.append(sample)
+
+    def _bridge(self, last: Sample, sample: Sample) -> np.ndarray:
+        """The body-frame displacement from last to sample along the cubic through the valid
+        samples on both sides of the gap (those after it still pending)."""
+        after = [s for s in self._pending if s.valid][: cyc.SIDE - 1]
+        around = [*self._recent, sample, *after]
+        run = cyc.MeasuredRun(
+            np.array([s.t for s in around]),
+            np.array([s.pose for s in around]),
+            np.array([s.theta for s in around]),
+            np.array([s.theta_dot for s in around]),
+            np.ones(len(around), dtype=bool),
+        )
+        valid = np.arange(len(around))
+        pieces = cyc.bridge(run, valid, len(self._recent) - 1, last.t, sample.t, self.period)
+        t0, t1, theta0, theta1, rate0, rate1 = pieces
+        steps = interval_increments(self.swimmer, t1 - t0, theta0, theta1, rate0, rate1)
+        total = np.zeros(3)
+        for step in steps:
+            total = se2.compose(total, step)
+        return total
+
+    def _held(self, sample: Sample, info: CycleInfo | None = None) -> Prediction:
+        started = self._open_loop is not None
+        ok = started and self._cycle_ok and sample.valid
+        return Prediction(
             sample.t,
-            cycle.index,
+            info.index if info is not None else -1,
             sample.pose.copy(),
-            self._cycle_model.pose,
-            self._open_loop.pose,
+            self._cycle_model.pose if started and self._cycle_ok else NAN_POSE.copy(),
+            self._open_loop.pose if started else NAN_POSE.copy(),
             sample.valid,
+            ok,
+            self._anchor,
             sample.key,
         )
-        return prediction, finished
 
-    def _start(self, sample: Sample, current: tuple[int, str] | None) -> None:
-        """Anchor both predictions at a valid sample: the trial's start."""
-        index, gait_id = current if current is not None else (0, '')
-        self._cycle = _Cycle(index, gait_id, sample.t, sample.pose.copy())
-        self._cycle_model = PoseIntegrator(self.swimmer, sample.pose)
-        self._open_loop = PoseIntegrator(self.swimmer, sample.pose)
-        for model in (self._cycle_model, self._open_loop):
-            model.step(sample.t, sample.theta, sample.theta_dot)
-        self._last_valid = sample.t
+    def _summaries(self, final: bool = False) -> list[CycleResult]:
+        """Summaries of the finished cycles whose samples after the end have arrived."""
+        out = []
+        while self._next_summary + 1 < len(self.boundaries.cycles):
+            i = self._next_summary
+            end = self.boundaries.times[i + 1]
+            after = 0
+            for s in reversed(self._buffer):
+                if s.t < end or after >= cyc.SIDE:
+                    break
+                after += s.valid
+            if not (final or after >= cyc.SIDE):
+                break
+            self._next_summary += 1
+            info = self.boundaries.cycles[i]
+            if not info.gait_id or not self._buffer or end <= self._buffer[0].t:
+                continue  # the time before or between gaits, or before the first state
+            out.append(self._summary(i, info))
+            self._prune(end)
+        return out
 
-    def _finish(self, sample: Sample) -> CycleResult:
-        """Close the current cycle at this (valid) sample, which starts the next one."""
-        cycle = self._cycle
-        self._cycle_model.step(sample.t, sample.theta, sample.theta_dot)
-        self._open_loop.step(sample.t, sample.theta, sample.theta_dot)
-        self._last_valid = sample.t
-        start_inverse = se2.inverse(cycle.start_pose)
-        measured = se2.compose(start_inverse, sample.pose)
-        measured[2] = se2.wrap(measured[2])  # the measured heading may be wrapped, the model's not
-        predicted = se2.compose(start_inverse, self._cycle_model.pose)
-        return CycleResult(
-            cycle.index,
-            cycle.gait_id,
-            cycle.start,
-            sample.t,
-            measured,
-            predicted,
-            cycle.samples,
-            cycle.invalid,
+    def _summary(self, i: int, info: CycleInfo) -> CycleResult:
+        buffer = self._buffer
+        run = cyc.MeasuredRun(
+            np.array([s.t for s in buffer]),
+            np.array([s.pose for s in buffer]),
+            np.array([s.theta for s in buffer]),
+            np.array([s.theta_dot for s in buffer]),
+            np.array([s.valid for s in buffer], dtype=bool),
         )
+        cycle = cyc.cycle_of(run, np.flatnonzero(run.valid), i, self.boundaries, self.period)
+        predicted = NAN_POSE.copy()
+        if cycle.path is not None:
+            predicted = cyc.predicted_nets(self.swimmer, [cycle.path])[0]
+        return CycleResult(cycle, info, predicted)
+
+    def _prune(self, start: float) -> None:
+        """Forget samples not needed for cycles from start [s] on (keep SIDE valid before)."""
+        kept = [k for k, s in enumerate(self._buffer) if s.valid and s.t <= start]
+        if len(kept) > cyc.SIDE:
+            del self._buffer[: kept[-cyc.SIDE]]

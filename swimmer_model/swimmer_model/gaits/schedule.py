@@ -122,6 +122,7 @@ class Setpoint:
     cycle: int
     state: GaitState
     gait_id: str
+    spec: GaitSpec | None = None  # the active gait, None when idle
 
 
 @dataclass
@@ -216,6 +217,7 @@ class GaitSchedule:
             cycle,
             self._state(active),
             active.gait_id,
+            active.spec,
         )
 
     @staticmethod

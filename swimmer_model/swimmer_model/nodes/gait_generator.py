@@ -99,6 +99,24 @@ def spec_from_msg(gait: Gait) -> GaitSpec:
     )
 
 
+def gait_msg(spec: GaitSpec | None) -> Gait:
+    """The swimmer_msgs/Gait of a GaitSpec (an all-zero one for None: idle)."""
+    if spec is None:
+        return Gait()
+    return Gait(
+        family=FAMILIES.index(spec.family),
+        amplitude=float(spec.amplitude),
+        frequency=float(spec.frequency),
+        phase=float(spec.phase),
+        offset=float(spec.offset),
+        amplitudes=[float(v) for v in spec.amplitudes],
+        phases=[float(v) for v in spec.phases],
+        offsets=[float(v) for v in spec.offsets],
+        ramp_cycles=int(spec.ramp_cycles),
+        cycles=int(spec.cycles),
+    )
+
+
 class GaitGenerator(Node):
     """Steps a GaitSchedule on a timer and publishes JointSetpoints."""
 
@@ -115,6 +133,7 @@ class GaitGenerator(Node):
         self.create_service(SetGait, '/swimmer/set_gait', self.on_set_gait)
         self.add_on_set_parameters_callback(self.on_parameters)
         self.pending_start = None
+        self._gait: tuple[GaitSpec | None, Gait] | None = None
         if self.values['autostart']:
             self.pending_start = spec_from_values(self.values)
             try:
@@ -148,10 +167,17 @@ class GaitGenerator(Node):
             cycle=point.cycle,
             gait_id=point.gait_id,
             state=int(point.state),
+            gait=self.gait_of(point.spec),
         )
         msg.header.stamp = now.to_msg()
         self.pub.publish(msg)
         self.published += 1
+
+    def gait_of(self, spec: GaitSpec | None) -> Gait:
+        """The Gait message of spec, built once per gait (and frequency)."""
+        if self._gait is None or self._gait[0] != spec:
+            self._gait = (spec, gait_msg(spec))
+        return self._gait[1]
 
     def on_parameters(self, params: list[Parameter]) -> SetParametersResult:
         changed = {p.name: p.value for p in params if p.name in GAIT_KEYS}

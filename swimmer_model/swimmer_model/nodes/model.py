@@ -1,8 +1,9 @@
 """model node: the perfect-fluid prediction alongside the measured swimmer.
 
 Subscribes /swimmer/state (measured) and /swimmer/joint_setpoints (gait cycle boundaries);
-publishes /swimmer/prediction (ModelPrediction) per mocap sample, /swimmer/cycles
-(CycleSummary) per gait cycle, and /swimmer/outlines (MarkerArray) of the measured and the
+publishes /swimmer/prediction (ModelPrediction) for every mocap state, /swimmer/cycles
+(CycleSummary, with the cycle's gait, quality and whether it is usable, as the run report
+decides) per gait cycle, and /swimmer/outlines (MarkerArray) of the measured and the
 predicted swimmer. Times are the messages' header stamps, so a replayed session gives the
 same predictions as the live one.
 """
@@ -16,7 +17,7 @@ from builtin_interfaces.msg import Time
 from geometry_msgs.msg import Pose2D
 from rclpy.node import Node
 from std_msgs.msg import Header
-from swimmer_msgs.msg import CycleSummary, JointSetpoints, ModelPrediction, SwimmerState
+from swimmer_msgs.msg import CycleSummary, Gait, JointSetpoints, ModelPrediction, SwimmerState
 from visualization_msgs.msg import Marker, MarkerArray
 
 from swimmer_model.analysis.live_prediction import (
@@ -46,6 +47,7 @@ PARAMS = (
     ),
     ParamSpec('frame_id', 'pool', 'frame of the outline markers', read_only=True),
 )
+EXPIRE_PERIOD = 0.1  # [s] between checks for states that wait for setpoints that never come
 BUSY_WINDOW = 100_000  # processing times kept for the shutdown report
 OUTLINE_THICKNESS = 0.01  # [m] drawn height of a link ellipse
 MEASURED_RGBA = (0.1, 0.7, 0.2, 0.8)
@@ -90,15 +92,26 @@ class ModelNode(Node):
             JointSetpoints, '/swimmer/joint_setpoints', self.on_setpoints, HISTORY_QOS
         )
         self.latest: tuple[Prediction, np.ndarray] | None = None
+        self.create_timer(EXPIRE_PERIOD, self.on_expire_timer)
         if values['outline_rate'] > 0:
             self.create_timer(1.0 / values['outline_rate'], self.on_outline_timer)
 
     def on_setpoints(self, msg: JointSetpoints) -> None:
         self.publish(
             self.core.add_setpoint(
-                stamp_seconds(msg.header.stamp), msg.phase, msg.cycle, msg.gait_id
+                stamp_seconds(msg.header.stamp),
+                msg.phase,
+                msg.cycle,
+                msg.gait_id,
+                msg.state,
+                msg.gait,
+                msg.gait.frequency,
             )
         )
+
+    def on_expire_timer(self) -> None:
+        """States left waiting (the setpoints stopped first) still get their predictions."""
+        self.publish(self.core.expire(stamp_seconds(self.get_clock().now().to_msg())))
 
     def on_state(self, msg: SwimmerState) -> None:
         started = time.perf_counter()
@@ -140,29 +153,41 @@ class ModelNode(Node):
 
     def prediction_msg(self, header: Header, p: Prediction) -> ModelPrediction:
         msg = ModelPrediction(
-            cycle=p.cycle,
+            cycle=max(p.cycle, 0),  # uint32: 0 before the first setpoint
             delta=self.delta,
             valid=p.valid,
             measured=pose2d(p.measured),
             predicted=pose2d(p.predicted),
             error=pose2d(p.error),
             predicted_open_loop=pose2d(p.open_loop),
+            predicted_valid=p.predicted_valid,
         )
+        if np.isfinite(p.open_loop_anchor):
+            msg.open_loop_anchor = seconds_stamp(p.open_loop_anchor)
         msg.header = header
         return msg
 
-    def cycle_msg(self, c: CycleResult) -> CycleSummary:
+    def cycle_msg(self, result: CycleResult) -> CycleSummary:
+        c, q = result.cycle, result.cycle.quality
         msg = CycleSummary(
-            cycle=c.cycle,
+            cycle=c.index,
             gait_id=c.gait_id,
             delta=self.delta,
             start=seconds_stamp(c.start),
             end=seconds_stamp(c.end),
-            samples=c.samples,
-            invalid_samples=c.invalid_samples,
+            samples=q.received,
+            invalid_samples=q.invalid,
+            expected_samples=q.expected,
+            lost_samples=q.lost,
+            longest_gap=float(q.longest_gap),
+            usable=c.usable,
+            excluded=q.excluded,
+            prediction_valid=c.path is not None,
         )
+        if isinstance(result.info.gait, Gait):
+            msg.gait = result.info.gait
         msg.measured_dx, msg.measured_dy, msg.measured_dyaw = map(float, c.measured)
-        msg.predicted_dx, msg.predicted_dy, msg.predicted_dyaw = map(float, c.predicted)
+        msg.predicted_dx, msg.predicted_dy, msg.predicted_dyaw = map(float, result.predicted)
         return msg
 
     def on_outline_timer(self) -> None:
@@ -171,10 +196,10 @@ class ModelNode(Node):
         prediction, theta = self.latest
         local = link_poses(self.swimmer, theta)  # (N, 3) in the base link's frame
         markers = MarkerArray()
-        for ns, base, rgba in (
-            ('measured', prediction.measured, MEASURED_RGBA),
-            ('predicted', prediction.predicted, PREDICTED_RGBA),
-        ):
+        shown = [('measured', prediction.measured, MEASURED_RGBA)]
+        if prediction.predicted_valid:
+            shown.append(('predicted', prediction.predicted, PREDICTED_RGBA))
+        for ns, base, rgba in shown:
             for k, link_pose in enumerate(se2.compose(base, local)):
                 markers.markers.append(self.ellipse(ns, k, link_pose, rgba))
         self.outline_pub.publish(markers)
@@ -192,6 +217,7 @@ class ModelNode(Node):
         return marker
 
     def shutdown(self) -> None:
+        self.publish(self.core.flush())  # the context is still up: the last states' results
         if self.busy:
             busy = np.array(self.busy) * 1e3
             print(

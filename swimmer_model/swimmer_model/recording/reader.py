@@ -242,23 +242,33 @@ def read_topics(
             f'{recording.files[0]}: no topic with a ros2msg schema named '
             f'{", ".join(sorted(undecodable))}'
         )
-    decoders: dict[int, tuple[Schema, Callable]] = {}  # by schema object: ids are per file
     tables: dict[str, _Table] = {}
     if wanted == undecodable:
         return {}
-    for schema, channel, message in recording.messages(wanted - undecodable):
-        if id(schema) not in decoders:
-            decoders[id(schema)] = (schema, _decoder(channel, schema))
-        try:
-            decoded = decoders[id(schema)][1](message.data)
-        except Exception as error:  # noqa: BLE001 whatever the decoder raises: bad data
-            raise RecordingError(f'{channel.topic}: cannot decode message: {error}') from None
+    for _, channel, message, decoded in decoded_messages(recording, wanted - undecodable):
         table = tables.setdefault(channel.topic, _Table())
         table.add(
             [('log_time', message.log_time), ('publish_time', message.publish_time)]
             + flatten(decoded)
         )
     return {topic: tables[topic].columns() for topic in sorted(tables)}
+
+
+def decoded_messages(
+    recording: Recording, topics: Iterable[str]
+) -> Iterator[tuple[Schema | None, Channel, Message, SimpleNamespace]]:
+    """The messages of topics in log-time order over all parts, each with its decoding
+    (from the schema in the file); an undecodable message raises RecordingError."""
+    decoders: dict[int, Callable] = {}  # by schema object: ids are per file
+    for schema, channel, message in recording.messages(topics):
+        decoder = decoders.get(id(schema))
+        if decoder is None:
+            decoder = decoders[id(schema)] = _decoder(channel, schema)
+        try:
+            decoded = decoder(message.data)
+        except Exception as error:  # noqa: BLE001 whatever the decoder raises: bad data
+            raise RecordingError(f'{channel.topic}: cannot decode message: {error}') from None
+        yield schema, channel, message, decoded
 
 
 def _decoder(channel: Channel, schema: Schema) -> Callable[[bytes], SimpleNamespace]:
