@@ -224,3 +224,33 @@ def test_help_lists_the_parameters():
         'compression',
     ):
         assert f'  {name} (default' in result.stdout
+
+
+def test_a_standalone_recorder_takes_the_configs_from_the_running_nodes(spawn, tmp_path):
+    from swimmer_model.analysis.report import _swimmer
+
+    model = spawn(
+        sys.executable,
+        '-m',
+        'swimmer_model.nodes.model',
+        '--ros-args',
+        '-p',
+        f'robot_config:={ROBOT}',
+        '-p',
+        'outline_rate:=0.0',
+    )
+    assert any('ready' in line for line in model.stdout), 'the model node did not start'
+    output = tmp_path / 'standalone.mcap'
+    rec = recorder(spawn, f'output:={output}', 'config_wait:=10.0')
+    started = []
+    for line in rec.stdout:
+        started.append(line)
+        if 'recording to' in line:
+            break
+    code, log = stop(rec, signal.SIGINT)
+    log = ''.join(started) + log
+    assert code == 0, log
+    metadata = Recording(output).metadata
+    assert metadata['robot']['path'] == str(ROBOT)
+    assert 'servos' not in metadata and 'session' not in metadata  # no such node running
+    assert _swimmer(metadata, None, output).n_links == 5  # what the report reads

@@ -6,8 +6,11 @@ offer it) and a deep queue. A subscription callback takes everything DDS already
 its topic and queues it for the writer thread (mcap_writer.BackgroundWriter), so compression
 and the disk never hold up reception. Log time is the receipt time; publish time is the
 std_msgs/Header stamp, read from the CDR bytes, for types that start with one, else the
-publisher's send time. The session description and robot config go in as metadata records
-'session' and 'robot' ({path, yaml}).
+publisher's send time. The session description and the robot, servo and mocap configs go in
+as metadata records 'session', 'robot', 'servos' and 'mocap' ({path, yaml}); a config not
+given as a parameter is taken, when no robot config is given, from the running stack's nodes
+(model, servo_driver, mocap_bridge) if they answer within config_wait: so a standalone
+recording of a running session can be reported.
 
 SIGINT or SIGTERM: everything received is written and the file completed (summary,
 indexes). SIGKILL: every chunk closed so far is on disk (chunks close at chunk_size bytes or
@@ -19,10 +22,12 @@ import sys
 import time
 from pathlib import Path
 
+import rclpy
 import yaml
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.expand_topic_name import expand_topic_name
 from rclpy.node import Node
+from rclpy.parameter_client import AsyncParameterClient
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.subscription import Subscription
 from rclpy.topic_endpoint_info import TopicEndpointInfo
@@ -58,6 +63,17 @@ PARAMS = (
         'session_file', '', "session description YAML, stored as metadata 'session'", read_only=True
     ),
     ParamSpec('robot_config', '', "robot config YAML, stored as metadata 'robot'", read_only=True),
+    ParamSpec('servo_config', '', "servo calibration YAML, metadata 'servos'", read_only=True),
+    ParamSpec('mocap_config', '', "mocap config YAML, metadata 'mocap'", read_only=True),
+    ParamSpec(
+        'config_wait',
+        1.0,
+        's to wait for the running nodes to tell the configs when no robot_config is given '
+        '(0 = do not ask)',
+        0.0,
+        30.0,
+        read_only=True,
+    ),
     ParamSpec(
         'chunk_size', 256 * 1024, 'bytes of messages per chunk', 1024, 64 * 2**20, read_only=True
     ),
@@ -99,6 +115,12 @@ PARAMS = (
         'diagnostics_period', 1.0, 's between /diagnostics reports', 0.05, 3600.0, read_only=True
     ),
 )
+# Which running node's parameter holds each config when the recorder is not given it.
+CONFIG_SOURCES = {
+    'robot': (('model', 'robot_config'), ('mocap_bridge', 'robot_config')),
+    'servos': (('servo_driver', 'calibration'),),
+    'mocap': (('mocap_bridge', 'mocap_config'),),
+}
 NS_PER_S = 1_000_000_000
 BYTES_PER_MB = 1_000_000
 DRAIN_LIMIT = 1000  # messages one callback takes before other callbacks get their turn
@@ -157,11 +179,7 @@ class Recorder(Node):
             )
         except ValueError as error:
             raise NodeStartError(str(error)) from None
-        metadata = {
-            name: _config_metadata(path)
-            for name, path in (('session', p['session_file']), ('robot', p['robot_config']))
-            if path
-        }
+        metadata = {name: _config_metadata(path) for name, path in self._config_files().items()}
         try:
             writer = RecordingWriter(output, options, metadata)
         except OSError as error:
@@ -180,6 +198,42 @@ class Recorder(Node):
             + f', {"every topic" if not self._wanted else ", ".join(sorted(self._wanted))}'
         )
         self._discover()
+
+    def _config_files(self) -> dict[str, str]:
+        """Metadata name -> config file: the parameters, else the running nodes' own."""
+        p = self._params
+        files = {
+            'session': p['session_file'],
+            'robot': p['robot_config'],
+            'servos': p['servo_config'],
+            'mocap': p['mocap_config'],
+        }
+        # A standalone recorder (no robot given) asks the running stack for its configs.
+        missing = [name for name in CONFIG_SOURCES if not files[name]]
+        if not files['robot'] and p['config_wait'] > 0:
+            for name, path in self._configs_from_nodes(missing, p['config_wait']).items():
+                self.get_logger().info(f'metadata {name!r}: {path} (from the running nodes)')
+                files[name] = path
+        return {name: path for name, path in files.items() if path}
+
+    def _configs_from_nodes(self, names: list[str], wait: float) -> dict[str, str]:
+        """The config paths the running nodes were started with, asked over their
+        parameter services (each node at most `wait` seconds)."""
+        found: dict[str, str] = {}
+        deadline = time.monotonic() + wait
+        for name in names:
+            for node, parameter in CONFIG_SOURCES[name]:
+                client = AsyncParameterClient(self, node)
+                ready = client.wait_for_services(max(deadline - time.monotonic(), 0.0))
+                if not ready:
+                    continue
+                future = client.get_parameters([parameter])
+                rclpy.spin_until_future_complete(self, future, timeout_sec=wait)
+                values = future.result().values if future.done() and future.result() else []
+                if values and values[0].string_value:
+                    found[name] = values[0].string_value
+                    break
+        return found
 
     def _full_name(self, topic: str) -> str:
         try:

@@ -128,6 +128,8 @@ class Session:
             'recorder': {
                 'session_file': str(self.path),
                 'robot_config': str(self.robot),
+                'servo_config': str(self.servos),
+                'mocap_config': str(self.mocap),
                 **_recording_parameters(self.recording, recording_path),
             },
         }
