@@ -8,8 +8,11 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 import yaml
+from mcap.reader import make_reader
+from mcap_ros2.decoder import DecoderFactory
 
 from swimmer_model.gaits.families import ThreeLinkHarmonic
 from swimmer_model.physics.geometry import Swimmer
@@ -21,6 +24,38 @@ SESSION = yaml.safe_load((CONFIG / 'session_sim_3link.yaml').read_text())['sessi
 POOL_DELTA = SESSION['hardware']['sim']['pool_delta']  # the simulated water's
 AMPLITUDE = SESSION['gait']['amplitude']  # eps of the paper's run
 FAST = 'gait.frequency=0.5'
+
+
+def recomputed_full_amplitude_dx(mcap: Path) -> np.ndarray:
+    """dx per full-amplitude cycle from the recorded states, independently of the project:
+    the mcap library's decoder, cycle starts where the unwrapped setpoint phase crosses
+    2 pi k, poses interpolated linearly between the valid states there."""
+    states, setpoints = [], []
+    with open(mcap, 'rb') as stream:
+        reader = make_reader(stream, decoder_factories=[DecoderFactory()])
+        for _, channel, _, msg in reader.iter_decoded_messages(
+            topics=['/swimmer/state', '/swimmer/joint_setpoints']
+        ):
+            t = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+            if channel.topic == '/swimmer/state':
+                if msg.valid:
+                    states.append((t, msg.body_pose.x, msg.body_pose.y, msg.body_pose.theta))
+            elif msg.gait_id:
+                setpoints.append((t, msg.phase, msg.cycle, msg.state))
+    states, setpoints = np.array(sorted(states)), np.array(sorted(setpoints))
+    phase = np.unwrap(setpoints[:, 1])
+    full = sorted(
+        {int(c) for c in setpoints[:, 2]}
+        - {int(c) for c, state in setpoints[:, 2:4] if state != 2}  # RUNNING only
+    )
+    dx = []
+    for k in full:
+        t0, t1 = np.interp([2 * np.pi * k, 2 * np.pi * (k + 1)], phase, setpoints[:, 0])
+        x0, x1 = np.interp([t0, t1], states[:, 0], states[:, 1])
+        y0, y1 = np.interp([t0, t1], states[:, 0], states[:, 2])
+        beta = np.interp(t0, states[:, 0], np.unwrap(states[:, 3]))
+        dx.append(np.cos(beta) * (x1 - x0) + np.sin(beta) * (y1 - y0))
+    return np.array(dx)
 
 
 def test_demo_writes_a_recording_and_a_report(tmp_path):
@@ -47,17 +82,36 @@ def test_demo_writes_a_recording_and_a_report(tmp_path):
     for name in ('cycles.csv', 'cycle.png', 'path.png', 'report.png', 'summary.json'):
         assert (report.parent / name).stat().st_size > 0, name
     summary = json.loads((report.parent / 'summary.json').read_text())
-    # Ramp in, 3 cycles, ramp out: 5 complete cycles at most, the ramps' included.
-    assert 3 <= summary['cycles'] <= 5
-    assert summary['delta_fit'] == pytest.approx(POOL_DELTA, rel=0.1)
+    # Ramp in, 3 cycles, ramp out: the 3 at full amplitude are used, the ramps shown.
+    assert summary['cycles_used'] == 3
+    assert [c['reason'] for c in summary['cycles_excluded']] == ['ramp in', 'ramp out']
+    assert summary['run']['session'] == 'sim_3link'
+    assert summary['run']['gait']['family'] == 'harmonic_3link'
+    assert summary['run']['gait']['frequency_hz'] == pytest.approx(0.5)
+    fitted = summary['fitted_delta']
+    assert fitted['value'] == pytest.approx(POOL_DELTA, rel=0.1) and not fitted['at_bound']
+    assert 0 < fitted['stderr'] < 0.01 and summary['warnings'] == []
+    # The headline against an independent recomputation from the recorded states.
+    dx = recomputed_full_amplitude_dx(run_dir / 'session.mcap')
+    stats = summary['dx_per_cycle_m']
+    assert stats['n'] == dx.size == 3
+    assert stats['mean'] == pytest.approx(dx.mean(), rel=2e-3)
+    assert stats['std'] == pytest.approx(dx.std(ddof=1), abs=3e-6)
+    # The model node's own summaries agree with the report's cycles.
+    assert summary['model_node']['usable'] == 3
+    assert summary['model_node']['max_dx_difference_m'] < 1e-9
     with open(report.parent / 'cycles.csv') as f:
         rows = list(csv.DictReader(f))
-    assert {'cycle', 'measured_dx', 'delta1_dx', 'fitted_dx', 'measured_dyaw'} <= set(rows[0])
-    full = [r for r in rows if r['cycle'] in ('1', '2', '3')]
-    for r in full:
-        measured, fitted = float(r['measured_dx']), float(r['fitted_dx'])
-        assert fitted == pytest.approx(measured, rel=0.02)
-        assert float(r['delta1_dx']) > 5 * measured > 0
+    assert all(re.fullmatch(r'[a-z0-9_]+ \[[^\]]+\]', name) for name in rows[0]), list(rows[0])
+    assert float(rows[0]['start [s]']) < 5.0  # seconds from the session start
+    for r in (r for r in rows if r['usable [bool]'] == '1'):
+        measured, fitted_dx = float(r['measured_dx [m]']), float(r['fitted_dx [m]'])
+        assert fitted_dx == pytest.approx(measured, rel=0.02)
+        assert float(r['delta1_dx [m]']) > 5 * measured > 0
+    page = (report.parent / 'index.html').read_text()
+    references = re.findall(r'(?:src|href)\s*=\s*["\']([^"\']*)', page)
+    assert references and all(ref.startswith('data:image/png;base64,') for ref in references)
+    assert 'url(' not in page and '@import' not in page
 
 
 def test_short_phase_sweep_against_the_model(tmp_path):
@@ -90,16 +144,34 @@ def test_short_phase_sweep_against_the_model(tmp_path):
     assert (out / 'sweep.png').stat().st_size > 0
     assert [p['phase_deg'] for p in summary['points']] == [30.0, 90.0, 150.0]
     assert all(p['cycles'] == 2 for p in summary['points'])
-    assert summary['delta_fit'] == pytest.approx(POOL_DELTA, rel=0.1)
+    assert summary['fitted_delta']['value'] == pytest.approx(POOL_DELTA, rel=0.1)
     # The experiment follows the model at the fitted delta (the servos lag the gait a
     # little, so the executed path is not exactly the nominal one) and peaks where it does.
-    swimmer = Swimmer.prototype_three_link(delta=summary['delta_fit'])
+    swimmer = Swimmer.prototype_three_link(delta=summary['fitted_delta']['value'])
     for point in summary['points']:
         gait = ThreeLinkHarmonic(AMPLITUDE, math.radians(point['phase_deg']))
         nominal = net_motion(swimmer, gait)
         assert point['mean_m'] == pytest.approx(nominal.X, rel=0.15), point
         assert point['std_m'] < 0.2 * point['mean_m']
-    assert summary['phase_of_max_measured_deg'] == 90.0
+    top = summary['phase_of_max_measured']
+    assert 60 < top['phase_deg'] < 120 and 0 < top['stderr_deg'] < 30
     assert 60 < summary['phase_of_max_model_fitted_deg'] < 100
     with open(out / 'sweep.csv') as f:
-        assert set(next(csv.DictReader(f))) == {'phase_deg', 'cycles', 'mean_m', 'std_m'}
+        rows = list(csv.DictReader(f))
+    assert [float(r['phase [deg]']) for r in rows] == [30.0, 90.0, 150.0]
+    assert all(re.fullmatch(r'[a-z_]+ \[[^\]]+\]', name) for name in rows[0])
+
+
+def test_sweep_help_shows_what_it_does_and_the_defaults():
+    result = subprocess.run(
+        [sys.executable, '-m', 'swimmer_bringup.experiments.sweep', '--help'],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert result.returncode == 0
+    text = result.stdout
+    assert text.count('usage:') == 1 and 'sweep.csv is rewritten after' in text
+    for option, default in (('--from', '0'), ('--to', '180'), ('--step', '5'), ('--cycles', '3')):
+        assert re.search(rf'{option} \S+\s+.*\(default {default}\)', text), option
+    assert 'paper-3link' in text and 'paper-5link' in text and '--resume' in text

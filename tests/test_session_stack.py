@@ -120,10 +120,11 @@ def test_report_from_the_session_recording(session_run, tmp_path):
     summary = write_report(read_recording(run_dir / 'session.mcap'), tmp_path)
     for name in ('cycles.csv', 'cycle.png', 'path.png', 'report.png', 'summary.json', 'index.html'):
         assert (tmp_path / name).stat().st_size > 0, name
-    assert summary['cycles'] >= 5
+    assert summary['cycles_used'] >= 3
     # The fit recovers the simulated water's delta, and delta = 1 overestimates.
-    assert summary['delta_fit'] == pytest.approx(POOL_DELTA, rel=0.1)
-    assert summary['delta1_dx_mean_m'] > 1.2 * summary['measured_dx_mean_m'] > 0
+    assert summary['fitted_delta']['value'] == pytest.approx(POOL_DELTA, rel=0.1)
+    delta1 = summary['model_delta1']['dx_per_cycle_m']['mean']
+    assert delta1 > 1.2 * summary['dx_per_cycle_m']['mean'] > 0
 
 
 def recorded(path: Path, topic: str) -> list:
@@ -234,8 +235,9 @@ def test_replay_into_a_fresh_model_node_reproduces_the_predictions(session_run, 
 def test_model_node_cycles_match_the_pool_when_delta_is_the_pools(session_run):
     run_dir, _ = session_run
     cycles = recorded(run_dir / 'session.mcap', '/swimmer/cycles')
-    full = [c for c in cycles if c.cycle >= 1]  # after the one-cycle ramp in
-    assert len(full) >= 5
+    full = [c for c in cycles if c.usable]  # after the one-cycle ramp in, with mocap at both ends
+    assert len(full) >= 5 and all(c.excluded == '' and c.prediction_valid for c in full)
+    assert {c.excluded for c in cycles if not c.usable} >= {'ramp in'}
     for c in full:
         assert MODEL_DELTA == POOL_DELTA and c.delta == pytest.approx(MODEL_DELTA)
         assert c.invalid_samples <= 2

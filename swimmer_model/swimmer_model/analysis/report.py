@@ -40,9 +40,12 @@ from swimmer_model.physics.geometry import GeometryError, Swimmer
 from swimmer_model.physics.kinematics import link_poses
 from swimmer_model.recording.reader import Recording as RecordingFile
 from swimmer_model.recording.reader import RecordingError, decoded_messages
+from swimmer_model.recording.swimmer_cdr import fast_decoder
 
 POOL_SIZE = (4.01, 1.51)  # [m] the pool of model.md, origin at a corner
-OUTLINE_PERIOD = 2.0  # [s] between drawn outlines on the path plot
+OUTLINE_PERIOD = 2.0  # [s] between drawn outlines on the path plot, for short runs
+MAX_OUTLINES = 40  # outlines on the path plot at most (a long run: further apart)
+MAX_PLOT_POINTS = 20_000  # points of a long path drawn (every k-th sample)
 STATE_TOPIC = '/swimmer/state'
 SETPOINT_TOPIC = '/swimmer/joint_setpoints'
 CYCLES_TOPIC = '/swimmer/cycles'
@@ -113,7 +116,9 @@ def read_recording(path: Path, robot: Path | None = None) -> Recording:
         swimmer = _swimmer(metadata, robot, path)
         n = swimmer.n_joints
         topics = set(recording.topics) & set(columns)
-        for _, channel, _, msg in decoded_messages(recording, topics):
+        # Any order: states and setpoints are sorted by their stamps below.
+        messages = decoded_messages(recording, topics, fast=fast_decoder, in_order=False)
+        for _, channel, _, msg in messages:
             columns[channel.topic].append(_row(channel.topic, msg, n))
     except RecordingError as error:
         raise ReportError(f'cannot read the recording: {error}') from None
@@ -582,22 +587,25 @@ def plot_joints(ax, rec: Recording, cycle: Cycle, joints: list[dict]) -> None:
 
 
 def plot_path(ax, rec: Recording) -> None:
-    """The measured body path in the pool with link outlines every OUTLINE_PERIOD s."""
+    """The measured body path in the pool with link outlines every OUTLINE_PERIOD s (fewer
+    on a long run)."""
     ax.add_patch(Rectangle((0, 0), *POOL_SIZE, fill=False, color='k', lw=1))
     run = rec.run
-    valid = run.valid
+    valid = np.flatnonzero(run.valid)
+    shown = valid[:: max(valid.size // MAX_PLOT_POINTS, 1)]
     ax.plot(
-        run.pose[valid, 0],
-        run.pose[valid, 1],
+        run.pose[shown, 0],
+        run.pose[shown, 1],
         lw=1,
         label='base link',
         **palette.line(palette.MEASURED),
     )
+    period = max(OUTLINE_PERIOD, (run.t[-1] - run.t[0]) / MAX_OUTLINES)
     next_outline = run.t[0]
-    for i in np.flatnonzero(valid):
+    for i in valid:
         if run.t[i] < next_outline:
             continue
-        next_outline = run.t[i] + OUTLINE_PERIOD
+        next_outline = run.t[i] + period
         for k, pose in enumerate(se2.compose(run.pose[i], link_poses(rec.swimmer, run.theta[i]))):
             link = rec.swimmer.links[k]
             ax.add_patch(
@@ -616,7 +624,7 @@ def plot_path(ax, rec: Recording) -> None:
     ax.set_ylim(-0.05, POOL_SIZE[1] + 0.05)
     ax.set_xlabel('pool x [m]')
     ax.set_ylabel('pool y [m]')
-    ax.set_title(f'path in the pool, outlines every {OUTLINE_PERIOD:g} s', fontsize=10)
+    ax.set_title(f'path in the pool, outlines every {period:.3g} s', fontsize=10)
 
 
 def plot_zoom(ax, rec: Recording, analysis: Analysis) -> None:
@@ -629,7 +637,8 @@ def plot_zoom(ax, rec: Recording, analysis: Analysis) -> None:
         return
     usable = [c for c in found if c.usable] or found
     origin = usable[0].start_pose[:2]
-    valid = run.valid & (run.t >= found[0].start) & (run.t <= analysis.cycles[-1].end)
+    valid = np.flatnonzero(run.valid & (run.t >= found[0].start) & (run.t <= found[-1].end))
+    valid = valid[:: max(valid.size // MAX_PLOT_POINTS, 1)]
     ax.plot(
         (run.pose[valid, 0] - origin[0]) * 1e3,
         (run.pose[valid, 1] - origin[1]) * 1e3,
@@ -640,11 +649,11 @@ def plot_zoom(ax, rec: Recording, analysis: Analysis) -> None:
     )
     at = np.array([c.start_pose[:2] for c in found]) - origin
     ax.plot(at[:, 0] * 1e3, at[:, 1] * 1e3, lw=0.8, **palette.line(palette.MEASURED))
-    for usable, style, label in (
+    for wanted, style, label in (
         (True, palette.MEASURED, 'at a usable cycle start'),
         (False, palette.EXCLUDED, 'at an excluded cycle start'),
     ):
-        chosen = np.array([c.usable == usable for c in found])
+        chosen = np.array([c.usable == wanted for c in found])
         if chosen.any():
             ax.plot(
                 at[chosen, 0] * 1e3, at[chosen, 1] * 1e3, ms=5, label=label, **palette.points(style)

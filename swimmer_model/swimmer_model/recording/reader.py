@@ -150,8 +150,11 @@ class _Part:
     def complete(self) -> bool:
         return self.entries is None
 
-    def messages(self, topics: set[str] | None, start_time: int | None) -> Iterator[Entry]:
-        """Messages in log-time order, of topics (None: all), from start_time [ns] on."""
+    def messages(
+        self, topics: set[str] | None, start_time: int | None, in_order: bool = True
+    ) -> Iterator[Entry]:
+        """Messages in log-time order (or file order), of topics (None: all), from
+        start_time [ns] on."""
         if self.entries is not None:
             yield from (
                 e
@@ -166,7 +169,7 @@ class _Part:
                 yield from reader.iter_messages(
                     topics=None if topics is None else sorted(topics),
                     start_time=start_time,
-                    log_time_order=True,
+                    log_time_order=in_order,
                 )
             except TRUNCATED as error:
                 raise RecordingError(f'{self.path}: unreadable: {error}') from None
@@ -210,12 +213,20 @@ class Recording:
         }
 
     def messages(
-        self, topics: Iterable[str] | None = None, start_time: int | None = None
+        self,
+        topics: Iterable[str] | None = None,
+        start_time: int | None = None,
+        in_order: bool = True,
     ) -> Iterator[Entry]:
-        """Messages in log-time order over all parts, optionally of some topics only."""
+        """Messages in log-time order over all parts, optionally of some topics only; with
+        in_order False in file order, part after part (quicker, for callers that sort)."""
         wanted = None if topics is None else set(topics)
-        parts = [part.messages(wanted, start_time) for part in self._parts]
-        yield from heapq.merge(*parts, key=lambda entry: entry[2].log_time)
+        parts = [part.messages(wanted, start_time, in_order) for part in self._parts]
+        if in_order:
+            yield from heapq.merge(*parts, key=lambda entry: entry[2].log_time)
+        else:
+            for part in parts:
+                yield from part
 
     def start_time(self) -> int | None:
         """Log time of the first message [ns], None if there is none."""
@@ -255,15 +266,22 @@ def read_topics(
 
 
 def decoded_messages(
-    recording: Recording, topics: Iterable[str]
+    recording: Recording,
+    topics: Iterable[str],
+    fast: Callable[[Schema | None], Callable | None] | None = None,
+    in_order: bool = True,
 ) -> Iterator[tuple[Schema | None, Channel, Message, SimpleNamespace]]:
     """The messages of topics in log-time order over all parts, each with its decoding
-    (from the schema in the file); an undecodable message raises RecordingError."""
+    (from the schema in the file); an undecodable message raises RecordingError.
+
+    fast(schema) may give a quicker decoder for a schema (of the fields a caller needs);
+    None falls back to the complete one. in_order as for Recording.messages."""
     decoders: dict[int, Callable] = {}  # by schema object: ids are per file
-    for schema, channel, message in recording.messages(topics):
+    for schema, channel, message in recording.messages(topics, in_order=in_order):
         decoder = decoders.get(id(schema))
         if decoder is None:
-            decoder = decoders[id(schema)] = _decoder(channel, schema)
+            decoder = (fast and fast(schema)) or _decoder(channel, schema)
+            decoders[id(schema)] = decoder
         try:
             decoded = decoder(message.data)
         except Exception as error:  # noqa: BLE001 whatever the decoder raises: bad data
