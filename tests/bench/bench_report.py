@@ -8,7 +8,8 @@ gait at 0.25 Hz for --hours, states at 100 Hz (360,000 per hour, with 3-link pos
 poses as the bridge fills them, 0.2 % of frames invalid in short bursts), setpoints at
 50 Hz, and the robot and session metadata. Then runs the report command on it as its own
 process and prints one JSON object: states, file size, the report's wall time and peak
-resident memory (ru_maxrss of the child), against the targets of 20 s and 2 GB.
+resident memory (ru_maxrss of the child) and CPU time (what a shared, loaded machine does not
+inflate), against the targets of 20 s and 2 GB.
 """
 
 from __future__ import annotations
@@ -160,7 +161,8 @@ def main() -> int:
             },
         )
         wall = time.perf_counter() - started
-        peak = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss * 1024  # kB on Linux
+        usage = resource.getrusage(resource.RUSAGE_CHILDREN)
+        peak = usage.ru_maxrss * 1024  # kB on Linux
         print(
             json.dumps(
                 {
@@ -170,6 +172,7 @@ def main() -> int:
                     'writing_s': round(written, 1),
                     'report_exit': result.returncode,
                     'report_s': round(wall, 2),
+                    'report_cpu_s': round(usage.ru_utime + usage.ru_stime, 2),
                     'report_peak_rss_mb': round(peak / 2**20, 1),
                     'target_s': TARGET_S,
                     'target_mb': TARGET_BYTES / 2**20,

@@ -38,7 +38,7 @@ from swimmer_bringup.session.runner import SessionFailure, SessionRunner
 from swimmer_model.analysis import palette
 from swimmer_model.analysis.cycles import Cycle, cycles
 from swimmer_model.analysis.fit import cycle_noise, fit, perfect_fluid
-from swimmer_model.analysis.report import ReportError, read_recording
+from swimmer_model.analysis.report import ReportError, json_ready, read_recording, stats
 from swimmer_model.gaits.families import ThreeLinkHarmonic, TravellingWave
 from swimmer_model.physics.simulate import net_motion
 
@@ -197,21 +197,20 @@ def run_sweep(plan: SweepPlan, out: Path, resume: bool = False, progress: bool =
         )
         points.append(point)
         values = measure(np.array([c.measured for c in usable]), wave)
-        n = values.size
-        std = float(values.std(ddof=1)) if n > 1 else math.nan
+        point_stats = stats(values) if values.size else {'mean': math.nan, 'std': math.nan}
         rows.append(
             {
                 'phase [deg]': float(phase_deg),
-                'cycles [count]': n,
-                'mean [m]': float(values.mean()) if n else math.nan,
-                'std [m]': std,
-                'sem [m]': std / math.sqrt(n) if n > 1 else math.nan,
+                'cycles [count]': int(values.size),
+                'mean [m]': point_stats['mean'],
+                'std [m]': point_stats['std'],
+                'sem [m]': point_stats.get('sem', math.nan),
                 'excluded [count]': point.excluded,
             }
         )
         write_rows(rows, out / 'sweep.csv')
         bar.write(
-            f'sweep: phase {phase_deg:.1f} deg: {n} usable cycles, '
+            f'sweep: phase {phase_deg:.1f} deg: {values.size} usable cycles, '
             f'{rows[-1]["mean [m]"] * 1e3:.4g} mm' + (' (resumed)' if reused else '')
         )
     bar.close()
@@ -273,7 +272,7 @@ def run_sweep(plan: SweepPlan, out: Path, resume: bool = False, progress: bool =
         'phase_of_max_model_delta1_deg': float(curve_deg[int(np.argmax(full))]),
         'phase_of_max_model_fitted_deg': float(curve_deg[int(np.argmax(fitted))]),
     }
-    (out / 'sweep.json').write_text(json.dumps(_finite(summary), indent=2, allow_nan=False))
+    (out / 'sweep.json').write_text(json.dumps(json_ready(summary), indent=2, allow_nan=False))
     plot(out / 'sweep.png', phases, rows, curve_deg, full, fitted, summary)
     return summary
 
@@ -315,16 +314,6 @@ def plot(path, phases, rows, curve_deg, full, fitted, summary) -> None:
     for warning in summary['warnings']:
         fig.suptitle(f'WARNING: {warning}', fontsize=8, color=palette.FITTED['color'])
     fig.savefig(path, dpi=110)
-
-
-def _finite(value):
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    if isinstance(value, dict):
-        return {k: _finite(v) for k, v in value.items()}
-    if isinstance(value, list):
-        return [_finite(v) for v in value]
-    return value
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -416,7 +405,7 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print(f'sweep: interrupted; continue with --resume --out {out}', file=sys.stderr)
         return 130
-    print(json.dumps({k: v for k, v in _finite(summary).items() if k != 'points'}, indent=2))
+    print(json.dumps({k: v for k, v in json_ready(summary).items() if k != 'points'}, indent=2))
     print(f'sweep: written to {out}')
     return 0
 

@@ -809,7 +809,7 @@ def write_report(rec: Recording, out: Path) -> dict:
     symbols.axis('off')
     symbols.text(0, 1, 'Symbols\n' + _wrap(symbols_text(), 58), va='top', fontsize=7.5)
     image = _png(fig, out / 'report.png', 90)
-    (out / 'summary.json').write_text(json.dumps(_nan_to_none(s), indent=2, allow_nan=False))
+    (out / 'summary.json').write_text(json.dumps(json_ready(s), indent=2, allow_nan=False))
     (out / 'index.html').write_text(_html(s, image))
     return s
 
@@ -839,14 +839,14 @@ def _html(s: dict, image: bytes) -> str:
     )
 
 
-def _nan_to_none(value):
-    """summary.json has no NaN: unknown values are null."""
+def json_ready(value):
+    """value for JSON without NaN: unknown (non-finite) numbers become null."""
     if isinstance(value, float) and not math.isfinite(value):
         return None
     if isinstance(value, dict):
-        return {k: _nan_to_none(v) for k, v in value.items()}
+        return {k: json_ready(v) for k, v in value.items()}
     if isinstance(value, list):
-        return [_nan_to_none(v) for v in value]
+        return [json_ready(v) for v in value]
     return value
 
 
