@@ -167,7 +167,7 @@ def test_gaps_and_invalid_boundary_samples_give_the_clean_numbers_or_the_right_r
             np.testing.assert_allclose(x[:2], y[:2], rtol=0, atol=1e-3 * abs(REFERENCE.X))
             assert x[2] == pytest.approx(y[2], abs=1e-5)  # [rad]
     assert found[3].path is None and not found[3].usable
-    assert found[3].quality.excluded == 'mocap gap of 0.410 s (longer than 0.25 s)'
+    assert found[3].quality.excluded == 'mocap gap 0.410 s > 0.25 s'
 
 
 def test_a_boundary_inside_a_long_gap_has_no_measured_motion():
@@ -177,7 +177,7 @@ def test_a_boundary_inside_a_long_gap_has_no_measured_motion():
     found = {c.index: c for c in cyc.cycles(hurt, boundaries_of(setpoints(run.t[-1])))}
     for index in (1, 2):
         assert not found[index].usable and np.all(np.isnan(found[index].measured))
-        assert found[index].quality.excluded.startswith('mocap gap of 0.4')
+        assert found[index].quality.excluded.startswith('mocap gap 0.4')
 
 
 # ---- live: the model node's core ----------------------------------------------------------

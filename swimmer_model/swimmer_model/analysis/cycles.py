@@ -139,7 +139,7 @@ def cycle_of(
         if tv[last] - tv[last - 1] <= MAX_GAP:
             end_pose = _pose_at(run, valid, last - 1, end)
         if longest > MAX_GAP:
-            reason = reason or f'mocap gap of {longest:.3f} s (longer than {MAX_GAP} s)'
+            reason = reason or f'mocap gap {longest:.3f} s > {MAX_GAP} s'
         else:
             path = shape_path(run, valid, first, last, start, end, period)
     if start_pose is None or end_pose is None:

@@ -702,11 +702,13 @@ def plot_cycles(ax, analysis: Analysis, delta: float) -> None:
                 c.quality.excluded,
                 (c.index, c.measured[0] * 1e3),
                 fontsize=7,
+                rotation=90,
                 color=palette.EXCLUDED['color'],
                 textcoords='offset points',
                 xytext=(0, 7),
                 ha='center',
-            )
+                va='bottom',
+            ).set_in_layout(False)
     ax.set_xlabel('cycle')
     ax.set_ylabel('dx per cycle [mm]: measured, fitted')
     ax.grid(alpha=0.3)
@@ -796,7 +798,8 @@ def write_report(rec: Recording, out: Path) -> dict:
     grid = fig.add_gridspec(5, 3, height_ratios=(0.45, 1, 1.1, 1.1, 1.35))
     head = fig.add_subplot(grid[0, :])
     head.axis('off')
-    head.text(0, 1, header_text(s), va='top', fontsize=11, family='monospace')
+    head.text(0, 1, _wrap(header_text(s), 110), va='top', fontsize=11, family='monospace')
+    head.texts[-1].set_in_layout(False)
     plot_cycle([fig.add_subplot(grid[1, k]) for k in range(3)], rec, cycle, delta)
     plot_joints(fig.add_subplot(grid[2, :2]), rec, cycle, s['joints'])
     plot_cycles(fig.add_subplot(grid[2, 2]), analysis, delta)
@@ -804,10 +807,12 @@ def write_report(rec: Recording, out: Path) -> dict:
     plot_zoom(fig.add_subplot(grid[3, 2]), rec, analysis)
     text = fig.add_subplot(grid[4, :2])
     text.axis('off')
-    text.text(0, 1, summary_text(s), va='top', family='monospace', fontsize=9)
+    text.text(0, 1, _wrap(summary_text(s), 100), va='top', family='monospace', fontsize=9)
+    text.texts[-1].set_in_layout(False)
     symbols = fig.add_subplot(grid[4, 2])
     symbols.axis('off')
     symbols.text(0, 1, 'Symbols\n' + _wrap(symbols_text(), 58), va='top', fontsize=7.5)
+    symbols.texts[-1].set_in_layout(False)
     image = _png(fig, out / 'report.png', 90)
     (out / 'summary.json').write_text(json.dumps(json_ready(s), indent=2, allow_nan=False))
     (out / 'index.html').write_text(_html(s, image))
