@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import least_squares
 
-from swimmer_model.analysis.cycles import MeasuredRun, ShapePath, predicted_nets
+from swimmer_model.analysis.cycles import DeltaPaths, MeasuredRun, ShapePath
 from swimmer_model.physics.geometry import Swimmer
 
 DELTA_BOUNDS = (1e-3, 1.0)
@@ -48,9 +48,9 @@ class CycleModel:
 
 def perfect_fluid(swimmer: Swimmer, paths: list[ShapePath]) -> CycleModel:
     """The perfect-fluid model fed the measured joint angles, with delta fitted."""
+    family = DeltaPaths(swimmer, paths)
     return CycleModel(
-        (Parameter('delta', DELTA_BOUNDS, 0.1),),
-        lambda values: predicted_nets(swimmer.with_delta(float(values[0])), paths),
+        (Parameter('delta', DELTA_BOUNDS, 0.1),), lambda values: family.nets(float(values[0]))
     )
 
 

@@ -64,11 +64,11 @@ def locked_inertia(swimmer: Swimmer, theta: np.ndarray) -> LockedInertia:
     m23 = h_y.sum(axis=0)
     m33 = (rx * h_y - ry * h_x).sum(axis=0) + diag[:, 2].sum()
     return LockedInertia(
-        frames, g_xx, g_xy, g_yy, h_x, h_y, _symmetric_inverse(m11, m12, m13, m22, m23, m33)
+        frames, g_xx, g_xy, g_yy, h_x, h_y, symmetric_inverse(m11, m12, m13, m22, m23, m33)
     )
 
 
-def _symmetric_inverse(m11, m12, m13, m22, m23, m33) -> tuple[np.ndarray, ...]:
+def symmetric_inverse(m11, m12, m13, m22, m23, m33) -> tuple[np.ndarray, ...]:
     """Entries (11, 12, 13, 22, 23, 33) of the inverse of a batch of symmetric 3x3 matrices."""
     c11 = m22 * m33 - m23 * m23
     c12 = m13 * m23 - m12 * m33

@@ -198,16 +198,16 @@ def _ode_trajectory(
 
 
 # ---- sampled histories -------------------------------------------------------------------
-def interval_increments(
-    swimmer: Swimmer,
+def gauss_shapes(
     dt: np.ndarray,
     theta0: np.ndarray,
     theta1: np.ndarray,
     rate0: np.ndarray | None,
     rate1: np.ndarray | None,
-) -> np.ndarray:
-    """Body-frame displacements (K, 3) over K intervals of length dt (K,) [s] between shapes
-    theta0, theta1 (K, N-1) [rad] with rates rate0, rate1 (K, N-1) [rad/s] or None (chord)."""
+) -> tuple[np.ndarray, np.ndarray]:
+    """Shapes and shape rates (N-1, 2K), joint-major, at the two Gauss points of each of K
+    intervals of length dt (K,) [s] between shapes theta0, theta1 (K, N-1) [rad] with rates
+    rate0, rate1 (K, N-1) [rad/s] (the cubic Hermite) or None (the chord)."""
     h = dt[:, None, None]
     tau = GAUSS_NODES[None, :, None]
     delta = (theta1 - theta0)[:, None, :]
@@ -226,12 +226,30 @@ def interval_increments(
         shape_rate = (
             (6 * tau - 6 * t2) * delta + (3 * t2 - 4 * tau + 1) * r0 + (3 * t2 - 2 * tau) * r1
         ) / h
-    n_joints = swimmer.n_joints
-    xi = body_velocity_jm(
-        swimmer, shape.reshape(-1, n_joints).T, shape_rate.reshape(-1, n_joints).T
-    ).T.reshape(-1, 2, 3)
-    first, second = xi[:, 0] * h[:, 0], xi[:, 1] * h[:, 0]
+    n_joints = theta0.shape[1]
+    return shape.reshape(-1, n_joints).T, shape_rate.reshape(-1, n_joints).T
+
+
+def magnus_increments(xi: np.ndarray, dt: np.ndarray) -> np.ndarray:
+    """Body-frame displacements (K, 3) from the body twists (3, 2K) at the Gauss points of
+    K intervals of length dt (K,) [s]: the 4th-order Magnus exponential."""
+    xi = xi.T.reshape(-1, 2, 3)
+    first, second = xi[:, 0] * dt[:, None], xi[:, 1] * dt[:, None]
     return se2.exp(0.5 * (first + second) + MAGNUS_BRACKET_WEIGHT * se2.bracket(first, second))
+
+
+def interval_increments(
+    swimmer: Swimmer,
+    dt: np.ndarray,
+    theta0: np.ndarray,
+    theta1: np.ndarray,
+    rate0: np.ndarray | None,
+    rate1: np.ndarray | None,
+) -> np.ndarray:
+    """Body-frame displacements (K, 3) over K intervals of length dt (K,) [s] between shapes
+    theta0, theta1 (K, N-1) [rad] with rates rate0, rate1 (K, N-1) [rad/s] or None (chord)."""
+    shape, shape_rate = gauss_shapes(dt, theta0, theta1, rate0, rate1)
+    return magnus_increments(body_velocity_jm(swimmer, shape, shape_rate), dt)
 
 
 def _check_history(swimmer: Swimmer, t: np.ndarray, theta: np.ndarray) -> None:
