@@ -42,7 +42,7 @@ from swimmer_model.recording.reader import Recording as RecordingFile
 from swimmer_model.recording.reader import RecordingError, decoded_messages
 from swimmer_model.recording.swimmer_cdr import fast_decoder
 
-POOL_SIZE = (4.01, 1.51)  # [m] the pool of model.md, origin at a corner
+POOL_SIZE = (4.01, 1.51)  # [m] the pool of swimmer_model/doc/model.md, origin at a corner
 OUTLINE_PERIOD = 2.0  # [s] between drawn outlines on the path plot, for short runs
 MAX_OUTLINES = 40  # outlines on the path plot at most (a long run: further apart)
 MAX_PLOT_POINTS = 20_000  # points of a long path drawn (every k-th sample)
