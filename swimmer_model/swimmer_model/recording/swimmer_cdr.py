@@ -71,20 +71,26 @@ def fields(text: str, name: str | None = None) -> list[tuple[str, str]]:
     return out
 
 
+_FORMATS = {
+    endian: {code: struct.Struct(endian + code) for code in ('I', 'i', 'Q', 'd')} for endian in '<>'
+}
+
+
 class _Cursor:
     """Reads CDR primitives in order from one message."""
 
-    __slots__ = ('data', 'pos', 'e')
+    __slots__ = ('data', 'pos', 'e', 'f')
 
     def __init__(self, data: bytes) -> None:
         self.data = data
         self.pos = ORIGIN
         self.e = '<' if data[1] & 1 else '>'
+        self.f = _FORMATS[self.e]
 
     def _take(self, code: str, size: int):
         pos = self.pos + (-(self.pos - ORIGIN)) % size
         self.pos = pos + size
-        return struct.unpack_from(self.e + code, self.data, pos)[0]
+        return self.f[code].unpack_from(self.data, pos)[0]
 
     def u8(self) -> int:
         value = self.data[self.pos]
@@ -92,7 +98,9 @@ class _Cursor:
         return value
 
     def u32(self) -> int:
-        return self._take('I', 4)
+        pos = self.pos + (-(self.pos - ORIGIN)) % 4
+        self.pos = pos + 4
+        return self.f['I'].unpack_from(self.data, pos)[0]
 
     def i32(self) -> int:
         return self._take('i', 4)
