@@ -6,6 +6,7 @@ their rates with no message lost between publisher and file, every message decod
 the schemas in the file alone, and the report made from it.
 """
 
+import math
 import re
 import subprocess
 import time
@@ -206,14 +207,22 @@ def test_replay_into_a_fresh_model_node_reproduces_the_predictions(
     # The live model's last states waited for a setpoint that never came; the rest match.
     common = sorted(set(live) & set(again))
     assert len(common) >= len(live) - 25 and len(common) > 0.9 * DURATION * 100
-    worst = max(
-        max(
-            abs(live[k].predicted.x - again[k].predicted.x),
-            abs(live[k].predicted.y - again[k].predicted.y),
-            abs(live[k].predicted_open_loop.x - again[k].predicted_open_loop.x),
-            abs(live[k].predicted_open_loop.y - again[k].predicted_open_loop.y),
-        )
+
+    def poses(m):
+        return (m.predicted.x, m.predicted.y, m.predicted_open_loop.x, m.predicted_open_loop.y)
+
+    # Where the live model had no prediction (NaN: before the first valid state, after a gap
+    # too long to bridge) the replayed one has none either; elsewhere they agree.
+    assert all(
+        [math.isnan(v) for v in poses(live[k])] == [math.isnan(v) for v in poses(again[k])]
         for k in common
+    )
+    assert all(live[k].predicted_valid == again[k].predicted_valid for k in common)
+    worst = max(
+        abs(a - b)
+        for k in common
+        for a, b in zip(poses(live[k]), poses(again[k]), strict=True)
+        if not math.isnan(a)
     )
     assert worst < 1e-6
     assert [live[k].cycle for k in common] == [again[k].cycle for k in common]
