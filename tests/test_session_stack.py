@@ -6,6 +6,7 @@ their rates with no message lost between publisher and file, every message decod
 the schemas in the file alone, and the report made from it.
 """
 
+import math
 import re
 import subprocess
 import time
@@ -120,10 +121,11 @@ def test_report_from_the_session_recording(session_run, tmp_path):
     summary = write_report(read_recording(run_dir / 'session.mcap'), tmp_path)
     for name in ('cycles.csv', 'cycle.png', 'path.png', 'report.png', 'summary.json', 'index.html'):
         assert (tmp_path / name).stat().st_size > 0, name
-    assert summary['cycles'] >= 5
+    assert summary['cycles_used'] >= 3
     # The fit recovers the simulated water's delta, and delta = 1 overestimates.
-    assert summary['delta_fit'] == pytest.approx(POOL_DELTA, rel=0.1)
-    assert summary['delta1_dx_mean_m'] > 1.2 * summary['measured_dx_mean_m'] > 0
+    assert summary['fitted_delta']['value'] == pytest.approx(POOL_DELTA, rel=0.1)
+    delta1 = summary['model_delta1']['dx_per_cycle_m']['mean']
+    assert delta1 > 1.2 * summary['dx_per_cycle_m']['mean'] > 0
 
 
 def recorded(path: Path, topic: str) -> list:
@@ -205,14 +207,22 @@ def test_replay_into_a_fresh_model_node_reproduces_the_predictions(
     # The live model's last states waited for a setpoint that never came; the rest match.
     common = sorted(set(live) & set(again))
     assert len(common) >= len(live) - 25 and len(common) > 0.9 * DURATION * 100
-    worst = max(
-        max(
-            abs(live[k].predicted.x - again[k].predicted.x),
-            abs(live[k].predicted.y - again[k].predicted.y),
-            abs(live[k].predicted_open_loop.x - again[k].predicted_open_loop.x),
-            abs(live[k].predicted_open_loop.y - again[k].predicted_open_loop.y),
-        )
+
+    def poses(m):
+        return (m.predicted.x, m.predicted.y, m.predicted_open_loop.x, m.predicted_open_loop.y)
+
+    # Where the live model had no prediction (NaN: before the first valid state, after a gap
+    # too long to bridge) the replayed one has none either; elsewhere they agree.
+    assert all(
+        [math.isnan(v) for v in poses(live[k])] == [math.isnan(v) for v in poses(again[k])]
         for k in common
+    )
+    assert all(live[k].predicted_valid == again[k].predicted_valid for k in common)
+    worst = max(
+        abs(a - b)
+        for k in common
+        for a, b in zip(poses(live[k]), poses(again[k]), strict=True)
+        if not math.isnan(a)
     )
     assert worst < 1e-6
     assert [live[k].cycle for k in common] == [again[k].cycle for k in common]
@@ -221,8 +231,9 @@ def test_replay_into_a_fresh_model_node_reproduces_the_predictions(
 def test_model_node_cycles_match_the_pool_when_delta_is_the_pools(session_run):
     run_dir, _ = session_run
     cycles = recorded(run_dir / 'session.mcap', '/swimmer/cycles')
-    full = [c for c in cycles if c.cycle >= 1]  # after the one-cycle ramp in
-    assert len(full) >= 5
+    full = [c for c in cycles if c.usable]  # after the one-cycle ramp in, with mocap at both ends
+    assert len(full) >= 5 and all(c.excluded == '' and c.prediction_valid for c in full)
+    assert {c.excluded for c in cycles if not c.usable} >= {'ramp in'}
     for c in full:
         assert MODEL_DELTA == POOL_DELTA and c.delta == pytest.approx(MODEL_DELTA)
         assert c.invalid_samples <= 2

@@ -214,6 +214,8 @@ class Session:
             'recorder': {
                 'session_file': str(self.path),
                 'robot_config': str(self.robot),
+                'servo_config': str(self.servos),
+                'mocap_config': str(self.mocap),
                 **_recording_parameters(self.config, recording_path),
             },
         }

@@ -34,7 +34,7 @@ from swimmer_model.physics.simulate import (
     accumulate,
     gauss_shapes,
     history_rates,
-    magnus_step,
+    magnus_increments,
 )
 
 SQRT3_6 = math.sqrt(3.0) / 6.0
@@ -202,7 +202,10 @@ def gauss_step(
     p1 = momentum + a[..., 0, 0] * stage[0] + a[..., 0, 1] * stage[1]
     p2 = momentum + a[..., 1, 0] * stage[0] + a[..., 1, 1] * stage[1]
     v1, v2 = body_twist(first, p1), body_twist(second, p2)
-    step = magnus_step((v1 * h).T, (v2 * h).T).T
+    # the Magnus step over both Gauss points, one interval per member of the batch
+    twists = np.stack([v1.reshape(3, -1), v2.reshape(3, -1)], axis=-1).reshape(3, -1)
+    dt = np.broadcast_to(h, v1.shape[1:]).reshape(-1)
+    step = magnus_increments(twists, dt).T.reshape(v1.shape)
     return step, momentum + 0.5 * h * (stage[0] + stage[1]), (stage[0], stage[1])
 
 
@@ -237,8 +240,9 @@ def forced_history(
         theta[1:],
         None if rates is None else rates[:-1],
         None if rates is None else rates[1:],
-    )
-    terms = shape_terms(swimmer, shape, shape_rate)  # batch (K, 2)
+    )  # joint-major (N-1, 2K)
+    n = swimmer.n_joints
+    terms = shape_terms(swimmer, shape.T.reshape(-1, 2, n), shape_rate.T.reshape(-1, 2, n))
     momentum = np.array(momentum0, dtype=float)
     momenta, steps, guess, previous = [momentum], [], None, None
     for k, h in enumerate(dt):

@@ -205,29 +205,36 @@ def gauss_shapes(
     rate0: np.ndarray | None,
     rate1: np.ndarray | None,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Shapes and shape rates (K, 2, N-1) at the two Gauss points of K intervals of length
-    dt (K,) [s] between shapes theta0, theta1 (K, N-1) [rad] with rates rate0, rate1
-    (K, N-1) [rad/s] (the cubic Hermite path) or None (the chord)."""
+    """Shapes and shape rates (N-1, 2K), joint-major, at the two Gauss points of each of K
+    intervals of length dt (K,) [s] between shapes theta0, theta1 (K, N-1) [rad] with rates
+    rate0, rate1 (K, N-1) [rad/s] (the cubic Hermite) or None (the chord)."""
     h = dt[:, None, None]
     tau = GAUSS_NODES[None, :, None]
     delta = (theta1 - theta0)[:, None, :]
     if rate0 is None or rate1 is None:
         shape = theta0[:, None, :] + tau * delta
-        return shape, np.broadcast_to(delta / h, shape.shape)
-    r0, r1 = rate0[:, None, :] * h, rate1[:, None, :] * h
-    t2, t3 = tau * tau, tau * tau * tau
-    shape = (
-        theta0[:, None, :] + (t3 - 2 * t2 + tau) * r0 + (3 * t2 - 2 * t3) * delta + (t3 - t2) * r1
-    )
-    shape_rate = (
-        (6 * tau - 6 * t2) * delta + (3 * t2 - 4 * tau + 1) * r0 + (3 * t2 - 2 * tau) * r1
-    ) / h
-    return shape, shape_rate
+        shape_rate = np.broadcast_to(delta / h, shape.shape)
+    else:
+        r0, r1 = rate0[:, None, :] * h, rate1[:, None, :] * h
+        t2, t3 = tau * tau, tau * tau * tau
+        shape = (
+            theta0[:, None, :]
+            + (t3 - 2 * t2 + tau) * r0
+            + (3 * t2 - 2 * t3) * delta
+            + (t3 - t2) * r1
+        )
+        shape_rate = (
+            (6 * tau - 6 * t2) * delta + (3 * t2 - 4 * tau + 1) * r0 + (3 * t2 - 2 * tau) * r1
+        ) / h
+    n_joints = theta0.shape[1]
+    return shape.reshape(-1, n_joints).T, shape_rate.reshape(-1, n_joints).T
 
 
-def magnus_step(first: np.ndarray, second: np.ndarray) -> np.ndarray:
-    """Body-frame displacements (..., 3) of intervals whose twists times the interval length
-    at the two Gauss points are `first` and `second` (..., 3): the 4th-order Magnus step."""
+def magnus_increments(xi: np.ndarray, dt: np.ndarray) -> np.ndarray:
+    """Body-frame displacements (K, 3) from the body twists (3, 2K) at the Gauss points of
+    K intervals of length dt (K,) [s]: the 4th-order Magnus exponential."""
+    xi = xi.T.reshape(-1, 2, 3)
+    first, second = xi[:, 0] * dt[:, None], xi[:, 1] * dt[:, None]
     return se2.exp(0.5 * (first + second) + MAGNUS_BRACKET_WEIGHT * se2.bracket(first, second))
 
 
@@ -242,11 +249,7 @@ def interval_increments(
     """Body-frame displacements (K, 3) over K intervals of length dt (K,) [s] between shapes
     theta0, theta1 (K, N-1) [rad] with rates rate0, rate1 (K, N-1) [rad/s] or None (chord)."""
     shape, shape_rate = gauss_shapes(dt, theta0, theta1, rate0, rate1)
-    n_joints = swimmer.n_joints
-    xi = body_velocity_jm(
-        swimmer, shape.reshape(-1, n_joints).T, shape_rate.reshape(-1, n_joints).T
-    ).T.reshape(-1, 2, 3)
-    return magnus_step(xi[:, 0] * dt[:, None], xi[:, 1] * dt[:, None])
+    return magnus_increments(body_velocity_jm(swimmer, shape, shape_rate), dt)
 
 
 def history_rates(t: np.ndarray, theta: np.ndarray) -> np.ndarray | None:
