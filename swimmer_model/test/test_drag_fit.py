@@ -5,8 +5,12 @@ import math
 import numpy as np
 import pytest
 
+from swimmer_model.analysis.cycle_boundaries import STATE_RAMP_IN, STATE_RUNNING, CycleBoundaries
+from swimmer_model.analysis.cycles import MeasuredRun, cycles
 from swimmer_model.analysis.drag_fit import (
     RunCycles,
+    drag_model,
+    drag_template,
     fit_model,
     measurement_noise,
     model_against_frequency,
@@ -81,3 +85,29 @@ def test_the_frequency_curves_are_flat_for_the_perfect_fluid_and_rise_with_drag(
     assert curves.perfect[0, 0] == pytest.approx(expected, rel=1e-9)
     x = curves.drag[:, 0]
     assert np.all(np.diff(x) > 0) and x[-1] > 1.5 * x[0]  # viscous drag weighs most slowly
+
+
+def test_the_drag_model_predicts_a_pools_cycles_through_the_analysis_cycles():
+    """analysis.cycles' usable cycles of a run of the pool (its truth as the mocap), the
+    drag model at the pool's values reproduces their measured motion; at delta alone not."""
+    frequency, total = 0.5, 6
+    gait = ThreeLinkHarmonic(0.78, 1.0, omega=2 * math.pi * frequency)
+    t = np.arange(0.0, (total + 0.3) / frequency, 0.01) + 0.0037
+    theta, rate = gait.theta(t), gait.theta_dot(t)
+    immersed, template = drag_template(SWIMMER.with_delta(0.1))
+    truth = forced_history(immersed, template.scaled(1.0, 0.6), t, theta, theta_dot=rate)
+    run = MeasuredRun(t, truth.pose, theta, rate, np.ones(t.size, bool))
+    boundaries = CycleBoundaries()
+    for stamp in np.arange(0.0, (total + 0.3) / frequency, 0.02):
+        s = 2 * math.pi * frequency * stamp
+        cycle = min(int(s // (2 * math.pi)), total - 1)
+        state = STATE_RAMP_IN if cycle == 0 else STATE_RUNNING
+        boundaries.add(stamp, s % (2 * math.pi), cycle, 'g-1', state)
+    usable = [c for c in cycles(run, boundaries) if c.usable]
+    assert len(usable) >= 3
+    measured = np.array([c.measured for c in usable])
+    model = drag_model(SWIMMER, [(run, usable)])
+    at_truth = model.predict(np.array([0.1, 0.6, 1.0]))
+    np.testing.assert_allclose(at_truth[:, :2], measured[:, :2], atol=2e-4)
+    without = model.predict(np.array([0.1, 0.0, 0.0]))
+    assert np.abs(without[:, 0] - measured[:, 0]).min() > 5e-3

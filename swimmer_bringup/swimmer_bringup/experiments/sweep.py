@@ -11,6 +11,13 @@ At the end: delta fitted over every usable cycle of the sweep, the model curves 
 delta = 1 and at the fitted delta, and the phase of maximal X (or d) with its
 uncertainty, in sweep.json and sweep.png.
 
+--over frequency sweeps the gait frequency [Hz] instead, at the session's amplitude and
+phase (the paper's future work: the perfect fluid says X does not depend on it): the
+perfect-fluid model is a flat line, and the model with the links' drag (delta and the scales
+of its quadratic and linear parts fitted over the sweep, swimmer_model doc/dynamics.md) is
+drawn against the measurement; sweep.json says which model explains the data. --fit drag
+adds that fit to a phase sweep.
+
 The paper's sweeps are one command each:
     python -m swimmer_bringup.experiments.sweep --preset paper-3link   # 0..180 deg, 5 deg steps
     python -m swimmer_bringup.experiments.sweep --preset paper-5link   # -180..0 deg, 10 deg steps
@@ -36,17 +43,27 @@ from tqdm import tqdm
 from swimmer_bringup.session.description import SessionError, load
 from swimmer_bringup.session.runner import SessionFailure, SessionRunner
 from swimmer_model.analysis import palette
-from swimmer_model.analysis.cycles import Cycle, cycles
-from swimmer_model.analysis.fit import cycle_noise, fit, perfect_fluid
+from swimmer_model.analysis.cycles import Cycle, MeasuredRun, cycles
+from swimmer_model.analysis.drag_fit import drag_model, drag_template, model_against_frequency
+from swimmer_model.analysis.fit import Fit, cycle_noise, fit, perfect_fluid
 from swimmer_model.analysis.report import ReportError, json_ready, read_recording, stats
-from swimmer_model.gaits.families import ThreeLinkHarmonic, TravellingWave
+from swimmer_model.gaits.families import (
+    ThreeLinkHarmonic,
+    TravellingWave,
+    three_link_parameters,
+    travelling_wave_parameters,
+)
+from swimmer_model.physics.dynamics import harmonic_motion
 from swimmer_model.physics.simulate import net_motion
 
 MODEL_CURVE_POINTS = 181
+FREQUENCY_CURVE_POINTS = 25
+DRAG_STRIDE = 4  # the drag fit integrates every 4th sample (25 Hz at 100 Hz mocap)
+SWEPT = {'phase': ('deg', 'gait.phase'), 'frequency': ('Hz', 'gait.frequency')}
+"""What a sweep can vary: its unit and its session key."""
 PEAK_DRAWS = 4000  # Monte Carlo draws for the uncertainty of the phase of the maximum
 DONE = 'point.json'  # written into a point's directory once it is measured
 CSV_FIELDS = (
-    'phase [deg]',
     'cycles [count]',
     'mean [m]',
     'std [m]',
@@ -83,21 +100,37 @@ class SweepPlan:
     step_deg: float = DEFAULTS['step']
     cycles: int = DEFAULTS['cycles']
     rest: float = DEFAULTS['rest']  # [s] between points (the real pool needs the water to settle)
+    over: str = 'phase'  # or 'frequency': then start, stop and step are in Hz
+    fit_drag: bool = False  # also fit the model with drag (always for a frequency sweep)
 
     def phases_deg(self) -> np.ndarray:
+        """The swept values: phases [deg], or frequencies [Hz] for a frequency sweep."""
         count = int(math.floor((self.stop_deg - self.start_deg) / self.step_deg + 1e-9)) + 1
         return self.start_deg + self.step_deg * np.arange(count)
+
+    @property
+    def unit(self) -> str:
+        return SWEPT[self.over][0]
+
+    def override(self, value: float) -> str:
+        """The session override that sets the swept value."""
+        key = SWEPT[self.over][1]
+        return f'{key}={math.radians(value) if self.over == "phase" else value}'
+
+    def column(self) -> str:
+        return f'{self.over} [{self.unit}]'
 
 
 @dataclass(frozen=True)
 class Point:
-    """One measured phase: its recording and usable cycles."""
+    """One measured point (a phase or a frequency): its run, recording and usable cycles."""
 
-    phase_deg: float
+    phase_deg: float  # the swept value, in the plan's unit
     directory: Path
     usable: list[Cycle]
     excluded: int
     noise: float  # [m] per-cycle noise rms of its mocap
+    run: MeasuredRun
 
 
 def measure(net: np.ndarray, wave: bool) -> np.ndarray:
@@ -106,8 +139,8 @@ def measure(net: np.ndarray, wave: bool) -> np.ndarray:
     return np.hypot(net[:, 0], net[:, 1]) if wave else net[:, 0]
 
 
-def point_directory(out: Path, phase_deg: float) -> Path:
-    return out / f'phase_{phase_deg:+07.2f}'
+def point_directory(out: Path, phase_deg: float, over: str = 'phase') -> Path:
+    return out / (f'phase_{phase_deg:+07.2f}' if over == 'phase' else f'{over}_{phase_deg:07.3f}')
 
 
 def run_point(plan: SweepPlan, phase_deg: float, directory: Path, resume: bool):
@@ -121,24 +154,25 @@ def run_point(plan: SweepPlan, phase_deg: float, directory: Path, resume: bool):
             plan.session,
             [
                 *plan.overrides,
-                f'gait.phase={math.radians(phase_deg)}',
+                plan.override(phase_deg),
                 f'gait.cycles={plan.cycles}',
             ],
         )
         if SessionRunner(session, directory, duration=None, echo=False).run() != 0:
             raise SessionFailure(
-                f'the session at phase {phase_deg} deg failed; logs in {directory / "logs"}'
+                f'the session at {plan.over} {phase_deg} {plan.unit} failed; logs in '
+                f'{directory / "logs"}'
             )
     rec = read_recording(directory / 'session.mcap')
-    done.write_text(json.dumps({'phase_deg': phase_deg}))
+    done.write_text(json.dumps({plan.over: phase_deg}))
     return rec
 
 
 def write_rows(rows: list[dict], path: Path) -> None:
-    """The CSV, replaced whole (a reader never sees half of it)."""
+    """The CSV, replaced whole (a reader never sees half of it); the swept column first."""
     partial = path.with_suffix('.csv.partial')
     with open(partial, 'w', newline='') as f:
-        writer = csv.DictWriter(f, fieldnames=CSV_FIELDS)
+        writer = csv.DictWriter(f, fieldnames=[*list(rows[0])[:1], *CSV_FIELDS])
         writer.writeheader()
         writer.writerows(rows)
     os.replace(partial, path)
@@ -183,8 +217,8 @@ def run_sweep(plan: SweepPlan, out: Path, resume: bool = False, progress: bool =
     swimmer = None
     bar = tqdm(phases, desc='sweep', unit='point', disable=not progress, file=sys.stderr)
     for k, phase_deg in enumerate(bar):
-        bar.set_postfix_str(f'phase {phase_deg:.1f} deg')
-        directory = point_directory(out, phase_deg)
+        bar.set_postfix_str(f'{plan.over} {phase_deg:.4g} {plan.unit}')
+        directory = point_directory(out, phase_deg, plan.over)
         reused = resume and (directory / DONE).is_file()
         if k and plan.rest > 0 and not reused:
             time.sleep(plan.rest)
@@ -193,14 +227,19 @@ def run_sweep(plan: SweepPlan, out: Path, resume: bool = False, progress: bool =
         found = cycles(rec.run, rec.boundaries)
         usable = [c for c in found if c.usable]
         point = Point(
-            float(phase_deg), directory, usable, len(found) - len(usable), cycle_noise(rec.run)
+            float(phase_deg),
+            directory,
+            usable,
+            len(found) - len(usable),
+            cycle_noise(rec.run),
+            rec.run,
         )
         points.append(point)
         values = measure(np.array([c.measured for c in usable]), wave)
         point_stats = stats(values) if values.size else {'mean': math.nan, 'std': math.nan}
         rows.append(
             {
-                'phase [deg]': float(phase_deg),
+                plan.column(): float(phase_deg),
                 'cycles [count]': int(values.size),
                 'mean [m]': point_stats['mean'],
                 'std [m]': point_stats['std'],
@@ -210,7 +249,7 @@ def run_sweep(plan: SweepPlan, out: Path, resume: bool = False, progress: bool =
         )
         write_rows(rows, out / 'sweep.csv')
         bar.write(
-            f'sweep: phase {phase_deg:.1f} deg: {values.size} usable cycles, '
+            f'sweep: {plan.over} {phase_deg:.4g} {plan.unit}: {values.size} usable cycles, '
             f'{rows[-1]["mean [m]"] * 1e3:.4g} mm' + (' (resumed)' if reused else '')
         )
     bar.close()
@@ -218,32 +257,71 @@ def run_sweep(plan: SweepPlan, out: Path, resume: bool = False, progress: bool =
     if not usable:
         raise ReportError('no usable cycle in the whole sweep')
     noise = float(np.nanmean([p.noise for p in points]))
-    result = fit(
-        perfect_fluid(swimmer, [c.path for c in usable]),
-        np.array([c.measured for c in usable]),
-        noise,
-    )
+    measured = np.array([c.measured for c in usable])
+    result = fit(perfect_fluid(swimmer, [c.path for c in usable]), measured, noise)
     delta = result['delta']
-    curve_deg = np.linspace(phases.min(), phases.max(), MODEL_CURVE_POINTS)
+    drag = None
+    if plan.fit_drag or plan.over == 'frequency':
+        runs = [(p.run, p.usable) for p in points]
+        drag = fit(drag_model(swimmer, runs, stride=DRAG_STRIDE), measured, noise)
     amplitude, n_joints = float(base.gait['amplitude']), swimmer.n_joints
+    offset = float(base.gait.get('offset', 0.0))
 
-    def model_curve(d: float) -> np.ndarray:
-        model = swimmer.with_delta(d)
-        gaits = [
-            TravellingWave(n_joints, amplitude, math.radians(p))
-            if wave
-            else ThreeLinkHarmonic(amplitude, math.radians(p), float(base.gait.get('offset', 0)))
-            for p in curve_deg
-        ]
-        nets = [net_motion(model, g) for g in gaits]
-        return measure(np.array([[m.X, m.Y, m.dbeta] for m in nets]), wave)
+    def harmonic(phase_rad):
+        if wave:
+            return travelling_wave_parameters(n_joints, amplitude, phase_rad)
+        return three_link_parameters(amplitude, phase_rad, offset)
 
-    full, fitted = model_curve(1.0), model_curve(delta.value)
+    if plan.over == 'phase':
+        curve_x = np.linspace(phases.min(), phases.max(), MODEL_CURVE_POINTS)
+
+        def model_curve(d: float) -> np.ndarray:
+            model = swimmer.with_delta(d)
+            gaits = [
+                TravellingWave(n_joints, amplitude, math.radians(p))
+                if wave
+                else ThreeLinkHarmonic(amplitude, math.radians(p), offset)
+                for p in curve_x
+            ]
+            nets = [net_motion(model, g) for g in gaits]
+            return measure(np.array([[m.X, m.Y, m.dbeta] for m in nets]), wave)
+
+        full, fitted = model_curve(1.0), model_curve(delta.value)
+        drag_curve = None
+        if drag is not None:
+            immersed, template = drag_template(swimmer)
+            values = {e.name: e.value for e in drag.estimates}
+            nets = harmonic_motion(
+                immersed.with_delta(values['delta']),
+                template.scaled(values['linear'], values['quadratic']),
+                *harmonic(np.radians(curve_x)),
+                float(base.gait['frequency']),
+            )
+            drag_curve = measure(nets[:, -1], wave)
+    else:
+        curve_x = np.linspace(phases.min(), phases.max(), FREQUENCY_CURVE_POINTS)
+        immersed, template = drag_template(swimmer)
+        phase = float(base.gait['phase'])
+        curves = model_against_frequency(
+            immersed,
+            *harmonic(phase),
+            curve_x,
+            delta.value,
+            {e.name: e.value for e in drag.estimates},
+            template,
+        )
+        one = model_against_frequency(
+            immersed, *harmonic(phase), curve_x[:1], 1.0, {}, template.scaled(0.0, 0.0)
+        )
+        full = np.full(curve_x.size, measure(one.perfect, wave)[0])
+        fitted, drag_curve = measure(curves.perfect, wave), measure(curves.drag, wave)
     means = np.array([r['mean [m]'] for r in rows])
     sems = np.array([r['sem [m]'] for r in rows])
     measured_peak = peak(phases, means, sems)
     summary = {
         'measure': 'd' if wave else 'X',
+        'over': plan.over,
+        'unit': plan.unit,
         'session': str(plan.session),
         'amplitude_rad': amplitude,
         'length_m': swimmer.length,
@@ -257,9 +335,11 @@ def run_sweep(plan: SweepPlan, out: Path, resume: bool = False, progress: bool =
         'residual_rms_m': result.residual_rms,
         'noise_rms_m': result.noise_rms,
         'warnings': list(result.warnings),
+        'models': {'perfect_fluid': verdict(result)}
+        | ({} if drag is None else {'drag': verdict(drag)}),
         'points': [
             {
-                'phase_deg': r['phase [deg]'],
+                plan.over: r[plan.column()],
                 'cycles': r['cycles [count]'],
                 'mean_m': r['mean [m]'],
                 'std_m': r['std [m]'],
@@ -268,16 +348,30 @@ def run_sweep(plan: SweepPlan, out: Path, resume: bool = False, progress: bool =
             }
             for r in rows
         ],
-        'phase_of_max_measured': measured_peak,
-        'phase_of_max_model_delta1_deg': float(curve_deg[int(np.argmax(full))]),
-        'phase_of_max_model_fitted_deg': float(curve_deg[int(np.argmax(fitted))]),
+        f'{plan.over}_of_max_measured': measured_peak,
+        f'{plan.over}_of_max_model_delta1': float(curve_x[int(np.argmax(full))]),
+        f'{plan.over}_of_max_model_fitted': float(curve_x[int(np.argmax(fitted))]),
     }
+    if drag_curve is not None:
+        summary[f'{plan.over}_of_max_model_drag'] = float(curve_x[int(np.argmax(drag_curve))])
     (out / 'sweep.json').write_text(json.dumps(json_ready(summary), indent=2, allow_nan=False))
-    plot(out / 'sweep.png', phases, rows, curve_deg, full, fitted, summary)
+    plot(out / 'sweep.png', phases, rows, curve_x, full, fitted, drag_curve, summary, plan)
     return summary
 
 
-def plot(path, phases, rows, curve_deg, full, fitted, summary) -> None:
+def verdict(result: Fit) -> dict:
+    """A fit's values with errors, residual against noise, and whether it explains the data
+    (no warning that it does not)."""
+    return {
+        'values': {e.name: {'value': e.value, 'stderr': e.stderr} for e in result.estimates},
+        'residual_rms_m': result.residual_rms,
+        'noise_rms_m': result.noise_rms,
+        'explains_the_data': not any('does not explain' in w for w in result.warnings),
+        'warnings': list(result.warnings),
+    }
+
+
+def plot(path, phases, rows, curve_x, full, fitted, drag_curve, summary, plan) -> None:
     fig = Figure(figsize=(8, 5), layout='constrained')
     ax = fig.subplots()
     ax.errorbar(
@@ -288,15 +382,19 @@ def plot(path, phases, rows, curve_deg, full, fitted, summary) -> None:
         label='experiment (mean, std over usable cycles)',
         **palette.points(palette.MEASURED),
     )
-    ax.plot(curve_deg, full * 1e3, label='model, delta = 1', **palette.line(palette.DELTA_ONE))
+    ax.plot(curve_x, full * 1e3, label='model, delta = 1', **palette.line(palette.DELTA_ONE))
     d = summary['fitted_delta']
     ax.plot(
-        curve_deg,
+        curve_x,
         fitted * 1e3,
         label=f'model, fitted delta = {d["value"]:.3g} +- {d["stderr"]:.2g}',
         **palette.line(palette.FITTED),
     )
-    top = summary['phase_of_max_measured']
+    if drag_curve is not None:
+        values = summary['models']['drag']['values']
+        text = ', '.join(f'{k} {v["value"]:.3g} +- {v["stderr"]:.2g}' for k, v in values.items())
+        ax.plot(curve_x, drag_curve * 1e3, 'k-.', lw=1.2, label=f'model with drag: {text}')
+    top = summary[f'{plan.over}_of_max_measured']
     ax.axvline(top['phase_deg'], color=palette.MEASURED['color'], lw=0.8)
     if math.isfinite(top['stderr_deg']):
         ax.axvspan(
@@ -304,11 +402,11 @@ def plot(path, phases, rows, curve_deg, full, fitted, summary) -> None:
             top['phase_deg'] + top['stderr_deg'],
             color=palette.MEASURED['color'],
             alpha=0.12,
-            label=f'measured maximum {top["phase_deg"]:.1f} +- {top["stderr_deg"]:.1f} deg',
+            label=f'measured maximum {top["phase_deg"]:.3g} +- {top["stderr_deg"]:.2g} {plan.unit}',
         )
-    ax.set_xlabel('phase phi [deg]')
+    ax.set_xlabel('phase phi [deg]' if plan.over == 'phase' else 'gait frequency [Hz]')
     ax.set_ylabel(f'{summary["measure"]} per cycle [mm]')
-    ax.set_title(f'phase sweep at amplitude {summary["amplitude_rad"]:.3g} rad')
+    ax.set_title(f'{plan.over} sweep at amplitude {summary["amplitude_rad"]:.3g} rad')
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
     for warning in summary['warnings']:
@@ -353,6 +451,20 @@ def main(argv: list[str] | None = None) -> int:
         '--rest', type=float, default=DEFAULTS['rest'], help='[s] between points (default 0)'
     )
     parser.add_argument(
+        '--over',
+        choices=sorted(SWEPT),
+        default='phase',
+        help='what to sweep (default phase [deg]; frequency: --from/--to/--step in Hz, at the '
+        "session's phase)",
+    )
+    parser.add_argument(
+        '--fit',
+        choices=('delta', 'drag'),
+        default='delta',
+        help='delta: the perfect fluid only (default for a phase sweep); drag: also delta with '
+        "the links' drag (always for a frequency sweep; slower)",
+    )
+    parser.add_argument(
         '--set',
         action='append',
         default=[],
@@ -383,6 +495,12 @@ def main(argv: list[str] | None = None) -> int:
         )
     if session is None:
         parser.error('give a session YAML or a --preset')
+    if args.over == 'frequency' and (args.start is None or args.stop is None):
+        parser.error('a frequency sweep needs --from and --to in Hz')
+    if args.over == 'frequency' and args.step is None:
+        values['step'] = values['stop'] - values['start'] or 1.0
+    if args.over == 'frequency' and values['start'] <= 0:
+        parser.error('gait frequencies must be > 0 Hz')
     if values['step'] <= 0 or values['cycles'] < 1 or values['stop'] < values['start']:
         parser.error('need --step > 0, --cycles >= 1 and --to >= --from')
     if args.resume and args.out is None:
@@ -396,6 +514,8 @@ def main(argv: list[str] | None = None) -> int:
         values['step'],
         values['cycles'],
         args.rest,
+        args.over,
+        args.fit == 'drag',
     )
     try:
         summary = run_sweep(plan, out.resolve(), resume=args.resume, progress=not args.no_progress)

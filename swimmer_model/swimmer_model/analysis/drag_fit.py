@@ -19,6 +19,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import least_squares
 
+from swimmer_model.analysis.cycles import Cycle, MeasuredRun
+from swimmer_model.analysis.fit import CycleModel, Parameter
 from swimmer_model.physics import se2
 from swimmer_model.physics.batch import net_motion_harmonic
 from swimmer_model.physics.drag import LinkResistance
@@ -197,3 +199,66 @@ def model_against_frequency(
         cycles=cycles,
     )
     return FrequencyCurves(frequency, np.tile(flat, (frequency.size, 1)), nets[:, -1])
+
+
+NOMINAL_DRAFT = 0.003
+"""[m] the template's immersed depth of every link (the prototypes float 2-7 mm deep): the
+fitted quadratic scale is a factor on the literature coefficients whatever the draft (form
+drag and inertia both scale with it), the linear one is relative to this draft."""
+DRAG_PARAMETERS = (
+    Parameter('delta', DELTA_BOUNDS, 0.1),
+    Parameter('quadratic', SCALE_BOUNDS, 1.0),
+    Parameter('linear', SCALE_BOUNDS, 1.0),
+)
+
+
+def drag_template(swimmer: Swimmer, draft: float = NOMINAL_DRAFT) -> tuple[Swimmer, LinkResistance]:
+    """The swimmer at a uniform draft [m] and its links' drag there (literature values)."""
+    immersed = swimmer.immersed((draft,) * swimmer.n_links)
+    return immersed, LinkResistance.from_geometry(immersed)
+
+
+def run_prediction(
+    swimmer: Swimmer,
+    resistance: LinkResistance | None,
+    run: MeasuredRun,
+    cycles: Sequence[Cycle],
+    stride: int = 1,
+) -> np.ndarray:
+    """Predicted (dx, dy, dbeta) (C, 3) of a run's cycles: one integration from rest at the
+    run's start (a session records from before its gait, the ramp-in included) over its valid
+    samples (every stride-th), read at each cycle's ends."""
+    if not cycles:
+        return np.zeros((0, 3))
+    end = max(c.end for c in cycles) + run.period()
+    rows = np.flatnonzero(run.valid & (run.t <= end))
+    rows = rows[::stride] if rows.size > 4 * stride else rows
+    history = forced_history(
+        swimmer, resistance, run.t[rows], run.theta[rows], theta_dot=run.theta_dot[rows]
+    )
+
+    def at(time: float) -> np.ndarray:
+        return np.array([np.interp(time, history.t, history.pose[:, k]) for k in range(3)])
+
+    return np.array([se2.compose(se2.inverse(at(c.start)), at(c.end)) for c in cycles])
+
+
+def drag_model(
+    swimmer: Swimmer,
+    runs: Sequence[tuple[MeasuredRun, Sequence[Cycle]]],
+    draft: float = NOMINAL_DRAFT,
+    stride: int = 1,
+) -> CycleModel:
+    """The model with drag as a CycleModel for analysis.fit: delta and the template drag's
+    quadratic and linear scales, predicting the runs' cycles in order."""
+    immersed, template = drag_template(swimmer, draft)
+
+    def predict(values: np.ndarray) -> np.ndarray:
+        delta, quadratic, linear = (float(v) for v in values)
+        body = immersed.with_delta(delta)
+        resistance = template.scaled(linear, quadratic)
+        return np.concatenate(
+            [run_prediction(body, resistance, run, found, stride) for run, found in runs]
+        ).reshape(-1, 3)
+
+    return CycleModel(DRAG_PARAMETERS, predict)
