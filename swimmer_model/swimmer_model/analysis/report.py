@@ -35,6 +35,7 @@ from swimmer_model.analysis import palette
 from swimmer_model.analysis.cycle_boundaries import CycleBoundaries
 from swimmer_model.analysis.cycles import Cycle, MeasuredRun, cycles, predicted_poses
 from swimmer_model.analysis.fit import Fit, cycle_noise, fit, perfect_fluid
+from swimmer_model.config.pool import LAB_POOL, PoolGeometry
 from swimmer_model.config.robot import load_robot, robot_from_text
 from swimmer_model.config.schema import ConfigError
 from swimmer_model.physics import se2
@@ -44,7 +45,6 @@ from swimmer_model.recording.reader import Recording as RecordingFile
 from swimmer_model.recording.reader import RecordingError, decoded_messages
 from swimmer_model.recording.swimmer_cdr import fast_decoder
 
-POOL_SIZE = (4.01, 1.51)  # [m] the pool of swimmer_model/doc/model.md, origin at a corner
 OUTLINE_PERIOD = 2.0  # [s] between drawn outlines on the path plot, for short runs
 MAX_OUTLINES = 40  # outlines on the path plot at most (a long run: further apart)
 MAX_PLOT_POINTS = 20_000  # points of a long path drawn (every k-th sample)
@@ -230,6 +230,18 @@ def _swimmer(metadata: dict[str, dict[str, str]], robot: Path | None, path: Path
     except ConfigError as error:
         raise ReportError(f'robot configuration: {error}') from None
     raise ReportError(f'{path}: no robot configuration in the metadata; pass --robot')
+
+
+def pool_of(rec: Recording) -> PoolGeometry:
+    """The pool the run's mocap frame describes (the recorded mocap configuration's
+    mocap.pool), else the paper's pool."""
+    document = _yaml(rec.metadata, 'mocap')
+    section = document.get('mocap') if isinstance(document, dict) else None
+    pool = section.get('pool') if isinstance(section, dict) else None
+    try:
+        return PoolGeometry.model_validate(pool) if isinstance(pool, dict) else LAB_POOL
+    except ValueError:
+        return LAB_POOL
 
 
 def _yaml(metadata: dict[str, dict[str, str]], name: str):
@@ -591,7 +603,8 @@ def plot_joints(ax, rec: Recording, cycle: Cycle, joints: list[dict]) -> None:
 def plot_path(ax, rec: Recording) -> None:
     """The measured body path in the pool with link outlines every OUTLINE_PERIOD s (fewer
     on a long run)."""
-    ax.add_patch(Rectangle((0, 0), *POOL_SIZE, fill=False, color='k', lw=1))
+    pool = pool_of(rec)
+    ax.add_patch(Rectangle((0, 0), pool.length, pool.width, fill=False, color='k', lw=1))
     run = rec.run
     valid = np.flatnonzero(run.valid)
     shown = valid[:: max(valid.size // MAX_PLOT_POINTS, 1)]
@@ -622,8 +635,8 @@ def plot_path(ax, rec: Recording) -> None:
                 )
             )
     ax.set_aspect('equal')
-    ax.set_xlim(-0.05, POOL_SIZE[0] + 0.05)
-    ax.set_ylim(-0.05, POOL_SIZE[1] + 0.05)
+    ax.set_xlim(-0.05, pool.length + 0.05)
+    ax.set_ylim(-0.05, pool.width + 0.05)
     ax.set_xlabel('pool x [m]')
     ax.set_ylabel('pool y [m]')
     ax.set_title(f'path in the pool, outlines every {period:.3g} s', fontsize=10)
