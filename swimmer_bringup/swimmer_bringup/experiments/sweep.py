@@ -58,7 +58,7 @@ from swimmer_model.physics.simulate import net_motion
 
 MODEL_CURVE_POINTS = 181
 FREQUENCY_CURVE_POINTS = 25
-DRAG_STRIDE = 4  # the drag fit integrates every 4th sample (25 Hz at 100 Hz mocap)
+DRAG_STEP = 0.04  # [s] the drag fit's integration step along the runs
 SWEPT = {'phase': ('deg', 'gait.phase'), 'frequency': ('Hz', 'gait.frequency')}
 """What a sweep can vary: its unit and its session key."""
 PEAK_DRAWS = 4000  # Monte Carlo draws for the uncertainty of the phase of the maximum
@@ -263,7 +263,7 @@ def run_sweep(plan: SweepPlan, out: Path, resume: bool = False, progress: bool =
     drag = None
     if plan.fit_drag or plan.over == 'frequency':
         runs = [(p.run, p.usable) for p in points]
-        drag = fit(drag_model(swimmer, runs, stride=DRAG_STRIDE), measured, noise)
+        drag = fit(drag_model(swimmer, runs, step=DRAG_STEP), measured, noise)
     amplitude, n_joints = float(base.gait['amplitude']), swimmer.n_joints
     offset = float(base.gait.get('offset', 0.0))
 

@@ -201,6 +201,8 @@ def model_against_frequency(
     return FrequencyCurves(frequency, np.tile(flat, (frequency.size, 1)), nets[:, -1])
 
 
+RESAMPLE_STEP = 0.01
+"""[s] the drag model's integration step along a measured run (the mocap's 100 Hz)."""
 NOMINAL_DRAFT = 0.003
 """[m] the template's immersed depth of every link (the prototypes float 2-7 mm deep): the
 fitted quadratic scale is a factor on the literature coefficients whatever the draft (form
@@ -223,19 +225,25 @@ def run_prediction(
     resistance: LinkResistance | None,
     run: MeasuredRun,
     cycles: Sequence[Cycle],
-    stride: int = 1,
+    step: float = RESAMPLE_STEP,
 ) -> np.ndarray:
     """Predicted (dx, dy, dbeta) (C, 3) of a run's cycles: one integration from rest at the
-    run's start (a session records from before its gait, the ramp-in included) over its valid
-    samples (every stride-th), read at each cycle's ends."""
+    run's start (a session records from before its gait, the ramp-in included) along its
+    valid samples resampled every `step` [s] (gaps bridged linearly), read at the cycles'
+    ends."""
     if not cycles:
         return np.zeros((0, 3))
-    end = max(c.end for c in cycles) + run.period()
-    rows = np.flatnonzero(run.valid & (run.t <= end))
-    rows = rows[::stride] if rows.size > 4 * stride else rows
-    history = forced_history(
-        swimmer, resistance, run.t[rows], run.theta[rows], theta_dot=run.theta_dot[rows]
+    rows = np.flatnonzero(run.valid)
+    t_valid = run.t[rows]
+    end = max(c.end for c in cycles) + step
+    t = np.arange(t_valid[0], min(end, t_valid[-1]) + 1e-12, step)
+    theta = np.stack(
+        [np.interp(t, t_valid, run.theta[rows, j]) for j in range(swimmer.n_joints)], 1
     )
+    rate = np.stack(
+        [np.interp(t, t_valid, run.theta_dot[rows, j]) for j in range(swimmer.n_joints)], 1
+    )
+    history = forced_history(swimmer, resistance, t, theta, theta_dot=rate)
 
     def at(time: float) -> np.ndarray:
         return np.array([np.interp(time, history.t, history.pose[:, k]) for k in range(3)])
@@ -247,7 +255,7 @@ def drag_model(
     swimmer: Swimmer,
     runs: Sequence[tuple[MeasuredRun, Sequence[Cycle]]],
     draft: float = NOMINAL_DRAFT,
-    stride: int = 1,
+    step: float = RESAMPLE_STEP,
 ) -> CycleModel:
     """The model with drag as a CycleModel for analysis.fit: delta and the template drag's
     quadratic and linear scales, predicting the runs' cycles in order."""
@@ -258,7 +266,7 @@ def drag_model(
         body = immersed.with_delta(delta)
         resistance = template.scaled(linear, quadratic)
         return np.concatenate(
-            [run_prediction(body, resistance, run, found, stride) for run, found in runs]
+            [run_prediction(body, resistance, run, found, step) for run, found in runs]
         ).reshape(-1, 3)
 
     return CycleModel(DRAG_PARAMETERS, predict)
