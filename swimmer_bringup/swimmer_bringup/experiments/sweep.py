@@ -58,7 +58,9 @@ from swimmer_model.physics.simulate import net_motion
 
 MODEL_CURVE_POINTS = 181
 FREQUENCY_CURVE_POINTS = 25
-DRAG_STEP = 0.04  # [s] the drag fit's integration step along the runs
+DRAG_STEP = (
+    0.01  # [s] the drag fit's integration step along the runs (stable up to the scale bounds)
+)
 SWEPT = {'phase': ('deg', 'gait.phase'), 'frequency': ('Hz', 'gait.frequency')}
 """What a sweep can vary: its unit and its session key."""
 PEAK_DRAWS = 4000  # Monte Carlo draws for the uncertainty of the phase of the maximum

@@ -29,7 +29,7 @@ from swimmer_model.physics.geometry import Swimmer
 from swimmer_model.physics.simulate import predict_history
 
 DELTA_BOUNDS = (1e-3, 1.0)
-SCALE_BOUNDS = (0.0, 50.0)
+SCALE_BOUNDS = (0.0, 5.0)
 PARAMETERS = ('delta', 'quadratic', 'linear')
 EXPLAINED = 2.0
 """A model explains the data when its rms residual is within this many noise levels."""
