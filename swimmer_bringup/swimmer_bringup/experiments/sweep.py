@@ -341,7 +341,7 @@ def run_sweep(plan: SweepPlan, out: Path, resume: bool = False, progress: bool =
         | ({} if drag is None else {'drag': verdict(drag)}),
         'points': [
             {
-                plan.over: r[plan.column()],
+                f'{plan.over}_{plan.unit.lower()}': r[plan.column()],
                 'cycles': r['cycles [count]'],
                 'mean_m': r['mean [m]'],
                 'std_m': r['std [m]'],
@@ -351,11 +351,17 @@ def run_sweep(plan: SweepPlan, out: Path, resume: bool = False, progress: bool =
             for r in rows
         ],
         f'{plan.over}_of_max_measured': measured_peak,
-        f'{plan.over}_of_max_model_delta1': float(curve_x[int(np.argmax(full))]),
-        f'{plan.over}_of_max_model_fitted': float(curve_x[int(np.argmax(fitted))]),
+        f'{plan.over}_of_max_model_delta1_{plan.unit.lower()}': float(
+            curve_x[int(np.argmax(full))]
+        ),
+        f'{plan.over}_of_max_model_fitted_{plan.unit.lower()}': float(
+            curve_x[int(np.argmax(fitted))]
+        ),
     }
     if drag_curve is not None:
-        summary[f'{plan.over}_of_max_model_drag'] = float(curve_x[int(np.argmax(drag_curve))])
+        summary[f'{plan.over}_of_max_model_drag_{plan.unit.lower()}'] = float(
+            curve_x[int(np.argmax(drag_curve))]
+        )
     (out / 'sweep.json').write_text(json.dumps(json_ready(summary), indent=2, allow_nan=False))
     plot(out / 'sweep.png', phases, rows, curve_x, full, fitted, drag_curve, summary, plan)
     return summary
