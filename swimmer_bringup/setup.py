@@ -27,6 +27,7 @@ setup(
             'replay = swimmer_bringup.nodes.replay:main',
             'mcap_to_csv = swimmer_model.recording.reader:main',
             'sweep = swimmer_bringup.experiments.sweep:main',
+            'recover = swimmer_bringup.recording.recover:main',
         ],
     },
 )

@@ -94,6 +94,8 @@ def test_pool_to_swimmer_state_matches_the_truth(ros, spawn, python, tmp_path):
         '-m',
         'swimmer_driver.nodes.mocap_bridge',
         '--ros-args',
+        '-r',
+        '__ns:=/swimmer',
         '-p',
         f'robot_config:={CONFIG / "robot_3link.yaml"}',
         '-p',

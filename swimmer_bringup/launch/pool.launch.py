@@ -6,7 +6,8 @@
 The nodes and their parameters come from the same description the session runner reads
 (swimmer_bringup.session.description). With hardware `sim`, the simulated hardware is
 started too, on fixed loopback endpoints (SIM_SERIAL_TCP_PORT, SIM_NATNET_PORT), since a
-launch file cannot wait for it to announce a pseudo-terminal.
+launch file cannot wait for it to announce a pseudo-terminal. Every node runs under the
+session's namespace (session.ros.namespace), in the launcher's ROS_DOMAIN_ID.
 """
 
 from pathlib import Path
@@ -38,6 +39,7 @@ def _nodes(context):
                 package=spec.package,
                 executable=spec.executable,
                 name=spec.name,
+                namespace=plan.namespace,
                 parameters=[spec.parameters],
                 output='screen',
             )

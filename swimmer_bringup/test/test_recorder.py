@@ -120,15 +120,15 @@ def test_every_topic_recorded_without_loss_and_decodable_then_sigint(spawn, tmp_
         n = sent[f'{topics}/{name}']
         assert f'{topics}/{name}: received {n}, written {n}' in log
     last_report = [
-        d for *_, d in by_topic['/diagnostics'] if any(s.name == 'recorder' for s in d.status)
+        d for *_, d in by_topic['/diagnostics'] if any(s.name == '/recorder' for s in d.status)
     ][-1]
     values = {s.name: {v.key: int(v.value) for v in s.values} for s in last_report.status}
     assert (
-        values[f'recorder: {topics}/state']['received']
-        == values[f'recorder: {topics}/state']['written']
+        values[f'/recorder: {topics}/state']['received']
+        == values[f'/recorder: {topics}/state']['written']
         > 0
     )
-    assert values['recorder']['dropped'] == 0
+    assert values['/recorder']['dropped'] == 0
 
 
 def test_sigkill_leaves_a_file_recover_reads_up_to_its_last_chunk(spawn, tmp_path):

@@ -141,7 +141,15 @@ def bridge():
     def start(**params) -> subprocess.Popen:
         args = [a for key, value in params.items() for a in ('-p', f'{key}:={value}')]
         proc = subprocess.Popen(
-            [sys.executable, '-m', 'swimmer_driver.nodes.mocap_bridge', '--ros-args', *args],
+            [
+                sys.executable,
+                '-m',
+                'swimmer_driver.nodes.mocap_bridge',
+                '--ros-args',
+                '-r',
+                '__ns:=/swimmer',
+                *args,
+            ],
             stdout=subprocess.PIPE,
             stderr=subprocess.PIPE,
             text=True,

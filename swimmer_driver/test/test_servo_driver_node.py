@@ -115,7 +115,6 @@ class Probe:
         self.sent = 0
         self.diagnostics: list[DiagnosticStatus] = []
         self.setpoints = self.node.create_publisher(JointSetpoints, '/swimmer/joint_setpoints', 50)
-        # Transient local: the driver's history gives this probe every frame from the first.
         self.node.create_subscription(
             ServoFrame,
             '/swimmer/servo_frames',
@@ -123,7 +122,7 @@ class Probe:
             QoSProfile(
                 depth=FRAME_HISTORY,
                 reliability=ReliabilityPolicy.RELIABLE,
-                durability=DurabilityPolicy.TRANSIENT_LOCAL,
+                durability=DurabilityPolicy.VOLATILE,
             ),
         )
         self.node.create_subscription(
@@ -212,7 +211,14 @@ def driver(tmp_path: Path) -> Iterator[Callable[..., subprocess.Popen]]:
     procs: list[subprocess.Popen] = []
 
     def start(**params: object) -> subprocess.Popen:
-        args = [*DRIVER, '--ros-args', '-p', f'calibration:={CALIBRATION_PATH}']
+        args = [
+            *DRIVER,
+            '--ros-args',
+            '-r',
+            '__ns:=/swimmer',
+            '-p',
+            f'calibration:={CALIBRATION_PATH}',
+        ]
         for name, value in params.items():
             args += ['-p', f'{name}:={ros_value(value)}']
         with open(tmp_path / f'driver{len(procs)}.log', 'w') as log:
@@ -239,9 +245,13 @@ def stop_and_check(proc: subprocess.Popen, probe: Probe, wire: Wire) -> int:
     assert proc.returncode == 0
     assert out.splitlines()[-1].startswith('servo_driver: published ')
     published = int(out.split()[-4])
-    wait_until(lambda: len(probe.frames) >= published, f'{published} servo frames')
-    assert [f.sequence for f in probe.frames] == list(range(1, published + 1))
-    on_wire = [frame.channels for _, frame in wire.frames[:published]]
+    # Volatile frames: the probe has every frame from the one it matched on, to the last.
+    wait_until(
+        lambda: probe.frames and probe.frames[-1].sequence >= published, 'the last servo frame'
+    )
+    first = probe.frames[0].sequence
+    assert [f.sequence for f in probe.frames] == list(range(first, published + 1))
+    on_wire = [frame.channels for _, frame in wire.frames[first - 1 : published]]
     assert [tuple(f.channels) for f in probe.frames] == on_wire
     return published
 
@@ -395,7 +405,7 @@ def test_port_goes_away_and_comes_back(probe, driver):
         assert proc.poll() is None  # the same process, never restarted
         wait_until(lambda: len(probe.frames) > down_frames + 20, 'servo frames again')
         sequences = [f.sequence for f in probe.frames]
-        assert sequences == list(range(1, len(sequences) + 1))  # counts written frames
+        assert sequences == list(range(sequences[0], sequences[0] + len(sequences)))  # written
         assert set(second.joints()) == {joint_channels(NEUTRAL)}
     finally:
         second.transmitter.stop()
@@ -405,9 +415,12 @@ def test_shutdown_returns_to_neutral_then_closes(probe, wire, driver):
     proc = driver(port=wire.port, watchdog_timeout=1.0, arm_on_start=True)
     probe.wait_for_driver()
     probe.stream([0.6, -0.6], 0.5)
-    published = stop_and_check(proc, probe, wire)  # while the setpoints are still fresh
-    assert joint_channels(probe.frames[-1].channels) == pose(0.6, -0.6)
-    tail = [joint_channels(f.channels) for _, f in wire.frames[published - 1 :]]
+    stop_and_check(proc, probe, wire)  # while the setpoints are still fresh
+    # The return to neutral is published too (a recorder stopped after the driver keeps it).
+    assert joint_channels(probe.frames[-1].channels) == joint_channels(NEUTRAL)
+    joints = [joint_channels(f.channels) for _, f in wire.frames]
+    held = max(i for i, c in enumerate(joints) if c == pose(0.6, -0.6))
+    tail = joints[held:]
     assert max_step(tail) <= MAX_STEP  # back to neutral rate-limited
     assert tail[-SHUTDOWN_NEUTRAL_FRAMES:] == [joint_channels(NEUTRAL)] * SHUTDOWN_NEUTRAL_FRAMES
     assert joint_channels(NEUTRAL) not in tail[:-SHUTDOWN_NEUTRAL_FRAMES]

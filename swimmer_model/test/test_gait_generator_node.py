@@ -38,7 +38,9 @@ class Client:
             ),
         )
         self.set_gait = self.node.create_client(SetGait, '/swimmer/set_gait')
-        self.params = self.node.create_client(SetParameters, '/gait_generator/set_parameters')
+        self.params = self.node.create_client(
+            SetParameters, '/swimmer/gait_generator/set_parameters'
+        )
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
 
@@ -66,6 +68,8 @@ def client(spawn):
         '-m',
         'swimmer_model.nodes.gait_generator',
         '--ros-args',
+        '-r',
+        '__ns:=/swimmer',
         '-p',
         f'robot_config:={ROBOT}',
         '-p',

@@ -119,6 +119,8 @@ def run(duration: float, rate: float) -> dict:
             '-m',
             'swimmer_driver.nodes.servo_driver',
             '--ros-args',
+            '-r',
+            '__ns:=/swimmer',
             '-p',
             f'calibration:={SERVOS}',
             '-p',

@@ -105,6 +105,8 @@ def measure(rate: float, seconds: float, env: dict[str, str]) -> dict:
             '-m',
             'swimmer_driver.nodes.mocap_bridge',
             '--ros-args',
+            '-r',
+            '__ns:=/swimmer',
             '-p',
             f'robot_config:={CONFIG / "robot_3link.yaml"}',
             '-p',

@@ -54,7 +54,17 @@ def main() -> None:
     truth = predict_history(
         robot.swimmer.with_delta(0.05), t, gait.theta(t), gait.theta_dot(t), pose0=(2.0, 0.75, 0.0)
     )
-    rclpy.init(args=['--ros-args', '-p', f'robot_config:={CONFIG}', '-p', 'outline_rate:=0.0'])
+    rclpy.init(
+        args=[
+            '--ros-args',
+            '-r',
+            '__ns:=/swimmer',
+            '-p',
+            f'robot_config:={CONFIG}',
+            '-p',
+            'outline_rate:=0.0',
+        ]
+    )
     node = ModelNode()
     times = []
     for i, ti in enumerate(t):

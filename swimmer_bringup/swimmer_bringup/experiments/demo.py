@@ -5,9 +5,14 @@
 By default: the 3-link prototype in the simulated pool, the paper's run (eps = 0.78 rad,
 phi = 0.25 rad) for 10 cycles, recorded to runs/<timestamp>/session.mcap, and the run
 report in runs/<timestamp>/report/. --sweep runs a short phase sweep instead.
+
+SIGINT (Ctrl-C), SIGTERM and SIGHUP stop the session in order (the robot at neutral); the
+report of what was recorded is still written, and the exit status is 128 + the signal
+(130 for Ctrl-C), without a traceback.
 """
 
 import argparse
+import signal
 import sys
 from datetime import datetime
 from pathlib import Path
@@ -16,7 +21,12 @@ from ament_index_python.packages import get_package_share_directory
 
 from swimmer_bringup.experiments.sweep import SweepPlan, run_sweep
 from swimmer_bringup.session.description import SessionError, load
-from swimmer_bringup.session.runner import SessionFailure, SessionRunner
+from swimmer_bringup.session.runner import (
+    SessionFailure,
+    SessionRunner,
+    install_stop_handlers,
+    say,
+)
 from swimmer_model.analysis.report import ReportError, read_recording, summary_text, write_report
 
 
@@ -48,6 +58,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(sys.argv[1:] if argv is None else argv)
     name = 'session_sim_5link.yaml' if args.five_link else 'session_sim_3link.yaml'
     run_dir = (args.runs / datetime.now().strftime('%Y%m%d-%H%M%S')).resolve()
+    runner = None
     try:
         if args.sweep:
             plan = SweepPlan(
@@ -59,21 +70,31 @@ def main(argv: list[str] | None = None) -> int:
                 step_deg=30.0,
             )
             run_sweep(plan, run_dir)
-            print(f'demo: sweep written to {run_dir}')
+            say(f'demo: sweep written to {run_dir}')
             return 0
         session = load(config_dir() / name, [*args.set, f'gait.cycles={args.cycles}'])
-        code = SessionRunner(session, run_dir, duration=None, echo=False).run()
+        runner = SessionRunner(session, run_dir, duration=None, echo=False)
+        install_stop_handlers(runner)
+        code = runner.run()
         if code != 0:
-            print(f'demo: the session failed; logs in {run_dir / "logs"}', file=sys.stderr)
+            say(f'demo: the session failed; logs in {run_dir / "logs"}', error=True)
             return code
+        stopped = runner.stop_signal
+        if stopped is not None:  # report what there is; a second signal ends the demo
+            for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
+                signal.signal(sig, signal.SIG_DFL)
+            say(f'demo: stopped by {signal.Signals(stopped).name}: reporting what was recorded')
         summary = write_report(read_recording(run_dir / 'session.mcap'), run_dir / 'report')
     except (SessionError, SessionFailure, ReportError) as error:
-        print(f'demo: {error}', file=sys.stderr)
+        say(f'demo: {error}', error=True)
+        return 128 + runner.stop_signal if runner and runner.stop_signal else 1
+    except OSError as error:  # the run folder failed while the report was written
+        say(f'demo: {error.filename or run_dir}: {error.strerror or error}', error=True)
         return 1
-    print(summary_text(summary))
-    print(f'demo: recording {run_dir / "session.mcap"}')
-    print(f'demo: report    {run_dir / "report" / "index.html"}')
-    return 0
+    say(summary_text(summary))
+    say(f'demo: recording {run_dir / "session.mcap"}')
+    say(f'demo: report    {run_dir / "report" / "index.html"}')
+    return 0 if stopped is None else 128 + stopped
 
 
 if __name__ == '__main__':

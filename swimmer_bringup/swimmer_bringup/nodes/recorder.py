@@ -1,18 +1,25 @@
 """Recorder node: every topic of the graph (or a list), raw CDR, into an MCAP recording.
 
 Topics are found by scanning the graph every discovery_period and joined as they appear,
-with a QoS adapted to their publishers (reliable, and transient_local, when all of them
-offer it) and a deep queue. A subscription callback takes everything DDS already holds for
-its topic and queues it for the writer thread (mcap_writer.BackgroundWriter), so compression
-and the disk never hold up reception. Log time is the receipt time; publish time is the
+with a QoS adapted to their publishers: volatile always (a volatile reader matches every
+publisher, and a transient-local publisher's history would arrive in one burst at the
+start), reliable while every publisher offers reliable, and re-joined best-effort when a
+best-effort publisher appears, so no publisher is ever left unrecorded; a deep queue. A
+subscription callback takes everything DDS already holds for its topic and queues it for
+the writer thread (mcap_writer.BackgroundWriter), so compression and the disk never hold up
+reception. Log time is the receipt time; publish time is the
 std_msgs/Header stamp, read from the CDR bytes, for types that start with one, else the
 publisher's send time. The session description and robot config go in as metadata records
-'session' and 'robot' ({path, yaml}).
+'session' and 'robot' ({path, yaml}), the run's identity as 'run' (run_id, session, robot,
+namespace, domain_id).
 
 SIGINT or SIGTERM: everything received is written and the file completed (summary,
-indexes). SIGKILL: every chunk closed so far is on disk (chunks close at chunk_size bytes or
-chunk_duration seconds). /diagnostics reports per topic the messages received, written and
-dropped; the log has a line per topic joined and the counts at the end.
+indexes). A write that fails (disk full) ends the node at once with one line naming the file
+and exit code 1, so a session stops instead of running on unrecorded. SIGKILL: every chunk
+closed so far is on disk (chunks close at chunk_size bytes or chunk_duration seconds), and
+swimmer_bringup.recover makes a complete file of it. /diagnostics reports per topic the
+messages received, written and dropped; the log has a line per topic joined and the counts
+at the end.
 """
 
 import sys
@@ -38,7 +45,7 @@ from swimmer_model.recording.schema import (
     message_class,
     offered_qos_yaml,
 )
-from swimmer_model.ros.node_main import NodeStartError, run
+from swimmer_model.ros.node_main import NodeFailed, NodeStartError, run
 from swimmer_model.ros.params import ParamSpec, declare
 
 DESCRIPTION = __doc__.split('\n\n')[0]
@@ -58,6 +65,7 @@ PARAMS = (
         'session_file', '', "session description YAML, stored as metadata 'session'", read_only=True
     ),
     ParamSpec('robot_config', '', "robot config YAML, stored as metadata 'robot'", read_only=True),
+    ParamSpec('run_id', '', "the session's run id, stored in metadata 'run'", read_only=True),
     ParamSpec(
         'chunk_size', 256 * 1024, 'bytes of messages per chunk', 1024, 64 * 2**20, read_only=True
     ),
@@ -101,6 +109,7 @@ PARAMS = (
 )
 NS_PER_S = 1_000_000_000
 BYTES_PER_MB = 1_000_000
+ERROR_CHECK_PERIOD = 0.1  # s between looks at the writer's error
 DRAIN_LIMIT = 1000  # messages one callback takes before other callbacks get their turn
 
 
@@ -162,6 +171,7 @@ class Recorder(Node):
             for name, path in (('session', p['session_file']), ('robot', p['robot_config']))
             if path
         }
+        metadata['run'] = self._run_metadata(metadata)
         try:
             writer = RecordingWriter(output, options, metadata)
         except OSError as error:
@@ -174,12 +184,34 @@ class Recorder(Node):
         self._diagnostics = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         self.create_timer(p['discovery_period'], self._discover)
         self.create_timer(p['diagnostics_period'], self._publish_diagnostics)
+        self.create_timer(ERROR_CHECK_PERIOD, self._check_writer)
         self.get_logger().info(
             f'recording to {writer.paths[0]}'
             + (' and further parts' if options.split else '')
             + f', {"every topic" if not self._wanted else ", ".join(sorted(self._wanted))}'
         )
         self._discover()
+
+    def _run_metadata(self, metadata: dict[str, dict[str, str]]) -> dict[str, str]:
+        """Who recorded: the run id, session and robot names, namespace and domain."""
+
+        def name(record: str, section: str) -> str:
+            document = yaml.safe_load(metadata.get(record, {}).get('yaml', '')) or {}
+            return str((document.get(section) or {}).get('name', ''))
+
+        return {
+            'run_id': self._params['run_id'],
+            'session': name('session', 'session'),
+            'robot': name('robot', 'robot'),
+            'namespace': self.get_namespace(),
+            'domain_id': str(self.context.get_domain_id()),
+        }
+
+    def _check_writer(self) -> None:
+        """A failed write ends the recorder: the session must not run on unrecorded."""
+        error = self._writer.error
+        if error:
+            raise NodeFailed(f'recording stopped: {error}')
 
     def _full_name(self, topic: str) -> str:
         try:
@@ -189,7 +221,10 @@ class Recorder(Node):
 
     def _discover(self) -> None:
         for name, types in self.get_topic_names_and_types():
-            if name in self._topics or name in self._refused:
+            if name in self._topics:
+                self._adapt(name)
+                continue
+            if name in self._refused:
                 continue
             if (name not in self._wanted) if self._wanted else topic_or_service_is_hidden(name):
                 continue
@@ -210,7 +245,7 @@ class Recorder(Node):
         self, name: str, type_name: str, msg_type: type, publishers: list[TopicEndpointInfo]
     ) -> None:
         offers = [_qos_yaml_dict(info.qos_profile) for info in publishers]
-        reliability, durability = adapted_qos(offers)
+        reliability, _ = adapted_qos(offers)
         definition = self._definitions.get_or_empty(type_name)
         if not definition.encoding:
             self.get_logger().warning(
@@ -221,16 +256,34 @@ class Recorder(Node):
             self._writer.add_topic(name, definition, offered_qos_yaml(offers)),
             definition.header_first,
         )
+        self._topics[name] = topic
+        self._subscribe(name, msg_type, reliability)
+        self.get_logger().info(f'recording {name} [{type_name}] ({reliability}, volatile)')
+
+    def _subscribe(self, name: str, msg_type: type, reliability: str) -> None:
+        topic = self._topics[name]
         qos = QoSProfile(
             depth=self._params['qos_depth'],
             reliability=ReliabilityPolicy[reliability.upper()],
-            durability=DurabilityPolicy[durability.upper()],
+            durability=DurabilityPolicy.VOLATILE,
         )
         topic.subscription = self.create_subscription(
             msg_type, name, topic.on_message, qos, raw=True
         )
-        self._topics[name] = topic
-        self.get_logger().info(f'recording {name} [{type_name}] ({reliability}, {durability})')
+
+    def _adapt(self, name: str) -> None:
+        """Re-join a topic best-effort when a best-effort publisher appeared on it (a reliable
+        reader does not match one); the messages of the others are still taken."""
+        topic = self._topics[name]
+        if topic.subscription.qos_profile.reliability != ReliabilityPolicy.RELIABLE:
+            return
+        publishers = self.get_publishers_info_by_topic(name)
+        if all(p.qos_profile.reliability == ReliabilityPolicy.RELIABLE for p in publishers):
+            return
+        msg_type = topic.subscription.msg_type
+        self.destroy_subscription(topic.subscription)
+        self._subscribe(name, msg_type, 'best_effort')
+        self.get_logger().warning(f'{name}: a best-effort publisher joined: recording best-effort')
 
     def _refuse(self, name: str, reason: str) -> None:
         self._refused.add(name)
@@ -251,7 +304,7 @@ class Recorder(Node):
         )
         overall = DiagnosticStatus(
             level=level,
-            name='recorder',
+            name=self.get_fully_qualified_name(),
             hardware_id=str(writer.paths[-1]),
             message=writer.error or f'recording {len(self._topics)} topics',
             values=_values(
@@ -267,7 +320,7 @@ class Recorder(Node):
                 level=DiagnosticStatus.WARN
                 if writer.dropped[t.channel_id]
                 else DiagnosticStatus.OK,
-                name=f'recorder: {name}',
+                name=f'{self.get_fully_qualified_name()}: {name}',
                 hardware_id=str(writer.paths[-1]),
                 message='dropping' if writer.dropped[t.channel_id] else 'recording',
                 values=_values(
@@ -288,7 +341,7 @@ class Recorder(Node):
         Printed, not logged: the context (and with it /rosout) is already shut down.
         """
         writer = self._writer
-        writer.close()
+        writer.close()  # after a write error the file is left as it is, for recover
         name = self.get_name()
         for topic_name, topic in sorted(self._topics.items()):
             dropped = writer.dropped[topic.channel_id]

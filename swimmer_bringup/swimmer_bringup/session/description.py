@@ -1,14 +1,17 @@
 """The session description: one YAML that both the session runner and pool.launch.py read.
 
 A session names the robot (geometry, servo calibration, mocap mapping), the hardware (`sim`
-or `real`), the gait, per-node parameters and the recording options. From it come the
-nodes to start, in order, each with its full parameter set. Pure Python, no ROS.
+or `real`), the gait, per-node parameters, the recording options and its ROS graph (`ros`:
+domain id, namespace, whether outside commands are taken). From it come the nodes to start,
+in order, each with its full parameter set. Pure Python, no ROS.
 """
 
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from swimmer_model.config.robot import RobotConfigError, load_robot
 from swimmer_model.config.yaml_file import read_section
 
 GAIT_FAMILIES = ('harmonic_3link', 'travelling_wave', 'harmonic')
@@ -70,6 +73,12 @@ class Session:
     nodes: dict[str, dict[str, Any]] = field(default_factory=dict)
     recording: dict[str, Any] = field(default_factory=dict)
     text: str = ''
+    ros: dict[str, Any] = field(default_factory=dict)  # see _ros_section
+
+    @property
+    def namespace(self) -> str:
+        """The robot's namespace, '/<name>': every node and relative name lives under it."""
+        return '/' + self.ros['namespace']
 
     @property
     def simulated(self) -> bool:
@@ -105,16 +114,26 @@ class Session:
         self,
         endpoints: Endpoints,
         recording_path: Path | None = None,
+        run_id: str = '',
     ) -> list[NodeSpec]:
-        """Every node to start, in start order, with its complete parameters."""
+        """Every node to start, in start order, with its complete parameters. With a run id,
+        the gait ids carry it and the driver follows only them (one setpoint source)."""
+        external = bool(self.ros['allow_external_commands'])
         derived = {
             'gait_generator': {
                 'robot_config': str(self.robot),
                 'autostart': True,
                 'autostart_subscribers': len(set(SETPOINT_SUBSCRIBERS) & set(self.enabled_nodes)),
+                'source': run_id,
+                'allow_external_commands': external,
                 **_gait_parameters(self.gait),
             },
-            'servo_driver': {'port': endpoints.serial_port, 'calibration': str(self.servos)},
+            'servo_driver': {
+                'port': endpoints.serial_port,
+                'calibration': str(self.servos),
+                'gait_source': run_id,
+                'allow_external_commands': external,
+            },
             'mocap_bridge': {
                 'mocap_config': str(self.mocap),
                 'robot_config': str(self.robot),
@@ -128,6 +147,7 @@ class Session:
             'recorder': {
                 'session_file': str(self.path),
                 'robot_config': str(self.robot),
+                'run_id': run_id,
                 **_recording_parameters(self.recording, recording_path),
             },
         }
@@ -165,7 +185,9 @@ def _validate(data: dict, path: Path, text: str) -> Session:
     unknown = set(nodes) - set(START_ORDER)
     if unknown:
         raise SessionError(f'{path}: session.nodes: unknown node(s) {sorted(unknown)}')
+    ros = _ros_section(data.get('ros') or {}, path, files['robot'], hardware['kind'] == 'sim')
     return Session(
+        ros=ros,
         path=path,
         name=str(data.get('name', path.stem)),
         hardware=hardware,
@@ -175,6 +197,56 @@ def _validate(data: dict, path: Path, text: str) -> Session:
         text=text,
         **files,
     )
+
+
+AUTO_DOMAIN = 'auto'
+MAX_DOMAIN_ID = 101  # the highest domain id ROS 2 recommends on Linux (ephemeral ports)
+ROS_KEYS = ('domain_id', 'namespace', 'allow_external_commands')
+
+
+def _ros_section(ros: Any, path: Path, robot: Path, simulated: bool) -> dict[str, Any]:
+    """session.ros, validated, with its defaults.
+
+    domain_id: 0..101, or 'auto' (simulated sessions only: the runner picks a free one);
+    default 'auto' for sim, None for real (the runner then takes ROS_DOMAIN_ID). namespace:
+    default the robot's name as a ROS name. allow_external_commands: default false.
+    """
+    where = f'{path}: session.ros'
+    if not isinstance(ros, dict):
+        raise SessionError(f'{where} must be a mapping')
+    unknown = set(ros) - set(ROS_KEYS)
+    if unknown:
+        raise SessionError(f'{where}: unknown key(s) {sorted(unknown)}; known: {ROS_KEYS}')
+    domain = ros.get('domain_id', AUTO_DOMAIN if simulated else None)
+    if domain == AUTO_DOMAIN and not simulated:
+        raise SessionError(f'{where}.domain_id: a real session needs a fixed domain id')
+    if domain not in (AUTO_DOMAIN, None) and not (
+        isinstance(domain, int) and not isinstance(domain, bool) and 0 <= domain <= MAX_DOMAIN_ID
+    ):
+        raise SessionError(
+            f"{where}.domain_id must be 0..{MAX_DOMAIN_ID} or 'auto', not {domain!r}"
+        )
+    namespace = ros.get('namespace')
+    if namespace is None:
+        try:
+            namespace = ros_name(load_robot(robot).name)
+        except RobotConfigError as error:
+            raise SessionError(str(error)) from None
+    namespace = str(namespace).strip('/')
+    if not namespace or ros_name(namespace) != namespace:
+        raise SessionError(
+            f'{where}.namespace {namespace!r}: letters, digits and _, not starting with a digit'
+        )
+    external = ros.get('allow_external_commands', False)
+    if not isinstance(external, bool):
+        raise SessionError(f'{where}.allow_external_commands must be true or false')
+    return {'domain_id': domain, 'namespace': namespace, 'allow_external_commands': external}
+
+
+def ros_name(text: str) -> str:
+    """`text` as one ROS name token: 'Three-link #2' -> 'three_link_2'."""
+    token = '_'.join(re.findall(r'[a-z0-9]+', text.lower()))
+    return f'r{token}' if token[:1].isdigit() else token
 
 
 def _require(data: dict, key: str, path: Path) -> Any:
@@ -226,13 +298,14 @@ class LaunchPlan:
 
     hardware_command: list[str]
     nodes: list[NodeSpec]
+    namespace: str = '/'  # every node runs under it (ROS_DOMAIN_ID is the launcher's)
 
 
 def launch_plan(path: str | Path, overrides: list[str] | None = None) -> LaunchPlan:
     """The launch file's view of a session: fixed loopback endpoints for the simulation."""
     session = load(path, overrides)
     if not session.simulated:
-        return LaunchPlan([], session.node_specs(session.real_endpoints()))
+        return LaunchPlan([], session.node_specs(session.real_endpoints()), session.namespace)
     endpoints = Endpoints(
         serial_port=f'socket://127.0.0.1:{SIM_SERIAL_TCP_PORT}',
         natnet_server='127.0.0.1',
@@ -248,4 +321,4 @@ def launch_plan(path: str | Path, overrides: list[str] | None = None) -> LaunchP
         str(SIM_NATNET_PORT),
         *[f'--set={o}' for o in overrides or []],
     ]
-    return LaunchPlan(command, session.node_specs(endpoints))
+    return LaunchPlan(command, session.node_specs(endpoints), session.namespace)

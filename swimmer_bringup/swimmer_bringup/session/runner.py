@@ -2,16 +2,30 @@
 
     session FILE [--duration S] [--cycles N] [--set key.sub=value ...] [--runs DIR]
 
-Starts the simulated hardware when the session's hardware is `sim`, then every node from
-its installed executable with a generated parameter file; prefixes and collects their logs
-under the run directory; stops the whole session cleanly on Ctrl-C, at the end of the
-duration or gait, or when a node dies (gait first, then the driver so it sends neutral
-frames, then the rest, escalating SIGINT -> SIGTERM -> SIGKILL); exits non-zero naming
-the node that failed. Needs no rclpy: it supervises processes.
+A session is a sealed unit. It runs in a ROS graph of its own (a simulated session takes a
+free ROS_DOMAIN_ID by itself, a real one takes session.ros.domain_id or ROS_DOMAIN_ID) with
+every node under the robot's namespace, and its driver follows only its own gait (the run id
+is in the gait ids). The runner checks the run folder before anything moves, starts the
+simulated hardware when the session's hardware is `sim`, then every node from its installed
+executable with a generated parameter file, and collects their logs under the run folder.
+
+It stops the whole session in order on SIGINT, SIGTERM or SIGHUP, at the end of the duration
+or of the gait (counted from the gait's actual start), when a node dies, or when the run
+folder fails: gait first, then the driver so it sends its neutral frames, then the rest, the
+recorder last so the recording holds those frames (escalating SIGINT -> SIGTERM -> SIGKILL).
+If the runner itself dies, even by SIGKILL, every child gets SIGTERM from the kernel
+(PR_SET_PDEATHSIG) and stops the same way. A recording left by a recorder that died is
+repaired (swimmer_bringup.recover). Exits 0 ("done") only when nothing was lost, else 1 with
+one line naming what failed. Needs no rclpy: it supervises processes.
 """
 
 import argparse
+import contextlib
+import ctypes
 import os
+import re
+import secrets
+import shutil
 import signal
 import subprocess
 import sys
@@ -24,6 +38,7 @@ from typing import IO
 
 import yaml
 
+from swimmer_bringup.recording.recover import recover
 from swimmer_bringup.session.description import (
     STOP_ORDER,
     Endpoints,
@@ -32,18 +47,34 @@ from swimmer_bringup.session.description import (
     SessionError,
     load,
 )
+from swimmer_bringup.session.ros_domain import DomainLease, DomainUnavailable, take_free_domain
+from swimmer_model.recording.reader import RecordingError
+from swimmer_model.ros import names
+from swimmer_model.ros.ready import ready_line
 
 SIM_EXECUTABLE = ('swimmer_driver', 'sim_hardware')
 SIM_READY_TIMEOUT = 30.0  # s for the simulated hardware to report its endpoints
 NODE_READY_TIMEOUT = 30.0  # s for a node to be constructed (imports on a loaded machine)
-READY = 'ready'  # what swimmer_model.ros.node_main prints once a node is constructed
 STOP_GRACE = (8.0, 4.0)  # s after SIGINT, then after SIGTERM, before SIGKILL
 GAIT_END_MARGIN = 2.0  # s after the gait's ramp-out before the session stops
 POLL_PERIOD = 0.1  # s between liveness checks
+MIN_FREE_BYTES = 200 * 2**20  # a run folder with less free space is refused before the start
+GAIT_STARTED = re.compile(r'\]: started (\S+)')  # gait_generator's log line at the gait start
+LOST = ('DROPPED', 'recording incomplete')  # what the recorder prints when it lost messages
+# Recorded from their first message on: the gait starts only once the recorder has them.
+RECORDED_BEFORE_GAIT = (names.SERVO_FRAMES, names.STATE)
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
+PR_SET_PDEATHSIG = 1  # linux/prctl.h
 
 
 class SessionFailure(RuntimeError):
     """The session could not run or a process failed; the message names what."""
+
+
+def say(text: str, error: bool = False) -> None:
+    """One line to the terminal, if there still is one (SIGHUP: it may be gone)."""
+    with contextlib.suppress(OSError):
+        print(text, file=sys.stderr if error else sys.stdout, flush=True)
 
 
 def find_executable(package: str, executable: str) -> Path:
@@ -57,16 +88,48 @@ def find_executable(package: str, executable: str) -> Path:
     )
 
 
+def die_with_parent() -> None:
+    """In the child, before exec: SIGTERM when the runner dies, however it dies."""
+    parent = os.getppid()
+    libc = ctypes.CDLL(None, use_errno=True)
+    libc.prctl(PR_SET_PDEATHSIG, signal.SIGTERM, 0, 0, 0)
+    if os.getppid() != parent:  # the runner died before the prctl took effect
+        os.kill(os.getpid(), signal.SIGTERM)
+
+
+def check_run_folder(run_dir: Path) -> None:
+    """Refuse a run folder that cannot be created, written, or is nearly full."""
+    try:
+        (run_dir / 'logs').mkdir(parents=True, exist_ok=True)
+        probe = run_dir / '.write_probe'
+        probe.write_bytes(b'\0' * 4096)
+        probe.unlink()
+        free = shutil.disk_usage(run_dir).free
+    except OSError as error:
+        raise SessionFailure(f'{error.filename or run_dir}: {error.strerror or error}') from None
+    if free < MIN_FREE_BYTES:
+        raise SessionFailure(
+            f'{run_dir}: only {free / 2**20:.0f} MB free, a session needs '
+            f'{MIN_FREE_BYTES / 2**20:.0f} MB'
+        )
+
+
 @dataclass
 class Managed:
-    """A supervised child process and the thread that prefixes and logs its output."""
+    """A supervised child process and the thread that prefixes and logs its output.
+
+    A log write that fails (disk full) is kept in `log_error`; the output is still read, so
+    the child never blocks on a full pipe."""
 
     name: str
     proc: subprocess.Popen
     log: IO[str]
     echo: bool
+    on_log_error: threading.Event
     lines: list[str] = field(default_factory=list)
     thread: threading.Thread | None = None
+    log_error: str | None = None
+    started: float | None = None  # the gait generator: when its gait started [monotonic s]
 
     def start_pump(self) -> None:
         self.thread = threading.Thread(target=self._pump, daemon=True)
@@ -74,18 +137,29 @@ class Managed:
 
     def _pump(self) -> None:
         for line in self.proc.stdout:
-            self.log.write(line)
-            self.log.flush()
             self.lines.append(line)
+            if self.log_error is None:
+                try:
+                    self.log.write(line)
+                    self.log.flush()
+                except OSError as error:
+                    self.log_error = f'{self.log.name}: {error.strerror or error}'
+                    self.on_log_error.set()
             if self.echo:
-                sys.stdout.write(f'[{self.name}] {line}')
-                sys.stdout.flush()
+                try:
+                    sys.stdout.write(f'[{self.name}] {line}')
+                    sys.stdout.flush()
+                except OSError:  # the terminal is gone (SIGHUP): the log still has it
+                    self.echo = False
 
     def close(self) -> None:
         """After the process ended: the rest of its output, then the log file."""
         if self.thread is not None:
             self.thread.join(timeout=STOP_GRACE[1])
-        self.log.close()
+        try:
+            self.log.close()
+        except OSError as error:
+            self.log_error = self.log_error or f'{self.log.name}: {error.strerror or error}'
 
 
 class SessionRunner:
@@ -100,36 +174,73 @@ class SessionRunner:
         self.echo = echo
         self.children: dict[str, Managed] = {}
         self.stop_requested = threading.Event()
+        self.stop_signal: int | None = None
+        self.run_id = f'{session.name}-{secrets.token_hex(3)}'
+        self.domain: DomainLease | None = None
+        self.env = dict(os.environ)
+
+    def request_stop(self, signum: int) -> None:
+        """From a signal handler: stop in order."""
+        self.stop_signal = signum
+        self.stop_requested.set()
 
     def run(self) -> int:
-        self.run_dir.mkdir(parents=True, exist_ok=True)
-        (self.run_dir / 'logs').mkdir(exist_ok=True)
-        # Everyone (simulated hardware, recorder metadata) reads the description as run.
-        self.session = load(self._write_effective_session())
-        print(f'session: {self.session.name}, run directory {self.run_dir}', flush=True)
         failure = None
         try:
+            check_run_folder(self.run_dir)
+            self._take_domain()
+            # Everyone (simulated hardware, recorder metadata) reads the description as run.
+            self.session = load(self._write_effective_session())
+            say(
+                f'session: {self.session.name}, run {self.run_id}, '
+                f'ROS_DOMAIN_ID={self.domain.domain_id}, namespace {self.session.namespace}, '
+                f'run directory {self.run_dir}'
+            )
             endpoints = self._start_hardware()
             recording = self.run_dir / 'session.mcap'
-            for spec in self.session.node_specs(endpoints, recording):
+            for spec in self.session.node_specs(endpoints, recording, self.run_id):
+                if spec.name == 'gait_generator':
+                    self._wait_for_recorder()
                 self._start_node(spec)
             failure = self._supervise()
         except SessionFailure as error:
             failure = str(error)
+        except OSError as error:  # the run folder failed under us
+            failure = f'{error.filename or self.run_dir}: {error.strerror or error}'
         finally:
-            stop_failures = self._stop_all()
-        if failure or stop_failures:
-            print(
-                f'session: FAILED: {failure or "; ".join(stop_failures)}',
-                file=sys.stderr,
-                flush=True,
-            )
+            problems = self._stop_all()
+            if self.domain is not None:
+                self.domain.release()
+        problems = ([failure] if failure else []) + problems
+        if problems:
+            say(f'session: FAILED: {"; ".join(problems)}', error=True)
             return 1
-        print(f'session: done, run directory {self.run_dir}', flush=True)
+        how = f' (stopped by {signal.Signals(self.stop_signal).name})' if self.stop_signal else ''
+        say(f'session: done{how}, run directory {self.run_dir}')
         return 0
 
+    def _take_domain(self) -> None:
+        wanted = self.session.ros['domain_id']
+        if wanted == 'auto':
+            try:
+                self.domain = take_free_domain()
+            except DomainUnavailable as error:
+                raise SessionFailure(str(error)) from None
+        else:
+            if wanted is None:
+                env = os.environ.get('ROS_DOMAIN_ID', '')
+                if not env.isdigit():
+                    raise SessionFailure(
+                        f'{self.session.path}: a real session needs session.ros.domain_id '
+                        'or ROS_DOMAIN_ID in the environment'
+                    )
+                wanted = int(env)
+            self.domain = DomainLease(wanted, None)
+        self.env['ROS_DOMAIN_ID'] = str(self.domain.domain_id)
+
     def _write_effective_session(self) -> Path:
-        """The description as run (overrides applied, absolute config paths); its path."""
+        """The description as run (overrides applied, absolute config paths, the ROS graph
+        it ran in); its path."""
         data = yaml.safe_load(self.session.text)['session']
         data.update(
             name=self.session.name,
@@ -140,6 +251,7 @@ class SessionRunner:
             gait=self.session.gait,
             nodes=self.session.nodes,
             recording=self.session.recording,
+            ros={**self.session.ros, 'domain_id': self.domain.domain_id},
         )
         path = self.run_dir / 'session.yaml'
         path.write_text(yaml.safe_dump({'session': data}, sort_keys=False))
@@ -154,9 +266,11 @@ class SessionRunner:
             stdin=subprocess.DEVNULL,
             text=True,
             bufsize=1,
-            start_new_session=True,
+            start_new_session=True,  # a terminal's Ctrl-C reaches the runner only
+            preexec_fn=die_with_parent,
+            env=self.env,
         )
-        managed = Managed(name, proc, log, self.echo)
+        managed = Managed(name, proc, log, self.echo, self.stop_requested)
         self.children[name] = managed
         managed.start_pump()
         return managed
@@ -173,6 +287,8 @@ class SessionRunner:
                 str(self.session.path),
                 '--truth',
                 str(self.run_dir / 'truth.csv'),
+                '--wire',
+                str(self.run_dir / 'wire.csv'),
             ],
         )
         self._wait_for(sim, 'READY', SIM_READY_TIMEOUT)
@@ -192,19 +308,42 @@ class SessionRunner:
     def _start_node(self, spec: NodeSpec) -> None:
         params = self.run_dir / 'params' / f'{spec.name}.yaml'
         params.parent.mkdir(exist_ok=True)
-        params.write_text(yaml.safe_dump({spec.name: {'ros__parameters': spec.parameters}}))
+        full_name = f'{self.session.namespace.rstrip("/")}/{spec.name}'  # what rcl matches
+        params.write_text(yaml.safe_dump({full_name: {'ros__parameters': spec.parameters}}))
         exe = find_executable(spec.package, spec.executable)
         node = self._spawn(
             spec.name,
-            [str(exe), '--ros-args', '-r', f'__node:={spec.name}', '--params-file', str(params)],
+            [
+                str(exe),
+                '--ros-args',
+                '-r',
+                f'__node:={spec.name}',
+                '-r',
+                f'__ns:={self.session.namespace}',
+                '--params-file',
+                str(params),
+            ],
         )
         # In start order, each node is up (subscribed) before the next one publishes.
-        self._wait_for(node, f'{spec.name}: {READY}', NODE_READY_TIMEOUT)
+        self._wait_for(node, ready_line(spec.name), NODE_READY_TIMEOUT)
 
-    def _wait_for(self, child: Managed, line: str, timeout: float) -> None:
+    def _wait_for_recorder(self) -> None:
+        """Until the recorder records the streams of the nodes started so far."""
+        recorder = self.children.get('recorder')
+        wanted = self.session.recording.get('topics') or []
+        for name in RECORDED_BEFORE_GAIT:
+            topic = names.resolve(name, self.session.namespace)
+            if recorder is not None and (not wanted or topic in wanted):
+                self._wait_for(recorder, f'recording {topic} ', NODE_READY_TIMEOUT, anywhere=True)
+
+    def _wait_for(self, child: Managed, line: str, timeout: float, anywhere: bool = False) -> None:
+        """Until `child` printed a line starting with `line` (containing it, `anywhere`)."""
         deadline = time.monotonic() + timeout
-        while not any(text.startswith(line) for text in child.lines):
+        while not any(
+            (line in text) if anywhere else text.startswith(line) for text in child.lines
+        ):
             if child.proc.poll() is not None:
+                child.close()
                 raise SessionFailure(
                     f'{child.name} exited with code {child.proc.returncode} '
                     'while starting: ' + ''.join(child.lines[-5:]).strip()
@@ -212,28 +351,56 @@ class SessionRunner:
             if time.monotonic() > deadline:
                 raise SessionFailure(f'{child.name} not ready within {timeout} s')
             if self.stop_requested.is_set():
-                raise SessionFailure(f'stopped while {child.name} was starting')
+                raise SessionFailure(self._why_stopped() or f'stopped while {child.name} started')
             time.sleep(POLL_PERIOD / 10)
 
+    def _why_stopped(self) -> str | None:
+        """A failure that set stop_requested (a log write), or None for a signal."""
+        errors = [c.log_error for c in self.children.values() if c.log_error]
+        return errors[0] if errors else None
+
+    def _gait_started(self) -> float | None:
+        """When the gait generator logged its gait's start (monotonic time), if it has."""
+        gait = self.children.get('gait_generator')
+        if (
+            gait is not None
+            and gait.started is None
+            and any(GAIT_STARTED.search(line) for line in gait.lines)
+        ):
+            gait.started = time.monotonic()
+        return None if gait is None else gait.started
+
     def _supervise(self) -> str | None:
-        """Wait for the end, Ctrl-C or a death; return why it failed, or None."""
-        duration = self.duration
-        if duration is None and self.session.gait_duration() is not None:
-            duration = self.session.gait_duration() + GAIT_END_MARGIN
-        end = None if duration is None else time.monotonic() + duration
+        """Wait for the end, a stop signal or a death; return why it failed, or None.
+
+        The gait's duration counts from its actual start: it waits for its subscribers."""
+        start = time.monotonic()
+        gait_duration = self.session.gait_duration()
         while not self.stop_requested.is_set():
             for child in self.children.values():
                 code = child.proc.poll()
                 if code is not None:
                     tail = ''.join(child.lines[-3:]).strip()
                     return f'{child.name} exited with code {code}' + (f': {tail}' if tail else '')
-            if end is not None and time.monotonic() >= end:
+            now = time.monotonic()
+            if self.duration is not None and now - start >= self.duration:
+                return None
+            gait_start = self._gait_started()
+            has_gait = 'gait_generator' in self.children
+            if has_gait and gait_start is None and now - start > NODE_READY_TIMEOUT:
+                return f'the gait did not start within {NODE_READY_TIMEOUT} s of the nodes'
+            if (
+                self.duration is None
+                and gait_duration is not None
+                and gait_start is not None
+                and now - gait_start >= gait_duration + GAIT_END_MARGIN
+            ):
                 return None
             self.stop_requested.wait(POLL_PERIOD)
-        return None
+        return self._why_stopped()
 
     def _stop_all(self) -> list[str]:
-        """Stop in STOP_ORDER (then the simulated hardware); return the unclean stops."""
+        """Stop in STOP_ORDER (then the simulated hardware); return what went wrong."""
         order = [n for n in STOP_ORDER if n in self.children] + [
             n for n in self.children if n not in STOP_ORDER
         ]
@@ -241,9 +408,32 @@ class SessionRunner:
         for name in order:
             child = self.children[name]
             code = _stop(child.proc)
-            if code not in (0, -signal.SIGINT, None):
-                failures.append(f'{name} stopped with code {code}')
             child.close()
+            if code not in (0, -signal.SIGINT, None):
+                tail = ''.join(child.lines[-2:]).strip()
+                failures.append(f'{name} stopped with code {code}' + (f': {tail}' if tail else ''))
+            if child.log_error:
+                failures.append(child.log_error)
+        recorder = self.children.get('recorder')
+        if recorder is not None:
+            failures += self._check_recording(recorder)
+        return list(dict.fromkeys(failures))  # each problem once, in order
+
+    def _check_recording(self, recorder: Managed) -> list[str]:
+        """What the recording lost; a file left by a recorder that died is repaired."""
+        failures = [line.strip() for line in recorder.lines if any(w in line for w in LOST)]
+        path = self.run_dir / 'session.mcap'
+        if recorder.proc.returncode != 0 and path.exists():
+            try:
+                repaired = recover(path)
+            except RecordingError as error:
+                failures.append(f'recording not repaired: {error}')
+            else:
+                if repaired.original is not None:
+                    failures.append(
+                        f'recording repaired: {repaired.path} ({repaired.messages} messages; '
+                        f'the damaged file is {repaired.original.name})'
+                    )
         return failures
 
 
@@ -269,7 +459,9 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     parser.add_argument('file', type=Path, help='session description (YAML)')
-    parser.add_argument('--duration', type=float, help='stop after this many seconds')
+    parser.add_argument(
+        '--duration', type=float, help='stop after this many seconds (from all nodes up)'
+    )
     parser.add_argument('--cycles', type=int, help='run the gait for this many cycles, then stop')
     parser.add_argument(
         '--set',
@@ -286,29 +478,34 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
     return parser.parse_args(argv)
 
 
+def install_stop_handlers(runner: SessionRunner) -> None:
+    """SIGINT, SIGTERM and SIGHUP: the orderly stop (a second one changes nothing)."""
+    for sig in STOP_SIGNALS:
+        signal.signal(sig, lambda signum, _: runner.request_stop(signum))
+
+
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(sys.argv[1:] if argv is None else argv)
     overrides = list(args.set)
     if args.cycles is not None:
         if args.cycles < 1:
-            print('session: --cycles must be at least 1', file=sys.stderr)
+            say('session: --cycles must be at least 1', error=True)
             return 2
         overrides.append(f'gait.cycles={args.cycles}')
     try:
         session = load(args.file, overrides)
     except SessionError as error:
-        print(f'session: {error}', file=sys.stderr)
+        say(f'session: {error}', error=True)
         return 2
     stamp = datetime.now().strftime('%Y%m%d-%H%M%S')
     runs = args.runs or Path(session.recording.get('directory', 'runs'))
     run_dir = args.run_dir or runs / f'{session.name}-{stamp}'
     runner = SessionRunner(session, run_dir.resolve(), args.duration, echo=not args.quiet)
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, lambda *_: runner.stop_requested.set())
+    install_stop_handlers(runner)
     try:
         return runner.run()
     except SessionFailure as error:
-        print(f'session: {error}', file=sys.stderr)
+        say(f'session: {error}', error=True)
         return 1
 
 

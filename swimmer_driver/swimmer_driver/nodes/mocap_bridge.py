@@ -2,9 +2,9 @@
 
 Input is NatNet from Motive (received on a thread of its own, each frame stamped with its
 receipt time on the node clock) or per-link PoseStamped topics of another mocap driver.
-Publishes swimmer_msgs/SwimmerState on /swimmer/state, sensor_msgs/JointState on
-/swimmer/joint_states (tracked joints only), each tracked link's smoothed planar pose on
-/swimmer/links/<link name>, and diagnostics on /diagnostics.
+Publishes swimmer_msgs/SwimmerState on state, sensor_msgs/JointState on joint_states
+(tracked joints only), each tracked link's smoothed planar pose on links/<link name> (names
+relative to the node's namespace), and diagnostics on /diagnostics.
 """
 
 import logging
@@ -29,9 +29,11 @@ from swimmer_driver.mocap.tracker import NS_PER_S, MocapSample, SwimmerTracker, 
 from swimmer_driver.natnet.client import ClientConfig
 from swimmer_driver.nodes.pose_topics_input import PoseTopicsInput
 from swimmer_model.config.robot import RobotConfigError, load_robot
+from swimmer_model.ros import names
 from swimmer_model.ros.node_main import NodeStartError, run
 from swimmer_model.ros.params import ParamSpec, declare
 from swimmer_model.ros.qos import DATA_QOS
+from swimmer_model.ros.stamps import ns_stamp
 
 INPUTS = ('natnet', 'pose_topics')
 PARAMS = (
@@ -84,10 +86,10 @@ PARAMS = (
     ParamSpec('frame_id', 'pool', 'frame of the published poses', read_only=True),
     ParamSpec('diagnostics_period', 1.0, 'diagnostics period [s]', 0.1, 60.0, read_only=True),
 )
-STATE_TOPIC = '/swimmer/state'
-JOINT_STATES_TOPIC = '/swimmer/joint_states'
-LINK_TOPIC = '/swimmer/links/{name}'
-DIAGNOSTICS_TOPIC = '/diagnostics'
+STATE_TOPIC = names.STATE
+JOINT_STATES_TOPIC = names.JOINT_STATES
+LINK_TOPIC = names.LINK_POSE
+DIAGNOSTICS_TOPIC = names.DIAGNOSTICS
 DIAGNOSTICS_QOS = 10
 
 
@@ -171,7 +173,7 @@ class MocapBridge(Node):
             return  # shutting down: the publishers are going away
         state = self.tracker.update(sample)
         header = Header(
-            stamp=TimeMsg(sec=stamp_ns // NS_PER_S, nanosec=stamp_ns % NS_PER_S),
+            stamp=ns_stamp(stamp_ns, TimeMsg),
             frame_id=self.values['frame_id'],
         )
         self.state_pub.publish(self._state_msg(state, header))
@@ -226,7 +228,7 @@ class MocapBridge(Node):
         report = self.health.report(self.tracker.stats, self.input.status())
         status = DiagnosticStatus(
             level=bytes([report.level]),
-            name=f'{self.get_name()}: mocap tracking',
+            name=f'{self.get_fully_qualified_name()}: mocap tracking',
             message=report.message,
             hardware_id=self.values['input'],
             values=[KeyValue(key=key, value=value) for key, value in report.values],
@@ -237,7 +239,10 @@ class MocapBridge(Node):
 
     def shutdown(self) -> None:
         self.input.stop()
-        print(f'mocap_bridge: published {self.published} messages on {STATE_TOPIC}', flush=True)
+        print(
+            f'mocap_bridge: published {self.published} messages on {self.state_pub.topic_name}',
+            flush=True,
+        )
 
 
 def _link_poses(poses: list[list[float]], valid: list[bool]) -> list[LinkPose]:

@@ -1,10 +1,17 @@
 """servo_driver node: joint setpoints in, MULTI frames to the RF module on a fixed period.
 
-Setpoints from /swimmer/joint_setpoints go to a `ServoDriverCore` (calibration, joint and
-rate limits, watchdog, arming); a dedicated thread sleeps to absolute deadlines, writes the
-core's next frame to the serial port (any pyserial URL; 100000 baud 8E2) and publishes what
-it wrote on /swimmer/servo_frames. Starts disarmed (neutral) unless arm_on_start;
-/swimmer/arm arms and disarms. Survives the port going away: the link retries with backoff.
+Setpoints from joint_setpoints (relative to the node's namespace) go to a `ServoDriverCore`
+(calibration, joint and rate limits, watchdog, arming); a dedicated thread sleeps to absolute
+deadlines, writes the core's next frame to the serial port (any pyserial URL; 100000 baud
+8E2) and publishes what it wrote on servo_frames. Starts disarmed (neutral) unless
+arm_on_start; the arm service arms and disarms, when allow_external_commands. Survives the
+port going away: the link retries with backoff, and frames resume by a ramp from the pose
+the receiver holds.
+
+One setpoint source: with gait_source set (a session's run id), only setpoints whose gait id
+is that source's ('<gait_source>/...') move the servos; an idle setpoint (no gait id) is
+taken only while the session's gait generator is the topic's one publisher. Everything
+refused is counted and reported on /diagnostics.
 """
 
 from __future__ import annotations
@@ -22,7 +29,14 @@ from std_srvs.srv import SetBool
 from swimmer_msgs.msg import JointSetpoints, ServoFrame
 
 from swimmer_driver.servo.calibration import CalibrationError, load_calibration
-from swimmer_driver.servo.core import DEFAULT_WATCHDOG_TIMEOUT, FrameCommand, ServoDriverCore
+from swimmer_driver.servo.core import (
+    DEFAULT_FAILSAFE_TIMEOUT,
+    DEFAULT_WATCHDOG_TIMEOUT,
+    DropReason,
+    FailsafePose,
+    FrameCommand,
+    ServoDriverCore,
+)
 from swimmer_driver.servo.multi import (
     DEFAULT_DSM_SUB_PROTOCOL,
     DSM_DEFAULT_CHANNELS,
@@ -38,9 +52,11 @@ from swimmer_driver.servo.multi import (
     parse_dsm_sub_protocol,
 )
 from swimmer_driver.servo.serial_link import FrameScheduler, SerialLink
+from swimmer_model.ros import names
 from swimmer_model.ros.node_main import NodeStartError, run
 from swimmer_model.ros.params import ParamSpec, declare
 from swimmer_model.ros.qos import DATA_QOS, SUBSCRIBER_QOS
+from swimmer_model.ros.stamps import stamp_ns
 
 PARAMS = (
     ParamSpec(
@@ -83,19 +99,52 @@ PARAMS = (
     ParamSpec(
         'arm_on_start', False, 'follow setpoints at once (simulated sessions)', read_only=True
     ),
+    ParamSpec(
+        'allow_external_commands',
+        True,
+        'accept requests on the arm service (false in a session unless it allows a console)',
+        read_only=True,
+    ),
+    ParamSpec(
+        'gait_source',
+        '',
+        "only follow gait ids '<gait_source>/...' ('' = any source; a session sets its run id)",
+        read_only=True,
+    ),
+    ParamSpec(
+        'setpoint_publisher',
+        'gait_generator',
+        "with gait_source: the node name (in this node's namespace) of the one setpoint source",
+        read_only=True,
+    ),
+    ParamSpec(
+        'failsafe_pose',
+        FailsafePose.NEUTRAL.value,
+        "what the receiver holds when frames stop: 'neutral' or 'hold' (the last frame)",
+        read_only=True,
+    ),
+    ParamSpec(
+        'failsafe_timeout',
+        DEFAULT_FAILSAFE_TIMEOUT,
+        'time without frames after which the receiver holds its failsafe pose [s]',
+        0.005,
+        10.0,
+        read_only=True,
+    ),
 )
-SETPOINT_TOPIC = '/swimmer/joint_setpoints'
-FRAME_TOPIC = '/swimmer/servo_frames'
+SETPOINT_TOPIC = names.JOINT_SETPOINTS
+FRAME_TOPIC = names.SERVO_FRAMES
 DIAGNOSTICS_PERIOD = 1.0  # [s]
-DIAGNOSTICS_NAME = 'servo_driver: MULTI link'
+DIAGNOSTICS_WHAT = 'MULTI link'  # the status is '<full node name>: MULTI link'
+SOURCE_CHECK_PERIOD = 0.5  # [s] between looks at who publishes setpoints
 WARN_THROTTLE = 1.0  # [s] between repeated warnings about bad setpoints or frames
 SHUTDOWN_NEUTRAL_FRAMES = 5  # consecutive neutral frames written before the port is closed
 SHUTDOWN_TIMEOUT = 1.0  # [s] longest time spent returning to neutral at shutdown
 
 
 class ServoDriver(Node):
-    """Wires parameters, the setpoint topic, /swimmer/arm and diagnostics to a ServoDriverCore;
-    a frame thread writes frames on deadlines and echoes them on /swimmer/servo_frames."""
+    """Wires parameters, the setpoint topic, the arm service and diagnostics to a
+    ServoDriverCore; a frame thread writes frames on deadlines and echoes them."""
 
     def __init__(self) -> None:
         super().__init__('servo_driver')
@@ -116,6 +165,7 @@ class ServoDriver(Node):
                 option=dsm_option(self.values['dsm_channels']),
                 low_power=self.values['low_power'],
             )
+            failsafe = FailsafePose(self.values['failsafe_pose'])
         except (CalibrationError, ValueError) as error:
             raise NodeStartError(error) from None
         highest = max(j.channel for j in self.calibration.joints)
@@ -129,6 +179,8 @@ class ServoDriver(Node):
             self.calibration,
             watchdog_timeout=self.values['watchdog_timeout'],
             frame_period=self.values['frame_period'],
+            failsafe=failsafe,
+            failsafe_timeout=self.values['failsafe_timeout'],
         )
         self.link = SerialLink(self.values['port'], report=self.get_logger().warning)
         if not self.link.open():
@@ -136,13 +188,22 @@ class ServoDriver(Node):
         self.scheduler = FrameScheduler(self.values['frame_period'])
         self.published = 0
         self.dropped_names = 0
+        self.refused_arm = 0
+        self.foreign_publishers: set[str] = set()
+        self.source = self.values['gait_source']
         self.reported_trips = 0
         self.last_rate_sample = (time.monotonic(), 0)
         self.frame_pub = self.create_publisher(ServoFrame, FRAME_TOPIC, DATA_QOS)
-        self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', DATA_QOS)
-        self.create_subscription(JointSetpoints, SETPOINT_TOPIC, self.on_setpoints, SUBSCRIBER_QOS)
-        self.create_service(SetBool, '/swimmer/arm', self.on_arm)
+        self.frame_topic = self.frame_pub.topic_name  # for the report after the context ended
+        self.diag_pub = self.create_publisher(DiagnosticArray, names.DIAGNOSTICS, DATA_QOS)
+        sub = self.create_subscription(
+            JointSetpoints, SETPOINT_TOPIC, self.on_setpoints, SUBSCRIBER_QOS
+        )
+        self.setpoint_topic = sub.topic_name
+        self.create_service(SetBool, names.ARM, self.on_arm)
         self.create_timer(DIAGNOSTICS_PERIOD, self.on_diagnostics)
+        if self.source:
+            self.create_timer(SOURCE_CHECK_PERIOD, self.check_publishers)
         if self.values['arm_on_start']:
             self.core.arm()
         self.get_logger().info(
@@ -161,17 +222,54 @@ class ServoDriver(Node):
             self.dropped_names += 1
             self.warn(f'setpoint dropped: joints {list(msg.name)} are not {self.names}')
             return
-        age = (self.get_clock().now() - Time.from_msg(msg.header.stamp)).nanoseconds * 1e-9
+        refused = self.refusal(msg)
+        if refused is not None:
+            self.core.refuse(refused)
+            self.warn(f'setpoint refused: {refused.value} (gait id {msg.gait_id!r})')
+            return
+        age = (self.get_clock().now().nanoseconds - stamp_ns(msg.header.stamp)) * 1e-9
         result = self.core.submit(msg.position, time.monotonic() - age)
         if not result.accepted:
             self.warn(f'setpoint dropped: {result.reason.value}')
         elif result.clamped:
             self.warn(f'setpoint clamped to the joint limits ({result.clamped} joints)')
 
+    def refusal(self, msg: JointSetpoints) -> DropReason | None:
+        """Why a setpoint is not the session's, or None when it is (or no source is set)."""
+        if not self.source:
+            return None
+        if msg.gait_id:
+            return None if msg.gait_id.startswith(f'{self.source}/') else DropReason.FOREIGN_GAIT
+        # An idle setpoint names no gait: only trusted while nobody else publishes.
+        return DropReason.FOREIGN_PUBLISHER if self.foreign_publishers else None
+
+    def check_publishers(self) -> None:
+        """Note every setpoint publisher that is not the session's gait generator."""
+        own = (self.values['setpoint_publisher'], self.get_namespace())
+        found = {
+            f'{info.node_namespace.rstrip("/")}/{info.node_name}'
+            for info in self.get_publishers_info_by_topic(self.setpoint_topic)
+            if (info.node_name, info.node_namespace) != own
+        }
+        for name in sorted(found - self.foreign_publishers):
+            self.get_logger().warning(
+                f'{name} publishes on {self.setpoint_topic}: its setpoints are refused'
+            )
+        self.foreign_publishers = found
+
     def warn(self, text: str) -> None:
         self.get_logger().warning(text, throttle_duration_sec=WARN_THROTTLE)
 
     def on_arm(self, request: SetBool.Request, response: SetBool.Response) -> SetBool.Response:
+        if not self.values['allow_external_commands']:
+            self.refused_arm += 1
+            response.success = False
+            response.message = (
+                'refused: this session does not take arm requests from outside '
+                '(ros.allow_external_commands)'
+            )
+            self.get_logger().warning(f'arm({request.data}) {response.message}')
+            return response
         if request.data:
             self.core.arm()
         else:
@@ -192,7 +290,7 @@ class ServoDriver(Node):
         level, message = self.health()
         status = DiagnosticStatus(
             level=level,
-            name=DIAGNOSTICS_NAME,
+            name=f'{self.get_fully_qualified_name()}: {DIAGNOSTICS_WHAT}',
             message=message,
             hardware_id=self.link.url,
             values=[KeyValue(key=k, value=str(v)) for k, v in values.items()],
@@ -209,6 +307,8 @@ class ServoDriver(Node):
         counters = self.core.counters.as_dict()
         counters['drops_joint_names'] = self.dropped_names
         counters['drops'] += self.dropped_names
+        counters['refused_arm_requests'] = self.refused_arm
+        counters['foreign_publishers'] = len(self.foreign_publishers)
         link = self.link.counters
         return {
             'armed': self.core.armed,
@@ -227,6 +327,9 @@ class ServoDriver(Node):
         """Diagnostic level and one-line message for the current state."""
         if not self.link.connected:
             return DiagnosticStatus.ERROR, f'port down: {self.link.last_error}'
+        if self.foreign_publishers:
+            names = ', '.join(sorted(self.foreign_publishers))
+            return DiagnosticStatus.WARN, f'refusing setpoints from {names}'
         if not self.core.armed:
             return DiagnosticStatus.OK, 'disarmed: neutral'
         if self.core.setpoint_age() > self.values['watchdog_timeout']:
@@ -254,7 +357,7 @@ class ServoDriver(Node):
             self.get_logger().error(f'frame refused: {error}', throttle_duration_sec=WARN_THROTTLE)
             return False
         ok = self.link.write(data)
-        self.core.record_write(ok)
+        self.core.record_write(ok, time.monotonic())
         return ok
 
     def publish(self, command: FrameCommand, stamp: Time) -> None:
@@ -275,7 +378,8 @@ class ServoDriver(Node):
     # --- after spin (the context may be gone: serial I/O only) -------------------------
 
     def shutdown(self) -> None:
-        """Stop the frame thread, return to neutral with rate-limited frames, close the port."""
+        """Stop the frame thread, return to neutral with rate-limited frames (published too,
+        while the context is up), close the port."""
         self.stop.set()
         self.thread.join()
         self.core.disarm()
@@ -284,11 +388,17 @@ class ServoDriver(Node):
         for _ in range(math.ceil(SHUTDOWN_TIMEOUT / self.scheduler.period)):
             self.scheduler.wait()
             command = self.core.next_frame()
-            streak = streak + 1 if self.write(command) and command.channels == neutral else 0
+            stamp = self.get_clock().now()
+            written = self.write(command)
+            if written:
+                self.publish(command, stamp)  # the recorder, stopped after us, keeps them
+            streak = streak + 1 if written and command.channels == neutral else 0
             if streak == SHUTDOWN_NEUTRAL_FRAMES:
                 break
         self.link.close()
-        print(f'servo_driver: published {self.published} messages on {FRAME_TOPIC}', flush=True)
+        print(
+            f'servo_driver: published {self.published} messages on {self.frame_topic}', flush=True
+        )
 
 
 def main() -> None:

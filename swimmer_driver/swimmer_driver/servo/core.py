@@ -11,6 +11,12 @@ A plain class with an injected clock, driven by the servo_driver node (or a test
   disarmed, at neutral; arming starts from wherever the commanded angles are, so motion
   after arming, after a watchdog trip or after disarming is always rate-limited. A watchdog
   trip (the setpoint stream stopped) is counted whether armed or not.
+- `record_write(ok, now)` tells the core whether the frame reached the port. A frame that did
+  not go out moved nothing: the commanded pose goes back to the pose last written. When no
+  frame has gone out for longer than the receiver's failsafe timeout (port lost, frame loop
+  stalled), the receiver holds its failsafe pose (neutral, or the last frame with a `hold`
+  failsafe), and the next frames ramp from that pose, so no frame on the wire ever steps
+  further than the rate limit from what the servos hold.
 
 Setpoint stamps and frame times are seconds on the core's clock.
 """
@@ -34,9 +40,19 @@ from swimmer_driver.servo.watchdog import SetpointWatchdog
 
 DEFAULT_WATCHDOG_TIMEOUT = 0.2
 """Seconds without a setpoint before the driver returns to neutral."""
+DEFAULT_FAILSAFE_TIMEOUT = 0.1
+"""Seconds without a frame before the receiver goes to its failsafe pose (the simulated
+receiver's default; a DSM receiver's is about a frame loss of this order)."""
 MAX_STEP_PERIODS = 2.0
 """A frame after a stall moves at most this many frame periods' worth of rate limit, so a
 late frame never becomes one big step."""
+
+
+class FailsafePose(enum.StrEnum):
+    """What the receiver holds when frames stop: its neutral preset, or the last frame."""
+
+    NEUTRAL = 'neutral'
+    HOLD = 'hold'
 
 
 class DropReason(enum.StrEnum):
@@ -46,6 +62,8 @@ class DropReason(enum.StrEnum):
     WRONG_LENGTH = 'wrong_length'
     STALE = 'stale'
     OUT_OF_ORDER = 'out_of_order'
+    FOREIGN_GAIT = 'foreign_gait'  # a gait id that is not this session's
+    FOREIGN_PUBLISHER = 'foreign_publisher'  # an idle setpoint while an outsider publishes
 
 
 @dataclass
@@ -57,6 +75,7 @@ class DriverCounters:
     setpoints: int = 0
     clamps: int = 0
     watchdog_trips: int = 0
+    failsafe_restarts: int = 0  # ramps restarted from the failsafe pose after a frame gap
     drops: Counter[DropReason] = field(default_factory=Counter)
 
     def as_dict(self) -> dict[str, int]:
@@ -67,6 +86,7 @@ class DriverCounters:
             'setpoints': self.setpoints,
             'clamps': self.clamps,
             'watchdog_trips': self.watchdog_trips,
+            'failsafe_restarts': self.failsafe_restarts,
             'drops': sum(self.drops.values()),
         }
         flat.update({f'drops_{reason.value}': self.drops[reason] for reason in DropReason})
@@ -99,10 +119,16 @@ class ServoDriverCore:
         watchdog_timeout: float = DEFAULT_WATCHDOG_TIMEOUT,
         frame_period: float = FRAME_PERIOD,
         clock: Callable[[], float] = time.monotonic,
+        failsafe: FailsafePose = FailsafePose.NEUTRAL,
+        failsafe_timeout: float = DEFAULT_FAILSAFE_TIMEOUT,
     ) -> None:
         if not math.isfinite(frame_period) or frame_period <= 0:
             raise ValueError(f'frame period must be positive seconds, got {frame_period}')
+        if not math.isfinite(failsafe_timeout) or failsafe_timeout <= 0:
+            raise ValueError(f'failsafe timeout must be positive seconds, got {failsafe_timeout}')
         self.calibration = calibration
+        self.failsafe = FailsafePose(failsafe)
+        self.failsafe_timeout = failsafe_timeout
         self.frame_period = frame_period
         self.counters = DriverCounters()
         self._clock = clock
@@ -117,6 +143,8 @@ class ServoDriverCore:
         self._setpoint: np.ndarray | None = None
         self._setpoint_stamp = -math.inf
         self._last_frame: float | None = None
+        self._held = np.zeros(n)  # the pose of the last frame that reached the port
+        self._last_write: float | None = None  # when it did
         self._armed = False
 
     @property
@@ -164,6 +192,11 @@ class ServoDriverCore:
             self._watchdog.feed(stamp)
             return SubmitResult(True, clamped, None)
 
+    def refuse(self, reason: DropReason) -> SubmitResult:
+        """Count a setpoint the node refused before submitting (not this session's)."""
+        with self._lock:
+            return self._drop(reason)
+
     def _drop(self, reason: DropReason) -> SubmitResult:
         self.counters.drops[reason] += 1
         return SubmitResult(False, 0, reason)
@@ -174,6 +207,7 @@ class ServoDriverCore:
             now = self._clock() if now is None else now
             if self._last_frame is not None and now < self._last_frame:
                 raise ValueError(f'frame time went backwards: {now} < {self._last_frame}')
+            self._restart_after_gap(now)
             expired = self._watchdog.check(now)
             self.counters.watchdog_trips = self._watchdog.trips
             following = self._armed and not expired and self._setpoint is not None
@@ -186,8 +220,23 @@ class ServoDriverCore:
             channels = self.calibration.angles_to_channels(self._commanded).channels
             return FrameCommand(channels, tuple(self._commanded.tolist()), self._armed)
 
-    def record_write(self, ok: bool) -> None:
-        """Count a frame the link failed to send (the node reports each write's outcome)."""
-        if not ok:
-            with self._lock:
+    def _restart_after_gap(self, now: float) -> None:
+        """After no frame went out for the failsafe timeout, start from the failsafe pose."""
+        if self._last_write is None or now - self._last_write <= self.failsafe_timeout:
+            return
+        if self.failsafe is FailsafePose.NEUTRAL and np.any(self._held != self._neutral):
+            self._held = self._neutral.copy()
+            self.counters.failsafe_restarts += 1
+        self._commanded = self._held.copy()
+        self._last_write = None  # until the next frame goes out, the receiver holds _held
+
+    def record_write(self, ok: bool, now: float | None = None) -> None:
+        """Whether the last frame from `next_frame` reached the port (at `now`, default the
+        clock). One that did not moved nothing: the next frame starts from the pose held."""
+        with self._lock:
+            if ok:
+                self._held = self._commanded.copy()
+                self._last_write = self._clock() if now is None else now
+            else:
                 self.counters.write_errors += 1
+                self._commanded = self._held.copy()

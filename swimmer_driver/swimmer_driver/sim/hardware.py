@@ -286,6 +286,25 @@ class StandaloneGait:
             raise RuntimeError('standalone gait thread failed') from self._error
 
 
+class WireLog:
+    """Every frame the simulated receiver followed, decoded to joint angles, one CSV row
+    each (`t` [s, monotonic clock], then one column per joint [rad]), flushed per row so a
+    killed process leaves all of it: what a test reads as "the wire"."""
+
+    def __init__(self, path: str | Path, calibration: Calibration) -> None:
+        self._calibration = calibration
+        self._file = open(path, 'w')  # noqa: SIM115 closed in close()
+        self._file.write(','.join(['t', *calibration.names]) + '\n')
+
+    def record(self, frame, now: float) -> None:
+        angles = self._calibration.channels_to_angles(frame.channels)
+        self._file.write(','.join([f'{now:.6f}', *(f'{a:.6f}' for a in angles)]) + '\n')
+        self._file.flush()
+
+    def close(self) -> None:
+        self._file.close()
+
+
 class SimEndpoints(NamedTuple):
     """Where the simulated hardware listens: the servo port URL and the NatNet server."""
 
@@ -302,6 +321,7 @@ class SimHardware:
         session: SimSession,
         *,
         truth_csv: str | Path | None = None,
+        wire_csv: str | Path | None = None,
         tcp_port: int | None = None,
         natnet_port: int = 0,
         gait_standalone: bool = False,
@@ -310,7 +330,13 @@ class SimHardware:
     ) -> None:
         settings = session.settings
         self.session = session
-        self.transmitter = SimTransmitter(session.calibration, tcp_port=tcp_port, clock=clock)
+        self._wire = WireLog(wire_csv, session.calibration) if wire_csv is not None else None
+        self.transmitter = SimTransmitter(
+            session.calibration,
+            tcp_port=tcp_port,
+            clock=clock,
+            on_frame=self._wire.record if self._wire is not None else None,
+        )
         self.pool = SimulatedPool(
             session.robot.swimmer,
             self.transmitter.servos.angles,
@@ -401,6 +427,7 @@ class SimHardware:
             self.server.stop if self.server is not None else None,
             self.transmitter.stop,
             self._truth.close if self._truth is not None else None,
+            self._wire.close if self._wire is not None else None,
         ]
         for stop in filter(None, stops):
             try:

@@ -1,11 +1,13 @@
 """sim_hardware: the simulated pool lab (RF module, servos, pool, Motive) as one process.
 
-    sim_hardware --session FILE [--truth CSV] [--tcp PORT] [--natnet-port PORT]
+    sim_hardware --session FILE [--truth CSV] [--wire CSV] [--tcp PORT] [--natnet-port PORT]
                  [--set key.sub=value ...] [--gait-standalone]
 
 Prints, one per line and flushed: `SERIAL <url>` (the pty's path, or socket://127.0.0.1:PORT),
-`NATNET 127.0.0.1 <command port>`, then `READY`. Runs until SIGINT or SIGTERM, then prints its
-counters on stderr and exits 0. Exit status 2: bad arguments or session; 1: a failure while
+`NATNET 127.0.0.1 <command port>`, then `READY`. Runs until SIGINT, SIGTERM or SIGHUP; then
+it keeps receiving until the driver's frames have stopped for QUIET_TIME (at most
+QUIET_LIMIT), so a driver stopped at the same moment still lands its neutral frames, prints
+its counters on stderr and exits 0. Exit status 2: bad arguments or session; 1: a failure while
 running.
 """
 
@@ -15,6 +17,7 @@ import argparse
 import signal
 import sys
 import threading
+import time
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -23,6 +26,8 @@ from swimmer_driver.sim.hardware import SimHardware, load_sim_session
 EXIT_FAILURE = 1
 EXIT_USAGE = 2
 WAKE_INTERVAL = 0.5  # [s] the main thread re-checks for a stop request this often
+QUIET_TIME = 0.15  # [s] without a servo frame: the driver has let go of the port
+QUIET_LIMIT = 2.0  # [s] longest wait for that after a stop request
 
 
 def _port(text: str) -> int:
@@ -42,6 +47,9 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
     )
     parser.add_argument('--session', required=True, type=Path, help='session description YAML')
     parser.add_argument('--truth', type=Path, metavar='CSV', help='write the ground truth here')
+    parser.add_argument(
+        '--wire', type=Path, metavar='CSV', help='write every servo frame received, decoded'
+    )
     parser.add_argument(
         '--tcp',
         type=_port,
@@ -74,12 +82,13 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
 def main(argv: Sequence[str] | None = None) -> int:
     args = parse_args(argv)
     stop = threading.Event()
-    for signum in (signal.SIGINT, signal.SIGTERM):
+    for signum in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
         signal.signal(signum, lambda *_: stop.set())
     try:
         hardware = SimHardware(
             load_sim_session(args.session, args.set),
             truth_csv=args.truth,
+            wire_csv=args.wire,
             tcp_port=args.tcp,
             natnet_port=args.natnet_port,
             gait_standalone=args.gait_standalone,
@@ -98,9 +107,21 @@ def main(argv: Sequence[str] | None = None) -> int:
         print('READY', flush=True)
         while not stop.wait(WAKE_INTERVAL):
             pass
+        _wait_for_quiet_wire(hardware)
     finally:
         stopped = _stop(hardware)
     return 0 if stopped else EXIT_FAILURE
+
+
+def _wait_for_quiet_wire(hardware: SimHardware) -> None:
+    """Until no servo frame arrived for QUIET_TIME, or QUIET_LIMIT passed."""
+    receiver = hardware.transmitter.receiver
+    deadline = time.monotonic() + QUIET_LIMIT
+    while time.monotonic() < deadline:
+        last = receiver.last_frame_time
+        if last is None or time.monotonic() - last >= QUIET_TIME:
+            return
+        time.sleep(QUIET_TIME / 5)
 
 
 def _stop(hardware: SimHardware) -> bool:

@@ -40,12 +40,14 @@ from swimmer_model.analysis.cycles import (
 from swimmer_model.physics import se2
 from swimmer_model.physics.geometry import GeometryError, Swimmer
 from swimmer_model.physics.kinematics import link_poses
+from swimmer_model.ros import names
+from swimmer_model.ros.stamps import stamp_seconds
 
 POOL_SIZE = (4.01, 1.51)  # [m] the pool of model.md, origin at a corner
 OUTLINE_PERIOD = 2.0  # [s] between drawn outlines on the path plot
-STATE_TOPIC = '/swimmer/state'
-SETPOINT_TOPIC = '/swimmer/joint_setpoints'
-CYCLES_TOPIC = '/swimmer/cycles'
+STATE_TOPIC = names.STATE  # relative: found under the robot's namespace in the file
+SETPOINT_TOPIC = names.JOINT_SETPOINTS
+CYCLES_TOPIC = names.CYCLES
 MEASURED, FULL, FITTED = '#2a7', '#c33', '#f80'
 
 
@@ -64,7 +66,19 @@ class Recording:
 
 
 def stamp(header) -> float:
-    return header.stamp.sec + header.stamp.nanosec * 1e-9
+    return stamp_seconds(header.stamp)
+
+
+def robot_namespace(topics: set[str], metadata: dict[str, dict[str, str]]) -> str:
+    """The namespace of the recorded robot: the run's, else the one namespace whose state
+    topic is in the file ('/' for a robot recorded without one)."""
+    namespace = metadata.get('run', {}).get('namespace')
+    if namespace:
+        return namespace
+    found = sorted(t[: -len(STATE_TOPIC)] or '/' for t in topics if t.endswith('/' + STATE_TOPIC))
+    if len(found) > 1:
+        raise ReportError(f'several robots recorded ({", ".join(found)}); no run metadata')
+    return found[0] if found else '/'
 
 
 def read_recording(path: Path, robot: Path | None = None) -> Recording:
@@ -73,17 +87,21 @@ def read_recording(path: Path, robot: Path | None = None) -> Recording:
         with open(path, 'rb') as stream:
             reader = make_reader(stream, decoder_factories=[DecoderFactory()])
             metadata = {m.name: dict(m.metadata) for m in reader.iter_metadata()}
+            summary = reader.get_summary()
+            recorded = {c.topic for c in summary.channels.values()} if summary else set()
+            namespace = robot_namespace(recorded, metadata)
             states, setpoints, cycles = [], [], []
-            for _, channel, _, msg in reader.iter_decoded_messages(
-                topics=[STATE_TOPIC, SETPOINT_TOPIC, CYCLES_TOPIC]
-            ):
-                {STATE_TOPIC: states, SETPOINT_TOPIC: setpoints, CYCLES_TOPIC: cycles}[
-                    channel.topic
-                ].append(msg)
+            lists = {
+                names.resolve(STATE_TOPIC, namespace): states,
+                names.resolve(SETPOINT_TOPIC, namespace): setpoints,
+                names.resolve(CYCLES_TOPIC, namespace): cycles,
+            }
+            for _, channel, _, msg in reader.iter_decoded_messages(topics=list(lists)):
+                lists[channel.topic].append(msg)
     except (OSError, McapError, ValueError) as error:
         raise ReportError(f'{path}: cannot read the recording: {error}') from None
     if not states:
-        raise ReportError(f'{path}: no {STATE_TOPIC} messages')
+        raise ReportError(f'{path}: no {names.resolve(STATE_TOPIC, namespace)} messages')
     swimmer = _swimmer(metadata, robot, path)
     n = swimmer.n_joints
     states = [s for s in states if len(s.joint_angles) == n and len(s.joint_rates) == n]

@@ -136,9 +136,13 @@ class _Active:
 
 @dataclass
 class GaitSchedule:
-    """Steps the active gait in time; commands start, stop, pause, resume, set_frequency."""
+    """Steps the active gait in time; commands start, stop, pause, resume, set_frequency.
+
+    Gait ids are '<family>-<n>', or '<source>/<family>-<n>' with a `source` (a session's run
+    id), so a driver can tell its session's gaits from anyone else's."""
 
     robot: RobotConfig
+    source: str = ''
     _active: _Active | None = None
     _pending: _Active | None = None
     _last_time: float | None = None
@@ -153,7 +157,8 @@ class GaitSchedule:
         """Check and start spec (after the current gait ramps out); return its gait id."""
         gait = check_feasible(spec, self.robot)
         self._count += 1
-        entry = _Active(spec, gait, f'{spec.family}-{self._count}')
+        prefix = f'{self.source}/' if self.source else ''
+        entry = _Active(spec, gait, f'{prefix}{spec.family}-{self._count}')
         if self._active is None:
             self._active = entry
         else:

@@ -1,8 +1,11 @@
-"""gait_generator node: publishes the active gait's joint setpoints on /swimmer/joint_setpoints.
+"""gait_generator node: publishes the active gait's joint setpoints on joint_setpoints.
 
-Gaits come from parameters (started at launch with autostart) or from /swimmer/set_gait.
-Frequency changes apply live with a continuous phase; any other gait parameter starts the
-new gait after the current one ramps out. Follows ROS time, so it runs under use_sim_time.
+Gaits come from parameters (started at launch with autostart) or from the set_gait service
+(names relative to the node's namespace). Frequency changes apply live with a continuous
+phase; any other gait parameter starts the new gait after the current one ramps out. In a
+session that does not allow external commands (allow_external_commands false), set_gait
+requests and gait parameter changes from outside are refused. Follows ROS time, so it runs
+under use_sim_time.
 """
 
 import sys
@@ -21,6 +24,7 @@ from swimmer_model.gaits.schedule import (
     GaitSpec,
     check_feasible,
 )
+from swimmer_model.ros import names
 from swimmer_model.ros.node_main import NodeStartError, run
 from swimmer_model.ros.params import ParamSpec, declare
 from swimmer_model.ros.qos import DATA_QOS
@@ -36,6 +40,18 @@ PARAMS = (
         '(driver, model, recorder) have matched, so none misses the first cycle',
         0,
         100,
+        read_only=True,
+    ),
+    ParamSpec(
+        'source',
+        '',
+        "prefix of the gait ids, '<source>/<family>-<n>' (a session sets its run id)",
+        read_only=True,
+    ),
+    ParamSpec(
+        'allow_external_commands',
+        True,
+        'accept set_gait requests and gait parameter changes (false in a session)',
         read_only=True,
     ),
     ParamSpec('family', 'harmonic_3link', f'gait family, one of {", ".join(FAMILIES)}'),
@@ -61,7 +77,8 @@ GAIT_KEYS = (
     'ramp_cycles',
     'cycles',
 )
-TOPIC = '/swimmer/joint_setpoints'
+TOPIC = names.JOINT_SETPOINTS
+REFUSED = 'refused: this session does not take gait commands from outside'
 
 
 def spec_from_values(values: dict) -> GaitSpec:
@@ -109,10 +126,11 @@ class GaitGenerator(Node):
             self.robot = load_robot(self.values['robot_config'])
         except RobotConfigError as error:
             raise NodeStartError(error) from None
-        self.schedule = GaitSchedule(self.robot)
+        self.schedule = GaitSchedule(self.robot, source=self.values['source'])
+        self.refused_commands = 0
         self.published = 0
         self.pub = self.create_publisher(JointSetpoints, TOPIC, DATA_QOS)
-        self.create_service(SetGait, '/swimmer/set_gait', self.on_set_gait)
+        self.create_service(SetGait, names.SET_GAIT, self.on_set_gait)
         self.add_on_set_parameters_callback(self.on_parameters)
         self.pending_start = None
         if self.values['autostart']:
@@ -157,6 +175,9 @@ class GaitGenerator(Node):
         changed = {p.name: p.value for p in params if p.name in GAIT_KEYS}
         if not changed:
             return SetParametersResult(successful=True)
+        if not self.values['allow_external_commands']:
+            self.refused_commands += 1
+            return SetParametersResult(successful=False, reason=REFUSED)
         values = {**self.values, **changed}
         try:
             if set(changed) == {'frequency'}:
@@ -172,6 +193,12 @@ class GaitGenerator(Node):
 
     def on_set_gait(self, request: SetGait.Request, response: SetGait.Response):
         command = request.command
+        if not self.values['allow_external_commands']:
+            self.refused_commands += 1
+            response.accepted = False
+            response.message = REFUSED
+            self.get_logger().warning(f'set_gait: {REFUSED}')
+            return response
         try:
             if command == SetGait.Request.COMMAND_SET:
                 response.gait_id = self.schedule.start(spec_from_msg(request.gait))
@@ -195,7 +222,12 @@ class GaitGenerator(Node):
         return response
 
     def shutdown(self) -> None:
-        print(f'gait_generator: published {self.published} messages on {TOPIC}', flush=True)
+        refused = f', refused {self.refused_commands} commands' if self.refused_commands else ''
+        print(
+            f'gait_generator: published {self.published} messages on {self.pub.topic_name}'
+            + refused,
+            flush=True,
+        )
 
 
 def main() -> None:

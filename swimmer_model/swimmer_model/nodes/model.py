@@ -1,8 +1,8 @@
 """model node: the perfect-fluid prediction alongside the measured swimmer.
 
-Subscribes /swimmer/state (measured) and /swimmer/joint_setpoints (gait cycle boundaries);
-publishes /swimmer/prediction (ModelPrediction) per mocap sample, /swimmer/cycles
-(CycleSummary) per gait cycle, and /swimmer/outlines (MarkerArray) of the measured and the
+Subscribes <ns>/state (measured) and <ns>/joint_setpoints (gait cycle boundaries);
+publishes <ns>/prediction (ModelPrediction) per mocap sample, <ns>/cycles
+(CycleSummary) per gait cycle, and <ns>/outlines (MarkerArray) of the measured and the
 predicted swimmer. Times are the messages' header stamps, so a replayed session gives the
 same predictions as the live one.
 """
@@ -29,9 +29,11 @@ from swimmer_model.analysis.live_prediction import (
 from swimmer_model.config.robot import RobotConfigError, load_robot
 from swimmer_model.physics import se2
 from swimmer_model.physics.kinematics import link_poses
+from swimmer_model.ros import names
 from swimmer_model.ros.node_main import NodeStartError, run
 from swimmer_model.ros.params import ParamSpec, declare
-from swimmer_model.ros.qos import DATA_QOS, HISTORY_QOS
+from swimmer_model.ros.qos import DATA_QOS, SUBSCRIBER_QOS
+from swimmer_model.ros.stamps import seconds_stamp, stamp_seconds
 
 PARAMS = (
     ParamSpec('robot_config', '', 'robot YAML (geometry, joints)', read_only=True),
@@ -50,15 +52,6 @@ BUSY_WINDOW = 100_000  # processing times kept for the shutdown report
 OUTLINE_THICKNESS = 0.01  # [m] drawn height of a link ellipse
 MEASURED_RGBA = (0.1, 0.7, 0.2, 0.8)
 PREDICTED_RGBA = (1.0, 0.5, 0.0, 0.6)
-
-
-def stamp_seconds(stamp: Time) -> float:
-    return stamp.sec + stamp.nanosec * 1e-9
-
-
-def seconds_stamp(t: float) -> Time:
-    sec = int(np.floor(t))
-    return Time(sec=sec, nanosec=min(int(round((t - sec) * 1e9)), 999_999_999))
 
 
 def pose2d(values: np.ndarray) -> Pose2D:
@@ -81,13 +74,12 @@ class ModelNode(Node):
         self.core = LivePrediction(self.swimmer)
         self.published = 0
         self.busy: deque[float] = deque(maxlen=BUSY_WINDOW)  # processing times [s]
-        self.pred_pub = self.create_publisher(ModelPrediction, '/swimmer/prediction', DATA_QOS)
-        self.cycle_pub = self.create_publisher(CycleSummary, '/swimmer/cycles', DATA_QOS)
-        self.outline_pub = self.create_publisher(MarkerArray, '/swimmer/outlines', 10)
-        # The whole history: a prediction integrates from the first state on.
-        self.create_subscription(SwimmerState, '/swimmer/state', self.on_state, HISTORY_QOS)
+        self.pred_pub = self.create_publisher(ModelPrediction, names.PREDICTION, DATA_QOS)
+        self.cycle_pub = self.create_publisher(CycleSummary, names.CYCLES, DATA_QOS)
+        self.outline_pub = self.create_publisher(MarkerArray, names.OUTLINES, 10)
+        self.create_subscription(SwimmerState, names.STATE, self.on_state, SUBSCRIBER_QOS)
         self.create_subscription(
-            JointSetpoints, '/swimmer/joint_setpoints', self.on_setpoints, HISTORY_QOS
+            JointSetpoints, names.JOINT_SETPOINTS, self.on_setpoints, SUBSCRIBER_QOS
         )
         self.latest: tuple[Prediction, np.ndarray] | None = None
         if values['outline_rate'] > 0:
@@ -156,8 +148,8 @@ class ModelNode(Node):
             cycle=c.cycle,
             gait_id=c.gait_id,
             delta=self.delta,
-            start=seconds_stamp(c.start),
-            end=seconds_stamp(c.end),
+            start=seconds_stamp(c.start, Time),
+            end=seconds_stamp(c.end, Time),
             samples=c.samples,
             invalid_samples=c.invalid_samples,
         )
@@ -183,7 +175,7 @@ class ModelNode(Node):
         link = self.swimmer.links[k]
         marker = Marker(ns=ns, id=k, type=Marker.CYLINDER, action=Marker.ADD)
         marker.header.frame_id = self.frame_id
-        marker.header.stamp = seconds_stamp(self.latest[0].t)
+        marker.header.stamp = seconds_stamp(self.latest[0].t, Time)
         marker.pose.position.x, marker.pose.position.y = float(pose[0]), float(pose[1])
         marker.pose.orientation.z = float(np.sin(pose[2] / 2))
         marker.pose.orientation.w = float(np.cos(pose[2] / 2))
@@ -199,7 +191,9 @@ class ModelNode(Node):
                 f'p99 {np.percentile(busy, 99):.3f} ms',
                 flush=True,
             )
-        print(f'model: published {self.published} messages on /swimmer/prediction', flush=True)
+        print(
+            f'model: published {self.published} messages on {self.pred_pub.topic_name}', flush=True
+        )
 
 
 def main() -> None:

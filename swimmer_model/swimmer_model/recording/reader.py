@@ -76,10 +76,10 @@ def recover(path: str | Path) -> list[Entry]:
     Reads with the non-seeking stream reader, so a file cut short (a killed recorder: no
     summary, a chunk half written) gives everything before the cut.
     """
-    return _Scan(Path(path)).entries
+    return Scan(Path(path)).entries
 
 
-class _Scan:
+class Scan:
     """One file read front to back up to its first incomplete record."""
 
     def __init__(self, path: Path) -> None:
@@ -137,7 +137,7 @@ class _Part:
                 except TRUNCATED:
                     summary = None
         if summary is None or summary.statistics is None:
-            scan = _Scan(path)
+            scan = Scan(path)
             self.entries = sorted(scan.entries, key=lambda entry: entry[2].log_time)
             self.metadata, self.channels, self.schemas = scan.metadata, scan.channels, scan.schemas
             self.counts = Counter(c.id for _, c, _ in self.entries)

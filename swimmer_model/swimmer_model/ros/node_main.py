@@ -1,6 +1,6 @@
 """The main() of every node of the stack: --help, init, spin, and a clean shutdown.
 
-SIGINT and SIGTERM only set a flag; the spin loop sees it within SPIN_PERIOD and leaves
+SIGINT, SIGTERM and SIGHUP only set a flag; the spin loop sees it within SPIN_PERIOD and leaves
 cleanly. (rclpy's own handlers shut the context down under a callback that is still
 taking a message, which then raises out of spin with a traceback.) The node's
 ``shutdown()`` hook runs while the context is still up, so a driver can send its neutral
@@ -21,13 +21,18 @@ from rclpy.signals import SignalHandlerOptions
 from rclpy.utilities import remove_ros_args
 
 from swimmer_model.ros.params import ParamSpec, help_text
+from swimmer_model.ros.ready import ready_line
 
-READY = 'ready'  # printed on stdout once the node is constructed
 SPIN_PERIOD = 0.1  # [s] longest wait in the spin loop before the stop flag is looked at
 
 
 class NodeStartError(RuntimeError):
     """A node cannot start (bad config file, port in use): reported in one line, exit 1."""
+
+
+class NodeFailed(RuntimeError):
+    """Raised from a callback when the node cannot go on (disk full): one line, the node's
+    shutdown hook, exit 1."""
 
 
 def run(
@@ -48,22 +53,22 @@ def run(
     )
     parser.parse_args(remove_ros_args(argv)[1:])
     stop = threading.Event()
-    for sig in (signal.SIGINT, signal.SIGTERM):
+    for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
         signal.signal(sig, lambda *_: stop.set())
     rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
     node = None
     code = 0
     try:
         node = make_node()
-        print(f'{prog}: {READY}', flush=True)  # the session runner starts the next node now
+        print(ready_line(prog), flush=True)  # the session runner starts the next node now
         executor = MultiThreadedExecutor(threads) if threads > 1 else SingleThreadedExecutor()
         executor.add_node(node)
         while not stop.is_set() and node.context.ok():
             executor.spin_once(timeout_sec=SPIN_PERIOD)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
-    except (NodeStartError, ParameterException) as error:  # a parameter out of range or type
-        print(f'{prog}: {error}', file=sys.stderr)
+    except (NodeStartError, NodeFailed, ParameterException) as error:  # e.g. a parameter
+        print(f'{prog}: {error}', file=sys.stderr, flush=True)  # out of range, a full disk
         code = 1
     finally:
         if node is not None:

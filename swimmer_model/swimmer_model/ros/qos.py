@@ -1,23 +1,20 @@
 """QoS profiles shared by every node of the stack.
 
-Data topics keep a short history for late joiners (transient local): the recorder starts
-before the nodes, but DDS discovery of a new publisher takes tens of milliseconds, and a
-volatile publisher would drop what it published before the recorder matched. With this
-history a recorder that subscribes transient-local loses nothing; ordinary subscribers stay
-volatile and get only live data.
+Data topics are volatile: a subscriber gets live data only, from the moment it matched, so a
+late joiner (a recorder, Foxglove, a console) never receives seconds of old messages in one
+burst. The session starts its consumers (recorder, model, driver) before the gait, and the
+gait generator waits for them to match, so nothing of the gait is lost to a late match.
 """
 
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-DATA_HISTORY = 500  # messages: 5 s of mocap at 100 Hz, longer than any discovery delay
-
 DATA_QOS = QoSProfile(
     history=HistoryPolicy.KEEP_LAST,
-    depth=DATA_HISTORY,
+    depth=100,  # messages queued per subscriber while it is slow: 1 s of mocap
     reliability=ReliabilityPolicy.RELIABLE,
-    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+    durability=DurabilityPolicy.VOLATILE,
 )
-"""Publishers of /swimmer/* data topics."""
+"""Publishers of the data topics (setpoints, frames, states, predictions)."""
 
 SUBSCRIBER_QOS = QoSProfile(
     history=HistoryPolicy.KEEP_LAST,
@@ -25,13 +22,4 @@ SUBSCRIBER_QOS = QoSProfile(
     reliability=ReliabilityPolicy.RELIABLE,
     durability=DurabilityPolicy.VOLATILE,
 )
-"""Live subscribers (model, driver): compatible with DATA_QOS, no history replayed."""
-
-HISTORY_QOS = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST,
-    depth=DATA_HISTORY,
-    reliability=ReliabilityPolicy.RELIABLE,
-    durability=DurabilityPolicy.TRANSIENT_LOCAL,
-)
-"""Subscribers that need every message since the publisher started (the model node): on
-matching they receive DATA_QOS's history, so a late match loses nothing."""
+"""Live subscribers (model, driver): compatible with DATA_QOS."""
