@@ -17,6 +17,8 @@ import yaml
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 
+from swimmer_bringup.session.description import load
+
 ROOT = Path(__file__).resolve().parents[1]
 INSTALL = ROOT / 'ros_ws' / 'install'
 CONFIG = INSTALL / 'swimmer_bringup' / 'share' / 'swimmer_bringup' / 'config'
@@ -26,11 +28,12 @@ FREQUENCY = 0.5  # Hz: a faster gait than the paper's, so 20 s hold several cycl
 SIM = yaml.safe_load(SESSION.read_text())['session']
 POOL_DELTA = SIM['hardware']['sim']['pool_delta']  # the simulated water's
 MODEL_DELTA = SIM['nodes']['model']['delta']  # the model node's in this session
+NS = load(SESSION).namespace  # every topic of the session lives under the robot's namespace
 PUBLISHED = re.compile(r'(\w+): published (\d+) messages on (\S+)')
 RATES = {
-    '/swimmer/joint_setpoints': 50.0,
-    '/swimmer/servo_frames': 1 / 0.011,
-    '/swimmer/state': 100.0,
+    f'{NS}/joint_setpoints': 50.0,
+    f'{NS}/servo_frames': 1 / 0.011,
+    f'{NS}/state': 100.0,
 }
 
 
@@ -64,6 +67,7 @@ def session_run(tmp_path_factory):
 def read_all(path: Path):
     counts, decoded, schemas = Counter(), Counter(), {}
     times: dict[str, list[int]] = {}
+    log_times: dict[str, list[int]] = {}
     with open(path, 'rb') as stream:
         reader = make_reader(stream, decoder_factories=[DecoderFactory()])
         summary = reader.get_summary()
@@ -72,34 +76,44 @@ def read_all(path: Path):
             decoded[channel.topic] += ros_msg is not None
             schemas[channel.topic] = schema
             times.setdefault(channel.topic, []).append(message.publish_time)
-    return summary, counts, decoded, schemas, times
+            log_times.setdefault(channel.topic, []).append(message.log_time)
+    return summary, counts, decoded, schemas, times, log_times
 
 
 def test_session_records_every_topic_with_no_loss(session_run):
     run_dir, logs = session_run
-    summary, counts, decoded, schemas, times = read_all(run_dir / 'session.mcap')
+    summary, counts, decoded, schemas, times, log_times = read_all(run_dir / 'session.mcap')
     assert summary is not None and summary.statistics.message_count == sum(counts.values())
     expected_topics = {
-        '/swimmer/joint_setpoints',
-        '/swimmer/servo_frames',
-        '/swimmer/state',
-        '/swimmer/prediction',
-        '/swimmer/joint_states',
+        f'{NS}/joint_setpoints',
+        f'{NS}/servo_frames',
+        f'{NS}/state',
+        f'{NS}/prediction',
+        f'{NS}/joint_states',
         '/diagnostics',
     }
     assert expected_topics <= set(counts), sorted(counts)
     assert counts == decoded  # every message decodes from the file's own schemas
-    assert schemas['/swimmer/state'].encoding == 'ros2msg'
-    assert 'MSG: swimmer_msgs/LinkPose' in schemas['/swimmer/state'].data.decode()
+    assert schemas[f'{NS}/state'].encoding == 'ros2msg'
+    assert 'MSG: swimmer_msgs/LinkPose' in schemas[f'{NS}/state'].data.decode()
     published = {topic: int(n) for _, n, topic in PUBLISHED.findall('\n'.join(logs.values()))}
     for topic in RATES:
         assert topic in published, f'no publisher count for {topic} in the logs'
-        assert counts[topic] == published[topic], topic
+        # Volatile data: what was published before the recorder joined (before the gait
+        # started, under 2 s) is not in the file; nothing after it is lost.
+        assert 0 <= published[topic] - counts[topic] < 2.0 * RATES[topic], topic
+    frames = recorded(run_dir / 'session.mcap', f'{NS}/servo_frames')
+    sequences = [f.sequence for f in frames]
+    assert sequences == list(range(sequences[0], published[f'{NS}/servo_frames'] + 1))
     for topic, rate in RATES.items():
         stamps = times[topic]
         span = (stamps[-1] - stamps[0]) * 1e-9
         assert (len(stamps) - 1) / span == pytest.approx(rate, rel=0.05), topic
         assert span > DURATION * 0.6
+        # No burst at the start: the rate from log (receipt) times is the rate from stamps.
+        logged = log_times[topic]
+        log_rate = (len(logged) - 1) / ((logged[-1] - logged[0]) * 1e-9)
+        assert log_rate == pytest.approx((len(stamps) - 1) / span, rel=0.01), topic
 
 
 def test_recording_carries_the_session_as_run_and_the_robot(session_run):
@@ -144,7 +158,7 @@ def test_replay_into_a_fresh_model_node_reproduces_the_predictions(session_run, 
     params.write_text(
         yaml.safe_dump(
             {
-                'model': {
+                f'{NS}/model': {
                     'ros__parameters': {
                         'robot_config': str(CONFIG / 'robot_3link.yaml'),
                         'delta': MODEL_DELTA,
@@ -155,7 +169,7 @@ def test_replay_into_a_fresh_model_node_reproduces_the_predictions(session_run, 
                         'file': str(mcap),
                         'rate': 4.0,
                         'wait_for_subscribers': 1,
-                        'topics': ['/swimmer/state', '/swimmer/joint_setpoints'],
+                        'topics': [f'{NS}/state', f'{NS}/joint_setpoints'],
                     }
                 },
             }
@@ -180,11 +194,13 @@ def test_replay_into_a_fresh_model_node_reproduces_the_predictions(session_run, 
             '--params-file',
             str(params),
             '-r',
-            '/swimmer/prediction:=/replayed/prediction',
+            f'__ns:={NS}',
             '-r',
-            '/swimmer/cycles:=/replayed/cycles',
+            f'{NS}/prediction:=/replayed/prediction',
             '-r',
-            '/swimmer/outlines:=/replayed/o',
+            f'{NS}/cycles:=/replayed/cycles',
+            '-r',
+            f'{NS}/outlines:=/replayed/o',
         )
         deadline = time.monotonic() + 30
         while collector.get_publisher_count() == 0:  # matched before anything is predicted
@@ -214,7 +230,7 @@ def test_replay_into_a_fresh_model_node_reproduces_the_predictions(session_run, 
     def by_stamp(messages):
         return {(m.header.stamp.sec, m.header.stamp.nanosec): m for m in messages}
 
-    live, again = by_stamp(recorded(mcap, '/swimmer/prediction')), by_stamp(received)
+    live, again = by_stamp(recorded(mcap, f'{NS}/prediction')), by_stamp(received)
     # The live model's last states waited for a setpoint that never came; the rest match.
     common = sorted(set(live) & set(again))
     assert len(common) >= len(live) - 25 and len(common) > 0.9 * DURATION * 100
@@ -233,7 +249,7 @@ def test_replay_into_a_fresh_model_node_reproduces_the_predictions(session_run, 
 
 def test_model_node_cycles_match_the_pool_when_delta_is_the_pools(session_run):
     run_dir, _ = session_run
-    cycles = recorded(run_dir / 'session.mcap', '/swimmer/cycles')
+    cycles = recorded(run_dir / 'session.mcap', f'{NS}/cycles')
     full = [c for c in cycles if c.cycle >= 1]  # after the one-cycle ramp in
     assert len(full) >= 5
     for c in full:
@@ -269,8 +285,8 @@ def test_ctrl_c_mid_session_stops_everything_and_leaves_a_complete_file(tmp_path
     # Stopped in order, the driver sending neutral frames before it closed the port.
     assert 'servo_driver: published' in logs['servo_driver']
     assert 'recorder: recorded' in logs['recorder']
-    summary, counts, decoded, _, _ = read_all(run_dir / 'session.mcap')
+    summary, counts, decoded, _, _, _ = read_all(run_dir / 'session.mcap')
     assert summary is not None and summary.chunk_indexes
     assert summary.statistics.message_count == sum(counts.values()) == sum(decoded.values())
     published = {topic: int(n) for _, n, topic in PUBLISHED.findall('\n'.join(logs.values()))}
-    assert counts['/swimmer/state'] == published['/swimmer/state'] > 200
+    assert 0 <= published[f'{NS}/state'] - counts[f'{NS}/state'] < 200 < counts[f'{NS}/state']

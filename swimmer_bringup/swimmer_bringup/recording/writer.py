@@ -274,6 +274,7 @@ class BackgroundWriter:
         try:
             action(*args)
         except OSError as error:
-            self.error = f'{error.filename or "recording"}: {error.strerror or error}'
+            path = error.filename or self._writer.paths[-1]  # mcap writes to a file object
+            self.error = f'{path}: {error.strerror or error}'
             return False
         return True

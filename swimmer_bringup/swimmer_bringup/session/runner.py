@@ -50,7 +50,7 @@ from swimmer_bringup.session.description import (
 from swimmer_bringup.session.ros_domain import DomainLease, DomainUnavailable, take_free_domain
 from swimmer_model.recording.reader import RecordingError
 from swimmer_model.ros import names
-from swimmer_model.ros.ready import ready_line
+from swimmer_model.ros.ready import error_of, ready_line
 
 SIM_EXECUTABLE = ('swimmer_driver', 'sim_hardware')
 SIM_READY_TIMEOUT = 30.0  # s for the simulated hardware to report its endpoints
@@ -60,9 +60,11 @@ GAIT_END_MARGIN = 2.0  # s after the gait's ramp-out before the session stops
 POLL_PERIOD = 0.1  # s between liveness checks
 MIN_FREE_BYTES = 200 * 2**20  # a run folder with less free space is refused before the start
 GAIT_STARTED = re.compile(r'\]: started (\S+)')  # gait_generator's log line at the gait start
-LOST = ('DROPPED', 'recording incomplete')  # what the recorder prints when it lost messages
+DROPPED = re.compile(r', DROPPED (\d+)$')  # the recorder's count line of a topic that lost some
 # Recorded from their first message on: the gait starts only once the recorder has them.
 RECORDED_BEFORE_GAIT = (names.SERVO_FRAMES, names.STATE)
+DRIVER_DONE = re.compile(r'servo_driver: published \d+ messages')  # its shutdown's last line
+DELIVERY_TIME = 0.05  # s for the driver's last published frames to reach the recorder
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
 PR_SET_PDEATHSIG = 1  # linux/prctl.h
 
@@ -152,6 +154,14 @@ class Managed:
                 except OSError:  # the terminal is gone (SIGHUP): the log still has it
                     self.echo = False
 
+    def why(self) -> str:
+        """One line on how it ended: its error line, else its last line of output."""
+        code = self.proc.returncode
+        reason = error_of(self.name, self.lines) or next(
+            (line.strip() for line in reversed(self.lines) if line.strip()), ''
+        )
+        return f'{self.name} exited with code {code}' + (f': {reason}' if reason else '')
+
     def close(self) -> None:
         """After the process ended: the rest of its output, then the log file."""
         if self.thread is not None:
@@ -211,7 +221,7 @@ class SessionRunner:
             problems = self._stop_all()
             if self.domain is not None:
                 self.domain.release()
-        problems = ([failure] if failure else []) + problems
+        problems = list(dict.fromkeys(([failure] if failure else []) + problems))  # each once
         if problems:
             say(f'session: FAILED: {"; ".join(problems)}', error=True)
             return 1
@@ -344,10 +354,7 @@ class SessionRunner:
         ):
             if child.proc.poll() is not None:
                 child.close()
-                raise SessionFailure(
-                    f'{child.name} exited with code {child.proc.returncode} '
-                    'while starting: ' + ''.join(child.lines[-5:]).strip()
-                )
+                raise SessionFailure(f'{child.why()} (while starting)')
             if time.monotonic() > deadline:
                 raise SessionFailure(f'{child.name} not ready within {timeout} s')
             if self.stop_requested.is_set():
@@ -378,10 +385,8 @@ class SessionRunner:
         gait_duration = self.session.gait_duration()
         while not self.stop_requested.is_set():
             for child in self.children.values():
-                code = child.proc.poll()
-                if code is not None:
-                    tail = ''.join(child.lines[-3:]).strip()
-                    return f'{child.name} exited with code {code}' + (f': {tail}' if tail else '')
+                if child.proc.poll() is not None:
+                    return child.why()
             now = time.monotonic()
             if self.duration is not None and now - start >= self.duration:
                 return None
@@ -400,28 +405,48 @@ class SessionRunner:
         return self._why_stopped()
 
     def _stop_all(self) -> list[str]:
-        """Stop in STOP_ORDER (then the simulated hardware); return what went wrong."""
-        order = [n for n in STOP_ORDER if n in self.children] + [
-            n for n in self.children if n not in STOP_ORDER
-        ]
+        """Stop the nodes before the recorder in STOP_ORDER at once; once the driver has
+        sent (and published) its neutral frames and closed the port, the recorder and the
+        simulated hardware; then escalate for any still running. Return what went wrong."""
+        first = [n for n in STOP_ORDER[: STOP_ORDER.index('recorder')] if n in self.children]
+        for name in first:
+            _interrupt(self.children[name].proc)
+        self._wait_for_neutral()
+        for name in self.children:
+            _interrupt(self.children[name].proc)
+        codes = _stop_together([child.proc for child in self.children.values()])
         failures = []
-        for name in order:
-            child = self.children[name]
-            code = _stop(child.proc)
+        for child, code in zip(self.children.values(), codes, strict=True):
             child.close()
             if code not in (0, -signal.SIGINT, None):
-                tail = ''.join(child.lines[-2:]).strip()
-                failures.append(f'{name} stopped with code {code}' + (f': {tail}' if tail else ''))
+                failures.append(child.why())
             if child.log_error:
                 failures.append(child.log_error)
-        recorder = self.children.get('recorder')
-        if recorder is not None:
-            failures += self._check_recording(recorder)
-        return list(dict.fromkeys(failures))  # each problem once, in order
+        if 'recorder' in self.children:
+            failures += self._check_recording(self.children['recorder'])
+        return failures
+
+    def _wait_for_neutral(self) -> None:
+        """Until the driver printed its last line (neutral frames sent, port closed) or ended."""
+        driver = self.children.get('servo_driver')
+        deadline = time.monotonic() + STOP_GRACE[0]
+        while (
+            driver is not None
+            and driver.proc.poll() is None
+            and not any(DRIVER_DONE.match(line) for line in driver.lines)
+            and time.monotonic() < deadline
+        ):
+            time.sleep(POLL_PERIOD / 10)
+        time.sleep(DELIVERY_TIME)  # its last frames reach the recorder
 
     def _check_recording(self, recorder: Managed) -> list[str]:
         """What the recording lost; a file left by a recorder that died is repaired."""
-        failures = [line.strip() for line in recorder.lines if any(w in line for w in LOST)]
+        failures = []
+        lost = sum(
+            int(m.group(1)) for line in recorder.lines if (m := DROPPED.search(line.strip()))
+        )
+        if lost:
+            failures.append(f'the recording lost {lost} messages (logs/recorder.log)')
         path = self.run_dir / 'session.mcap'
         if recorder.proc.returncode != 0 and path.exists():
             try:
@@ -437,19 +462,29 @@ class SessionRunner:
         return failures
 
 
-def _stop(proc: subprocess.Popen) -> int | None:
-    """SIGINT, then SIGTERM, then SIGKILL, each after its grace period; return the exit code."""
-    if proc.poll() is not None:
-        return proc.returncode
+def _interrupt(proc: subprocess.Popen) -> None:
+    if proc.poll() is None:
+        proc.send_signal(signal.SIGINT)
+
+
+def _stop_together(procs: list[subprocess.Popen]) -> list[int | None]:
+    """SIGINT to all, then SIGTERM, then SIGKILL to those still running after each grace
+    period; return their exit codes."""
     for sig, grace in ((signal.SIGINT, STOP_GRACE[0]), (signal.SIGTERM, STOP_GRACE[1])):
-        proc.send_signal(sig)
-        try:
-            return proc.wait(timeout=grace)
-        except subprocess.TimeoutExpired:
-            continue
-    proc.kill()
-    proc.wait()
-    return proc.returncode
+        running = [p for p in procs if p.poll() is None]
+        for proc in running:
+            proc.send_signal(sig)
+        deadline = time.monotonic() + grace
+        for proc in running:
+            try:
+                proc.wait(timeout=max(0.0, deadline - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                continue
+    for proc in procs:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    return [proc.returncode for proc in procs]
 
 
 def parse_args(argv: list[str]) -> argparse.Namespace:

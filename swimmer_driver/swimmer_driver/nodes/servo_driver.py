@@ -196,10 +196,10 @@ class ServoDriver(Node):
         self.frame_pub = self.create_publisher(ServoFrame, FRAME_TOPIC, DATA_QOS)
         self.frame_topic = self.frame_pub.topic_name  # for the report after the context ended
         self.diag_pub = self.create_publisher(DiagnosticArray, names.DIAGNOSTICS, DATA_QOS)
-        sub = self.create_subscription(
+        self.setpoint_sub = self.create_subscription(
             JointSetpoints, SETPOINT_TOPIC, self.on_setpoints, SUBSCRIBER_QOS
         )
-        self.setpoint_topic = sub.topic_name
+        self.setpoint_topic = self.setpoint_sub.topic_name
         self.create_service(SetBool, names.ARM, self.on_arm)
         self.create_timer(DIAGNOSTICS_PERIOD, self.on_diagnostics)
         if self.source:
@@ -240,8 +240,10 @@ class ServoDriver(Node):
             return None
         if msg.gait_id:
             return None if msg.gait_id.startswith(f'{self.source}/') else DropReason.FOREIGN_GAIT
-        # An idle setpoint names no gait: only trusted while nobody else publishes.
-        return DropReason.FOREIGN_PUBLISHER if self.foreign_publishers else None
+        # An idle setpoint names no gait: only trusted while nobody else publishes. The count
+        # of matched publishers is current before any outsider's message can arrive.
+        alone = self.setpoint_sub.get_publisher_count() <= 1 and not self.foreign_publishers
+        return None if alone else DropReason.FOREIGN_PUBLISHER
 
     def check_publishers(self) -> None:
         """Note every setpoint publisher that is not the session's gait generator."""

@@ -21,7 +21,7 @@ from rclpy.signals import SignalHandlerOptions
 from rclpy.utilities import remove_ros_args
 
 from swimmer_model.ros.params import ParamSpec, help_text
-from swimmer_model.ros.ready import ready_line
+from swimmer_model.ros.ready import error_line, ready_line
 
 SPIN_PERIOD = 0.1  # [s] longest wait in the spin loop before the stop flag is looked at
 
@@ -68,7 +68,7 @@ def run(
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except (NodeStartError, NodeFailed, ParameterException) as error:  # e.g. a parameter
-        print(f'{prog}: {error}', file=sys.stderr, flush=True)  # out of range, a full disk
+        print(error_line(prog, error), file=sys.stderr, flush=True)  # a full disk
         code = 1
     finally:
         if node is not None:
