@@ -20,7 +20,7 @@ setup(
         'console_scripts': [
             'servo_driver = swimmer_driver.nodes.servo_driver:main',
             'mocap_bridge = swimmer_driver.nodes.mocap_bridge:main',
-            'sim_hardware = swimmer_driver.sim.hardware_main:main',
+            'sim_hardware = swimmer_driver.sim.hardware_main:entry',
             'sim_transmitter = swimmer_driver.sim.transmitter_main:main',
         ],
     },

@@ -126,6 +126,7 @@ def two_sessions(tmp_path_factory):
     )
     assert intruder.returncode == 0, intruder.stdout + intruder.stderr
     results = {k: p.communicate(timeout=240) for k, p in procs.items()}
+    results['3'] = (first + results['3'][0], results['3'][1])
     for k, p in procs.items():
         assert p.returncode == 0, results[k]
     return dirs, json.loads(intruder.stdout.splitlines()[-1]), results

@@ -31,3 +31,7 @@ session:
     directory: runs            # relative to the working directory
     topics: []                 # empty: every topic in the graph
     split_size_mb: 0           # 0: one file
+  ros:                         # the session's ROS graph
+    # domain_id: 7             # 0..101; without it the session takes ROS_DOMAIN_ID
+    # namespace: swimmer_3link # default: the robot's name as a ROS name
+    allow_external_commands: true  # the lab console arms (the driver starts disarmed)

@@ -37,3 +37,6 @@ session:
     directory: runs            # relative to the working directory
     topics: []                 # empty: every topic in the graph
     split_size_mb: 0           # 0: one file
+  ros:                         # the session's ROS graph
+    domain_id: auto            # a free ROS_DOMAIN_ID, picked and printed by the runner
+    allow_external_commands: false  # arm and set_gait from outside the session are refused

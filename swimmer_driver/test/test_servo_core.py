@@ -226,3 +226,41 @@ def test_watchdog_alone():
     assert not watchdog.check(1.09)
     assert watchdog.check(1.1001) and watchdog.check(5.0)
     assert watchdog.trips == 1
+
+
+def frames_written(core, clock, count, setpoint, written=True):
+    """`count` frames one period apart following `setpoint`, each reported written (or
+    not); returns the commanded angles of each."""
+    angles = []
+    for _ in range(count):
+        clock.t += PERIOD
+        core.submit(setpoint)
+        command = core.next_frame(clock.t)
+        core.record_write(written, clock.t)
+        angles.append(command.commanded_angles)
+    return angles
+
+
+@pytest.mark.parametrize('failsafe, held', [('neutral', 0.0), ('hold', 0.5)])
+def test_frames_that_never_went_out_move_nothing_and_a_gap_restarts_from_the_failsafe(
+    clock, failsafe, held
+):
+    core = ServoDriverCore(
+        CALIBRATION,
+        watchdog_timeout=TIMEOUT,
+        frame_period=PERIOD,
+        clock=clock,
+        failsafe=failsafe,
+        failsafe_timeout=0.1,
+    )
+    core.arm()
+    frames_written(core, clock, 20, [0.5, -0.5])  # there: 0.5 rad after 8 frames
+    lost = frames_written(core, clock, 30, [1.0, -1.0], written=False)  # 0.33 s, port down
+    # Each lost frame is computed from the pose the servos hold, never accumulated.
+    assert {a[0] for a in lost[:9]} <= {pytest.approx(0.5 + STEP), pytest.approx(held + STEP)}
+    back = frames_written(core, clock, 20, [1.0, -1.0])
+    # Back on the wire: from the receiver's failsafe pose, one rate-limited step at a time.
+    assert back[0][0] == pytest.approx(held + STEP)
+    steps = [b[0] - a[0] for a, b in zip(back, back[1:], strict=False)]
+    assert max(steps) <= STEP + 1e-9 and back[-1][0] == pytest.approx(1.0)
+    assert core.counters.failsafe_restarts == (1 if failsafe == 'neutral' else 0)

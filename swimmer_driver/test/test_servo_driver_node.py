@@ -411,6 +411,41 @@ def test_port_goes_away_and_comes_back(probe, driver):
         second.transmitter.stop()
 
 
+def test_port_lost_and_back_mid_gait_resumes_within_the_rate_limit(probe, driver):
+    first = Wire(tcp_port=0)
+    tcp_port = int(first.port.rsplit(':', 1)[1])
+    driver(port=first.port, arm_on_start=True, watchdog_timeout=1.0)
+    probe.wait_for_driver()
+    streaming = threading.Event()
+    streaming.set()
+
+    def gait() -> None:  # 0.6 rad at 0.5 Hz: 1.9 rad/s, within the 6 rad/s rate limit
+        while streaming.is_set():
+            phase = 2 * math.pi * 0.5 * time.monotonic()
+            probe.publish([0.6 * math.sin(phase), -0.6 * math.cos(phase)])
+            time.sleep(SETPOINT_PERIOD)
+
+    threading.Thread(target=gait, daemon=True).start()
+    second = None
+    try:
+        wait_until(lambda: len(first.frames) >= 100, 'the gait on the first wire')
+        first.transmitter.stop()  # the module goes away mid-gait
+        probe.diagnostics_where(lambda v: v['connected'] == 'False', 'the loss reported')
+        time.sleep(0.5)
+        second = Wire(tcp_port=tcp_port)  # back: a receiver that went to failsafe (neutral)
+        wait_until(lambda: len(second.frames) >= 150, 'the gait on the wire again')
+    finally:
+        streaming.clear()
+        if second is not None:
+            second.transmitter.stop()
+    before, after = first.joints(), [joint_channels(NEUTRAL), *second.joints()]
+    assert max_step(before) <= MAX_STEP
+    # Decoded from the wire: the first frame after the reconnect is one rate-limited step
+    # from the neutral pose the receiver held, and so is every frame after it.
+    assert max_step(after) <= MAX_STEP, max_step(after)
+    assert max(abs(c - n) for c, n in zip(after[-1], after[0], strict=True)) > 0.3 * 587
+
+
 def test_shutdown_returns_to_neutral_then_closes(probe, wire, driver):
     proc = driver(port=wire.port, watchdog_timeout=1.0, arm_on_start=True)
     probe.wait_for_driver()

@@ -22,7 +22,6 @@ messages received, written and dropped; the log has a line per topic joined and 
 at the end.
 """
 
-import sys
 import time
 from pathlib import Path
 
@@ -45,6 +44,7 @@ from swimmer_model.recording.schema import (
     message_class,
     offered_qos_yaml,
 )
+from swimmer_model.ros.fast_exit import exit_now
 from swimmer_model.ros.node_main import NodeFailed, NodeStartError, run
 from swimmer_model.ros.params import ParamSpec, declare
 
@@ -391,7 +391,7 @@ def _values(**values: int) -> list[KeyValue]:
 
 
 def main() -> None:
-    sys.exit(run(Recorder, 'recorder', DESCRIPTION, PARAMS))
+    exit_now(run(Recorder, 'recorder', DESCRIPTION, PARAMS))
 
 
 if __name__ == '__main__':

@@ -21,6 +21,7 @@ from rosgraph_msgs.msg import Clock
 from swimmer_bringup.recording.replay_timing import Player
 from swimmer_model.recording.reader import Recording, RecordingError
 from swimmer_model.recording.schema import DefinitionNotFound, adapted_qos, message_class
+from swimmer_model.ros.fast_exit import exit_now
 from swimmer_model.ros.node_main import NodeStartError, run
 from swimmer_model.ros.params import ParamSpec, declare
 
@@ -220,7 +221,7 @@ def _remapping(items: list[str]) -> dict[str, str]:
 
 
 def main() -> None:
-    sys.exit(run(Replay, 'replay', DESCRIPTION, PARAMS))
+    exit_now(run(Replay, 'replay', DESCRIPTION, PARAMS))
 
 
 if __name__ == '__main__':

@@ -8,7 +8,6 @@ relative to the node's namespace), and diagnostics on /diagnostics.
 """
 
 import logging
-import sys
 
 import numpy as np
 from builtin_interfaces.msg import Time as TimeMsg
@@ -30,6 +29,7 @@ from swimmer_driver.natnet.client import ClientConfig
 from swimmer_driver.nodes.pose_topics_input import PoseTopicsInput
 from swimmer_model.config.robot import RobotConfigError, load_robot
 from swimmer_model.ros import names
+from swimmer_model.ros.fast_exit import exit_now
 from swimmer_model.ros.node_main import NodeStartError, run
 from swimmer_model.ros.params import ParamSpec, declare
 from swimmer_model.ros.qos import DATA_QOS
@@ -253,7 +253,7 @@ def _link_poses(poses: list[list[float]], valid: list[bool]) -> list[LinkPose]:
 
 def main() -> None:
     logging.basicConfig(level=logging.INFO, format='[%(levelname)s] [%(name)s]: %(message)s')
-    sys.exit(run(MocapBridge, 'mocap_bridge', __doc__.splitlines()[0], PARAMS))
+    exit_now(run(MocapBridge, 'mocap_bridge', __doc__.splitlines()[0], PARAMS))
 
 
 if __name__ == '__main__':

@@ -17,7 +17,6 @@ refused is counted and reported on /diagnostics.
 from __future__ import annotations
 
 import math
-import sys
 import threading
 import time
 
@@ -53,6 +52,7 @@ from swimmer_driver.servo.multi import (
 )
 from swimmer_driver.servo.serial_link import FrameScheduler, SerialLink
 from swimmer_model.ros import names
+from swimmer_model.ros.fast_exit import exit_now
 from swimmer_model.ros.node_main import NodeStartError, run
 from swimmer_model.ros.params import ParamSpec, declare
 from swimmer_model.ros.qos import DATA_QOS, SUBSCRIBER_QOS
@@ -404,7 +404,7 @@ class ServoDriver(Node):
 
 
 def main() -> None:
-    sys.exit(run(ServoDriver, 'servo_driver', __doc__.splitlines()[0], PARAMS))
+    exit_now(run(ServoDriver, 'servo_driver', __doc__.splitlines()[0], PARAMS))
 
 
 if __name__ == '__main__':

@@ -14,6 +14,7 @@ running.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import signal
 import sys
 import threading
@@ -22,6 +23,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from swimmer_driver.sim.hardware import SimHardware, load_sim_session
+from swimmer_model.ros.fast_exit import exit_now
 
 EXIT_FAILURE = 1
 EXIT_USAGE = 2
@@ -129,11 +131,21 @@ def _stop(hardware: SimHardware) -> bool:
     try:
         hardware.stop()
     except Exception as error:
-        print(f'sim_hardware: stopped with a failure: {error!r}', file=sys.stderr)
+        _report(f'sim_hardware: stopped with a failure: {error!r}')
         return False
-    print(f'sim_hardware: {hardware.counters()}', file=sys.stderr)
+    _report(f'sim_hardware: {hardware.counters()}')
     return True
 
 
+def _report(line: str) -> None:
+    with contextlib.suppress(BrokenPipeError):  # the supervisor died: nobody reads it
+        print(line, file=sys.stderr, flush=True)
+
+
+def entry() -> None:
+    """The executable: main(), then exit_now (everything is closed by then)."""
+    exit_now(main())
+
+
 if __name__ == '__main__':
-    sys.exit(main())
+    entry()

@@ -8,8 +8,6 @@ requests and gait parameter changes from outside are refused. Follows ROS time, 
 under use_sim_time.
 """
 
-import sys
-
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -25,6 +23,7 @@ from swimmer_model.gaits.schedule import (
     check_feasible,
 )
 from swimmer_model.ros import names
+from swimmer_model.ros.fast_exit import exit_now
 from swimmer_model.ros.node_main import NodeStartError, run
 from swimmer_model.ros.params import ParamSpec, declare
 from swimmer_model.ros.qos import DATA_QOS
@@ -231,7 +230,7 @@ class GaitGenerator(Node):
 
 
 def main() -> None:
-    sys.exit(run(GaitGenerator, 'gait_generator', __doc__.splitlines()[0], PARAMS))
+    exit_now(run(GaitGenerator, 'gait_generator', __doc__.splitlines()[0], PARAMS))
 
 
 if __name__ == '__main__':

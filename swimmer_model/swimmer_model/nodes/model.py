@@ -7,7 +7,6 @@ predicted swimmer. Times are the messages' header stamps, so a replayed session 
 same predictions as the live one.
 """
 
-import sys
 import time
 from collections import deque
 
@@ -30,6 +29,7 @@ from swimmer_model.config.robot import RobotConfigError, load_robot
 from swimmer_model.physics import se2
 from swimmer_model.physics.kinematics import link_poses
 from swimmer_model.ros import names
+from swimmer_model.ros.fast_exit import exit_now
 from swimmer_model.ros.node_main import NodeStartError, run
 from swimmer_model.ros.params import ParamSpec, declare
 from swimmer_model.ros.qos import DATA_QOS, SUBSCRIBER_QOS
@@ -197,7 +197,7 @@ class ModelNode(Node):
 
 
 def main() -> None:
-    sys.exit(run(ModelNode, 'model', __doc__.splitlines()[0], PARAMS))
+    exit_now(run(ModelNode, 'model', __doc__.splitlines()[0], PARAMS))
 
 
 if __name__ == '__main__':

@@ -8,6 +8,7 @@ frames, a node can publish its last messages, and a recorder can close its file.
 """
 
 import argparse
+import contextlib
 import signal
 import sys
 import threading
@@ -74,7 +75,9 @@ def run(
         if node is not None:
             shutdown = getattr(node, 'shutdown', None)
             if shutdown is not None:
-                shutdown()
+                # Its report lines may find no reader: the supervisor died (a killed runner).
+                with contextlib.suppress(BrokenPipeError):
+                    shutdown()
             node.destroy_node()
         rclpy.try_shutdown()
     return code
