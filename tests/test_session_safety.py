@@ -27,6 +27,7 @@ from rosbags.rosbag2 import Reader as RosbagsReader
 from swimmer_bringup.recording.recover import recover
 from swimmer_bringup.session.description import load
 from swimmer_model.analysis.report import analyse, read_recording
+from swimmer_model.recording.reader import recover as recover_entries
 
 ROOT = Path(__file__).resolve().parents[1]
 INSTALL = ROOT / 'ros_ws' / 'install'
@@ -69,8 +70,14 @@ def wire(run_dir: Path) -> np.ndarray:
     return np.array([[float(v) for v in row] for row in rows if row])
 
 
-def session_processes(proc: subprocess.Popen) -> list[psutil.Process]:
-    return psutil.Process(proc.pid).children(recursive=True)
+def signal_and_time(proc: subprocess.Popen, sig: signal.Signals) -> float:
+    """Send `sig` to the runner (or demo); seconds until every process it started ended."""
+    children = psutil.Process(proc.pid).children(recursive=True)
+    assert len(children) >= 6  # the simulated hardware and five nodes
+    signalled = time.monotonic()
+    proc.send_signal(sig)
+    wait_gone(children, 30.0)
+    return time.monotonic() - signalled
 
 
 def wait_gone(processes: list[psutil.Process], timeout: float) -> None:
@@ -113,27 +120,14 @@ def two_sessions(tmp_path_factory):
         k: session(dirs[k], f, '--cycles', '3', '--set', FAST)
         for k, f in (('3', SIM3), ('5', SIM5))
     }
-    first = procs['3'].stdout.readline()
-    domain = DOMAIN.search(first)
-    assert domain, first
-    wait_for_gait(dirs['3'], procs['3'])
-    intruder = subprocess.run(
-        [sys.executable, str(INTRUDER), load(SIM3).namespace, '3.0'],
-        env={**os.environ, 'ROS_DOMAIN_ID': domain.group(1)},
-        capture_output=True,
-        text=True,
-        timeout=90,
-    )
-    assert intruder.returncode == 0, intruder.stdout + intruder.stderr
     results = {k: p.communicate(timeout=240) for k, p in procs.items()}
-    results['3'] = (first + results['3'][0], results['3'][1])
     for k, p in procs.items():
         assert p.returncode == 0, results[k]
-    return dirs, json.loads(intruder.stdout.splitlines()[-1]), results
+    return dirs, results
 
 
 def test_two_sessions_have_their_own_domain_and_record_only_their_robot(two_sessions):
-    dirs, _, results = two_sessions
+    dirs, results = two_sessions
     domains = {k: int(DOMAIN.search(out).group(1)) for k, (out, _) in results.items()}
     assert domains['3'] != domains['5']
     for key, file, joints, other in (('3', SIM3, 2, SIM5), ('5', SIM5, 4, SIM3)):
@@ -156,19 +150,38 @@ def test_two_sessions_have_their_own_domain_and_record_only_their_robot(two_sess
         assert summary['cycles'] >= 3
 
 
-def test_an_outsider_in_the_same_domain_moves_nothing(two_sessions):
-    dirs, answers, _ = two_sessions
+def test_an_outsider_in_the_same_domain_moves_nothing(tmp_path):
+    run_dir = tmp_path / 'run'
+    proc = session(run_dir, SIM3, '--cycles', '3', '--set', FAST)
+    first = proc.stdout.readline()
+    domain = DOMAIN.search(first)
+    assert domain, first
+    wait_for_gait(run_dir, proc)
+    intruder = subprocess.run(
+        [sys.executable, str(INTRUDER), load(SIM3).namespace, '3.0'],
+        env={**os.environ, 'ROS_DOMAIN_ID': domain.group(1)},
+        capture_output=True,
+        text=True,
+        timeout=90,
+    )
+    assert intruder.returncode == 0, intruder.stdout + intruder.stderr
+    out, err = proc.communicate(timeout=240)
+    assert proc.returncode == 0, first + out + err
+    answers = json.loads(intruder.stdout.splitlines()[-1])
     assert answers['sent'] > 100
     for call in ('disarm', 'stop', 'arm'):
         assert answers[call]['ok'] is False and 'refused' in answers[call]['message'], answers
-    frames = wire(dirs['3'])
+    frames = wire(run_dir)
     # The outsider's 1.1 rad pose never reached the wire: the gait's amplitude bounds it.
     assert np.abs(frames[:, 1:]).max() <= AMPLITUDE + 0.02
-    log = (dirs['3'] / 'logs' / 'servo_driver.log').read_text()
+    log = (run_dir / 'logs' / 'servo_driver.log').read_text()
     assert '/intruder publishes on ' in log
     # The gait ran to its end (the outsider's stop was refused): ramp in, 3 cycles, ramp out.
-    cycles = topics_and_messages(dirs['3'] / 'session.mcap')[f'{load(SIM3).namespace}/cycles']
+    recording = run_dir / 'session.mcap'
+    cycles = topics_and_messages(recording)[f'{load(SIM3).namespace}/cycles']
     assert len(cycles) >= 4
+    # The report of that recording leaves the outsider's setpoints out.
+    assert analyse(read_recording(recording))['delta_fit'] == pytest.approx(POOL_DELTA, rel=0.1)
 
 
 # --- signals to the runner and to the demo ----------------------------------------------------
@@ -202,12 +215,7 @@ def test_runner_signals_end_every_process_at_neutral(tmp_path, sig):
     proc = session(run_dir, SIM3, '--set', FAST, '--set', 'gait.cycles=0')
     wait_for_gait(run_dir, proc)
     time.sleep(1.5)  # mid-gait
-    children = session_processes(proc)
-    assert len(children) >= 6
-    signalled = time.monotonic()
-    proc.send_signal(sig)
-    wait_gone(children, 30.0)
-    took = time.monotonic() - signalled
+    took = signal_and_time(proc, sig)
     out, err = proc.communicate(timeout=60)
     print(f'{sig.name}: every process of the session gone {took:.2f} s after the signal')
     assert took <= GONE_WITHIN
@@ -234,12 +242,8 @@ def test_demo_signals_write_the_report_and_exit_128_plus_the_signal(tmp_path, si
         time.sleep(0.1)
     run_dir = next(tmp_path.glob('*'))
     wait_for_gait(run_dir, proc)
-    time.sleep(5.0)  # two whole cycles (the ramp in and one more) at 0.5 Hz
-    children = session_processes(proc)
-    signalled = time.monotonic()
-    proc.send_signal(sig)
-    wait_gone(children, 30.0)
-    took = time.monotonic() - signalled
+    wait_for_recorded_cycles(run_dir / 'session.mcap', 2)
+    took = signal_and_time(proc, sig)
     out, err = proc.communicate(timeout=120)
     print(f'demo {sig.name}: session gone in {took:.2f} s; exit {proc.returncode}')
     assert took <= GONE_WITHIN
@@ -249,6 +253,14 @@ def test_demo_signals_write_the_report_and_exit_128_plus_the_signal(tmp_path, si
     summary = json.loads((run_dir / 'report' / 'summary.json').read_text())
     assert summary['cycles'] >= 1
     check_stopped_cleanly(run_dir)
+
+
+def wait_for_recorded_cycles(path: Path, count: int) -> None:
+    """Until the growing recording holds `count` cycle summaries (the chunks closed so far)."""
+    deadline = time.monotonic() + START_TIMEOUT
+    while sum(c.topic.endswith('/cycles') for _, c, _ in recover_entries(path)) < count:
+        assert time.monotonic() < deadline, f'fewer than {count} cycles recorded'
+        time.sleep(0.5)
 
 
 # --- resource faults ---------------------------------------------------------------------------

@@ -16,6 +16,7 @@ from pathlib import Path
 import pytest
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
+from rosbags.rosbag2 import Reader as RosbagsReader
 
 from swimmer_model.recording.reader import MAGIC, Recording, read_topics, recording_files, recover
 from swimmer_model.recording.schema import MessageDefinitions, parse_offered_qos
@@ -159,6 +160,75 @@ def test_sigkill_leaves_a_file_recover_reads_up_to_its_last_chunk(spawn, tmp_pat
         range(len(columns[f'{topics}/setpoints']['cycle']))
     )
     assert not Recording(output).complete
+    # Repaired in place by the command: a complete, indexed file third-party readers open.
+    repair = subprocess.run(
+        [sys.executable, '-m', 'swimmer_bringup.recover', str(output)],
+        capture_output=True,
+        text=True,
+        timeout=TIMEOUT,
+    )
+    assert repair.returncode == 0, repair.stderr
+    assert f'{len(recovered)} messages, indexed' in repair.stdout
+    assert output.with_name(output.name + '.damaged').stat().st_size > 0  # the original kept
+    with open(output, 'rb') as stream:
+        reader = make_reader(stream)  # mcap's seeking reader: summary and chunk indexes
+        summary = reader.get_summary()
+        assert summary.statistics.message_count == len(recovered) and summary.chunk_indexes
+        assert sum(1 for _ in reader.iter_messages()) == len(recovered)
+    with RosbagsReader(output) as bag:
+        data = [raw for c, _, raw in bag.messages() if c.topic == f'{topics}/state']
+    assert data == frames  # the same bytes, in the same order
+    again = subprocess.run(
+        [sys.executable, '-m', 'swimmer_bringup.recover', str(output)],
+        capture_output=True,
+        text=True,
+        timeout=TIMEOUT,
+    )
+    assert again.returncode == 0 and 'left alone' in again.stdout
+
+
+def test_recorder_adapts_to_a_best_effort_publisher_joining_late(spawn, tmp_path):
+    import rclpy
+    from rclpy.node import Node
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from swimmer_msgs.msg import LinkPose
+
+    topic = f'{prefix()}/mixed'
+    output = tmp_path / 'mixed.mcap'
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    node = Node('qos_peer', context=context)
+    try:
+        reliable = node.create_publisher(LinkPose, topic, QoSProfile(depth=100))
+        rec = recorder(spawn, f'output:={output}', f"topics:=['{topic}']")
+        wait = time.monotonic() + TIMEOUT
+        while reliable.get_subscription_count() == 0:
+            assert time.monotonic() < wait, 'the recorder never subscribed'
+            time.sleep(0.05)
+        for i in range(50):
+            reliable.publish(LinkPose(x=float(i)))
+            time.sleep(0.005)
+        best_effort = node.create_publisher(
+            LinkPose, topic, QoSProfile(depth=100, reliability=ReliabilityPolicy.BEST_EFFORT)
+        )
+        while best_effort.get_subscription_count() == 0:  # re-joined best-effort
+            assert time.monotonic() < wait, 'the recorder never matched the best-effort one'
+            time.sleep(0.05)
+        time.sleep(0.5)  # both publishers matched by the new subscription
+        for i in range(50):
+            reliable.publish(LinkPose(x=100.0 + i))
+            best_effort.publish(LinkPose(x=1000.0 + i))
+            time.sleep(0.005)
+        time.sleep(0.5)
+        code, log = stop(rec, signal.SIGINT)
+    finally:
+        node.destroy_node()
+        rclpy.shutdown(context=context)
+    assert code == 0, log
+    assert 'a best-effort publisher joined' in log
+    xs = read_topics(output)[topic]['x'].tolist()
+    assert [x for x in xs if x >= 1000] == [1000.0 + i for i in range(50)]  # loopback: no loss
+    assert [x for x in xs if 100 <= x < 1000] == [100.0 + i for i in range(50)]
 
 
 def test_sigterm_completes_every_part_of_a_split_recording(spawn, tmp_path):

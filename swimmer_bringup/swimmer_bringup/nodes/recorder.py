@@ -122,6 +122,7 @@ class _TopicRecording:
         self._header_first = header_first
         self.subscription: Subscription | None = None
         self.received = 0
+        self.publishers = 0  # publishers seen at the last look (the recorder re-checks QoS)
 
     def on_message(self, data: bytes, info: dict) -> None:
         """Keep this message and whatever else is already waiting.
@@ -277,6 +278,10 @@ class Recorder(Node):
         topic = self._topics[name]
         if topic.subscription.qos_profile.reliability != ReliabilityPolicy.RELIABLE:
             return
+        count = self.count_publishers(name)
+        if count == topic.publishers:
+            return  # nobody joined or left since the last look
+        topic.publishers = count
         publishers = self.get_publishers_info_by_topic(name)
         if all(p.qos_profile.reliability == ReliabilityPolicy.RELIABLE for p in publishers):
             return

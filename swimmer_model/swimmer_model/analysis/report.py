@@ -69,6 +69,18 @@ def stamp(header) -> float:
     return stamp_seconds(header.stamp)
 
 
+def session_setpoints(setpoints: list, run_id: str) -> list:
+    """The setpoints of the recorded session only: its gait ids ('<run_id>/...') and its idle
+    (neutral, no gait id) ones; an outsider's, which its driver refused, are left out."""
+    if not run_id:
+        return setpoints
+    return [
+        s
+        for s in setpoints
+        if s.gait_id.startswith(f'{run_id}/') or (not s.gait_id and not any(s.position))
+    ]
+
+
 def robot_namespace(topics: set[str], metadata: dict[str, dict[str, str]]) -> str:
     """The namespace of the recorded robot: the run's, else the one namespace whose state
     topic is in the file ('/' for a robot recorded without one)."""
@@ -103,6 +115,7 @@ def read_recording(path: Path, robot: Path | None = None) -> Recording:
     if not states:
         raise ReportError(f'{path}: no {names.resolve(STATE_TOPIC, namespace)} messages')
     swimmer = _swimmer(metadata, robot, path)
+    setpoints = session_setpoints(setpoints, metadata.get('run', {}).get('run_id', ''))
     n = swimmer.n_joints
     states = [s for s in states if len(s.joint_angles) == n and len(s.joint_rates) == n]
     t = np.array([stamp(s.header) for s in states])
