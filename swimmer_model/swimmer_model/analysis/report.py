@@ -43,7 +43,7 @@ from swimmer_model.physics.kinematics import link_poses
 from swimmer_model.ros import names
 from swimmer_model.ros.stamps import stamp_seconds
 
-POOL_SIZE = (4.01, 1.51)  # [m] the pool of model.md, origin at a corner
+POOL_SIZE = (4.01, 1.51)  # [m] the pool of swimmer_model/doc/model.md, origin at a corner
 OUTLINE_PERIOD = 2.0  # [s] between drawn outlines on the path plot
 STATE_TOPIC = names.STATE  # relative: found under the robot's namespace in the file
 SETPOINT_TOPIC = names.JOINT_SETPOINTS
