@@ -145,7 +145,7 @@ def test_two_sessions_have_their_own_domain_and_record_only_their_robot(two_sess
         }
         assert run['robot'] == yaml.safe_load(load(file).robot.read_text())['robot']['name']
         # Per-cycle results as a lone run gives them: the fit finds the pool's delta.
-        summary = analyse(read_recording(recording))
+        summary = analyse(read_recording(recording))['summary']
         assert summary['delta_fit'] == pytest.approx(POOL_DELTA, rel=0.1), key
         assert summary['cycles'] >= 3
 
@@ -181,7 +181,9 @@ def test_an_outsider_in_the_same_domain_moves_nothing(tmp_path):
     cycles = topics_and_messages(recording)[f'{load(SIM3).namespace}/cycles']
     assert len(cycles) >= 4
     # The report of that recording leaves the outsider's setpoints out.
-    assert analyse(read_recording(recording))['delta_fit'] == pytest.approx(POOL_DELTA, rel=0.1)
+    assert analyse(read_recording(recording))['summary']['delta_fit'] == pytest.approx(
+        POOL_DELTA, rel=0.1
+    )
 
 
 # --- signals to the runner and to the demo ----------------------------------------------------
