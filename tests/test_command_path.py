@@ -39,7 +39,7 @@ TIMEOUT = 30.0
 DRIVER = ('-m', 'swimmer_driver.nodes.servo_driver')
 GAIT = ('-m', 'swimmer_model.nodes.gait_generator')
 KEEP_ALL = QoSProfile(
-    depth=5000, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL
+    depth=5000, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE
 )
 
 

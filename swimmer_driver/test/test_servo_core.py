@@ -257,7 +257,9 @@ def test_frames_that_never_went_out_move_nothing_and_a_gap_restarts_from_the_fai
     frames_written(core, clock, 20, [0.5, -0.5])  # there: 0.5 rad after 8 frames
     lost = frames_written(core, clock, 30, [1.0, -1.0], written=False)  # 0.33 s, port down
     # Each lost frame is computed from the pose the servos hold, never accumulated.
-    assert {a[0] for a in lost[:9]} <= {pytest.approx(0.5 + STEP), pytest.approx(held + STEP)}
+    assert all(
+        a[0] == pytest.approx(0.5 + STEP) or a[0] == pytest.approx(held + STEP) for a in lost
+    )
     back = frames_written(core, clock, 20, [1.0, -1.0])
     # Back on the wire: from the receiver's failsafe pose, one rate-limited step at a time.
     assert back[0][0] == pytest.approx(held + STEP)

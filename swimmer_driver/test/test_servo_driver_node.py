@@ -453,13 +453,15 @@ def test_start_errors_are_one_line(tmp_path, driver, problem):
         bad = tmp_path / 'servos.yaml'
         bad.write_text(CALIBRATION_PATH.read_text().replace('upper: 1.2', 'upper: 9.0', 1))
         proc = driver(calibration=bad, port='/dev/null')
-        expected = f'servo_driver: {bad}: servo_calibration.joints[0]: joint_1.counts_per_rad:'
+        expected = (
+            f'servo_driver: error: {bad}: servo_calibration.joints[0]: joint_1.counts_per_rad:'
+        )
     elif problem == 'port':
         proc = driver(port=str(tmp_path / 'no_such_tty'))
-        expected = f'servo_driver: cannot open port {tmp_path / "no_such_tty"}: '
+        expected = f'servo_driver: error: cannot open port {tmp_path / "no_such_tty"}: '
     else:
         proc = driver(port='/dev/null', sub_protocol='DSMX_3F')
-        expected = "servo_driver: unknown DSM sub-protocol 'DSMX_3F'; valid: DSM2_1F, "
+        expected = "servo_driver: error: unknown DSM sub-protocol 'DSMX_3F'; valid: DSM2_1F, "
     assert proc.wait(timeout=TIMEOUT) == 1
     log = (tmp_path / 'driver0.log').read_text()
     assert 'Traceback' not in log

@@ -49,7 +49,7 @@ SWITCH_INTERVAL = 0.0005  # [s] so the reader thread gets the GIL promptly from 
 TIMEOUT = 30.0
 MATCH_WINDOW = 2.0  # setpoint periods after its publish in which a setpoint's frame is sought
 KEEP_ALL = QoSProfile(
-    depth=10000, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL
+    depth=10000, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE
 )
 
 
