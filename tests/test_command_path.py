@@ -133,12 +133,16 @@ def test_gait_to_servos_through_a_pty(tmp_path, spawn, python, ros_probe):
     assert 'gait_generator: published' in stop(gait)
     published = int(stop(driver).split('servo_driver: published ')[1].split()[0])
     stop(transmitter)
-    wait_until(lambda: len(frames) >= published, f'{published} servo frames', TIMEOUT)
+    # Volatile: the probe has every frame from the one it matched on, to the last (the
+    # return to neutral at shutdown included).
+    wait_until(lambda: frames and frames[-1].sequence >= published, 'the last frame', TIMEOUT)
+    first = frames[0].sequence
 
     # Frame by frame, the wire carries exactly the echo (the log holds the joints' angles
     # the receiver decoded; channel = neutral + counts_per_rad * angle inverts exactly).
-    assert [f.sequence for f in frames] == list(range(1, published + 1))
-    rows = np.loadtxt(log, delimiter=',', skiprows=1, ndmin=2)
+    assert [f.sequence for f in frames] == list(range(first, published + 1))
+    rows = np.loadtxt(log, delimiter=',', skiprows=1, ndmin=2)[first - 1 :]
+    published -= first - 1  # frames from here on
     assert len(rows) >= published
     joints = CALIBRATION.joints
     n = len(joints)
@@ -149,7 +153,8 @@ def test_gait_to_servos_through_a_pty(tmp_path, spawn, python, ros_probe):
     np.testing.assert_array_equal(wire, echo)
     used = {j.channel for j in joints}
     assert {c for f in frames for i, c in enumerate(f.channels) if i not in used} == {1024}
-    assert all(f.armed for f in frames)
+    armed = [f.armed for f in frames]
+    assert armed[0] and armed == sorted(armed, reverse=True)  # armed until the shutdown
 
     # Frames came at the period, on average within 2 %, as the receiver saw them.
     arrivals = rows[:published, 0]
