@@ -1,6 +1,6 @@
 """The main job: a simulated pool session, its recording, and its report.
 
-    ros_ws/swimmer demo [--five-link] [--cycles N] [--set key.sub=value ...] [--sweep]
+    ros_ws/swimmer demo [--five-link] [--cycles N] [--set key.sub=value ...] [--sweep] [--check]
 
 By default: the 3-link prototype in the simulated pool, the paper's run (eps = 0.78 rad,
 phi = 0.25 rad) for 10 cycles, recorded to runs/<timestamp>/session.mcap, and the run
@@ -20,7 +20,7 @@ from pathlib import Path
 from ament_index_python.packages import get_package_share_directory
 
 from swimmer_bringup.experiments.sweep import SweepPlan, run_sweep
-from swimmer_bringup.session.description import SessionError, load
+from swimmer_bringup.session.description import prepare
 from swimmer_bringup.session.runner import (
     SessionFailure,
     SessionRunner,
@@ -55,9 +55,18 @@ def main(argv: list[str] | None = None) -> int:
         help='a short phase sweep (see python -m swimmer_bringup.experiments.sweep)',
     )
     parser.add_argument('--runs', type=Path, default=Path('runs'), help='parent directory')
+    parser.add_argument(
+        '--check',
+        action='store_true',
+        help='check the session the demo would run and print it; start nothing',
+    )
     args = parser.parse_args(sys.argv[1:] if argv is None else argv)
     name = 'session_sim_5link.yaml' if args.five_link else 'session_sim_3link.yaml'
     run_dir = (args.runs / datetime.now().strftime('%Y%m%d-%H%M%S')).resolve()
+    overrides = [*args.set, f'gait.cycles={args.cycles}']
+    session = prepare(config_dir() / name, overrides, args.runs, '--runs', args.check)
+    if isinstance(session, int):
+        return session
     runner = None
     try:
         if args.sweep:
@@ -72,7 +81,6 @@ def main(argv: list[str] | None = None) -> int:
             run_sweep(plan, run_dir)
             say(f'demo: sweep written to {run_dir}')
             return 0
-        session = load(config_dir() / name, [*args.set, f'gait.cycles={args.cycles}'])
         runner = SessionRunner(session, run_dir, duration=None, echo=False)
         install_stop_handlers(runner)
         code = runner.run()
@@ -85,7 +93,7 @@ def main(argv: list[str] | None = None) -> int:
                 signal.signal(sig, signal.SIG_DFL)
             say(f'demo: stopped by {signal.Signals(stopped).name}: reporting what was recorded')
         summary = write_report(read_recording(run_dir / 'session.mcap'), run_dir / 'report')
-    except (SessionError, SessionFailure, ReportError) as error:
+    except (SessionFailure, ReportError) as error:
         say(f'demo: {error}', error=True)
         return 128 + runner.stop_signal if runner and runner.stop_signal else 1
     except OSError as error:  # the run folder failed while the report was written

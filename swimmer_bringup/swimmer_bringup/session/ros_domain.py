@@ -15,7 +15,7 @@ import socket
 import tempfile
 from pathlib import Path
 
-from swimmer_bringup.session.description import MAX_DOMAIN_ID
+from swimmer_bringup.session.schema import MAX_DOMAIN_ID
 
 PORT_BASE, DOMAIN_GAIN, UNICAST_OFFSET, PARTICIPANT_GAIN = 7400, 250, 10, 2  # RTPS spec 9.6.1.1
 PARTICIPANTS_PROBED = 4  # participant ids whose ports are probed per domain

@@ -1,6 +1,6 @@
 """The session runner: one pool session from its description, each node its own process.
 
-    session FILE [--duration S] [--cycles N] [--set key.sub=value ...] [--runs DIR]
+    session FILE [--duration S] [--cycles N] [--set key.sub=value ...] [--runs DIR] [--check]
 
 A session is a sealed unit. It runs in a ROS graph of its own (a simulated session takes a
 free ROS_DOMAIN_ID by itself, a real one takes session.ros.domain_id or ROS_DOMAIN_ID) with
@@ -44,8 +44,8 @@ from swimmer_bringup.session.description import (
     Endpoints,
     NodeSpec,
     Session,
-    SessionError,
     load,
+    prepare,
 )
 from swimmer_bringup.session.ros_domain import DomainLease, DomainUnavailable, take_free_domain
 from swimmer_model.recording.reader import RecordingError
@@ -231,6 +231,8 @@ class SessionRunner:
 
     def _take_domain(self) -> None:
         wanted = self.session.ros['domain_id']
+        if wanted == 'auto' and not self.session.simulated:
+            wanted = None  # a real session joins the lab's graph: ROS_DOMAIN_ID
         if wanted == 'auto':
             try:
                 self.domain = take_free_domain()
@@ -249,22 +251,10 @@ class SessionRunner:
         self.env['ROS_DOMAIN_ID'] = str(self.domain.domain_id)
 
     def _write_effective_session(self) -> Path:
-        """The description as run (overrides applied, absolute config paths, the ROS graph
-        it ran in); its path."""
-        data = yaml.safe_load(self.session.text)['session']
-        data.update(
-            name=self.session.name,
-            robot=str(self.session.robot),
-            servos=str(self.session.servos),
-            mocap=str(self.session.mocap),
-            hardware=self.session.hardware,
-            gait=self.session.gait,
-            nodes=self.session.nodes,
-            recording=self.session.recording,
-            ros={**self.session.ros, 'domain_id': self.domain.domain_id},
-        )
+        """The description as run (overrides applied, defaults filled in, absolute config
+        paths); its path."""
         path = self.run_dir / 'session.yaml'
-        path.write_text(yaml.safe_dump({'session': data}, sort_keys=False))
+        path.write_text(self.session.effective_yaml())
         return path
 
     def _spawn(self, name: str, command: list[str]) -> Managed:
@@ -510,6 +500,12 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
     )
     parser.add_argument('--run-dir', type=Path, help='exact run directory to use')
     parser.add_argument('--quiet', action='store_true', help='only log to the run directory')
+    parser.add_argument(
+        '--check',
+        action='store_true',
+        help='check the description, its files and the overrides, print the effective '
+        'description and start nothing (exit 2 on a configuration error)',
+    )
     return parser.parse_args(argv)
 
 
@@ -527,13 +523,12 @@ def main(argv: list[str] | None = None) -> int:
             say('session: --cycles must be at least 1', error=True)
             return 2
         overrides.append(f'gait.cycles={args.cycles}')
-    try:
-        session = load(args.file, overrides)
-    except SessionError as error:
-        say(f'session: {error}', error=True)
-        return 2
+    option = '--run-dir' if args.run_dir else '--runs'
+    session = prepare(args.file, overrides, args.run_dir or args.runs, option, args.check)
+    if isinstance(session, int):
+        return session
     stamp = datetime.now().strftime('%Y%m%d-%H%M%S')
-    runs = args.runs or Path(session.recording.get('directory', 'runs'))
+    runs = args.runs or Path(session.config.recording.directory)
     run_dir = args.run_dir or runs / f'{session.name}-{stamp}'
     runner = SessionRunner(session, run_dir.resolve(), args.duration, echo=not args.quiet)
     install_stop_handlers(runner)
