@@ -391,7 +391,8 @@ def test_port_lost_and_back_mid_gait_resumes_within_the_rate_limit(probe, driver
             probe.publish([0.6 * math.sin(phase), -0.6 * math.cos(phase)])
             time.sleep(SETPOINT_PERIOD)
 
-    threading.Thread(target=gait, daemon=True).start()
+    publisher = threading.Thread(target=gait, daemon=True)
+    publisher.start()
     second = None
     try:
         wait_until(lambda: len(first.frames) >= 100, 'the gait on the first wire')
@@ -402,6 +403,7 @@ def test_port_lost_and_back_mid_gait_resumes_within_the_rate_limit(probe, driver
         wait_until(lambda: len(second.frames) >= 150, 'the gait on the wire again')
     finally:
         streaming.clear()
+        publisher.join()  # no publish on the probe once the fixture destroys it
         if second is not None:
             second.transmitter.stop()
     before, after = first.joints(), [joint_channels(NEUTRAL), *second.joints()]
