@@ -274,7 +274,7 @@ def test_an_unwritable_run_folder_is_refused_before_anything_starts(tmp_path):
     run_dir = blocker / 'run'
     proc = session(run_dir, SIM3)
     out, err = proc.communicate(timeout=60)
-    assert proc.returncode == 1
+    assert proc.returncode == 2  # checked with the session's arguments, before anything runs
     assert err.strip().splitlines() == [err.strip()]  # one line
     assert str(blocker) in err and 'Traceback' not in out + err
     assert 'ROS_DOMAIN_ID' not in out  # nothing was started
@@ -284,7 +284,7 @@ def test_an_unwritable_run_folder_is_refused_before_anything_starts(tmp_path):
         text=True,
         timeout=60,
     )
-    assert demo.returncode == 1 and str(blocker) in demo.stderr
+    assert demo.returncode == 2 and str(blocker) in demo.stderr
     assert 'Traceback' not in demo.stdout + demo.stderr
 
 
