@@ -9,9 +9,12 @@ subscription callback takes everything DDS already holds for its topic and queue
 the writer thread (mcap_writer.BackgroundWriter), so compression and the disk never hold up
 reception. Log time is the receipt time; publish time is the
 std_msgs/Header stamp, read from the CDR bytes, for types that start with one, else the
-publisher's send time. The session description and robot config go in as metadata records
-'session' and 'robot' ({path, yaml}), the run's identity as 'run' (run_id, session, robot,
-namespace, domain_id).
+publisher's send time. The session description and the robot, servo and mocap configs go in
+as metadata records 'session', 'robot', 'servos' and 'mocap' ({path, yaml}); a config not
+given as a parameter is taken, when no robot config is given, from the running stack's nodes
+(model, servo_driver, mocap_bridge) if they answer within config_wait: so a standalone
+recording of a running session can be reported. The run's identity goes in
+as 'run' (run_id, session, robot, namespace, domain_id).
 
 SIGINT or SIGTERM: everything received is written and the file completed (summary,
 indexes). A write that fails (disk full) ends the node at once with one line naming the file
@@ -25,10 +28,12 @@ at the end.
 import time
 from pathlib import Path
 
+import rclpy
 import yaml
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.expand_topic_name import expand_topic_name
 from rclpy.node import Node
+from rclpy.parameter_client import AsyncParameterClient
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.subscription import Subscription
 from rclpy.topic_endpoint_info import TopicEndpointInfo
@@ -51,6 +56,12 @@ from swimmer_model.ros.params import declare, param_specs
 
 DESCRIPTION = __doc__.split('\n\n')[0]
 PARAMS = param_specs(RecorderParams)
+# Which running node's parameter holds each config when the recorder is not given it.
+CONFIG_SOURCES = {
+    'robot': (('model', 'robot_config'), ('mocap_bridge', 'robot_config')),
+    'servos': (('servo_driver', 'calibration'),),
+    'mocap': (('mocap_bridge', 'mocap_config'),),
+}
 NS_PER_S = 1_000_000_000
 BYTES_PER_MB = 1_000_000
 ERROR_CHECK_PERIOD = 0.1  # s between looks at the writer's error
@@ -111,11 +122,7 @@ class Recorder(Node):
             )
         except ValueError as error:
             raise NodeStartError(str(error)) from None
-        metadata = {
-            name: _config_metadata(path)
-            for name, path in (('session', p['session_file']), ('robot', p['robot_config']))
-            if path
-        }
+        metadata = {name: _config_metadata(path) for name, path in self._config_files().items()}
         metadata['run'] = self._run_metadata(metadata)
         try:
             writer = RecordingWriter(output, options, metadata)
@@ -157,6 +164,42 @@ class Recorder(Node):
         error = self._writer.error
         if error:
             raise NodeFailed(f'recording stopped: {error}')
+
+    def _config_files(self) -> dict[str, str]:
+        """Metadata name -> config file: the parameters, else the running nodes' own."""
+        p = self._params
+        files = {
+            'session': p['session_file'],
+            'robot': p['robot_config'],
+            'servos': p['servo_config'],
+            'mocap': p['mocap_config'],
+        }
+        # A standalone recorder (no robot given) asks the running stack for its configs.
+        missing = [name for name in CONFIG_SOURCES if not files[name]]
+        if not files['robot'] and p['config_wait'] > 0:
+            for name, path in self._configs_from_nodes(missing, p['config_wait']).items():
+                self.get_logger().info(f'metadata {name!r}: {path} (from the running nodes)')
+                files[name] = path
+        return {name: path for name, path in files.items() if path}
+
+    def _configs_from_nodes(self, names: list[str], wait: float) -> dict[str, str]:
+        """The config paths the running nodes were started with, asked over their
+        parameter services (each node at most `wait` seconds)."""
+        found: dict[str, str] = {}
+        deadline = time.monotonic() + wait
+        for name in names:
+            for node, parameter in CONFIG_SOURCES[name]:
+                client = AsyncParameterClient(self, node)
+                ready = client.wait_for_services(max(deadline - time.monotonic(), 0.0))
+                if not ready:
+                    continue
+                future = client.get_parameters([parameter])
+                rclpy.spin_until_future_complete(self, future, timeout_sec=wait)
+                values = future.result().values if future.done() and future.result() else []
+                if values and values[0].string_value:
+                    found[name] = values[0].string_value
+                    break
+        return found
 
     def _full_name(self, topic: str) -> str:
         try:

@@ -244,6 +244,8 @@ class Session:
                 'session_file': str(self.path),
                 'robot_config': str(self.robot),
                 'run_id': run_id,
+                'servo_config': str(self.servos),
+                'mocap_config': str(self.mocap),
                 **_recording_parameters(self.config, recording_path),
             },
         }
