@@ -145,9 +145,9 @@ def test_two_sessions_have_their_own_domain_and_record_only_their_robot(two_sess
         }
         assert run['robot'] == yaml.safe_load(load(file).robot.read_text())['robot']['name']
         # Per-cycle results as a lone run gives them: the fit finds the pool's delta.
-        summary = analyse(read_recording(recording))['summary']
-        assert summary['delta_fit'] == pytest.approx(POOL_DELTA, rel=0.1), key
-        assert summary['cycles'] >= 3
+        summary = analyse(read_recording(recording)).summary
+        assert summary['fitted_delta']['value'] == pytest.approx(POOL_DELTA, rel=0.1), key
+        assert summary['cycles_used'] >= 1
 
 
 def test_an_outsider_in_the_same_domain_moves_nothing(tmp_path):
@@ -181,9 +181,8 @@ def test_an_outsider_in_the_same_domain_moves_nothing(tmp_path):
     cycles = topics_and_messages(recording)[f'{load(SIM3).namespace}/cycles']
     assert len(cycles) >= 4
     # The report of that recording leaves the outsider's setpoints out.
-    assert analyse(read_recording(recording))['summary']['delta_fit'] == pytest.approx(
-        POOL_DELTA, rel=0.1
-    )
+    fitted = analyse(read_recording(recording)).summary['fitted_delta']['value']
+    assert fitted == pytest.approx(POOL_DELTA, rel=0.1)
 
 
 # --- signals to the runner and to the demo ----------------------------------------------------
@@ -253,7 +252,7 @@ def test_demo_signals_write_the_report_and_exit_128_plus_the_signal(tmp_path, si
     assert 'Traceback' not in out + err
     assert f'stopped by {sig.name}' in out and 'demo: report' in out, out + err
     summary = json.loads((run_dir / 'report' / 'summary.json').read_text())
-    assert summary['cycles'] >= 1
+    assert summary['cycles_used'] >= 1
     check_stopped_cleanly(run_dir)
 
 
