@@ -11,6 +11,7 @@ import math
 import signal
 import subprocess
 import sys
+import threading
 import time
 from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
@@ -91,14 +92,13 @@ class Probe:
         self.node = ros.node
         self.sent = 0
         self.setpoints = self.node.create_publisher(JointSetpoints, '/swimmer/joint_setpoints', 50)
-        # Transient local: the driver's history gives this probe every frame from the first.
         self.frames: list[ServoFrame] = ros.collect(
             ServoFrame,
             '/swimmer/servo_frames',
             QoSProfile(
                 depth=FRAME_HISTORY,
                 reliability=ReliabilityPolicy.RELIABLE,
-                durability=DurabilityPolicy.TRANSIENT_LOCAL,
+                durability=DurabilityPolicy.VOLATILE,
             ),
         )
         self._diagnostics: list[DiagnosticArray] = ros.collect(DiagnosticArray, '/diagnostics', 50)
@@ -177,7 +177,14 @@ def driver(tmp_path: Path) -> Iterator[Callable[..., subprocess.Popen]]:
     procs: list[subprocess.Popen] = []
 
     def start(**params: object) -> subprocess.Popen:
-        args = [*DRIVER, '--ros-args', '-p', f'calibration:={CALIBRATION_PATH}']
+        args = [
+            *DRIVER,
+            '--ros-args',
+            '-r',
+            '__ns:=/swimmer',
+            '-p',
+            f'calibration:={CALIBRATION_PATH}',
+        ]
         for name, value in params.items():
             args += ['-p', f'{name}:={ros_value(value)}']
         with open(tmp_path / f'driver{len(procs)}.log', 'w') as log:
@@ -204,9 +211,13 @@ def stop_and_check(proc: subprocess.Popen, probe: Probe, wire: Wire) -> int:
     assert proc.returncode == 0
     assert out.splitlines()[-1].startswith('servo_driver: published ')
     published = int(out.split()[-4])
-    wait_until(lambda: len(probe.frames) >= published, f'{published} servo frames')
-    assert [f.sequence for f in probe.frames] == list(range(1, published + 1))
-    on_wire = [frame.channels for _, frame in wire.frames[:published]]
+    # Volatile frames: the probe has every frame from the one it matched on, to the last.
+    wait_until(
+        lambda: probe.frames and probe.frames[-1].sequence >= published, 'the last servo frame'
+    )
+    first = probe.frames[0].sequence
+    assert [f.sequence for f in probe.frames] == list(range(first, published + 1))
+    on_wire = [frame.channels for _, frame in wire.frames[first - 1 : published]]
     assert [tuple(f.channels) for f in probe.frames] == on_wire
     return published
 
@@ -360,19 +371,59 @@ def test_port_goes_away_and_comes_back(probe, driver):
         assert proc.poll() is None  # the same process, never restarted
         wait_until(lambda: len(probe.frames) > down_frames + 20, 'servo frames again')
         sequences = [f.sequence for f in probe.frames]
-        assert sequences == list(range(1, len(sequences) + 1))  # counts written frames
+        assert sequences == list(range(sequences[0], sequences[0] + len(sequences)))  # written
         assert set(second.joints()) == {joint_channels(NEUTRAL)}
     finally:
         second.transmitter.stop()
+
+
+def test_port_lost_and_back_mid_gait_resumes_within_the_rate_limit(probe, driver):
+    first = Wire(tcp_port=0)
+    tcp_port = int(first.port.rsplit(':', 1)[1])
+    driver(port=first.port, arm_on_start=True, watchdog_timeout=1.0)
+    probe.wait_for_driver()
+    streaming = threading.Event()
+    streaming.set()
+
+    def gait() -> None:  # 0.6 rad at 0.5 Hz: 1.9 rad/s, within the 6 rad/s rate limit
+        while streaming.is_set():
+            phase = 2 * math.pi * 0.5 * time.monotonic()
+            probe.publish([0.6 * math.sin(phase), -0.6 * math.cos(phase)])
+            time.sleep(SETPOINT_PERIOD)
+
+    publisher = threading.Thread(target=gait, daemon=True)
+    publisher.start()
+    second = None
+    try:
+        wait_until(lambda: len(first.frames) >= 100, 'the gait on the first wire')
+        first.transmitter.stop()  # the module goes away mid-gait
+        probe.diagnostics_where(lambda v: v['connected'] == 'False', 'the loss reported')
+        time.sleep(0.5)
+        second = Wire(tcp_port=tcp_port)  # back: a receiver that went to failsafe (neutral)
+        wait_until(lambda: len(second.frames) >= 150, 'the gait on the wire again')
+    finally:
+        streaming.clear()
+        publisher.join()  # no publish on the probe once the fixture destroys it
+        if second is not None:
+            second.transmitter.stop()
+    before, after = first.joints(), [joint_channels(NEUTRAL), *second.joints()]
+    assert max_step(before) <= MAX_STEP
+    # Decoded from the wire: the first frame after the reconnect is one rate-limited step
+    # from the neutral pose the receiver held, and so is every frame after it.
+    assert max_step(after) <= MAX_STEP, max_step(after)
+    assert max(abs(c - n) for c, n in zip(after[-1], after[0], strict=True)) > 0.3 * 587
 
 
 def test_shutdown_returns_to_neutral_then_closes(probe, wire, driver):
     proc = driver(port=wire.port, watchdog_timeout=1.0, arm_on_start=True)
     probe.wait_for_driver()
     probe.stream([0.6, -0.6], 0.5)
-    published = stop_and_check(proc, probe, wire)  # while the setpoints are still fresh
-    assert joint_channels(probe.frames[-1].channels) == pose(0.6, -0.6)
-    tail = [joint_channels(f.channels) for _, f in wire.frames[published - 1 :]]
+    stop_and_check(proc, probe, wire)  # while the setpoints are still fresh
+    # The return to neutral is published too (a recorder stopped after the driver keeps it).
+    assert joint_channels(probe.frames[-1].channels) == joint_channels(NEUTRAL)
+    joints = [joint_channels(f.channels) for _, f in wire.frames]
+    held = max(i for i, c in enumerate(joints) if c == pose(0.6, -0.6))
+    tail = joints[held:]
     assert max_step(tail) <= MAX_STEP  # back to neutral rate-limited
     assert tail[-SHUTDOWN_NEUTRAL_FRAMES:] == [joint_channels(NEUTRAL)] * SHUTDOWN_NEUTRAL_FRAMES
     assert joint_channels(NEUTRAL) not in tail[:-SHUTDOWN_NEUTRAL_FRAMES]
@@ -406,15 +457,15 @@ def test_start_errors_are_one_line(tmp_path, driver, problem):
         proc = driver(calibration=bad, port='/dev/null')
         line = next(n for n, t in enumerate(bad.read_text().splitlines(), 1) if 'upper: 1.5' in t)
         expected = (
-            f'servo_driver: {bad}:{line}: servo_calibration.joints[0].counts_per_rad: '
+            f'servo_driver: error: {bad}:{line}: servo_calibration.joints[0].counts_per_rad: '
             'the limits map to channel values 320..1904'
         )
     elif problem == 'port':
         proc = driver(port=str(tmp_path / 'no_such_tty'))
-        expected = f'servo_driver: cannot open port {tmp_path / "no_such_tty"}: '
+        expected = f'servo_driver: error: cannot open port {tmp_path / "no_such_tty"}: '
     else:
         proc = driver(port='/dev/null', sub_protocol='DSMX_3F')
-        expected = "servo_driver: unknown DSM sub-protocol 'DSMX_3F'; valid: DSM2_1F, "
+        expected = "servo_driver: error: unknown DSM sub-protocol 'DSMX_3F'; valid: DSM2_1F, "
     assert proc.wait(timeout=TIMEOUT) == 1
     log = (tmp_path / 'driver0.log').read_text()
     assert 'Traceback' not in log

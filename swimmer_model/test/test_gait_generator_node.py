@@ -28,6 +28,8 @@ def probe(spawn, ros_probe):
         '-m',
         'swimmer_model.nodes.gait_generator',
         '--ros-args',
+        '-r',
+        '__ns:=/swimmer',
         '-p',
         f'robot_config:={ROBOT}',
         '-p',
@@ -47,7 +49,7 @@ def set_frequency(probe, value: float) -> SetParameters.Response:
     )
     return probe.call(
         SetParameters,
-        '/gait_generator/set_parameters',
+        '/swimmer/gait_generator/set_parameters',
         SetParameters.Request(parameters=[parameter]),
         TIMEOUT,
     )
