@@ -39,7 +39,7 @@ TIMEOUT = 30.0
 DRIVER = ('-m', 'swimmer_driver.nodes.servo_driver')
 GAIT = ('-m', 'swimmer_model.nodes.gait_generator')
 KEEP_ALL = QoSProfile(
-    depth=5000, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL
+    depth=5000, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE
 )
 
 
@@ -92,6 +92,8 @@ def test_gait_to_servos_through_a_pty(tmp_path, spawn, python, ros_probe):
         python,
         *DRIVER,
         '--ros-args',
+        '-r',
+        '__ns:=/swimmer',
         '-p',
         f'calibration:={SERVOS}',
         '-p',
@@ -105,6 +107,8 @@ def test_gait_to_servos_through_a_pty(tmp_path, spawn, python, ros_probe):
         python,
         *GAIT,
         '--ros-args',
+        '-r',
+        '__ns:=/swimmer',
         '-p',
         f'robot_config:={ROBOT}',
         '-p',
@@ -129,12 +133,16 @@ def test_gait_to_servos_through_a_pty(tmp_path, spawn, python, ros_probe):
     assert 'gait_generator: published' in stop(gait)
     published = int(stop(driver).split('servo_driver: published ')[1].split()[0])
     stop(transmitter)
-    wait_until(lambda: len(frames) >= published, f'{published} servo frames', TIMEOUT)
+    # Volatile: the probe has every frame from the one it matched on, to the last (the
+    # return to neutral at shutdown included).
+    wait_until(lambda: frames and frames[-1].sequence >= published, 'the last frame', TIMEOUT)
+    first = frames[0].sequence
 
     # Frame by frame, the wire carries exactly the echo (the log holds the joints' angles
     # the receiver decoded; channel = neutral + counts_per_rad * angle inverts exactly).
-    assert [f.sequence for f in frames] == list(range(1, published + 1))
-    rows = np.loadtxt(log, delimiter=',', skiprows=1, ndmin=2)
+    assert [f.sequence for f in frames] == list(range(first, published + 1))
+    rows = np.loadtxt(log, delimiter=',', skiprows=1, ndmin=2)[first - 1 :]
+    published -= first - 1  # frames from here on
     assert len(rows) >= published
     joints = CALIBRATION.joints
     n = len(joints)
@@ -145,7 +153,8 @@ def test_gait_to_servos_through_a_pty(tmp_path, spawn, python, ros_probe):
     np.testing.assert_array_equal(wire, echo)
     used = {j.channel for j in joints}
     assert {c for f in frames for i, c in enumerate(f.channels) if i not in used} == {1024}
-    assert all(f.armed for f in frames)
+    armed = [f.armed for f in frames]
+    assert armed[0] and armed == sorted(armed, reverse=True)  # armed until the shutdown
 
     # Frames came at the period, on average within 2 %, as the receiver saw them.
     arrivals = rows[:published, 0]

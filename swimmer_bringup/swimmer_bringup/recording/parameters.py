@@ -16,6 +16,7 @@ class RecorderParams(Strict):
         description="recording file, e.g. run/session.mcap ('' = recording_<date>_<time>.mcap "
         'here); split, its parts are NAME_0.mcap, NAME_1.mcap, ... instead; never overwritten',
     )
+    run_id: str = Field('', description="the session's run id, stored in metadata 'run'")
     topics: list[str] = Field(
         [], description="topics to record, [''] = every topic, joined as it appears"
     )

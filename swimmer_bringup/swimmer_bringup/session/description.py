@@ -1,11 +1,13 @@
 """The session description: one YAML that both the session runner and pool.launch.py read.
 
 A session names the robot (geometry, servo calibration, mocap mapping), the hardware (`sim`
-or `real`), the gait, per-node parameters and the recording options. From it come the
-nodes to start, in order, each with its full parameter set. Pure Python, no ROS.
+or `real`), the gait, per-node parameters, the recording options and its ROS graph (`ros`:
+domain id, namespace, whether outside commands are taken). From it come the nodes to start,
+in order, each with its full parameter set. Pure Python, no ROS.
 """
 
 import os
+import re
 import sys
 from dataclasses import dataclass
 from pathlib import Path
@@ -104,6 +106,23 @@ class Session:
     text: str = ''
 
     @property
+    def ros(self) -> dict[str, Any]:
+        """session.ros with its defaults: domain_id (0..101, or 'auto': a free one for a
+        simulated session, ROS_DOMAIN_ID for a real one), namespace (default the robot's
+        name as a ROS name), allow_external_commands."""
+        ros = self.config.ros
+        return {
+            'domain_id': ros.domain_id,
+            'namespace': (ros.namespace or ros_name(self.robot_config.name)).strip('/'),
+            'allow_external_commands': ros.allow_external_commands,
+        }
+
+    @property
+    def namespace(self) -> str:
+        """The robot's namespace, '/<name>': every node and relative name lives under it."""
+        return '/' + self.ros['namespace']
+
+    @property
     def name(self) -> str:
         return self.config.name
 
@@ -187,8 +206,11 @@ class Session:
         self,
         endpoints: Endpoints,
         recording_path: Path | None = None,
+        run_id: str = '',
     ) -> list[NodeSpec]:
-        """Every node to start, in start order, with its complete parameters."""
+        """Every node to start, in start order, with its complete parameters. With a run id,
+        the gait ids carry it and the driver follows only them (one setpoint source)."""
+        external = bool(self.ros['allow_external_commands'])
         derived = {
             'gait_generator': {
                 'robot_config': str(self.robot),
@@ -198,9 +220,16 @@ class Session:
                 'upper': [limit.upper for limit in self.limits],
                 'max_rate': [limit.max_rate for limit in self.limits],
                 'servo_bandwidth': self.calibration.bandwidth,
+                'source': run_id,
+                'allow_external_commands': external,
                 **_gait_parameters(self.config),
             },
-            'servo_driver': {'port': endpoints.serial_port, 'calibration': str(self.servos)},
+            'servo_driver': {
+                'port': endpoints.serial_port,
+                'calibration': str(self.servos),
+                'gait_source': run_id,
+                'allow_external_commands': external,
+            },
             'mocap_bridge': {
                 'mocap_config': str(self.mocap),
                 'robot_config': str(self.robot),
@@ -214,6 +243,7 @@ class Session:
             'recorder': {
                 'session_file': str(self.path),
                 'robot_config': str(self.robot),
+                'run_id': run_id,
                 'servo_config': str(self.servos),
                 'mocap_config': str(self.mocap),
                 **_recording_parameters(self.config, recording_path),
@@ -371,13 +401,14 @@ class LaunchPlan:
 
     hardware_command: list[str]
     nodes: list[NodeSpec]
+    namespace: str = '/'  # every node runs under it (ROS_DOMAIN_ID is the launcher's)
 
 
 def launch_plan(path: str | Path, overrides: list[str] | None = None) -> LaunchPlan:
     """The launch file's view of a session: fixed loopback endpoints for the simulation."""
     session = load(path, overrides)
     if not session.simulated:
-        return LaunchPlan([], session.node_specs(session.real_endpoints()))
+        return LaunchPlan([], session.node_specs(session.real_endpoints()), session.namespace)
     endpoints = Endpoints(
         serial_port=f'socket://127.0.0.1:{SIM_SERIAL_TCP_PORT}',
         natnet_server='127.0.0.1',
@@ -393,4 +424,10 @@ def launch_plan(path: str | Path, overrides: list[str] | None = None) -> LaunchP
         str(SIM_NATNET_PORT),
         *[f'--set={o}' for o in overrides or []],
     ]
-    return LaunchPlan(command, session.node_specs(endpoints))
+    return LaunchPlan(command, session.node_specs(endpoints), session.namespace)
+
+
+def ros_name(text: str) -> str:
+    """`text` as one ROS name token: 'Three-link #2' -> 'three_link_2'."""
+    token = '_'.join(re.findall(r'[a-z0-9]+', text.lower()))
+    return f'r{token}' if token[:1].isdigit() else token

@@ -2,9 +2,9 @@
 
 Input is NatNet from Motive (received on a thread of its own, each frame stamped with its
 receipt time on the node clock) or per-link PoseStamped topics of another mocap driver.
-Publishes swimmer_msgs/SwimmerState on /swimmer/state, sensor_msgs/JointState on
-/swimmer/joint_states (tracked joints only), each tracked link's smoothed planar pose on
-/swimmer/links/<link name>, and diagnostics on /diagnostics.
+Publishes swimmer_msgs/SwimmerState on state, sensor_msgs/JointState on joint_states
+(tracked joints only), each tracked link's smoothed planar pose on links/<link name> (names
+relative to the node's namespace), and diagnostics on /diagnostics.
 
 No frame can stop or poison it: NatNet frames with a bad wire value are dropped and counted
 by reason (mocap.frame_check), a link whose yaw jumps beyond max_yaw_rate is untracked for
@@ -13,7 +13,6 @@ path is reported at ERROR on /diagnostics while the input restarts by itself.
 """
 
 import logging
-import sys
 
 import numpy as np
 from builtin_interfaces.msg import Time as TimeMsg
@@ -36,15 +35,18 @@ from swimmer_driver.natnet.client import ClientConfig
 from swimmer_driver.nodes.pose_topics_input import PoseTopicsInput
 from swimmer_model.config.robot import load_robot
 from swimmer_model.config.schema import ConfigError
+from swimmer_model.ros import names
+from swimmer_model.ros.fast_exit import exit_now
 from swimmer_model.ros.node_main import NodeStartError, run
 from swimmer_model.ros.params import declare, param_specs
 from swimmer_model.ros.qos import DATA_QOS
+from swimmer_model.ros.stamps import ns_stamp
 
 PARAMS = param_specs(MocapBridgeParams)
-STATE_TOPIC = '/swimmer/state'
-JOINT_STATES_TOPIC = '/swimmer/joint_states'
-LINK_TOPIC = '/swimmer/links/{name}'
-DIAGNOSTICS_TOPIC = '/diagnostics'
+STATE_TOPIC = names.STATE
+JOINT_STATES_TOPIC = names.JOINT_STATES
+LINK_TOPIC = names.LINK_POSE
+DIAGNOSTICS_TOPIC = names.DIAGNOSTICS
 DIAGNOSTICS_QOS = 10
 
 
@@ -142,7 +144,7 @@ class MocapBridge(Node):
     def _track(self, sample: MocapSample, stamp_ns: int) -> None:
         state = self.tracker.update(sample)
         header = Header(
-            stamp=TimeMsg(sec=stamp_ns // NS_PER_S, nanosec=stamp_ns % NS_PER_S),
+            stamp=ns_stamp(stamp_ns, TimeMsg),
             frame_id=self.values['frame_id'],
         )
         self.state_pub.publish(state_message(state, header, list(self.robot.joint_names)))
@@ -179,7 +181,7 @@ class MocapBridge(Node):
         report = self.health.report(self.tracker.stats, status, self.input.counters())
         status = DiagnosticStatus(
             level=bytes([report.level]),
-            name=f'{self.get_name()}: mocap tracking',
+            name=f'{self.get_fully_qualified_name()}: mocap tracking',
             message=report.message,
             hardware_id=self.values['input'],
             values=[KeyValue(key=key, value=value) for key, value in report.values],
@@ -190,7 +192,10 @@ class MocapBridge(Node):
 
     def shutdown(self) -> None:
         self.input.stop()
-        print(f'mocap_bridge: published {self.published} messages on {STATE_TOPIC}', flush=True)
+        print(
+            f'mocap_bridge: published {self.published} messages on {self.state_pub.topic_name}',
+            flush=True,
+        )
 
 
 def state_message(state: TrackedState, header: Header, joint_names: list[str]) -> SwimmerState:
@@ -229,7 +234,7 @@ def _link_poses(state: TrackedState, poses: np.ndarray) -> list[LinkPose]:
 
 def main() -> None:
     logging.basicConfig(level=logging.INFO, format='[%(levelname)s] [%(name)s]: %(message)s')
-    sys.exit(run(MocapBridge, 'mocap_bridge', __doc__.splitlines()[0], PARAMS))
+    exit_now(run(MocapBridge, 'mocap_bridge', __doc__.splitlines()[0], PARAMS))
 
 
 if __name__ == '__main__':

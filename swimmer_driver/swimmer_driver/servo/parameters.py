@@ -1,9 +1,15 @@
 """servo_driver's parameters, declared once: the node declares its ROS parameters from this
 schema and a session's `nodes.servo_driver` section is checked against it. Pure."""
 
+from typing import Literal
+
 from pydantic import Field
 
-from swimmer_driver.servo.core import DEFAULT_WATCHDOG_TIMEOUT
+from swimmer_driver.servo.core import (
+    DEFAULT_FAILSAFE_TIMEOUT,
+    DEFAULT_WATCHDOG_TIMEOUT,
+    FailsafePose,
+)
 from swimmer_driver.servo.multi import (
     DEFAULT_DSM_SUB_PROTOCOL,
     DSM_DEFAULT_CHANNELS,
@@ -45,3 +51,29 @@ class ServoDriverParams(Strict):
         le=DSM_MAX_CHANNELS,
     )
     arm_on_start: bool = Field(False, description='follow setpoints at once (simulated sessions)')
+    allow_external_commands: bool = Field(
+        True,
+        description='accept requests on the arm service (a session sets false unless it '
+        'allows a console)',
+    )
+    gait_source: str = Field(
+        '',
+        description="only follow gait ids '<gait_source>/...' ('' = any; a session sets its "
+        'run id)',
+    )
+    setpoint_publisher: str = Field(
+        'gait_generator',
+        description="with gait_source: the node name (in this node's namespace) of the one "
+        'setpoint source',
+    )
+    failsafe_pose: Literal['neutral', 'hold'] = Field(
+        FailsafePose.NEUTRAL.value,
+        description="what the receiver holds when frames stop: 'neutral' or 'hold' (the last)",
+    )
+    failsafe_timeout: float = declared(
+        DEFAULT_FAILSAFE_TIMEOUT,
+        's',
+        'time without frames after which the receiver holds its failsafe pose',
+        ge=0.005,
+        le=10.0,
+    )

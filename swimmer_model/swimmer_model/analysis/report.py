@@ -44,13 +44,14 @@ from swimmer_model.physics.kinematics import link_poses
 from swimmer_model.recording.reader import Recording as RecordingFile
 from swimmer_model.recording.reader import RecordingError, decoded_messages
 from swimmer_model.recording.swimmer_cdr import fast_decoder
+from swimmer_model.ros import names
 
 OUTLINE_PERIOD = 2.0  # [s] between drawn outlines on the path plot, for short runs
 MAX_OUTLINES = 40  # outlines on the path plot at most (a long run: further apart)
 MAX_PLOT_POINTS = 20_000  # points of a long path drawn (every k-th sample)
-STATE_TOPIC = '/swimmer/state'
-SETPOINT_TOPIC = '/swimmer/joint_setpoints'
-CYCLES_TOPIC = '/swimmer/cycles'
+STATE_TOPIC = names.STATE  # relative: found under the robot's namespace in the file
+SETPOINT_TOPIC = names.JOINT_SETPOINTS
+CYCLES_TOPIC = names.CYCLES
 FAMILY_NAMES = ('harmonic_3link', 'travelling_wave', 'harmonic')  # swimmer_msgs/Gait FAMILY_
 SYMBOLS = (
     (
@@ -108,6 +109,30 @@ def stamp(header) -> float:
     return header.stamp.sec + header.stamp.nanosec * 1e-9
 
 
+def robot_namespace(topics: set[str], metadata: dict[str, dict[str, str]]) -> str:
+    """The namespace of the recorded robot: the run's, else the one namespace whose state
+    topic is in the file ('/' for a robot recorded without one)."""
+    namespace = metadata.get('run', {}).get('namespace')
+    if namespace:
+        return namespace
+    found = sorted(t[: -len(STATE_TOPIC)] or '/' for t in topics if t.endswith('/' + STATE_TOPIC))
+    if len(found) > 1:
+        raise ReportError(f'several robots recorded ({", ".join(found)}); no run metadata')
+    return found[0] if found else '/'
+
+
+def session_setpoints(setpoints: list[dict], run_id: str) -> list[dict]:
+    """The setpoints of the recorded session only: its gait ids ('<run_id>/...') and its idle
+    (neutral, no gait id) ones; an outsider's, which its driver refused, are left out."""
+    if not run_id:
+        return setpoints
+    return [
+        s
+        for s in setpoints
+        if s['gait_id'].startswith(f'{run_id}/') or (not s['gait_id'] and not any(s['position']))
+    ]
+
+
 def read_recording(path: Path, robot: Path | None = None) -> Recording:
     """States, setpoints and cycle summaries of a recording (single file, split or recovered),
     decoded from the file's own schemas."""
@@ -117,11 +142,14 @@ def read_recording(path: Path, robot: Path | None = None) -> Recording:
         metadata = recording.metadata
         swimmer = _swimmer(metadata, robot, path)
         n = swimmer.n_joints
-        topics = set(recording.topics) & set(columns)
+        namespace = robot_namespace(set(recording.topics), metadata)
+        full = {names.resolve(topic, namespace): topic for topic in columns}
+        topics = set(recording.topics) & set(full)
         # Any order: states and setpoints are sorted by their stamps below.
         messages = decoded_messages(recording, topics, fast=fast_decoder, in_order=False)
         for _, channel, _, msg in messages:
-            columns[channel.topic].append(_row(channel.topic, msg, n))
+            topic = full[channel.topic]
+            columns[topic].append(_row(topic, msg, n))
     except RecordingError as error:
         raise ReportError(f'cannot read the recording: {error}') from None
     states = [s for s in columns[STATE_TOPIC] if s is not None]
@@ -139,7 +167,8 @@ def read_recording(path: Path, robot: Path | None = None) -> Recording:
         theta_dot=np.array([s[3] for s in states]),
         valid=np.array([s[4] for s in states], dtype=bool),
     )
-    setpoints = sorted(columns[SETPOINT_TOPIC], key=lambda s: s['t'])
+    run_id = metadata.get('run', {}).get('run_id', '')
+    setpoints = sorted(session_setpoints(columns[SETPOINT_TOPIC], run_id), key=lambda s: s['t'])
     boundaries = CycleBoundaries()
     for s in setpoints:
         frequency = s['gait']['frequency_hz'] if s['gait'] else None

@@ -1,14 +1,13 @@
 """model node: the perfect-fluid prediction alongside the measured swimmer.
 
-Subscribes /swimmer/state (measured) and /swimmer/joint_setpoints (gait cycle boundaries);
-publishes /swimmer/prediction (ModelPrediction) for every mocap state, /swimmer/cycles
+Subscribes <ns>/state (measured) and <ns>/joint_setpoints (gait cycle boundaries);
+publishes <ns>/prediction (ModelPrediction) for every mocap state, <ns>/cycles
 (CycleSummary, with the cycle's gait, quality and whether it is usable, as the run report
-decides) per gait cycle, and /swimmer/outlines (MarkerArray) of the measured and the
+decides) per gait cycle, and <ns>/outlines (MarkerArray) of the measured and the
 predicted swimmer. Times are the messages' header stamps, so a replayed session gives the
 same predictions as the live one.
 """
 
-import sys
 import time
 from collections import deque
 
@@ -32,9 +31,12 @@ from swimmer_model.config.robot import load_robot
 from swimmer_model.config.schema import ConfigError
 from swimmer_model.physics import se2
 from swimmer_model.physics.kinematics import link_poses
+from swimmer_model.ros import names
+from swimmer_model.ros.fast_exit import exit_now
 from swimmer_model.ros.node_main import NodeStartError, run
 from swimmer_model.ros.params import declare, param_specs
-from swimmer_model.ros.qos import DATA_QOS, HISTORY_QOS
+from swimmer_model.ros.qos import DATA_QOS, SUBSCRIBER_QOS
+from swimmer_model.ros.stamps import seconds_stamp, stamp_seconds
 
 PARAMS = param_specs(ModelParams)
 EXPIRE_PERIOD = 0.1  # [s] between checks for states that wait for setpoints that never come
@@ -42,15 +44,6 @@ BUSY_WINDOW = 100_000  # processing times kept for the shutdown report
 OUTLINE_THICKNESS = 0.01  # [m] drawn height of a link ellipse
 MEASURED_RGBA = (0.1, 0.7, 0.2, 0.8)
 PREDICTED_RGBA = (1.0, 0.5, 0.0, 0.6)
-
-
-def stamp_seconds(stamp: Time) -> float:
-    return stamp.sec + stamp.nanosec * 1e-9
-
-
-def seconds_stamp(t: float) -> Time:
-    sec = int(np.floor(t))
-    return Time(sec=sec, nanosec=min(int(round((t - sec) * 1e9)), 999_999_999))
 
 
 def pose2d(values: np.ndarray) -> Pose2D:
@@ -73,13 +66,12 @@ class ModelNode(Node):
         self.core = LivePrediction(self.swimmer)
         self.published = 0
         self.busy: deque[float] = deque(maxlen=BUSY_WINDOW)  # processing times [s]
-        self.pred_pub = self.create_publisher(ModelPrediction, '/swimmer/prediction', DATA_QOS)
-        self.cycle_pub = self.create_publisher(CycleSummary, '/swimmer/cycles', DATA_QOS)
-        self.outline_pub = self.create_publisher(MarkerArray, '/swimmer/outlines', 10)
-        # The whole history: a prediction integrates from the first state on.
-        self.create_subscription(SwimmerState, '/swimmer/state', self.on_state, HISTORY_QOS)
+        self.pred_pub = self.create_publisher(ModelPrediction, names.PREDICTION, DATA_QOS)
+        self.cycle_pub = self.create_publisher(CycleSummary, names.CYCLES, DATA_QOS)
+        self.outline_pub = self.create_publisher(MarkerArray, names.OUTLINES, 10)
+        self.create_subscription(SwimmerState, names.STATE, self.on_state, SUBSCRIBER_QOS)
         self.create_subscription(
-            JointSetpoints, '/swimmer/joint_setpoints', self.on_setpoints, HISTORY_QOS
+            JointSetpoints, names.JOINT_SETPOINTS, self.on_setpoints, SUBSCRIBER_QOS
         )
         self.latest: tuple[Prediction, np.ndarray] | None = None
         self.create_timer(EXPIRE_PERIOD, self.on_expire_timer)
@@ -153,7 +145,7 @@ class ModelNode(Node):
             predicted_valid=p.predicted_valid,
         )
         if np.isfinite(p.open_loop_anchor):
-            msg.open_loop_anchor = seconds_stamp(p.open_loop_anchor)
+            msg.open_loop_anchor = seconds_stamp(p.open_loop_anchor, Time)
         msg.header = header
         return msg
 
@@ -163,8 +155,8 @@ class ModelNode(Node):
             cycle=c.index,
             gait_id=c.gait_id,
             delta=self.delta,
-            start=seconds_stamp(c.start),
-            end=seconds_stamp(c.end),
+            start=seconds_stamp(c.start, Time),
+            end=seconds_stamp(c.end, Time),
             samples=q.received,
             invalid_samples=q.invalid,
             expected_samples=q.expected,
@@ -198,7 +190,7 @@ class ModelNode(Node):
         link = self.swimmer.links[k]
         marker = Marker(ns=ns, id=k, type=Marker.CYLINDER, action=Marker.ADD)
         marker.header.frame_id = self.frame_id
-        marker.header.stamp = seconds_stamp(self.latest[0].t)
+        marker.header.stamp = seconds_stamp(self.latest[0].t, Time)
         marker.pose.position.x, marker.pose.position.y = float(pose[0]), float(pose[1])
         marker.pose.orientation.z = float(np.sin(pose[2] / 2))
         marker.pose.orientation.w = float(np.cos(pose[2] / 2))
@@ -215,11 +207,13 @@ class ModelNode(Node):
                 f'p99 {np.percentile(busy, 99):.3f} ms',
                 flush=True,
             )
-        print(f'model: published {self.published} messages on /swimmer/prediction', flush=True)
+        print(
+            f'model: published {self.published} messages on {self.pred_pub.topic_name}', flush=True
+        )
 
 
 def main() -> None:
-    sys.exit(run(ModelNode, 'model', __doc__.splitlines()[0], PARAMS))
+    exit_now(run(ModelNode, 'model', __doc__.splitlines()[0], PARAMS))
 
 
 if __name__ == '__main__':
