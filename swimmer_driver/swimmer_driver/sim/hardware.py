@@ -9,11 +9,12 @@ servos from the session's gait itself (`gait_standalone`) for a pool without a d
 `load_sim_session` reads what it needs from a session description (swimmer_bringup's
 session YAML): session.robot/servos/mocap (relative to the session file) and
 session.hardware.sim, after `key.sub=value` overrides of the session mapping (YAML values).
-No ROS.
+No ROS. The settings, their presets and effects: sim/schema.py and sim/settings.py.
 """
 
 from __future__ import annotations
 
+import random
 import sys
 import threading
 import time
@@ -28,21 +29,14 @@ from swimmer_driver.natnet.server import NatNetServer, ServerConfig
 from swimmer_driver.natnet.version import Version
 from swimmer_driver.servo.calibration import Calibration, load_calibration
 from swimmer_driver.servo.multi import FRAME_PERIOD
-from swimmer_driver.sim.markers import (
-    FrameDrops,
-    MocapBody,
-    MotiveSettings,
-    MotiveView,
-)
-from swimmer_driver.sim.pool import (
-    PoolSettings,
-    SimulatedPool,
-    TruthRecorder,
-)
+from swimmer_driver.sim.markers import FrameDrops, MocapBody, MotiveSettings, MotiveView
+from swimmer_driver.sim.pool import SimulatedPool, TruthRecorder
 from swimmer_driver.sim.schema import SimConfig, SimSessionView
 from swimmer_driver.sim.servos import ServoBank
+from swimmer_driver.sim.settings import pool_settings, servo_errors
 from swimmer_driver.sim.transmitter import LOOPBACK, SimTransmitter
 from swimmer_model.config.gait import GaitConfig
+from swimmer_model.config.pool import LAB_POOL, PoolGeometry
 from swimmer_model.config.robot import RobotConfig, load_robot
 from swimmer_model.config.schema import ConfigError, Problem
 from swimmer_model.config.yaml_file import load_model
@@ -64,6 +58,7 @@ class SimSession:
     up_axis: str
     settings: SimConfig
     gait: GaitConfig
+    pool: PoolGeometry = LAB_POOL  # the mocap configuration's pool
 
 
 def load_sim_session(path: str | Path, overrides: Iterable[str] = ()) -> SimSession:
@@ -104,7 +99,14 @@ def load_sim_session(path: str | Path, overrides: Iterable[str] = ()) -> SimSess
         bodies.append(MocapBody(entry.link, entry.name, entry.id))
     settings = session.hardware.sim
     return SimSession(
-        path, robot, calibration, tuple(bodies), mapping.up_axis, settings, session.gait
+        path,
+        robot,
+        calibration,
+        tuple(bodies),
+        mapping.up_axis,
+        settings,
+        session.gait,
+        mapping.pool,
     )
 
 
@@ -197,19 +199,21 @@ class SimHardware:
     ) -> None:
         settings = session.settings
         self.session = session
+        swimmer = session.robot.swimmer
         self._wire = WireLog(wire_csv, session.calibration) if wire_csv is not None else None
         self.transmitter = SimTransmitter(
             session.calibration,
             tcp_port=tcp_port,
+            servo_errors=servo_errors(settings, swimmer.n_joints),
             clock=clock,
             on_frame=self._wire.record if self._wire is not None else None,
         )
         self.pool = SimulatedPool(
-            session.robot.swimmer,
+            swimmer,
             self.transmitter.servos.angles,
             clock(),
             settings.start_pose,
-            PoolSettings(delta=settings.pool_delta, drag=settings.drag, current=settings.current),
+            pool_settings(settings, swimmer, session.pool),
             log,
         )
         self.view = MotiveView(
@@ -221,9 +225,12 @@ class SimHardware:
                 settings.occlusion_rate,
                 settings.occlusion_duration,
                 session.up_axis,
+                settings.flip_rate,
+                settings.flip_duration,
             ),
             settings.seed,
         )
+        self._jitter = random.Random(f'{settings.seed}:latency')
         self._server_config = ServerConfig(
             version=Version.parse(settings.natnet_version),
             rate_hz=settings.mocap_rate,
@@ -282,6 +289,9 @@ class SimHardware:
         bodies = self.view.observe(state.link_poses)
         if self._truth is not None:
             self._truth.record(state, frame_number, timestamp)
+        jitter = self.session.settings.latency_jitter
+        if jitter > 0.0:  # Motive's processing time varies: the frame leaves later
+            time.sleep(min(abs(self._jitter.gauss(0.0, jitter)), 0.5 / self._server_config.rate_hz))
         return bodies
 
     def stop(self) -> None:
@@ -318,7 +328,9 @@ class SimHardware:
         )
         return (
             f'{streamed}multi_frames={receiver.counters.frames} '
-            f'failsafes={receiver.counters.failsafes}'
+            f'failsafes={receiver.counters.failsafes} '
+            f'wall_contacts={self.pool.contact_count} '
+            f'flipped_link_frames={self.view.flipped_frames}'
         )
 
     def __enter__(self) -> SimHardware:

@@ -252,6 +252,21 @@ def interval_increments(
     return magnus_increments(body_velocity_jm(swimmer, shape, shape_rate), dt)
 
 
+def history_rates(t: np.ndarray, theta: np.ndarray) -> np.ndarray | None:
+    """Joint rates (K, N-1) [rad/s] of samples theta (K, N-1) at times t (K,) by second-order
+    finite differences, or None (the chord) for fewer than three samples."""
+    return np.gradient(theta, t, axis=0, edge_order=2) if t.size > 2 else None
+
+
+def accumulate(pose0: np.ndarray, steps: np.ndarray) -> np.ndarray:
+    """Poses (K+1, 3) from pose0 (3,) after body-frame displacements steps (K, 3) in turn."""
+    beta = pose0[2] + np.concatenate([[0.0], np.cumsum(steps[:, 2])])
+    dx, dy = se2.rotate(beta[:-1], steps[:, 0], steps[:, 1])
+    x = pose0[0] + np.concatenate([[0.0], np.cumsum(dx)])
+    y = pose0[1] + np.concatenate([[0.0], np.cumsum(dy)])
+    return np.stack([x, y, beta], axis=1)
+
+
 def _check_history(swimmer: Swimmer, t: np.ndarray, theta: np.ndarray) -> None:
     if t.ndim != 1 or theta.shape != (t.size, swimmer.n_joints):
         raise HistoryError(
@@ -280,7 +295,7 @@ def predict_history(
     theta = np.asarray(theta, dtype=float)
     _check_history(swimmer, t, theta)
     if theta_dot is None:
-        rates = np.gradient(theta, t, axis=0, edge_order=2) if t.size > 2 else None
+        rates = history_rates(t, theta)
     else:
         rates = np.asarray(theta_dot, dtype=float)
         if rates.shape != theta.shape or not np.all(np.isfinite(rates)):
@@ -293,12 +308,7 @@ def predict_history(
         None if rates is None else rates[:-1],
         None if rates is None else rates[1:],
     )
-    pose0 = np.asarray(pose0, dtype=float)
-    beta = pose0[2] + np.concatenate([[0.0], np.cumsum(steps[:, 2])])
-    dx, dy = se2.rotate(beta[:-1], steps[:, 0], steps[:, 1])
-    x = pose0[0] + np.concatenate([[0.0], np.cumsum(dx)])
-    y = pose0[1] + np.concatenate([[0.0], np.cumsum(dy)])
-    return Trajectory(t, np.stack([x, y, beta], axis=1), theta)
+    return Trajectory(t, accumulate(np.asarray(pose0, dtype=float), steps), theta)
 
 
 class PoseIntegrator:
