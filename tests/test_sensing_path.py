@@ -27,7 +27,7 @@ SIM = (
     'hardware.sim.drop_rate=0.02',
     'hardware.sim.seed=4',
     'gait.frequency=0.5',
-    'gait.ramp_cycles=0',
+    'gait.ramp_cycles=1',  # a 0-cycle ramp is refused: it steps the joints
 )
 
 pytestmark = pytest.mark.ros
@@ -68,6 +68,8 @@ def test_pool_to_swimmer_state_matches_the_truth(ros_probe, spawn, python, tmp_p
         '-m',
         'swimmer_driver.nodes.mocap_bridge',
         '--ros-args',
+        '-r',
+        '__ns:=/swimmer',
         '-p',
         f'robot_config:={CONFIG / "robot_3link.yaml"}',
         '-p',

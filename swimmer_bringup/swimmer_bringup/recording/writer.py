@@ -26,6 +26,7 @@ from typing import BinaryIO
 
 from mcap.writer import LIBRARY_IDENTIFIER, CompressionType, Writer
 
+from swimmer_model.recording.files import part_path
 from swimmer_model.recording.schema import MessageDefinition
 
 PROFILE = 'ros2'
@@ -63,11 +64,6 @@ class WriterOptions:
     @property
     def split(self) -> bool:
         return bool(self.split_size or self.split_duration)
-
-
-def part_path(output: Path, index: int) -> Path:
-    """Part index of a split recording: run/session.mcap -> run/session_<index>.mcap."""
-    return output.with_name(f'{output.stem}_{index}{output.suffix or ".mcap"}')
 
 
 @dataclass(frozen=True)
@@ -274,6 +270,7 @@ class BackgroundWriter:
         try:
             action(*args)
         except OSError as error:
-            self.error = f'{error.filename or "recording"}: {error.strerror or error}'
+            path = error.filename or self._writer.paths[-1]  # mcap writes to a file object
+            self.error = f'{path}: {error.strerror or error}'
             return False
         return True

@@ -1,11 +1,12 @@
-"""gait_generator node: publishes the active gait's joint setpoints on /swimmer/joint_setpoints.
+"""gait_generator node: publishes the active gait's joint setpoints on joint_setpoints.
 
-Gaits come from parameters (started at launch with autostart) or from /swimmer/set_gait.
-Frequency changes apply live with a continuous phase; any other gait parameter starts the
-new gait after the current one ramps out. Follows ROS time, so it runs under use_sim_time.
+Gaits come from parameters (started at launch with autostart) or from the set_gait service
+(names relative to the node's namespace). Frequency changes apply live with a continuous
+phase; any other gait parameter starts the new gait after the current one ramps out. In a
+session that does not allow external commands (allow_external_commands false), set_gait
+requests and gait parameter changes from outside are refused. Follows ROS time, so it runs
+under use_sim_time.
 """
-
-import sys
 
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
@@ -13,89 +14,76 @@ from rclpy.parameter import Parameter
 from swimmer_msgs.msg import Gait, JointSetpoints
 from swimmer_msgs.srv import SetGait
 
-from swimmer_model.config.robot import RobotConfigError, load_robot
-from swimmer_model.gaits.schedule import (
-    FAMILIES,
-    GaitRefused,
-    GaitSchedule,
-    GaitSpec,
-    check_feasible,
+from swimmer_model.config.gait import (
+    PER_JOINT,
+    GaitConfig,
+    GaitContext,
+    check_gait,
+    joint_limits,
+    refusal,
 )
+from swimmer_model.config.parameters import GaitGeneratorParams
+from swimmer_model.config.robot import load_robot
+from swimmer_model.config.schema import ConfigError, Problem
+from swimmer_model.gaits.families import GAIT_FAMILIES
+from swimmer_model.gaits.schedule import GaitRefused, GaitSchedule, GaitSpec
+from swimmer_model.ros import names
+from swimmer_model.ros.fast_exit import exit_now
 from swimmer_model.ros.node_main import NodeStartError, run
-from swimmer_model.ros.params import ParamSpec, declare
+from swimmer_model.ros.params import declare, param_specs
 from swimmer_model.ros.qos import DATA_QOS
 
-PARAMS = (
-    ParamSpec('robot_config', '', 'robot YAML (geometry, joint names and limits)', read_only=True),
-    ParamSpec('rate', 50.0, 'setpoint rate [Hz]', 1.0, 200.0, read_only=True),
-    ParamSpec('autostart', False, 'start the gait of the parameters at once', read_only=True),
-    ParamSpec(
-        'autostart_subscribers',
-        0,
-        'with autostart, wait until this many subscribers '
-        '(driver, model, recorder) have matched, so none misses the first cycle',
-        0,
-        100,
-        read_only=True,
-    ),
-    ParamSpec('family', 'harmonic_3link', f'gait family, one of {", ".join(FAMILIES)}'),
-    ParamSpec('amplitude', 0.78, 'eps or A [rad]', 0.0, 3.14159),
-    ParamSpec('frequency', 0.25, 'gait frequency [Hz]', 0.01, 5.0),
-    ParamSpec('phase', 0.25, 'phi [rad]', -6.28319, 6.28319),
-    ParamSpec('offset', 0.0, 'gamma, the 3-link offset [rad]', -3.14159, 3.14159),
-    ParamSpec('amplitudes', [0.0], 'per-joint amplitudes of the harmonic family [rad]'),
-    ParamSpec('phases', [0.0], 'per-joint phases of the harmonic family [rad]'),
-    ParamSpec('offsets', [0.0], 'per-joint offsets of the harmonic family [rad]'),
-    ParamSpec('ramp_cycles', 1, 'whole cycles to ramp the amplitude in and out', 0, 20),
-    ParamSpec('cycles', 0, 'cycles at full amplitude, 0 = until stopped', 0, 1000000),
-)
-GAIT_KEYS = (
-    'family',
-    'amplitude',
-    'frequency',
-    'phase',
-    'offset',
-    'amplitudes',
-    'phases',
-    'offsets',
-    'ramp_cycles',
-    'cycles',
-)
-TOPIC = '/swimmer/joint_setpoints'
+PARAMS = param_specs(GaitGeneratorParams) + param_specs(GaitConfig, {'family': GAIT_FAMILIES[0]})
+GAIT_KEYS = tuple(GaitConfig.model_fields)
+TOPIC = names.JOINT_SETPOINTS
+PREFIX = {'set_gait': ('gait',), 'parameters': ()}  # key paths of the errors: gait.frequency
+REFUSED = 'refused: this session does not take gait commands from outside'
 
 
-def spec_from_values(values: dict) -> GaitSpec:
-    """A GaitSpec from parameter values (the per-joint arrays only for the harmonic family)."""
-    harmonic = values['family'] == 'harmonic'
-    return GaitSpec(
-        family=values['family'],
-        amplitude=values['amplitude'],
-        frequency=values['frequency'],
-        phase=values['phase'],
-        offset=values['offset'],
-        amplitudes=tuple(values['amplitudes']) if harmonic else (),
-        phases=tuple(values['phases']) if harmonic else (),
-        offsets=tuple(values['offsets']) if harmonic else (),
-        ramp_cycles=values['ramp_cycles'],
-        cycles=values['cycles'],
-    )
+def gait_from_values(values: dict) -> dict:
+    """The gait parameters as a gait mapping (the per-joint lists only for the harmonic family:
+    otherwise they hold ROS's placeholder)."""
+    gait = {key: values[key] for key in GAIT_KEYS}
+    for key in PER_JOINT:
+        gait[key] = [float(v) for v in gait[key]]  # ROS gives array('d')
+        if gait['family'] != 'harmonic':
+            gait.pop(key)
+    return gait
 
 
-def spec_from_msg(gait: Gait) -> GaitSpec:
-    """A GaitSpec from a swimmer_msgs/Gait."""
-    if gait.family >= len(FAMILIES):
-        raise GaitRefused(f'unknown gait family {gait.family}')
-    return GaitSpec(
-        family=FAMILIES[gait.family],
-        amplitude=gait.amplitude,
-        frequency=gait.frequency,
-        phase=gait.phase,
-        offset=gait.offset,
-        amplitudes=tuple(gait.amplitudes),
-        phases=tuple(gait.phases),
-        offsets=tuple(gait.offsets),
-        ramp_cycles=gait.ramp_cycles,
-        cycles=gait.cycles,
+def gait_from_msg(gait: Gait) -> dict:
+    """A swimmer_msgs/Gait as a gait mapping (family by name; an unknown index stays a
+    number, which the schema refuses; empty per-joint lists left out)."""
+    data = {
+        'family': GAIT_FAMILIES[gait.family] if gait.family < len(GAIT_FAMILIES) else gait.family,
+        'amplitude': gait.amplitude,
+        'frequency': gait.frequency,
+        'phase': gait.phase,
+        'offset': gait.offset,
+        'ramp_cycles': gait.ramp_cycles,
+        'cycles': gait.cycles,
+    }
+    for key in PER_JOINT:
+        if len(getattr(gait, key)):
+            data[key] = [float(v) for v in getattr(gait, key)]
+    return data
+
+
+def gait_msg(spec: GaitSpec | None) -> Gait:
+    """The swimmer_msgs/Gait of a GaitSpec (an all-zero one for None: idle)."""
+    if spec is None:
+        return Gait()
+    return Gait(
+        family=GAIT_FAMILIES.index(spec.family),
+        amplitude=float(spec.amplitude),
+        frequency=float(spec.frequency),
+        phase=float(spec.phase),
+        offset=float(spec.offset),
+        amplitudes=[float(v) for v in spec.amplitudes],
+        phases=[float(v) for v in spec.phases],
+        offsets=[float(v) for v in spec.offsets],
+        ramp_cycles=int(spec.ramp_cycles),
+        cycles=int(spec.cycles),
     )
 
 
@@ -106,22 +94,38 @@ class GaitGenerator(Node):
         super().__init__('gait_generator')
         self.values = declare(self, PARAMS)
         try:
-            self.robot = load_robot(self.values['robot_config'])
-        except RobotConfigError as error:
+            robot = load_robot(self.values['robot_config'])
+        except ConfigError as error:
             raise NodeStartError(error) from None
-        self.schedule = GaitSchedule(self.robot)
+        limits = {}
+        for key in ('lower', 'upper', 'max_rate'):
+            given = [float(v) for v in self.values[key]]
+            limits[key] = [] if given == [0.0] else given  # ROS's placeholder for "none"
+            if limits[key] and len(given) != robot.swimmer.n_joints:
+                raise NodeStartError(
+                    f'{key}: {len(given)} values for {robot.swimmer.n_joints} joints'
+                )
+        self.robot = joint_limits(robot, **limits)
+        bandwidth = self.values['servo_bandwidth'] or None
+        self.gait_context = GaitContext(self.robot, self.values['rate'], bandwidth)
+        self.schedule = GaitSchedule(self.robot, source=self.values['source'])
+        self.refused_commands = 0
         self.published = 0
         self.pub = self.create_publisher(JointSetpoints, TOPIC, DATA_QOS)
-        self.create_service(SetGait, '/swimmer/set_gait', self.on_set_gait)
+        self.create_service(SetGait, names.SET_GAIT, self.on_set_gait)
         self.add_on_set_parameters_callback(self.on_parameters)
         self.pending_start = None
+        self._gait: tuple[GaitSpec | None, Gait] | None = None
         if self.values['autostart']:
-            self.pending_start = spec_from_values(self.values)
             try:
-                check_feasible(self.pending_start, self.robot)
-            except GaitRefused as error:
+                self.pending_start = self.checked(gait_from_values(self.values), 'parameters')
+            except ConfigError as error:
                 raise NodeStartError(f'gait refused: {error}') from None
         self.create_timer(1.0 / self.values['rate'], self.on_timer)
+
+    def checked(self, gait: dict, source: str) -> GaitSpec:
+        """The gait checked by the session file's rules (swimmer_model.config.gait)."""
+        return check_gait(gait, self.gait_context, source, prefix=PREFIX[source])
 
     def start_when_subscribed(self) -> None:
         """Start the autostart gait once enough subscribers have matched."""
@@ -148,33 +152,54 @@ class GaitGenerator(Node):
             cycle=point.cycle,
             gait_id=point.gait_id,
             state=int(point.state),
+            gait=self.gait_of(point.spec),
         )
         msg.header.stamp = now.to_msg()
         self.pub.publish(msg)
         self.published += 1
 
+    def gait_of(self, spec: GaitSpec | None) -> Gait:
+        """The Gait message of spec, built once per gait (and frequency)."""
+        if self._gait is None or self._gait[0] != spec:
+            self._gait = (spec, gait_msg(spec))
+        return self._gait[1]
+
     def on_parameters(self, params: list[Parameter]) -> SetParametersResult:
         changed = {p.name: p.value for p in params if p.name in GAIT_KEYS}
         if not changed:
             return SetParametersResult(successful=True)
+        if not self.values['allow_external_commands']:
+            self.refused_commands += 1
+            return SetParametersResult(successful=False, reason=REFUSED)
         values = {**self.values, **changed}
         try:
+            spec = self.checked(gait_from_values(values), 'parameters')
             if set(changed) == {'frequency'}:
-                self.schedule.set_frequency(values['frequency'])
+                self.schedule.set_frequency(spec.frequency)
             else:
-                gait_id = self.schedule.start(spec_from_values(values))
+                gait_id = self.schedule.start(spec)
                 self.pending_start = None  # an explicit gait replaces the autostart one
                 self.get_logger().info(f'parameters changed: {gait_id} follows')
         except GaitRefused as error:
+            reason = str(refusal(error, 'parameters', PREFIX['parameters']))
+            return SetParametersResult(successful=False, reason=reason)
+        except ConfigError as error:
             return SetParametersResult(successful=False, reason=str(error))
         self.values = values
         return SetParametersResult(successful=True)
 
     def on_set_gait(self, request: SetGait.Request, response: SetGait.Response):
         command = request.command
+        if not self.values['allow_external_commands']:
+            self.refused_commands += 1
+            response.accepted = False
+            response.message = REFUSED
+            self.get_logger().warning(f'set_gait: {REFUSED}')
+            return response
         try:
             if command == SetGait.Request.COMMAND_SET:
-                response.gait_id = self.schedule.start(spec_from_msg(request.gait))
+                spec = self.checked(gait_from_msg(request.gait), 'set_gait')
+                response.gait_id = self.schedule.start(spec)
                 self.pending_start = None
                 response.message = f'{response.gait_id} accepted'
             elif command == SetGait.Request.COMMAND_STOP:
@@ -186,20 +211,30 @@ class GaitGenerator(Node):
                     'paused' if command == SetGait.Request.COMMAND_PAUSE else ('resumed')
                 )
             else:
-                raise GaitRefused(f'unknown command {command}')
+                problem = f'{command} is not a command'
+                allowed = '0 set, 1 stop, 2 pause, 3 resume'
+                raise ConfigError([Problem('set_gait', None, 'command', problem, allowed)])
             response.accepted = True
         except GaitRefused as error:
+            response.accepted = False
+            response.message = str(refusal(error, 'set_gait', PREFIX['set_gait']))
+        except ConfigError as error:
             response.accepted = False
             response.message = str(error)
         self.get_logger().info(f'set_gait: {response.message}')
         return response
 
     def shutdown(self) -> None:
-        print(f'gait_generator: published {self.published} messages on {TOPIC}', flush=True)
+        refused = f', refused {self.refused_commands} commands' if self.refused_commands else ''
+        print(
+            f'gait_generator: published {self.published} messages on {self.pub.topic_name}'
+            + refused,
+            flush=True,
+        )
 
 
 def main() -> None:
-    sys.exit(run(GaitGenerator, 'gait_generator', __doc__.splitlines()[0], PARAMS))
+    exit_now(run(GaitGenerator, 'gait_generator', __doc__.splitlines()[0], PARAMS))
 
 
 if __name__ == '__main__':

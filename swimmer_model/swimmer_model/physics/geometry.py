@@ -9,14 +9,9 @@ fraction of the total length L = 2 * sum(l_k).
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
-from pathlib import Path
-from typing import Any
 
 import numpy as np
-
-from swimmer_model.config.yaml_file import read_yaml
 
 WATER_DENSITY = 1000.0
 """Density of links and fluid [kg/m^3]; it cancels out of every kinematic result."""
@@ -62,6 +57,11 @@ class Swimmer:
     """N elliptic links in a chain, the body-frame (base) link and the added-mass factor.
 
     Joint j (0-based) joins links j and j+1, theta_j = beta_{j+1} - beta_j.
+    depths: per-link immersed depth [length] (the draft of a floating link), or None for the
+    planar model's per-unit-depth inertia; it scales each link's mass and added mass, so with
+    depths the inertia is the link's real one [mass] and external forces are real forces.
+    added_mass_factors: per-link multipliers of delta (a link that floats lower carries more
+    added mass), or None for 1 on every link. Neither changes a result when uniform.
     """
 
     links: tuple[Link, ...]
@@ -69,6 +69,8 @@ class Swimmer:
     delta: float = 1.0
     density: float = WATER_DENSITY
     name: str = ''
+    depths: tuple[float, ...] | None = None
+    added_mass_factors: tuple[float, ...] | None = None
     _arrays: dict[str, np.ndarray] = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
@@ -91,6 +93,18 @@ class Swimmer:
             and self.density > 0
         ):
             raise GeometryError(f'density must be positive and finite, got {self.density!r}')
+        for label in ('depths', 'added_mass_factors'):
+            values = getattr(self, label)
+            if values is None:
+                continue
+            values = tuple(float(v) for v in values)
+            object.__setattr__(self, label, values)
+            if len(values) != len(self.links) or not all(
+                math.isfinite(v) and v > 0 for v in values
+            ):
+                raise GeometryError(
+                    f'{label} must be {len(self.links)} positive finite numbers, got {values!r}'
+                )
         a = np.array([link.a for link in self.links])
         b = np.array([link.b for link in self.links])
         l_ = np.array([link.l for link in self.links])
@@ -150,7 +164,12 @@ class Swimmer:
             * math.pi
             * np.stack([b**2, a**2, (a**2 - b**2) ** 2 / ROTATIONAL_ADDED_MASS_DIVISOR], axis=1)
         )
-        return np.stack([mass, mass, inertia], axis=1) + added
+        if self.added_mass_factors is not None:
+            added = added * np.array(self.added_mass_factors)[:, None]
+        total = np.stack([mass, mass, inertia], axis=1) + added
+        if self.depths is not None:
+            total = total * np.array(self.depths)[:, None]
+        return total
 
     # ---- variants -----------------------------------------------------------------------
     def with_base_link(self, base_link: int) -> Swimmer:
@@ -160,6 +179,14 @@ class Swimmer:
     def with_delta(self, delta: float) -> Swimmer:
         """The same body with another added-mass factor."""
         return replace(self, delta=delta)
+
+    def immersed(
+        self,
+        depths: tuple[float, ...] | None,
+        added_mass_factors: tuple[float, ...] | None = None,
+    ) -> Swimmer:
+        """The same body with per-link immersed depths [length] and added-mass factors."""
+        return replace(self, depths=depths, added_mass_factors=added_mass_factors)
 
     def with_density(self, density: float) -> Swimmer:
         """The same body in another (common) density of links and fluid [kg/m^3]."""
@@ -225,46 +252,3 @@ class Swimmer:
     def prototype_five_link(cls, delta: float = 0.05) -> Swimmer:
         """The 5-link prototype: a = 0.10 m, b = 0.07 m, l = 0.125 m per link."""
         return cls.uniform(5, 0.10, 0.07, 0.125, delta=delta, name='five_link_prototype')
-
-    # ---- robot configuration files ------------------------------------------------------
-    @classmethod
-    def from_robot_dict(cls, config: Mapping[str, Any]) -> Swimmer:
-        """Build from the `robot:` mapping of a swimmer_bringup robot YAML."""
-        robot = config.get('robot', config) if isinstance(config, Mapping) else None
-        if not isinstance(robot, Mapping):
-            raise GeometryError("robot configuration must be a mapping with a 'robot' key")
-        entries = robot.get('links')
-        if not isinstance(entries, list) or not entries:
-            raise GeometryError("robot configuration needs a non-empty 'links' list")
-        links = []
-        for index, entry in enumerate(entries):
-            if not isinstance(entry, Mapping) or not {'a', 'b', 'l'} <= set(entry):
-                raise GeometryError(f'link {index}: needs keys a, b, l, got {entry!r}')
-            links.append(
-                Link(
-                    _number(entry['a']),
-                    _number(entry['b']),
-                    _number(entry['l']),
-                    name=str(entry.get('name', f'link_{index + 1}')),
-                )
-            )
-        base = robot.get('base_link', (len(links) - 1) // 2)
-        return cls(
-            tuple(links),
-            base,
-            delta=_number(robot.get('delta', 1.0)),
-            name=str(robot.get('name', '')),
-        )
-
-    @classmethod
-    def from_robot_yaml(cls, path: str | Path) -> Swimmer:
-        """Load a robot YAML (swimmer_bringup/config/robot_*.yaml)."""
-        config, _ = read_yaml(path, GeometryError)
-        return cls.from_robot_dict(config)
-
-
-def _number(value: Any) -> float:
-    """A YAML scalar as a float, or a GeometryError."""
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise GeometryError(f'expected a number, got {value!r}')
-    return float(value)
