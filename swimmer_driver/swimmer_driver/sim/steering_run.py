@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from swimmer_driver.sim.pool import PoolSettings, SimulatedPool
+from swimmer_driver.sim.pool import PoolSettings, SimulatedPool, wall_penetration
 from swimmer_model.control.steering import Decision, SteeringController
 from swimmer_model.gaits.modulated import ModulatedHarmonic
 
@@ -84,19 +84,6 @@ def run_steering(
 
 
 def _clearance(pool: SimulatedPool, settings: PoolSettings) -> float:
-    """Least distance [m] of the link ellipses (their bounding extents) to the walls."""
-    poses = pool.state.link_poses
-    swimmer = pool.swimmer
-    c, s = np.cos(poses[:, 2]), np.sin(poses[:, 2])
-    a, b = np.asarray(swimmer.a), np.asarray(swimmer.b)
-    half_x = np.sqrt((a * c) ** 2 + (b * s) ** 2)
-    half_y = np.sqrt((a * s) ** 2 + (b * c) ** 2)
-    x, y = poses[:, 0], poses[:, 1]
-    return float(
-        min(
-            (x - half_x).min(),
-            (settings.length - x - half_x).min(),
-            (y - half_y).min(),
-            (settings.width - y - half_y).min(),
-        )
-    )
+    """Least distance [m] of the link ellipses to the walls (the pool's own contact test)."""
+    reach = wall_penetration(pool.swimmer, pool.state.link_poses, settings.length, settings.width)
+    return -float(max(r.max() for r in reach.values()))
