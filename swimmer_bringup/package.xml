@@ -3,7 +3,7 @@
 <package format="3">
   <name>swimmer_bringup</name>
   <version>0.1.0</version>
-  <description>Configs, launch files, the session runner, the MCAP recorder and replay, and the phase-sweep experiment of the swimmer stack.</description>
+  <description>Configs, launch files, the session runner, the MCAP recorder and replay, the TF tree and the Foxglove live view with layouts, and the phase-sweep experiment of the swimmer stack.</description>
   <maintainer email="swimmer-stack@example.com">Swimmer stack developers</maintainer>
   <license>BSD-3-Clause</license>
 
@@ -13,6 +13,11 @@
   <exec_depend>swimmer_driver</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
+  <exec_depend>geometry_msgs</exec_depend>
+  <exec_depend>nav_msgs</exec_depend>
+  <exec_depend>std_msgs</exec_depend>
+  <exec_depend>tf2_msgs</exec_depend>
+  <exec_depend>visualization_msgs</exec_depend>
   <exec_depend>ament_index_python</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-mcap</exec_depend>

@@ -36,3 +36,6 @@ session:
     directory: runs            # relative to the working directory
     topics: []                 # empty: every topic in the graph
     split_size_mb: 0           # 0: one file
+  foxglove:                    # the live view: a Foxglove WebSocket server of every topic
+    enabled: false             # ros_ws/swimmer demo turns it on
+    port: 8765                 # 0: any free port; a busy port falls back to a free one

@@ -38,6 +38,7 @@ def _nodes(context):
                 package=spec.package,
                 executable=spec.executable,
                 name=spec.name,
+                namespace=spec.namespace or None,
                 parameters=[spec.parameters],
                 output='screen',
             )

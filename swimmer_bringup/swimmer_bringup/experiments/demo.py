@@ -4,7 +4,8 @@
 
 By default: the 3-link prototype in the simulated pool, the paper's run (eps = 0.78 rad,
 phi = 0.25 rad) for 10 cycles, recorded to runs/<timestamp>/session.mcap, and the run
-report in runs/<timestamp>/report/. --sweep runs a short phase sweep instead.
+report in runs/<timestamp>/report/. The live view (the session's `foxglove:` section) is on:
+connect Foxglove to the ws:// URL printed at the start. --sweep runs a short phase sweep instead.
 """
 
 import argparse
@@ -18,6 +19,8 @@ from swimmer_bringup.experiments.sweep import SweepPlan, run_sweep
 from swimmer_bringup.session.description import SessionError, load
 from swimmer_bringup.session.runner import SessionFailure, SessionRunner
 from swimmer_model.analysis.report import ReportError, read_recording, summary_text, write_report
+
+VIEW_ON = 'foxglove.enabled=true'
 
 
 def config_dir() -> Path:
@@ -61,7 +64,9 @@ def main(argv: list[str] | None = None) -> int:
             run_sweep(plan, run_dir)
             print(f'demo: sweep written to {run_dir}')
             return 0
-        session = load(config_dir() / name, [*args.set, f'gait.cycles={args.cycles}'])
+        # The live view on (its URL printed as the session starts), unless --set turns it off.
+        overrides = [VIEW_ON, *args.set, f'gait.cycles={args.cycles}']
+        session = load(config_dir() / name, overrides)
         code = SessionRunner(session, run_dir, duration=None, echo=False).run()
         if code != 0:
             print(f'demo: the session failed; logs in {run_dir / "logs"}', file=sys.stderr)

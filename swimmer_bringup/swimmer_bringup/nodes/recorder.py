@@ -40,6 +40,7 @@ from swimmer_model.recording.schema import (
 )
 from swimmer_model.ros.node_main import NodeStartError, run
 from swimmer_model.ros.params import ParamSpec, declare
+from swimmer_model.ros.raw_take import take_waiting
 
 DESCRIPTION = __doc__.split('\n\n')[0]
 PARAMS = (
@@ -115,19 +116,10 @@ class _TopicRecording:
         self.received = 0
 
     def on_message(self, data: bytes, info: dict) -> None:
-        """Keep this message and whatever else is already waiting.
-
-        One executor wake-up per message costs more than the message; taking the queue in
-        one go is what lets a Python recorder keep up with thousands of messages a second.
-        """
+        """Keep this message and whatever else is already waiting (raw_take)."""
         self._keep(data, info)
-        handle, msg_type = self.subscription.handle, self.subscription.msg_type
-        with handle:
-            for _ in range(DRAIN_LIMIT):
-                taken = handle.take_message(msg_type, True)
-                if taken is None:
-                    break
-                self._keep(*taken)
+        for taken in take_waiting(self.subscription, DRAIN_LIMIT):
+            self._keep(*taken)
 
     def _keep(self, data: bytes, info: dict) -> None:
         log_time = info['received_timestamp'] or time.time_ns()

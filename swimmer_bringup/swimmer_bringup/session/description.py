@@ -1,8 +1,9 @@
 """The session description: one YAML that both the session runner and pool.launch.py read.
 
 A session names the robot (geometry, servo calibration, mocap mapping), the hardware (`sim`
-or `real`), the gait, per-node parameters and the recording options. From it come the
-nodes to start, in order, each with its full parameter set. Pure Python, no ROS.
+or `real`), the gait, per-node parameters, the recording options and the live view
+(`foxglove: {enabled, port}`, port 0 = any free port). From it come the nodes to start, in
+order, each with its full parameter set. Pure Python, no ROS.
 """
 
 from dataclasses import dataclass, field
@@ -16,10 +17,26 @@ HARDWARE_KINDS = ('sim', 'real')
 DEFAULT_NATNET_COMMAND_PORT = 1510
 DEFAULT_NATNET_DATA_PORT = 1511
 
-# Start order: the recorder first so it is listening before anything publishes; then the
-# consumers, the driver, and the gait last. Stopping runs the order of STOP_ORDER.
-START_ORDER = ('recorder', 'model', 'mocap_bridge', 'servo_driver', 'gait_generator')
-STOP_ORDER = ('gait_generator', 'servo_driver', 'mocap_bridge', 'model', 'recorder')
+# Start order: the recorder (and the live view) first so they are listening before anything
+# publishes; then the consumers, the driver, and the gait last. Stopping runs STOP_ORDER.
+START_ORDER = (
+    'recorder',
+    'foxglove_bridge',
+    'frames',
+    'model',
+    'mocap_bridge',
+    'servo_driver',
+    'gait_generator',
+)
+STOP_ORDER = (
+    'gait_generator',
+    'servo_driver',
+    'mocap_bridge',
+    'model',
+    'frames',
+    'foxglove_bridge',
+    'recorder',
+)
 SETPOINT_SUBSCRIBERS = ('servo_driver', 'model', 'recorder')  # who must see the first setpoint
 PACKAGE_OF = {
     'gait_generator': 'swimmer_model',
@@ -27,7 +44,11 @@ PACKAGE_OF = {
     'servo_driver': 'swimmer_driver',
     'mocap_bridge': 'swimmer_driver',
     'recorder': 'swimmer_bringup',
+    'foxglove_bridge': 'swimmer_bringup',
+    'frames': 'swimmer_bringup',
 }
+ROBOT_NAMESPACE = '/swimmer'  # of the nodes with relative topic names (frames)
+DEFAULT_FOXGLOVE_PORT = 8765  # Foxglove's default WebSocket port
 
 
 class SessionError(ValueError):
@@ -42,6 +63,7 @@ class NodeSpec:
     package: str
     executable: str
     parameters: dict[str, Any]
+    namespace: str = ''  # '' = the root namespace
 
 
 @dataclass(frozen=True)
@@ -69,6 +91,7 @@ class Session:
     gait: dict[str, Any]
     nodes: dict[str, dict[str, Any]] = field(default_factory=dict)
     recording: dict[str, Any] = field(default_factory=dict)
+    foxglove: dict[str, Any] = field(default_factory=dict)
     text: str = ''
 
     @property
@@ -77,9 +100,12 @@ class Session:
 
     @property
     def enabled_nodes(self) -> tuple[str, ...]:
-        """Nodes in start order; the recorder only when recording is enabled."""
-        recording = bool(self.recording.get('enabled', True))
-        return tuple(n for n in START_ORDER if n != 'recorder' or recording)
+        """Nodes in start order; the recorder and the live bridge only when enabled."""
+        optional = {
+            'recorder': bool(self.recording.get('enabled', True)),
+            'foxglove_bridge': bool(self.foxglove.get('enabled', False)),
+        }
+        return tuple(n for n in START_ORDER if optional.get(n, True))
 
     def gait_duration(self) -> float | None:
         """Seconds from gait start to the end of its ramp-out, None if it runs until stopped."""
@@ -125,6 +151,11 @@ class Session:
                 'local_address': endpoints.natnet_local,
             },
             'model': {'robot_config': str(self.robot)},
+            'frames': {'robot_config': str(self.robot), 'mocap_config': str(self.mocap)},
+            'foxglove_bridge': {
+                'port': int(self.foxglove.get('port', DEFAULT_FOXGLOVE_PORT)),
+                'session_name': self.name,
+            },
             'recorder': {
                 'session_file': str(self.path),
                 'robot_config': str(self.robot),
@@ -132,7 +163,13 @@ class Session:
             },
         }
         return [
-            NodeSpec(name, PACKAGE_OF[name], name, {**derived[name], **self.nodes.get(name, {})})
+            NodeSpec(
+                name,
+                PACKAGE_OF[name],
+                name,
+                {**derived[name], **self.nodes.get(name, {})},
+                ROBOT_NAMESPACE if name == 'frames' else '',
+            )
             for name in self.enabled_nodes
         ]
 
@@ -172,6 +209,7 @@ def _validate(data: dict, path: Path, text: str) -> Session:
         gait=gait,
         nodes={k: dict(v or {}) for k, v in nodes.items()},
         recording=dict(data.get('recording') or {}),
+        foxglove=_foxglove(data, path),
         text=text,
         **files,
     )
@@ -188,6 +226,22 @@ def _mapping(data: dict, key: str, path: Path) -> dict:
     if not isinstance(value, dict):
         raise SessionError(f'{path}: session.{key} must be a mapping')
     return dict(value)
+
+
+def _foxglove(data: dict, path: Path) -> dict[str, Any]:
+    """The live-view section: enabled (bool, default false), port (0-65535, 0 = any free)."""
+    section = data.get('foxglove') or {}
+    if not isinstance(section, dict) or set(section) - {'enabled', 'port'}:
+        raise SessionError(f'{path}: session.foxglove must be a mapping of enabled and port')
+    if not isinstance(section.get('enabled', False), bool):
+        raise SessionError(f'{path}: session.foxglove.enabled must be true or false')
+    port = section.get('port', DEFAULT_FOXGLOVE_PORT)
+    if isinstance(port, bool) or not isinstance(port, int) or not 0 <= port <= 65535:
+        raise SessionError(
+            f'{path}: session.foxglove.port must be an integer in [0, 65535] (0: any free '
+            f'port), got {port!r}'
+        )
+    return dict(section)
 
 
 def _gait_parameters(gait: dict) -> dict[str, Any]:

@@ -37,6 +37,7 @@ SIM_EXECUTABLE = ('swimmer_driver', 'sim_hardware')
 SIM_READY_TIMEOUT = 30.0  # s for the simulated hardware to report its endpoints
 NODE_READY_TIMEOUT = 30.0  # s for a node to be constructed (imports on a loaded machine)
 READY = 'ready'  # what swimmer_model.ros.node_main prints once a node is constructed
+SERVING = 'serving '  # what a node prints, before ready, to say where it serves (a URL)
 STOP_GRACE = (8.0, 4.0)  # s after SIGINT, then after SIGTERM, before SIGKILL
 GAIT_END_MARGIN = 2.0  # s after the gait's ramp-out before the session stops
 POLL_PERIOD = 0.1  # s between liveness checks
@@ -140,6 +141,7 @@ class SessionRunner:
             gait=self.session.gait,
             nodes=self.session.nodes,
             recording=self.session.recording,
+            foxglove=self.session.foxglove,
         )
         path = self.run_dir / 'session.yaml'
         path.write_text(yaml.safe_dump({'session': data}, sort_keys=False))
@@ -192,14 +194,20 @@ class SessionRunner:
     def _start_node(self, spec: NodeSpec) -> None:
         params = self.run_dir / 'params' / f'{spec.name}.yaml'
         params.parent.mkdir(exist_ok=True)
-        params.write_text(yaml.safe_dump({spec.name: {'ros__parameters': spec.parameters}}))
+        key = f'{spec.namespace.rstrip("/")}/{spec.name}' if spec.namespace else spec.name
+        params.write_text(yaml.safe_dump({key: {'ros__parameters': spec.parameters}}))
         exe = find_executable(spec.package, spec.executable)
+        namespace = ['-r', f'__ns:={spec.namespace}'] if spec.namespace else []
         node = self._spawn(
             spec.name,
-            [str(exe), '--ros-args', '-r', f'__node:={spec.name}', '--params-file', str(params)],
+            [str(exe), '--ros-args', '-r', f'__node:={spec.name}', *namespace]
+            + ['--params-file', str(params)],
         )
         # In start order, each node is up (subscribed) before the next one publishes.
         self._wait_for(node, f'{spec.name}: {READY}', NODE_READY_TIMEOUT)
+        for line in node.lines:  # where a node serves something (the live view's URL)
+            if line.startswith(f'{spec.name}: {SERVING}'):
+                print(f'session: {line.strip()}', flush=True)
 
     def _wait_for(self, child: Managed, line: str, timeout: float) -> None:
         deadline = time.monotonic() + timeout

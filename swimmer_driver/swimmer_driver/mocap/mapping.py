@@ -3,9 +3,13 @@
 swimmer_bringup/config/mocap_*.yaml:
 
     mocap:
+      pool: {length: 4.01, width: 1.51}  # optional: the pool frame's walls [m]
       up_axis: y                     # y (Motive's default) or z
       rigid_bodies:                  # one entry per link, by name, by id, or both
         - {link: 0, name: link_1, id: 1}
+
+The pool frame is the tracker's ground plane turned z-up: origin at a corner of the water, x
+along the long side, so the walls are x = 0, x = length, y = 0 and y = width.
 
 A rigid body is matched by name when the server defines that name (Motive's streaming ids
 change when a body is re-created, names do not), otherwise by its configured id.
@@ -13,6 +17,7 @@ change when a body is re-created, names do not), otherwise by its configured id.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -44,6 +49,14 @@ class RigidBodyEntry:
 
 
 @dataclass(frozen=True)
+class PoolWalls:
+    """The pool's inner size in the pool frame [m]: walls at x = 0, length and y = 0, width."""
+
+    length: float
+    width: float
+
+
+@dataclass(frozen=True)
 class Resolution:
     """Streaming id -> link index, and what did not resolve cleanly (one line each)."""
 
@@ -53,10 +66,11 @@ class Resolution:
 
 @dataclass(frozen=True)
 class MocapMapping:
-    """Rigid bodies of the links, in link order, and the tracker frame's up axis."""
+    """Rigid bodies of the links, in link order, the tracker frame's up axis, the pool."""
 
     up_axis: str
     entries: tuple[RigidBodyEntry, ...]
+    pool: PoolWalls | None = None
 
     def resolve(self, defined: Mapping[str, int] | None = None) -> Resolution:
         """Map streaming ids to links, given the server's rigid body names -> ids (None
@@ -137,7 +151,20 @@ def mapping_from_dict(document: Any, n_links: int) -> MocapMapping:
         raise MocapConfigError(
             f'mocap.rigid_bodies: no rigid body for link(s) {missing} of the {n_links}-link robot'
         )
-    return MocapMapping(up_axis, tuple(sorted(entries, key=lambda e: e.link)))
+    pool = _pool(mocap['pool']) if mocap.get('pool') is not None else None
+    return MocapMapping(up_axis, tuple(sorted(entries, key=lambda e: e.link)), pool)
+
+
+def _pool(item: Any) -> PoolWalls:
+    if not isinstance(item, Mapping) or set(item) != {'length', 'width'}:
+        raise MocapConfigError('mocap.pool must be a mapping of length and width [m]')
+    sizes = {key: item[key] for key in ('length', 'width')}
+    for key, value in sizes.items():
+        if not (isinstance(value, (int, float)) and not isinstance(value, bool)) or not (
+            math.isfinite(value) and value > 0
+        ):
+            raise MocapConfigError(f'mocap.pool.{key} must be a positive length [m], got {value!r}')
+    return PoolWalls(float(sizes['length']), float(sizes['width']))
 
 
 def _entry(index: int, item: Any, n_links: int) -> RigidBodyEntry:

@@ -12,7 +12,6 @@ import time
 from collections import deque
 
 import numpy as np
-from builtin_interfaces.msg import Time
 from geometry_msgs.msg import Pose2D
 from rclpy.node import Node
 from std_msgs.msg import Header
@@ -32,6 +31,7 @@ from swimmer_model.physics.kinematics import link_poses
 from swimmer_model.ros.node_main import NodeStartError, run
 from swimmer_model.ros.params import ParamSpec, declare
 from swimmer_model.ros.qos import DATA_QOS, HISTORY_QOS
+from swimmer_model.ros.stamps import seconds_stamp, stamp_seconds
 
 PARAMS = (
     ParamSpec('robot_config', '', 'robot YAML (geometry, joints)', read_only=True),
@@ -50,15 +50,6 @@ BUSY_WINDOW = 100_000  # processing times kept for the shutdown report
 OUTLINE_THICKNESS = 0.01  # [m] drawn height of a link ellipse
 MEASURED_RGBA = (0.1, 0.7, 0.2, 0.8)
 PREDICTED_RGBA = (1.0, 0.5, 0.0, 0.6)
-
-
-def stamp_seconds(stamp: Time) -> float:
-    return stamp.sec + stamp.nanosec * 1e-9
-
-
-def seconds_stamp(t: float) -> Time:
-    sec = int(np.floor(t))
-    return Time(sec=sec, nanosec=min(int(round((t - sec) * 1e9)), 999_999_999))
 
 
 def pose2d(values: np.ndarray) -> Pose2D:

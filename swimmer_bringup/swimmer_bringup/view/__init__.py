@@ -1,0 +1,1 @@
+"""Viewing a session: the swimmer's frames for TF, and the Foxglove live bridge. No rclpy."""
