@@ -1,6 +1,6 @@
 """Benchmark of the command path: setpoint publish -> servo_driver -> bytes on a pty.
 
-    python tests/bench/bench_command_path.py [--duration S] [--rate HZ]
+    python tests/bench/bench_command_path.py [--duration S] [--rate HZ] [--foxglove]
 
 (inside the environment, with ROS_DOMAIN_ID and ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST set).
 A peer process publishes setpoints with distinct positions at --rate, stamped with their
@@ -18,6 +18,10 @@ stamps each decoded frame's arrival) and listens to /swimmer/joint_setpoints and
 - latency_minus_wait: delivery + write_to_wire, the path's own latency.
 - jitter: |frame interval - frame period|, from the driver's write stamps and as the
   reader saw the frames arrive.
+
+--foxglove: the live bridge runs too, as its own process, with a WebSocket client watching
+every topic; `foxglove_bridge` adds its CPU share of one core over the setpoint stream and
+the messages the client received.
 """
 
 from __future__ import annotations
@@ -33,6 +37,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+import psutil
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
@@ -46,6 +51,10 @@ from swimmer_driver.sim.transmitter import SimTransmitter
 ROOT = Path(__file__).resolve().parents[2]
 SERVOS = ROOT / 'swimmer_bringup' / 'config' / 'servos_3link.yaml'
 PEER = Path(__file__).with_name('setpoint_stream_peer.py')
+sys.path.insert(0, str(ROOT / 'tests'))  # the tests' Foxglove client
+from foxglove_ws_client import WatchingClient  # noqa: E402
+
+BRIDGE = ('-m', 'swimmer_bringup.nodes.foxglove_bridge', '--ros-args', '-p', 'port:=0')
 LATENCY_TARGET_MS = 5.0  # p99
 JITTER_TARGET_MS = 2.0  # p99
 SWITCH_INTERVAL = 0.0005  # [s] so the reader thread gets the GIL promptly from the listener
@@ -105,8 +114,49 @@ def wait_until(condition, what: str) -> None:
         time.sleep(0.01)
 
 
-def run(duration: float, rate: float) -> dict:
+class WatchedBridge:
+    """The live bridge process with a client watching every topic; its CPU over a window."""
+
+    def __init__(self) -> None:
+        self.proc = subprocess.Popen(
+            [sys.executable, *BRIDGE], stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True
+        )
+        url = None
+        for line in self.proc.stdout:
+            if 'serving ws://' in line:
+                url = line.split()[-1]
+                break
+        if url is None:
+            sys.exit('foxglove_bridge did not start')
+        self.client = WatchingClient(url, lambda topic: True).start()
+        self.process = psutil.Process(self.proc.pid)
+        self.window: tuple[float, float] | None = None
+
+    def cpu_seconds(self) -> float:
+        times = self.process.cpu_times()
+        return times.user + times.system
+
+    def begin(self) -> None:
+        self.window = (self.cpu_seconds(), time.monotonic())
+
+    def end(self) -> dict:
+        cpu, started = self.window
+        share = (self.cpu_seconds() - cpu) / (time.monotonic() - started)
+        self.client.stop()
+        self.proc.send_signal(signal.SIGINT)
+        self.proc.communicate(timeout=TIMEOUT)
+        received = {topic: len(items) for topic, items in self.client.received.items()}
+        return {
+            'cpu_share_of_one_core': round(share, 4),
+            'client_messages': sum(received.values()),
+            'client_topics': received,
+            'advertised': sorted(self.client.topics()),
+        }
+
+
+def run(duration: float, rate: float, foxglove: bool = False) -> dict:
     calibration = load_calibration(SERVOS)
+    bridge = WatchedBridge() if foxglove else None
     wire: list[tuple[float, tuple[int, ...]]] = []
     transmitter = SimTransmitter(
         calibration, clock=time.time, on_frame=lambda frame, t: wire.append((t, frame.channels))
@@ -134,6 +184,9 @@ def run(duration: float, rate: float) -> dict:
     )
     try:
         wait_until(lambda: listener.frames, 'the first servo frame')
+        if bridge is not None:
+            wait_until(lambda: bridge.client.received, 'the bridge to forward messages')
+            bridge.begin()
         peer = subprocess.run(
             [sys.executable, str(PEER), str(rate), str(duration), '2'],
             capture_output=True,
@@ -143,6 +196,7 @@ def run(duration: float, rate: float) -> dict:
         if peer.returncode:
             sys.exit(f'setpoint peer failed: {peer.stderr.strip()}')
         sent = int(peer.stdout.split()[-1])
+        bridge_figures = bridge.end() if bridge is not None else None
         wait_until(lambda: len(listener.setpoints) >= sent, f'{sent} setpoints')
         # Stop while the last setpoints are still fresh: the later frames hold the pose.
         driver.send_signal(signal.SIGINT)
@@ -152,9 +206,14 @@ def run(duration: float, rate: float) -> dict:
     finally:
         if driver.poll() is None:
             driver.kill()
+        if bridge is not None and bridge.proc.poll() is None:
+            bridge.proc.kill()
         listener.close()
         transmitter.stop()
-    return analyse(calibration, listener, wire, rate)
+    result = analyse(calibration, listener, wire, rate)
+    if bridge_figures is not None:
+        result['foxglove_bridge'] = bridge_figures
+    return result
 
 
 def analyse(calibration, listener: Listener, wire, rate: float) -> dict:
@@ -211,13 +270,14 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--duration', type=float, default=10.0, help='seconds of setpoints')
     parser.add_argument('--rate', type=float, default=50.0, help='setpoint rate [Hz]')
+    parser.add_argument('--foxglove', action='store_true', help='the live bridge on, watched')
     args = parser.parse_args()
     if os.environ.get('ROS_AUTOMATIC_DISCOVERY_RANGE') != 'LOCALHOST' or not os.environ.get(
         'ROS_DOMAIN_ID'
     ):
         sys.exit('set ROS_DOMAIN_ID and ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST first')
     sys.setswitchinterval(SWITCH_INTERVAL)
-    print(json.dumps(run(args.duration, args.rate), indent=2))
+    print(json.dumps(run(args.duration, args.rate, args.foxglove), indent=2))
 
 
 if __name__ == '__main__':

@@ -11,7 +11,6 @@ the clients' topics and the messages sent.
 """
 
 import sys
-import threading
 import time
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -40,7 +39,7 @@ PARAMS = (
     ),
 )
 LATCHED_DEPTH = 10  # a transient-local publisher this shallow holds state, not a data stream
-LIVE_DEPTH = 100  # messages a subscription holds between two takes
+LIVE_DEPTH = 1000  # messages a subscription holds between two takes (10 s of mocap)
 DRAIN_LIMIT = 1000  # messages one callback takes before other callbacks get their turn
 
 
@@ -51,8 +50,6 @@ class FoxgloveBridge(Node):
         super().__init__('foxglove_bridge')
         self._params = p = declare(self, PARAMS)
         self._wanted = {topic for topic in p['topics'] if topic}
-        self._pending: set[str] = set()
-        self._lock = threading.Lock()
         self._changed = self.create_guard_condition(self._follow_watchers)
         try:
             self.server = LiveServer(
@@ -63,7 +60,8 @@ class FoxgloveBridge(Node):
         if self.server.note:
             self.get_logger().warning(self.server.note)
         self._types: dict[str, str] = {}
-        self._subscriptions: dict[str, Subscription] = {}
+        # Watched topics: the subscription and the publishers its QoS was chosen for.
+        self._forwarding: dict[str, tuple[Subscription, int]] = {}
         self._refused: set[str] = set()
         self._diagnostics = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         self.create_timer(p['discovery_period'], self._discover)
@@ -87,6 +85,7 @@ class FoxgloveBridge(Node):
                 self._refuse(name, f'its type {types[0]} is not installed here')
                 continue
             self._types[name] = types[0]
+        self._follow_watchers()
 
     def _refuse(self, name: str, reason: str) -> None:
         self._refused.add(name)
@@ -94,22 +93,25 @@ class FoxgloveBridge(Node):
 
     def _on_watch(self, topic: str, watched: bool) -> None:
         """On the server's thread: hand over to the executor, never touch rclpy here."""
-        with self._lock:
-            self._pending.add(topic)
         self._changed.trigger()
 
     def _follow_watchers(self) -> None:
-        """In the executor: subscribe to the topics now watched, drop the ones no longer."""
-        with self._lock:
-            pending, self._pending = self._pending, set()
-        watched = set(self.server.watched())
-        for topic in pending:
-            if topic in watched and topic not in self._subscriptions and topic in self._types:
-                self._subscribe(topic)
-            elif topic not in watched and topic in self._subscriptions:
-                self.destroy_subscription(self._subscriptions.pop(topic))
+        """In the executor: subscribe to the topics now watched, drop the ones no longer.
 
-    def _subscribe(self, topic: str) -> None:
+        Also on every discovery scan: a topic whose publishers changed is subscribed again,
+        so its QoS (latched or live) follows the publishers that are there now.
+        """
+        watched = {topic for topic in self.server.watched() if topic in self._types}
+        for topic in set(self._forwarding) - watched:
+            self.destroy_subscription(self._forwarding.pop(topic)[0])
+        for topic in watched:
+            publishers = self.count_publishers(topic)
+            if topic in self._forwarding and self._forwarding[topic][1] != publishers:
+                self.destroy_subscription(self._forwarding.pop(topic)[0])
+            if topic not in self._forwarding:
+                self._subscribe(topic, publishers)
+
+    def _subscribe(self, topic: str, count: int) -> None:
         publishers = self.get_publishers_info_by_topic(topic)
         latched = bool(publishers) and all(
             info.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL
@@ -133,7 +135,7 @@ class FoxgloveBridge(Node):
         subscription = self.create_subscription(
             message_class(self._types[topic]), topic, forward, qos, raw=True
         )
-        self._subscriptions[topic] = subscription
+        self._forwarding[topic] = (subscription, count)
 
     def _publish_diagnostics(self) -> None:
         watched = self.server.watched()

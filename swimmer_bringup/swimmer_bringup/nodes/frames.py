@@ -9,7 +9,6 @@ as a latched MarkerArray on `pool_walls`. Frames and their meaning: swimmer_brin
 """
 
 import sys
-from collections import OrderedDict
 
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import Point, PoseStamped, TransformStamped
@@ -25,6 +24,7 @@ from swimmer_bringup.view.frames import (
     POOL_FRAME,
     Frame,
     PathHistory,
+    StampJoin,
     SwimmerFrames,
     TwistEstimator,
     wall_outline,
@@ -34,6 +34,7 @@ from swimmer_model.config.robot import RobotConfigError, load_robot
 from swimmer_model.ros.node_main import NodeStartError, run
 from swimmer_model.ros.params import ParamSpec, declare
 from swimmer_model.ros.qos import DATA_QOS, HISTORY_QOS
+from swimmer_model.ros.raw_take import take_waiting
 from swimmer_model.ros.stamps import seconds_stamp, stamp_seconds
 
 PARAMS = (
@@ -46,7 +47,10 @@ PARAMS = (
 LATCHED = QoSProfile(
     depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL
 )
-THETA_MEMORY = 200  # states whose joint angles wait for their prediction (2 s at 100 Hz)
+# States (and predictions) waiting for their other half: the model holds its first
+# predictions until the gait's first setpoint, then sends them at once (60 s at 100 Hz).
+JOIN_MEMORY = 6000
+DRAIN_ROUNDS, DRAIN_LIMIT = 10, 1000  # at shutdown: rounds over the inputs, messages each
 WALL_WIDTH = 0.02  # [m] drawn width of the wall lines
 WALL_RGBA = (0.2, 0.4, 0.9, 1.0)
 
@@ -83,7 +87,7 @@ class FramesNode(Node):
         except (RobotConfigError, MocapConfigError) as error:
             raise NodeStartError(error) from None
         self.frames = SwimmerFrames(robot.swimmer, self.get_namespace())
-        self.thetas: OrderedDict[tuple[int, int], list[float]] = OrderedDict()
+        self.join = StampJoin(JOIN_MEMORY)
         self.predicted_twist = TwistEstimator()
         self.paths = {
             key: PathHistory(values['path_sample'], values['path_length'])
@@ -106,9 +110,20 @@ class FramesNode(Node):
         if mocap.pool is not None:
             walls = self.create_publisher(MarkerArray, 'pool_walls', LATCHED)
             walls.publish(MarkerArray(markers=[self.wall_marker(mocap.pool, now)]))
-        self.counts = {'states': 0, 'predictions': 0}
-        self.create_subscription(SwimmerState, 'state', self.on_state, HISTORY_QOS)
-        self.create_subscription(ModelPrediction, 'prediction', self.on_prediction, HISTORY_QOS)
+        self.counts = {'states': 0, 'predictions': 0, 'repeated stamps': 0}
+        self.latest = {'measured': (-1, 0), 'predicted': (-1, 0)}
+        self.inputs = [
+            (
+                self.create_subscription(SwimmerState, 'state', self.on_state, HISTORY_QOS),
+                self.on_state,
+            ),
+            (
+                self.create_subscription(
+                    ModelPrediction, 'prediction', self.on_prediction, HISTORY_QOS
+                ),
+                self.on_prediction,
+            ),
+        ]
         self.create_timer(values['path_period'], self.publish_paths)
 
     def on_state(self, msg: SwimmerState) -> None:
@@ -120,16 +135,17 @@ class FramesNode(Node):
             )
             return
         stamp = msg.header.stamp
-        self.thetas[(stamp.sec, stamp.nanosec)] = list(msg.joint_angles)
-        while len(self.thetas) > THETA_MEMORY:
-            self.thetas.popitem(last=False)
+        waiting = self.join.add_state((stamp.sec, stamp.nanosec), list(msg.joint_angles))
+        if waiting is not None:
+            self.on_prediction(waiting)
         if not msg.valid and not any(link.valid for link in msg.links):
             return
         body = (msg.body_pose.x, msg.body_pose.y, msg.body_pose.theta)
-        links = [(link.x, link.y, link.yaw) for link in msg.links]
-        valid = [link.valid for link in msg.links]
-        frames = self.frames.measured(body, links, valid)
-        self.tf_pub.publish(TFMessage(transforms=[transform(f, stamp) for f in frames]))
+        if self.newer('measured', stamp):
+            links = [(link.x, link.y, link.yaw) for link in msg.links]
+            valid = [link.valid for link in msg.links]
+            frames = self.frames.measured(body, links, valid)
+            self.tf_pub.publish(TFMessage(transforms=[transform(f, stamp) for f in frames]))
         v = msg.body_velocity
         self.odometry_pub.publish(
             odometry(msg.header, self.frames.body, body, (v.linear.x, v.linear.y, v.angular.z))
@@ -139,12 +155,13 @@ class FramesNode(Node):
 
     def on_prediction(self, msg: ModelPrediction) -> None:
         stamp = msg.header.stamp
-        theta = self.thetas.get((stamp.sec, stamp.nanosec))
+        theta = self.join.add_prediction((stamp.sec, stamp.nanosec), msg)
         if theta is None or len(theta) != self.frames.swimmer.n_joints:
-            return  # its state was never seen (or long gone): no shape to draw
+            return  # its state is not here yet (it waits), or has the wrong shape
         body = (msg.predicted.x, msg.predicted.y, msg.predicted.theta)
-        frames = self.frames.predicted(body, theta)
-        self.tf_pub.publish(TFMessage(transforms=[transform(f, stamp) for f in frames]))
+        if self.newer('predicted', stamp):
+            frames = self.frames.predicted(body, theta)
+            self.tf_pub.publish(TFMessage(transforms=[transform(f, stamp) for f in frames]))
         open_loop = (
             msg.predicted_open_loop.x,
             msg.predicted_open_loop.y,
@@ -156,6 +173,16 @@ class FramesNode(Node):
         )
         self.paths['predicted'].add(stamp_seconds(stamp), open_loop)
         self.counts['predictions'] += 1
+
+    def newer(self, tree: str, stamp: Time) -> bool:
+        """Whether stamp is after the last one of this tree's transforms: tf2 refuses a
+        transform repeated at one stamp (TF_REPEATED_DATA), so a repeat is counted instead."""
+        t = (stamp.sec, stamp.nanosec)
+        if t <= self.latest[tree]:
+            self.counts['repeated stamps'] += 1
+            return False
+        self.latest[tree] = t
+        return True
 
     def publish_paths(self) -> None:
         for key, history in self.paths.items():
@@ -184,9 +211,18 @@ class FramesNode(Node):
         return marker
 
     def shutdown(self) -> None:
+        """Handle what DDS still holds (a node behind on a loaded machine), then report."""
+        for _ in range(DRAIN_ROUNDS):
+            taken = 0
+            for subscription, callback in self.inputs:
+                for msg, _ in take_waiting(subscription, DRAIN_LIMIT):
+                    callback(msg)
+                    taken += 1
+            if not taken:
+                break
         print(
-            f'frames: published /tf for {self.counts["states"]} states and '
-            f'{self.counts["predictions"]} predictions',
+            f'frames: {self.counts["states"]} states and {self.counts["predictions"]} '
+            f'predictions, {self.counts["repeated stamps"]} with a repeated stamp (no /tf)',
             flush=True,
         )
 

@@ -4,7 +4,9 @@ Messages go out as the recorded CDR bytes, in log-time order, each at its record
 from the first divided by rate (replay_timing), on the recorded topics or their remapped
 names, with a QoS adapted to the recorded publishers. /clock (rosgraph_msgs/Clock) carries
 the recording time, so nodes with use_sim_time follow the recording. It exits when done,
-unless loop is set. A file left by a killed recorder replays its complete chunks.
+unless loop is set. A file left by a killed recorder replays its complete chunks. With
+foxglove:=true the same messages go to a Foxglove WebSocket server too (view.live_server),
+with the recording's time as the server's time: `replay: serving ws://HOST:PORT`.
 """
 
 import sys
@@ -19,6 +21,7 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 
 from swimmer_bringup.recording.replay_timing import Player
+from swimmer_bringup.view.live_server import LiveServer, LiveServerError
 from swimmer_model.recording.reader import Recording, RecordingError
 from swimmer_model.recording.schema import DefinitionNotFound, adapted_qos, message_class
 from swimmer_model.ros.node_main import NodeStartError, run
@@ -59,6 +62,8 @@ PARAMS = (
         read_only=True,
     ),
     ParamSpec('qos_depth', 1000, 'publisher queue depth per topic', 1, 100000, read_only=True),
+    ParamSpec('foxglove', False, 'serve the replayed topics to Foxglove too', read_only=True),
+    ParamSpec('foxglove_port', 8765, 'WebSocket port, 0 = any free port', 0, 65535, read_only=True),
 )
 CLOCK_TOPIC = '/clock'
 NS_PER_S = 1_000_000_000
@@ -90,12 +95,26 @@ class Replay(Node):
         self._clock_out = (
             self.create_publisher(Clock, CLOCK_TOPIC, 10) if p['clock_frequency'] > 0 else None
         )
+        self._live = self._serve() if p['foxglove'] else None
         self.published: Counter[str] = Counter()
         self._failure: str | None = None
         self._stop = threading.Event()
         self._done = self.create_guard_condition(self._end)
         self._thread = threading.Thread(target=self._play, name='replay', daemon=True)
         self._thread.start()
+
+    def _serve(self) -> LiveServer:
+        """The Foxglove server of the replayed topics, as they are published."""
+        try:
+            live = LiveServer(self._params['foxglove_port'], name='replay', playback=True)
+        except LiveServerError as error:
+            raise NodeStartError(str(error)) from None
+        if live.note:
+            self.get_logger().warning(live.note)
+        for topic, publisher in self._outputs.items():
+            live.advertise(publisher.topic_name, self._recording.topics[topic].type_name)
+        print(f'{self.get_name()}: serving {live.url}', flush=True)
+        return live
 
     def _topics(self) -> list[str]:
         """The recorded topics to replay (the recorded /clock not, when publishing our own)."""
@@ -179,16 +198,22 @@ class Replay(Node):
 
     def _messages(self):
         for _, channel, message in self._recording.messages(list(self._outputs), self._start_time):
-            yield channel.topic, message.log_time, message.data
+            yield (channel.topic, message.log_time), message.log_time, message.data
 
-    def _publish(self, topic: str, data: bytes) -> None:
-        self._outputs[topic].publish(data)
+    def _publish(self, key: tuple[str, int], data: bytes) -> None:
+        topic, log_time = key
+        publisher = self._outputs[topic]
+        publisher.publish(data)
         self.published[topic] += 1
+        if self._live is not None:
+            self._live.log(publisher.topic_name, data, log_time)
 
     def _publish_clock(self, recording_time: int) -> None:
         message = Clock()
         message.clock.sec, message.clock.nanosec = divmod(recording_time, NS_PER_S)
         self._clock_out.publish(message)
+        if self._live is not None:
+            self._live.broadcast_time(recording_time)
 
     def _end(self) -> None:
         """In the executor, once playing ended: exit, with the failure if there was one."""
@@ -200,6 +225,8 @@ class Replay(Node):
         """Stop playing; print what was published per topic."""
         self._stop.set()
         self._thread.join()
+        if self._live is not None:
+            self._live.stop()
         for topic, publisher in sorted(self._outputs.items()):
             print(
                 f'{self.get_name()}: published {self.published[topic]} messages on '

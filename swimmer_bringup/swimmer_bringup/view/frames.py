@@ -16,7 +16,7 @@ here are planar (x, y, yaw) [m, m, rad]; the node turns them into TransformStamp
 from __future__ import annotations
 
 import math
-from collections import deque
+from collections import OrderedDict, deque
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -142,3 +142,31 @@ class PathHistory:
 def wall_outline(length: float, width: float) -> list[tuple[float, float]]:
     """The pool's inner outline as a closed polyline in the pool frame [m]."""
     return [(0.0, 0.0), (length, 0.0), (length, width), (0.0, width), (0.0, 0.0)]
+
+
+class StampJoin:
+    """Pairs each prediction with the joint angles of the state of the same stamp, in
+    whichever order the two arrive (they come from two publishers); keeps the newest
+    `memory` of each side unpaired."""
+
+    def __init__(self, memory: int) -> None:
+        self.memory = memory
+        self._thetas: OrderedDict[object, list[float]] = OrderedDict()
+        self._waiting: OrderedDict[object, object] = OrderedDict()
+
+    def add_state(self, stamp: object, theta: list[float]) -> object | None:
+        """Keep a state's joint angles; return the prediction that waited for them, if any."""
+        self._keep(self._thetas, stamp, theta)
+        return self._waiting.pop(stamp, None)
+
+    def add_prediction(self, stamp: object, prediction: object) -> list[float] | None:
+        """The joint angles of the prediction's state, or None: then it waits for them."""
+        theta = self._thetas.get(stamp)
+        if theta is None:
+            self._keep(self._waiting, stamp, prediction)
+        return theta
+
+    def _keep(self, table: OrderedDict, stamp: object, value: object) -> None:
+        table[stamp] = value
+        while len(table) > self.memory:
+            table.popitem(last=False)
