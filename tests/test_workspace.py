@@ -15,7 +15,15 @@ PYTHON_PACKAGES = ('swimmer_model', 'swimmer_driver', 'swimmer_bringup')
 REQUIRED = {
     'swimmer_model': ('gait_generator', 'model'),
     'swimmer_driver': ('servo_driver', 'mocap_bridge', 'sim_hardware', 'sim_transmitter'),
-    'swimmer_bringup': ('session', 'recorder', 'replay', 'sweep', 'mcap_to_csv'),
+    'swimmer_bringup': (
+        'session',
+        'recorder',
+        'replay',
+        'sweep',
+        'mcap_to_csv',
+        'frames',
+        'foxglove_bridge',
+    ),
 }
 
 
@@ -77,3 +85,24 @@ def test_message_package_installed_with_its_definitions():
     ):
         assert (share / 'msg' / f'{name}.msg').is_file(), name
     assert (share / 'srv' / 'SetGait.srv').is_file()
+
+
+def test_tf2_msgs_is_importable_with_the_standard_definition():
+    """From /opt/ros where ROS is installed, else built by the workspace from its definition."""
+    result = subprocess.run(
+        [
+            str(SWIMMER),
+            'exec',
+            'python',
+            '-c',
+            'from swimmer_model.recording.schema import MessageDefinitions;'
+            'from tf2_msgs.msg import TFMessage;'
+            'print(TFMessage.__module__);'
+            "print(MessageDefinitions().get('tf2_msgs/msg/TFMessage').text.splitlines()[0])",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert result.returncode == 0, result.stderr
+    assert result.stdout.splitlines()[-1] == 'geometry_msgs/TransformStamped[] transforms'

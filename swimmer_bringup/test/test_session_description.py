@@ -1,5 +1,6 @@
 """The session description: loading, overrides, validation, and the nodes it starts."""
 
+import re
 from pathlib import Path
 
 import pytest
@@ -41,7 +42,8 @@ def test_sim_3link_is_the_papers_run_and_lasts_its_cycles():
 def test_node_specs_in_start_order_with_derived_parameters():
     session = load(CONFIG / 'session_sim_3link.yaml')
     specs = session.node_specs(ENDPOINTS, Path('/tmp/x.mcap'))
-    assert [s.name for s in specs] == list(START_ORDER)
+    # Every node but the live view, which is off unless the session turns it on.
+    assert [s.name for s in specs] == [n for n in START_ORDER if n != 'foxglove_bridge']
     by_name = {s.name: s for s in specs}
     assert by_name['servo_driver'].parameters['port'] == '/dev/pts/9'
     assert by_name['servo_driver'].parameters['frame_period'] == 0.011
@@ -55,6 +57,35 @@ def test_node_specs_in_start_order_with_derived_parameters():
     assert all(
         isinstance(v, (bool, int, float, str, list)) for s in specs for v in s.parameters.values()
     )
+
+
+def test_the_live_view_is_a_session_option_with_a_port():
+    path = CONFIG / 'session_sim_3link.yaml'
+    assert 'foxglove_bridge' not in load(path).enabled_nodes
+    session = load(path, ['foxglove.enabled=true', 'foxglove.port=0'])
+    specs = {s.name: s for s in session.node_specs(ENDPOINTS)}
+    bridge = specs['foxglove_bridge']
+    assert (bridge.package, bridge.parameters['port']) == ('swimmer_bringup', 0)
+    assert list(specs).index('foxglove_bridge') < list(specs).index('mocap_bridge')
+    # The TF node runs under the robot's namespace, with the robot and mocap files.
+    frames = specs['frames']
+    assert frames.namespace == '/swimmer'
+    assert frames.parameters['mocap_config'] == str(session.mocap)
+
+
+@pytest.mark.parametrize(
+    'override,reason',
+    [
+        ('foxglove.port=70000', 'foxglove.port must be an integer in [0, 65535]'),
+        ('foxglove.port=-1', 'foxglove.port must be an integer in [0, 65535]'),
+        ('foxglove.port=8765.5', 'foxglove.port must be an integer in [0, 65535]'),
+        ('foxglove.enabled=maybe', 'foxglove.enabled must be true or false'),
+        ('foxglove.prot=1', 'foxglove must be a mapping of enabled and port'),
+    ],
+)
+def test_bad_live_view_settings_are_refused_in_one_line(override, reason):
+    with pytest.raises(SessionError, match=re.escape(reason)):
+        load(CONFIG / 'session_sim_3link.yaml', [override])
 
 
 def test_overrides_are_parsed_as_yaml_and_applied():
