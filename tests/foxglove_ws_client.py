@@ -6,13 +6,17 @@ encoding, schemaName, schema, schemaEncoding}]} and unadvertise; the client send
 {subscriptions: [{id, channelId}]} and unsubscribe. Binary frames from the server: opcode
 0x01 MessageData = uint32 subscription id, uint64 timestamp [ns], payload (little-endian).
 The foxglove-sdk server names the subprotocol foxglove.sdk.v1 (the same messages as
-foxglove.websocket.v1); the client offers both names.
+foxglove.websocket.v1); the client offers both names. foxglove-sdk 0.30.3 can refuse a
+subscription to a channel it advertised a moment before (status "Unknown channel ID: N", a
+race inside the SDK when a channel is created while a client is connected): the client
+subscribes again, as a client that reads status messages does.
 """
 
 from __future__ import annotations
 
 import asyncio
 import json
+import re
 import struct
 import threading
 import time
@@ -25,6 +29,8 @@ import websockets
 SUBPROTOCOLS = ('foxglove.websocket.v1', 'foxglove.sdk.v1')
 MESSAGE_DATA = 0x01
 MESSAGE_HEADER = struct.Struct('<BIQ')  # opcode, subscription id, timestamp [ns]
+UNKNOWN_CHANNEL = re.compile(r'Unknown channel ID: (\d+)')
+RETRY_DELAY = 0.1  # [s] before subscribing again to a channel the server did not know yet
 
 
 @dataclass(frozen=True)
@@ -50,6 +56,7 @@ class WatchingClient:
         self.received: dict[str, list[Received]] = defaultdict(list)
         self.error: BaseException | None = None
         self.closed_by_server = False
+        self.retries = 0  # subscriptions sent again after an "Unknown channel ID" status
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, daemon=True)
 
@@ -95,18 +102,27 @@ class WatchingClient:
         if op == 'serverInfo':
             self.server_info = message
         elif op == 'advertise':
-            subscriptions = []
             for channel in message['channels']:
                 self.channels[channel['id']] = channel
-                if self.wanted(channel['topic']):
-                    subscription = len(self.subscribed) + 1
-                    self.subscribed[subscription] = channel
-                    subscriptions.append({'id': subscription, 'channelId': channel['id']})
-            if subscriptions:
-                await ws.send(json.dumps({'op': 'subscribe', 'subscriptions': subscriptions}))
+            await self._subscribe(ws, [c for c in message['channels'] if self.wanted(c['topic'])])
+        elif op == 'status' and (unknown := UNKNOWN_CHANNEL.search(message['message'])):
+            channel = self.channels.get(int(unknown.group(1)))
+            if channel is not None:
+                self.retries += 1
+                await asyncio.sleep(RETRY_DELAY)
+                await self._subscribe(ws, [channel])
         elif op == 'unadvertise':
             for channel_id in message['channelIds']:
                 self.channels.pop(channel_id, None)
+
+    async def _subscribe(self, ws, channels: list[dict]) -> None:
+        subscriptions = []
+        for channel in channels:
+            subscription = len(self.subscribed) + 1
+            self.subscribed[subscription] = channel
+            subscriptions.append({'id': subscription, 'channelId': channel['id']})
+        if subscriptions:
+            await ws.send(json.dumps({'op': 'subscribe', 'subscriptions': subscriptions}))
 
     def _data(self, frame: bytes) -> None:
         if frame[0] != MESSAGE_DATA:

@@ -151,6 +151,7 @@ class WatchedBridge:
             'client_messages': sum(received.values()),
             'client_topics': received,
             'advertised': sorted(self.client.topics()),
+            'subscriptions_retried': self.client.retries,
         }
 
 

@@ -3,9 +3,10 @@
 Topics are found by scanning the graph every discovery_period and advertised as channels
 with their complete ros2msg definitions (as recorded); a topic is subscribed only while a
 client watches it, raw, and its CDR bytes are passed on undecoded (view.live_server). It
-runs as its own process and never holds up a publisher: data topics are taken best-effort
-and volatile (a late or slow viewer loses messages, the control path never waits), latched
-topics (/tf_static, the pool walls) reliable and transient-local so a viewer gets them.
+runs as its own process and never holds up a publisher: data topics are taken volatile and
+reliable (keep-last writers never wait for a reader; a slow viewer loses its oldest
+messages in the server's backlog), latched topics (/tf_static, the pool walls)
+transient-local so a viewer gets them.
 Prints `foxglove_bridge: serving ws://HOST:PORT` before it is ready; /diagnostics reports
 the clients' topics and the messages sent.
 """
@@ -118,11 +119,23 @@ class FoxgloveBridge(Node):
             and info.qos_profile.depth <= LATCHED_DEPTH
             for info in publishers
         )
+        # Reliable, as the recorder: a keep-last writer never waits for a reader's acks, and
+        # a reader that falls behind gets the losses resent. Best-effort where a publisher
+        # offers only that (a reliable reader would not match it).
+        best_effort = any(
+            info.qos_profile.reliability == ReliabilityPolicy.BEST_EFFORT for info in publishers
+        )
         qos = QoSProfile(
             history=HistoryPolicy.KEEP_LAST,
             depth=LATCHED_DEPTH if latched else LIVE_DEPTH,
-            reliability=ReliabilityPolicy.RELIABLE if latched else ReliabilityPolicy.BEST_EFFORT,
+            reliability=ReliabilityPolicy.BEST_EFFORT
+            if best_effort
+            else ReliabilityPolicy.RELIABLE,
             durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE,
+        )
+        self.get_logger().info(
+            f'serving {topic} ({qos.reliability.short_key}, {qos.durability.short_key}) to '
+            f'{len(publishers)} publisher(s)'
         )
         server = self.server
         subscription = None
