@@ -21,7 +21,7 @@ from foxglove.websocket import Capability, ChannelView, Client
 from swimmer_model.recording.schema import ROS2MSG, MessageDefinitions
 
 CDR = 'cdr'
-BACKLOG = 1024  # messages buffered per client before its oldest are dropped
+BACKLOG = 4096  # messages buffered per client before its oldest are dropped (~4 s of all)
 
 Watch = Callable[[str, bool], None]
 """Called with (topic, True) when the first client subscribes to it, (topic, False) when
