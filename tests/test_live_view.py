@@ -288,7 +288,15 @@ def test_recorded_odometry_matches_the_state_and_the_model(recorded):
     # The model fed the measured shape predicts the body's velocity in the perfect pool:
     # its twist (differenced from the predicted poses) follows the measured twist. Median,
     # not RMS: where the mocap dropped frames the held prediction catches up in one step.
-    common = sorted(set(measured_twist) & set(predicted_twist))[1:]
+    # Where both differences span one mocap frame (a loaded machine's pool skips frames; the
+    # held prediction then catches up in one step).
+    frame = {stamp: state.frame_number for stamp, state in states.items()}
+    common = sorted(set(measured_twist) & set(predicted_twist))
+    common = [
+        now
+        for before, now in zip(common, common[1:], strict=False)
+        if frame[now] == frame[before] + 1
+    ]
     measured = np.array([measured_twist[s] for s in common])
     predicted = np.array([predicted_twist[s] for s in common])
     finite = np.all(np.isfinite(measured), axis=1)  # the first states have no velocity yet

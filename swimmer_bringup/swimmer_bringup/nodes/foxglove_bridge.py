@@ -18,6 +18,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.subscription import Subscription
+from rclpy.topic_endpoint_info import TopicEndpointInfo
 from rclpy.topic_or_service_is_hidden import topic_or_service_is_hidden
 
 from swimmer_bringup.view.live_server import LiveServer, LiveServerError
@@ -61,8 +62,8 @@ class FoxgloveBridge(Node):
         if self.server.note:
             self.get_logger().warning(self.server.note)
         self._types: dict[str, str] = {}
-        # Watched topics: the subscription and the publishers its QoS was chosen for.
-        self._forwarding: dict[str, tuple[Subscription, int]] = {}
+        # Watched topics: the subscription and its QoS, chosen for the publishers.
+        self._forwarding: dict[str, tuple[Subscription, QoSProfile]] = {}
         self._refused: set[str] = set()
         self._diagnostics = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         self.create_timer(p['discovery_period'], self._discover)
@@ -99,43 +100,27 @@ class FoxgloveBridge(Node):
     def _follow_watchers(self) -> None:
         """In the executor: subscribe to the topics now watched, drop the ones no longer.
 
-        Also on every discovery scan: a topic whose publishers changed is subscribed again,
-        so its QoS (latched or live) follows the publishers that are there now.
+        Also on every discovery scan: a topic whose publishers now call for another QoS
+        (latched or live, reliable or best-effort) is subscribed again with it; otherwise the
+        subscription stays, so a publisher that comes and goes costs no gap.
         """
         watched = {topic for topic in self.server.watched() if topic in self._types}
         for topic in set(self._forwarding) - watched:
             self.destroy_subscription(self._forwarding.pop(topic)[0])
         for topic in watched:
-            publishers = self.count_publishers(topic)
-            if topic in self._forwarding and self._forwarding[topic][1] != publishers:
+            publishers = self.get_publishers_info_by_topic(topic)
+            qos = _reader_qos(publishers)
+            current = self._forwarding.get(topic)
+            if current is not None and (current[1] == qos or not publishers):
+                continue
+            if current is not None:
                 self.destroy_subscription(self._forwarding.pop(topic)[0])
-            if topic not in self._forwarding:
-                self._subscribe(topic, publishers)
+            self._subscribe(topic, qos, len(publishers))
 
-    def _subscribe(self, topic: str, count: int) -> None:
-        publishers = self.get_publishers_info_by_topic(topic)
-        latched = bool(publishers) and all(
-            info.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL
-            and info.qos_profile.depth <= LATCHED_DEPTH
-            for info in publishers
-        )
-        # Reliable, as the recorder: a keep-last writer never waits for a reader's acks, and
-        # a reader that falls behind gets the losses resent. Best-effort where a publisher
-        # offers only that (a reliable reader would not match it).
-        best_effort = any(
-            info.qos_profile.reliability == ReliabilityPolicy.BEST_EFFORT for info in publishers
-        )
-        qos = QoSProfile(
-            history=HistoryPolicy.KEEP_LAST,
-            depth=LATCHED_DEPTH if latched else LIVE_DEPTH,
-            reliability=ReliabilityPolicy.BEST_EFFORT
-            if best_effort
-            else ReliabilityPolicy.RELIABLE,
-            durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE,
-        )
+    def _subscribe(self, topic: str, qos: QoSProfile, publishers: int) -> None:
         self.get_logger().info(
             f'serving {topic} ({qos.reliability.short_key}, {qos.durability.short_key}) to '
-            f'{len(publishers)} publisher(s)'
+            f'{publishers} publisher(s)'
         )
         server = self.server
         subscription = None
@@ -148,7 +133,7 @@ class FoxgloveBridge(Node):
         subscription = self.create_subscription(
             message_class(self._types[topic]), topic, forward, qos, raw=True
         )
-        self._forwarding[topic] = (subscription, count)
+        self._forwarding[topic] = (subscription, qos)
 
     def _publish_diagnostics(self) -> None:
         watched = self.server.watched()
@@ -175,6 +160,30 @@ class FoxgloveBridge(Node):
             f'{len(self.server.sent)} of {len(self._types)} topics',
             flush=True,
         )
+
+
+def _reader_qos(publishers: list[TopicEndpointInfo]) -> QoSProfile:
+    """The bridge's QoS for a topic's publishers.
+
+    Reliable, as the recorder: a keep-last writer never waits for a reader's acks, and a
+    reader that falls behind gets the losses resent; best-effort where a publisher offers
+    only that (a reliable reader would not match it). Transient-local for latched topics
+    (every publisher transient-local and shallow), so a viewer gets their state.
+    """
+    latched = bool(publishers) and all(
+        info.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL
+        and info.qos_profile.depth <= LATCHED_DEPTH
+        for info in publishers
+    )
+    best_effort = any(
+        info.qos_profile.reliability == ReliabilityPolicy.BEST_EFFORT for info in publishers
+    )
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST,
+        depth=LATCHED_DEPTH if latched else LIVE_DEPTH,
+        reliability=ReliabilityPolicy.BEST_EFFORT if best_effort else ReliabilityPolicy.RELIABLE,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE,
+    )
 
 
 def main() -> None:
