@@ -1,6 +1,5 @@
 """The session description: loading, overrides, validation, and the nodes it starts."""
 
-import re
 from pathlib import Path
 
 import pytest
@@ -74,18 +73,20 @@ def test_the_live_view_is_a_session_option_with_a_port():
 
 
 @pytest.mark.parametrize(
-    'override,reason',
+    'override,key',
     [
-        ('foxglove.port=70000', 'foxglove.port must be an integer in [0, 65535]'),
-        ('foxglove.port=-1', 'foxglove.port must be an integer in [0, 65535]'),
-        ('foxglove.port=8765.5', 'foxglove.port must be an integer in [0, 65535]'),
-        ('foxglove.enabled=maybe', 'foxglove.enabled must be true or false'),
-        ('foxglove.prot=1', 'foxglove must be a mapping of enabled and port'),
+        ('foxglove.port=70000', 'foxglove.port'),
+        ('foxglove.port=-1', 'foxglove.port'),
+        ('foxglove.port=8765.5', 'foxglove.port'),
+        ('foxglove.enabled=maybe', 'foxglove.enabled'),
+        ('foxglove.prot=1', 'foxglove.prot'),
     ],
 )
-def test_bad_live_view_settings_are_refused_in_one_line(override, reason):
-    with pytest.raises(SessionError, match=re.escape(reason)):
+def test_bad_live_view_settings_are_refused_in_one_line(override, key):
+    with pytest.raises(SessionError) as refused:
         load(CONFIG / 'session_sim_3link.yaml', [override])
+    (line,) = str(refused.value).splitlines()
+    assert key in line
 
 
 def test_overrides_are_parsed_as_yaml_and_applied():
@@ -104,8 +105,8 @@ def test_overrides_are_parsed_as_yaml_and_applied():
     'text,reason',
     [
         ('session: [1, 2', 'not valid YAML'),
-        ('other: {}', "'session' key"),
-        (f'session: {{robot: {CONFIG}/robot_3link.yaml}}', "missing session key 'servos'"),
+        ('other: {}', 'session: missing'),
+        (f'session: {{robot: {CONFIG}/robot_3link.yaml}}', 'session.servos: missing'),
     ],
 )
 def test_broken_descriptions_are_rejected_with_the_reason(tmp_path, text, reason):
@@ -117,18 +118,19 @@ def test_broken_descriptions_are_rejected_with_the_reason(tmp_path, text, reason
 
 def test_unknown_family_node_and_missing_file_are_rejected(tmp_path):
     text = (CONFIG / 'session_sim_3link.yaml').read_text()
+    text = text.replace(': robot_', f': {CONFIG}/robot_').replace(
+        ': servos_', f': {CONFIG}/servos_'
+    )
+    text = text.replace(': mocap_', f': {CONFIG}/mocap_')
     for bad, reason in (
-        (text.replace('harmonic_3link', 'wiggle'), 'family must be one of'),
-        (text.replace('    model: {', '    modle: {'), 'unknown node'),
-        (text.replace('servos_3link', 'nope'), 'does not exist'),
+        (text.replace('harmonic_3link', 'wiggle'), "'wiggle' is not one of the choices"),
+        (text.replace('    model: {', '    modle: {'), r"unknown key \(did you mean 'model'\?\)"),
+        (text.replace('servos_3link', 'nope'), 'session.servos: .*nope.yaml: cannot read'),
     ):
-        path = CONFIG / '_test_bad_session.yaml'
-        try:
-            path.write_text(bad)
-            with pytest.raises(SessionError, match=reason):
-                load(path)
-        finally:
-            path.unlink()
+        path = tmp_path / 'bad_session.yaml'
+        path.write_text(bad)
+        with pytest.raises(SessionError, match=reason):
+            load(path)
 
 
 def test_launch_plan_uses_the_same_description_with_loopback_sim_endpoints():

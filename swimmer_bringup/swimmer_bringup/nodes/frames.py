@@ -29,8 +29,9 @@ from swimmer_bringup.view.frames import (
     TwistEstimator,
     wall_outline,
 )
-from swimmer_driver.mocap.mapping import MocapConfigError, load_mocap
-from swimmer_model.config.robot import RobotConfigError, load_robot
+from swimmer_driver.mocap.mapping import load_mocap
+from swimmer_model.config.robot import load_robot
+from swimmer_model.config.schema import ConfigError
 from swimmer_model.ros.node_main import NodeStartError, run
 from swimmer_model.ros.params import ParamSpec, declare
 from swimmer_model.ros.qos import DATA_QOS, HISTORY_QOS
@@ -84,7 +85,7 @@ class FramesNode(Node):
         try:
             robot = load_robot(values['robot_config'])
             mocap = load_mocap(values['mocap_config'], robot.swimmer.n_links)
-        except (RobotConfigError, MocapConfigError) as error:
+        except ConfigError as error:
             raise NodeStartError(error) from None
         self.frames = SwimmerFrames(robot.swimmer, self.get_namespace())
         self.join = StampJoin(JOIN_MEMORY)

@@ -5,6 +5,11 @@ receipt time on the node clock) or per-link PoseStamped topics of another mocap 
 Publishes swimmer_msgs/SwimmerState on /swimmer/state, sensor_msgs/JointState on
 /swimmer/joint_states (tracked joints only), each tracked link's smoothed planar pose on
 /swimmer/links/<link name>, and diagnostics on /diagnostics.
+
+No frame can stop or poison it: NatNet frames with a bad wire value are dropped and counted
+by reason (mocap.frame_check), a link whose yaw jumps beyond max_yaw_rate is untracked for
+that frame, a frame whose handling fails is counted and logged, and a failure of the input
+path is reported at ERROR on /diagnostics while the input restarts by itself.
 """
 
 import logging
@@ -21,69 +26,21 @@ from std_msgs.msg import Header
 from swimmer_msgs.msg import LinkPose, SwimmerState
 
 from swimmer_driver.mocap.diagnostics import BridgeHealth
-from swimmer_driver.mocap.mapping import MocapConfigError, load_mocap
+from swimmer_driver.mocap.mapping import load_mocap
 from swimmer_driver.mocap.natnet_input import FrameConverter, NatNetInput
+from swimmer_driver.mocap.parameters import INPUTS, MocapBridgeParams
 from swimmer_driver.mocap.planar import yaw_quaternion
 from swimmer_driver.mocap.pose_sync import PoseFrameAssembler
 from swimmer_driver.mocap.tracker import NS_PER_S, MocapSample, SwimmerTracker, TrackedState
 from swimmer_driver.natnet.client import ClientConfig
 from swimmer_driver.nodes.pose_topics_input import PoseTopicsInput
-from swimmer_model.config.robot import RobotConfigError, load_robot
+from swimmer_model.config.robot import load_robot
+from swimmer_model.config.schema import ConfigError
 from swimmer_model.ros.node_main import NodeStartError, run
-from swimmer_model.ros.params import ParamSpec, declare
+from swimmer_model.ros.params import declare, param_specs
 from swimmer_model.ros.qos import DATA_QOS
 
-INPUTS = ('natnet', 'pose_topics')
-PARAMS = (
-    ParamSpec(
-        'robot_config', '', 'robot YAML (geometry, base link, link and joint names)', read_only=True
-    ),
-    ParamSpec(
-        'mocap_config', '', 'mocap YAML (rigid body name/id -> link, up axis)', read_only=True
-    ),
-    ParamSpec('input', 'natnet', f'mocap input, one of {", ".join(INPUTS)}', read_only=True),
-    ParamSpec(
-        'server_address', '127.0.0.1', 'natnet: the Motive host name or address', read_only=True
-    ),
-    ParamSpec(
-        'local_address', '0.0.0.0', 'natnet: local interface address to receive on', read_only=True
-    ),
-    ParamSpec('multicast_address', '', "natnet: multicast group, '' for unicast", read_only=True),
-    ParamSpec('command_port', 1510, 'natnet: server command port', 1, 65535, read_only=True),
-    ParamSpec('data_port', 1511, 'natnet: multicast data port', 1, 65535, read_only=True),
-    ParamSpec(
-        'pose_topic_pattern',
-        '/vrpn_client_node/{name}/pose',
-        'pose_topics: PoseStamped topic of a rigid body ({name}: its name), z up',
-        read_only=True,
-    ),
-    ParamSpec(
-        'sync_tolerance',
-        0.002,
-        'pose_topics: poses this close in stamp are one frame [s]',
-        0.0,
-        0.1,
-        read_only=True,
-    ),
-    ParamSpec(
-        'sync_timeout',
-        0.05,
-        'pose_topics: hand over an incomplete frame once poses this much newer arrive [s]',
-        0.0,
-        1.0,
-        read_only=True,
-    ),
-    ParamSpec(
-        'smoothing_window',
-        25,
-        'causal moving average [frames]; 1: raw values, least latency',
-        1,
-        1000,
-        read_only=True,
-    ),
-    ParamSpec('frame_id', 'pool', 'frame of the published poses', read_only=True),
-    ParamSpec('diagnostics_period', 1.0, 'diagnostics period [s]', 0.1, 60.0, read_only=True),
-)
+PARAMS = param_specs(MocapBridgeParams)
 STATE_TOPIC = '/swimmer/state'
 JOINT_STATES_TOPIC = '/swimmer/joint_states'
 LINK_TOPIC = '/swimmer/links/{name}'
@@ -100,14 +57,18 @@ class MocapBridge(Node):
         try:
             self.robot = load_robot(self.values['robot_config'])
             self.mapping = load_mocap(self.values['mocap_config'], self.robot.swimmer.n_links)
-        except (RobotConfigError, MocapConfigError) as error:
+        except ConfigError as error:
             raise NodeStartError(error) from None
         swimmer = self.robot.swimmer
         self.tracker = SwimmerTracker(
-            swimmer.n_links, swimmer.base_link, self.values['smoothing_window']
+            swimmer.n_links,
+            swimmer.base_link,
+            self.values['smoothing_window'],
+            self.values['max_yaw_rate'],
         )
         self.health = BridgeHealth(self.robot.link_names)
         self.published = 0
+        self.unhandled = 0  # samples whose tracking or publishing raised
         self.state_pub = self.create_publisher(SwimmerState, STATE_TOPIC, DATA_QOS)
         self.joints_pub = self.create_publisher(JointState, JOINT_STATES_TOPIC, DATA_QOS)
         self.link_pubs = [
@@ -149,9 +110,10 @@ class MocapBridge(Node):
             pattern = values['pose_topic_pattern']
             try:
                 names = self.mapping.names()
-                pattern.format(name='')
-            except MocapConfigError as error:
+            except ValueError as error:
                 raise NodeStartError(error) from None
+            try:
+                pattern.format(name='')
             except (KeyError, IndexError, ValueError):
                 raise NodeStartError(
                     f'pose_topic_pattern {pattern!r}: only {{name}} may be substituted'
@@ -166,38 +128,28 @@ class MocapBridge(Node):
         raise NodeStartError(f'input {values["input"]!r} is not one of {", ".join(INPUTS)}')
 
     def on_sample(self, sample: MocapSample, stamp_ns: int) -> None:
-        """Track one frame and publish it (from the input's thread)."""
+        """Track one frame and publish it (from the input's thread or the executor's)."""
         if not self.context.ok():
             return  # shutting down: the publishers are going away
+        try:
+            self._track(sample, stamp_ns)
+        except Exception as error:  # one sample must not stop the input that delivered it
+            self.unhandled += 1
+            self.get_logger().error(
+                f'frame {sample.frame_number} not handled: {type(error).__name__}: {error}'
+            )
+
+    def _track(self, sample: MocapSample, stamp_ns: int) -> None:
         state = self.tracker.update(sample)
         header = Header(
             stamp=TimeMsg(sec=stamp_ns // NS_PER_S, nanosec=stamp_ns % NS_PER_S),
             frame_id=self.values['frame_id'],
         )
-        self.state_pub.publish(self._state_msg(state, header))
+        self.state_pub.publish(state_message(state, header, list(self.robot.joint_names)))
         self._publish_joints(state, header)
         self._publish_links(state, header)
         self.published += 1
         self.health.record(state, (self.get_clock().now().nanoseconds - stamp_ns) / NS_PER_S)
-
-    def _state_msg(self, state: TrackedState, header: Header) -> SwimmerState:
-        x, y, beta = state.body_pose.tolist()
-        u, w, omega = state.body_velocity.tolist()
-        body_velocity = Twist()
-        body_velocity.linear.x, body_velocity.linear.y, body_velocity.angular.z = u, w, omega
-        return SwimmerState(
-            header=header,
-            frame_number=state.frame_number,
-            valid=state.valid,
-            body_pose=Pose2D(x=x, y=y, theta=beta),
-            body_velocity=body_velocity,
-            joint_names=list(self.robot.joint_names),
-            joint_angles=state.joint_angles.tolist(),
-            joint_rates=state.joint_rates.tolist(),
-            links=_link_poses(state.links.tolist(), state.link_valid.tolist()),
-            links_raw=_link_poses(state.links_raw.tolist(), state.link_valid.tolist()),
-            latency=state.latency,
-        )
 
     def _publish_joints(self, state: TrackedState, header: Header) -> None:
         tracked = np.flatnonzero(np.isfinite(state.joint_angles) & np.isfinite(state.joint_rates))
@@ -223,7 +175,8 @@ class MocapBridge(Node):
                 pub.publish(msg)
 
     def on_diagnostics(self) -> None:
-        report = self.health.report(self.tracker.stats, self.input.status())
+        status = {**self.input.status(), 'unhandled samples': str(self.unhandled)}
+        report = self.health.report(self.tracker.stats, status, self.input.counters())
         status = DiagnosticStatus(
             level=bytes([report.level]),
             name=f'{self.get_name()}: mocap tracking',
@@ -240,9 +193,37 @@ class MocapBridge(Node):
         print(f'mocap_bridge: published {self.published} messages on {STATE_TOPIC}', flush=True)
 
 
-def _link_poses(poses: list[list[float]], valid: list[bool]) -> list[LinkPose]:
+def state_message(state: TrackedState, header: Header, joint_names: list[str]) -> SwimmerState:
+    """The SwimmerState message of a tracked state."""
+    x, y, beta = state.body_pose.tolist()
+    u, w, omega = state.body_velocity.tolist()
+    body_velocity = Twist()
+    body_velocity.linear.x, body_velocity.linear.y, body_velocity.angular.z = u, w, omega
+    return SwimmerState(
+        header=header,
+        frame_number=state.frame_number,
+        valid=state.valid,
+        body_pose=Pose2D(x=x, y=y, theta=beta),
+        body_velocity=body_velocity,
+        joint_names=joint_names,
+        joint_angles=state.joint_angles.tolist(),
+        joint_rates=state.joint_rates.tolist(),
+        links=_link_poses(state, state.links),
+        links_raw=_link_poses(state, state.links_raw),
+        latency=state.latency,
+    )
+
+
+def _link_poses(state: TrackedState, poses: np.ndarray) -> list[LinkPose]:
     return [
-        LinkPose(x=x, y=y, yaw=yaw, valid=ok) for (x, y, yaw), ok in zip(poses, valid, strict=True)
+        LinkPose(x=x, y=y, yaw=yaw, valid=valid, tracked=tracked, mean_error=error)
+        for (x, y, yaw), valid, tracked, error in zip(
+            poses.tolist(),
+            state.link_valid.tolist(),
+            state.link_tracked.tolist(),
+            state.mean_errors.tolist(),
+            strict=True,
+        )
     ]
 
 
