@@ -305,8 +305,11 @@ def test_recorded_odometry_matches_the_state_and_the_model(recorded):
     assert finite.sum() > 500
     measured, predicted = measured[finite], predicted[finite]
     rms = np.sqrt(np.mean(measured**2, axis=0))
+    # 5 %: the prediction is differenced over header stamps, the measured twist over the
+    # tracker's own clock; on a loaded machine the stamps jitter (0.2 % seen at load 5, 2.5-3.5 %
+    # at load 12-15).
     error = np.median(np.abs(predicted - measured), axis=0)
-    assert np.all(error < 0.02 * rms), (error, rms)
+    assert np.all(error < 0.05 * rms), (error, rms)
 
 
 def test_recorded_path_and_pool_walls(recorded):
