@@ -228,7 +228,9 @@ def test_recorded_tf_is_one_tree_from_the_pool_to_every_link(recorded):
                 path.append(parents[path[-1]])
                 assert len(path) <= 4, f'a loop above {frame}'
     stamps = {(m.header.stamp.sec, m.header.stamp.nanosec) for _, m in recorded.messages[STATE]}
-    assert set(edges) == stamps  # every state's stamp has its transforms (repeats once)
+    # Every recorded state's stamp has its transforms (a repeated stamp once); at most the
+    # last state or two of the stopping mocap bridge reach the frames node, not the recorder.
+    assert stamps <= set(edges) and len(set(edges) - stamps) <= 2
     predicted_stamps = {
         (m.header.stamp.sec, m.header.stamp.nanosec) for _, m in recorded.messages[PREDICTION]
     }
@@ -241,6 +243,8 @@ def test_recorded_tf_is_one_tree_from_the_pool_to_every_link(recorded):
     }
     shape_error = []
     for stamp, frames in edges.items():
+        if stamp not in states:
+            continue  # a last state the recorder did not get (above)
         state = states[stamp]
         body = frames[f'{NS}/body'][1]
         for name, link in zip(LINKS, state.links, strict=True):
@@ -268,6 +272,8 @@ def test_recorded_odometry_matches_the_state_and_the_model(recorded):
     measured_twist, predicted_twist = {}, {}
     for _, odo in odometry:
         stamp = (odo.header.stamp.sec, odo.header.stamp.nanosec)
+        if stamp not in states:
+            continue  # a last state the recorder did not get (see the TF test)
         state = states[stamp]
         assert (odo.header.frame_id, odo.child_frame_id) == ('pool', f'{NS}/body')
         p, b = odo.pose.pose, state.body_pose
