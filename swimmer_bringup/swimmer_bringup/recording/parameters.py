@@ -23,6 +23,16 @@ class RecorderParams(Strict):
         '', description="session description YAML, stored as metadata 'session'"
     )
     robot_config: str = Field('', description="robot config YAML, stored as metadata 'robot'")
+    servo_config: str = Field('', description="servo calibration YAML, metadata 'servos'")
+    mocap_config: str = Field('', description="mocap config YAML, metadata 'mocap'")
+    config_wait: float = declared(
+        1.0,
+        's',
+        'to wait for the running nodes to tell the configs when no robot_config is given '
+        '(0 = do not ask)',
+        ge=0.0,
+        le=30.0,
+    )
     chunk_size: int = declared(256 * 1024, 'bytes', 'of messages per chunk', ge=1024, le=64 * 2**20)
     chunk_duration: float = declared(
         1.0, 's', 'a chunk stays open at most: what SIGKILL can lose', ge=0.01, le=3600.0

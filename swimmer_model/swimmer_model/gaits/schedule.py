@@ -137,6 +137,7 @@ class Setpoint:
     cycle: int
     state: GaitState
     gait_id: str
+    spec: GaitSpec | None = None  # the active gait, None when idle
 
 
 @dataclass
@@ -231,6 +232,7 @@ class GaitSchedule:
             cycle,
             self._state(active),
             active.gait_id,
+            active.spec,
         )
 
     @staticmethod

@@ -150,8 +150,11 @@ class _Part:
     def complete(self) -> bool:
         return self.entries is None
 
-    def messages(self, topics: set[str] | None, start_time: int | None) -> Iterator[Entry]:
-        """Messages in log-time order, of topics (None: all), from start_time [ns] on."""
+    def messages(
+        self, topics: set[str] | None, start_time: int | None, in_order: bool = True
+    ) -> Iterator[Entry]:
+        """Messages in log-time order (or file order), of topics (None: all), from
+        start_time [ns] on."""
         if self.entries is not None:
             yield from (
                 e
@@ -166,7 +169,7 @@ class _Part:
                 yield from reader.iter_messages(
                     topics=None if topics is None else sorted(topics),
                     start_time=start_time,
-                    log_time_order=True,
+                    log_time_order=in_order,
                 )
             except TRUNCATED as error:
                 raise RecordingError(f'{self.path}: unreadable: {error}') from None
@@ -210,12 +213,20 @@ class Recording:
         }
 
     def messages(
-        self, topics: Iterable[str] | None = None, start_time: int | None = None
+        self,
+        topics: Iterable[str] | None = None,
+        start_time: int | None = None,
+        in_order: bool = True,
     ) -> Iterator[Entry]:
-        """Messages in log-time order over all parts, optionally of some topics only."""
+        """Messages in log-time order over all parts, optionally of some topics only; with
+        in_order False in file order, part after part (quicker, for callers that sort)."""
         wanted = None if topics is None else set(topics)
-        parts = [part.messages(wanted, start_time) for part in self._parts]
-        yield from heapq.merge(*parts, key=lambda entry: entry[2].log_time)
+        parts = [part.messages(wanted, start_time, in_order) for part in self._parts]
+        if in_order:
+            yield from heapq.merge(*parts, key=lambda entry: entry[2].log_time)
+        else:
+            for part in parts:
+                yield from part
 
     def start_time(self) -> int | None:
         """Log time of the first message [ns], None if there is none."""
@@ -242,23 +253,40 @@ def read_topics(
             f'{recording.files[0]}: no topic with a ros2msg schema named '
             f'{", ".join(sorted(undecodable))}'
         )
-    decoders: dict[int, tuple[Schema, Callable]] = {}  # by schema object: ids are per file
     tables: dict[str, _Table] = {}
     if wanted == undecodable:
         return {}
-    for schema, channel, message in recording.messages(wanted - undecodable):
-        if id(schema) not in decoders:
-            decoders[id(schema)] = (schema, _decoder(channel, schema))
-        try:
-            decoded = decoders[id(schema)][1](message.data)
-        except Exception as error:  # noqa: BLE001 whatever the decoder raises: bad data
-            raise RecordingError(f'{channel.topic}: cannot decode message: {error}') from None
+    for _, channel, message, decoded in decoded_messages(recording, wanted - undecodable):
         table = tables.setdefault(channel.topic, _Table())
         table.add(
             [('log_time', message.log_time), ('publish_time', message.publish_time)]
             + flatten(decoded)
         )
     return {topic: tables[topic].columns() for topic in sorted(tables)}
+
+
+def decoded_messages(
+    recording: Recording,
+    topics: Iterable[str],
+    fast: Callable[[Schema | None], Callable | None] | None = None,
+    in_order: bool = True,
+) -> Iterator[tuple[Schema | None, Channel, Message, SimpleNamespace]]:
+    """The messages of topics in log-time order over all parts, each with its decoding
+    (from the schema in the file); an undecodable message raises RecordingError.
+
+    fast(schema) may give a quicker decoder for a schema (of the fields a caller needs);
+    None falls back to the complete one. in_order as for Recording.messages."""
+    decoders: dict[int, Callable] = {}  # by schema object: ids are per file
+    for schema, channel, message in recording.messages(topics, in_order=in_order):
+        decoder = decoders.get(id(schema))
+        if decoder is None:
+            decoder = (fast and fast(schema)) or _decoder(channel, schema)
+            decoders[id(schema)] = decoder
+        try:
+            decoded = decoder(message.data)
+        except Exception as error:  # noqa: BLE001 whatever the decoder raises: bad data
+            raise RecordingError(f'{channel.topic}: cannot decode message: {error}') from None
+        yield schema, channel, message, decoded
 
 
 def _decoder(channel: Channel, schema: Schema) -> Callable[[bytes], SimpleNamespace]:
