@@ -31,6 +31,9 @@ session:
     topics: []                 # empty: every topic in the graph
     split_size_mb: 0           # 0: one file
   ros:                         # the session's ROS graph
+    namespace: swimmer_5link       # the robot's topics: /swimmer_5link/state, ... (the shipped layouts')
     # domain_id: 7             # 0..101; without it the session takes ROS_DOMAIN_ID
-    # namespace: swimmer_5link # default: the robot's name as a ROS name
     allow_external_commands: true  # the lab console arms (the driver starts disarmed)
+  foxglove:                    # the live view: a Foxglove WebSocket server of every topic
+    enabled: false             # ros_ws/swimmer demo turns it on
+    port: 8765                 # 0: any free port; a busy port falls back to a free one

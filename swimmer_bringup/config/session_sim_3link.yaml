@@ -36,5 +36,9 @@ session:
     topics: []                 # empty: every topic in the graph
     split_size_mb: 0           # 0: one file
   ros:                         # the session's ROS graph
+    namespace: swimmer             # the robot's topics: /swimmer/state, ... (the shipped layouts')
     domain_id: auto            # a free ROS_DOMAIN_ID, picked and printed by the runner
     allow_external_commands: false  # arm and set_gait from outside the session are refused
+  foxglove:                    # the live view: a Foxglove WebSocket server of every topic
+    enabled: false             # ros_ws/swimmer demo turns it on
+    port: 8765                 # 0: any free port; a busy port falls back to a free one

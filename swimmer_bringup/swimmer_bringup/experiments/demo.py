@@ -5,8 +5,9 @@
 
 By default: the 3-link prototype in the simulated pool, the paper's run (eps = 0.78 rad,
 phi = 0.25 rad) for 10 cycles, recorded to runs/<timestamp>/session.mcap, and the run
-report in runs/<timestamp>/report/. --sweep runs a short phase sweep instead. --pool lab
-runs it in the lab-like simulated pool (drag, walls, floating links, imperfect servos and
+report in runs/<timestamp>/report/. The live view (the session's `foxglove:` section) is on:
+connect Foxglove to the ws:// URL printed at the start. --sweep runs a short phase sweep
+instead. --pool lab runs it in the lab-like simulated pool (drag, walls, floating links, imperfect servos and
 mocap: hardware.sim.preset=lab) instead of the model's own perfect one.
 
 SIGINT (Ctrl-C), SIGTERM and SIGHUP stop the session in order (the robot at neutral); the
@@ -31,6 +32,8 @@ from swimmer_bringup.session.runner import (
     say,
 )
 from swimmer_model.analysis.report import ReportError, read_recording, summary_text, write_report
+
+VIEW_ON = 'foxglove.enabled=true'
 
 
 def config_dir() -> Path:
@@ -73,7 +76,8 @@ def main(argv: list[str] | None = None) -> int:
     name = 'session_sim_5link.yaml' if args.five_link else 'session_sim_3link.yaml'
     args.set = [f'hardware.sim.preset={args.pool}', *args.set]
     run_dir = (args.runs / datetime.now().strftime('%Y%m%d-%H%M%S')).resolve()
-    overrides = [*args.set, f'gait.cycles={args.cycles}']
+    # The live view on (its URL printed as the session starts), unless --set turns it off.
+    overrides = [VIEW_ON, *args.set, f'gait.cycles={args.cycles}']
     session = prepare(config_dir() / name, overrides, args.runs, '--runs', args.check)
     if isinstance(session, int):
         return session

@@ -30,10 +30,26 @@ from swimmer_model.config.robot import RobotConfig, load_robot
 from swimmer_model.config.schema import ConfigError, Loc, Problem, line_of, validate
 from swimmer_model.config.yaml_file import apply_overrides, read_yaml
 
-# Start order: the recorder first so it is listening before anything publishes; then the
-# consumers, the driver, and the gait last. Stopping runs the order of STOP_ORDER.
-START_ORDER = ('recorder', 'model', 'mocap_bridge', 'servo_driver', 'gait_generator')
-STOP_ORDER = ('gait_generator', 'servo_driver', 'mocap_bridge', 'model', 'recorder')
+# Start order: the recorder (and the live view) first so they are listening before anything
+# publishes; then the consumers, the driver, and the gait last. Stopping runs STOP_ORDER.
+START_ORDER = (
+    'recorder',
+    'foxglove_bridge',
+    'frames',
+    'model',
+    'mocap_bridge',
+    'servo_driver',
+    'gait_generator',
+)
+STOP_ORDER = (
+    'gait_generator',
+    'servo_driver',
+    'mocap_bridge',
+    'model',
+    'frames',
+    'foxglove_bridge',
+    'recorder',
+)
 SETPOINT_SUBSCRIBERS = ('servo_driver', 'model', 'recorder')  # who must see the first setpoint
 PACKAGE_OF = {
     'gait_generator': 'swimmer_model',
@@ -41,6 +57,8 @@ PACKAGE_OF = {
     'servo_driver': 'swimmer_driver',
     'mocap_bridge': 'swimmer_driver',
     'recorder': 'swimmer_bringup',
+    'foxglove_bridge': 'swimmer_bringup',
+    'frames': 'swimmer_bringup',
 }
 
 
@@ -149,9 +167,12 @@ class Session:
 
     @property
     def enabled_nodes(self) -> tuple[str, ...]:
-        """Nodes in start order; the recorder only when recording is enabled."""
-        recording = self.config.recording.enabled
-        return tuple(n for n in START_ORDER if n != 'recorder' or recording)
+        """Nodes in start order; the recorder and the live bridge only when enabled."""
+        optional = {
+            'recorder': self.config.recording.enabled,
+            'foxglove_bridge': self.config.foxglove.enabled,
+        }
+        return tuple(n for n in START_ORDER if optional.get(n, True))
 
     def gait_duration(self) -> float | None:
         """Seconds from gait start to the end of its ramp-out, None if it runs until stopped."""
@@ -240,6 +261,8 @@ class Session:
                 'local_address': endpoints.natnet_local,
             },
             'model': {'robot_config': str(self.robot)},
+            'frames': {'robot_config': str(self.robot), 'mocap_config': str(self.mocap)},
+            'foxglove_bridge': {'port': self.config.foxglove.port, 'session_name': self.name},
             'recorder': {
                 'session_file': str(self.path),
                 'robot_config': str(self.robot),
@@ -250,7 +273,12 @@ class Session:
             },
         }
         return [
-            NodeSpec(name, PACKAGE_OF[name], name, {**derived[name], **self.nodes.get(name, {})})
+            NodeSpec(
+                name,
+                PACKAGE_OF[name],
+                name,
+                {**derived[name], **self.nodes.get(name, {})},
+            )
             for name in self.enabled_nodes
         ]
 

@@ -50,7 +50,7 @@ from swimmer_bringup.session.description import (
 from swimmer_bringup.session.ros_domain import DomainLease, DomainUnavailable, take_free_domain
 from swimmer_model.recording.reader import RecordingError
 from swimmer_model.ros import names
-from swimmer_model.ros.ready import error_of, ready_line
+from swimmer_model.ros.ready import error_of, ready_line, serving_line
 
 SIM_EXECUTABLE = ('swimmer_driver', 'sim_hardware')
 SIM_READY_TIMEOUT = 30.0  # s for the simulated hardware to report its endpoints
@@ -326,6 +326,9 @@ class SessionRunner:
         )
         # In start order, each node is up (subscribed) before the next one publishes.
         self._wait_for(node, ready_line(spec.name), NODE_READY_TIMEOUT)
+        for line in node.lines:  # where a node serves something (the live view's URL)
+            if line.startswith(serving_line(spec.name, '')):
+                print(f'session: {line.strip()}', flush=True)
 
     def _wait_for_recorder(self) -> None:
         """Until the recorder records the streams of the nodes started so far."""

@@ -3,9 +3,13 @@
 swimmer_bringup/config/mocap_*.yaml:
 
     mocap:
+      pool: {length: 4.01, width: 1.51}  # optional: the pool frame's walls [m]
       up_axis: y                     # y (Motive's default) or z
       rigid_bodies:                  # one entry per link, by name, by id, or both
         - {link: 0, name: link_1, id: 1}
+
+The pool frame is the tracker's ground plane turned z-up: origin at a corner of the water, x
+along the long side, so the walls are x = 0, x = length, y = 0 and y = width.
 
 A rigid body is matched by name when the server defines that name (Motive's streaming ids
 change when a body is re-created, names do not), otherwise by its configured id.

@@ -12,7 +12,6 @@ import time
 from collections import deque
 
 import numpy as np
-from builtin_interfaces.msg import Time
 from geometry_msgs.msg import Pose2D
 from rclpy.node import Node
 from std_msgs.msg import Header
@@ -145,7 +144,7 @@ class ModelNode(Node):
             predicted_valid=p.predicted_valid,
         )
         if np.isfinite(p.open_loop_anchor):
-            msg.open_loop_anchor = seconds_stamp(p.open_loop_anchor, Time)
+            msg.open_loop_anchor = seconds_stamp(p.open_loop_anchor)
         msg.header = header
         return msg
 
@@ -155,8 +154,8 @@ class ModelNode(Node):
             cycle=c.index,
             gait_id=c.gait_id,
             delta=self.delta,
-            start=seconds_stamp(c.start, Time),
-            end=seconds_stamp(c.end, Time),
+            start=seconds_stamp(c.start),
+            end=seconds_stamp(c.end),
             samples=q.received,
             invalid_samples=q.invalid,
             expected_samples=q.expected,
@@ -190,7 +189,7 @@ class ModelNode(Node):
         link = self.swimmer.links[k]
         marker = Marker(ns=ns, id=k, type=Marker.CYLINDER, action=Marker.ADD)
         marker.header.frame_id = self.frame_id
-        marker.header.stamp = seconds_stamp(self.latest[0].t, Time)
+        marker.header.stamp = seconds_stamp(self.latest[0].t)
         marker.pose.position.x, marker.pose.position.y = float(pose[0]), float(pose[1])
         marker.pose.orientation.z = float(np.sin(pose[2] / 2))
         marker.pose.orientation.w = float(np.cos(pose[2] / 2))

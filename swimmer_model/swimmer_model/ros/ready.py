@@ -6,11 +6,17 @@ and node_main share the one definition.
 
 READY = 'ready'
 ERROR = 'error'
+SERVING = 'serving'
 
 
 def ready_line(prog: str) -> str:
     """What node_main prints for the node `prog`: 'servo_driver: ready'."""
     return f'{prog}: {READY}'
+
+
+def serving_line(prog: str, url: str) -> str:
+    """What a node prints, before it is ready, to say where it serves: 'x: serving ws://...'."""
+    return f'{prog}: {SERVING} {url}'
 
 
 def error_line(prog: str, error: object) -> str:

@@ -1,10 +1,12 @@
 """builtin_interfaces/Time <-> integer nanoseconds and float seconds, in one place.
 
-Works on any object with `sec` and `nanosec` (the message class is passed in for the other
-direction), so it stays free of rclpy.
+Works on any object with `sec` and `nanosec`; the other direction builds the message class
+given (default builtin_interfaces Time). No rclpy.
 """
 
 from typing import Any, Protocol, TypeVar
+
+from builtin_interfaces.msg import Time
 
 NS_PER_S = 1_000_000_000
 
@@ -27,12 +29,12 @@ def stamp_seconds(stamp: StampLike) -> float:
     return stamp.sec + stamp.nanosec * 1e-9
 
 
-def ns_stamp(ns: int, time_type: type[T] | Any) -> T:
+def ns_stamp(ns: int, time_type: type[T] | Any = Time) -> T:
     """Integer nanoseconds as a message of `time_type` (builtin_interfaces.msg.Time)."""
     sec, nanosec = divmod(int(ns), NS_PER_S)
     return time_type(sec=sec, nanosec=nanosec)
 
 
-def seconds_stamp(t: float, time_type: type[T] | Any) -> T:
+def seconds_stamp(t: float, time_type: type[T] | Any = Time) -> T:
     """Float seconds as a message of `time_type`, rounded to the nanosecond."""
     return ns_stamp(round(t * NS_PER_S), time_type)
