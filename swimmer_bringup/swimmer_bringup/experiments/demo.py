@@ -7,8 +7,8 @@ By default: the 3-link prototype in the simulated pool, the paper's run (eps = 0
 phi = 0.25 rad) for 10 cycles, recorded to runs/<timestamp>/session.mcap, and the run
 report in runs/<timestamp>/report/. The live view (the session's `foxglove:` section) is on:
 connect Foxglove to the ws:// URL printed at the start. --sweep runs a short phase sweep
-instead. --pool lab runs it in the lab-like simulated pool (drag, walls, floating links, imperfect servos and
-mocap: hardware.sim.preset=lab) instead of the model's own perfect one.
+instead. --pool lab runs it in the lab-like simulated pool (drag, walls, floating links,
+imperfect servos and mocap: hardware.sim.preset=lab) instead of the model's own perfect one.
 
 SIGINT (Ctrl-C), SIGTERM and SIGHUP stop the session in order (the robot at neutral); the
 report of what was recorded is still written, and the exit status is 128 + the signal
