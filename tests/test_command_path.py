@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
-from ros_probe import wait_until
+from ros_probe import ros_args, wait_until
 from swimmer_msgs.msg import JointSetpoints, ServoFrame
 
 from swimmer_driver.servo.calibration import load_calibration
@@ -91,36 +91,24 @@ def test_gait_to_servos_through_a_pty(tmp_path, spawn, python, ros_probe):
     driver = spawn(
         python,
         *DRIVER,
-        '--ros-args',
-        '-r',
-        '__ns:=/swimmer',
-        '-p',
-        f'calibration:={SERVOS}',
-        '-p',
-        f'port:={port[1]}',
-        '-p',
-        'arm_on_start:=true',
-        '-p',
-        'watchdog_timeout:=0.5',
+        *ros_args(
+            f'calibration:={SERVOS}',
+            f'port:={port[1]}',
+            'arm_on_start:=true',
+            'watchdog_timeout:=0.5',
+        ),
     )
     gait = spawn(
         python,
         *GAIT,
-        '--ros-args',
-        '-r',
-        '__ns:=/swimmer',
-        '-p',
-        f'robot_config:={ROBOT}',
-        '-p',
-        'autostart:=true',
-        '-p',
-        f'amplitude:={AMPLITUDE}',
-        '-p',
-        f'phase:={PHASE}',
-        '-p',
-        f'frequency:={FREQUENCY}',
-        '-p',
-        f'rate:={SETPOINT_RATE}',
+        *ros_args(
+            f'robot_config:={ROBOT}',
+            'autostart:=true',
+            f'amplitude:={AMPLITUDE}',
+            f'phase:={PHASE}',
+            f'frequency:={FREQUENCY}',
+            f'rate:={SETPOINT_RATE}',
+        ),
     )
 
     def running_time() -> float:

@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray
-from ros_probe import wait_until
+from ros_probe import ros_args, wait_until
 from swimmer_msgs.msg import SwimmerState
 
 from swimmer_model.physics.se2 import wrap
@@ -67,21 +67,14 @@ def test_pool_to_swimmer_state_matches_the_truth(ros_probe, spawn, python, tmp_p
         python,
         '-m',
         'swimmer_driver.nodes.mocap_bridge',
-        '--ros-args',
-        '-r',
-        '__ns:=/swimmer',
-        '-p',
-        f'robot_config:={CONFIG / "robot_3link.yaml"}',
-        '-p',
-        f'mocap_config:={CONFIG / "mocap_3link.yaml"}',
-        '-p',
-        f'server_address:={host}',
-        '-p',
-        f'command_port:={port}',
-        '-p',
-        f'smoothing_window:={WINDOW}',
-        '-p',
-        'diagnostics_period:=0.5',
+        *ros_args(
+            f'robot_config:={CONFIG / "robot_3link.yaml"}',
+            f'mocap_config:={CONFIG / "mocap_3link.yaml"}',
+            f'server_address:={host}',
+            f'command_port:={port}',
+            f'smoothing_window:={WINDOW}',
+            'diagnostics_period:=0.5',
+        ),
     )
     wait_until(lambda: len(states) >= STATES, f'{STATES} states', TIMEOUT)
     sim.send_signal(signal.SIGINT)

@@ -116,3 +116,9 @@ class RosProbe:
 
     def __exit__(self, *_: object) -> None:
         self.close()
+
+
+def ros_args(*params: str, namespace: str = '/swimmer') -> list[str]:
+    """The command-line tail that starts a node under `namespace` with parameters
+    ('name:=value' each): ['--ros-args', '-r', '__ns:=/swimmer', '-p', ...]."""
+    return ['--ros-args', '-r', f'__ns:={namespace}', *(a for p in params for a in ('-p', p))]

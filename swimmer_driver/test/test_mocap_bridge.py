@@ -20,7 +20,7 @@ import yaml
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped
 from rclpy.time import Time
-from ros_probe import wait_until
+from ros_probe import ros_args, wait_until
 from sensor_msgs.msg import JointState
 from swimmer_msgs.msg import SwimmerState
 
@@ -106,9 +106,7 @@ def bridge():
                 sys.executable,
                 '-m',
                 'swimmer_driver.nodes.mocap_bridge',
-                '--ros-args',
-                '-r',
-                '__ns:=/swimmer',
+                *ros_args(),
                 *args,
             ],
             stdout=subprocess.PIPE,

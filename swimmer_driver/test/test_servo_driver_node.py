@@ -20,7 +20,7 @@ import pytest
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rclpy.duration import Duration
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
-from ros_probe import RosProbe, wait_until
+from ros_probe import RosProbe, ros_args, wait_until
 from std_srvs.srv import SetBool
 from swimmer_msgs.msg import JointSetpoints, ServoFrame
 
@@ -179,11 +179,7 @@ def driver(tmp_path: Path) -> Iterator[Callable[..., subprocess.Popen]]:
     def start(**params: object) -> subprocess.Popen:
         args = [
             *DRIVER,
-            '--ros-args',
-            '-r',
-            '__ns:=/swimmer',
-            '-p',
-            f'calibration:={CALIBRATION_PATH}',
+            *ros_args(f'calibration:={CALIBRATION_PATH}'),
         ]
         for name, value in params.items():
             args += ['-p', f'{name}:={ros_value(value)}']

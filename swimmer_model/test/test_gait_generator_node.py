@@ -9,6 +9,7 @@ import pytest
 from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
 from rcl_interfaces.srv import SetParameters
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from ros_probe import ros_args
 from swimmer_msgs.msg import Gait, JointSetpoints
 from swimmer_msgs.srv import SetGait
 
@@ -27,13 +28,7 @@ def probe(spawn, ros_probe):
         sys.executable,
         '-m',
         'swimmer_model.nodes.gait_generator',
-        '--ros-args',
-        '-r',
-        '__ns:=/swimmer',
-        '-p',
-        f'robot_config:={ROBOT}',
-        '-p',
-        f'rate:={RATE}',
+        *ros_args(f'robot_config:={ROBOT}', f'rate:={RATE}'),
     )
     return ros_probe
 

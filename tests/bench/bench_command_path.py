@@ -39,7 +39,7 @@ from pathlib import Path
 import numpy as np
 import psutil
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
-from ros_probe import RosProbe, wait_until
+from ros_probe import RosProbe, ros_args, wait_until
 from swimmer_msgs.msg import JointSetpoints, ServoFrame
 
 from swimmer_driver.servo.calibration import load_calibration
@@ -142,17 +142,12 @@ def run(duration: float, rate: float, foxglove: bool = False) -> dict:
             sys.executable,
             '-m',
             'swimmer_driver.nodes.servo_driver',
-            '--ros-args',
-            '-r',
-            '__ns:=/swimmer',
-            '-p',
-            f'calibration:={SERVOS}',
-            '-p',
-            f'port:={port}',
-            '-p',
-            'arm_on_start:=true',
-            '-p',
-            'watchdog_timeout:=0.5',
+            *ros_args(
+                f'calibration:={SERVOS}',
+                f'port:={port}',
+                'arm_on_start:=true',
+                'watchdog_timeout:=0.5',
+            ),
         ],
         stdout=subprocess.PIPE,
         stderr=subprocess.DEVNULL,

@@ -91,7 +91,7 @@ def cpu_seconds(pid: int) -> float:
 def measure(rate: float, seconds: float, env: dict[str, str]) -> dict:
     """One run at `rate` [Hz]: sender, bridge and this subscriber."""
     from rclpy.qos import QoSProfile, ReliabilityPolicy
-    from ros_probe import RosProbe, wait_until
+    from ros_probe import RosProbe, ros_args, wait_until
     from swimmer_msgs.msg import SwimmerState
 
     sender = subprocess.Popen(
@@ -103,15 +103,11 @@ def measure(rate: float, seconds: float, env: dict[str, str]) -> dict:
             sys.executable,
             '-m',
             'swimmer_driver.nodes.mocap_bridge',
-            '--ros-args',
-            '-r',
-            '__ns:=/swimmer',
-            '-p',
-            f'robot_config:={CONFIG / "robot_3link.yaml"}',
-            '-p',
-            f'mocap_config:={CONFIG / "mocap_3link.yaml"}',
-            '-p',
-            f'command_port:={port}',
+            *ros_args(
+                f'robot_config:={CONFIG / "robot_3link.yaml"}',
+                f'mocap_config:={CONFIG / "mocap_3link.yaml"}',
+                f'command_port:={port}',
+            ),
         ],
         stdout=subprocess.PIPE,
         stderr=subprocess.DEVNULL,

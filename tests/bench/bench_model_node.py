@@ -21,6 +21,7 @@ from pathlib import Path
 
 import numpy as np
 import rclpy
+from ros_probe import ros_args
 from swimmer_msgs.msg import JointSetpoints, SwimmerState
 
 from swimmer_model.config.robot import load_robot
@@ -56,13 +57,7 @@ def main() -> None:
     )
     rclpy.init(
         args=[
-            '--ros-args',
-            '-r',
-            '__ns:=/swimmer',
-            '-p',
-            f'robot_config:={CONFIG}',
-            '-p',
-            'outline_rate:=0.0',
+            *ros_args(f'robot_config:={CONFIG}', 'outline_rate:=0.0'),
         ]
     )
     node = ModelNode()
