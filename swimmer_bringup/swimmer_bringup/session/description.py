@@ -9,6 +9,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from swimmer_bringup.bringup.settings import PreflightSettings, parse_preflight
 from swimmer_model.config.yaml_file import read_section
 
 GAIT_FAMILIES = ('harmonic_3link', 'travelling_wave', 'harmonic')
@@ -70,6 +71,7 @@ class Session:
     nodes: dict[str, dict[str, Any]] = field(default_factory=dict)
     recording: dict[str, Any] = field(default_factory=dict)
     text: str = ''
+    preflight: PreflightSettings = PreflightSettings()
 
     @property
     def simulated(self) -> bool:
@@ -165,9 +167,14 @@ def _validate(data: dict, path: Path, text: str) -> Session:
     unknown = set(nodes) - set(START_ORDER)
     if unknown:
         raise SessionError(f'{path}: session.nodes: unknown node(s) {sorted(unknown)}')
+    try:
+        preflight = parse_preflight(data.get('preflight'), f'{path}: session.preflight')
+    except ValueError as error:
+        raise SessionError(str(error)) from None
     return Session(
         path=path,
         name=str(data.get('name', path.stem)),
+        preflight=preflight,
         hardware=hardware,
         gait=gait,
         nodes={k: dict(v or {}) for k, v in nodes.items()},

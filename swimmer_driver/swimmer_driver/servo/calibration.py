@@ -12,6 +12,11 @@ YAML layout (swimmer_bringup/config/servos_*.yaml):
       joints:
         - {name: joint_1, channel: 0, neutral: 1024, counts_per_rad: 587.0,
            lower: -1.2, upper: 1.2, max_rate: 6.0}
+      fit: {...}                        # optional: how a calibration run made this file
+
+A file written by `swimmer_bringup.calibrate` also gives each joint what the mocap measured
+of its servo: backlash [rad] (lost motion on a reversal), deadband [rad] and lag [s] (frame
+sent to joint angle measured), all optional and 0 when absent.
 """
 
 from __future__ import annotations
@@ -35,8 +40,9 @@ from swimmer_driver.servo.multi import (
 from swimmer_model.config.yaml_file import read_yaml
 
 ROOT_KEY = 'servo_calibration'
-_OPTIONAL_ROOT_KEYS = frozenset({'servo'})
+_OPTIONAL_ROOT_KEYS = frozenset({'servo', 'fit'})
 _JOINT_KEYS = ('name', 'channel', 'neutral', 'counts_per_rad', 'lower', 'upper', 'max_rate')
+_MEASURED_KEYS = ('backlash', 'deadband', 'lag')
 UNUSED_CHANNEL = CHANNEL_CENTER
 """Value sent on channels no joint uses."""
 
@@ -51,7 +57,7 @@ class JointCalibration:
 
     channel: 0-based MULTI channel index; neutral: channel value at 0 rad;
     counts_per_rad: channel counts per radian, signed; lower, upper: angle limits [rad];
-    max_rate: joint speed limit [rad/s].
+    max_rate: joint speed limit [rad/s]; backlash, deadband [rad], lag [s]: as measured.
     """
 
     name: str
@@ -61,6 +67,9 @@ class JointCalibration:
     lower: float
     upper: float
     max_rate: float
+    backlash: float = 0.0
+    deadband: float = 0.0
+    lag: float = 0.0
 
     def __post_init__(self) -> None:
         def fail(key: str, problem: str) -> None:
@@ -85,6 +94,9 @@ class JointCalibration:
             )
         if not math.isfinite(self.max_rate) or self.max_rate <= 0:
             fail('max_rate', f'must be finite and positive, got {self.max_rate}')
+        for key in _MEASURED_KEYS:
+            if not (math.isfinite(getattr(self, key)) and getattr(self, key) >= 0):
+                fail(key, f'must be finite and >= 0, got {getattr(self, key)}')
         low, high = self.channel_range
         if low < CHANNEL_MINUS_100 or high > CHANNEL_PLUS_100:
             fail(
@@ -214,7 +226,7 @@ def _joint_from_mapping(item: Any, where: str) -> JointCalibration:
     missing = [k for k in _JOINT_KEYS if k not in item]
     if missing:
         raise CalibrationError(f'{where}: missing key {missing[0]!r}')
-    unknown = sorted(set(item) - set(_JOINT_KEYS))
+    unknown = sorted(set(item) - set(_JOINT_KEYS) - set(_MEASURED_KEYS))
     if unknown:
         raise CalibrationError(f'{where}: unknown key {unknown[0]!r}')
     if not isinstance(item['name'], str):
@@ -227,6 +239,11 @@ def _joint_from_mapping(item: Any, where: str) -> JointCalibration:
         lower=_number(item['lower'], f'{where}.lower', integer=False),
         upper=_number(item['upper'], f'{where}.upper', integer=False),
         max_rate=_number(item['max_rate'], f'{where}.max_rate', integer=False),
+        **{
+            key: _number(item[key], f'{where}.{key}', integer=False)
+            for key in _MEASURED_KEYS
+            if key in item
+        },
     )
 
 

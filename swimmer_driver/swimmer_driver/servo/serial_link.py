@@ -57,7 +57,9 @@ class SerialLink:
     """Writes frames to a pyserial URL and reconnects with bounded exponential backoff.
 
     `report` receives one human-readable line per state change or failed attempt
-    (default: this module's logger at warning level). Times are seconds on `clock`.
+    (default: this module's logger at warning level); `on_input`, when given, receives the
+    bytes the module sent back (its telemetry), read before each write. Times are seconds
+    on `clock`.
     """
 
     def __init__(
@@ -70,6 +72,7 @@ class SerialLink:
         backoff_max: float = DEFAULT_BACKOFF_MAX,
         clock: Callable[[], float] = time.monotonic,
         report: Callable[[str], None] | None = None,
+        on_input: Callable[[bytes], None] | None = None,
     ) -> None:
         if not 0 < backoff_initial <= backoff_max:
             raise ValueError(
@@ -86,6 +89,7 @@ class SerialLink:
         self.last_error: str | None = None
         self._clock = clock
         self._report = report or _log.warning
+        self.on_input = on_input
         self._port: serial.SerialBase | None = None
         self._backoff = backoff_initial
         self._next_attempt = -math.inf
@@ -157,10 +161,12 @@ class SerialLink:
         return True
 
     def _drain_input(self) -> None:
-        # The module's telemetry is not used here; reading it keeps the input buffer empty
-        # and notices a peer that closed a socket before a frame is lost to it.
+        # Reading the module's telemetry keeps the input buffer empty and notices a peer
+        # that closed a socket before a frame is lost to it.
         if self._port.in_waiting:
-            self._port.read(_DRAIN_CHUNK)
+            data = self._port.read(_DRAIN_CHUNK)
+            if data and self.on_input is not None:
+                self.on_input(data)
 
     def _lose(self, exc: OSError, now: float) -> None:
         self.counters.write_errors += 1

@@ -9,7 +9,8 @@ servos from the session's gait itself (`gait_standalone`) for a pool without a d
 `load_sim_session` reads what it needs from a session description (swimmer_bringup's
 session YAML): session.robot/servos/mocap (relative to the session file) and
 session.hardware.sim, after `key.sub=value` overrides of the session mapping (YAML values).
-No ROS.
+The servos, the receiver and Motive run on the rig's truth (session.hardware.sim.rig,
+`sim.rig`), not on the calibration file the driver reads. No ROS.
 """
 
 from __future__ import annotations
@@ -45,6 +46,7 @@ from swimmer_driver.sim.pool import (
     SimulatedPool,
     TruthRecorder,
 )
+from swimmer_driver.sim.rig import Backlash, RigConfigError, RigSettings, RigWiring, parse_rig
 from swimmer_driver.sim.servos import ServoBank
 from swimmer_driver.sim.transmitter import LOOPBACK, SimTransmitter
 from swimmer_model.config.robot import RobotConfig, RobotConfigError, load_robot
@@ -189,6 +191,7 @@ class SimSession:
     up_axis: str
     settings: SimSettings
     gait: Mapping[str, Any]
+    rig: RigSettings = RigSettings()
 
     def gait_spec(self) -> GaitSpec:
         """The session's gait (session.gait) as the gait generator would run it, unchecked
@@ -230,6 +233,13 @@ def load_sim_session(path: str | Path, overrides: Iterable[str] = ()) -> SimSess
             f'{path}: servo calibration joints {calibration.names} differ '
             f"from the robot's joints {robot.joint_names}"
         )
+    sim = dict(sim)
+    where = f'{path}: session.hardware.sim'
+    try:
+        rig = parse_rig(sim.pop('rig', None), f'{where}.rig')
+        RigWiring(rig, calibration, f'{where}.rig')
+    except RigConfigError as error:
+        raise SimConfigError(str(error)) from None
     bodies = []
     for entry in mapping.entries:
         if entry.name is None or entry.id is None:
@@ -237,24 +247,30 @@ def load_sim_session(path: str | Path, overrides: Iterable[str] = ()) -> SimSess
                 f'{files["mocap"]}: {entry}: the simulated Motive needs both a name and an id'
             )
         bodies.append(MocapBody(entry.link, entry.name, entry.id))
-    settings = SimSettings.from_mapping(sim, f'{path}: session.hardware.sim')
-    return SimSession(path, robot, calibration, tuple(bodies), mapping.up_axis, settings, gait)
+    if rig.rigid_bodies is not None:
+        bodies = [MocapBody(body.link, body.name, body.id) for body in rig.rigid_bodies]
+    up_axis = rig.motive_up_axis or mapping.up_axis
+    settings = SimSettings.from_mapping(sim, where)
+    return SimSession(path, robot, calibration, tuple(bodies), up_axis, settings, gait, rig)
 
 
 class StandaloneGait:
     """Commands the servos from a gait schedule every `period` [s], quantised to MULTI
-    channel values through the calibration, as frames from the servo driver would be."""
+    channel values through the calibration, as frames from the servo driver would be, and
+    turned into shaft angles by the rig's real servos (`wiring`)."""
 
     def __init__(
         self,
         schedule: GaitSchedule,
         calibration: Calibration,
+        wiring: RigWiring,
         servos: ServoBank,
         clock: Callable[[], float] = time.monotonic,
         period: float = FRAME_PERIOD,
     ) -> None:
         self._schedule = schedule
         self._calibration = calibration
+        self._wiring = wiring
         self._servos = servos
         self._clock = clock
         self._period = period
@@ -272,7 +288,7 @@ class StandaloneGait:
                 now = self._clock()
                 setpoint = self._schedule.step(now - start)
                 channels = self._calibration.angles_to_channels(setpoint.position).channels
-                self._servos.command(self._calibration.channels_to_angles(channels), now)
+                self._servos.command(self._wiring.channels_to_angles(channels), now)
                 index += 1
         except BaseException as exc:  # handed to stop(), which re-raises it in the owner
             self._error = exc
@@ -310,10 +326,18 @@ class SimHardware:
     ) -> None:
         settings = session.settings
         self.session = session
-        self.transmitter = SimTransmitter(session.calibration, tcp_port=tcp_port, clock=clock)
+        self.wiring = RigWiring(session.rig, session.calibration)
+        receiver = session.rig.receiver
+        self.transmitter = SimTransmitter(
+            self.wiring,
+            tcp_port=tcp_port,
+            clock=clock,
+            rx_num=receiver.rx_num,
+            telemetry=receiver.telemetry,
+        )
         self.pool = SimulatedPool(
             session.robot.swimmer,
-            self.transmitter.servos.angles,
+            Backlash(self.transmitter.servos.angles, self.wiring.backlash),
             clock(),
             settings.start_pose,
             PoolSettings(delta=settings.pool_delta, drag=settings.drag, current=settings.current),
@@ -347,7 +371,7 @@ class SimHardware:
             except (GaitRefused, TypeError) as error:  # TypeError: a value of the wrong type
                 raise SimConfigError(f'{session.path}: session.gait: {error}') from None
             self._gait = StandaloneGait(
-                schedule, session.calibration, self.transmitter.servos, clock
+                schedule, session.calibration, self.wiring, self.transmitter.servos, clock
             )
         self._truth_csv = truth_csv
         self._truth: TruthRecorder | None = None

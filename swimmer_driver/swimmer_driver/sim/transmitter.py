@@ -2,9 +2,17 @@
 
 `SimReceiver` is the behaviour, a pure state machine driven with explicit times: it decodes
 the byte stream as the module would, follows frames of the protocol, sub-protocol and RX
-number it is bound to, turns their channels into servo commands through the same
-calibration the driver uses, and goes to failsafe when frames stop for `failsafe_timeout`
-(hold the last command, or return to neutral).
+number it is bound to, turns their channels into servo commands through a channel map (the
+rig's real servos, `sim.rig.RigWiring`, or a calibration), and goes to failsafe when frames
+stop for `failsafe_timeout` (hold the last command, or return to neutral).
+
+Binding: a receiver bound to an RX number follows only frames of that number. One never
+bound (`rx_num=None`, as after power-up with its bind plug in) ignores every normal frame,
+so its servos hold where they are, until a frame with the bind bit arrives: it binds to that
+frame's RX number and answers with its bind response. With `telemetry` the module reports
+on its serial line as MULTI telemetry (`servo.telemetry`): a status every STATUS_PERIOD
+while frames arrive (binding in progress while bind frames do) and the receiver's bind
+response.
 
 `SimTransmitter` is the transport: a thread that holds a pseudo-terminal (the driver opens
 its slave path) or listens on 127.0.0.1 (the driver opens socket://127.0.0.1:PORT) and feeds
@@ -20,17 +28,26 @@ import socket
 import threading
 import time
 import tty
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Protocol
 
-from swimmer_driver.servo.calibration import Calibration
+import numpy as np
+
 from swimmer_driver.servo.multi import (
     DEFAULT_DSM_SUB_PROTOCOL,
     PROTOCOL_DSM,
     DsmSubProtocol,
     MultiFrame,
     MultiStreamDecoder,
+)
+from swimmer_driver.servo.telemetry import (
+    DSM_BIND_RESPONSE_LENGTH,
+    StatusFlags,
+    TelemetryType,
+    encode_telemetry,
+    status_payload,
 )
 from swimmer_driver.sim.servos import HS5685MH, ServoBank, ServoParams
 
@@ -39,10 +56,22 @@ FAILSAFE_TIMEOUT = 0.1
 POLL_INTERVAL = 0.005
 """Longest wait of the transport thread [s]: bounds failsafe detection latency."""
 LOOPBACK = '127.0.0.1'
+STATUS_PERIOD = 0.5
+"""Seconds between the module's status telemetry messages while frames arrive."""
 _READ_SIZE = 4096
 
 FrameCallback = Callable[[MultiFrame, float], None]
 """Called with each frame the receiver follows and its arrival time [s]."""
+TelemetrySink = Callable[[bytes], None]
+"""Receives the module's telemetry bytes, to send back on the serial line."""
+
+
+class ChannelMap(Protocol):
+    """Joint names and the shaft angles [rad] the servos take for 16 channel values."""
+
+    names: tuple[str, ...]
+
+    def channels_to_angles(self, channels: Sequence[int]) -> np.ndarray: ...
 
 
 class FailsafeMode(enum.StrEnum):
@@ -57,6 +86,7 @@ class ReceiverCounters:
     frames: int = 0  # frames followed
     ignored: int = 0  # well-formed frames not for this receiver (binding, other protocol)
     failsafes: int = 0  # times frames stopped
+    binds: int = 0  # times the receiver bound to a module
 
 
 class SimReceiver:
@@ -64,15 +94,16 @@ class SimReceiver:
 
     def __init__(
         self,
-        calibration: Calibration,
+        calibration: ChannelMap,
         servos: ServoBank,
         *,
         failsafe: FailsafeMode = FailsafeMode.NEUTRAL,
         failsafe_timeout: float = FAILSAFE_TIMEOUT,
         protocol: int = PROTOCOL_DSM,
         sub_protocol: int = DEFAULT_DSM_SUB_PROTOCOL,
-        rx_num: int = 0,
+        rx_num: int | None = 0,
         on_frame: FrameCallback | None = None,
+        telemetry: TelemetrySink | None = None,
     ) -> None:
         if servos.names != calibration.names:
             raise ValueError(f'servos {servos.names} do not match joints {calibration.names}')
@@ -91,6 +122,14 @@ class SimReceiver:
         self.last_frame_time: float | None = None
         self.failsafe_since: float | None = None
         self._on_frame = on_frame
+        self._telemetry = telemetry
+        self._last_input: float | None = None  # any frame, bound or not
+        self._binding_since: float | None = None
+        self._last_status: float | None = None
+
+    @property
+    def bound(self) -> bool:
+        return self.rx_num is not None
 
     @property
     def in_failsafe(self) -> bool:
@@ -100,16 +139,48 @@ class SimReceiver:
         # AUTO makes the module pick the receiver's own DSM variant.
         return (
             not frame.bind
+            and self.bound
             and frame.protocol == self.protocol
             and frame.rx_num == self.rx_num
             and frame.sub_protocol in (self.sub_protocol, DsmSubProtocol.AUTO)
         )
+
+    def _bind(self, frame: MultiFrame, now: float) -> None:
+        """A bind frame: the module is binding; a listening receiver binds and answers."""
+        if self._binding_since is None:
+            self._binding_since = now
+        if self.bound or frame.protocol != self.protocol:
+            return
+        self.rx_num = frame.rx_num
+        self.counters.binds += 1
+        self._send(TelemetryType.DSM_BIND, bytes(DSM_BIND_RESPONSE_LENGTH))
+
+    def _send(self, kind: TelemetryType, payload: bytes) -> None:
+        if self._telemetry is not None:
+            self._telemetry(encode_telemetry(kind, payload))
+
+    def _status(self, now: float) -> None:
+        """The module's periodic status while frames arrive."""
+        if self._last_input is None or now - self._last_input >= self.failsafe_timeout:
+            return
+        if self._last_status is not None and now - self._last_status < STATUS_PERIOD:
+            return
+        self._last_status = now
+        flags = StatusFlags.INPUT_SIGNAL | StatusFlags.SERIAL_MODE | StatusFlags.PROTOCOL_VALID
+        if self._binding_since is not None:
+            flags |= StatusFlags.BINDING
+        self._send(TelemetryType.STATUS, status_payload(flags))
 
     def feed(self, data: bytes, now: float) -> list[MultiFrame]:
         """Bytes that arrived at `now`; returns the frames followed."""
         self.poll(now)
         followed = []
         for frame in self.decoder.feed(data):
+            self._last_input = now
+            if frame.bind:
+                self._bind(frame, now)
+            else:
+                self._binding_since = None
             if not self._follows(frame):
                 self.counters.ignored += 1
                 continue
@@ -120,6 +191,7 @@ class SimReceiver:
             followed.append(frame)
             if self._on_frame is not None:
                 self._on_frame(frame, now)
+        self._status(now)
         return followed
 
     def poll(self, now: float) -> bool:
@@ -146,16 +218,17 @@ class SimTransmitter:
 
     def __init__(
         self,
-        calibration: Calibration,
+        calibration: ChannelMap,
         *,
         tcp_port: int | None = None,
         failsafe: FailsafeMode = FailsafeMode.NEUTRAL,
         servo_params: ServoParams = HS5685MH,
         sub_protocol: int = DEFAULT_DSM_SUB_PROTOCOL,
-        rx_num: int = 0,
+        rx_num: int | None = 0,
         clock: Callable[[], float] = time.monotonic,
         history_csv: str | Path | None = None,
         on_frame: FrameCallback | None = None,
+        telemetry: bool = False,
     ) -> None:
         self.servos = ServoBank(
             calibration.names, servo_params, clock=clock, history_csv=history_csv
@@ -167,8 +240,10 @@ class SimTransmitter:
             sub_protocol=sub_protocol,
             rx_num=rx_num,
             on_frame=on_frame,
+            telemetry=self._reply if telemetry else None,
         )
         self.port: str | None = None
+        self._master: int | None = None
         self._tcp_port = tcp_port
         self._clock = clock
         self._selector = selectors.DefaultSelector()
@@ -193,6 +268,7 @@ class SimTransmitter:
         # Holding the slave open keeps the master readable while the driver reconnects.
         tty.setraw(slave)
         os.set_blocking(master, False)
+        self._master = master
         self._closers += [lambda: os.close(master), lambda: os.close(slave)]
         self._selector.register(master, selectors.EVENT_READ, lambda: self._read_fd(master))
         return os.ttyname(slave)
@@ -203,6 +279,17 @@ class SimTransmitter:
         self._closers.append(listener.close)
         self._selector.register(listener, selectors.EVENT_READ, lambda: self._accept(listener))
         return f'socket://{LOOPBACK}:{listener.getsockname()[1]}'
+
+    def _reply(self, data: bytes) -> None:
+        """Telemetry back to the driver (the transport thread calls this); a reader that is
+        not listening loses it, as on a serial line."""
+        try:
+            if self._client is not None:
+                self._client.send(data)
+            elif self._master is not None:
+                os.write(self._master, data)
+        except OSError:
+            pass
 
     def _read_fd(self, fd: int) -> None:
         try:

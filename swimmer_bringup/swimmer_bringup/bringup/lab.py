@@ -1,0 +1,83 @@
+"""The lab a bring-up tool works in: a session's real hardware, or its simulated lab started
+in this process (transmitter, servos, pool and Motive on loopback). Also the moves the
+tools share: slow ramps between joint poses. No ROS."""
+
+from __future__ import annotations
+
+import contextlib
+import sys
+from collections.abc import Iterator, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from swimmer_bringup.bringup.rig_io import FrameStreamer, RigEndpoints, rig_endpoints
+from swimmer_bringup.session.description import Session, load
+from swimmer_driver.mocap.mapping import MocapMapping, load_mocap
+from swimmer_driver.servo.calibration import Calibration, load_calibration
+from swimmer_driver.sim.hardware import SimHardware, load_sim_session
+from swimmer_model.config.robot import RobotConfig, load_robot
+
+
+@dataclass(frozen=True)
+class Lab:
+    """A loaded session, its configs, and where its hardware is."""
+
+    session: Session
+    robot: RobotConfig
+    calibration: Calibration
+    mapping: MocapMapping
+    endpoints: RigEndpoints
+    sim: SimHardware | None = None
+
+
+def _stderr(line: str) -> None:
+    print(line, file=sys.stderr, flush=True)
+
+
+@contextlib.contextmanager
+def open_lab(
+    path: str | Path, overrides: Sequence[str] = (), endpoints: RigEndpoints | None = None
+) -> Iterator[Lab]:
+    """The session's lab for the duration of the block. A simulated session starts its
+    simulated hardware here unless `endpoints` (an already running lab) are given.
+    Config errors raise ValueError with one line."""
+    session = load(path, list(overrides))
+    robot = load_robot(session.robot)
+    calibration = load_calibration(session.servos)
+    mapping = load_mocap(session.mocap, robot.swimmer.n_links)
+    sim = None
+    try:
+        if endpoints is None and session.simulated:
+            sim = SimHardware(load_sim_session(session.path, overrides), log=_stderr)
+            started = sim.start()
+            endpoints = rig_endpoints(session, started.serial_port, started.natnet_command_port)
+        elif endpoints is None:
+            endpoints = rig_endpoints(session)
+        yield Lab(session, robot, calibration, mapping, endpoints, sim)
+    finally:
+        if sim is not None:
+            sim.stop()
+
+
+def ramp(
+    streamer: FrameStreamer,
+    calibration: Calibration,
+    start: Sequence[float],
+    end: Sequence[float],
+    rate: float,
+) -> None:
+    """Move the joints from `start` to `end` [rad] in a straight line at `rate` [rad/s] of
+    the joint that moves most (blocking), then hold `end`."""
+    start, end = np.asarray(start, float), np.asarray(end, float)
+    duration = float(np.max(np.abs(end - start))) / rate
+    if duration <= 0:
+        streamer.hold(calibration.angles_to_channels(end).channels)
+        return
+
+    def profile(t: float) -> tuple[int, ...]:
+        s = min(max(t / duration, 0.0), 1.0)
+        return calibration.angles_to_channels(start + s * (end - start)).channels
+
+    streamer.play(profile, duration)

@@ -1,0 +1,155 @@
+"""The simulated rig's truth: how the lab is really wired and what its servos really do.
+
+The servo driver reads a calibration file (servos_*.yaml); the simulated hardware must not,
+or a wrong file would be right by construction. The truth lives in the session's
+`hardware.sim.rig` section instead:
+
+    hardware:
+      sim:
+        rig:
+          servos:                    # per joint: the servo that really moves it
+            joint_1: {channel: 0, neutral: 1024.0, counts_per_rad: 587.0, sign: 1, backlash: 0.0}
+            joint_2: {channel: 1, neutral: 1024.0, counts_per_rad: 587.0, sign: 1, backlash: 0.0}
+          receiver: {rx_num: 0, telemetry: true}   # rx_num null: never bound (listening)
+          motive_up_axis: y          # Motive's real up axis (default: the mocap file's)
+          rigid_bodies: null         # what Motive really streams (default: the mocap file's)
+
+A servo turns channel value c into the shaft angle sign * (c - neutral) / counts_per_rad
+[rad] (neutral may be fractional: a real servo's centre is not a whole count); its gears
+lose `backlash` [rad] of motion on every reversal (a play operator between the shaft and
+the joint). A joint missing from `servos` is wired exactly as the calibration file says, so
+a session without a rig section runs a perfectly calibrated robot.
+"""
+
+from __future__ import annotations
+
+import threading
+from collections.abc import Callable, Sequence
+from typing import Annotated, Any, Literal
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field, ValidationError
+
+from swimmer_driver.servo.calibration import Calibration
+from swimmer_driver.servo.multi import CHANNEL_COUNT, CHANNEL_MAX, CHANNEL_MIN, RX_NUM_MASK
+from swimmer_model.config.validation import validation_line
+
+JointAngles = Callable[[float], np.ndarray]
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra='forbid', frozen=True)
+
+
+class RigServo(_Strict):
+    """One servo as it really is: its channel, centre [counts], scale [counts/rad] and
+    mounting sign, and its gears' backlash [rad]."""
+
+    channel: Annotated[int, Field(ge=0, lt=CHANNEL_COUNT)]
+    neutral: Annotated[float, Field(ge=CHANNEL_MIN, le=CHANNEL_MAX)]
+    counts_per_rad: Annotated[float, Field(gt=0.0)]
+    sign: Literal[-1, 1] = 1
+    backlash: Annotated[float, Field(ge=0.0, le=0.5)] = 0.0
+
+    def to_angle(self, value: int) -> float:
+        """Shaft angle [rad] for channel `value`."""
+        return self.sign * (value - self.neutral) / self.counts_per_rad
+
+
+class RigReceiver(_Strict):
+    """The DSM receiver: the module RX number it is bound to (None: never bound, listening
+    for a bind), and whether the module reports telemetry on its serial line."""
+
+    rx_num: Annotated[int, Field(ge=0, le=RX_NUM_MASK)] | None = 0
+    telemetry: bool = True
+
+
+class RigBody(_Strict):
+    """A rigid body Motive really streams."""
+
+    link: Annotated[int, Field(ge=0)]
+    name: str
+    id: int
+
+
+class RigSettings(_Strict):
+    """session.hardware.sim.rig: the truth the simulated hardware runs on."""
+
+    servos: dict[str, RigServo] = Field(default_factory=dict)
+    receiver: RigReceiver = RigReceiver()
+    motive_up_axis: Literal['y', 'z'] | None = None
+    rigid_bodies: tuple[RigBody, ...] | None = None
+
+
+class RigConfigError(ValueError):
+    """A rig section that cannot be used; one line naming the key."""
+
+
+def parse_rig(data: Any, where: str) -> RigSettings:
+    """Validate a parsed `hardware.sim.rig` mapping (None: the defaults)."""
+    try:
+        return RigSettings.model_validate(data or {})
+    except ValidationError as error:
+        raise RigConfigError(validation_line(error, where)) from None
+
+
+class RigWiring:
+    """Channels to shaft angles through the rig's real servos, in joint (chain) order."""
+
+    def __init__(self, rig: RigSettings, calibration: Calibration, where: str = 'rig') -> None:
+        unknown = sorted(set(rig.servos) - set(calibration.names))
+        if unknown:
+            raise RigConfigError(
+                f'{where}.servos: unknown joint {unknown[0]!r} (joints: {calibration.names})'
+            )
+        self.names = calibration.names
+        self.servos = tuple(
+            rig.servos.get(joint.name)
+            or RigServo(
+                channel=joint.channel,
+                neutral=float(joint.neutral),
+                counts_per_rad=abs(joint.counts_per_rad),
+                sign=1 if joint.counts_per_rad > 0 else -1,
+            )
+            for joint in calibration.joints
+        )
+        channels = [servo.channel for servo in self.servos]
+        if len(set(channels)) != len(channels):
+            raise RigConfigError(f'{where}.servos: two joints on one channel: {channels}')
+
+    def channels_to_angles(self, channels: Sequence[int]) -> np.ndarray:
+        """Shaft angles [rad] the servos take for the 16 channel values."""
+        if len(channels) != CHANNEL_COUNT:
+            raise ValueError(f'need {CHANNEL_COUNT} channels, got {len(channels)}')
+        return np.array([servo.to_angle(channels[servo.channel]) for servo in self.servos])
+
+    @property
+    def backlash(self) -> np.ndarray:
+        return np.array([servo.backlash for servo in self.servos])
+
+
+class Backlash:
+    """Gear play between servo shafts and joints: each joint follows its shaft only once the
+    shaft has taken up the play, so it trails by up to backlash/2 after a reversal.
+
+    Wraps a time -> shaft angles function; query times must not go backwards (the pool
+    samples forward in time), an earlier query gets the latest joint angles.
+    """
+
+    def __init__(self, shaft: JointAngles, backlash: np.ndarray) -> None:
+        self._shaft = shaft
+        self._half = 0.5 * np.asarray(backlash, dtype=float)
+        self._lock = threading.Lock()
+        self._t: float | None = None
+        self._joint: np.ndarray | None = None
+
+    def __call__(self, t: float) -> np.ndarray:
+        with self._lock:
+            if self._t is not None and t < self._t:
+                return self._joint.copy()
+            shaft = np.asarray(self._shaft(t), dtype=float)
+            if self._joint is None:
+                self._joint = shaft.copy()
+            self._joint = np.clip(self._joint, shaft - self._half, shaft + self._half)
+            self._t = t
+            return self._joint.copy()
