@@ -16,6 +16,17 @@ session:
       drop_rate: 0.0           # fraction of frames never sent
       drag: 0.0                # unmodelled linear drag [1/s], 0 = perfect fluid
       start_pose: [2.0, 0.755, 0.0]  # [m, m, rad] in the pool frame: the pool's centre
+      # The rig as it really is (not what servos_5link.yaml tells the driver): each joint's
+      # servo channel, centre [counts], scale [counts/rad], mounting sign and backlash [rad];
+      # the receiver's bound RX number (null: never bound) and the module's telemetry. Here
+      # the calibration file is exact; set errors here to test bring-up end to end.
+      rig:
+        servos:
+          joint_1: {channel: 0, neutral: 1024.0, counts_per_rad: 587.0, sign: 1, backlash: 0.0}
+          joint_2: {channel: 1, neutral: 1024.0, counts_per_rad: 587.0, sign: 1, backlash: 0.0}
+          joint_3: {channel: 3, neutral: 1024.0, counts_per_rad: 587.0, sign: 1, backlash: 0.0}
+          joint_4: {channel: 4, neutral: 1024.0, counts_per_rad: 587.0, sign: 1, backlash: 0.0}
+        receiver: {rx_num: 0, telemetry: true}
   gait:
     family: travelling_wave
     amplitude: 0.48            # [rad]

@@ -59,6 +59,12 @@ PARAMS = (
     ),
     ParamSpec('robot_config', '', "robot config YAML, stored as metadata 'robot'", read_only=True),
     ParamSpec(
+        'preflight_file',
+        '',
+        "preflight results YAML (swimmer_bringup.preflight), stored as metadata 'preflight'",
+        read_only=True,
+    ),
+    ParamSpec(
         'chunk_size', 256 * 1024, 'bytes of messages per chunk', 1024, 64 * 2**20, read_only=True
     ),
     ParamSpec(
@@ -159,7 +165,11 @@ class Recorder(Node):
             raise NodeStartError(str(error)) from None
         metadata = {
             name: _config_metadata(path)
-            for name, path in (('session', p['session_file']), ('robot', p['robot_config']))
+            for name, path in (
+                ('session', p['session_file']),
+                ('robot', p['robot_config']),
+                ('preflight', p['preflight_file']),
+            )
             if path
         }
         try:

@@ -107,8 +107,10 @@ class Session:
         self,
         endpoints: Endpoints,
         recording_path: Path | None = None,
+        preflight_file: Path | None = None,
     ) -> list[NodeSpec]:
-        """Every node to start, in start order, with its complete parameters."""
+        """Every node to start, in start order, with its complete parameters (the recorder
+        stores `preflight_file`, the preflight's results, when given)."""
         derived = {
             'gait_generator': {
                 'robot_config': str(self.robot),
@@ -131,6 +133,7 @@ class Session:
                 'session_file': str(self.path),
                 'robot_config': str(self.robot),
                 **_recording_parameters(self.recording, recording_path),
+                **({'preflight_file': str(preflight_file)} if preflight_file else {}),
             },
         }
         return [

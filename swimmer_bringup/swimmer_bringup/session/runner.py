@@ -1,8 +1,11 @@
 """The session runner: one pool session from its description, each node its own process.
 
     session FILE [--duration S] [--cycles N] [--set key.sub=value ...] [--runs DIR]
+                 [--preflight]
 
-Starts the simulated hardware when the session's hardware is `sim`, then every node from
+Starts the simulated hardware when the session's hardware is `sim`, runs the preflight
+checks when asked (--preflight or session.preflight.run_first: a failed check stops the
+session before any node, the results go into the recording's metadata), then every node from
 its installed executable with a generated parameter file; prefixes and collects their logs
 under the run directory; stops the whole session cleanly on Ctrl-C, at the end of the
 duration or gait, or when a node dies (gait first, then the driver so it sends neutral
@@ -24,6 +27,8 @@ from typing import IO
 
 import yaml
 
+from swimmer_bringup.bringup.rig_io import rig_endpoints
+from swimmer_bringup.preflight import preflight, write_results
 from swimmer_bringup.session.description import (
     STOP_ORDER,
     Endpoints,
@@ -92,12 +97,18 @@ class SessionRunner:
     """Runs one session; `run()` returns the exit code."""
 
     def __init__(
-        self, session: Session, run_dir: Path, duration: float | None, echo: bool = True
+        self,
+        session: Session,
+        run_dir: Path,
+        duration: float | None,
+        echo: bool = True,
+        preflight: bool = False,
     ) -> None:
         self.session = session
         self.run_dir = run_dir
         self.duration = duration
         self.echo = echo
+        self.preflight = preflight or session.preflight.run_first
         self.children: dict[str, Managed] = {}
         self.stop_requested = threading.Event()
 
@@ -111,7 +122,8 @@ class SessionRunner:
         try:
             endpoints = self._start_hardware()
             recording = self.run_dir / 'session.mcap'
-            for spec in self.session.node_specs(endpoints, recording):
+            checks = self._run_preflight(endpoints) if self.preflight else None
+            for spec in self.session.node_specs(endpoints, recording, checks):
                 self._start_node(spec)
             failure = self._supervise()
         except SessionFailure as error:
@@ -140,6 +152,7 @@ class SessionRunner:
             gait=self.session.gait,
             nodes=self.session.nodes,
             recording=self.session.recording,
+            preflight=self.session.preflight.model_dump(mode='json'),
         )
         path = self.run_dir / 'session.yaml'
         path.write_text(yaml.safe_dump({'session': data}, sort_keys=False))
@@ -188,6 +201,21 @@ class SessionRunner:
             )
         except (KeyError, IndexError, ValueError):
             raise SessionFailure(f'sim_hardware announced no endpoints: {values}') from None
+
+    def _run_preflight(self, endpoints: Endpoints) -> Path:
+        """The preflight against the started hardware; its results file. SessionFailure
+        naming the first failed check."""
+        sim = self.session.simulated
+        rig = rig_endpoints(
+            self.session, endpoints.serial_port if sim else '', endpoints.natnet_command_port
+        )
+        results = preflight(self.session.path, (), rig, lambda line: print(f'[preflight] {line}'))
+        path = self.run_dir / 'preflight.yaml'
+        write_results(path, results)
+        failed = [r for r in results if r.ok is False]
+        if failed:
+            raise SessionFailure(f'preflight: {failed[0].name}: {failed[0].line}')
+        return path
 
     def _start_node(self, spec: NodeSpec) -> None:
         params = self.run_dir / 'params' / f'{spec.name}.yaml'
@@ -283,6 +311,9 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
     )
     parser.add_argument('--run-dir', type=Path, help='exact run directory to use')
     parser.add_argument('--quiet', action='store_true', help='only log to the run directory')
+    parser.add_argument(
+        '--preflight', action='store_true', help='run the preflight checks before any node'
+    )
     return parser.parse_args(argv)
 
 
@@ -302,7 +333,9 @@ def main(argv: list[str] | None = None) -> int:
     stamp = datetime.now().strftime('%Y%m%d-%H%M%S')
     runs = args.runs or Path(session.recording.get('directory', 'runs'))
     run_dir = args.run_dir or runs / f'{session.name}-{stamp}'
-    runner = SessionRunner(session, run_dir.resolve(), args.duration, echo=not args.quiet)
+    runner = SessionRunner(
+        session, run_dir.resolve(), args.duration, echo=not args.quiet, preflight=args.preflight
+    )
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: runner.stop_requested.set())
     try:

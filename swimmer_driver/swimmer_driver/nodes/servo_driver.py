@@ -4,7 +4,9 @@ Setpoints from /swimmer/joint_setpoints go to a `ServoDriverCore` (calibration, 
 rate limits, watchdog, arming); a dedicated thread sleeps to absolute deadlines, writes the
 core's next frame to the serial port (any pyserial URL; 100000 baud 8E2) and publishes what
 it wrote on /swimmer/servo_frames. Starts disarmed (neutral) unless arm_on_start;
-/swimmer/arm arms and disarms. Survives the port going away: the link retries with backoff.
+/swimmer/arm arms and disarms; /swimmer/bind (disarmed) binds the receiver: bind frames for
+the bind window, then normal ones, answering whether the module reported the receiver's
+bind response. Survives the port going away: the link retries with backoff.
 """
 
 from __future__ import annotations
@@ -18,9 +20,10 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.time import Time
-from std_srvs.srv import SetBool
+from std_srvs.srv import SetBool, Trigger
 from swimmer_msgs.msg import JointSetpoints, ServoFrame
 
+from swimmer_driver.servo.bind import BindOutcome, BindRequests
 from swimmer_driver.servo.calibration import CalibrationError, load_calibration
 from swimmer_driver.servo.core import DEFAULT_WATCHDOG_TIMEOUT, FrameCommand, ServoDriverCore
 from swimmer_driver.servo.multi import (
@@ -130,7 +133,10 @@ class ServoDriver(Node):
             watchdog_timeout=self.values['watchdog_timeout'],
             frame_period=self.values['frame_period'],
         )
-        self.link = SerialLink(self.values['port'], report=self.get_logger().warning)
+        self.binds = BindRequests()
+        self.link = SerialLink(
+            self.values['port'], report=self.get_logger().warning, on_input=self.binds.receive
+        )
         if not self.link.open():
             raise NodeStartError(f'cannot open port {self.link.url}: {self.link.last_error}')
         self.scheduler = FrameScheduler(self.values['frame_period'])
@@ -142,6 +148,7 @@ class ServoDriver(Node):
         self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', DATA_QOS)
         self.create_subscription(JointSetpoints, SETPOINT_TOPIC, self.on_setpoints, SUBSCRIBER_QOS)
         self.create_service(SetBool, '/swimmer/arm', self.on_arm)
+        self.create_service(Trigger, '/swimmer/bind', self.on_bind)
         self.create_timer(DIAGNOSTICS_PERIOD, self.on_diagnostics)
         if self.values['arm_on_start']:
             self.core.arm()
@@ -179,6 +186,24 @@ class ServoDriver(Node):
         response.success = True
         response.message = 'armed' if request.data else 'disarmed: returning to neutral'
         self.get_logger().info(response.message)
+        return response
+
+    def on_bind(self, _: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+        """Bind the receiver (blocks this executor for the bind window: disarmed only)."""
+        if self.core.armed or self.binds.active:
+            response.success = False
+            response.message = (
+                'armed: disarm (/swimmer/arm false) first'
+                if self.core.armed
+                else ('a bind is already running')
+            )
+            return response
+        self.binds.begin(self.template, time.monotonic())
+        plan = self.binds.plan
+        done = self.binds.wait(plan.window + plan.listen + 2.0)
+        response.success = done is not None and done.outcome is BindOutcome.ANSWERED
+        response.message = done.message if done is not None else 'bind did not finish'
+        self.get_logger().info(f'bind: {response.message}')
         return response
 
     def on_diagnostics(self) -> None:
@@ -242,14 +267,21 @@ class ServoDriver(Node):
             if self.stop.is_set():
                 return
             command = self.core.next_frame()
+            bind_frame = self.binds.frame(time.monotonic())
+            if bind_frame is not None:  # binding: the bind sequence's frames go out instead
+                self.write_frame(bind_frame)
+                continue
             stamp = self.get_clock().now()
             if self.write(command):
                 self.publish(command, stamp)
 
     def write(self, command: FrameCommand) -> bool:
         """Encode and send one frame; whether it went out."""
+        return self.write_frame(self.template.with_channels(command.channels))
+
+    def write_frame(self, frame: MultiFrame) -> bool:
         try:
-            data = encode_frame(self.template.with_channels(command.channels), self.limits)
+            data = encode_frame(frame, self.limits)
         except MultiFrameError as error:  # the last guard: never a value outside the limits
             self.get_logger().error(f'frame refused: {error}', throttle_duration_sec=WARN_THROTTLE)
             return False

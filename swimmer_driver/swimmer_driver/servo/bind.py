@@ -14,11 +14,17 @@ from __future__ import annotations
 import dataclasses
 import enum
 import math
+import threading
 from collections.abc import Iterable
 from dataclasses import dataclass
 
 from swimmer_driver.servo.multi import MultiFrame
-from swimmer_driver.servo.telemetry import StatusFlags, Telemetry, TelemetryType
+from swimmer_driver.servo.telemetry import (
+    StatusFlags,
+    Telemetry,
+    TelemetryDecoder,
+    TelemetryType,
+)
 
 DEFAULT_BIND_WINDOW = 5.0
 """Seconds of bind frames: a DSM receiver in bind mode binds within a few seconds."""
@@ -97,3 +103,46 @@ class BindSequence:
             'no telemetry from the module: the bind cannot be confirmed on the serial line; '
             'confirm it with a test motion'
         )
+
+
+class BindRequests:
+    """Thread-safe binds for a frame loop that also sends normal frames (the servo driver):
+    `begin` from a service, `frame` from the frame thread (None: send the normal frame),
+    `receive` with the bytes the module sent back, `wait` for the outcome."""
+
+    def __init__(self, plan: BindPlan = BindPlan()) -> None:
+        self.plan = plan
+        self._lock = threading.Lock()
+        self._sequence: BindSequence | None = None
+        self._decoder = TelemetryDecoder()
+        self._done = threading.Event()
+        self._done.set()
+
+    @property
+    def active(self) -> bool:
+        return not self._done.is_set()
+
+    def begin(self, template: MultiFrame, now: float) -> BindSequence:
+        with self._lock:
+            self._sequence = BindSequence(template, self.plan, now)
+            self._done.clear()
+            return self._sequence
+
+    def frame(self, now: float) -> MultiFrame | None:
+        with self._lock:
+            if self._sequence is None or self._done.is_set():
+                return None
+            frame = self._sequence.frame(now)
+            if frame is None:
+                self._done.set()
+            return frame
+
+    def receive(self, data: bytes) -> None:
+        messages = self._decoder.feed(data)
+        with self._lock:
+            if self._sequence is not None and messages:
+                self._sequence.receive(messages)
+
+    def wait(self, timeout: float) -> BindSequence | None:
+        """The finished bind, or None if it did not finish within `timeout` [s]."""
+        return self._sequence if self._done.wait(timeout) else None

@@ -67,7 +67,8 @@ class CalibrationPlan:
         index = np.concatenate(
             [np.arange(0, s + 1), np.arange(s - 1, -s - 1, -1), np.arange(-s + 1, 1)]
         )
-        return joint.neutral + index * self.amplitude_counts(joint) / s
+        reach = self.amplitude_counts(joint) - self.micro_steps  # room for the one-count steps
+        return joint.neutral + index * reach / s
 
     def amplitude_counts(self, joint: JointCalibration) -> float:
         """The staircase's reach [counts] from neutral: `fraction` of the nearer limit."""
@@ -120,17 +121,19 @@ class ServoProfile:
         self._knots = (np.array(knots_t), np.array(knots_c))
         self.segments = segments
         amplitude = 0.8 * plan.amplitude_counts(joint)
-        # the sine starts at neutral going up: c = n + A sin(w (t - t0))
+        # the sine starts at neutral going up: c = n + A sin(w (t - t0)), never faster than
+        # the plan's rate
         self.sine_start = t
         self.sine_amplitude = amplitude
-        self.duration = t + plan.sine_period * plan.sine_cycles
+        self.sine_period = max(plan.sine_period, 2 * math.pi * amplitude / counts_rate)
+        self.duration = t + self.sine_period * plan.sine_cycles
         segments.append(Segment('sine', t, self.duration))
 
     def __call__(self, t: float) -> float:
         """Channel value (unrounded) at `t` seconds into the plan."""
         if t < self.sine_start:
             return float(np.interp(t, *self._knots))
-        phase = 2 * math.pi * (min(t, self.duration) - self.sine_start) / self.plan.sine_period
+        phase = 2 * math.pi * (min(t, self.duration) - self.sine_start) / self.sine_period
         return self.joint.neutral + self.sine_amplitude * math.sin(phase)
 
 
@@ -256,7 +259,7 @@ def _lag(
     profile: ServoProfile, origin: float, sent: np.ndarray, times: np.ndarray, theta: np.ndarray
 ) -> tuple[float, float]:
     """Delay [s] that best explains the sine by theta = a c(t - L) + b + g sign(dc/dt)."""
-    start = origin + profile.sine_start + 0.25 * profile.plan.sine_period
+    start = origin + profile.sine_start + 0.25 * profile.sine_period
     end = origin + profile.duration
     mask = (times >= start) & (times <= end)
     t, y = times[mask], theta[mask]
