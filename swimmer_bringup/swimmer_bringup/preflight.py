@@ -125,7 +125,8 @@ def run_preflight(lab: Lab, settings: PreflightSettings, log: Log = _print) -> l
             records = monitor.wait_frames(int(settings.mocap_rate * MOCAP_SAMPLE), 2 * MOCAP_SAMPLE)
         except (TimeoutError, OSError) as exc:
             version, error, records = None, str(exc), []
-        natnet = check_natnet(where, version, error, [r.motive_time for r in records], settings)
+        frames = [(r.frame_number, r.motive_time) for r in records]
+        natnet = check_natnet(where, version, error, frames, settings)
         if not report(natnet) and version is None:
             for name in later[1:]:
                 report(skipped(name, 'Motive did not answer'))

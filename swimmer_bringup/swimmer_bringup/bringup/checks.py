@@ -63,10 +63,12 @@ def check_natnet(
     where: str,
     answered_version: str | None,
     error: str | None,
-    frame_times: Sequence[float],
+    frames: Sequence[tuple[int, float]],
     settings: PreflightSettings,
 ) -> CheckResult:
-    """Motive's answer (its NatNet version, None: no answer) and its frames' Motive times."""
+    """Motive's answer (its NatNet version, None: no answer) and the frame numbers and
+    Motive times [s] of the frames received: the rate is Motive's own (frames the network
+    lost do not lower it)."""
     name = 'natnet'
     if answered_version is None:
         return CheckResult(
@@ -84,15 +86,22 @@ def check_natnet(
             'set the bitstream version in Motive (Data Streaming) or '
             'session.preflight.natnet_version',
         )
-    times = np.asarray(frame_times, dtype=float)
+    numbers = np.array([f[0] for f in frames], dtype=float)
+    times = np.array([f[1] for f in frames], dtype=float)
     if times.size < 3:
         return CheckResult(
             name, False, f'Motive answered but sent {times.size} frames; is it paused?'
         )
-    rate = (times.size - 1) / (times[-1] - times[0]) if times[-1] > times[0] else math.inf
+    span = times[-1] - times[0]
+    rate = (numbers[-1] - numbers[0]) / span if span > 0 else math.inf
+    received = times.size / (numbers[-1] - numbers[0] + 1)
     low = settings.mocap_rate * (1 - settings.rate_tolerance)
     high = settings.mocap_rate * (1 + settings.rate_tolerance)
-    figures = {'version': answered_version, 'rate': round(float(rate), 2)}
+    figures = {
+        'version': answered_version,
+        'rate': round(float(rate), 2),
+        'received': round(float(received), 3),
+    }
     if not low <= rate <= high:
         return CheckResult(
             name,
@@ -101,7 +110,12 @@ def check_natnet(
             'camera frame rate in Motive or session.preflight.mocap_rate',
             figures,
         )
-    return CheckResult(name, True, f'NatNet {answered_version} at {rate:.1f} Hz', figures)
+    return CheckResult(
+        name,
+        True,
+        f'NatNet {answered_version} at {rate:.1f} Hz, {received:.0%} of frames received',
+        figures,
+    )
 
 
 def check_bodies(
