@@ -27,6 +27,9 @@ setup(
             'replay = swimmer_bringup.nodes.replay:main',
             'mcap_to_csv = swimmer_model.recording.reader:main',
             'sweep = swimmer_bringup.experiments.sweep:main',
+            'bind = swimmer_bringup.bind:main',
+            'preflight = swimmer_bringup.preflight:main',
+            'calibrate = swimmer_bringup.calibrate:main',
         ],
     },
 )

@@ -15,7 +15,16 @@ PYTHON_PACKAGES = ('swimmer_model', 'swimmer_driver', 'swimmer_bringup')
 REQUIRED = {
     'swimmer_model': ('gait_generator', 'model'),
     'swimmer_driver': ('servo_driver', 'mocap_bridge', 'sim_hardware', 'sim_transmitter'),
-    'swimmer_bringup': ('session', 'recorder', 'replay', 'sweep', 'mcap_to_csv'),
+    'swimmer_bringup': (
+        'session',
+        'recorder',
+        'replay',
+        'sweep',
+        'mcap_to_csv',
+        'bind',
+        'preflight',
+        'calibrate',
+    ),
 }
 
 

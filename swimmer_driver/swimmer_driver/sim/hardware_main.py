@@ -38,7 +38,7 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
         description=__doc__.split('\n\n')[0],
         epilog="The session's hardware.sim keys: pool_delta, natnet_version, mocap_rate, "
         'marker_noise, occlusion_rate, occlusion_duration, drop_rate, drag, current, '
-        'start_pose, seed.',
+        'start_pose, seed, rig (the real wiring, servos, receiver and Motive: sim/rig.py).',
     )
     parser.add_argument('--session', required=True, type=Path, help='session description YAML')
     parser.add_argument('--truth', type=Path, metavar='CSV', help='write the ground truth here')
