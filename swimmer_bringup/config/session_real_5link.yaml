@@ -25,6 +25,12 @@ session:
     servo_driver: {frame_period: 0.011, watchdog_timeout: 0.5, arm_on_start: false}
     mocap_bridge: {smoothing_window: 25}
     model: {delta: 0.05}
+  preflight:                   # checked before any node starts (swimmer_bringup.preflight)
+    run_first: true
+    natnet_version: "4.1"      # what Motive streams
+    mocap_rate: 100.0          # [Hz]
+    pool: [4.01, 1.51]         # [m] inner length and width
+    wall_margin: 0.10          # [m]
   recording:
     enabled: true
     directory: runs            # relative to the working directory
