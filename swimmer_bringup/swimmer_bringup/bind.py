@@ -14,16 +14,14 @@ bound; 1: not bound or not confirmed; 2: a session that cannot be read. No ROS.
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import sys
 import time
 from collections.abc import Callable, Sequence
-from pathlib import Path
 
 import numpy as np
 
-from swimmer_bringup.bringup.lab import Lab, open_lab, ramp
+from swimmer_bringup.bringup.lab import Lab, open_lab, ramp, session_parser
 from swimmer_bringup.bringup.rig_io import FrameStreamer, MocapMonitor, frame_template, joint_angles
 from swimmer_driver.servo.bind import BindOutcome, BindPlan, BindSequence
 from swimmer_driver.servo.serial_link import SerialLink
@@ -104,15 +102,9 @@ def bind(lab: Lab, plan: BindPlan, rx_num: int | None = None, log: Log = _print)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(
-        prog='bind', description=__doc__.split('\n\n')[0].split(': ', 1)[1]
-    )
-    parser.add_argument('session', type=Path, help='session description YAML')
+    parser = session_parser('bind', __doc__)
     parser.add_argument('--rx-num', type=int, help='RX number to bind (default: the session)')
     parser.add_argument('--window', type=float, default=BindPlan.window, help='bind seconds')
-    parser.add_argument(
-        '--set', action='append', default=[], metavar='KEY=VALUE', help='override a key'
-    )
     args = parser.parse_args(argv)
     try:
         plan = BindPlan(window=args.window)

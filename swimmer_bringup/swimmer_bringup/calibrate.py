@@ -15,7 +15,6 @@ cannot be read. No ROS.
 
 from __future__ import annotations
 
-import argparse
 import math
 import os
 import sys
@@ -27,7 +26,7 @@ from pathlib import Path
 
 import yaml
 
-from swimmer_bringup.bringup.lab import Lab, open_lab
+from swimmer_bringup.bringup.lab import Lab, open_lab, session_parser
 from swimmer_bringup.bringup.rig_io import FrameStreamer, MocapMonitor, frame_template, joint_angles
 from swimmer_driver.servo.calibration import (
     ROOT_KEY,
@@ -205,13 +204,7 @@ def default_output(servos: Path) -> Path:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(
-        prog='calibrate', description=__doc__.split('\n\n')[0].split(': ', 1)[1]
-    )
-    parser.add_argument('session', type=Path, help='session description YAML')
-    parser.add_argument(
-        '--set', action='append', default=[], metavar='KEY=VALUE', help='override a key'
-    )
+    parser = session_parser('calibrate', __doc__)
     parser.add_argument('--output', type=Path, help='the new calibration file (must not exist)')
     parser.add_argument('--hold', type=float, help='seconds per staircase level')
     parser.add_argument('--steps', type=int, help='staircase levels per side')

@@ -17,7 +17,6 @@ metadata. No ROS.
 
 from __future__ import annotations
 
-import argparse
 import sys
 import time
 from collections.abc import Callable, Sequence
@@ -37,7 +36,7 @@ from swimmer_bringup.bringup.checks import (
     check_serial,
     skipped,
 )
-from swimmer_bringup.bringup.lab import Lab, open_lab, ramp
+from swimmer_bringup.bringup.lab import Lab, open_lab, ramp, session_parser
 from swimmer_bringup.bringup.rig_io import (
     FrameStreamer,
     MocapMonitor,
@@ -192,13 +191,7 @@ def preflight(
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(
-        prog='preflight', description=__doc__.split('\n\n')[0].split(': ', 1)[1]
-    )
-    parser.add_argument('session', type=Path, help='session description YAML')
-    parser.add_argument(
-        '--set', action='append', default=[], metavar='KEY=VALUE', help='override a key'
-    )
+    parser = session_parser('preflight', __doc__)
     parser.add_argument('--output', type=Path, help='write the results here (YAML)')
     args = parser.parse_args(argv)
     try:

@@ -4,6 +4,7 @@ tools share: slow ramps between joint poses. No ROS."""
 
 from __future__ import annotations
 
+import argparse
 import contextlib
 import sys
 from collections.abc import Iterator, Sequence
@@ -30,6 +31,17 @@ class Lab:
     mapping: MocapMapping
     endpoints: RigEndpoints
     sim: SimHardware | None = None
+
+
+def session_parser(prog: str, doc: str) -> argparse.ArgumentParser:
+    """A bring-up tool's command line: the session file and --set overrides; the
+    description is the docstring's first line after 'prog: '."""
+    parser = argparse.ArgumentParser(prog=prog, description=doc.split('\n\n')[0].split(': ', 1)[1])
+    parser.add_argument('session', type=Path, help='session description YAML')
+    parser.add_argument(
+        '--set', action='append', default=[], metavar='KEY=VALUE', help='override a key'
+    )
+    return parser
 
 
 def _stderr(line: str) -> None:
