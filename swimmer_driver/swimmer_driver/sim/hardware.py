@@ -337,7 +337,9 @@ class SimHardware:
         )
         self.pool = SimulatedPool(
             session.robot.swimmer,
-            Backlash(self.transmitter.servos.angles, self.wiring.backlash),
+            Backlash(self.transmitter.servos.angles, self.wiring.backlash)
+            if self.wiring.backlash.any()
+            else self.transmitter.servos.angles,
             clock(),
             settings.start_pose,
             PoolSettings(delta=settings.pool_delta, drag=settings.drag, current=settings.current),
