@@ -189,8 +189,8 @@ def check_plane(
     tilt = float(np.max(tilts))
     figures = {'height': round(height, 4), 'tilt': round(tilt, 4)}
     fix = (
-        f"Motive's up axis differs from up_axis: {up_axis} in {mocap_file} (set it to "
-        "Motive's Streaming > Up Axis) or the ground plane is not the water surface"
+        f"Motive's up axis is not up_axis: {up_axis} of {mocap_file} (make them agree: "
+        "Motive's Data Streaming > Up Axis), or its ground plane is not the water surface"
     )
     if height > settings.plane_tolerance:
         return CheckResult(
