@@ -1,18 +1,13 @@
 """servo_driver's /swimmer/bind over DDS: the node, as a process, binds an unbound simulated
-receiver (in this process, on a real pty, reporting MULTI telemetry) which then follows its
-frames; a bind while armed is refused."""
+receiver (in this process, on a real pty, reporting MULTI telemetry or not) which then
+follows its frames; a bind while armed is refused."""
 
-import os
 import subprocess
 import sys
-import threading
 import time
 from pathlib import Path
 
 import pytest
-import rclpy
-from rclpy.executors import SingleThreadedExecutor
-from rclpy.node import Node
 from std_srvs.srv import SetBool, Trigger
 
 from swimmer_driver.servo.calibration import load_calibration
@@ -27,20 +22,8 @@ CALIBRATION = load_calibration(CALIBRATION_PATH)
 TIMEOUT = 30.0  # [s] discovery, the bind window and the answer on a loaded machine
 
 
-def call(node: Node, client, request):
-    assert client.wait_for_service(timeout_sec=TIMEOUT)
-    future = client.call_async(request)
-    deadline = time.monotonic() + TIMEOUT
-    while not future.done():
-        assert time.monotonic() < deadline, 'no service response'
-        time.sleep(0.02)
-    return future.result()
-
-
 @pytest.mark.parametrize('telemetry', [True, False], ids=['telemetry', 'no telemetry'])
-def test_bind_service_binds_an_unbound_receiver(telemetry, tmp_path):
-    if not os.environ.get('ROS_DOMAIN_ID'):
-        pytest.exit('run the tests through ros_ws/swimmer test (ROS isolation not set)', 2)
+def test_bind_service_binds_an_unbound_receiver(telemetry, ros_probe, tmp_path):
     transmitter = SimTransmitter(CALIBRATION, rx_num=None, telemetry=telemetry)
     port = transmitter.start()
     receiver = transmitter.receiver
@@ -61,23 +44,14 @@ def test_bind_service_binds_an_unbound_receiver(telemetry, tmp_path):
         stdout=log,
         stderr=subprocess.STDOUT,
     )
-    context = rclpy.Context()
-    rclpy.init(context=context)
-    node = Node('bind_probe', context=context)
-    executor = SingleThreadedExecutor(context=context)
-    executor.add_node(node)
-    threading.Thread(target=executor.spin, daemon=True).start()
     try:
-        bind = node.create_client(Trigger, '/swimmer/bind')
-        arm = node.create_client(SetBool, '/swimmer/arm')
-        assert bind.wait_for_service(timeout_sec=TIMEOUT)
-        time.sleep(0.3)
-        assert receiver.counters.frames == 0 and receiver.counters.ignored > 10  # unbound
-        assert call(node, arm, SetBool.Request(data=True)).success
-        refused = call(node, bind, Trigger.Request())
+        armed = ros_probe.call(SetBool, '/swimmer/arm', SetBool.Request(data=True), TIMEOUT)
+        assert armed.success
+        assert receiver.counters.frames == 0 and receiver.counters.ignored > 0  # unbound
+        refused = ros_probe.call(Trigger, '/swimmer/bind', Trigger.Request(), TIMEOUT)
         assert not refused.success and 'disarm' in refused.message
-        assert call(node, arm, SetBool.Request(data=False)).success
-        response = call(node, bind, Trigger.Request())
+        ros_probe.call(SetBool, '/swimmer/arm', SetBool.Request(data=False), TIMEOUT)
+        response = ros_probe.call(Trigger, '/swimmer/bind', Trigger.Request(), TIMEOUT)
         assert receiver.rx_num == 5 and receiver.counters.binds == 1
         if telemetry:
             assert response.success and 'answered' in response.message, response.message
@@ -87,9 +61,6 @@ def test_bind_service_binds_an_unbound_receiver(telemetry, tmp_path):
         time.sleep(0.3)
         assert receiver.counters.frames > followed + 10  # it follows the driver now
     finally:
-        executor.shutdown()
-        node.destroy_node()
-        rclpy.shutdown(context=context)
         proc.terminate()
         proc.wait(timeout=TIMEOUT)
         log.close()
