@@ -9,7 +9,8 @@ as its failsafe), with the session's servo-driver settings (sub-protocol, RX num
 a module without telemetry leaves the question open, so a small slow test motion of the
 first joint is sent and the mocap must see it. The servo driver must not be running (it
 holds the port); with a session running, call its /swimmer/bind service instead. Exit 0:
-bound; 1: not bound or not confirmed; 2: a session that cannot be read. No ROS.
+bound; 1: not bound or not confirmed, or the rig failed; 2: a configuration error (the
+session or its files, one line per problem). No ROS.
 """
 
 from __future__ import annotations
@@ -23,8 +24,10 @@ import numpy as np
 
 from swimmer_bringup.bringup.lab import Lab, open_lab, ramp, session_parser
 from swimmer_bringup.bringup.rig_io import FrameStreamer, MocapMonitor, frame_template, joint_angles
+from swimmer_bringup.session.description import EXIT_CONFIG
 from swimmer_driver.servo.bind import BindOutcome, BindPlan, BindSequence
 from swimmer_driver.servo.serial_link import SerialLink
+from swimmer_model.config.schema import ConfigError
 
 TEST_STEP = 0.15  # [rad] of the first joint for the test motion
 TEST_RATE = 0.5  # [rad/s]
@@ -108,11 +111,17 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         plan = BindPlan(window=args.window)
+    except ValueError as error:
+        parser.error(str(error))
+    try:
         with open_lab(args.session, args.set) as lab:
             return 0 if bind(lab, plan, args.rx_num) else 1
-    except (ValueError, OSError) as error:
+    except ConfigError as error:
+        print(error, file=sys.stderr)
+        return EXIT_CONFIG
+    except OSError as error:
         print(f'bind: {error}', file=sys.stderr)
-        return 2
+        return 1
 
 
 if __name__ == '__main__':

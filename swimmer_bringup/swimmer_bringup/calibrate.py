@@ -9,8 +9,9 @@ lag, with uncertainties. A channel that moves another joint than the file says i
 and written with the joint it moves. Writes a new calibration file beside the session's
 (servos_3link.calibrated-YYYYmmdd-HHMMSS.yaml, or --output), never over an existing file,
 prints the difference to the old one, and refuses (exit 1, no file) a fit whose residual is
-too large or that no joint follows. The robot ends at neutral. Exit 2: a session that
-cannot be read. No ROS.
+too large or that no joint follows, or when the rig fails. The robot ends at neutral. Exit
+2: a configuration error (the session or its files, one line per problem; an --output that
+exists). No ROS.
 """
 
 from __future__ import annotations
@@ -20,7 +21,6 @@ import os
 import sys
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import replace
 from datetime import datetime
 from pathlib import Path
 
@@ -28,11 +28,12 @@ import yaml
 
 from swimmer_bringup.bringup.lab import Lab, open_lab, session_parser
 from swimmer_bringup.bringup.rig_io import FrameStreamer, MocapMonitor, frame_template, joint_angles
+from swimmer_bringup.session.description import EXIT_CONFIG
 from swimmer_driver.servo.calibration import (
     ROOT_KEY,
     Calibration,
-    CalibrationError,
     JointCalibration,
+    calibration_from_mapping,
 )
 from swimmer_driver.servo.calibration_fit import (
     CalibrationPlan,
@@ -42,6 +43,7 @@ from swimmer_driver.servo.calibration_fit import (
     fit_servo,
 )
 from swimmer_driver.servo.serial_link import SerialLink
+from swimmer_model.config.schema import ConfigError
 
 NATNET_TIMEOUT = 3.0  # [s]
 REST = 0.5  # [s] at neutral between servos
@@ -100,29 +102,13 @@ def measure(lab: Lab, plan: CalibrationPlan, log: Log = _print) -> list[ServoFit
     return fits
 
 
-def fitted_calibration(old: Calibration, fits: Sequence[ServoFit], source: str) -> Calibration:
-    """The old calibration with each joint's fitted channel, neutral, scale and measures."""
-    by_joint = {fit.joint: fit for fit in fits}
-    joints = []
-    for index, joint in enumerate(old.joints):
-        fit = by_joint.get(index)
-        if fit is None:
-            raise FitRefused(f'no channel moves {joint.name}: check its servo and wiring')
-        joints.append(
-            replace(
-                joint,
-                channel=fit.channel,
-                neutral=int(round(fit.neutral)),
-                counts_per_rad=round(float(fit.counts_per_rad), 2),
-                backlash=round(max(float(fit.backlash), 0.0), 5),
-                deadband=round(max(float(fit.deadband), 0.0), 5),
-                lag=round(max(float(fit.lag), 0.0), 4) if math.isfinite(fit.lag) else 0.0,
-            )
-        )
+def fitted_calibration(document: dict, source: str) -> Calibration:
+    """The new file's `document` as the servo driver will read it: checked by the servo
+    file's schema; FitRefused if the fit made it unusable."""
     try:
-        return Calibration(tuple(joints), source)
-    except CalibrationError as error:
-        raise FitRefused(f'the fitted calibration is unusable: {error}') from None
+        return calibration_from_mapping(document, source)
+    except ConfigError as error:
+        raise FitRefused(f'the fitted calibration is unusable: {error.problems[0]}') from None
 
 
 def difference(old: Calibration, new: Calibration, fits: Sequence[ServoFit]) -> list[str]:
@@ -152,40 +138,60 @@ def difference(old: Calibration, new: Calibration, fits: Sequence[ServoFit]) -> 
     return lines
 
 
-def calibration_document(new: Calibration, fits: Sequence[ServoFit], old_path: Path) -> dict:
-    keys = ('name', 'channel', 'neutral', 'counts_per_rad', 'lower', 'upper', 'max_rate')
-    keys += ('backlash', 'deadband', 'lag')
+def calibration_document(old: Calibration, fits: Sequence[ServoFit], old_path: Path) -> dict:
+    """The new calibration file: the old one with each joint's fitted channel, neutral,
+    scale and measures, and the fit's uncertainties (null where the run gave none)."""
     by_joint = {fit.joint: fit for fit in fits}
-    return {
-        ROOT_KEY: {
-            'joints': [{key: _plain(getattr(joint, key)) for key in keys} for joint in new.joints],
-            'fit': {
-                'from': str(old_path),
-                'date': datetime.now().isoformat(timespec='seconds'),
-                'uncertainty': {
-                    joint.name: {
-                        key: round(float(getattr(by_joint[i], attr)), 5)
-                        for key, attr in (
-                            ('neutral', 'neutral_sd'),
-                            ('counts_per_rad', 'counts_per_rad_sd'),
-                            ('backlash', 'backlash_sd'),
-                            ('deadband', 'deadband_sd'),
-                            ('lag', 'lag_sd'),
-                            ('residual', 'residual'),
-                        )
-                    }
-                    for i, joint in enumerate(new.joints)
-                },
-            },
+    joints, uncertainty = [], {}
+    for index, joint in enumerate(old.joints):
+        fit = by_joint.get(index)
+        if fit is None:
+            raise FitRefused(f'no channel moves {joint.name}: check its servo and wiring')
+        joints.append(
+            {
+                **joint.model_dump(),
+                'channel': fit.channel,
+                'neutral': int(round(fit.neutral)),
+                'counts_per_rad': round(float(fit.counts_per_rad), 2),
+                'backlash': _measure(fit.backlash, 5),
+                'deadband': _measure(fit.deadband, 5),
+                'lag': _measure(fit.lag, 4),
+            }
+        )
+        uncertainty[joint.name] = {
+            key: _finite(getattr(fit, attr))
+            for key, attr in (
+                ('neutral', 'neutral_sd'),
+                ('counts_per_rad', 'counts_per_rad_sd'),
+                ('backlash', 'backlash_sd'),
+                ('deadband', 'deadband_sd'),
+                ('lag', 'lag_sd'),
+                ('residual', 'residual'),
+            )
         }
-    }
+    section = {'servo': old.servo} if old.servo else {}
+    section.update(
+        bandwidth=old.bandwidth,
+        joints=joints,
+        fit={
+            'previous': str(old_path),
+            'date': datetime.now().isoformat(timespec='seconds'),
+            'uncertainty': uncertainty,
+        },
+    )
+    return {ROOT_KEY: section}
 
 
-def _plain(value: object) -> object:
-    """A YAML-friendly Python number (numpy scalars are not)."""
-    if isinstance(value, str):
-        return value
-    return int(value) if float(value).is_integer() and isinstance(value, int) else float(value)
+def _measure(value: float, digits: int) -> float:
+    """A measured backlash, deadband [rad] or lag [s] for the file: 0 where the run could
+    not tell (not finite) or the fit came out negative."""
+    return round(max(float(value), 0.0), digits) if math.isfinite(value) else 0.0
+
+
+def _finite(value: float) -> float | None:
+    """An uncertainty for the file: rounded, None (null) where the run could not estimate
+    it."""
+    return round(float(value), 5) if math.isfinite(value) else None
 
 
 def write_new(path: Path, document: dict) -> None:
@@ -223,27 +229,30 @@ def main(argv: Sequence[str] | None = None) -> int:
     }
     try:
         plan = CalibrationPlan(**options)
+    except ValueError as error:
+        parser.error(str(error))
+    try:
         with open_lab(args.session, args.set) as lab:
             output = args.output or default_output(lab.session.servos)
             if output.exists():
                 print(f'calibrate: {output} exists; never overwritten', file=sys.stderr)
-                return 2
-            try:
-                fits = measure(lab, plan)
-                new = fitted_calibration(lab.calibration, fits, str(output))
-            except FitRefused as error:
-                print(f'calibrate: REFUSED: {error}', file=sys.stderr, flush=True)
-                return 1
-            except (OSError, TimeoutError) as error:
-                print(f'calibrate: {error}', file=sys.stderr, flush=True)
-                return 1
-    except (ValueError, OSError) as error:
-        print(f'calibrate: {error}', file=sys.stderr)
-        return 2
+                return EXIT_CONFIG
+            fits = measure(lab, plan)
+            document = calibration_document(lab.calibration, fits, lab.session.servos)
+            new = fitted_calibration(document, str(output))
+    except ConfigError as error:
+        print(error, file=sys.stderr)
+        return EXIT_CONFIG
+    except FitRefused as error:
+        print(f'calibrate: REFUSED: {error}', file=sys.stderr, flush=True)
+        return 1
+    except (OSError, TimeoutError) as error:
+        print(f'calibrate: {error}', file=sys.stderr, flush=True)
+        return 1
     for line in difference(lab.calibration, new, fits):
         print(f'calibrate: {line}', flush=True)
     try:
-        write_new(output, calibration_document(new, fits, lab.session.servos))
+        write_new(output, document)
     except FileExistsError:
         print(f'calibrate: {output} appeared meanwhile; not overwritten', file=sys.stderr)
         return 1

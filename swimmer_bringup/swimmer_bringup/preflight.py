@@ -9,10 +9,10 @@ water plane (the up axis and the pool frame agree with the mocap file); the swim
 outline is inside the pool with a margin; each joint, moved alone by a small slow step,
 moves its own joint angle the right way by about the step and no other joint. The robot
 ends at neutral whatever happens. Exit status 0 when every check passed, 1 when one
-failed, 2 for a session that cannot be read. A simulated session runs against its
-simulated lab, started here. The session runner runs this first with
-`session.preflight.run_first` (or --preflight) and stores the results in the recording's
-metadata. No ROS.
+failed (or the simulated lab could not start), 2 for a configuration error (the session or
+its files, one line per problem). A simulated session runs against its simulated lab,
+started here. The session runner runs this first with `session.preflight.run_first` (or
+--preflight) and stores the results in the recording's metadata. No ROS.
 """
 
 from __future__ import annotations
@@ -46,7 +46,9 @@ from swimmer_bringup.bringup.rig_io import (
     link_poses,
 )
 from swimmer_bringup.bringup.settings import PreflightSettings
+from swimmer_bringup.session.description import EXIT_CONFIG
 from swimmer_driver.servo.serial_link import SerialLink
+from swimmer_model.config.schema import ConfigError
 
 SERIAL_PROBE = 0.5  # [s] of neutral frames for the serial check
 NATNET_TIMEOUT = 3.0  # [s] for Motive to answer
@@ -196,9 +198,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         results = preflight(args.session, args.set)
-    except (ValueError, OSError) as error:
+    except ConfigError as error:
+        print(error, file=sys.stderr)
+        return EXIT_CONFIG
+    except OSError as error:  # the simulated lab could not start
         print(f'preflight: {error}', file=sys.stderr)
-        return 2
+        return 1
     if args.output is not None:
         write_results(args.output, results)
     passed = all(r.ok for r in results)

@@ -22,9 +22,10 @@ from swimmer_driver.servo.multi import FRAME_PERIOD
 from swimmer_driver.servo.serial_link import SerialLink
 from swimmer_driver.sim.hardware import load_sim_session
 from swimmer_driver.sim.pool import PoolSettings, SimulatedPool
-from swimmer_driver.sim.rig import Backlash, RigWiring, parse_rig
+from swimmer_driver.sim.rig import Backlash, RigSettings, RigWiring
 from swimmer_driver.sim.servos import ServoBank
 from swimmer_model.config.robot import load_robot
+from swimmer_model.config.schema import validate
 from swimmer_model.gaits.schedule import GaitSchedule
 from swimmer_model.physics import se2
 
@@ -203,7 +204,7 @@ def per_cycle_motion(session_path, overrides, calibration, cycles=4):
         PoolSettings(delta=sim.settings.pool_delta),
         log=lambda _: None,
     )
-    spec = sim.gait_spec()
+    spec = sim.gait.spec()
     schedule = GaitSchedule(robot)
     schedule.start(spec)
     starts = (spec.ramp_cycles + np.arange(cycles + 1)) / spec.frequency
@@ -235,27 +236,19 @@ def test_calibration_recovers_the_rig_and_the_gait_swims_as_with_perfect_servos(
     assert (CONFIG / 'servos_3link.yaml').read_text() == old
     print(done.stdout)
     fitted = load_calibration(output)
-    truth = parse_rig(
-        yaml.safe_load(
-            yaml.safe_dump(
-                {
-                    'servos': {
-                        'joint_1': {
-                            'channel': 1,
-                            'neutral': 1054.3,
-                            'counts_per_rad': 563.5,
-                            'backlash': 0.02,
-                        },
-                        'joint_2': {
-                            'channel': 0,
-                            'neutral': 1001.6,
-                            'counts_per_rad': 604.6,
-                            'sign': -1,
-                        },
-                    }
-                }
-            )
-        ),
+    truth = validate(
+        RigSettings,
+        {
+            'servos': {
+                'joint_1': {
+                    'channel': 1,
+                    'neutral': 1054.3,
+                    'counts_per_rad': 563.5,
+                    'backlash': 0.02,
+                },
+                'joint_2': {'channel': 0, 'neutral': 1001.6, 'counts_per_rad': 604.6, 'sign': -1},
+            }
+        },
         'rig',
     ).servos
     for joint in fitted.joints:

@@ -21,13 +21,23 @@ from swimmer_driver.servo.telemetry import (
     TelemetryDecoder,
     TelemetryType,
 )
-from swimmer_driver.sim.rig import Backlash, RigConfigError, RigWiring, parse_rig
+from swimmer_driver.sim.rig import Backlash, RigSettings, RigWiring
+from swimmer_driver.sim.schema import SimConfig
 from swimmer_driver.sim.servos import HS5685MH, ServoBank
 from swimmer_driver.sim.transmitter import SimReceiver
+from swimmer_model.config.schema import ConfigError, validate
 
-JOINTS = (
-    JointCalibration('joint_1', 0, 1024, 587.0, -1.2, 1.2, 6.0),
-    JointCalibration('joint_2', 1, 1024, 587.0, -1.2, 1.2, 6.0),
+JOINTS = tuple(
+    JointCalibration(
+        name=f'joint_{k + 1}',
+        channel=k,
+        neutral=1024,
+        counts_per_rad=587.0,
+        lower=-1.2,
+        upper=1.2,
+        max_rate=6.0,
+    )
+    for k in range(2)
 )
 CALIBRATION = Calibration(JOINTS)
 MOCAP_PERIOD = 0.01  # [s]
@@ -93,24 +103,24 @@ def test_bind_sequence_frames_and_outcomes():
 
 
 def test_rig_errors_are_one_line():
-    with pytest.raises(RigConfigError, match=r'rig\.servos\.joint_1\.sign'):
-        parse_rig(
-            {
-                'servos': {
-                    'joint_1': {'channel': 0, 'neutral': 1024, 'counts_per_rad': 5, 'sign': 2}
-                }
-            },
-            'rig',
-        )
-    with pytest.raises(RigConfigError, match='unknown joint'):
-        RigWiring(
-            parse_rig(
-                {'servos': {'joint_9': {'channel': 0, 'neutral': 1024, 'counts_per_rad': 5}}}, 'rig'
-            ),
-            CALIBRATION,
-        )
-    with pytest.raises(RigConfigError, match='Extra inputs'):
-        parse_rig({'servo': {}}, 'rig')
+    def refused(data, calibration=None):
+        context = {'calibration': calibration} if calibration else None
+        with pytest.raises(ConfigError) as info:
+            validate(SimConfig, {'rig': data}, 'session.yaml', context=context)
+        assert len(info.value.problems) == 1
+        return str(info.value.problems[0])
+
+    servo = {'channel': 0, 'neutral': 1024, 'counts_per_rad': 5}
+    line = refused({'servos': {'joint_1': {**servo, 'sign': 2}}})
+    assert line.startswith('session.yaml: rig.servos.joint_1.sign: 2 is not one of the choices')
+    line = refused({'servos': {'joint_9': servo}}, CALIBRATION)
+    assert line.startswith('session.yaml: rig.servos.joint_9: is not a joint')
+    assert 'joint_1, joint_2' in line
+    line = refused({'servos': {'joint_2': servo}}, CALIBRATION)  # joint_1 is on 0 too
+    assert 'rig.servos: two joints on channel 0' in line
+    assert "unknown key (did you mean 'servos'?)" in refused({'servo': {}})
+    with pytest.raises(ValueError, match='not a joint'):
+        RigWiring(validate(RigSettings, {'servos': {'joint_9': servo}}, 'rig'), CALIBRATION)
 
 
 def simulate(profile: ServoProfile, truth: dict, noise: float = 0.0, seed: int = 0):

@@ -16,9 +16,9 @@ import numpy as np
 from swimmer_bringup.bringup.rig_io import FrameStreamer, RigEndpoints, rig_endpoints
 from swimmer_bringup.session.description import Session, load
 from swimmer_driver.mocap.mapping import MocapMapping, load_mocap
-from swimmer_driver.servo.calibration import Calibration, load_calibration
+from swimmer_driver.servo.calibration import Calibration
 from swimmer_driver.sim.hardware import SimHardware, load_sim_session
-from swimmer_model.config.robot import RobotConfig, load_robot
+from swimmer_model.config.robot import RobotConfig
 
 
 @dataclass(frozen=True)
@@ -54,10 +54,9 @@ def open_lab(
 ) -> Iterator[Lab]:
     """The session's lab for the duration of the block. A simulated session starts its
     simulated hardware here unless `endpoints` (an already running lab) are given.
-    Config errors raise ValueError with one line."""
+    Configuration errors raise ConfigError (one line per problem)."""
     session = load(path, list(overrides))
-    robot = load_robot(session.robot)
-    calibration = load_calibration(session.servos)
+    robot, calibration = session.robot_config, session.calibration
     mapping = load_mocap(session.mocap, robot.swimmer.n_links)
     sim = None
     try:

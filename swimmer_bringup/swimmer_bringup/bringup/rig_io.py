@@ -29,16 +29,8 @@ from swimmer_driver.mocap.planar import planar_pose, to_pool_frame
 from swimmer_driver.natnet.client import ClientConfig, NatNetClient
 from swimmer_driver.natnet.messages import ServerInfo
 from swimmer_driver.servo.calibration import Calibration
-from swimmer_driver.servo.multi import (
-    DEFAULT_DSM_SUB_PROTOCOL,
-    DSM_DEFAULT_CHANNELS,
-    FRAME_PERIOD,
-    PROTOCOL_DSM,
-    MultiFrame,
-    dsm_option,
-    encode_frame,
-    parse_dsm_sub_protocol,
-)
+from swimmer_driver.servo.multi import FRAME_PERIOD, MultiFrame, encode_frame
+from swimmer_driver.servo.parameters import neutral_frame
 from swimmer_driver.servo.serial_link import FrameScheduler, SerialLink
 from swimmer_driver.servo.telemetry import Telemetry, TelemetryDecoder
 from swimmer_model.physics.se2 import wrap
@@ -77,16 +69,7 @@ def rig_endpoints(session: Session, sim_serial: str = '', sim_natnet_port: int =
 def frame_template(session: Session, calibration: Calibration) -> MultiFrame:
     """The frame the servo driver of this session would send at neutral (its node
     parameters: sub-protocol, RX number, channel count, power)."""
-    params = session.nodes.get('servo_driver', {})
-    sub = params.get('sub_protocol', DEFAULT_DSM_SUB_PROTOCOL.name)
-    return MultiFrame(
-        calibration.neutral_channels(),
-        protocol=PROTOCOL_DSM,
-        sub_protocol=parse_dsm_sub_protocol(sub),
-        rx_num=int(params.get('rx_num', 0)),
-        option=dsm_option(int(params.get('dsm_channels', DSM_DEFAULT_CHANNELS))),
-        low_power=bool(params.get('low_power', False)),
-    )
+    return neutral_frame(calibration, session.config.nodes.servo_driver.model_dump())
 
 
 class FrameStreamer:

@@ -14,56 +14,45 @@ preflight:
   joint_rate: 0.5           # [rad/s] how fast
   step_tolerance: 0.3       # fraction: moved by step*(1 +- this); others below step*this
   hold: 0.6                 # [s] settling time at each end of a step
+
+A `Strict` section of the session schema (swimmer_bringup.session.schema). Pure.
 """
 
 from __future__ import annotations
 
-from typing import Annotated, Any
+from typing import Annotated
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
+from pydantic import Field
 
-from swimmer_driver.natnet.version import SUPPORTED_VERSIONS, Version
-from swimmer_model.config.validation import validation_line
+from swimmer_driver.sim.schema import POOL_LENGTH, POOL_WIDTH, NatNetVersion
+from swimmer_model.config.schema import Strict, declared
 
-Positive = Annotated[float, Field(gt=0.0)]
-Fraction = Annotated[float, Field(gt=0.0, lt=1.0)]
-
-
-class PreflightSettings(BaseModel):
-    """session.preflight (see the module docstring for units)."""
-
-    model_config = ConfigDict(extra='forbid', frozen=True)
-
-    run_first: bool = False
-    natnet_version: str = '4.1'
-    mocap_rate: Positive = 100.0
-    rate_tolerance: Fraction = 0.1
-    max_marker_error: Positive = 0.002
-    min_tracked: Fraction = 0.95
-    plane_tolerance: Positive = 0.05
-    max_tilt: Positive = 0.175
-    pool: tuple[Positive, Positive] = (4.01, 1.51)
-    wall_margin: Annotated[float, Field(ge=0.0)] = 0.10
-    joint_step: Annotated[float, Field(gt=0.0, le=0.3)] = 0.1
-    joint_rate: Annotated[float, Field(gt=0.0, le=2.0)] = 0.5
-    step_tolerance: Fraction = 0.3
-    hold: Positive = 0.6
-
-    @field_validator('natnet_version', mode='before')
-    @classmethod
-    def _supported(cls, value: Any) -> str:
-        try:
-            version = Version.parse(str(value))
-        except ValueError:
-            version = None
-        if version not in SUPPORTED_VERSIONS:
-            raise ValueError(f'must be one of {", ".join(map(str, SUPPORTED_VERSIONS))}')
-        return str(value)
+PoolSide = Annotated[float, Field(gt=0.0)]
 
 
-def parse_preflight(data: Any, where: str) -> PreflightSettings:
-    """Validate session.preflight (None: the defaults); ValueError with one line."""
-    try:
-        return PreflightSettings.model_validate(data or {})
-    except ValidationError as error:
-        raise ValueError(validation_line(error, where)) from None
+class PreflightSettings(Strict):
+    """session.preflight (see the module docstring)."""
+
+    run_first: bool = Field(False, description='the session runner runs the preflight first')
+    natnet_version: NatNetVersion = Field('4.1', description='what Motive must stream')
+    mocap_rate: float = declared(100.0, 'Hz', "Motive's frame rate", gt=0.0)
+    rate_tolerance: float = declared(0.1, '', 'of mocap_rate', gt=0.0, lt=1.0)
+    max_marker_error: float = declared(0.002, 'm', 'mean marker error of each rigid body', gt=0.0)
+    min_tracked: float = declared(
+        0.95, '', 'fraction of frames each rigid body is tracked in', gt=0.0, lt=1.0
+    )
+    plane_tolerance: float = declared(0.05, 'm', 'link heights from the water plane', gt=0.0)
+    max_tilt: float = declared(0.175, 'rad', 'link tilt from the vertical', gt=0.0)
+    pool: list[PoolSide] = Field(
+        [POOL_LENGTH, POOL_WIDTH],
+        min_length=2,
+        max_length=2,
+        description='inner length (x) and width (y) of the pool [m]',
+    )
+    wall_margin: float = declared(0.10, 'm', "clearance of the links' outline to the walls", ge=0.0)
+    joint_step: float = declared(0.1, 'rad', 'each joint is moved by, alone', gt=0.0, le=0.3)
+    joint_rate: float = declared(0.5, 'rad/s', 'how fast', gt=0.0, le=2.0)
+    step_tolerance: float = declared(
+        0.3, '', 'moved by step*(1 +- this), the others below step*this', gt=0.0, lt=1.0
+    )
+    hold: float = declared(0.6, 's', 'settling time at each end of a step', gt=0.0)

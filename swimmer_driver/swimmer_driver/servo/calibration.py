@@ -9,10 +9,12 @@ YAML layout (swimmer_bringup/config/servos_*.yaml):
 
     servo_calibration:
       servo: Hitec HS-5685MH            # optional, informational
+      bandwidth: 4.0                    # [Hz], optional: gaits must stay below half of it
       joints:
         - {name: joint_1, channel: 0, neutral: 1024, counts_per_rad: 587.0,
            lower: -1.2, upper: 1.2, max_rate: 6.0}
-      fit: {...}                        # optional: how a calibration run made this file
+      fit: {previous: FILE, date: ..., uncertainty: {joint_1: {neutral: 0.4, ...}}}
+                                        # optional: how a calibration run made this file
 
 A file written by `swimmer_bringup.calibrate` also gives each joint what the mocap measured
 of its servo: backlash [rad] (lost motion on a reversal), deadband [rad] and lag [s] (frame
@@ -22,12 +24,13 @@ sent to joint angle measured), all optional and 0 when absent.
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, NamedTuple
 
 import numpy as np
+from pydantic import Field, model_validator
 
 from swimmer_driver.servo.multi import (
     CHANNEL_CENTER,
@@ -37,22 +40,18 @@ from swimmer_driver.servo.multi import (
     CHANNEL_MINUS_100,
     CHANNEL_PLUS_100,
 )
-from swimmer_model.config.yaml_file import read_yaml
+from swimmer_model.config.robot import MAX_JOINT_ANGLE
+from swimmer_model.config.schema import Strict, declared, refuse, validate
+from swimmer_model.config.yaml_file import load_model
 
 ROOT_KEY = 'servo_calibration'
-_OPTIONAL_ROOT_KEYS = frozenset({'servo', 'fit'})
-_JOINT_KEYS = ('name', 'channel', 'neutral', 'counts_per_rad', 'lower', 'upper', 'max_rate')
-_MEASURED_KEYS = ('backlash', 'deadband', 'lag')
 UNUSED_CHANNEL = CHANNEL_CENTER
 """Value sent on channels no joint uses."""
+DEFAULT_BANDWIDTH = 4.0
+"""[Hz] a hobby servo's small-signal bandwidth when the file states none (measure yours)."""
 
 
-class CalibrationError(ValueError):
-    """A calibration that is unreadable, incomplete or unsafe; the message names file and key."""
-
-
-@dataclass(frozen=True)
-class JointCalibration:
+class JointCalibration(Strict):
     """Mapping of one joint to its MULTI channel.
 
     channel: 0-based MULTI channel index; neutral: channel value at 0 rad;
@@ -60,50 +59,33 @@ class JointCalibration:
     max_rate: joint speed limit [rad/s]; backlash, deadband [rad], lag [s]: as measured.
     """
 
-    name: str
-    channel: int
-    neutral: int
-    counts_per_rad: float
-    lower: float
-    upper: float
-    max_rate: float
-    backlash: float = 0.0
-    deadband: float = 0.0
-    lag: float = 0.0
+    name: str = Field(min_length=1)
+    channel: int = declared(description='0-based MULTI channel', ge=0, le=CHANNEL_COUNT - 1)
+    neutral: int = declared(
+        unit='counts', description='value at 0 rad', ge=CHANNEL_MINUS_100, le=CHANNEL_PLUS_100
+    )
+    counts_per_rad: float = declared(unit='counts/rad', description='signed', ge=-1e4, le=1e4)
+    lower: float = declared(unit='rad', ge=-MAX_JOINT_ANGLE, le=0.0)
+    upper: float = declared(unit='rad', ge=0.0, le=MAX_JOINT_ANGLE)
+    max_rate: float = declared(unit='rad/s', gt=0.0, le=100.0)
+    backlash: float = declared(0.0, 'rad', 'measured lost motion on a reversal', ge=0.0, le=0.5)
+    deadband: float = declared(0.0, 'rad', 'measured smallest move followed', ge=0.0, le=0.5)
+    lag: float = declared(0.0, 's', 'measured, frame sent to joint angle', ge=0.0, le=1.0)
 
-    def __post_init__(self) -> None:
-        def fail(key: str, problem: str) -> None:
-            raise CalibrationError(f'{self.name}.{key}: {problem}')
-
-        if not self.name:
-            fail('name', 'must not be empty')
-        if not 0 <= self.channel < CHANNEL_COUNT:
-            fail('channel', f'must be 0..{CHANNEL_COUNT - 1}, got {self.channel}')
-        if not CHANNEL_MINUS_100 <= self.neutral <= CHANNEL_PLUS_100:
-            fail('neutral', f'must be {CHANNEL_MINUS_100}..{CHANNEL_PLUS_100}, got {self.neutral}')
-        if not math.isfinite(self.counts_per_rad) or self.counts_per_rad == 0:
-            fail('counts_per_rad', f'must be finite and non-zero, got {self.counts_per_rad}')
-        for key in ('lower', 'upper'):
-            if not math.isfinite(getattr(self, key)):
-                fail(key, f'must be finite, got {getattr(self, key)}')
-        if not self.lower <= 0.0 <= self.upper or self.lower == self.upper:
-            fail(
-                'lower',
-                f'need lower <= 0 <= upper and lower < upper, got lower '
-                f'{self.lower}, upper {self.upper}',
-            )
-        if not math.isfinite(self.max_rate) or self.max_rate <= 0:
-            fail('max_rate', f'must be finite and positive, got {self.max_rate}')
-        for key in _MEASURED_KEYS:
-            if not (math.isfinite(getattr(self, key)) and getattr(self, key) >= 0):
-                fail(key, f'must be finite and >= 0, got {getattr(self, key)}')
+    @model_validator(mode='after')
+    def _safe(self) -> JointCalibration:
+        if self.counts_per_rad == 0:
+            raise refuse('counts_per_rad', 'is 0', 'a non-zero number in [-10000, 10000]')
+        if self.lower >= self.upper:
+            raise refuse('upper', f'{self.upper:g} is not above lower {self.lower:g}', '> lower')
         low, high = self.channel_range
         if low < CHANNEL_MINUS_100 or high > CHANNEL_PLUS_100:
-            fail(
+            raise refuse(
                 'counts_per_rad',
-                f'limits map to channel values {low}..{high}, outside '
-                f'{CHANNEL_MINUS_100}..{CHANNEL_PLUS_100}',
+                f'the limits map to channel values {low}..{high}',
+                f'limits inside {CHANNEL_MINUS_100}..{CHANNEL_PLUS_100}',
             )
+        return self
 
     @property
     def channel_range(self) -> tuple[int, int]:
@@ -142,23 +124,68 @@ class ChannelCommand(NamedTuple):
     clamped: tuple[bool, ...]
 
 
+class JointFit(Strict):
+    """fit.uncertainty.<joint>: the standard uncertainties of one joint's fitted values and
+    the staircase residual (RMS); null where the run could not estimate one."""
+
+    neutral: float | None = declared(None, 'counts', ge=0.0)
+    counts_per_rad: float | None = declared(None, 'counts/rad', ge=0.0)
+    backlash: float | None = declared(None, 'rad', ge=0.0)
+    deadband: float | None = declared(None, 'rad', ge=0.0)
+    lag: float | None = declared(None, 's', ge=0.0)
+    residual: float | None = declared(None, 'rad', ge=0.0)
+
+
+class CalibrationRun(Strict):
+    """fit: how `swimmer_bringup.calibrate` made this file (informational, not used)."""
+
+    previous: str = Field(min_length=1, description='the calibration file the run started from')
+    date: str = Field(min_length=1, description='when, ISO 8601 local time')
+    uncertainty: dict[str, JointFit] = Field({}, description='per joint name')
+
+
+class ServoSection(Strict):
+    """servo_calibration: the servo model, its bandwidth, the joints in chain order and, for a
+    measured file, the calibration run that made it."""
+
+    servo: str = ''
+    bandwidth: float = declared(
+        DEFAULT_BANDWIDTH, unit='Hz', description='small-signal bandwidth', gt=0.0, le=100.0
+    )
+    joints: list[JointCalibration] = Field(min_length=1)
+    fit: CalibrationRun | None = None
+
+    @model_validator(mode='after')
+    def _unique(self) -> ServoSection:
+        for attr in ('name', 'channel'):
+            values = [getattr(j, attr) for j in self.joints]
+            repeated = sorted({v for v in values if values.count(v) > 1})
+            if repeated:
+                raise refuse('joints', f'{attr} {repeated[0]!r} appears twice', f'unique {attr}s')
+        names = [j.name for j in self.joints]
+        for name in self.fit.uncertainty if self.fit is not None else ():
+            if name not in names:
+                raise refuse(
+                    f'fit.uncertainty.{name}', 'is not a joint', 'joints ' + ', '.join(names)
+                )
+        return self
+
+
+class ServoFile(Strict):
+    """A servo calibration YAML file."""
+
+    servo_calibration: ServoSection
+
+
 @dataclass(frozen=True)
 class Calibration:
-    """All joints of a robot, in chain order; `source` names where it was loaded from."""
+    """All joints of a robot, in chain order; `source` names where it was loaded from,
+    `servo` the servo model the file names."""
 
     joints: tuple[JointCalibration, ...]
     source: str = '<memory>'
-
-    def __post_init__(self) -> None:
-        if not self.joints:
-            raise CalibrationError(f'{self.source}: {ROOT_KEY}.joints: no joints')
-        for attr in ('name', 'channel'):
-            values = [getattr(j, attr) for j in self.joints]
-            duplicates = sorted({v for v in values if values.count(v) > 1})
-            if duplicates:
-                raise CalibrationError(
-                    f'{self.source}: {ROOT_KEY}.joints: duplicate {attr} {duplicates}'
-                )
+    bandwidth: float = DEFAULT_BANDWIDTH  # [Hz]
+    servo: str = ''
 
     @property
     def names(self) -> tuple[str, ...]:
@@ -211,70 +238,16 @@ class Calibration:
         return tuple(limits)
 
 
-def _number(value: Any, where: str, *, integer: bool) -> int | float:
-    kind = 'an integer' if integer else 'a number'
-    if isinstance(value, bool) or not isinstance(value, int | float):
-        raise CalibrationError(f'{where}: must be {kind}, got {value!r}')
-    if integer and not isinstance(value, int):
-        raise CalibrationError(f'{where}: must be {kind}, got {value!r}')
-    return value if integer else float(value)
-
-
-def _joint_from_mapping(item: Any, where: str) -> JointCalibration:
-    if not isinstance(item, Mapping):
-        raise CalibrationError(f'{where}: must be a mapping, got {item!r}')
-    missing = [k for k in _JOINT_KEYS if k not in item]
-    if missing:
-        raise CalibrationError(f'{where}: missing key {missing[0]!r}')
-    unknown = sorted(set(item) - set(_JOINT_KEYS) - set(_MEASURED_KEYS))
-    if unknown:
-        raise CalibrationError(f'{where}: unknown key {unknown[0]!r}')
-    if not isinstance(item['name'], str):
-        raise CalibrationError(f'{where}.name: must be a string, got {item["name"]!r}')
-    return JointCalibration(
-        name=item['name'],
-        channel=_number(item['channel'], f'{where}.channel', integer=True),
-        neutral=_number(item['neutral'], f'{where}.neutral', integer=True),
-        counts_per_rad=_number(item['counts_per_rad'], f'{where}.counts_per_rad', integer=False),
-        lower=_number(item['lower'], f'{where}.lower', integer=False),
-        upper=_number(item['upper'], f'{where}.upper', integer=False),
-        max_rate=_number(item['max_rate'], f'{where}.max_rate', integer=False),
-        **{
-            key: _number(item[key], f'{where}.{key}', integer=False)
-            for key in _MEASURED_KEYS
-            if key in item
-        },
-    )
-
-
 def calibration_from_mapping(data: Any, source: str = '<memory>') -> Calibration:
-    """Build a `Calibration` from parsed YAML; raises `CalibrationError` naming `source`."""
-    if not isinstance(data, Mapping) or ROOT_KEY not in data:
-        raise CalibrationError(f'{source}: missing key {ROOT_KEY!r}')
-    root = data[ROOT_KEY]
-    if not isinstance(root, Mapping):
-        raise CalibrationError(f'{source}: {ROOT_KEY}: must be a mapping')
-    unknown = sorted(set(root) - {'joints'} - _OPTIONAL_ROOT_KEYS)
-    if unknown:
-        raise CalibrationError(f'{source}: {ROOT_KEY}: unknown key {unknown[0]!r}')
-    if 'joints' not in root:
-        raise CalibrationError(f"{source}: {ROOT_KEY}: missing key 'joints'")
-    items = root['joints']
-    if not isinstance(items, list):
-        raise CalibrationError(f'{source}: {ROOT_KEY}.joints: must be a list')
-    joints = []
-    for i, item in enumerate(items):
-        where = f'{ROOT_KEY}.joints[{i}]'
-        try:
-            joints.append(_joint_from_mapping(item, where))
-        except CalibrationError as exc:
-            message = str(exc)
-            prefix = '' if message.startswith(where) else f'{where}: '
-            raise CalibrationError(f'{source}: {prefix}{message}') from None
-    return Calibration(tuple(joints), source)
+    """Build a `Calibration` from parsed YAML; ConfigError naming `source` and the key."""
+    return _calibration(validate(ServoFile, data, source).servo_calibration, source)
 
 
 def load_calibration(path: str | Path) -> Calibration:
-    """Read a servo calibration YAML file; any problem raises `CalibrationError`."""
-    data, _ = read_yaml(path, CalibrationError)
-    return calibration_from_mapping(data, str(path))
+    """Read a servo calibration YAML file; any problem raises ConfigError."""
+    document, _ = load_model(path, ServoFile, what='a servo calibration YAML file')
+    return _calibration(document.servo_calibration, str(path))
+
+
+def _calibration(section: ServoSection, source: str) -> Calibration:
+    return Calibration(tuple(section.joints), source, section.bandwidth, section.servo)

@@ -25,97 +25,101 @@ from __future__ import annotations
 
 import threading
 from collections.abc import Callable, Sequence
-from typing import Annotated, Any, Literal
+from typing import Literal
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, ValidationError
+from pydantic import Field
 
-from swimmer_driver.servo.calibration import Calibration
+from swimmer_driver.servo.calibration import Calibration, JointCalibration
 from swimmer_driver.servo.multi import CHANNEL_COUNT, CHANNEL_MAX, CHANNEL_MIN, RX_NUM_MASK
-from swimmer_model.config.validation import validation_line
+from swimmer_model.config.schema import Strict, declared
 
 JointAngles = Callable[[float], np.ndarray]
 
 
-class _Strict(BaseModel):
-    model_config = ConfigDict(extra='forbid', frozen=True)
-
-
-class RigServo(_Strict):
+class RigServo(Strict):
     """One servo as it really is: its channel, centre [counts], scale [counts/rad] and
     mounting sign, and its gears' backlash [rad]."""
 
-    channel: Annotated[int, Field(ge=0, lt=CHANNEL_COUNT)]
-    neutral: Annotated[float, Field(ge=CHANNEL_MIN, le=CHANNEL_MAX)]
-    counts_per_rad: Annotated[float, Field(gt=0.0)]
-    sign: Literal[-1, 1] = 1
-    backlash: Annotated[float, Field(ge=0.0, le=0.5)] = 0.0
+    channel: int = declared(description='0-based MULTI channel', ge=0, le=CHANNEL_COUNT - 1)
+    neutral: float = declared(
+        unit='counts', description='true value at 0 rad', ge=CHANNEL_MIN, le=CHANNEL_MAX
+    )
+    counts_per_rad: float = declared(unit='counts/rad', description='true scale', gt=0.0)
+    sign: Literal[-1, 1] = Field(1, description='mounting sense')
+    backlash: float = declared(0.0, 'rad', 'lost motion on a reversal', ge=0.0, le=0.5)
 
     def to_angle(self, value: int) -> float:
         """Shaft angle [rad] for channel `value`."""
         return self.sign * (value - self.neutral) / self.counts_per_rad
 
 
-class RigReceiver(_Strict):
+class RigReceiver(Strict):
     """The DSM receiver: the module RX number it is bound to (None: never bound, listening
     for a bind), and whether the module reports telemetry on its serial line."""
 
-    rx_num: Annotated[int, Field(ge=0, le=RX_NUM_MASK)] | None = 0
-    telemetry: bool = True
+    rx_num: int | None = declared(
+        0, '', 'module RX number bound to, null = never bound', ge=0, le=RX_NUM_MASK
+    )
+    telemetry: bool = Field(True, description='the module reports telemetry')
 
 
-class RigBody(_Strict):
+class RigBody(Strict):
     """A rigid body Motive really streams."""
 
-    link: Annotated[int, Field(ge=0)]
-    name: str
-    id: int
+    link: int = declared(description='0-based link index along the chain', ge=0)
+    name: str = Field(min_length=1)
+    id: int = declared(description='Motive streaming id', ge=0)
 
 
-class RigSettings(_Strict):
+class RigSettings(Strict):
     """session.hardware.sim.rig: the truth the simulated hardware runs on."""
 
-    servos: dict[str, RigServo] = Field(default_factory=dict)
-    receiver: RigReceiver = RigReceiver()
-    motive_up_axis: Literal['y', 'z'] | None = None
-    rigid_bodies: tuple[RigBody, ...] | None = None
+    servos: dict[str, RigServo] = Field({}, description='per joint name: its real servo')
+    receiver: RigReceiver = Field(default_factory=RigReceiver)
+    motive_up_axis: Literal['y', 'z'] | None = Field(
+        None, description="Motive's real up axis, null = the mocap file's"
+    )
+    rigid_bodies: list[RigBody] | None = Field(
+        None, description="what Motive really streams, null = the mocap file's"
+    )
 
+    def wiring_problem(self, calibration: Calibration) -> tuple[str, str, str] | None:
+        """Why the rig cannot drive the calibration's joints, as (key under rig, problem,
+        allowed), or None if it can."""
+        unknown = sorted(set(self.servos) - set(calibration.names))
+        if unknown:
+            return (
+                f'servos.{unknown[0]}',
+                'is not a joint of the servo calibration',
+                'joints ' + ', '.join(calibration.names),
+            )
+        channels = [self.servo_of(joint).channel for joint in calibration.joints]
+        repeated = sorted({c for c in channels if channels.count(c) > 1})
+        if repeated:
+            return 'servos', f'two joints on channel {repeated[0]}: {channels}', 'one per channel'
+        return None
 
-class RigConfigError(ValueError):
-    """A rig section that cannot be used; one line naming the key."""
-
-
-def parse_rig(data: Any, where: str) -> RigSettings:
-    """Validate a parsed `hardware.sim.rig` mapping (None: the defaults)."""
-    try:
-        return RigSettings.model_validate(data or {})
-    except ValidationError as error:
-        raise RigConfigError(validation_line(error, where)) from None
+    def servo_of(self, joint: JointCalibration) -> RigServo:
+        """The servo that really moves `joint`: the rig's, or one wired exactly as the
+        calibration says."""
+        return self.servos.get(joint.name) or RigServo(
+            channel=joint.channel,
+            neutral=float(joint.neutral),
+            counts_per_rad=abs(joint.counts_per_rad),
+            sign=1 if joint.counts_per_rad > 0 else -1,
+        )
 
 
 class RigWiring:
     """Channels to shaft angles through the rig's real servos, in joint (chain) order."""
 
-    def __init__(self, rig: RigSettings, calibration: Calibration, where: str = 'rig') -> None:
-        unknown = sorted(set(rig.servos) - set(calibration.names))
-        if unknown:
-            raise RigConfigError(
-                f'{where}.servos: unknown joint {unknown[0]!r} (joints: {calibration.names})'
-            )
+    def __init__(self, rig: RigSettings, calibration: Calibration) -> None:
+        problem = rig.wiring_problem(calibration)
+        if problem is not None:  # the session loaders refuse this first, with file and line
+            raise ValueError('rig.{}: {}; allowed: {}'.format(*problem))
         self.names = calibration.names
-        self.servos = tuple(
-            rig.servos.get(joint.name)
-            or RigServo(
-                channel=joint.channel,
-                neutral=float(joint.neutral),
-                counts_per_rad=abs(joint.counts_per_rad),
-                sign=1 if joint.counts_per_rad > 0 else -1,
-            )
-            for joint in calibration.joints
-        )
-        channels = [servo.channel for servo in self.servos]
-        if len(set(channels)) != len(channels):
-            raise RigConfigError(f'{where}.servos: two joints on one channel: {channels}')
+        self.servos = tuple(rig.servo_of(joint) for joint in calibration.joints)
 
     def channels_to_angles(self, channels: Sequence[int]) -> np.ndarray:
         """Shaft angles [rad] the servos take for the 16 channel values."""
