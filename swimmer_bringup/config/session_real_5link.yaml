@@ -29,10 +29,13 @@ session:
     run_first: true
     natnet_version: "4.1"      # what Motive streams
     mocap_rate: 100.0          # [Hz]
-    pool: [4.01, 1.51]         # [m] inner length and width
-    wall_margin: 0.10          # [m]
+    wall_margin: 0.10          # [m] to the walls of mocap.pool
   recording:
     enabled: true
     directory: runs            # relative to the working directory
     topics: []                 # empty: every topic in the graph
     split_size_mb: 0           # 0: one file
+  ros:                         # the session's ROS graph
+    # domain_id: 7             # 0..101; without it the session takes ROS_DOMAIN_ID
+    # namespace: swimmer_5link # default: the robot's name as a ROS name
+    allow_external_commands: true  # the lab console arms (the driver starts disarmed)

@@ -8,7 +8,8 @@ as its failsafe), with the session's servo-driver settings (sub-protocol, RX num
 --rx-num). The receiver answered when the module reports its bind response as telemetry;
 a module without telemetry leaves the question open, so a small slow test motion of the
 first joint is sent and the mocap must see it. The servo driver must not be running (it
-holds the port); with a session running, call its /swimmer/bind service instead. Exit 0:
+holds the port); with a session running, call its driver's bind service instead
+(/<namespace>/bind, when the session allows outside commands). Exit 0:
 bound; 1: not bound or not confirmed, or the rig failed; 2: a configuration error (the
 session or its files, one line per problem). No ROS.
 """

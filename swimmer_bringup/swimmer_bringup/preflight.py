@@ -142,7 +142,7 @@ def run_preflight(lab: Lab, settings: PreflightSettings, log: Log = _print) -> l
                 report(skipped(name, 'the mocap frame is wrong'))
             return results
         poses = next((p for r in reversed(records) if (p := link_poses(r)) is not None), None)
-        if not report(check_outline(lab.robot.swimmer, poses, settings)):
+        if not report(check_outline(lab.robot.swimmer, poses, lab.mapping.pool, settings)):
             report(skipped('joints', 'not moved so near a wall'))
             return results
         steps = _joint_steps(lab, streamer, monitor, settings)

@@ -21,9 +21,10 @@ from swimmer_driver.servo.calibration import load_calibration
 from swimmer_driver.servo.multi import FRAME_PERIOD
 from swimmer_driver.servo.serial_link import SerialLink
 from swimmer_driver.sim.hardware import load_sim_session
-from swimmer_driver.sim.pool import PoolSettings, SimulatedPool
-from swimmer_driver.sim.rig import Backlash, RigSettings, RigWiring
+from swimmer_driver.sim.pool import SimulatedPool
+from swimmer_driver.sim.rig import RigSettings, RigWiring
 from swimmer_driver.sim.servos import ServoBank
+from swimmer_driver.sim.settings import pool_settings, servo_errors
 from swimmer_model.config.robot import load_robot
 from swimmer_model.config.schema import validate
 from swimmer_model.gaits.schedule import GaitSchedule
@@ -195,13 +196,14 @@ def per_cycle_motion(session_path, overrides, calibration, cycles=4):
     sim = load_sim_session(session_path, overrides)
     wiring = RigWiring(sim.rig, calibration)
     robot = load_robot(CONFIG / 'robot_3link.yaml')
-    servos = ServoBank(calibration.names, clock=lambda: 0.0)
+    errors = wiring.with_backlash(servo_errors(sim.settings, robot.swimmer.n_joints))
+    servos = ServoBank(calibration.names, errors=errors, clock=lambda: 0.0)
     pool = SimulatedPool(
         robot.swimmer,
-        Backlash(servos.angles, wiring.backlash),
+        servos.angles,
         0.0,
         sim.settings.start_pose,
-        PoolSettings(delta=sim.settings.pool_delta),
+        pool_settings(sim.settings, robot.swimmer, sim.pool),
         log=lambda _: None,
     )
     spec = sim.gait.spec()

@@ -21,9 +21,9 @@ from swimmer_driver.servo.telemetry import (
     TelemetryDecoder,
     TelemetryType,
 )
-from swimmer_driver.sim.rig import Backlash, RigSettings, RigWiring
+from swimmer_driver.sim.rig import RigSettings, RigWiring
 from swimmer_driver.sim.schema import SimConfig
-from swimmer_driver.sim.servos import HS5685MH, ServoBank
+from swimmer_driver.sim.servos import HS5685MH, ServoBank, ServoErrors
 from swimmer_driver.sim.transmitter import SimReceiver
 from swimmer_model.config.schema import ConfigError, validate
 
@@ -124,10 +124,11 @@ def test_rig_errors_are_one_line():
 
 
 def simulate(profile: ServoProfile, truth: dict, noise: float = 0.0, seed: int = 0):
-    """Drive the simulated servo (its dynamics, deadband) and a play operator through the
-    profile as frames would, sample the joint at the mocap rate, add measurement noise."""
-    servos = ServoBank(('joint',), HS5685MH, clock=lambda: 0.0)
-    joint = Backlash(servos.angles, np.array([truth['backlash']]))
+    """Drive the simulated servo (its dynamics, deadband, gear play) through the profile as
+    frames would, sample the joint at the mocap rate, add measurement noise."""
+    play = ServoErrors((0.0,), (1.0,), (truth['backlash'],))
+    servos = ServoBank(('joint',), HS5685MH, errors=play, clock=lambda: 0.0)
+    joint = servos.angles
     sent, times, angles = [], [], []
     t, next_frame = 0.0, 0.0
     rng = np.random.default_rng(seed)

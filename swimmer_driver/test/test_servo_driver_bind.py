@@ -1,6 +1,6 @@
-"""servo_driver's /swimmer/bind over DDS: the node, as a process, binds an unbound simulated
-receiver (in this process, on a real pty, reporting MULTI telemetry or not) which then
-follows its frames; a bind while armed is refused."""
+"""servo_driver's bind service over DDS (the node under the namespace /swimmer): the node, as
+a process, binds an unbound simulated receiver (in this process, on a real pty, reporting
+MULTI telemetry or not) which then follows its frames; a bind while armed is refused."""
 
 import subprocess
 import sys
@@ -34,6 +34,8 @@ def test_bind_service_binds_an_unbound_receiver(telemetry, ros_probe, tmp_path):
             '-m',
             'swimmer_driver.nodes.servo_driver',
             '--ros-args',
+            '-r',
+            '__ns:=/swimmer',
             '-p',
             f'calibration:={CALIBRATION_PATH}',
             '-p',

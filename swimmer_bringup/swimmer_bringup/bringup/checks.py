@@ -17,6 +17,7 @@ from swimmer_bringup.bringup.settings import PreflightSettings
 from swimmer_driver.mocap.mapping import MocapMapping
 from swimmer_driver.natnet.version import Version
 from swimmer_driver.sim.pool import wall_contacts
+from swimmer_model.config.pool import PoolGeometry
 from swimmer_model.physics.geometry import Swimmer
 
 
@@ -211,13 +212,14 @@ def check_plane(
 
 
 def check_outline(
-    swimmer: Swimmer, poses: np.ndarray | None, settings: PreflightSettings
+    swimmer: Swimmer, poses: np.ndarray | None, pool: PoolGeometry, settings: PreflightSettings
 ) -> CheckResult:
-    """Every link's ellipse inside the pool with the margin, from mocap link poses (N, 3)."""
+    """Every link's ellipse inside the pool (the mocap file's) with the margin, from mocap
+    link poses (N, 3)."""
     name = 'outline'
     if poses is None:
         return CheckResult(name, False, 'no frame with every link tracked')
-    length, width = settings.pool
+    length, width = pool.length, pool.width
     margin = settings.wall_margin
     shifted = poses - np.array([margin, margin, 0.0])
     contacts = wall_contacts(swimmer, shifted, length - 2 * margin, width - 2 * margin)

@@ -8,7 +8,6 @@ preflight:
   min_tracked: 0.95         # fraction of frames each rigid body must be tracked in
   plane_tolerance: 0.05     # [m] link heights from the water plane (pool z = 0)
   max_tilt: 0.175           # [rad] link tilt from the vertical
-  pool: [4.01, 1.51]        # [m] inner length (x) and width (y) of the pool
   wall_margin: 0.10         # [m] clearance of every link's outline to the walls
   joint_step: 0.1           # [rad] the step each joint is moved by, alone
   joint_rate: 0.5           # [rad/s] how fast
@@ -20,14 +19,10 @@ A `Strict` section of the session schema (swimmer_bringup.session.schema). Pure.
 
 from __future__ import annotations
 
-from typing import Annotated
-
 from pydantic import Field
 
-from swimmer_driver.sim.schema import POOL_LENGTH, POOL_WIDTH, NatNetVersion
+from swimmer_driver.sim.schema import NatNetVersion
 from swimmer_model.config.schema import Strict, declared
-
-PoolSide = Annotated[float, Field(gt=0.0)]
 
 
 class PreflightSettings(Strict):
@@ -43,12 +38,6 @@ class PreflightSettings(Strict):
     )
     plane_tolerance: float = declared(0.05, 'm', 'link heights from the water plane', gt=0.0)
     max_tilt: float = declared(0.175, 'rad', 'link tilt from the vertical', gt=0.0)
-    pool: list[PoolSide] = Field(
-        [POOL_LENGTH, POOL_WIDTH],
-        min_length=2,
-        max_length=2,
-        description='inner length (x) and width (y) of the pool [m]',
-    )
     wall_margin: float = declared(0.10, 'm', "clearance of the links' outline to the walls", ge=0.0)
     joint_step: float = declared(0.1, 'rad', 'each joint is moved by, alone', gt=0.0, le=0.3)
     joint_rate: float = declared(0.5, 'rad/s', 'how fast', gt=0.0, le=2.0)

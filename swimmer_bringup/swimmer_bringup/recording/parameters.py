@@ -16,6 +16,7 @@ class RecorderParams(Strict):
         description="recording file, e.g. run/session.mcap ('' = recording_<date>_<time>.mcap "
         'here); split, its parts are NAME_0.mcap, NAME_1.mcap, ... instead; never overwritten',
     )
+    run_id: str = Field('', description="the session's run id, stored in metadata 'run'")
     topics: list[str] = Field(
         [], description="topics to record, [''] = every topic, joined as it appears"
     )
@@ -27,6 +28,16 @@ class RecorderParams(Strict):
         '',
         description='preflight results YAML (swimmer_bringup.preflight), stored as metadata '
         "'preflight'",
+    )
+    servo_config: str = Field('', description="servo calibration YAML, metadata 'servos'")
+    mocap_config: str = Field('', description="mocap config YAML, metadata 'mocap'")
+    config_wait: float = declared(
+        1.0,
+        's',
+        'to wait for the running nodes to tell the configs when no robot_config is given '
+        '(0 = do not ask)',
+        ge=0.0,
+        le=30.0,
     )
     chunk_size: int = declared(256 * 1024, 'bytes', 'of messages per chunk', ge=1024, le=64 * 2**20)
     chunk_duration: float = declared(

@@ -10,11 +10,14 @@ servos from the session's gait itself (`gait_standalone`) for a pool without a d
 session YAML): session.robot/servos/mocap (relative to the session file) and
 session.hardware.sim, after `key.sub=value` overrides of the session mapping (YAML values).
 The servos, the receiver and Motive run on the rig's truth (session.hardware.sim.rig,
-`sim.rig`), not on the calibration file the driver reads. No ROS.
+`sim.rig`), not on the calibration file the driver reads; the pool's servo imperfections
+(hardware.sim.servos) act on top of the rig's servos. No ROS. The settings, their presets and
+effects: sim/schema.py and sim/settings.py.
 """
 
 from __future__ import annotations
 
+import random
 import sys
 import threading
 import time
@@ -29,22 +32,15 @@ from swimmer_driver.natnet.server import NatNetServer, ServerConfig
 from swimmer_driver.natnet.version import Version
 from swimmer_driver.servo.calibration import Calibration, load_calibration
 from swimmer_driver.servo.multi import FRAME_PERIOD
-from swimmer_driver.sim.markers import (
-    FrameDrops,
-    MocapBody,
-    MotiveSettings,
-    MotiveView,
-)
-from swimmer_driver.sim.pool import (
-    PoolSettings,
-    SimulatedPool,
-    TruthRecorder,
-)
-from swimmer_driver.sim.rig import Backlash, RigSettings, RigWiring
+from swimmer_driver.sim.markers import FrameDrops, MocapBody, MotiveSettings, MotiveView
+from swimmer_driver.sim.pool import SimulatedPool, TruthRecorder
+from swimmer_driver.sim.rig import RigSettings, RigWiring
 from swimmer_driver.sim.schema import SimConfig, SimSessionView
 from swimmer_driver.sim.servos import ServoBank
+from swimmer_driver.sim.settings import pool_settings, servo_errors
 from swimmer_driver.sim.transmitter import LOOPBACK, SimTransmitter
 from swimmer_model.config.gait import GaitConfig
+from swimmer_model.config.pool import LAB_POOL, PoolGeometry
 from swimmer_model.config.robot import RobotConfig, load_robot
 from swimmer_model.config.schema import ConfigError, Problem, validate
 from swimmer_model.config.yaml_file import apply_overrides, read_yaml
@@ -66,6 +62,7 @@ class SimSession:
     up_axis: str
     settings: SimConfig
     gait: GaitConfig
+    pool: PoolGeometry = LAB_POOL  # the mocap configuration's pool
 
     @property
     def rig(self) -> RigSettings:
@@ -117,8 +114,16 @@ def load_sim_session(path: str | Path, overrides: Iterable[str] = ()) -> SimSess
     rig = settings.rig
     if rig.rigid_bodies is not None:
         bodies = [MocapBody(body.link, body.name, body.id) for body in rig.rigid_bodies]
-    up_axis = rig.motive_up_axis or mapping.up_axis
-    return SimSession(path, robot, calibration, tuple(bodies), up_axis, settings, session.gait)
+    return SimSession(
+        path,
+        robot,
+        calibration,
+        tuple(bodies),
+        rig.motive_up_axis or mapping.up_axis,
+        settings,
+        session.gait,
+        mapping.pool,
+    )
 
 
 class StandaloneGait:
@@ -169,6 +174,25 @@ class StandaloneGait:
             raise RuntimeError('standalone gait thread failed') from self._error
 
 
+class WireLog:
+    """Every frame the simulated receiver followed, decoded to joint angles, one CSV row
+    each (`t` [s, monotonic clock], then one column per joint [rad]), flushed per row so a
+    killed process leaves all of it: what a test reads as "the wire"."""
+
+    def __init__(self, path: str | Path, calibration: Calibration) -> None:
+        self._calibration = calibration
+        self._file = open(path, 'w')  # noqa: SIM115 closed in close()
+        self._file.write(','.join(['t', *calibration.names]) + '\n')
+
+    def record(self, frame, now: float) -> None:
+        angles = self._calibration.channels_to_angles(frame.channels)
+        self._file.write(','.join([f'{now:.6f}', *(f'{a:.6f}' for a in angles)]) + '\n')
+        self._file.flush()
+
+    def close(self) -> None:
+        self._file.close()
+
+
 class SimEndpoints(NamedTuple):
     """Where the simulated hardware listens: the servo port URL and the NatNet server."""
 
@@ -185,6 +209,7 @@ class SimHardware:
         session: SimSession,
         *,
         truth_csv: str | Path | None = None,
+        wire_csv: str | Path | None = None,
         tcp_port: int | None = None,
         natnet_port: int = 0,
         gait_standalone: bool = False,
@@ -193,23 +218,25 @@ class SimHardware:
     ) -> None:
         settings = session.settings
         self.session = session
+        swimmer = session.robot.swimmer
+        self._wire = WireLog(wire_csv, session.calibration) if wire_csv is not None else None
         self.wiring = RigWiring(session.rig, session.calibration)
         receiver = session.rig.receiver
         self.transmitter = SimTransmitter(
             self.wiring,
             tcp_port=tcp_port,
+            servo_errors=self.wiring.with_backlash(servo_errors(settings, swimmer.n_joints)),
             clock=clock,
+            on_frame=self._wire.record if self._wire is not None else None,
             rx_num=receiver.rx_num,
             telemetry=receiver.telemetry,
         )
         self.pool = SimulatedPool(
-            session.robot.swimmer,
-            Backlash(self.transmitter.servos.angles, self.wiring.backlash)
-            if self.wiring.backlash.any()
-            else self.transmitter.servos.angles,
+            swimmer,
+            self.transmitter.servos.angles,
             clock(),
             settings.start_pose,
-            PoolSettings(delta=settings.pool_delta, drag=settings.drag, current=settings.current),
+            pool_settings(settings, swimmer, session.pool),
             log,
         )
         self.view = MotiveView(
@@ -221,9 +248,12 @@ class SimHardware:
                 settings.occlusion_rate,
                 settings.occlusion_duration,
                 session.up_axis,
+                settings.flip_rate,
+                settings.flip_duration,
             ),
             settings.seed,
         )
+        self._jitter = random.Random(f'{settings.seed}:latency')
         self._server_config = ServerConfig(
             version=Version.parse(settings.natnet_version),
             rate_hz=settings.mocap_rate,
@@ -282,6 +312,9 @@ class SimHardware:
         bodies = self.view.observe(state.link_poses)
         if self._truth is not None:
             self._truth.record(state, frame_number, timestamp)
+        jitter = self.session.settings.latency_jitter
+        if jitter > 0.0:  # Motive's processing time varies: the frame leaves later
+            time.sleep(min(abs(self._jitter.gauss(0.0, jitter)), 0.5 / self._server_config.rate_hz))
         return bodies
 
     def stop(self) -> None:
@@ -296,6 +329,7 @@ class SimHardware:
             self.server.stop if self.server is not None else None,
             self.transmitter.stop,
             self._truth.close if self._truth is not None else None,
+            self._wire.close if self._wire is not None else None,
         ]
         for stop in filter(None, stops):
             try:
@@ -317,7 +351,9 @@ class SimHardware:
         )
         return (
             f'{streamed}multi_frames={receiver.counters.frames} '
-            f'failsafes={receiver.counters.failsafes}'
+            f'failsafes={receiver.counters.failsafes} '
+            f'wall_contacts={self.pool.contact_count} '
+            f'flipped_link_frames={self.view.flipped_frames}'
         )
 
     def __enter__(self) -> SimHardware:

@@ -16,15 +16,17 @@ or a wrong file would be right by construction. The truth lives in the session's
 
 A servo turns channel value c into the shaft angle sign * (c - neutral) / counts_per_rad
 [rad] (neutral may be fractional: a real servo's centre is not a whole count); its gears
-lose `backlash` [rad] of motion on every reversal (a play operator between the shaft and
-the joint). A joint missing from `servos` is wired exactly as the calibration file says, so
-a session without a rig section runs a perfectly calibrated robot.
+lose `backlash` [rad] of motion on every reversal: it is added to the gear play of the
+pool's servo imperfections (hardware.sim.servos, sim/servos.py), which act on top of this
+wiring (their offset and scale on the angle the rig's servo turns a channel into). A joint
+missing from `servos` is wired exactly as the calibration file says, so a session without a
+rig section runs a perfectly calibrated robot.
 """
 
 from __future__ import annotations
 
-import threading
-from collections.abc import Callable, Sequence
+import dataclasses
+from collections.abc import Sequence
 from typing import Literal
 
 import numpy as np
@@ -32,9 +34,8 @@ from pydantic import Field
 
 from swimmer_driver.servo.calibration import Calibration, JointCalibration
 from swimmer_driver.servo.multi import CHANNEL_COUNT, CHANNEL_MAX, CHANNEL_MIN, RX_NUM_MASK
+from swimmer_driver.sim.servos import ServoErrors
 from swimmer_model.config.schema import Strict, declared
-
-JointAngles = Callable[[float], np.ndarray]
 
 
 class RigServo(Strict):
@@ -129,31 +130,11 @@ class RigWiring:
 
     @property
     def backlash(self) -> np.ndarray:
+        """Each servo's gear play [rad], in joint order."""
         return np.array([servo.backlash for servo in self.servos])
 
-
-class Backlash:
-    """Gear play between servo shafts and joints: each joint follows its shaft only once the
-    shaft has taken up the play, so it trails by up to backlash/2 after a reversal.
-
-    Wraps a time -> shaft angles function; query times must not go backwards (the pool
-    samples forward in time), an earlier query gets the latest joint angles.
-    """
-
-    def __init__(self, shaft: JointAngles, backlash: np.ndarray) -> None:
-        self._shaft = shaft
-        self._half = 0.5 * np.asarray(backlash, dtype=float)
-        self._lock = threading.Lock()
-        self._t: float | None = None
-        self._joint: np.ndarray | None = None
-
-    def __call__(self, t: float) -> np.ndarray:
-        with self._lock:
-            if self._t is not None and t < self._t:
-                return self._joint.copy()
-            shaft = np.asarray(self._shaft(t), dtype=float)
-            if self._joint is None:
-                self._joint = shaft.copy()
-            self._joint = np.clip(self._joint, shaft - self._half, shaft + self._half)
-            self._t = t
-            return self._joint.copy()
+    def with_backlash(self, errors: ServoErrors) -> ServoErrors:
+        """The pool's servo imperfections with the rig's gear play added to theirs: one
+        play model (the servo bank's) for both."""
+        total = np.add(errors.backlash, self.backlash)
+        return dataclasses.replace(errors, backlash=tuple(float(b) for b in total))

@@ -34,6 +34,12 @@ class GaitGeneratorParams(Strict):
     servo_bandwidth: float = declared(
         0.0, 'Hz', 'bandwidth of the servos, 0 = not known (no bandwidth check)', ge=0.0, le=100.0
     )
+    source: str = Field(
+        '', description="prefix of the gait ids, '<source>/<family>-<n>' (a session: its run id)"
+    )
+    allow_external_commands: bool = Field(
+        True, description='accept set_gait requests and gait parameter changes (a session: false)'
+    )
 
 
 class ModelParams(Strict):

@@ -1,11 +1,12 @@
-"""gait_generator node: publishes the active gait's joint setpoints on /swimmer/joint_setpoints.
+"""gait_generator node: publishes the active gait's joint setpoints on joint_setpoints.
 
-Gaits come from parameters (started at launch with autostart) or from /swimmer/set_gait.
-Frequency changes apply live with a continuous phase; any other gait parameter starts the
-new gait after the current one ramps out. Follows ROS time, so it runs under use_sim_time.
+Gaits come from parameters (started at launch with autostart) or from the set_gait service
+(names relative to the node's namespace). Frequency changes apply live with a continuous
+phase; any other gait parameter starts the new gait after the current one ramps out. In a
+session that does not allow external commands (allow_external_commands false), set_gait
+requests and gait parameter changes from outside are refused. Follows ROS time, so it runs
+under use_sim_time.
 """
-
-import sys
 
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
@@ -26,14 +27,17 @@ from swimmer_model.config.robot import load_robot
 from swimmer_model.config.schema import ConfigError, Problem
 from swimmer_model.gaits.families import GAIT_FAMILIES
 from swimmer_model.gaits.schedule import GaitRefused, GaitSchedule, GaitSpec
+from swimmer_model.ros import names
+from swimmer_model.ros.fast_exit import exit_now
 from swimmer_model.ros.node_main import NodeStartError, run
 from swimmer_model.ros.params import declare, param_specs
 from swimmer_model.ros.qos import DATA_QOS
 
 PARAMS = param_specs(GaitGeneratorParams) + param_specs(GaitConfig, {'family': GAIT_FAMILIES[0]})
 GAIT_KEYS = tuple(GaitConfig.model_fields)
-TOPIC = '/swimmer/joint_setpoints'
+TOPIC = names.JOINT_SETPOINTS
 PREFIX = {'set_gait': ('gait',), 'parameters': ()}  # key paths of the errors: gait.frequency
+REFUSED = 'refused: this session does not take gait commands from outside'
 
 
 def gait_from_values(values: dict) -> dict:
@@ -65,6 +69,24 @@ def gait_from_msg(gait: Gait) -> dict:
     return data
 
 
+def gait_msg(spec: GaitSpec | None) -> Gait:
+    """The swimmer_msgs/Gait of a GaitSpec (an all-zero one for None: idle)."""
+    if spec is None:
+        return Gait()
+    return Gait(
+        family=GAIT_FAMILIES.index(spec.family),
+        amplitude=float(spec.amplitude),
+        frequency=float(spec.frequency),
+        phase=float(spec.phase),
+        offset=float(spec.offset),
+        amplitudes=[float(v) for v in spec.amplitudes],
+        phases=[float(v) for v in spec.phases],
+        offsets=[float(v) for v in spec.offsets],
+        ramp_cycles=int(spec.ramp_cycles),
+        cycles=int(spec.cycles),
+    )
+
+
 class GaitGenerator(Node):
     """Steps a GaitSchedule on a timer and publishes JointSetpoints."""
 
@@ -86,12 +108,14 @@ class GaitGenerator(Node):
         self.robot = joint_limits(robot, **limits)
         bandwidth = self.values['servo_bandwidth'] or None
         self.gait_context = GaitContext(self.robot, self.values['rate'], bandwidth)
-        self.schedule = GaitSchedule(self.robot)
+        self.schedule = GaitSchedule(self.robot, source=self.values['source'])
+        self.refused_commands = 0
         self.published = 0
         self.pub = self.create_publisher(JointSetpoints, TOPIC, DATA_QOS)
-        self.create_service(SetGait, '/swimmer/set_gait', self.on_set_gait)
+        self.create_service(SetGait, names.SET_GAIT, self.on_set_gait)
         self.add_on_set_parameters_callback(self.on_parameters)
         self.pending_start = None
+        self._gait: tuple[GaitSpec | None, Gait] | None = None
         if self.values['autostart']:
             try:
                 self.pending_start = self.checked(gait_from_values(self.values), 'parameters')
@@ -128,15 +152,25 @@ class GaitGenerator(Node):
             cycle=point.cycle,
             gait_id=point.gait_id,
             state=int(point.state),
+            gait=self.gait_of(point.spec),
         )
         msg.header.stamp = now.to_msg()
         self.pub.publish(msg)
         self.published += 1
 
+    def gait_of(self, spec: GaitSpec | None) -> Gait:
+        """The Gait message of spec, built once per gait (and frequency)."""
+        if self._gait is None or self._gait[0] != spec:
+            self._gait = (spec, gait_msg(spec))
+        return self._gait[1]
+
     def on_parameters(self, params: list[Parameter]) -> SetParametersResult:
         changed = {p.name: p.value for p in params if p.name in GAIT_KEYS}
         if not changed:
             return SetParametersResult(successful=True)
+        if not self.values['allow_external_commands']:
+            self.refused_commands += 1
+            return SetParametersResult(successful=False, reason=REFUSED)
         values = {**self.values, **changed}
         try:
             spec = self.checked(gait_from_values(values), 'parameters')
@@ -156,6 +190,12 @@ class GaitGenerator(Node):
 
     def on_set_gait(self, request: SetGait.Request, response: SetGait.Response):
         command = request.command
+        if not self.values['allow_external_commands']:
+            self.refused_commands += 1
+            response.accepted = False
+            response.message = REFUSED
+            self.get_logger().warning(f'set_gait: {REFUSED}')
+            return response
         try:
             if command == SetGait.Request.COMMAND_SET:
                 spec = self.checked(gait_from_msg(request.gait), 'set_gait')
@@ -185,11 +225,16 @@ class GaitGenerator(Node):
         return response
 
     def shutdown(self) -> None:
-        print(f'gait_generator: published {self.published} messages on {TOPIC}', flush=True)
+        refused = f', refused {self.refused_commands} commands' if self.refused_commands else ''
+        print(
+            f'gait_generator: published {self.published} messages on {self.pub.topic_name}'
+            + refused,
+            flush=True,
+        )
 
 
 def main() -> None:
-    sys.exit(run(GaitGenerator, 'gait_generator', __doc__.splitlines()[0], PARAMS))
+    exit_now(run(GaitGenerator, 'gait_generator', __doc__.splitlines()[0], PARAMS))
 
 
 if __name__ == '__main__':

@@ -1,13 +1,13 @@
 """model node: the perfect-fluid prediction alongside the measured swimmer.
 
-Subscribes /swimmer/state (measured) and /swimmer/joint_setpoints (gait cycle boundaries);
-publishes /swimmer/prediction (ModelPrediction) per mocap sample, /swimmer/cycles
-(CycleSummary) per gait cycle, and /swimmer/outlines (MarkerArray) of the measured and the
+Subscribes <ns>/state (measured) and <ns>/joint_setpoints (gait cycle boundaries);
+publishes <ns>/prediction (ModelPrediction) for every mocap state, <ns>/cycles
+(CycleSummary, with the cycle's gait, quality and whether it is usable, as the run report
+decides) per gait cycle, and <ns>/outlines (MarkerArray) of the measured and the
 predicted swimmer. Times are the messages' header stamps, so a replayed session gives the
 same predictions as the live one.
 """
 
-import sys
 import time
 from collections import deque
 
@@ -16,7 +16,7 @@ from builtin_interfaces.msg import Time
 from geometry_msgs.msg import Pose2D
 from rclpy.node import Node
 from std_msgs.msg import Header
-from swimmer_msgs.msg import CycleSummary, JointSetpoints, ModelPrediction, SwimmerState
+from swimmer_msgs.msg import CycleSummary, Gait, JointSetpoints, ModelPrediction, SwimmerState
 from visualization_msgs.msg import Marker, MarkerArray
 
 from swimmer_model.analysis.live_prediction import (
@@ -31,24 +31,19 @@ from swimmer_model.config.robot import load_robot
 from swimmer_model.config.schema import ConfigError
 from swimmer_model.physics import se2
 from swimmer_model.physics.kinematics import link_poses
+from swimmer_model.ros import names
+from swimmer_model.ros.fast_exit import exit_now
 from swimmer_model.ros.node_main import NodeStartError, run
 from swimmer_model.ros.params import declare, param_specs
-from swimmer_model.ros.qos import DATA_QOS, HISTORY_QOS
+from swimmer_model.ros.qos import DATA_QOS, SUBSCRIBER_QOS
+from swimmer_model.ros.stamps import seconds_stamp, stamp_seconds
 
 PARAMS = param_specs(ModelParams)
+EXPIRE_PERIOD = 0.1  # [s] between checks for states that wait for setpoints that never come
 BUSY_WINDOW = 100_000  # processing times kept for the shutdown report
 OUTLINE_THICKNESS = 0.01  # [m] drawn height of a link ellipse
 MEASURED_RGBA = (0.1, 0.7, 0.2, 0.8)
 PREDICTED_RGBA = (1.0, 0.5, 0.0, 0.6)
-
-
-def stamp_seconds(stamp: Time) -> float:
-    return stamp.sec + stamp.nanosec * 1e-9
-
-
-def seconds_stamp(t: float) -> Time:
-    sec = int(np.floor(t))
-    return Time(sec=sec, nanosec=min(int(round((t - sec) * 1e9)), 999_999_999))
 
 
 def pose2d(values: np.ndarray) -> Pose2D:
@@ -71,24 +66,34 @@ class ModelNode(Node):
         self.core = LivePrediction(self.swimmer)
         self.published = 0
         self.busy: deque[float] = deque(maxlen=BUSY_WINDOW)  # processing times [s]
-        self.pred_pub = self.create_publisher(ModelPrediction, '/swimmer/prediction', DATA_QOS)
-        self.cycle_pub = self.create_publisher(CycleSummary, '/swimmer/cycles', DATA_QOS)
-        self.outline_pub = self.create_publisher(MarkerArray, '/swimmer/outlines', 10)
-        # The whole history: a prediction integrates from the first state on.
-        self.create_subscription(SwimmerState, '/swimmer/state', self.on_state, HISTORY_QOS)
+        self.pred_pub = self.create_publisher(ModelPrediction, names.PREDICTION, DATA_QOS)
+        self.cycle_pub = self.create_publisher(CycleSummary, names.CYCLES, DATA_QOS)
+        self.outline_pub = self.create_publisher(MarkerArray, names.OUTLINES, 10)
+        self.create_subscription(SwimmerState, names.STATE, self.on_state, SUBSCRIBER_QOS)
         self.create_subscription(
-            JointSetpoints, '/swimmer/joint_setpoints', self.on_setpoints, HISTORY_QOS
+            JointSetpoints, names.JOINT_SETPOINTS, self.on_setpoints, SUBSCRIBER_QOS
         )
         self.latest: tuple[Prediction, np.ndarray] | None = None
+        self.create_timer(EXPIRE_PERIOD, self.on_expire_timer)
         if values['outline_rate'] > 0:
             self.create_timer(1.0 / values['outline_rate'], self.on_outline_timer)
 
     def on_setpoints(self, msg: JointSetpoints) -> None:
         self.publish(
             self.core.add_setpoint(
-                stamp_seconds(msg.header.stamp), msg.phase, msg.cycle, msg.gait_id
+                stamp_seconds(msg.header.stamp),
+                msg.phase,
+                msg.cycle,
+                msg.gait_id,
+                msg.state,
+                msg.gait,
+                msg.gait.frequency,
             )
         )
+
+    def on_expire_timer(self) -> None:
+        """States left waiting (the setpoints stopped first) still get their predictions."""
+        self.publish(self.core.expire(stamp_seconds(self.get_clock().now().to_msg())))
 
     def on_state(self, msg: SwimmerState) -> None:
         started = time.perf_counter()
@@ -130,29 +135,41 @@ class ModelNode(Node):
 
     def prediction_msg(self, header: Header, p: Prediction) -> ModelPrediction:
         msg = ModelPrediction(
-            cycle=p.cycle,
+            cycle=max(p.cycle, 0),  # uint32: 0 before the first setpoint
             delta=self.delta,
             valid=p.valid,
             measured=pose2d(p.measured),
             predicted=pose2d(p.predicted),
             error=pose2d(p.error),
             predicted_open_loop=pose2d(p.open_loop),
+            predicted_valid=p.predicted_valid,
         )
+        if np.isfinite(p.open_loop_anchor):
+            msg.open_loop_anchor = seconds_stamp(p.open_loop_anchor, Time)
         msg.header = header
         return msg
 
-    def cycle_msg(self, c: CycleResult) -> CycleSummary:
+    def cycle_msg(self, result: CycleResult) -> CycleSummary:
+        c, q = result.cycle, result.cycle.quality
         msg = CycleSummary(
-            cycle=c.cycle,
+            cycle=c.index,
             gait_id=c.gait_id,
             delta=self.delta,
-            start=seconds_stamp(c.start),
-            end=seconds_stamp(c.end),
-            samples=c.samples,
-            invalid_samples=c.invalid_samples,
+            start=seconds_stamp(c.start, Time),
+            end=seconds_stamp(c.end, Time),
+            samples=q.received,
+            invalid_samples=q.invalid,
+            expected_samples=q.expected,
+            lost_samples=q.lost,
+            longest_gap=float(q.longest_gap),
+            usable=c.usable,
+            excluded=q.excluded,
+            prediction_valid=c.path is not None,
         )
+        if isinstance(result.info.gait, Gait):
+            msg.gait = result.info.gait
         msg.measured_dx, msg.measured_dy, msg.measured_dyaw = map(float, c.measured)
-        msg.predicted_dx, msg.predicted_dy, msg.predicted_dyaw = map(float, c.predicted)
+        msg.predicted_dx, msg.predicted_dy, msg.predicted_dyaw = map(float, result.predicted)
         return msg
 
     def on_outline_timer(self) -> None:
@@ -161,10 +178,10 @@ class ModelNode(Node):
         prediction, theta = self.latest
         local = link_poses(self.swimmer, theta)  # (N, 3) in the base link's frame
         markers = MarkerArray()
-        for ns, base, rgba in (
-            ('measured', prediction.measured, MEASURED_RGBA),
-            ('predicted', prediction.predicted, PREDICTED_RGBA),
-        ):
+        shown = [('measured', prediction.measured, MEASURED_RGBA)]
+        if prediction.predicted_valid:
+            shown.append(('predicted', prediction.predicted, PREDICTED_RGBA))
+        for ns, base, rgba in shown:
             for k, link_pose in enumerate(se2.compose(base, local)):
                 markers.markers.append(self.ellipse(ns, k, link_pose, rgba))
         self.outline_pub.publish(markers)
@@ -173,7 +190,7 @@ class ModelNode(Node):
         link = self.swimmer.links[k]
         marker = Marker(ns=ns, id=k, type=Marker.CYLINDER, action=Marker.ADD)
         marker.header.frame_id = self.frame_id
-        marker.header.stamp = seconds_stamp(self.latest[0].t)
+        marker.header.stamp = seconds_stamp(self.latest[0].t, Time)
         marker.pose.position.x, marker.pose.position.y = float(pose[0]), float(pose[1])
         marker.pose.orientation.z = float(np.sin(pose[2] / 2))
         marker.pose.orientation.w = float(np.cos(pose[2] / 2))
@@ -182,6 +199,7 @@ class ModelNode(Node):
         return marker
 
     def shutdown(self) -> None:
+        self.publish(self.core.flush())  # the context is still up: the last states' results
         if self.busy:
             busy = np.array(self.busy) * 1e3
             print(
@@ -189,11 +207,13 @@ class ModelNode(Node):
                 f'p99 {np.percentile(busy, 99):.3f} ms',
                 flush=True,
             )
-        print(f'model: published {self.published} messages on /swimmer/prediction', flush=True)
+        print(
+            f'model: published {self.published} messages on {self.pred_pub.topic_name}', flush=True
+        )
 
 
 def main() -> None:
-    sys.exit(run(ModelNode, 'model', __doc__.splitlines()[0], PARAMS))
+    exit_now(run(ModelNode, 'model', __doc__.splitlines()[0], PARAMS))
 
 
 if __name__ == '__main__':
