@@ -24,6 +24,9 @@ REQUIRED = {
         'mcap_to_csv',
         'frames',
         'foxglove_bridge',
+        'bind',
+        'preflight',
+        'calibrate',
     ),
 }
 

@@ -66,10 +66,9 @@ def test_the_live_view_is_a_session_option_with_a_port():
     bridge = specs['foxglove_bridge']
     assert (bridge.package, bridge.parameters['port']) == ('swimmer_bringup', 0)
     assert list(specs).index('foxglove_bridge') < list(specs).index('mocap_bridge')
-    # The TF node runs under the robot's namespace, with the robot and mocap files.
-    frames = specs['frames']
-    assert frames.namespace == '/swimmer'
-    assert frames.parameters['mocap_config'] == str(session.mocap)
+    # The TF node runs, like every node, under the session's namespace, with the mocap file.
+    assert session.namespace == '/swimmer'
+    assert specs['frames'].parameters['mocap_config'] == str(session.mocap)
 
 
 @pytest.mark.parametrize(

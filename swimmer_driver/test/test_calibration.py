@@ -166,3 +166,36 @@ def test_duplicate_channels_and_names():
         CalibrationError, match="servo_calibration.joints: name 'joint_1' appears twice"
     ):
         calibration_from_mapping(mapping({}, {'channel': 1}))
+
+
+def test_measured_keys_and_the_fit_section():
+    """What `swimmer_bringup.calibrate` writes: measured backlash, deadband and lag per
+    joint, and the run's `fit` section; absent means 0, anything else is refused."""
+    measured = {'backlash': 0.03, 'deadband': 0.0017, 'lag': 0.052}
+    fit = {
+        'previous': 'servos_3link.yaml',
+        'date': '2026-12-15T22:00:00',
+        'uncertainty': {'joint_1': {'neutral': 0.4, 'lag': 0.001, 'deadband': None}},
+    }
+    data = mapping(measured)
+    data['servo_calibration']['fit'] = fit
+    joint = calibration_from_mapping(data).joints[0]
+    assert (joint.backlash, joint.deadband, joint.lag) == (0.03, 0.0017, 0.052)
+    plain = calibration_from_mapping(mapping({})).joints[0]
+    assert (plain.backlash, plain.deadband, plain.lag) == (0.0, 0.0, 0.0)
+    for change, message in [
+        ({'backlash': -0.01}, r'joints\[0\]\.backlash: -0.01 is out of range; allowed: .* rad'),
+        ({'lag': 'slow'}, r"joints\[0\]\.lag: 'slow' is not a number"),
+    ]:
+        with pytest.raises(CalibrationError, match=message):
+            calibration_from_mapping(mapping(change))
+    for bad, message in [
+        ({'from': 'x'}, r'fit\.from: unknown key'),
+        ({'uncertainty': {'joint_9': {}}}, r'fit\.uncertainty\.joint_9: is not a joint'),
+        ({'uncertainty': {'joint_1': {'neutral': -1}}}, r'neutral: -1 is out of range'),
+    ]:
+        data = mapping({})
+        data['servo_calibration']['fit'] = {**fit, **bad}
+        with pytest.raises(CalibrationError, match=message) as info:
+            calibration_from_mapping(data, 'fitted.yaml')
+        assert len(info.value.problems) == 1

@@ -1,9 +1,10 @@
 """Recorder node: every topic of the graph (or a list), raw CDR, into an MCAP recording.
 
 Topics are found by scanning the graph every discovery_period and joined as they appear,
-with a QoS adapted to their publishers: volatile always (a volatile reader matches every
-publisher, and a transient-local publisher's history would arrive in one burst at the
-start), reliable while every publisher offers reliable, and re-joined best-effort when a
+with a QoS adapted to their publishers (rosbag2's rule): transient-local only when every
+publisher offers it (the latched topics, /tf_static and the pool's walls, whose one message
+was sent before the recorder joined; the data streams are volatile, so no history arrives in
+a burst), reliable while every publisher offers reliable, and re-joined best-effort when a
 best-effort publisher appears, so no publisher is ever left unrecorded; a deep queue. A
 subscription callback takes everything DDS already holds for its topic and queues it for
 the writer thread (mcap_writer.BackgroundWriter), so compression and the disk never hold up
@@ -165,6 +166,7 @@ class Recorder(Node):
             'robot': p['robot_config'],
             'servos': p['servo_config'],
             'mocap': p['mocap_config'],
+            'preflight': p['preflight_file'],
         }
         # A standalone recorder (no robot given) asks the running stack for its configs.
         missing = [name for name in CONFIG_SOURCES if not files[name]]
@@ -225,7 +227,7 @@ class Recorder(Node):
         self, name: str, type_name: str, msg_type: type, publishers: list[TopicEndpointInfo]
     ) -> None:
         offers = [_qos_yaml_dict(info.qos_profile) for info in publishers]
-        reliability, _ = adapted_qos(offers)
+        reliability, durability = adapted_qos(offers)
         definition = self._definitions.get_or_empty(type_name)
         if not definition.encoding:
             self.get_logger().warning(
@@ -237,15 +239,17 @@ class Recorder(Node):
             definition.header_first,
         )
         self._topics[name] = topic
-        self._subscribe(name, msg_type, reliability)
-        self.get_logger().info(f'recording {name} [{type_name}] ({reliability}, volatile)')
+        self._subscribe(name, msg_type, reliability, durability)
+        self.get_logger().info(f'recording {name} [{type_name}] ({reliability}, {durability})')
 
-    def _subscribe(self, name: str, msg_type: type, reliability: str) -> None:
+    def _subscribe(
+        self, name: str, msg_type: type, reliability: str, durability: str = 'volatile'
+    ) -> None:
         topic = self._topics[name]
         qos = QoSProfile(
             depth=self._params['qos_depth'],
             reliability=ReliabilityPolicy[reliability.upper()],
-            durability=DurabilityPolicy.VOLATILE,
+            durability=DurabilityPolicy[durability.upper()],
         )
         topic.subscription = self.create_subscription(
             msg_type, name, topic.on_message, qos, raw=True

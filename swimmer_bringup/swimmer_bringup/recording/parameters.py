@@ -24,6 +24,11 @@ class RecorderParams(Strict):
         '', description="session description YAML, stored as metadata 'session'"
     )
     robot_config: str = Field('', description="robot config YAML, stored as metadata 'robot'")
+    preflight_file: str = Field(
+        '',
+        description='preflight results YAML (swimmer_bringup.preflight), stored as metadata '
+        "'preflight'",
+    )
     servo_config: str = Field('', description="servo calibration YAML, metadata 'servos'")
     mocap_config: str = Field('', description="mocap config YAML, metadata 'mocap'")
     config_wait: float = declared(

@@ -15,6 +15,7 @@ from typing import Any
 
 import yaml
 
+from swimmer_bringup.bringup.settings import PreflightSettings
 from swimmer_bringup.session.schema import (
     NATNET_COMMAND_PORT,
     NATNET_DATA_PORT,
@@ -145,6 +146,10 @@ class Session:
         return self.config.name
 
     @property
+    def preflight(self) -> PreflightSettings:
+        return self.config.preflight
+
+    @property
     def hardware(self) -> dict[str, Any]:
         return self.config.hardware.model_dump()
 
@@ -228,9 +233,11 @@ class Session:
         endpoints: Endpoints,
         recording_path: Path | None = None,
         run_id: str = '',
+        preflight_file: Path | None = None,
     ) -> list[NodeSpec]:
         """Every node to start, in start order, with its complete parameters. With a run id,
-        the gait ids carry it and the driver follows only them (one setpoint source)."""
+        the gait ids carry it and the driver follows only them (one setpoint source); the
+        recorder stores `preflight_file`, the preflight's results, when given."""
         external = bool(self.ros['allow_external_commands'])
         derived = {
             'gait_generator': {
@@ -270,6 +277,7 @@ class Session:
                 'servo_config': str(self.servos),
                 'mocap_config': str(self.mocap),
                 **_recording_parameters(self.config, recording_path),
+                **({'preflight_file': str(preflight_file)} if preflight_file else {}),
             },
         }
         return [
@@ -306,9 +314,11 @@ def _load(path: Path, overrides: list[str]) -> Session:
     limited = joint_limits(robot, calibration.lower, calibration.upper, calibration.max_rate)
     facts = SessionFacts(limited, calibration, mocap)
     context = GaitContext(limited, first.nodes.gait_generator.rate, calibration.bandwidth)
-    config = validate(
-        SessionFile, document, source, lines, sources, {'gait': context, 'facts': facts}
-    ).session
+    # hardware.sim.rig is checked against the servo file once that matches the robot (a
+    # mismatch is refused by SessionSection, naming session.servos)
+    wired = calibration if calibration.names == robot.joint_names else None
+    rules = {'gait': context, 'facts': facts, 'calibration': wired}
+    config = validate(SessionFile, document, source, lines, sources, rules).session
     return Session(
         path=path,
         config=config,

@@ -1,6 +1,7 @@
 """The session runner: one pool session from its description, each node its own process.
 
     session FILE [--duration S] [--cycles N] [--set key.sub=value ...] [--runs DIR] [--check]
+                 [--preflight]
 
 A session is a sealed unit. It runs in a ROS graph of its own (a simulated session takes a
 free ROS_DOMAIN_ID by itself, a real one takes session.ros.domain_id or ROS_DOMAIN_ID) with
@@ -8,6 +9,9 @@ every node under the robot's namespace, and its driver follows only its own gait
 is in the gait ids). The runner checks the run folder before anything moves, starts the
 simulated hardware when the session's hardware is `sim`, then every node from its installed
 executable with a generated parameter file, and collects their logs under the run folder.
+With --preflight or session.preflight.run_first it runs the preflight checks against the
+session's own hardware before any node starts: a failed check stops the session, and the
+results go into the recording's metadata.
 
 It stops the whole session in order on SIGINT, SIGTERM or SIGHUP, at the end of the duration
 or of the gait (counted from the gait's actual start), when a node dies, or when the run
@@ -38,6 +42,8 @@ from typing import IO
 
 import yaml
 
+from swimmer_bringup.bringup.rig_io import rig_endpoints
+from swimmer_bringup.preflight import preflight, write_results
 from swimmer_bringup.recording.recover import recover
 from swimmer_bringup.session.description import (
     STOP_ORDER,
@@ -176,12 +182,18 @@ class SessionRunner:
     """Runs one session; `run()` returns the exit code."""
 
     def __init__(
-        self, session: Session, run_dir: Path, duration: float | None, echo: bool = True
+        self,
+        session: Session,
+        run_dir: Path,
+        duration: float | None,
+        echo: bool = True,
+        preflight: bool = False,
     ) -> None:
         self.session = session
         self.run_dir = run_dir
         self.duration = duration
         self.echo = echo
+        self.preflight = preflight or session.preflight.run_first
         self.children: dict[str, Managed] = {}
         self.stop_requested = threading.Event()
         self.stop_signal: int | None = None
@@ -208,7 +220,8 @@ class SessionRunner:
             )
             endpoints = self._start_hardware()
             recording = self.run_dir / 'session.mcap'
-            for spec in self.session.node_specs(endpoints, recording, self.run_id):
+            checks = self._run_preflight(endpoints) if self.preflight else None
+            for spec in self.session.node_specs(endpoints, recording, self.run_id, checks):
                 if spec.name == 'gait_generator':
                     self._wait_for_recorder()
                 self._start_node(spec)
@@ -304,6 +317,21 @@ class SessionRunner:
             )
         except (KeyError, IndexError, ValueError):
             raise SessionFailure(f'sim_hardware announced no endpoints: {values}') from None
+
+    def _run_preflight(self, endpoints: Endpoints) -> Path:
+        """The preflight against the started hardware; its results file. SessionFailure
+        naming the first failed check."""
+        sim = self.session.simulated
+        rig = rig_endpoints(
+            self.session, endpoints.serial_port if sim else '', endpoints.natnet_command_port
+        )
+        results = preflight(self.session.path, (), rig, lambda line: say(f'[preflight] {line}'))
+        path = self.run_dir / 'preflight.yaml'
+        write_results(path, results)
+        failed = [r for r in results if r.ok is False]
+        if failed:
+            raise SessionFailure(f'preflight: {failed[0].name}: {failed[0].line}')
+        return path
 
     def _start_node(self, spec: NodeSpec) -> None:
         params = self.run_dir / 'params' / f'{spec.name}.yaml'
@@ -509,6 +537,9 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
         help='check the description, its files and the overrides, print the effective '
         'description and start nothing (exit 2 on a configuration error)',
     )
+    parser.add_argument(
+        '--preflight', action='store_true', help='run the preflight checks before any node'
+    )
     return parser.parse_args(argv)
 
 
@@ -533,7 +564,9 @@ def main(argv: list[str] | None = None) -> int:
     stamp = datetime.now().strftime('%Y%m%d-%H%M%S')
     runs = args.runs or Path(session.config.recording.directory)
     run_dir = args.run_dir or runs / f'{session.name}-{stamp}'
-    runner = SessionRunner(session, run_dir.resolve(), args.duration, echo=not args.quiet)
+    runner = SessionRunner(
+        session, run_dir.resolve(), args.duration, echo=not args.quiet, preflight=args.preflight
+    )
     install_stop_handlers(runner)
     try:
         return runner.run()

@@ -8,6 +8,7 @@
       recording: RecordingSection
       ros: RosSection                 # domain id, namespace, external commands
       foxglove: FoxgloveSection       # the live viewer's WebSocket
+      preflight: PreflightSettings    # swimmer_bringup.bringup.settings: the rig checks
 
 A new section is a `Strict` model (swimmer_model.config.schema) in its own module and one
 field of `SessionSection`; its defaults make older session files stay valid. Rules that
@@ -22,6 +23,7 @@ from typing import Annotated, Literal
 
 from pydantic import Field, ValidationInfo, model_validator
 
+from swimmer_bringup.bringup.settings import PreflightSettings
 from swimmer_bringup.recording.parameters import RecorderParams
 from swimmer_driver.mocap.mapping import MocapMapping
 from swimmer_driver.mocap.parameters import MocapBridgeParams
@@ -103,6 +105,7 @@ DERIVED = {  # node parameters the session sets itself, and from what
     'recorder': {
         'session_file': 'the session',
         'robot_config': 'session.robot',
+        'preflight_file': 'the preflight (--preflight, preflight.run_first)',
         'output': 'the run directory',
         'topics': 'session.recording.topics',
         'split_size_mb': 'session.recording.split_size_mb',
@@ -180,6 +183,7 @@ class SessionSection(Strict):
     recording: RecordingSection = Field(default_factory=RecordingSection)
     ros: RosSection = Field(default_factory=RosSection)
     foxglove: FoxgloveSection = Field(default_factory=FoxgloveSection)
+    preflight: PreflightSettings = Field(default_factory=PreflightSettings)
 
     @model_validator(mode='after')
     def _across_files(self, info: ValidationInfo) -> SessionSection:

@@ -4,7 +4,9 @@ Setpoints from joint_setpoints (relative to the node's namespace) go to a `Servo
 (calibration, joint and rate limits, watchdog, arming); a dedicated thread sleeps to absolute
 deadlines, writes the core's next frame to the serial port (any pyserial URL; 100000 baud
 8E2) and publishes what it wrote on servo_frames. Starts disarmed (neutral) unless
-arm_on_start; the arm service arms and disarms, when allow_external_commands. Survives the
+arm_on_start; the arm service arms and disarms, when allow_external_commands; the bind
+service (disarmed, same rule) binds the receiver: bind frames for the bind window, then
+normal ones, answering whether the module reported the receiver's bind response. Survives the
 port going away: the link retries with backoff, and frames resume by a ramp from the pose
 the receiver holds.
 
@@ -19,25 +21,20 @@ from __future__ import annotations
 import math
 import threading
 import time
+from typing import TypeVar
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.time import Time
-from std_srvs.srv import SetBool
+from std_srvs.srv import SetBool, Trigger
 from swimmer_msgs.msg import JointSetpoints, ServoFrame
 
+from swimmer_driver.servo.bind import BindOutcome, BindRequests
 from swimmer_driver.servo.calibration import load_calibration
 from swimmer_driver.servo.core import DropReason, FailsafePose, FrameCommand, ServoDriverCore
-from swimmer_driver.servo.multi import (
-    PROTOCOL_DSM,
-    MultiFrame,
-    MultiFrameError,
-    dsm_option,
-    encode_frame,
-    parse_dsm_sub_protocol,
-)
-from swimmer_driver.servo.parameters import ServoDriverParams
+from swimmer_driver.servo.multi import MultiFrame, MultiFrameError, encode_frame
+from swimmer_driver.servo.parameters import ServoDriverParams, neutral_frame
 from swimmer_driver.servo.serial_link import FrameScheduler, SerialLink
 from swimmer_model.ros import names
 from swimmer_model.ros.fast_exit import exit_now
@@ -55,6 +52,7 @@ SOURCE_CHECK_PERIOD = 0.5  # [s] between looks at who publishes setpoints
 WARN_THROTTLE = 1.0  # [s] between repeated warnings about bad setpoints or frames
 SHUTDOWN_NEUTRAL_FRAMES = 5  # consecutive neutral frames written before the port is closed
 SHUTDOWN_TIMEOUT = 1.0  # [s] longest time spent returning to neutral at shutdown
+Reply = TypeVar('Reply', SetBool.Response, Trigger.Response)  # a service response
 
 
 class ServoDriver(Node):
@@ -69,17 +67,7 @@ class ServoDriver(Node):
                 raise NodeStartError(f'parameter {name} is required')
         try:
             self.calibration = load_calibration(self.values['calibration'])
-            sub_protocol = self.values['sub_protocol']
-            self.template = MultiFrame(
-                self.calibration.neutral_channels(),
-                protocol=PROTOCOL_DSM,
-                sub_protocol=parse_dsm_sub_protocol(
-                    int(sub_protocol) if sub_protocol.isdigit() else sub_protocol
-                ),
-                rx_num=self.values['rx_num'],
-                option=dsm_option(self.values['dsm_channels']),
-                low_power=self.values['low_power'],
-            )
+            self.template = neutral_frame(self.calibration, self.values)
             failsafe = FailsafePose(self.values['failsafe_pose'])
         except ValueError as error:
             raise NodeStartError(error) from None
@@ -97,13 +85,17 @@ class ServoDriver(Node):
             failsafe=failsafe,
             failsafe_timeout=self.values['failsafe_timeout'],
         )
-        self.link = SerialLink(self.values['port'], report=self.get_logger().warning)
+        self.binds = BindRequests()
+        self.link = SerialLink(
+            self.values['port'], report=self.get_logger().warning, on_input=self.binds.receive
+        )
         if not self.link.open():
             raise NodeStartError(f'cannot open port {self.link.url}: {self.link.last_error}')
         self.scheduler = FrameScheduler(self.values['frame_period'])
         self.published = 0
         self.dropped_names = 0
         self.refused_arm = 0
+        self.refused_bind = 0
         self.foreign_publishers: set[str] = set()
         self.source = self.values['gait_source']
         self.reported_trips = 0
@@ -116,6 +108,7 @@ class ServoDriver(Node):
         )
         self.setpoint_topic = self.setpoint_sub.topic_name
         self.create_service(SetBool, names.ARM, self.on_arm)
+        self.create_service(Trigger, names.BIND, self.on_bind)
         self.create_timer(DIAGNOSTICS_PERIOD, self.on_diagnostics)
         if self.source:
             self.create_timer(SOURCE_CHECK_PERIOD, self.check_publishers)
@@ -177,16 +170,21 @@ class ServoDriver(Node):
     def warn(self, text: str) -> None:
         self.get_logger().warning(text, throttle_duration_sec=WARN_THROTTLE)
 
+    def refuse_outside(self, response: Reply, what: str, call: str) -> Reply:
+        """Refuse a `what` request from outside the session (allow_external_commands false):
+        one warning line, the response says why."""
+        response.success = False
+        response.message = (
+            f'refused: this session does not take {what} requests from outside '
+            '(ros.allow_external_commands)'
+        )
+        self.get_logger().warning(f'{call} {response.message}')
+        return response
+
     def on_arm(self, request: SetBool.Request, response: SetBool.Response) -> SetBool.Response:
         if not self.values['allow_external_commands']:
             self.refused_arm += 1
-            response.success = False
-            response.message = (
-                'refused: this session does not take arm requests from outside '
-                '(ros.allow_external_commands)'
-            )
-            self.get_logger().warning(f'arm({request.data}) {response.message}')
-            return response
+            return self.refuse_outside(response, 'arm', f'arm({request.data})')
         if request.data:
             self.core.arm()
         else:
@@ -194,6 +192,27 @@ class ServoDriver(Node):
         response.success = True
         response.message = 'armed' if request.data else 'disarmed: returning to neutral'
         self.get_logger().info(response.message)
+        return response
+
+    def on_bind(self, _: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+        """Bind the receiver (blocks this executor for the bind window: disarmed only)."""
+        if not self.values['allow_external_commands']:
+            self.refused_bind += 1
+            return self.refuse_outside(response, 'bind', 'bind')
+        if self.core.armed or self.binds.active:
+            response.success = False
+            response.message = (
+                'armed: disarm (arm false) first'
+                if self.core.armed
+                else ('a bind is already running')
+            )
+            return response
+        self.binds.begin(self.template, time.monotonic())
+        plan = self.binds.plan
+        done = self.binds.wait(plan.window + plan.listen + 2.0)
+        response.success = done is not None and done.outcome is BindOutcome.ANSWERED
+        response.message = done.message if done is not None else 'bind did not finish'
+        self.get_logger().info(f'bind: {response.message}')
         return response
 
     def on_diagnostics(self) -> None:
@@ -225,6 +244,7 @@ class ServoDriver(Node):
         counters['drops_joint_names'] = self.dropped_names
         counters['drops'] += self.dropped_names
         counters['refused_arm_requests'] = self.refused_arm
+        counters['refused_bind_requests'] = self.refused_bind
         counters['foreign_publishers'] = len(self.foreign_publishers)
         link = self.link.counters
         return {
@@ -262,14 +282,21 @@ class ServoDriver(Node):
             if self.stop.is_set():
                 return
             command = self.core.next_frame()
+            bind_frame = self.binds.frame(time.monotonic())
+            if bind_frame is not None:  # binding: the bind sequence's frames go out instead
+                self.write_frame(bind_frame)
+                continue
             stamp = self.get_clock().now()
             if self.write(command):
                 self.publish(command, stamp)
 
     def write(self, command: FrameCommand) -> bool:
         """Encode and send one frame; whether it went out."""
+        return self.write_frame(self.template.with_channels(command.channels))
+
+    def write_frame(self, frame: MultiFrame) -> bool:
         try:
-            data = encode_frame(self.template.with_channels(command.channels), self.limits)
+            data = encode_frame(frame, self.limits)
         except MultiFrameError as error:  # the last guard: never a value outside the limits
             self.get_logger().error(f'frame refused: {error}', throttle_duration_sec=WARN_THROTTLE)
             return False

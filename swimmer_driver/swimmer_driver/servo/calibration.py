@@ -13,6 +13,12 @@ YAML layout (swimmer_bringup/config/servos_*.yaml):
       joints:
         - {name: joint_1, channel: 0, neutral: 1024, counts_per_rad: 587.0,
            lower: -1.2, upper: 1.2, max_rate: 6.0}
+      fit: {previous: FILE, date: ..., uncertainty: {joint_1: {neutral: 0.4, ...}}}
+                                        # optional: how a calibration run made this file
+
+A file written by `swimmer_bringup.calibrate` also gives each joint what the mocap measured
+of its servo: backlash [rad] (lost motion on a reversal), deadband [rad] and lag [s] (frame
+sent to joint angle measured), all optional and 0 when absent.
 """
 
 from __future__ import annotations
@@ -50,7 +56,7 @@ class JointCalibration(Strict):
 
     channel: 0-based MULTI channel index; neutral: channel value at 0 rad;
     counts_per_rad: channel counts per radian, signed; lower, upper: angle limits [rad];
-    max_rate: joint speed limit [rad/s].
+    max_rate: joint speed limit [rad/s]; backlash, deadband [rad], lag [s]: as measured.
     """
 
     name: str = Field(min_length=1)
@@ -62,6 +68,9 @@ class JointCalibration(Strict):
     lower: float = declared(unit='rad', ge=-MAX_JOINT_ANGLE, le=0.0)
     upper: float = declared(unit='rad', ge=0.0, le=MAX_JOINT_ANGLE)
     max_rate: float = declared(unit='rad/s', gt=0.0, le=100.0)
+    backlash: float = declared(0.0, 'rad', 'measured lost motion on a reversal', ge=0.0, le=0.5)
+    deadband: float = declared(0.0, 'rad', 'measured smallest move followed', ge=0.0, le=0.5)
+    lag: float = declared(0.0, 's', 'measured, frame sent to joint angle', ge=0.0, le=1.0)
 
     @model_validator(mode='after')
     def _safe(self) -> JointCalibration:
@@ -115,14 +124,36 @@ class ChannelCommand(NamedTuple):
     clamped: tuple[bool, ...]
 
 
+class JointFit(Strict):
+    """fit.uncertainty.<joint>: the standard uncertainties of one joint's fitted values and
+    the staircase residual (RMS); null where the run could not estimate one."""
+
+    neutral: float | None = declared(None, 'counts', ge=0.0)
+    counts_per_rad: float | None = declared(None, 'counts/rad', ge=0.0)
+    backlash: float | None = declared(None, 'rad', ge=0.0)
+    deadband: float | None = declared(None, 'rad', ge=0.0)
+    lag: float | None = declared(None, 's', ge=0.0)
+    residual: float | None = declared(None, 'rad', ge=0.0)
+
+
+class CalibrationRun(Strict):
+    """fit: how `swimmer_bringup.calibrate` made this file (informational, not used)."""
+
+    previous: str = Field(min_length=1, description='the calibration file the run started from')
+    date: str = Field(min_length=1, description='when, ISO 8601 local time')
+    uncertainty: dict[str, JointFit] = Field({}, description='per joint name')
+
+
 class ServoSection(Strict):
-    """servo_calibration: the servo model, its bandwidth and the joints in chain order."""
+    """servo_calibration: the servo model, its bandwidth, the joints in chain order and, for a
+    measured file, the calibration run that made it."""
 
     servo: str = ''
     bandwidth: float = declared(
         DEFAULT_BANDWIDTH, unit='Hz', description='small-signal bandwidth', gt=0.0, le=100.0
     )
     joints: list[JointCalibration] = Field(min_length=1)
+    fit: CalibrationRun | None = None
 
     @model_validator(mode='after')
     def _unique(self) -> ServoSection:
@@ -131,6 +162,12 @@ class ServoSection(Strict):
             repeated = sorted({v for v in values if values.count(v) > 1})
             if repeated:
                 raise refuse('joints', f'{attr} {repeated[0]!r} appears twice', f'unique {attr}s')
+        names = [j.name for j in self.joints]
+        for name in self.fit.uncertainty if self.fit is not None else ():
+            if name not in names:
+                raise refuse(
+                    f'fit.uncertainty.{name}', 'is not a joint', 'joints ' + ', '.join(names)
+                )
         return self
 
 
@@ -142,11 +179,13 @@ class ServoFile(Strict):
 
 @dataclass(frozen=True)
 class Calibration:
-    """All joints of a robot, in chain order; `source` names where it was loaded from."""
+    """All joints of a robot, in chain order; `source` names where it was loaded from,
+    `servo` the servo model the file names."""
 
     joints: tuple[JointCalibration, ...]
     source: str = '<memory>'
     bandwidth: float = DEFAULT_BANDWIDTH  # [Hz]
+    servo: str = ''
 
     @property
     def names(self) -> tuple[str, ...]:
@@ -211,4 +250,4 @@ def load_calibration(path: str | Path) -> Calibration:
 
 
 def _calibration(section: ServoSection, source: str) -> Calibration:
-    return Calibration(tuple(section.joints), source, section.bandwidth)
+    return Calibration(tuple(section.joints), source, section.bandwidth, section.servo)

@@ -1,10 +1,12 @@
 """servo_driver's parameters, declared once: the node declares its ROS parameters from this
 schema and a session's `nodes.servo_driver` section is checked against it. Pure."""
 
-from typing import Literal
+from collections.abc import Mapping
+from typing import Any, Literal
 
 from pydantic import Field
 
+from swimmer_driver.servo.calibration import Calibration
 from swimmer_driver.servo.core import (
     DEFAULT_FAILSAFE_TIMEOUT,
     DEFAULT_WATCHDOG_TIMEOUT,
@@ -16,7 +18,11 @@ from swimmer_driver.servo.multi import (
     DSM_MAX_CHANNELS,
     DSM_MIN_CHANNELS,
     FRAME_PERIOD,
+    PROTOCOL_DSM,
     RX_NUM_MASK,
+    MultiFrame,
+    dsm_option,
+    parse_dsm_sub_protocol,
 )
 from swimmer_model.config.schema import Strict, declared
 
@@ -76,4 +82,21 @@ class ServoDriverParams(Strict):
         'time without frames after which the receiver holds its failsafe pose',
         ge=0.005,
         le=10.0,
+    )
+
+
+def neutral_frame(calibration: Calibration, values: Mapping[str, Any]) -> MultiFrame:
+    """The frame the servo driver with these parameter `values` sends at neutral (its
+    sub-protocol, RX number, channel count and power); ValueError for an unknown
+    sub-protocol."""
+    sub_protocol = values['sub_protocol']
+    return MultiFrame(
+        calibration.neutral_channels(),
+        protocol=PROTOCOL_DSM,
+        sub_protocol=parse_dsm_sub_protocol(
+            int(sub_protocol) if sub_protocol.isdigit() else sub_protocol
+        ),
+        rx_num=values['rx_num'],
+        option=dsm_option(values['dsm_channels']),
+        low_power=values['low_power'],
     )

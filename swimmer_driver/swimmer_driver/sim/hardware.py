@@ -9,7 +9,10 @@ servos from the session's gait itself (`gait_standalone`) for a pool without a d
 `load_sim_session` reads what it needs from a session description (swimmer_bringup's
 session YAML): session.robot/servos/mocap (relative to the session file) and
 session.hardware.sim, after `key.sub=value` overrides of the session mapping (YAML values).
-No ROS. The settings, their presets and effects: sim/schema.py and sim/settings.py.
+The servos, the receiver and Motive run on the rig's truth (session.hardware.sim.rig,
+`sim.rig`), not on the calibration file the driver reads; the pool's servo imperfections
+(hardware.sim.servos) act on top of the rig's servos. No ROS. The settings, their presets and
+effects: sim/schema.py and sim/settings.py.
 """
 
 from __future__ import annotations
@@ -31,6 +34,7 @@ from swimmer_driver.servo.calibration import Calibration, load_calibration
 from swimmer_driver.servo.multi import FRAME_PERIOD
 from swimmer_driver.sim.markers import FrameDrops, MocapBody, MotiveSettings, MotiveView
 from swimmer_driver.sim.pool import SimulatedPool, TruthRecorder
+from swimmer_driver.sim.rig import RigSettings, RigWiring
 from swimmer_driver.sim.schema import SimConfig, SimSessionView
 from swimmer_driver.sim.servos import ServoBank
 from swimmer_driver.sim.settings import pool_settings, servo_errors
@@ -38,8 +42,8 @@ from swimmer_driver.sim.transmitter import LOOPBACK, SimTransmitter
 from swimmer_model.config.gait import GaitConfig
 from swimmer_model.config.pool import LAB_POOL, PoolGeometry
 from swimmer_model.config.robot import RobotConfig, load_robot
-from swimmer_model.config.schema import ConfigError, Problem
-from swimmer_model.config.yaml_file import load_model
+from swimmer_model.config.schema import ConfigError, Problem, validate
+from swimmer_model.config.yaml_file import apply_overrides, read_yaml
 from swimmer_model.gaits.schedule import GaitRefused, GaitSchedule
 
 
@@ -60,13 +64,19 @@ class SimSession:
     gait: GaitConfig
     pool: PoolGeometry = LAB_POOL  # the mocap configuration's pool
 
+    @property
+    def rig(self) -> RigSettings:
+        """The rig's truth (hardware.sim.rig)."""
+        return self.settings.rig
+
 
 def load_sim_session(path: str | Path, overrides: Iterable[str] = ()) -> SimSession:
     """Read a session description and its robot, servo and mocap files for the simulation;
     ConfigError (one line per problem) if any of them is bad."""
     path = Path(path).resolve()
-    view, _ = load_model(path, SimSessionView, overrides, root=('session',))
-    session = view.session
+    document, lines, _ = read_yaml(path, 'a session YAML file')
+    sources = apply_overrides(document, ('session',), overrides)
+    session = validate(SimSessionView, document, str(path), lines, sources).session
     robot = load_robot(path.parent / session.robot)
     calibration = load_calibration(path.parent / session.servos)
     mocap_file = path.parent / session.mocap
@@ -83,6 +93,9 @@ def load_sim_session(path: str | Path, overrides: Iterable[str] = ()) -> SimSess
                 )
             ]
         )
+    # again, with the rules that need the calibration (the rig's wiring)
+    context = {'calibration': calibration}
+    session = validate(SimSessionView, document, str(path), lines, sources, context).session
     bodies = []
     for entry in mapping.entries:
         if entry.name is None or entry.id is None:
@@ -98,12 +111,15 @@ def load_sim_session(path: str | Path, overrides: Iterable[str] = ()) -> SimSess
             )
         bodies.append(MocapBody(entry.link, entry.name, entry.id))
     settings = session.hardware.sim
+    rig = settings.rig
+    if rig.rigid_bodies is not None:
+        bodies = [MocapBody(body.link, body.name, body.id) for body in rig.rigid_bodies]
     return SimSession(
         path,
         robot,
         calibration,
         tuple(bodies),
-        mapping.up_axis,
+        rig.motive_up_axis or mapping.up_axis,
         settings,
         session.gait,
         mapping.pool,
@@ -112,18 +128,21 @@ def load_sim_session(path: str | Path, overrides: Iterable[str] = ()) -> SimSess
 
 class StandaloneGait:
     """Commands the servos from a gait schedule every `period` [s], quantised to MULTI
-    channel values through the calibration, as frames from the servo driver would be."""
+    channel values through the calibration, as frames from the servo driver would be, and
+    turned into shaft angles by the rig's real servos (`wiring`)."""
 
     def __init__(
         self,
         schedule: GaitSchedule,
         calibration: Calibration,
+        wiring: RigWiring,
         servos: ServoBank,
         clock: Callable[[], float] = time.monotonic,
         period: float = FRAME_PERIOD,
     ) -> None:
         self._schedule = schedule
         self._calibration = calibration
+        self._wiring = wiring
         self._servos = servos
         self._clock = clock
         self._period = period
@@ -141,7 +160,7 @@ class StandaloneGait:
                 now = self._clock()
                 setpoint = self._schedule.step(now - start)
                 channels = self._calibration.angles_to_channels(setpoint.position).channels
-                self._servos.command(self._calibration.channels_to_angles(channels), now)
+                self._servos.command(self._wiring.channels_to_angles(channels), now)
                 index += 1
         except BaseException as exc:  # handed to stop(), which re-raises it in the owner
             self._error = exc
@@ -201,12 +220,16 @@ class SimHardware:
         self.session = session
         swimmer = session.robot.swimmer
         self._wire = WireLog(wire_csv, session.calibration) if wire_csv is not None else None
+        self.wiring = RigWiring(session.rig, session.calibration)
+        receiver = session.rig.receiver
         self.transmitter = SimTransmitter(
-            session.calibration,
+            self.wiring,
             tcp_port=tcp_port,
-            servo_errors=servo_errors(settings, swimmer.n_joints),
+            servo_errors=self.wiring.with_backlash(servo_errors(settings, swimmer.n_joints)),
             clock=clock,
             on_frame=self._wire.record if self._wire is not None else None,
+            rx_num=receiver.rx_num,
+            telemetry=receiver.telemetry,
         )
         self.pool = SimulatedPool(
             swimmer,
@@ -249,7 +272,7 @@ class SimHardware:
                     [Problem(str(session.path), None, f'session.gait.{error.key}', str(error))]
                 ) from None
             self._gait = StandaloneGait(
-                schedule, session.calibration, self.transmitter.servos, clock
+                schedule, session.calibration, self.wiring, self.transmitter.servos, clock
             )
         self._truth_csv = truth_csv
         self._truth: TruthRecorder | None = None

@@ -47,7 +47,8 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
         epilog="The session's hardware.sim keys (swimmer_driver doc/pool.md): preset (perfect "
         'or lab), pool_delta, natnet_version, mocap_rate, marker_noise, occlusion_rate, '
         'occlusion_duration, drop_rate, flip_rate, flip_duration, latency_jitter, current, '
-        'start_pose, seed, step, and the effects drag, immersion, walls, servos.',
+        'start_pose, seed, step, the effects drag, immersion, walls, servos, and rig (the real '
+        'wiring, servos, receiver and Motive: sim/rig.py).',
     )
     parser.add_argument('--session', required=True, type=Path, help='session description YAML')
     parser.add_argument('--truth', type=Path, metavar='CSV', help='write the ground truth here')

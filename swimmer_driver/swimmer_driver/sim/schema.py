@@ -16,16 +16,19 @@ it, group by group, so `hardware.sim.walls.friction=0` changes one number of the
 sim/settings.py turns a SimConfig into the components' settings.
 """
 
+from __future__ import annotations
+
 import copy
 from collections.abc import Mapping
-from typing import Any, Literal
+from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, ValidationInfo, model_validator
 
 from swimmer_driver.natnet.server import DEFAULT_RATE_HZ, MAX_RATE_HZ
 from swimmer_driver.natnet.version import SUPPORTED_VERSIONS
 from swimmer_driver.sim.markers import DEFAULT_FLIP_DURATION, DEFAULT_OCCLUSION_DURATION
 from swimmer_driver.sim.pool import DEFAULT_POOL_DELTA, DEFAULT_STEP
+from swimmer_driver.sim.rig import RigSettings
 from swimmer_model.config.gait import GaitConfig
 from swimmer_model.config.pool import LAB_POOL
 from swimmer_model.config.schema import Strict, declared, refuse
@@ -98,6 +101,15 @@ class ServoEffect(Strict):
     )
 
 
+def _version_as_written(value: object) -> object:
+    """4.1 unquoted (a YAML number) is the version '4.1'."""
+    return f'{value:.1f}' if isinstance(value, float) else value
+
+
+NatNetVersion = Annotated[Literal[NATNET_VERSIONS], BeforeValidator(_version_as_written)]
+"""A NatNet version as a configuration file writes it: '4.1' (or 4.1), one this stack speaks."""
+
+
 class SimConfig(Strict):
     """hardware.sim: the preset, the simulated water, Motive, the start pose and the effects."""
 
@@ -105,7 +117,7 @@ class SimConfig(Strict):
     pool_delta: float = declared(
         DEFAULT_POOL_DELTA, '', "added-mass factor of the pool's water", gt=0.0, le=1.0
     )
-    natnet_version: Literal[NATNET_VERSIONS] = Field('4.1', description='NatNet bitstream')
+    natnet_version: NatNetVersion = Field('4.1', description='NatNet bitstream')
 
     @model_validator(mode='before')
     @classmethod
@@ -117,12 +129,6 @@ class SimConfig(Strict):
         if preset not in PRESETS:
             raise refuse('preset', f'unknown preset {preset!r}', ', '.join(PRESETS))
         return _merged(PRESETS[preset], data)
-
-    @field_validator('natnet_version', mode='before')
-    @classmethod
-    def _version_as_written(cls, value: object) -> object:
-        """4.1 unquoted (a YAML number) is the version '4.1'."""
-        return f'{value:.1f}' if isinstance(value, float) else value
 
     mocap_rate: float = declared(DEFAULT_RATE_HZ, 'Hz', 'mocap frame rate', gt=0.0, le=MAX_RATE_HZ)
     marker_noise: float = declared(0.0, 'm', 'standard deviation per marker coordinate', ge=0.0)
@@ -155,6 +161,20 @@ class SimConfig(Strict):
     immersion: ImmersionEffect = Field(default_factory=ImmersionEffect)
     walls: WallEffect = Field(default_factory=WallEffect)
     servos: ServoEffect = Field(default_factory=ServoEffect)
+    rig: RigSettings = Field(
+        default_factory=RigSettings, description="the rig's truth: wiring, servos, receiver"
+    )
+
+    @model_validator(mode='after')
+    def _wired(self, info: ValidationInfo) -> SimConfig:
+        """With the servo calibration in the context (`calibration`), the rig must be able
+        to drive its joints."""
+        calibration = (info.context or {}).get('calibration')
+        problem = self.rig.wiring_problem(calibration) if calibration is not None else None
+        if problem is not None:
+            key, what, allowed = problem
+            raise refuse(f'rig.{key}', what, allowed)
+        return self
 
 
 def _merged(base: Mapping[str, Any], override: Mapping[str, Any]) -> dict[str, Any]:

@@ -308,7 +308,12 @@ def _type_words(annotation: Any) -> str:
     if origin is Literal:
         return 'one of ' + ', '.join(repr(v) for v in typing.get_args(annotation))
     if origin in (list, tuple):
-        return f'a list of {_plural(_type_words(typing.get_args(annotation)[0]))}'
+        item = typing.get_args(annotation)[0]
+        if typing.get_origin(item) is typing.Annotated:  # the range after the plural
+            inner, *metadata = typing.get_args(item)
+            ranged = _range(FieldInfo.merge_field_infos(*metadata))
+            return f'a list of {_plural(_type_words(inner))}{ranged}'
+        return f'a list of {_plural(_type_words(item))}'
     if origin is dict:
         return 'a mapping'
     if _is_union(annotation):

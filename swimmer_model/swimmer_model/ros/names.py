@@ -17,6 +17,7 @@ CYCLES = 'cycles'  # swimmer_msgs/CycleSummary, one per completed gait cycle
 OUTLINES = 'outlines'  # visualization_msgs/MarkerArray
 SET_GAIT = 'set_gait'  # swimmer_msgs/SetGait service of the gait generator
 ARM = 'arm'  # std_srvs/SetBool service of the servo driver
+BIND = 'bind'  # std_srvs/Trigger service of the servo driver: bind the receiver
 DIAGNOSTICS = '/diagnostics'  # global, by ROS convention
 
 
