@@ -227,14 +227,24 @@ def test_recorded_tf_is_one_tree_from_the_pool_to_every_link(recorded):
                 assert path[-1] in parents, f'{frame} is not connected to pool at {stamp}'
                 path.append(parents[path[-1]])
                 assert len(path) <= 4, f'a loop above {frame}'
+    # Every recorded state's stamp from the frames node's first has its transforms (a
+    # repeated stamp once): data streams are volatile, so states the bridge sent before the
+    # frames node matched it (discovery, while the swimmer still rests) have none. At most
+    # the last state or two of the stopping mocap bridge reach the frames node, not the
+    # recorder.
+    first = min(edges)
     stamps = {(m.header.stamp.sec, m.header.stamp.nanosec) for _, m in recorded.messages[STATE]}
-    # Every recorded state's stamp has its transforms (a repeated stamp once); at most the
-    # last state or two of the stopping mocap bridge reach the frames node, not the recorder.
+    stamps = {s for s in stamps if s >= first}
     assert stamps <= set(edges) and len(set(edges) - stamps) <= 2
+    drawn = [stamp for stamp, frames in edges.items() if f'{NS}/predicted/body' in frames]
     predicted_stamps = {
         (m.header.stamp.sec, m.header.stamp.nanosec) for _, m in recorded.messages[PREDICTION]
     }
-    assert with_prediction == len(predicted_stamps)  # every prediction drawn, once a stamp
+    # Every prediction from the first drawn on is drawn, once a stamp (volatile, as above),
+    # but for the model's flush at shutdown, whose transforms can come after the recorder
+    # stopped (the frames node stops with it): a fraction of a second of predictions.
+    expected = len({s for s in predicted_stamps if s >= min(drawn)})
+    assert expected - 10 <= with_prediction <= expected
 
     # The chains give back what the mocap measured and what the model predicted.
     states = {(m.header.stamp.sec, m.header.stamp.nanosec): m for _, m in recorded.messages[STATE]}
@@ -268,7 +278,8 @@ def test_recorded_odometry_matches_the_state_and_the_model(recorded):
     assert recorded.types[f'/{NS}/odometry'] == 'nav_msgs/msg/Odometry'
     states = {(m.header.stamp.sec, m.header.stamp.nanosec): m for _, m in recorded.messages[STATE]}
     odometry = recorded.messages[f'/{NS}/odometry']
-    assert len(odometry) >= len(states) - 1
+    first = min((o.header.stamp.sec, o.header.stamp.nanosec) for _, o in odometry)
+    assert len(odometry) >= len([s for s in states if s >= first]) - 1  # see the TF test
     measured_twist, predicted_twist = {}, {}
     for _, odo in odometry:
         stamp = (odo.header.stamp.sec, odo.header.stamp.nanosec)

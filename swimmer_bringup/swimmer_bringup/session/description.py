@@ -42,14 +42,14 @@ START_ORDER = (
     'servo_driver',
     'gait_generator',
 )
-STOP_ORDER = (
+STOP_ORDER = (  # the viewers stop with the recorder, after the last state they draw
     'gait_generator',
     'servo_driver',
     'mocap_bridge',
     'model',
+    'recorder',
     'frames',
     'foxglove_bridge',
-    'recorder',
 )
 SETPOINT_SUBSCRIBERS = ('servo_driver', 'model', 'recorder')  # who must see the first setpoint
 PACKAGE_OF = {
