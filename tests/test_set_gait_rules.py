@@ -60,14 +60,19 @@ def request(gait: dict) -> SetGait.Request:
 def set_gait(spawn, tmp_path):
     """A gait generator started with the session's parameters; call(request) -> response."""
     spec = {s.name: s for s in load(SESSION).node_specs(Endpoints('unused', 'unused'))}
-    parameters = dict(spec['gait_generator'].parameters, autostart=False)
+    # the test is the lab console here: an outside caller the session would refuse
+    parameters = dict(
+        spec['gait_generator'].parameters, autostart=False, allow_external_commands=True
+    )
     params = tmp_path / 'gait_generator.yaml'
-    params.write_text(yaml.safe_dump({'gait_generator': {'ros__parameters': parameters}}))
+    params.write_text(yaml.safe_dump({'/swimmer/gait_generator': {'ros__parameters': parameters}}))
     spawn(
         sys.executable,
         '-m',
         'swimmer_model.nodes.gait_generator',
         '--ros-args',
+        '-r',
+        '__ns:=/swimmer',
         '--params-file',
         params,
     )

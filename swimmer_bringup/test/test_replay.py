@@ -230,7 +230,7 @@ def test_a_recording_corrupt_in_the_middle_ends_the_replay_in_one_line(spawn, tm
     path.write_bytes(bytes(damaged))
     code, log = replay(spawn, f'file:={path}', 'rate:=50.0')
     assert code == 1
-    assert f'replay: {path}: unreadable' in log and 'Traceback' not in log, log
+    assert f'replay: error: {path}: unreadable' in log and 'Traceback' not in log, log
     assert 0 < int(log.split('published ')[1].split()[0]) < len(recorded[STATE])
 
 
