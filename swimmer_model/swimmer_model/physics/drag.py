@@ -1,4 +1,5 @@
-"""Hydrodynamic resistance the perfect fluid lacks: per-link resistive forces (doc/drag.md).
+"""Hydrodynamic resistance the perfect fluid lacks: per-link resistive forces
+(swimmer_model/doc/dynamics.md).
 
 Each link k feels, in its own frame, a force against its velocity through the water
 v_k = (u_k, w_k, omega_k) (tangential, normal, rotational), component by component:
