@@ -91,10 +91,15 @@ def test_pool_to_swimmer_state_matches_the_truth(ros_probe, spawn, python, tmp_p
     frames = sorted(by_frame)
     # Nothing lost on the way; what the pool dropped is missing and counted.
     assert frames == [f for f in sorted(truth) if frames[0] <= f <= frames[-1]]
-    gaps = frames[-1] - frames[0] + 1 - len(frames)
+    assert frames[-1] - frames[0] + 1 - len(frames) > 0
+    # The bridge counts the drops since its own first frame: it joined the stream after the
+    # pool started and before this subscriber matched its publisher, and it got the tail of
+    # what the pool sent, one state per frame.
+    published = int(out.split('mocap_bridge: published ')[1].split()[0])
+    assert published >= len(states)
+    received = sorted(truth)[-published:]
     values = {kv.key: kv.value for kv in diagnostics[-1].status[0].values}
-    assert gaps > 0 and int(values['dropped frames total']) == gaps
-    assert int(out.split('mocap_bridge: published ')[1].split()[0]) >= len(states)
+    assert int(values['dropped frames total']) == received[-1] - received[0] + 1 - published
 
     def column(frame: int, *names: str) -> np.ndarray:
         return np.array([float(truth[frame][name]) for name in names])

@@ -144,11 +144,6 @@ def windowed_mean(values: dict[int, np.ndarray], frame: int) -> np.ndarray:
     return np.mean([values[f] for f in range(frame - WINDOW + 1, frame + 1) if f in values], axis=0)
 
 
-@pytest.mark.xfail(
-    reason="open: after this round's merges the first states carry no rates; to be found "
-    '(issue 13)',
-    strict=False,
-)
 def test_natnet_stream_becomes_the_swimmer_state(ros_probe, bridge, tmp_path):
     motion = PrescribedMotion()
     dropped = frozenset(n for n in range(100_000) if n % 100 in DROPPED_PER_100)
@@ -201,10 +196,16 @@ def test_natnet_stream_becomes_the_swimmer_state(ros_probe, bridge, tmp_path):
     assert set(frames) == sent and not sent & dropped
     published = int(out.split('published ')[1].split()[0])
     assert out.strip().endswith('messages on /swimmer/state') and published >= len(states)
+    # The bridge got frames before this subscriber matched its publisher (the data QoS is
+    # volatile): one state per frame, the tail of what the server sent. Its counts and its
+    # windows run over those.
+    got = sorted(motion.truth)[-published:]
+    assert got[-1] == last
+    received = frozenset(got)
     status = diagnostics[-1][1].status[0]
     values = {kv.key: kv.value for kv in status.values}
     assert status.level == b'\x02' and status.message == 'no mocap frames'
-    assert int(values['dropped frames total']) == last - first + 1 - len(sent) > 0
+    assert int(values['dropped frames total']) == got[-1] - got[0] + 1 - published > 0
     assert values['unknown rigid bodies'] == '99'
     assert "link 2 (rigid body 'link_3' id 7): the server streams it as id 13" in err
     assert 'rigid body id 99 is no link of the mocap mapping: ignored' in err
@@ -216,7 +217,7 @@ def test_natnet_stream_becomes_the_swimmer_state(ros_probe, bridge, tmp_path):
     # Tracking loss: flagged and NaN, never published as valid; valid also needs the rates,
     # two samples of each link in the window.
     def has_rates(frame: int) -> bool:
-        window = [g for g in range(frame - WINDOW + 1, frame + 1) if g in by_frame]
+        window = [g for g in range(frame - WINDOW + 1, frame + 1) if g in received]
         return all(sum(k not in occluded(g) for g in window) >= 2 for k in range(3))
 
     for frame in frames:
@@ -230,11 +231,11 @@ def test_natnet_stream_becomes_the_swimmer_state(ros_probe, bridge, tmp_path):
         assert math.isnan(msg.joint_angles[1]) == bool(lost)
 
     # Accuracy: raw against truth, smoothed against the same smoothing of truth.
-    truth_links = {f: motion.truth[f][1] for f in frames}
-    truth_theta = {f: motion.truth[f][2] for f in frames}
-    tracked = {k: {f: truth_links[f][k] for f in frames if k not in occluded(f)} for k in range(3)}
+    truth_links = {f: motion.truth[f][1] for f in got}
+    truth_theta = {f: motion.truth[f][2] for f in got}
+    tracked = {k: {f: truth_links[f][k] for f in got if k not in occluded(f)} for k in range(3)}
     joint_tracked = [
-        {f: truth_theta[f][j] for f in frames if not occluded(f) & {j, j + 1}} for j in range(2)
+        {f: truth_theta[f][j] for f in got if not occluded(f) & {j, j + 1}} for j in range(2)
     ]
     good = [f for f in frames if by_frame[f].valid]
     assert len(good) > FRAMES * 0.8

@@ -173,7 +173,14 @@ def run(duration: float, rate: float, foxglove: bool = False) -> dict:
         driver.send_signal(signal.SIGINT)
         out, _ = driver.communicate(timeout=TIMEOUT)
         published = int(out.split()[-4])  # servo_driver: published N messages on ...
-        wait_until(lambda: len(listener.frames) >= published, f'{published} servo frames', TIMEOUT)
+        # Frame i carries sequence i; those published before discovery matched this listener
+        # are not delivered (volatile): wait for the rest.
+        missed = listener.frames[0].sequence - 1
+        wait_until(
+            lambda: len(listener.frames) >= published - missed,
+            f'{published - missed} servo frames',
+            TIMEOUT,
+        )
     finally:
         if driver.poll() is None:
             driver.kill()
@@ -189,10 +196,11 @@ def run(duration: float, rate: float, foxglove: bool = False) -> dict:
 
 def analyse(calibration, listener: Listener, wire, rate: float) -> dict:
     frames = list(listener.frames)
-    # The echo is frame-for-frame what the reader decoded: frame i carries sequence i + 1.
+    # The echo is frame-for-frame what the reader decoded: wire[i] is the frame of sequence
+    # i + 1 (the listener may have joined after the first few).
     echo_ok = all(tuple(f.channels) == wire[f.sequence - 1][1] for f in frames)
     write_times = np.array([stamp_seconds(f) for f in frames])
-    arrivals = np.array([t for t, _ in wire[: len(frames)]])
+    arrivals = np.array([wire[f.sequence - 1][0] for f in frames])
     channels = [tuple(f.channels) for f in frames]
     latency, publish_to_write, write_to_wire, delivery = [], [], [], []
     for received_ns, msg in listener.setpoints:
