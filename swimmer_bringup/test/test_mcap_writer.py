@@ -122,11 +122,6 @@ def test_chunks_close_by_time_and_a_kill_loses_only_the_open_chunk(tmp_path):
         make_reader(stream).get_summary()
 
 
-@pytest.mark.xfail(
-    reason="open: after this round's merges the first part overshoots split_size by more "
-    'than two chunks (29.8 kB for 20 kB + 2 x 4 kB); to be found (issue 11)',
-    strict=False,
-)
 @pytest.mark.parametrize(
     'options',
     [

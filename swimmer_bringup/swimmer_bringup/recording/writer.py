@@ -39,6 +39,12 @@ COMPRESSIONS = {
 }
 MESSAGE_RECORD_OVERHEAD = 31  # opcode, length, channel id, sequence, log and publish times
 NEVER = 2**62  # chunk size given to mcap's Writer: it never closes one itself
+RECORD = 9  # an MCAP record's opcode and length
+QOS_KEY = 'offered_qos_profiles'  # channel metadata, as rosbag2 writes it
+# The summary's records besides schemas and channels: statistics, summary offsets, the
+# footer and the closing magic (upper bounds; the per-channel counts are added).
+SUMMARY_FIXED = RECORD + 42 + 6 * (RECORD + 17) + RECORD + 20 + 8
+CHUNK_INDEX = RECORD + 48 + 8  # per chunk, plus 10 bytes per channel and the compression name
 
 
 @dataclass(frozen=True)
@@ -149,8 +155,36 @@ class RecordingWriter:
         self._mcap.flush()  # finishes the chunk, writes it and its index, flushes
         self._chunk_bytes = 0
         self._chunk_start = None
+        self._chunks += 1
         split_size = self._options.split_size
-        self._rotate_due = bool(split_size) and self._file.tell() >= split_size
+        self._rotate_due = bool(split_size) and (
+            self._file.tell() + self._summary_bytes() >= split_size
+        )
+
+    def _summary_bytes(self) -> int:
+        """What finish() will still write [bytes]: the summary repeats every schema and
+        channel and holds an index per chunk, so a part's size counts them."""
+        schemas = {topic.definition.type_name: topic.definition for topic in self._topics}
+        channels = len(self._topics)
+        return (
+            sum(
+                RECORD + 14 + len(d.type_name) + len(d.encoding) + len(d.text)
+                for d in schemas.values()
+            )
+            + sum(
+                RECORD
+                + 24
+                + len(t.topic)
+                + len(MESSAGE_ENCODING)
+                + len(QOS_KEY)
+                + len(t.offered_qos)
+                for t in self._topics
+            )
+            + sum(RECORD + 20 + len(name) for name in self._metadata)
+            + self._chunks * (CHUNK_INDEX + 10 * channels + len(self._options.compression))
+            + SUMMARY_FIXED
+            + 10 * channels
+        )
 
     def _rotate(self) -> None:
         self._finish_part()
@@ -173,6 +207,7 @@ class RecordingWriter:
                 raise RuntimeError('channel ids differ between parts')
         self._file.flush()  # header and metadata are on disk before any message
         self._chunk_bytes = 0
+        self._chunks = 0
         self._chunk_start = self._part_start = None
         self._rotate_due = False
 
@@ -186,7 +221,7 @@ class RecordingWriter:
             topic.topic,
             MESSAGE_ENCODING,
             self._schema_ids[definition.type_name],
-            {'offered_qos_profiles': topic.offered_qos},
+            {QOS_KEY: topic.offered_qos},
         )
 
     def _finish_part(self) -> None:
