@@ -467,3 +467,58 @@ def test_start_errors_are_one_line(tmp_path, driver, problem):
     log = (tmp_path / 'driver0.log').read_text()
     assert 'Traceback' not in log
     assert log.splitlines()[-1].startswith(expected)
+
+
+def test_a_stuck_main_thread_still_ends_at_neutral_on_sigterm(probe, wire, tmp_path):
+    """A runner's SIGTERM (or its death) to a driver whose main thread is stuck: the signal
+    thread waits the grace, then the emergency stop takes the robot to neutral and exits 1."""
+    stuck = tmp_path / 'stuck'
+    log = tmp_path / 'stuck_driver.log'
+    with open(log, 'w') as err:
+        proc = subprocess.Popen(
+            [
+                sys.executable,
+                str(Path(__file__).with_name('stuck_servo_driver.py')),
+                '--stuck-file',
+                str(stuck),
+                *ros_args(
+                    f'calibration:={CALIBRATION_PATH}',
+                    f'port:={wire.port}',
+                    'arm_on_start:=true',
+                    'watchdog_timeout:=60.0',  # only the emergency stop brings it back
+                ),
+            ],
+            stdout=subprocess.PIPE,
+            stderr=err,
+            text=True,
+        )
+    try:
+        probe.wait_for_driver()
+        probe.stream([0.6, -0.6], 0.5)
+        held = pose(0.6, -0.6)
+        wait_until(lambda: wire.joints()[-1:] == [held], 'the pose on the wire')
+        stuck.touch()
+        time.sleep(0.5)  # the main thread is stuck; the frame thread holds the pose
+        signalled = time.time()
+        proc.send_signal(signal.SIGTERM)
+        proc.communicate(timeout=TIMEOUT)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate()
+    ended = time.time()
+    stderr = log.read_text()
+    assert proc.returncode == 1, stderr
+    line = 'servo_driver: forced exit (still running 4 s after SIGTERM)'
+    assert stderr.strip().splitlines()[-1] == line, stderr
+    assert 'Traceback' not in stderr
+    # Held through the grace (the watchdog would not act for a minute), then back to neutral
+    # at the rate limit, and the port closed: the receiver goes to its failsafe.
+    grace = wire.joints(signalled, signalled + 3.5)
+    assert grace and set(grace) == {held}
+    tail = wire.joints(signalled)
+    assert max_step(tail) <= MAX_STEP
+    assert tail[-SHUTDOWN_NEUTRAL_FRAMES:] == [joint_channels(NEUTRAL)] * SHUTDOWN_NEUTRAL_FRAMES
+    assert ended - signalled < 4.0 + 1.0 + 2.0  # grace, return to neutral, exit
+    time.sleep(0.2)
+    assert wire.transmitter.receiver.in_failsafe

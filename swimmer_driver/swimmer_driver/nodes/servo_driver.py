@@ -52,6 +52,7 @@ SOURCE_CHECK_PERIOD = 0.5  # [s] between looks at who publishes setpoints
 WARN_THROTTLE = 1.0  # [s] between repeated warnings about bad setpoints or frames
 SHUTDOWN_NEUTRAL_FRAMES = 5  # consecutive neutral frames written before the port is closed
 SHUTDOWN_TIMEOUT = 1.0  # [s] longest time spent returning to neutral at shutdown
+STOP_GRACE = 4.0  # [s] after a stop signal, then the emergency stop (the runner kills at 12 s)
 Reply = TypeVar('Reply', SetBool.Response, Trigger.Response)  # a service response
 
 
@@ -119,13 +120,15 @@ class ServoDriver(Node):
             f'{self.link.url}, a frame every {self.values["frame_period"]} s'
         )
         self.stop = threading.Event()
+        self.emergency = threading.Event()  # emergency_stop() took over the port
         self.thread = threading.Thread(target=self.frame_loop, name='servo-frames', daemon=True)
         self.thread.start()
 
     # --- executor thread ---------------------------------------------------------------
 
     def on_setpoints(self, msg: JointSetpoints) -> None:
-        """Hand the positions to the core; stamps become core-clock times by their age."""
+        """Hand the positions and rates to the core; stamps become core-clock times by their
+        age (negative for a setpoint published ahead of its time)."""
         if msg.name and list(msg.name) != self.names:
             self.dropped_names += 1
             self.warn(f'setpoint dropped: joints {list(msg.name)} are not {self.names}')
@@ -136,7 +139,7 @@ class ServoDriver(Node):
             self.warn(f'setpoint refused: {refused.value} (gait id {msg.gait_id!r})')
             return
         age = (self.get_clock().now().nanoseconds - stamp_ns(msg.header.stamp)) * 1e-9
-        result = self.core.submit(msg.position, time.monotonic() - age)
+        result = self.core.submit(msg.position, time.monotonic() - age, msg.velocity)
         if not result.accepted:
             self.warn(f'setpoint dropped: {result.reason.value}')
         elif result.clamped:
@@ -324,29 +327,44 @@ class ServoDriver(Node):
     def shutdown(self) -> None:
         """Stop the frame thread, return to neutral with rate-limited frames (published too,
         while the context is up), close the port."""
+        self.return_to_neutral(publish=True)
+        print(
+            f'servo_driver: published {self.published} messages on {self.frame_topic}', flush=True
+        )
+
+    def emergency_stop(self) -> None:
+        """The last resort when the process did not stop (node_main's signal thread): the
+        same neutral frames, written from that thread, without ROS."""
+        self.emergency.set()  # a shutdown() stuck in ROS writes nothing more
+        self.return_to_neutral(publish=False)
+
+    def return_to_neutral(self, publish: bool) -> None:
+        """Stop the frame thread; rate-limited frames to neutral, SHUTDOWN_NEUTRAL_FRAMES of
+        them; close the port."""
         self.stop.set()
-        self.thread.join()
+        self.thread.join(timeout=SHUTDOWN_TIMEOUT)
         self.core.disarm()
         neutral = self.calibration.neutral_channels()
         streak = 0
         for _ in range(math.ceil(SHUTDOWN_TIMEOUT / self.scheduler.period)):
             self.scheduler.wait()
+            if publish and self.emergency.is_set():
+                return
             command = self.core.next_frame()
-            stamp = self.get_clock().now()
+            stamp = self.get_clock().now() if publish else None
             written = self.write(command)
-            if written:
+            if written and publish:
                 self.publish(command, stamp)  # the recorder, stopped after us, keeps them
             streak = streak + 1 if written and command.channels == neutral else 0
             if streak == SHUTDOWN_NEUTRAL_FRAMES:
                 break
         self.link.close()
-        print(
-            f'servo_driver: published {self.published} messages on {self.frame_topic}', flush=True
-        )
 
 
 def main() -> None:
-    exit_now(run(ServoDriver, 'servo_driver', __doc__.splitlines()[0], PARAMS))
+    exit_now(
+        run(ServoDriver, 'servo_driver', __doc__.splitlines()[0], PARAMS, stop_grace=STOP_GRACE)
+    )
 
 
 if __name__ == '__main__':

@@ -5,13 +5,22 @@ cleanly. (rclpy's own handlers shut the context down under a callback that is st
 taking a message, which then raises out of spin with a traceback.) The node's
 ``shutdown()`` hook runs while the context is still up, so a driver can send its neutral
 frames, a node can publish its last messages, and a recorder can close its file.
+
+The signal handlers also write each signal to a wakeup pipe, which a thread of its own
+reads, so a signal is seen even when the main thread is stuck in a native call (Python
+runs handlers in the main thread only, between bytecodes). If the process has not
+ended `stop_grace` after the first signal (later ones change nothing), that thread runs the
+node's ``emergency_stop()`` hook, if it has one (a driver's neutral frames, without ROS),
+says so in one line and exits 1.
 """
 
 import argparse
 import contextlib
+import os
 import signal
 import sys
 import threading
+import time
 from collections.abc import Callable, Sequence
 
 import rclpy
@@ -21,10 +30,13 @@ from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 from rclpy.utilities import remove_ros_args
 
+from swimmer_model.ros.fast_exit import exit_now
 from swimmer_model.ros.params import ParamSpec, help_text
 from swimmer_model.ros.ready import error_line, ready_line
 
 SPIN_PERIOD = 0.1  # [s] longest wait in the spin loop before the stop flag is looked at
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
+STOP_GRACE = 10.0  # [s] from the first stop signal to a forced exit, by default
 
 
 class NodeStartError(RuntimeError):
@@ -43,9 +55,11 @@ def run(
     params: tuple[ParamSpec, ...] = (),
     argv: Sequence[str] | None = None,
     threads: int = 1,
+    stop_grace: float = STOP_GRACE,
 ) -> int:
     """Parse --help, then spin the node made by make_node until a signal or the node ends
-    its context; return the exit code."""
+    its context; return the exit code. A process still running stop_grace [s] after a stop
+    signal is ended by the signal thread."""
     argv = list(sys.argv if argv is None else argv)
     parser = argparse.ArgumentParser(
         prog=prog,
@@ -54,13 +68,24 @@ def run(
     )
     parser.parse_args(remove_ros_args(argv)[1:])
     stop = threading.Event()
-    for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
+    started: list[Node] = []  # the node, for the signal thread's last resort
+    for sig in STOP_SIGNALS:
         signal.signal(sig, lambda *_: stop.set())
+    wakeup, wakeup_write = os.pipe()
+    os.set_blocking(wakeup_write, False)  # the C-level handler must never block
+    signal.set_wakeup_fd(wakeup_write, warn_on_full_buffer=False)
+    threading.Thread(
+        target=_watch_signals,
+        args=(prog, wakeup, stop, started, stop_grace),
+        name='stop-signals',
+        daemon=True,
+    ).start()
     rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
     node = None
     code = 0
     try:
         node = make_node()
+        started.append(node)
         print(ready_line(prog), flush=True)  # the session runner starts the next node now
         executor = MultiThreadedExecutor(threads) if threads > 1 else SingleThreadedExecutor()
         executor.add_node(node)
@@ -81,3 +106,24 @@ def run(
             node.destroy_node()
         rclpy.try_shutdown()
     return code
+
+
+def _watch_signals(
+    prog: str, wakeup: int, stop: threading.Event, started: list[Node], grace: float
+) -> None:
+    """The first stop signal (a byte on the wakeup pipe) sets `stop`; a process still running
+    `grace` [s] later gets the last resort: the node's emergency_stop() hook, one line,
+    exit 1. Later signals change nothing."""
+    while (first := os.read(wakeup, 1)[0]) not in STOP_SIGNALS:
+        pass  # another signal with a Python handler
+    stop.set()
+    time.sleep(grace)
+    why = f'still running {grace:g} s after {signal.Signals(first).name}'
+    emergency = getattr(started[0], 'emergency_stop', None) if started else None
+    if emergency is not None:
+        try:
+            emergency()
+        except Exception as error:  # the exit below must happen whatever the hook does
+            why += f'; emergency stop failed: {type(error).__name__}: {error}'
+    print(f'{prog}: forced exit ({why})', file=sys.stderr, flush=True)
+    exit_now(1)
