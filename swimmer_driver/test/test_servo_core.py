@@ -266,3 +266,69 @@ def test_frames_that_never_went_out_move_nothing_and_a_gap_restarts_from_the_fai
     steps = [b[0] - a[0] for a, b in zip(back, back[1:], strict=False)]
     assert max(steps) <= STEP + 1e-9 and back[-1][0] == pytest.approx(1.0)
     assert core.counters.failsafe_restarts == (1 if failsafe == 'neutral' else 0)
+
+
+def gait(t: float) -> tuple[list[float], list[float]]:
+    """A joint path the rate limit allows (0.6 rad at 1 Hz: 3.8 rad/s < 6): angles, rates."""
+    w = 2 * math.pi
+    return [0.6 * math.sin(w * t), -0.6 * math.cos(w * t)], [
+        0.6 * w * math.cos(w * t),
+        0.6 * w * math.sin(w * t),
+    ]
+
+
+def frame_errors(lead: float, rates: bool) -> list[float]:
+    """The commanded angles of 11 ms frames against the path at each frame's own time [rad],
+    with a 50 Hz setpoint stream stamped for `lead` seconds after it is sent."""
+    clock = FakeClock()
+    core = ServoDriverCore(CALIBRATION, watchdog_timeout=TIMEOUT, frame_period=PERIOD, clock=clock)
+    core.next_frame(0.0)
+    core.arm()
+    errors, next_setpoint = [], 0.0
+    for i in range(1, 400):
+        clock.t = i * PERIOD
+        while next_setpoint <= clock.t:  # what arrived before this frame
+            positions, velocities = gait(next_setpoint + lead)
+            core.submit(positions, next_setpoint + lead, velocities if rates else ())
+            next_setpoint += 0.02
+        commanded = core.next_frame(clock.t).commanded_angles
+        if clock.t > 0.5:  # past the ramp from neutral
+            errors.extend(abs(c - g) for c, g in zip(commanded, gait(clock.t)[0], strict=True))
+    return errors
+
+
+def test_each_frame_carries_the_trajectory_at_its_own_time():
+    # Held setpoints (no rates, for now): up to a setpoint period late, 0.075 rad at 3.8 rad/s.
+    held = frame_errors(0.0, rates=False)
+    assert max(held) > 0.04
+    # Carried by their rates over the wait for the frame.
+    carried = frame_errors(0.0, rates=True)
+    assert max(carried) < 0.01
+    # Published 30 ms ahead: interpolated, exact to the Hermite's error.
+    ahead = frame_errors(0.03, rates=True)
+    assert max(ahead) < 2e-4
+    ahead_linear = frame_errors(0.03, rates=False)
+    assert max(ahead_linear) < 0.01
+
+
+def test_extrapolation_stops_then_holds_and_a_stopped_stream_plans_nothing(core, clock):
+    core.next_frame(0.0)
+    core.arm()
+    core.submit([0.0, 0.0], 0.0, [1.0, -1.0])
+    # Within the rate limit, the command follows the rate for 50 ms, then holds.
+    assert core.next_frame(0.011).commanded_angles == pytest.approx((0.011, -0.011))
+    assert core.next_frame(0.022).commanded_angles == pytest.approx((0.022, -0.022))
+    assert core.next_frame(0.044).commanded_angles == pytest.approx((0.044, -0.044))
+    assert core.next_frame(0.066).commanded_angles == pytest.approx((0.05, -0.05))
+    assert core.next_frame(0.077).commanded_angles == pytest.approx((0.05, -0.05))
+    # Rates that are not numbers, or not one per joint, drop the setpoint.
+    clock.t = 0.08
+    assert core.submit([0.1, 0.1], 0.08, [math.nan, 0.0]).reason is DropReason.NON_FINITE
+    assert core.submit([0.1, 0.1], 0.08, [0.0]).reason is DropReason.WRONG_LENGTH
+    # After a watchdog trip, a new stream starts from its own first sample, not the old plan.
+    core.next_frame(0.3)
+    clock.t = 0.5
+    core.submit([0.3, 0.3], 0.6)
+    for i in range(8):
+        command = core.next_frame(0.5 + i * PERIOD)
+    assert command.commanded_angles == pytest.approx((0.3, 0.3))  # not on the way from 0.05

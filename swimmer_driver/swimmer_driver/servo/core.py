@@ -2,12 +2,19 @@
 
 A plain class with an injected clock, driven by the servo_driver node (or a test):
 
-- `submit(positions, stamp)` takes joint setpoints [rad]. Non-finite or wrong-length
-  setpoints are dropped, setpoints older than the watchdog timeout or older than the last
-  accepted one are dropped, out-of-range angles are clamped; all of it is counted.
+- `submit(positions, stamp, velocities)` takes joint setpoints [rad] for the time `stamp`
+  (and, optionally, the joint rates there [rad/s]). Non-finite or wrong-length setpoints
+  are dropped, setpoints older than the watchdog timeout or older than the last accepted
+  one are dropped, out-of-range angles are clamped; all of it is counted.
+- Time-stamped commands: the setpoints are samples of the commanded trajectory, and each
+  frame carries that trajectory at the frame's own time, not the last value received.
+  Between two samples it is interpolated (cubic Hermite with their rates, linear without);
+  past the newest one it follows that sample's rate for at most EXTRAPOLATION_LIMIT, then
+  holds; before the first it holds the first. A generator that publishes ahead is
+  interpolated; one that publishes for the present is carried over the wait for the frame.
 - `next_frame(now)` moves the commanded angles toward the target at each joint's max rate
-  and returns the frame's channels. The target is the last setpoint while armed and the
-  setpoint watchdog is fresh, otherwise the neutral pose (0 rad). The driver starts
+  and returns the frame's channels. The target is the trajectory at `now` while armed and
+  the setpoint watchdog is fresh, otherwise the neutral pose (0 rad). The driver starts
   disarmed, at neutral; arming starts from wherever the commanded angles are, so motion
   after arming, after a watchdog trip or after disarming is always rate-limited. A watchdog
   trip (the setpoint stream stopped) is counted whether armed or not.
@@ -27,7 +34,7 @@ import enum
 import math
 import threading
 import time
-from collections import Counter
+from collections import Counter, deque
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import NamedTuple
@@ -43,6 +50,12 @@ DEFAULT_WATCHDOG_TIMEOUT = 0.2
 DEFAULT_FAILSAFE_TIMEOUT = 0.1
 """Seconds without a frame before the receiver goes to its failsafe pose (the simulated
 receiver's default; a DSM receiver's is about a frame loss of this order)."""
+EXTRAPOLATION_LIMIT = 0.05
+"""Seconds past the newest setpoint's stamp that its rate still carries the command
+(2.5 periods of a 50 Hz stream); then the command holds."""
+LOOKAHEAD_LIMIT = 0.5
+"""Seconds ahead of now a setpoint's stamp may place it; further is taken as this far (a
+clock error, not a plan)."""
 MAX_STEP_PERIODS = 2.0
 """A frame after a stall moves at most this many frame periods' worth of rate limit, so a
 late frame never becomes one big step."""
@@ -109,6 +122,26 @@ class FrameCommand(NamedTuple):
     armed: bool
 
 
+class _Sample(NamedTuple):
+    """One accepted setpoint: the time it is for [s], the angles [rad], the rates [rad/s]."""
+
+    stamp: float
+    position: np.ndarray
+    velocity: np.ndarray | None
+
+
+def _between(a: _Sample, b: _Sample, t: float) -> np.ndarray:
+    """The trajectory at a.stamp < t < b.stamp: cubic Hermite through both samples with their
+    rates, linear when either has none."""
+    span = b.stamp - a.stamp
+    s = (t - a.stamp) / span
+    if a.velocity is None or b.velocity is None:
+        return a.position + s * (b.position - a.position)
+    h00, h10 = 2 * s**3 - 3 * s**2 + 1, s**3 - 2 * s**2 + s
+    h01, h11 = -2 * s**3 + 3 * s**2, s**3 - s**2
+    return h00 * a.position + h10 * span * a.velocity + h01 * b.position + h11 * span * b.velocity
+
+
 class ServoDriverCore:
     """Calibration, limits, rate limits, watchdog and arming between setpoints and frames."""
 
@@ -140,7 +173,7 @@ class ServoDriverCore:
         self._max_rate = calibration.max_rate
         self._neutral = np.zeros(n)
         self._commanded = np.zeros(n)
-        self._setpoint: np.ndarray | None = None
+        self._trajectory: deque[_Sample] = deque()  # accepted setpoints, by stamp
         self._setpoint_stamp = -math.inf
         self._last_frame: float | None = None
         self._held = np.zeros(n)  # the pose of the last frame that reached the port
@@ -166,18 +199,30 @@ class ServoDriverCore:
         with self._lock:
             return self._watchdog.age(self._clock() if now is None else now)
 
-    def submit(self, positions: Sequence[float], stamp: float | None = None) -> SubmitResult:
-        """Take joint setpoints [rad], in calibration order, valid from `stamp` (default: now)."""
+    def submit(
+        self,
+        positions: Sequence[float],
+        stamp: float | None = None,
+        velocities: Sequence[float] = (),
+    ) -> SubmitResult:
+        """Take joint setpoints [rad], in calibration order, for the time `stamp` (default:
+        now), with the joint rates there [rad/s] if given (empty: none)."""
         try:
             values = np.asarray(positions, dtype=float)
+            rates = np.asarray(velocities, dtype=float)
         except (TypeError, ValueError) as exc:
-            raise TypeError(f'setpoint positions must be numbers: {exc}') from exc
+            raise TypeError(f'setpoint positions and velocities must be numbers: {exc}') from exc
         with self._lock:
             now = self._clock()
-            stamp = now if stamp is None else min(stamp, now)  # a future stamp buys no time
-            if values.shape != self._commanded.shape:
+            stamp = now if stamp is None else min(stamp, now + LOOKAHEAD_LIMIT)
+            if (
+                values.shape != self._commanded.shape
+                or rates.size
+                and (rates.shape != values.shape)
+            ):
                 return self._drop(DropReason.WRONG_LENGTH)
-            if not (np.all(np.isfinite(values)) and math.isfinite(stamp)):
+            finite = np.all(np.isfinite(values)) and np.all(np.isfinite(rates))
+            if not (finite and math.isfinite(stamp)):
                 return self._drop(DropReason.NON_FINITE)
             if stamp < self._setpoint_stamp:
                 return self._drop(DropReason.OUT_OF_ORDER)
@@ -187,10 +232,31 @@ class ServoDriverCore:
             clamped = int(np.count_nonzero(limited != values))
             self.counters.clamps += clamped
             self.counters.setpoints += 1
-            self._setpoint = limited
+            self._trajectory.append(_Sample(stamp, limited, rates if rates.size else None))
+            self._prune(now)
             self._setpoint_stamp = stamp
-            self._watchdog.feed(stamp)
+            self._watchdog.feed(min(stamp, now))  # a future stamp buys no time
             return SubmitResult(True, clamped, None)
+
+    def _target(self, now: float) -> np.ndarray:
+        """The commanded trajectory at `now`, within the joint limits."""
+        self._prune(now)
+        samples = self._trajectory
+        first = samples[0]
+        if now <= first.stamp:
+            return first.position
+        if len(samples) == 1:
+            if first.velocity is None:
+                return first.position
+            carried = first.velocity * min(now - first.stamp, EXTRAPOLATION_LIMIT)
+            return np.clip(first.position + carried, self._lower, self._upper)
+        return np.clip(_between(first, samples[1], now), self._lower, self._upper)
+
+    def _prune(self, now: float) -> None:
+        """Drop the samples before the last one at or before `now`: no frame needs them."""
+        samples = self._trajectory
+        while len(samples) >= 2 and samples[1].stamp <= now:
+            samples.popleft()
 
     def refuse(self, reason: DropReason) -> SubmitResult:
         """Count a setpoint the node refused before submitting (not this session's)."""
@@ -210,8 +276,10 @@ class ServoDriverCore:
             self._restart_after_gap(now)
             expired = self._watchdog.check(now)
             self.counters.watchdog_trips = self._watchdog.trips
-            following = self._armed and not expired and self._setpoint is not None
-            target = self._setpoint if following else self._neutral
+            if expired:
+                self._trajectory.clear()  # a stream that stopped plans nothing any more
+            following = self._armed and not expired and bool(self._trajectory)
+            target = self._target(now) if following else self._neutral
             elapsed = 0.0 if self._last_frame is None else now - self._last_frame
             step = self._max_rate * min(elapsed, MAX_STEP_PERIODS * self.frame_period)
             self._commanded = self._commanded + np.clip(target - self._commanded, -step, step)
