@@ -20,6 +20,7 @@ setup(
         'console_scripts': [
             'gait_generator = swimmer_model.nodes.gait_generator:main',
             'model = swimmer_model.nodes.model:main',
+            'steering = swimmer_model.nodes.steering:main',
         ],
     },
 )

@@ -15,7 +15,10 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/ModelPrediction.msg"
   "msg/CycleSummary.msg"
   "msg/ServoFrame.msg"
+  "msg/GaitModulation.msg"
+  "msg/SteeringStatus.msg"
   "srv/SetGait.srv"
+  "srv/SetSteeringGoal.srv"
   DEPENDENCIES builtin_interfaces std_msgs geometry_msgs
 )
 

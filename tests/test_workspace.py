@@ -14,7 +14,7 @@ PYTHON_PACKAGES = ('swimmer_model', 'swimmer_driver', 'swimmer_bringup')
 # What swimmer_bringup/doc/architecture.md and the issues name; each must be registered and
 # installed.
 REQUIRED = {
-    'swimmer_model': ('gait_generator', 'model'),
+    'swimmer_model': ('gait_generator', 'model', 'steering'),
     'swimmer_driver': ('servo_driver', 'mocap_bridge', 'sim_hardware', 'sim_transmitter'),
     'swimmer_bringup': (
         'session',

@@ -1,6 +1,6 @@
 """The main job: a simulated pool session, its recording, and its report.
 
-    ros_ws/swimmer demo [--five-link] [--cycles N] [--pool perfect|lab]
+    ros_ws/swimmer demo [--five-link] [--cycles N] [--pool perfect|lab] [--steer]
                         [--set key.sub=value ...] [--sweep] [--check]
 
 By default: the 3-link prototype in the simulated pool, the paper's run (eps = 0.78 rad,
@@ -9,6 +9,10 @@ report in runs/<timestamp>/report/. The live view (the session's `foxglove:` sec
 connect Foxglove to the ws:// URL printed at the start. --sweep runs a short phase sweep
 instead. --pool lab runs it in the lab-like simulated pool (drag, walls, floating links,
 imperfect servos and mocap: hardware.sim.preset=lab) instead of the model's own perfect one.
+--steer closes the loop: the steering node swims the 3-link through two waypoints 0.2 m
+apart and back to its start (STEER below), the gait ramping out when it is there (at most
+STEER_CYCLES cycles, under 10 minutes); the report adds steering.png, the course with the
+goal at each cycle.
 
 SIGINT (Ctrl-C), SIGTERM and SIGHUP stop the session in order (the robot at neutral); the
 report of what was recorded is still written, and the exit status is 128 + the signal
@@ -34,6 +38,20 @@ from swimmer_bringup.session.runner import (
 from swimmer_model.analysis.report import ReportError, read_recording, summary_text, write_report
 
 VIEW_ON = 'foxglove.enabled=true'
+# The steered demo: a faster-travelling gait than the paper's run (eps 0.9, phi 1.2 rad at
+# 0.75 Hz, 3.4 mm per cycle in the delta = 0.05 pool; reversals and offsets up to 0.29 rad
+# within the 6 rad/s rate limit), two waypoints 0.2 m apart and back to the start: the pose
+# at the first full-amplitude cycle boundary, about (2.0, 0.68) (the ramp in bends the body
+# and moves the base link 7.5 cm sideways from where it was set down, (2.0, 0.755)).
+STEER_CYCLES = 420  # a cap: 9.3 minutes at 0.75 Hz; it stops when it is back
+STEER = [
+    'gait.amplitude=0.9',
+    'gait.phase=1.2',
+    'gait.frequency=0.75',
+    'steering.enabled=true',
+    'steering.goal={mode: waypoints, points: [[2.2, 0.72], [2.0, 0.7]], tolerance: 0.05, '
+    'return_to_start: true}',
+]
 
 
 def config_dir() -> Path:
@@ -62,6 +80,11 @@ def main(argv: list[str] | None = None) -> int:
         help='override the session, e.g. gait.phase=1.2',
     )
     parser.add_argument(
+        '--steer',
+        action='store_true',
+        help='steer the 3-link through waypoints and back to its start (the steering node)',
+    )
+    parser.add_argument(
         '--sweep',
         action='store_true',
         help='a short phase sweep (see python -m swimmer_bringup.experiments.sweep)',
@@ -73,11 +96,15 @@ def main(argv: list[str] | None = None) -> int:
         help='check the session the demo would run and print it; start nothing',
     )
     args = parser.parse_args(sys.argv[1:] if argv is None else argv)
+    if args.steer and args.five_link:
+        parser.error('--steer steers the 3-link prototype (its harmonic gait)')
+    cycles = STEER_CYCLES if args.steer and '--cycles' not in (argv or sys.argv) else args.cycles
     name = 'session_sim_5link.yaml' if args.five_link else 'session_sim_3link.yaml'
     args.set = [f'hardware.sim.preset={args.pool}', *args.set]
     run_dir = (args.runs / datetime.now().strftime('%Y%m%d-%H%M%S')).resolve()
     # The live view on (its URL printed as the session starts), unless --set turns it off.
-    overrides = [VIEW_ON, *args.set, f'gait.cycles={args.cycles}']
+    steer = STEER if args.steer else []
+    overrides = [VIEW_ON, *steer, *args.set, f'gait.cycles={cycles}']
     session = prepare(config_dir() / name, overrides, args.runs, '--runs', args.check)
     if isinstance(session, int):
         return session

@@ -6,6 +6,7 @@ domain id, namespace, whether outside commands are taken). From it come the node
 in order, each with its full parameter set. Pure Python, no ROS.
 """
 
+import json
 import os
 import re
 import sys
@@ -40,9 +41,11 @@ START_ORDER = (
     'model',
     'mocap_bridge',
     'servo_driver',
+    'steering',
     'gait_generator',
 )
 STOP_ORDER = (  # the viewers stop with the recorder, after the last state they draw
+    'steering',
     'gait_generator',
     'servo_driver',
     'mocap_bridge',
@@ -55,6 +58,7 @@ SETPOINT_SUBSCRIBERS = ('servo_driver', 'model', 'recorder')  # who must see the
 PACKAGE_OF = {
     'gait_generator': 'swimmer_model',
     'model': 'swimmer_model',
+    'steering': 'swimmer_model',
     'servo_driver': 'swimmer_driver',
     'mocap_bridge': 'swimmer_driver',
     'recorder': 'swimmer_bringup',
@@ -176,6 +180,7 @@ class Session:
         optional = {
             'recorder': self.config.recording.enabled,
             'foxglove_bridge': self.config.foxglove.enabled,
+            'steering': self.config.steering.enabled,
         }
         return tuple(n for n in START_ORDER if optional.get(n, True))
 
@@ -228,6 +233,24 @@ class Session:
         lines.append(f'# nodes: {", ".join(self.enabled_nodes)}')
         return '\n'.join(lines)
 
+    def _steering_parameters(self, external: bool) -> dict[str, Any]:
+        """The steering node's parameters: its goal as JSON text, the pool's walls from the
+        mocap file, the joint limits in force ({} when the steering is off)."""
+        if not self.config.steering.enabled:
+            return {}
+        pool = load_mocap(self.mocap, self.robot_config.swimmer.n_links).pool
+        goal = self.config.steering.goal
+        return {
+            'robot_config': str(self.robot),
+            'goal': json.dumps(goal) if goal else '',
+            'pool_length': float(pool.length),
+            'pool_width': float(pool.width),
+            'lower': [limit.lower for limit in self.limits],
+            'upper': [limit.upper for limit in self.limits],
+            'max_rate': [limit.max_rate for limit in self.limits],
+            'allow_external_commands': external,
+        }
+
     def node_specs(
         self,
         endpoints: Endpoints,
@@ -268,6 +291,7 @@ class Session:
                 'local_address': endpoints.natnet_local,
             },
             'model': {'robot_config': str(self.robot)},
+            'steering': self._steering_parameters(external),
             'frames': {'robot_config': str(self.robot), 'mocap_config': str(self.mocap)},
             'foxglove_bridge': {'port': self.config.foxglove.port, 'session_name': self.name},
             'recorder': {

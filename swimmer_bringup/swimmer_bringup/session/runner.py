@@ -66,6 +66,7 @@ GAIT_END_MARGIN = 2.0  # s after the gait's ramp-out before the session stops
 POLL_PERIOD = 0.1  # s between liveness checks
 MIN_FREE_BYTES = 200 * 2**20  # a run folder with less free space is refused before the start
 GAIT_STARTED = re.compile(r'\]: started (\S+)')  # gait_generator's log line at the gait start
+GAIT_ENDED = re.compile(r'\]: ended (\S+)')  # and when it ended (e.g. stopped by the steering)
 DROPPED = re.compile(r', DROPPED (\d+)$')  # the recorder's count line of a topic that lost some
 # Recorded from their first message on: the gait starts only once the recorder has them.
 RECORDED_BEFORE_GAIT = (names.SERVO_FRAMES, names.STATE)
@@ -138,6 +139,7 @@ class Managed:
     thread: threading.Thread | None = None
     log_error: str | None = None
     started: float | None = None  # the gait generator: when its gait started [monotonic s]
+    ended: float | None = None  # and when it ended [monotonic s]
 
     def start_pump(self) -> None:
         self.thread = threading.Thread(target=self._pump, daemon=True)
@@ -398,6 +400,15 @@ class SessionRunner:
             gait.started = time.monotonic()
         return None if gait is None else gait.started
 
+    def _gait_ended(self) -> float | None:
+        """When the gait generator logged its gait's end (monotonic time), if it has."""
+        gait = self.children.get('gait_generator')
+        if gait is None:
+            return None
+        if gait.ended is None and any(GAIT_ENDED.search(line) for line in gait.lines):
+            gait.ended = time.monotonic()
+        return gait.ended
+
     def _supervise(self) -> str | None:
         """Wait for the end, a stop signal or a death; return why it failed, or None.
 
@@ -422,6 +433,9 @@ class SessionRunner:
                 and now - gait_start >= gait_duration + GAIT_END_MARGIN
             ):
                 return None
+            ended = self._gait_ended() if 'steering' in self.children else None
+            if self.duration is None and ended is not None and now - ended >= GAIT_END_MARGIN:
+                return None  # the steering reached its goal and stopped the gait
             self.stop_requested.wait(POLL_PERIOD)
         return self._why_stopped()
 

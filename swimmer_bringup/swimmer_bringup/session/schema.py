@@ -8,6 +8,7 @@
       recording: RecordingSection
       ros: RosSection                 # domain id, namespace, external commands
       foxglove: FoxgloveSection       # the live viewer's WebSocket
+      steering: SteeringSection       # the steering node and its goal (off by default)
       preflight: PreflightSettings    # swimmer_bringup.bringup.settings: the rig checks
 
 A new section is a `Strict` model (swimmer_model.config.schema) in its own module and one
@@ -19,7 +20,7 @@ context carries `facts` (a `SessionFacts`), in the session loader's second pass.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Annotated, Literal
+from typing import Annotated, Any, Literal
 
 from pydantic import Field, ValidationInfo, model_validator
 
@@ -31,15 +32,19 @@ from swimmer_driver.servo.calibration import Calibration
 from swimmer_driver.servo.parameters import ServoDriverParams
 from swimmer_driver.sim.schema import SimConfig
 from swimmer_model.config.gait import MIN_SETPOINTS_PER_CYCLE, GaitConfig
-from swimmer_model.config.parameters import GaitGeneratorParams, ModelParams
+from swimmer_model.config.parameters import GaitGeneratorParams, ModelParams, SteeringParams
 from swimmer_model.config.robot import RobotConfig
-from swimmer_model.config.schema import Strict, declared, refuse
+from swimmer_model.config.schema import ConfigError, Strict, declared, refuse
+from swimmer_model.control.goals import parse_goal
+from swimmer_model.control.steering import Pool
+from swimmer_model.gaits.schedule import GaitRefused, check_steering
 
 HARDWARE_KINDS = ('sim', 'real')
 NATNET_COMMAND_PORT = 1510
 NATNET_DATA_PORT = 1511
 MAX_DOMAIN_ID = 101
 MIN_WATCHDOG_SETPOINTS = 3  # the watchdog must outlast this many setpoint periods
+STEERING_OFFSET_MARGIN = 0.01  # [rad], as the steering node keeps (nodes/steering.py)
 REAL_KEYS = (
     'serial_port',
     'natnet_server',
@@ -102,6 +107,15 @@ DERIVED = {  # node parameters the session sets itself, and from what
         'local_address': 'session.hardware',
     },
     'model': {'robot_config': 'session.robot'},
+    'steering': {
+        'robot_config': 'session.robot',
+        'goal': 'session.steering.goal',
+        'pool_length': "session.mocap's pool",
+        'pool_width': "session.mocap's pool",
+        'lower': 'the robot and servo files',
+        'upper': 'the robot and servo files',
+        'max_rate': 'the robot and servo files',
+    },
     'recorder': {
         'session_file': 'the session',
         'robot_config': 'session.robot',
@@ -121,6 +135,7 @@ class NodesSection(Strict):
     mocap_bridge: MocapBridgeParams = Field(default_factory=MocapBridgeParams)
     servo_driver: ServoDriverParams = Field(default_factory=ServoDriverParams)
     recorder: RecorderParams = Field(default_factory=RecorderParams)
+    steering: SteeringParams = Field(default_factory=SteeringParams)
 
     @model_validator(mode='after')
     def _not_derived(self) -> NodesSection:
@@ -160,6 +175,17 @@ class FoxgloveSection(Strict):
     port: int = declared(0, '', 'TCP port, 0 = any free port', ge=0, le=65535)
 
 
+class SteeringSection(Strict):
+    """steering: the steering node (swimmer_model.nodes.steering) and its goal."""
+
+    enabled: bool = Field(False, description='run the steering node with the gait')
+    goal: dict[str, Any] = Field(
+        default_factory=dict,
+        description='the goal (swimmer_model.control.goals), e.g. {mode: waypoints, points: '
+        '[[2.2, 0.8]], return_to_start: true}; {} = hold the heading the gait starts with',
+    )
+
+
 @dataclass(frozen=True)
 class SessionFacts:
     """The other files' facts the cross-file rules need: the robot (with the limits in force),
@@ -183,6 +209,7 @@ class SessionSection(Strict):
     recording: RecordingSection = Field(default_factory=RecordingSection)
     ros: RosSection = Field(default_factory=RosSection)
     foxglove: FoxgloveSection = Field(default_factory=FoxgloveSection)
+    steering: SteeringSection = Field(default_factory=SteeringSection)
     preflight: PreflightSettings = Field(default_factory=PreflightSettings)
 
     @model_validator(mode='after')
@@ -224,7 +251,41 @@ class SessionSection(Strict):
                 'between setpoints',
                 f'>= {MIN_WATCHDOG_SETPOINTS * setpoint_period:g} s',
             )
+        if self.steering.enabled:
+            self._steerable(facts)
         return self
+
+    def _steerable(self, facts: SessionFacts) -> None:
+        """The steering's goal inside the pool, and every modulation it may send within the
+        joint and rate limits (else the session is refused before anything starts)."""
+        pool = facts.mocap.pool
+        margin = self.nodes.steering.wall_margin
+        if self.steering.goal:
+            try:
+                parse_goal(self.steering.goal, 'goal', Pool(pool.length, pool.width, margin))
+            except ConfigError as error:
+                problem = error.problems[0]
+                key = '.'.join(k for k in ('steering.goal', problem.key) if k)
+                raise refuse(key, problem.problem, problem.allowed) from None
+        gait, robot = self.gait, facts.robot
+        if gait.family != 'harmonic_3link':
+            raise refuse('steering.enabled', f'steers harmonic_3link gaits, not {gait.family}')
+        room = min(min(robot.upper) - gait.amplitude, -max(robot.lower) - gait.amplitude)
+        max_offset = min(self.nodes.steering.max_offset, room - STEERING_OFFSET_MARGIN)
+        if max_offset <= 0.0:
+            raise refuse(
+                'gait.amplitude',
+                f'{gait.amplitude:g} rad leaves no offset within the joint limits to steer with',
+                f'< {room:g} rad',
+            )
+        try:
+            check_steering(gait.spec(), robot, max_offset)
+        except GaitRefused as error:
+            raise refuse(
+                'gait.frequency',
+                f'steering (offsets to +-{max_offset:.3f} rad, reversals): {error}',
+                'a lower frequency or amplitude',
+            ) from None
 
 
 class SessionFile(Strict):

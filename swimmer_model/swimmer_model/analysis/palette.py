@@ -11,6 +11,7 @@ FITTED = {'color': '#D55E00', 'linestyle': '-.', 'marker': '^'}
 COMMANDED = {'color': '#009E73', 'linestyle': ':', 'marker': 'd'}
 EXCLUDED = {'color': '#999999', 'linestyle': 'none', 'marker': 'x'}
 OUTLINE = '#56B4E9'  # link outlines on the path plot
+GOAL = '#CC79A7'  # the steering's goals and poses at the cycle boundaries
 
 
 def line(style: dict) -> dict:

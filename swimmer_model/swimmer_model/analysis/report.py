@@ -52,6 +52,7 @@ MAX_PLOT_POINTS = 20_000  # points of a long path drawn (every k-th sample)
 STATE_TOPIC = names.STATE  # relative: found under the robot's namespace in the file
 SETPOINT_TOPIC = names.JOINT_SETPOINTS
 CYCLES_TOPIC = names.CYCLES
+STEERING_TOPIC = names.STEERING  # the steering node's decisions, when it ran
 FAMILY_NAMES = ('harmonic_3link', 'travelling_wave', 'harmonic')  # swimmer_msgs/Gait FAMILY_
 SYMBOLS = (
     (
@@ -97,6 +98,7 @@ class Recording:
     metadata: dict[str, dict[str, str]]
     path: Path
     joint_names: list[str] = field(default_factory=list)
+    steering: list[dict] = field(default_factory=list)  # one per cycle boundary, if steered
 
     @property
     def origin(self) -> float:
@@ -136,7 +138,7 @@ def session_setpoints(setpoints: list[dict], run_id: str) -> list[dict]:
 def read_recording(path: Path, robot: Path | None = None) -> Recording:
     """States, setpoints and cycle summaries of a recording (single file, split or recovered),
     decoded from the file's own schemas."""
-    columns = {STATE_TOPIC: [], SETPOINT_TOPIC: [], CYCLES_TOPIC: []}
+    columns = {STATE_TOPIC: [], SETPOINT_TOPIC: [], CYCLES_TOPIC: [], STEERING_TOPIC: []}
     try:
         recording = RecordingFile(path)
         metadata = recording.metadata
@@ -188,6 +190,7 @@ def read_recording(path: Path, robot: Path | None = None) -> Recording:
         metadata,
         Path(path),
         states[0][5],
+        sorted(columns[STEERING_TOPIC], key=lambda d: d['t']),
     )
 
 
@@ -206,6 +209,18 @@ def _row(topic: str, msg, n: int):
             bool(msg.valid) and finite and all(map(math.isfinite, msg.joint_rates)),
             list(msg.joint_names),
         )
+    if topic == STEERING_TOPIC:
+        return {
+            't': stamp(msg.header),
+            'cycle': msg.cycle,
+            'mode': msg.mode,
+            'goal': msg.goal,
+            'target': tuple(msg.target),
+            'pose': (msg.pose.x, msg.pose.y, msg.pose.theta),
+            'held': bool(msg.held),
+            'offset': msg.offset,
+            'stop': bool(msg.stop),
+        }
     if topic == SETPOINT_TOPIC:
         gait = getattr(msg, 'gait', None)  # recordings from before the field have none
         return {
@@ -669,6 +684,54 @@ def plot_path(ax, rec: Recording) -> None:
     ax.set_xlabel('pool x [m]')
     ax.set_ylabel('pool y [m]')
     ax.set_title(f'path in the pool, outlines every {period:.3g} s', fontsize=10)
+    plot_steering(ax, rec)
+
+
+def plot_steering(ax, rec: Recording, zoom: bool = False) -> None:
+    """The steering's goal at each cycle over the path: from the pose at each boundary, a
+    line to the waypoint or pose aimed at (a short arrow for a heading), the waypoints as
+    numbered crosses, the start as a circle; `zoom` frames the path and the targets."""
+    decisions = [d for d in rec.steering if not d['held']]
+    if not decisions:
+        return
+    poses = np.array([d['pose'] for d in decisions])
+    points: list[tuple[float, float]] = []
+    for d in decisions:
+        x, y, beta = d['pose']
+        target = d['target']
+        if len(target) >= 2:
+            ax.plot([x, target[0]], [y, target[1]], color=palette.GOAL, lw=0.4, alpha=0.5)
+            if tuple(target[:2]) not in points:
+                points.append(tuple(target[:2]))
+        elif len(target) == 1:
+            ax.annotate(
+                '',
+                (x + 0.03 * math.cos(target[0]), y + 0.03 * math.sin(target[0])),
+                (x, y),
+                arrowprops={'arrowstyle': '->', 'color': palette.GOAL, 'lw': 0.5},
+            )
+    ax.plot(
+        poses[:, 0], poses[:, 1], '.-', color='k', ms=2, lw=0.5, label='pose at each cycle start'
+    )
+    for k, (px, py) in enumerate(points):
+        ax.plot(px, py, 'x', color=palette.GOAL, ms=8, mew=2)
+        ax.annotate(str(k + 1), (px, py), textcoords='offset points', xytext=(5, 5), fontsize=8)
+    ax.plot(*poses[0, :2], 'o', mfc='none', color=palette.GOAL, ms=8, label='start')
+    if zoom:
+        xy = np.vstack([poses[:, :2], np.array(points).reshape(-1, 2)])
+        low, high = xy.min(axis=0), xy.max(axis=0)
+        half = max(float(np.max(high - low)) / 2 + 0.1, 0.15)
+        centre = (low + high) / 2
+        ax.set_xlim(centre[0] - half, centre[0] + half)
+        ax.set_ylim(centre[1] - half, centre[1] + half)
+        ax.set_aspect('equal')
+        ax.set_xlabel('pool x [m]')
+        ax.set_ylabel('pool y [m]')
+        ax.legend(fontsize=7, loc='best')
+        goals = list(dict.fromkeys(d['goal'] for d in rec.steering))
+        ax.set_title(
+            f'steering: {len(decisions)} cycles, goal {"; ".join(goals)}'[:120], fontsize=8
+        )
 
 
 def plot_zoom(ax, rec: Recording, analysis: Analysis) -> None:
@@ -838,6 +901,13 @@ def write_report(rec: Recording, out: Path) -> dict:
     plot_path(left, rec)
     plot_zoom(right, rec, analysis)
     _png(fig, out / 'path.png', 110)
+    if rec.steering:  # the steered course, framed on the path and its waypoints
+        fig = Figure(figsize=(7, 7), layout='constrained')
+        ax = fig.subplots()
+        run = rec.run
+        ax.plot(run.pose[run.valid, 0], run.pose[run.valid, 1], lw=0.3, color='0.7')
+        plot_steering(ax, rec, zoom=True)
+        _png(fig, out / 'steering.png', 110)
     fig = Figure(figsize=(14, 17), layout='constrained')
     grid = fig.add_gridspec(5, 3, height_ratios=(0.45, 1, 1.1, 1.1, 1.35))
     head = fig.add_subplot(grid[0, :])

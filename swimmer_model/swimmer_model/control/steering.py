@@ -61,10 +61,12 @@ class StayInPool:
 
 @dataclass(frozen=True)
 class FollowWaypoints:
-    """Reach each point (x, y) [m] of the base link in turn, within tolerance [m]."""
+    """Reach each point (x, y) [m] of the base link in turn, within tolerance [m]; then, with
+    `then_return`, return to that pose (x, y, beta) within the same tolerance."""
 
     points: tuple[tuple[float, float], ...]
     tolerance: float = 0.05
+    then_return: tuple[float, float, float] | None = None
 
 
 @dataclass(frozen=True)
@@ -121,6 +123,14 @@ class SteeringController:
     def set_goal(self, goal: Goal) -> None:
         """A new goal from the next decision on (waypoints from the first)."""
         self.goal, self._waypoint, self._lane_direction = goal, 0, 0
+
+    def hold(self) -> None:
+        """No measured pose at this boundary: the cycle after it keeps the current gait (the
+        gait generator holds the last one set), and nothing is learned across the gap."""
+        previous, current = self._commands
+        self._ended = (previous, current)
+        self._commands = [current, current]
+        self._last_pose = None
 
     # -- prediction -------------------------------------------------------------------------
     def _cycle_motion(self, old: SteeredGait, new: SteeredGait) -> np.ndarray:
@@ -219,6 +229,9 @@ class SteeringController:
             ):
                 self._waypoint += 1
             if self._waypoint == len(points):
+                if goal.then_return is not None:  # on to the return, from this cycle
+                    self.set_goal(ReturnTo(tuple(goal.then_return), goal.tolerance))
+                    return self._choose(predicted)
                 return None, 'waypoints: done', (), 0.0
             gait, error = self._lane(predicted, points[self._waypoint], None)
             return gait, f'waypoint {self._waypoint}', tuple(points[self._waypoint]), error

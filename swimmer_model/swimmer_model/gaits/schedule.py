@@ -4,11 +4,19 @@ The schedule keeps its own gait phase s [rad] and advances it by 2*pi*f*dt each 
 frequency change keeps the phase (and the joint angles) continuous. The shape is a library
 gait at unit angular frequency wrapped in an `AmplitudeRamp`, evaluated at s: ramps in and
 out last whole cycles whatever the frequency. A new gait while one runs waits until the
-current one has ramped out to the neutral shape, so the joints never jump. Pure Python.
+current one has ramped out to the neutral shape, so the joints never jump.
+
+A running 3-link harmonic gait can be modulated per cycle (`modulate`: amplitude, phase and
+offset from a given cycle on, the steering controller's output): the shape becomes a
+`ModulatedHarmonic`, which blends to the new parameters over that cycle, so the joint angles
+and rates stay continuous. A modulation for the current or a past cycle, another gait,
+non-finite values or beyond the joint or rate limits (checked on the ramped, blended gait
+exactly as it would be commanded) is refused whole: a gait is never distorted. Pure Python.
 """
 
 from __future__ import annotations
 
+import copy
 import math
 from dataclasses import dataclass, field, replace
 from enum import IntEnum
@@ -24,9 +32,11 @@ from swimmer_model.gaits.families import (
     ThreeLinkHarmonic,
     TravellingWave,
 )
+from swimmer_model.gaits.modulated import HarmonicParams, ModulatedHarmonic
 
 TWO_PI = 2.0 * math.pi
 CHECK_SAMPLES_PER_CYCLE = 256  # samples per cycle when checking a gait against the limits
+MODULATED_FAMILIES = ('harmonic_3link',)  # families the gait generator modulates per cycle
 MAX_STEP = 0.5  # [s]: a longer gap between steps (a stalled clock) is not followed
 
 
@@ -107,14 +117,21 @@ def check_feasible(spec: GaitSpec, robot: RobotConfig) -> AmplitudeRamp:
     sample = AmplitudeRamp(gait.gait, gait.ramp_cycles, 1, gait.neutral)
     cycles = 2 * spec.ramp_cycles + 1
     s = np.linspace(0.0, TWO_PI * cycles, CHECK_SAMPLES_PER_CYCLE * cycles, endpoint=False)
-    theta = sample.theta(s)
-    rate = np.abs(sample.theta_dot(s)) * TWO_PI * spec.frequency
+    check_limits(sample, s, spec.frequency, robot, spec.family)
+    return gait
+
+
+def check_limits(gait: Gait, s: np.ndarray, frequency: float, robot: RobotConfig, family: str):
+    """GaitRefused unless the gait (at unit angular frequency, sampled at phases s [rad]) stays
+    within every joint's angle limits and, at `frequency` [Hz], its rate limit."""
+    theta = gait.theta(s)
+    rate = np.abs(gait.theta_dot(s)) * TWO_PI * frequency
     for j, name in enumerate(robot.joint_names):
         low, high = theta[:, j].min(), theta[:, j].max()
         if low < robot.lower[j] or high > robot.upper[j]:
             raise GaitRefused(
                 f'{name} would reach [{low:.3f}, {high:.3f}] rad, beyond its limits',
-                'amplitudes' if spec.family == 'harmonic' else 'amplitude',
+                'amplitudes' if family == 'harmonic' else 'amplitude',
                 f'{name} within [{robot.lower[j]:.3f}, {robot.upper[j]:.3f}] rad '
                 '(amplitude and offset together)',
             )
@@ -124,7 +141,6 @@ def check_feasible(spec: GaitSpec, robot: RobotConfig) -> AmplitudeRamp:
                 'frequency',
                 f'a peak rate 2 pi f amplitude of {name} <= {robot.max_rate[j]:.2f} rad/s',
             )
-    return gait
 
 
 @dataclass(frozen=True)
@@ -140,6 +156,18 @@ class Setpoint:
     spec: GaitSpec | None = None  # the active gait, None when idle
 
 
+@dataclass(frozen=True)
+class Modulation:
+    """Parameters of a 3-link harmonic gait from `cycle` on (swimmer_msgs/GaitModulation)."""
+
+    gait_id: str
+    cycle: int
+    amplitude: float  # [rad]
+    phase: float  # [rad]
+    offset: float  # [rad]
+    stop: bool = False  # ramp out to the neutral shape from `cycle` instead
+
+
 @dataclass
 class _Active:
     spec: GaitSpec
@@ -148,6 +176,25 @@ class _Active:
     s: float = 0.0  # gait phase [rad], unbounded
     paused: bool = False
     stopping: bool = False
+    modulated: list[tuple[int, GaitSpec]] = field(default_factory=list)  # (first cycle, spec)
+
+    def spec_of(self, cycle: int) -> GaitSpec:
+        """The gait's parameters that cycle `cycle` ends with (modulations included)."""
+        spec = self.spec
+        for first, modulated in self.modulated:
+            if first > cycle:
+                break
+            spec = modulated
+        return spec
+
+
+def modulation_spec(spec: GaitSpec, modulation: Modulation) -> GaitSpec:
+    return replace(
+        spec,
+        amplitude=float(modulation.amplitude),
+        phase=float(modulation.phase),
+        offset=float(modulation.offset),
+    )
 
 
 @dataclass
@@ -189,6 +236,75 @@ class GaitSchedule:
             active.gait = active.gait.stopped_at(active.s)
             active.stopping = True
             active.paused = False
+
+    def modulate(self, modulation: Modulation) -> GaitSpec:
+        """Run the active gait with the modulation's parameters from its cycle on (blended
+        over that cycle); with `stop`, ramp out to the neutral shape from that cycle instead.
+        Returns the gait the modulated cycle ends with; GaitRefused (nothing changed) when the
+        modulation is not for the running gait, for the current or a past cycle, not finite,
+        or beyond the joint or rate limits."""
+        active = self._active
+        if active is None or active.gait_id != modulation.gait_id:
+            running = active.gait_id if active is not None else 'none'
+            raise GaitRefused(
+                f'for gait {modulation.gait_id!r}, the running gait is {running!r}',
+                'gait_id',
+                'the gait_id of the current setpoints',
+            )
+        if active.spec.family not in MODULATED_FAMILIES:
+            raise GaitRefused(
+                f'gait {active.gait_id} is of family {active.spec.family}, not modulated',
+                'family',
+                ', '.join(MODULATED_FAMILIES),
+            )
+        values = (modulation.amplitude, modulation.phase, modulation.offset)
+        if not all(isinstance(v, (int, float)) and math.isfinite(v) for v in values):
+            raise GaitRefused(
+                f'amplitude, phase and offset must be finite, got {values}',
+                'amplitude',
+                'finite numbers [rad]',
+            )
+        current = int(active.s // TWO_PI)
+        if modulation.cycle <= current:
+            raise GaitRefused(
+                f'for cycle {modulation.cycle}, but cycle {current} is already running',
+                'cycle',
+                f'>= {current + 1}',
+            )
+        last = active.modulated[-1][0] if active.modulated else -1
+        if modulation.cycle < last:
+            raise GaitRefused(
+                f'for cycle {modulation.cycle}, before cycle {last} already modulated',
+                'cycle',
+                f'>= {last}',
+            )
+        if modulation.stop:
+            if not active.stopping:  # the ramp out begins at the modulation's cycle
+                active.gait = active.gait.stopped_at(TWO_PI * modulation.cycle)
+                active.stopping, active.paused = True, False
+            return active.spec_of(current)
+        if modulation.amplitude < 0.0:
+            raise GaitRefused(
+                f'amplitude {modulation.amplitude} is negative', 'amplitude', '>= 0 rad'
+            )
+        spec = modulation_spec(active.spec, modulation)
+        shape = active.gait.gait
+        trial = (
+            copy.deepcopy(shape)
+            if isinstance(shape, ModulatedHarmonic)
+            else ModulatedHarmonic(harmonic_params(active.spec_of(current)), 1.0)
+        )
+        trial.set_cycle(modulation.cycle, harmonic_params(spec))
+        ramp = active.gait
+        ramped = AmplitudeRamp(trial, ramp.ramp_cycles, ramp.hold_cycles, ramp.neutral)
+        # The blend cycle and the first cycle at the new parameters, as they will be commanded.
+        start = TWO_PI * modulation.cycle
+        s = np.linspace(start, start + 2 * TWO_PI, 2 * CHECK_SAMPLES_PER_CYCLE, endpoint=False)
+        check_limits(ramped, s, active.spec.frequency, self.robot, spec.family)
+        active.gait = ramped
+        active.modulated = [(c, m) for c, m in active.modulated if c < modulation.cycle]
+        active.modulated.append((int(modulation.cycle), spec))
+        return spec
 
     def pause(self, paused: bool = True) -> None:
         """Freeze (or continue) the phase; the shape is held."""
@@ -237,7 +353,7 @@ class GaitSchedule:
             cycle,
             self._state(active),
             active.gait_id,
-            active.spec,
+            active.spec_of(cycle) if active.modulated else active.spec,
         )
 
     @staticmethod
@@ -252,3 +368,34 @@ class GaitSchedule:
         if cycles >= end - ramp:
             return GaitState.RAMP_OUT
         return GaitState.RUNNING
+
+
+def harmonic_params(spec: GaitSpec) -> HarmonicParams:
+    """A 3-link harmonic gait's per-joint (amplitudes, phases, offsets), as ThreeLinkHarmonic
+    evaluates it."""
+    shape = ThreeLinkHarmonic(spec.amplitude, spec.phase, spec.offset)
+    arrays = (shape.amplitudes, shape.phases, shape.offsets)
+    return HarmonicParams(*(tuple(a.tolist()) for a in arrays))
+
+
+def check_steering(spec: GaitSpec, robot: RobotConfig, max_offset: float) -> None:
+    """GaitRefused unless every modulation a steering controller may send for this 3-link gait
+    (offset within +-max_offset [rad], phase of either sign, any change from one cycle to the
+    next, blended over a cycle) keeps within the joint and rate limits."""
+    if spec.family not in MODULATED_FAMILIES:
+        raise GaitRefused(
+            f'steering modulates {", ".join(MODULATED_FAMILIES)} gaits, not {spec.family}',
+            'family',
+            ', '.join(MODULATED_FAMILIES),
+        )
+    extremes = [spec] + [
+        replace(spec, offset=offset, phase=direction * spec.phase)
+        for offset in (-max_offset, max_offset)
+        for direction in (1, -1)
+    ]
+    s = np.linspace(TWO_PI, 2 * TWO_PI, CHECK_SAMPLES_PER_CYCLE, endpoint=False)
+    for old in extremes:
+        for new in extremes:
+            shape = ModulatedHarmonic(harmonic_params(old), 1.0)
+            shape.set_cycle(1, harmonic_params(new))
+            check_limits(shape, s, spec.frequency, robot, spec.family)

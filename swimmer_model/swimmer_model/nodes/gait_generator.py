@@ -4,14 +4,16 @@ Gaits come from parameters (started at launch with autostart) or from the set_ga
 (names relative to the node's namespace). Frequency changes apply live with a continuous
 phase; any other gait parameter starts the new gait after the current one ramps out. In a
 session that does not allow external commands (allow_external_commands false), set_gait
-requests and gait parameter changes from outside are refused. Follows ROS time, so it runs
-under use_sim_time.
+requests and gait parameter changes from outside are refused. A running 3-link harmonic gait
+takes per-cycle modulations on gait_modulation (the steering node's): applied at their
+cycle's start and blended over it, or refused with one line and counted (a past cycle,
+another gait, not finite, beyond the limits). Follows ROS time, so it runs under use_sim_time.
 """
 
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from swimmer_msgs.msg import Gait, JointSetpoints
+from swimmer_msgs.msg import Gait, GaitModulation, JointSetpoints
 from swimmer_msgs.srv import SetGait
 
 from swimmer_model.config.gait import (
@@ -26,12 +28,12 @@ from swimmer_model.config.parameters import GaitGeneratorParams
 from swimmer_model.config.robot import load_robot
 from swimmer_model.config.schema import ConfigError, Problem
 from swimmer_model.gaits.families import GAIT_FAMILIES
-from swimmer_model.gaits.schedule import GaitRefused, GaitSchedule, GaitSpec
+from swimmer_model.gaits.schedule import GaitRefused, GaitSchedule, GaitSpec, Modulation
 from swimmer_model.ros import names
 from swimmer_model.ros.fast_exit import exit_now
 from swimmer_model.ros.node_main import NodeStartError, run
 from swimmer_model.ros.params import declare, param_specs
-from swimmer_model.ros.qos import DATA_QOS
+from swimmer_model.ros.qos import DATA_QOS, SUBSCRIBER_QOS
 
 PARAMS = param_specs(GaitGeneratorParams) + param_specs(GaitConfig, {'family': GAIT_FAMILIES[0]})
 GAIT_KEYS = tuple(GaitConfig.model_fields)
@@ -110,8 +112,14 @@ class GaitGenerator(Node):
         self.gait_context = GaitContext(self.robot, self.values['rate'], bandwidth)
         self.schedule = GaitSchedule(self.robot, source=self.values['source'])
         self.refused_commands = 0
+        self.modulations = 0
+        self.refused_modulations = 0
         self.published = 0
+        self._last_gait_id = ''
         self.pub = self.create_publisher(JointSetpoints, TOPIC, DATA_QOS)
+        self.create_subscription(
+            GaitModulation, names.GAIT_MODULATION, self.on_modulation, SUBSCRIBER_QOS
+        )
         self.create_service(SetGait, names.SET_GAIT, self.on_set_gait)
         self.add_on_set_parameters_callback(self.on_parameters)
         self.pending_start = None
@@ -157,6 +165,35 @@ class GaitGenerator(Node):
         msg.header.stamp = now.to_msg()
         self.pub.publish(msg)
         self.published += 1
+        if point.gait_id != self._last_gait_id:
+            if self._last_gait_id and not point.gait_id:
+                self.get_logger().info(f'ended {self._last_gait_id}')
+            self._last_gait_id = point.gait_id
+
+    def on_modulation(self, msg: GaitModulation) -> None:
+        """A per-cycle modulation of the running gait: applied, or refused in one line."""
+        modulation = Modulation(
+            msg.gait_id, int(msg.cycle), msg.amplitude, msg.phase, msg.offset, bool(msg.stop)
+        )
+        try:
+            spec = self.schedule.modulate(modulation)
+        except GaitRefused as error:
+            self.refused_modulations += 1
+            self.get_logger().warning(
+                f'modulation refused ({self.refused_modulations} so far): {error}'
+                + (f'; allowed: {error.allowed}' if error.allowed else '')
+            )
+            return
+        self.modulations += 1
+        what = (
+            'ramping out'
+            if modulation.stop
+            else f'amplitude {spec.amplitude:.3f}, phase {spec.phase:.3f}, '
+            f'offset {spec.offset:.3f} rad'
+        )
+        self.get_logger().debug(f'cycle {modulation.cycle} of {modulation.gait_id}: {what}')
+        if modulation.stop:
+            self.get_logger().info(f'stop from cycle {modulation.cycle} of {modulation.gait_id}')
 
     def gait_of(self, spec: GaitSpec | None) -> Gait:
         """The Gait message of spec, built once per gait (and frequency)."""
@@ -226,6 +263,10 @@ class GaitGenerator(Node):
 
     def shutdown(self) -> None:
         refused = f', refused {self.refused_commands} commands' if self.refused_commands else ''
+        if self.modulations or self.refused_modulations:
+            refused += (
+                f', applied {self.modulations} modulations, refused {self.refused_modulations}'
+            )
         print(
             f'gait_generator: published {self.published} messages on {self.pub.topic_name}'
             + refused,
