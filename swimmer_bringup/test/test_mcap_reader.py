@@ -167,3 +167,45 @@ def test_recover_keeps_exactly_the_complete_chunks_of_a_cut_file(recording, tmp_
         recover(__file__)
     with pytest.raises(RecordingError, match='No such file'):
         recover(tmp_path / 'absent.mcap')
+
+
+@pytest.mark.parametrize('compression', ['zstd', 'lz4', 'none'])
+def test_file_order_reads_what_mcaps_own_reader_reads(tmp_path, compression):
+    path = tmp_path / 'f.mcap'
+    writer = RecordingWriter(path, WriterOptions(chunk_size=1500, compression=compression))
+    definitions = MessageDefinitions()
+    states = writer.add_topic('/s', definitions.get('swimmer_msgs/msg/SwimmerState'))
+    opaque = writer.add_topic('/opaque', definitions.get_or_empty('no_pkg/msg/Opaque'))
+    for i in range(COUNT):
+        writer.write(states, T0 + i * 10 * MS, T0 + i, serialize_message(state(i)))
+        if i % 7 == 0:  # a chunk of one topic only, now and then
+            writer.write(opaque, T0 + i * 10 * MS + 1, T0, bytes(range(i % 256)))
+    writer.close()
+
+    def seen(entries) -> list[tuple]:
+        return [
+            (c.topic, s.name if s else '', m.sequence, m.log_time, m.publish_time, bytes(m.data))
+            for s, c, m in entries
+        ]
+
+    with open(path, 'rb') as stream:
+        reader = make_reader(stream)
+        assert len(reader.get_summary().chunk_indexes) >= 10
+        theirs = seen(reader.iter_messages(log_time_order=False))
+        only_states = seen(reader.iter_messages(topics=['/s'], log_time_order=False))
+        late = seen(reader.iter_messages(start_time=T0 + 600 * MS, log_time_order=False))
+    recording = Recording(path)
+    assert seen(recording.messages(in_order=False)) == theirs
+    assert seen(recording.messages(['/s'], in_order=False)) == only_states
+    assert len(only_states) == COUNT
+    assert seen(recording.messages(start_time=T0 + 600 * MS, in_order=False)) == late
+    # A chunk that fails its CRC is a one-line error, not wrong messages.
+    data = bytearray(path.read_bytes())
+    with open(path, 'rb') as stream:
+        chunk = sorted(
+            make_reader(stream).get_summary().chunk_indexes, key=lambda c: c.chunk_start_offset
+        )[3]
+    data[chunk.chunk_start_offset + chunk.chunk_length - 20] ^= 0xFF
+    (tmp_path / 'bad.mcap').write_bytes(bytes(data))
+    with pytest.raises(RecordingError, match='unreadable'):
+        list(Recording(tmp_path / 'bad.mcap').messages(in_order=False))
