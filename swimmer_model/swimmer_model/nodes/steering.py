@@ -12,7 +12,6 @@ counted. A reached goal ramps the gait out.
 """
 
 import math
-import traceback
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Pose2D
@@ -183,8 +182,8 @@ class Steering(Node):
         except Exception as error:  # never crash the session: hold, say so, count it
             self.errors += 1
             self.get_logger().error(
-                f'cycle {cycle}: the controller failed ({error!r}); holding the gait\n'
-                + traceback.format_exc(limit=3)
+                f'cycle {cycle}: the controller failed ({type(error).__name__}: {error}); '
+                'holding the gait'
             )
             controller.hold()
             self.publish_status(cycle, boundary, pose, None, held=True, mode='error')
