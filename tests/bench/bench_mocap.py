@@ -58,6 +58,7 @@ def serve(rate: float) -> None:
     from swimmer_model.gaits.families import ThreeLinkHarmonic
     from swimmer_model.physics import se2
     from swimmer_model.physics.kinematics import link_poses
+    from swimmer_model.ros.stop_signals import on_stop_signal
 
     swimmer = load_robot(CONFIG / 'robot_3link.yaml').swimmer
     gait = ThreeLinkHarmonic(0.78, 0.25, omega=2 * math.pi * 0.25)
@@ -72,7 +73,7 @@ def serve(rate: float) -> None:
         return observed
 
     stop = threading.Event()
-    signal.signal(signal.SIGINT, lambda *_: stop.set())
+    on_stop_signal(lambda _sig: stop.set())
     server = NatNetServer(
         view.descriptions(), poses, ServerConfig(rate_hz=rate, command_port=0, multicast=False)
     )

@@ -57,6 +57,7 @@ from swimmer_bringup.session.ros_domain import DomainLease, DomainUnavailable, t
 from swimmer_model.recording.reader import RecordingError
 from swimmer_model.ros import names
 from swimmer_model.ros.ready import error_of, ready_line, serving_line
+from swimmer_model.ros.stop_signals import on_stop_signal
 
 SIM_EXECUTABLE = ('swimmer_driver', 'sim_hardware')
 SIM_READY_TIMEOUT = 30.0  # s for the simulated hardware to report its endpoints
@@ -72,7 +73,6 @@ DROPPED = re.compile(r', DROPPED (\d+)$')  # the recorder's count line of a topi
 RECORDED_BEFORE_GAIT = (names.SERVO_FRAMES, names.STATE)
 DRIVER_DONE = re.compile(r'servo_driver: published \d+ messages')  # its shutdown's last line
 DELIVERY_TIME = 0.05  # s for the driver's last published frames to reach the recorder
-STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
 PR_SET_PDEATHSIG = 1  # linux/prctl.h
 
 
@@ -559,8 +559,7 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
 
 def install_stop_handlers(runner: SessionRunner) -> None:
     """SIGINT, SIGTERM and SIGHUP: the orderly stop (a second one changes nothing)."""
-    for sig in STOP_SIGNALS:
-        signal.signal(sig, lambda signum, _: runner.request_stop(signum))
+    on_stop_signal(runner.request_stop)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import argparse
 import contextlib
-import signal
 import sys
 import threading
 import time
@@ -25,6 +24,7 @@ from pathlib import Path
 from swimmer_driver.sim.hardware import SimHardware, load_sim_session
 from swimmer_model.config.schema import ConfigError
 from swimmer_model.ros.fast_exit import exit_now
+from swimmer_model.ros.stop_signals import on_stop_signal
 
 EXIT_FAILURE = 1
 EXIT_USAGE = 2
@@ -87,8 +87,7 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
 def main(argv: Sequence[str] | None = None) -> int:
     args = parse_args(argv)
     stop = threading.Event()
-    for signum in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
-        signal.signal(signum, lambda *_: stop.set())
+    on_stop_signal(lambda _sig: stop.set())
     try:
         hardware = SimHardware(
             load_sim_session(args.session, args.set),

@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import argparse
 import os
-import signal
 import sys
 import threading
 from collections.abc import Sequence
@@ -22,6 +21,7 @@ from swimmer_driver.servo.multi import DEFAULT_DSM_SUB_PROTOCOL, parse_dsm_sub_p
 from swimmer_driver.sim.servos import DEFAULT_TIME_CONSTANT, ServoParams
 from swimmer_driver.sim.transmitter import FailsafeMode, SimTransmitter
 from swimmer_model.config.schema import ConfigError
+from swimmer_model.ros.stop_signals import on_stop_signal
 
 EXIT_USAGE = 2
 _WAKE_INTERVAL = 0.5  # [s] the main thread re-checks for a stop request this often
@@ -90,8 +90,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f'error: {exc}', file=sys.stderr)
         return EXIT_USAGE
     stop = threading.Event()
-    for signum in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(signum, lambda *_: stop.set())
+    on_stop_signal(lambda _sig: stop.set())
     transmitter = SimTransmitter(
         calibration,
         tcp_port=args.tcp,

@@ -6,9 +6,8 @@ taking a message, which then raises out of spin with a traceback.) The node's
 ``shutdown()`` hook runs while the context is still up, so a driver can send its neutral
 frames, a node can publish its last messages, and a recorder can close its file.
 
-The signal handlers also write each signal to a wakeup pipe, which a thread of its own
-reads, so a signal is seen even when the main thread is stuck in a native call (Python
-runs handlers in the main thread only, between bytecodes). If the process has not
+The signals come through stop_signals (a watcher thread, never a lock in a handler), so
+they are seen even when the main thread is stuck in a native call. If the process has not
 ended `stop_grace` after the first signal (later ones change nothing), that thread runs the
 node's ``emergency_stop()`` hook, if it has one (a driver's neutral frames, without ROS),
 says so in one line and exits 1.
@@ -16,7 +15,6 @@ says so in one line and exits 1.
 
 import argparse
 import contextlib
-import os
 import signal
 import sys
 import threading
@@ -33,9 +31,9 @@ from rclpy.utilities import remove_ros_args
 from swimmer_model.ros.fast_exit import exit_now
 from swimmer_model.ros.params import ParamSpec, help_text
 from swimmer_model.ros.ready import error_line, ready_line
+from swimmer_model.ros.stop_signals import on_stop_signal
 
 SPIN_PERIOD = 0.1  # [s] longest wait in the spin loop before the stop flag is looked at
-STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
 STOP_GRACE = 10.0  # [s] from the first stop signal to a forced exit, by default
 
 
@@ -69,17 +67,15 @@ def run(
     parser.parse_args(remove_ros_args(argv)[1:])
     stop = threading.Event()
     started: list[Node] = []  # the node, for the signal thread's last resort
-    for sig in STOP_SIGNALS:
-        signal.signal(sig, lambda *_: stop.set())
-    wakeup, wakeup_write = os.pipe()
-    os.set_blocking(wakeup_write, False)  # the C-level handler must never block
-    signal.set_wakeup_fd(wakeup_write, warn_on_full_buffer=False)
-    threading.Thread(
-        target=_watch_signals,
-        args=(prog, wakeup, stop, started, stop_grace),
-        name='stop-signals',
-        daemon=True,
-    ).start()
+
+    def stopping(sig: signal.Signals) -> None:  # on the watcher thread
+        if not stop.is_set():  # later signals change nothing
+            stop.set()
+            threading.Thread(
+                target=_last_resort, args=(prog, sig, started, stop_grace), daemon=True
+            ).start()
+
+    on_stop_signal(stopping)
     rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
     node = None
     code = 0
@@ -108,17 +104,11 @@ def run(
     return code
 
 
-def _watch_signals(
-    prog: str, wakeup: int, stop: threading.Event, started: list[Node], grace: float
-) -> None:
-    """The first stop signal (a byte on the wakeup pipe) sets `stop`; a process still running
-    `grace` [s] later gets the last resort: the node's emergency_stop() hook, one line,
-    exit 1. Later signals change nothing."""
-    while (first := os.read(wakeup, 1)[0]) not in STOP_SIGNALS:
-        pass  # another signal with a Python handler
-    stop.set()
+def _last_resort(prog: str, sig: signal.Signals, started: list[Node], grace: float) -> None:
+    """A process still running `grace` [s] after the stop signal: the node's emergency_stop()
+    hook, one line, exit 1."""
     time.sleep(grace)
-    why = f'still running {grace:g} s after {signal.Signals(first).name}'
+    why = f'still running {grace:g} s after {sig.name}'
     emergency = getattr(started[0], 'emergency_stop', None) if started else None
     if emergency is not None:
         try:
