@@ -135,17 +135,20 @@ def test_pool_to_swimmer_state_matches_the_truth(ros_probe, spawn, python, tmp_p
         ]
         return np.mean([column(g, *names) for g in window], axis=0)
 
-    joints = np.array([by_frame[f].joint_angles for f in good])
+    # The frames whose whole window this subscriber saw: the bridge's window also holds the
+    # frames before this subscriber matched, whose tracking it did not see.
+    whole = [f for f in good if f - WINDOW + 1 >= frames[0]]
+    joints = np.array([by_frame[f].joint_angles for f in whole])
     expected = np.array(
         [
             [
                 smoothed_truth(f, (0, 1), 'theta_joint_1')[0],
                 smoothed_truth(f, (1, 2), 'theta_joint_2')[0],
             ]
-            for f in good
+            for f in whole
         ]
     )
     assert rms(joints - expected) < 0.01  # [rad]
     assert np.ptp(expected) > 1.0  # the gait was running
-    pose = np.array([(by_frame[f].body_pose.x, by_frame[f].body_pose.y) for f in good])
-    assert rms(pose - [smoothed_truth(f, (1,), 'x', 'y') for f in good]) < 0.002  # [m]
+    pose = np.array([(by_frame[f].body_pose.x, by_frame[f].body_pose.y) for f in whole])
+    assert rms(pose - [smoothed_truth(f, (1,), 'x', 'y') for f in whole]) < 0.002  # [m]

@@ -41,8 +41,10 @@ def test_sim_3link_is_the_papers_run_and_lasts_its_cycles():
 def test_node_specs_in_start_order_with_derived_parameters():
     session = load(CONFIG / 'session_sim_3link.yaml')
     specs = session.node_specs(ENDPOINTS, Path('/tmp/x.mcap'))
-    # Every node but the live view, which is off unless the session turns it on.
-    assert [s.name for s in specs] == [n for n in START_ORDER if n != 'foxglove_bridge']
+    # Every node but the live view and the steering, off unless the session turns them on.
+    assert [s.name for s in specs] == [
+        n for n in START_ORDER if n not in ('foxglove_bridge', 'steering')
+    ]
     by_name = {s.name: s for s in specs}
     assert by_name['servo_driver'].parameters['port'] == '/dev/pts/9'
     assert by_name['servo_driver'].parameters['frame_period'] == 0.011

@@ -485,7 +485,7 @@ def test_a_stuck_main_thread_still_ends_at_neutral_on_sigterm(probe, wire, tmp_p
                     f'calibration:={CALIBRATION_PATH}',
                     f'port:={wire.port}',
                     'arm_on_start:=true',
-                    'watchdog_timeout:=60.0',  # only the emergency stop brings it back
+                    'watchdog_timeout:=10.0',  # only the emergency stop brings it back
                 ),
             ],
             stdout=subprocess.PIPE,
@@ -512,7 +512,7 @@ def test_a_stuck_main_thread_still_ends_at_neutral_on_sigterm(probe, wire, tmp_p
     line = 'servo_driver: forced exit (still running 4 s after SIGTERM)'
     assert stderr.strip().splitlines()[-1] == line, stderr
     assert 'Traceback' not in stderr
-    # Held through the grace (the watchdog would not act for a minute), then back to neutral
+    # Held through the grace (the watchdog would not act for 10 s), then back to neutral
     # at the rate limit, and the port closed: the receiver goes to its failsafe.
     grace = wire.joints(signalled, signalled + 3.5)
     assert grace and set(grace) == {held}

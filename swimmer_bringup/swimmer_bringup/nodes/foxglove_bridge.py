@@ -78,6 +78,8 @@ class FoxgloveBridge(Node):
                 continue
             if (name not in self._wanted) if self._wanted else topic_or_service_is_hidden(name):
                 continue
+            if not self.count_publishers(name):
+                continue  # a subscriber alone names a topic with nothing to serve, as recorded
             if len(types) != 1:
                 self._refuse(name, f'it has several types ({", ".join(types)})')
                 continue
