@@ -6,13 +6,17 @@ boundaries, as it would see the mocap. Numbers are the pool's truth, not the con
 """
 
 import math
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 from swimmer_driver.sim.pool import PoolSettings
+from swimmer_driver.sim.schema import SimConfig
+from swimmer_driver.sim.settings import pool_settings
 from swimmer_driver.sim.steering_run import run_steering
+from swimmer_model.config.pool import LAB_POOL
 from swimmer_model.config.robot import load_robot
 from swimmer_model.control.cycle_map import CycleMap, SteeredGait
 from swimmer_model.control.steering import (
@@ -127,3 +131,36 @@ def test_rectangle_of_waypoints_then_back_to_the_start(cycle_map):
     assert math.dist(back[-1].pose[:2], START[:2]) < 0.05
     assert abs(math.degrees(se2.wrap(back[-1].pose[2] - START[2]))) < 5.0
     assert min(r.clearance for r in back) > 0.10
+
+
+def lab_pool(swimmer) -> PoolSettings:
+    """The lab preset's water for this robot (drag from the literature, floating links,
+    walls), its servos exact but for SERVO_OFFSET: the pool disagrees with the model the
+    controller predicts with (its drag propels: 1.6 m in 50 cycles, open loop)."""
+    config = SimConfig.model_validate({'preset': 'lab', 'servos': {'enabled': False}})
+    return replace(pool_settings(config, swimmer, LAB_POOL), step=2e-2)
+
+
+def test_in_the_lab_pool_the_heading_holds_and_the_rectangle_and_return_are_reached(cycle_map):
+    settings = lab_pool(cycle_map.swimmer)
+    start = (0.8, 0.755, 0.0)  # 50 lab cycles are 1.6 m of pool
+    open_loop = run_steering(OpenLoop(cycle_map), FREQUENCY, 50, start, SERVO_OFFSET, settings)
+    assert abs(math.degrees(open_loop[-1].pose[2] - open_loop[0].pose[2])) >= 20.0
+    controller = SteeringController(cycle_map, HoldHeading(0.0), POOL)
+    records = run_steering(controller, FREQUENCY, 50, start, SERVO_OFFSET, settings)
+    travel = cycle_map.travel_angle()
+    assert np.mean([abs(math.degrees(se2.wrap(r.pose[2] + travel))) for r in records]) < 3.0
+
+    corners = ((1.505, 0.505), (2.505, 0.505), (2.505, 1.005), (1.505, 1.005))
+    controller = SteeringController(cycle_map, FollowWaypoints(corners, 0.05), POOL)
+    records = run_steering(controller, FREQUENCY, 2000, START, SERVO_OFFSET, settings)
+    assert records[-1].decision.mode == 'waypoints: done'
+    for k, corner in enumerate(corners):
+        closest = min(math.dist(r.pose[:2], corner) for r in records)
+        assert closest < 0.05, f'corner {k} missed by {closest:.3f} m'
+    controller.set_goal(ReturnTo(START))
+    back = run_steering(controller, FREQUENCY, 1500, records[-1].pose, SERVO_OFFSET, settings)
+    assert back[-1].decision.mode == 'return: done'
+    assert math.dist(back[-1].pose[:2], START[:2]) < 0.05
+    assert abs(math.degrees(se2.wrap(back[-1].pose[2] - START[2]))) < 5.0
+    assert min(r.clearance for r in records + back) > 0.10
