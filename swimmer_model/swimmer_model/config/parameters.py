@@ -41,6 +41,14 @@ class GaitGeneratorParams(Strict):
     allow_external_commands: bool = Field(
         True, description='accept set_gait requests and gait parameter changes (a session: false)'
     )
+    lag_compensation: bool = Field(
+        False,
+        description="lead the commands by the servos' lag and swing ratio, estimated each "
+        'cycle from the mocap (the state topic) and kept in servo_lag_file',
+    )
+    servo_lag_file: str = Field(
+        '', description='servo lag file of this robot: read at start, written at the end'
+    )
 
 
 class ModelParams(Strict):

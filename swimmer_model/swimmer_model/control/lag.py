@@ -12,7 +12,7 @@ joints' rate or angle limits) is refused with a reason, not distorted.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -102,3 +102,63 @@ def lead(
                 f'{np.asarray(max_rate)[j]:.2f} rad/s: the servos cannot follow this gait'
             )
     return HarmonicParams(tuple(led_amps.tolist()), tuple(led_phases.tolist()), params.offsets)
+
+
+MIN_FILL = 0.8  # of a cycle's expected mocap samples, for its window to count
+
+
+@dataclass
+class CycleResponses:
+    """Commanded and measured joint angles, and the servos' response over each whole cycle
+    of running gait: the gait generator feeds its setpoints (command) and the mocap's raw
+    joint angles (measure); at each cycle boundary it gets the running estimate."""
+
+    rate: float = 100.0  # [Hz] nominal mocap rate
+    estimator: LagEstimator = field(default_factory=LagEstimator)
+    rejected: int = 0  # windows too sparse or with a response out of range
+    _commanded: list[tuple[float, np.ndarray]] = field(default_factory=list)
+    _measured: list[tuple[float, np.ndarray]] = field(default_factory=list)
+    _open: tuple[str, int, float, float, bool] | None = None  # gait, cycle, start, f, running
+
+    def measure(self, t: float, angles: ArrayLike) -> None:
+        angles = np.asarray(angles, dtype=float)
+        if np.all(np.isfinite(angles)):
+            self._measured.append((t, angles))
+
+    def command(
+        self, t: float, angles: ArrayLike, gait_id: str, cycle: int, running: bool, f: float
+    ) -> Response | None:
+        """One setpoint at time t [s]; the running estimate when it closes a whole running
+        cycle of the same gait, else None."""
+        self._commanded.append((t, np.asarray(angles, dtype=float)))
+        previous = self._open
+        if previous is not None and previous[:2] == (gait_id, cycle):
+            if not running:
+                self._open = (*previous[:4], False)
+            return None
+        self._open = (gait_id, cycle, t, f, running)
+        if previous is None or not previous[4] or previous[0] != gait_id or f != previous[3]:
+            return None
+        estimate = self._window(previous[2], t, 2.0 * math.pi * previous[3])
+        self._commanded = [c for c in self._commanded if c[0] >= t - 1.0]
+        self._measured = [m for m in self._measured if m[0] >= t]
+        return estimate
+
+    def _window(self, start: float, end: float, omega: float) -> Response | None:
+        measured = [m for m in self._measured if start <= m[0] < end]
+        if len(measured) < MIN_FILL * (end - start) * self.rate or len(self._commanded) < 2:
+            self.rejected += 1
+            return None
+        t = np.array([m[0] for m in measured])
+        times = np.array([c[0] for c in self._commanded])
+        values = np.array([c[1] for c in self._commanded])
+        commanded = np.stack(
+            [np.interp(t, times, values[:, j]) for j in range(values.shape[1])], axis=1
+        )
+        try:
+            return self.estimator.update(
+                harmonic_response(t, commanded, np.array([m[1] for m in measured]), omega)
+            )
+        except ValueError:
+            self.rejected += 1
+            return None

@@ -32,12 +32,15 @@ from swimmer_model.gaits.families import (
     ThreeLinkHarmonic,
     TravellingWave,
 )
+from swimmer_model.gaits.lead import LedGait, centers
 from swimmer_model.gaits.modulated import HarmonicParams, ModulatedHarmonic
 
 TWO_PI = 2.0 * math.pi
 CHECK_SAMPLES_PER_CYCLE = 256  # samples per cycle when checking a gait against the limits
 MODULATED_FAMILIES = ('harmonic_3link',)  # families the gait generator modulates per cycle
 MAX_STEP = 0.5  # [s]: a longer gap between steps (a stalled clock) is not followed
+MAX_LEAD = 0.25  # [s] the longest servo lag a lead cancels
+RATIO_RANGE = (0.5, 2.0)  # servo amplitude ratios a lead divides by
 
 
 class GaitState(IntEnum):
@@ -103,8 +106,23 @@ class GaitSpec:
         return AmplitudeRamp(self.shape(n_joints), self.ramp_cycles, hold)
 
 
-def check_feasible(spec: GaitSpec, robot: RobotConfig) -> AmplitudeRamp:
-    """The ramped gait if the robot's joint and rate limits allow it, else GaitRefused."""
+@dataclass(frozen=True)
+class Lead:
+    """The servos' response the command cancels: per joint the lag [s] and the amplitude
+    ratio (measured / commanded swing), as control.lag estimates them."""
+
+    lag: tuple[float, ...]
+    ratio: tuple[float, ...]
+
+    def led(self, gait: Gait, frequency: float) -> LedGait:
+        """The command for gait (unit angular frequency) at frequency [Hz]."""
+        shift = TWO_PI * frequency * np.asarray(self.lag)
+        return LedGait(gait, shift, 1.0 / np.asarray(self.ratio), centers(gait))
+
+
+def check_feasible(spec: GaitSpec, robot: RobotConfig, lead: Lead | None = None) -> AmplitudeRamp:
+    """The ramped gait if the robot's joint and rate limits allow it (as led, with a
+    lead), else GaitRefused."""
     if not (math.isfinite(spec.frequency) and spec.frequency > 0):
         raise GaitRefused(f'frequency must be positive and finite, got {spec.frequency}')
     if spec.ramp_cycles < 0 or spec.cycles < 0:
@@ -118,6 +136,8 @@ def check_feasible(spec: GaitSpec, robot: RobotConfig) -> AmplitudeRamp:
     cycles = 2 * spec.ramp_cycles + 1
     s = np.linspace(0.0, TWO_PI * cycles, CHECK_SAMPLES_PER_CYCLE * cycles, endpoint=False)
     check_limits(sample, s, spec.frequency, robot, spec.family)
+    if lead is not None:
+        check_limits(lead.led(sample, spec.frequency), s, spec.frequency, robot, spec.family)
     return gait
 
 
@@ -211,6 +231,7 @@ class GaitSchedule:
     _last_time: float | None = None
     _last_cycle: int = 0
     _count: int = 0
+    lead: Lead | None = None  # the servos' response the commands cancel (set_lead)
     _neutral: np.ndarray = field(init=False)
 
     def __post_init__(self) -> None:
@@ -218,7 +239,7 @@ class GaitSchedule:
 
     def start(self, spec: GaitSpec) -> str:
         """Check and start spec (after the current gait ramps out); return its gait id."""
-        gait = check_feasible(spec, self.robot)
+        gait = check_feasible(spec, self.robot, self.lead)
         self._count += 1
         prefix = f'{self.source}/' if self.source else ''
         entry = _Active(spec, gait, f'{prefix}{spec.family}-{self._count}')
@@ -317,10 +338,29 @@ class GaitSchedule:
             raise GaitRefused(f'frequency must be positive and finite, got {frequency}')
         for entry in (self._active, self._pending):
             if entry is not None:
-                check_feasible(replace(entry.spec, frequency=frequency), self.robot)
+                check_feasible(replace(entry.spec, frequency=frequency), self.robot, self.lead)
         for entry in (self._active, self._pending):
             if entry is not None:
                 entry.spec = replace(entry.spec, frequency=frequency)
+
+    def set_lead(self, lead: Lead | None) -> None:
+        """Lead the commands from now on to cancel the servos' response (None: no lead);
+        GaitRefused, nothing changed, when it is out of range or would lead the gaits in
+        hand beyond the joint or rate limits."""
+        if lead is not None:
+            n = self.robot.swimmer.n_joints
+            lag, ratio = np.asarray(lead.lag, dtype=float), np.asarray(lead.ratio, dtype=float)
+            if lag.shape != (n,) or ratio.shape != (n,):
+                raise GaitRefused(f'a lead needs {n} lags and {n} ratios', 'lag')
+            if not (np.all(np.abs(lag) <= MAX_LEAD) and np.all(np.isfinite(lag))):
+                raise GaitRefused(f'lags {lag.tolist()} s: beyond +-{MAX_LEAD} s', 'lag')
+            low, high = RATIO_RANGE
+            if not (np.all(ratio >= low) and np.all(ratio <= high)):
+                raise GaitRefused(f'ratios {ratio.tolist()}: outside [{low}, {high}]', 'ratio')
+            for entry in (self._active, self._pending):
+                if entry is not None:
+                    check_feasible(entry.spec_of(int(entry.s // TWO_PI)), self.robot, lead)
+        self.lead = lead
 
     def step(self, now: float) -> Setpoint:
         """Advance to time now [s] (ROS time) and return the setpoint for it."""
@@ -346,9 +386,12 @@ class GaitSchedule:
         cycle = int(s // TWO_PI)
         self._last_cycle = cycle
         omega = 0.0 if active.paused else TWO_PI * active.spec.frequency
+        gait = (
+            active.gait if self.lead is None else self.lead.led(active.gait, active.spec.frequency)
+        )
         return Setpoint(
-            active.gait.theta(s),
-            active.gait.theta_dot(s) * omega,
+            gait.theta(s),
+            gait.theta_dot(s) * omega,
             s % TWO_PI,
             cycle,
             self._state(active),

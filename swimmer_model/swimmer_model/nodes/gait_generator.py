@@ -7,13 +7,21 @@ session that does not allow external commands (allow_external_commands false), s
 requests and gait parameter changes from outside are refused. A running 3-link harmonic gait
 takes per-cycle modulations on gait_modulation (the steering node's): applied at their
 cycle's start and blended over it, or refused with one line and counted (a past cycle,
-another gait, not finite, beyond the limits). Follows ROS time, so it runs under use_sim_time.
+another gait, not finite, beyond the limits). With lag_compensation it measures the servos'
+response each whole running cycle (the state's raw joint angles against its own commands)
+and leads the commands to cancel it (gaits.lead), the estimate kept in servo_lag_file for
+the next session; a lead beyond the limits is refused in one line. Follows ROS time, so it
+runs under use_sim_time.
 """
 
+import math
+from pathlib import Path
+
+import numpy as np
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from swimmer_msgs.msg import Gait, GaitModulation, JointSetpoints
+from swimmer_msgs.msg import Gait, GaitModulation, JointSetpoints, SwimmerState
 from swimmer_msgs.srv import SetGait
 
 from swimmer_model.config.gait import (
@@ -27,8 +35,18 @@ from swimmer_model.config.gait import (
 from swimmer_model.config.parameters import GaitGeneratorParams
 from swimmer_model.config.robot import load_robot
 from swimmer_model.config.schema import ConfigError, Problem
+from swimmer_model.config.servo_lag import ServoLag, load_servo_lag, save_servo_lag
+from swimmer_model.control.lag import CycleResponses
 from swimmer_model.gaits.families import GAIT_FAMILIES
-from swimmer_model.gaits.schedule import GaitRefused, GaitSchedule, GaitSpec, Modulation
+from swimmer_model.gaits.schedule import (
+    GaitRefused,
+    GaitSchedule,
+    GaitSpec,
+    GaitState,
+    Lead,
+    Modulation,
+)
+from swimmer_model.physics.se2 import wrap
 from swimmer_model.ros import names
 from swimmer_model.ros.fast_exit import exit_now
 from swimmer_model.ros.node_main import NodeStartError, run
@@ -129,7 +147,50 @@ class GaitGenerator(Node):
                 self.pending_start = self.checked(gait_from_values(self.values), 'parameters')
             except ConfigError as error:
                 raise NodeStartError(f'gait refused: {error}') from None
+        self.lag: CycleResponses | None = None
+        self.lag_refused = 0
+        self.lead_frequency = 0.0  # [Hz] of the gait the estimate comes from
+        if self.values['lag_compensation']:
+            self.lag = CycleResponses()
+            self.start_lead()
+            self.create_subscription(SwimmerState, names.STATE, self.on_state, SUBSCRIBER_QOS)
         self.create_timer(1.0 / self.values['rate'], self.on_timer)
+
+    # -- servo lag compensation -----------------------------------------------------------
+    def start_lead(self) -> None:
+        """The lead of this robot's servo lag file, if it has one."""
+        path = self.values['servo_lag_file']
+        if not path or not Path(path).exists():
+            self.get_logger().info('servo lag: no file yet, measured from the first cycles')
+            return
+        try:
+            stored = load_servo_lag(path)
+        except ConfigError as error:
+            raise NodeStartError(error) from None
+        if stored.joints != list(self.robot.joint_names):
+            raise NodeStartError(
+                f'{path}: servo lag of joints {stored.joints}, not {list(self.robot.joint_names)}'
+            )
+        self.set_lead(Lead(tuple(stored.lag), tuple(stored.ratio)), f'from {path}')
+
+    def set_lead(self, lead: Lead, source: str) -> None:
+        try:
+            self.schedule.set_lead(lead)
+        except GaitRefused as error:
+            self.lag_refused += 1
+            self.get_logger().warning(f'servo lag lead refused ({source}): {error}')
+            return
+        lags = ', '.join(f'{1e3 * v:.1f}' for v in lead.lag)
+        ratios = ', '.join(f'{v:.3f}' for v in lead.ratio)
+        self.get_logger().info(f'servo lag lead {lags} ms, ratio {ratios} ({source})')
+
+    def on_state(self, msg: SwimmerState) -> None:
+        """The raw joint angles (not smoothed: smoothing would add its own delay)."""
+        yaws = [link.yaw if link.valid else math.nan for link in msg.links_raw]
+        if len(yaws) == self.robot.swimmer.n_links:
+            t = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+            latency = msg.latency if math.isfinite(msg.latency) and msg.latency > 0 else 0.0
+            self.lag.measure(t - latency, wrap(np.diff(yaws)))  # the exposure's time
 
     def checked(self, gait: dict, source: str) -> GaitSpec:
         """The gait checked by the session file's rules (swimmer_model.config.gait)."""
@@ -165,6 +226,21 @@ class GaitGenerator(Node):
         msg.header.stamp = now.to_msg()
         self.pub.publish(msg)
         self.published += 1
+        if self.lag is not None and point.spec is not None:
+            estimate = self.lag.command(
+                now.nanoseconds * 1e-9,
+                point.position,
+                point.gait_id,
+                point.cycle,
+                point.state == GaitState.RUNNING,
+                point.spec.frequency,
+            )
+            if estimate is not None:
+                self.lead_frequency = point.spec.frequency
+                self.set_lead(
+                    Lead(tuple(estimate.lag.tolist()), tuple(estimate.ratio.tolist())),
+                    f'{self.lag.estimator.windows} cycles measured',
+                )
         if point.gait_id != self._last_gait_id:
             if self._last_gait_id and not point.gait_id:
                 self.get_logger().info(f'ended {self._last_gait_id}')
@@ -262,6 +338,7 @@ class GaitGenerator(Node):
         return response
 
     def shutdown(self) -> None:
+        self.save_servo_lag()
         refused = f', refused {self.refused_commands} commands' if self.refused_commands else ''
         if self.modulations or self.refused_modulations:
             refused += (
@@ -271,6 +348,28 @@ class GaitGenerator(Node):
             f'gait_generator: published {self.published} messages on {self.pub.topic_name}'
             + refused,
             flush=True,
+        )
+
+    def save_servo_lag(self) -> None:
+        """The estimate into the robot's servo lag file, for the next session."""
+        path = self.values['servo_lag_file']
+        estimator = None if self.lag is None else self.lag.estimator
+        if not path or estimator is None or not estimator.windows:
+            return
+        lag = ServoLag(
+            joints=list(self.robot.joint_names),
+            lag=estimator.lag.tolist(),
+            ratio=estimator.ratio.tolist(),
+            frequency=self.lead_frequency,
+            windows=estimator.windows,
+        )
+        try:
+            save_servo_lag(path, lag)
+        except OSError as error:
+            print(f'gait_generator: servo lag not saved to {path}: {error}', flush=True)
+            return
+        print(
+            f'gait_generator: servo lag of {estimator.windows} cycles saved to {path}', flush=True
         )
 
 
