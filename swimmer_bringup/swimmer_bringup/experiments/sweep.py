@@ -11,12 +11,6 @@ At the end: delta fitted over every usable cycle of the sweep, the model curves 
 delta = 1 and at the fitted delta, and the phase of maximal X (or d) with its
 uncertainty, in sweep.json and sweep.png.
 
---return-to-centre (3-link) brings the swimmer back to the pool's centre, heading along the
-pool, between points: a steered session of its own (RETURN_DIR under --out, the steering
-node's `return` goal with the steered demo's gait), so a long real sweep never needs a
-person to fish the robot out. In simulation every session then starts where the last one
-left the swimmer (its pool truth), as one pool would.
-
 --over frequency sweeps the gait frequency [Hz] instead, at the session's amplitude and
 phase (the paper's future work: the perfect fluid says X does not depend on it): the
 perfect-fluid model is a flat line, and the model with the links' drag (delta and the scales
@@ -48,7 +42,6 @@ from tqdm import tqdm
 
 from swimmer_bringup.session.description import SessionError, load
 from swimmer_bringup.session.runner import SessionFailure, SessionRunner
-from swimmer_driver.mocap.mapping import load_mocap
 from swimmer_model.analysis import palette
 from swimmer_model.analysis.cycles import Cycle, MeasuredRun, cycles
 from swimmer_model.analysis.drag_fit import drag_model, drag_template, model_against_frequency
@@ -64,12 +57,6 @@ from swimmer_model.physics.dynamics import harmonic_motion
 from swimmer_model.physics.simulate import net_motion
 
 MODEL_CURVE_POINTS = 181
-# The return between points: the steered demo's gait (eps 0.9, phi 1.2 rad at 0.75 Hz turns
-# and travels within the rate limits), at most RETURN_CYCLES cycles, within 5 cm and 5 deg.
-RETURN_GAIT = ('gait.amplitude=0.9', 'gait.phase=1.2', 'gait.frequency=0.75')
-RETURN_CYCLES = 600
-RETURN_TOLERANCE = 0.05  # [m]
-RETURN_DIR = 'return'
 FREQUENCY_CURVE_POINTS = 25
 DRAG_STEP = (
     0.01  # [s] the drag fit's integration step along the runs (stable up to the scale bounds)
@@ -117,7 +104,6 @@ class SweepPlan:
     rest: float = DEFAULTS['rest']  # [s] between points (the real pool needs the water to settle)
     over: str = 'phase'  # or 'frequency': then start, stop and step are in Hz
     fit_drag: bool = False  # also fit the model with drag (always for a frequency sweep)
-    return_to_centre: bool = False  # steer back to the pool's centre between points
 
     def phases_deg(self) -> np.ndarray:
         """The swept values: phases [deg], or frequencies [Hz] for a frequency sweep."""
@@ -159,55 +145,8 @@ def point_directory(out: Path, phase_deg: float, over: str = 'phase') -> Path:
     return out / (f'phase_{phase_deg:+07.2f}' if over == 'phase' else f'{over}_{phase_deg:07.3f}')
 
 
-def centre_pose(session: Path, overrides: list[str]) -> tuple[float, float, float]:
-    """The pool's centre, heading along the pool (x), from the session's mocap file."""
-    description = load(session, overrides)
-    pool = load_mocap(description.mocap, description.robot_config.swimmer.n_links).pool
-    return (pool.length / 2, pool.width / 2, 0.0)
-
-
-def last_pose(directory: Path) -> list[float]:
-    """The simulated pool's last base-link pose (x, y, beta) of a session [m, m, rad]."""
-    with (directory / 'truth.csv').open() as file:
-        rows = list(csv.DictReader(file))
-    if not rows:
-        raise SessionFailure(f'{directory / "truth.csv"}: no pool truth to continue from')
-    return [float(rows[-1][key]) for key in ('x', 'y', 'beta')]
-
-
-def start_override(pose: list[float] | None) -> list[str]:
-    """A simulated session's start where the swimmer is (none: the session's own)."""
-    return [] if pose is None else [f'hardware.sim.start_pose=[{", ".join(map(str, pose))}]']
-
-
-def run_return(plan: SweepPlan, directory: Path, pose: list[float] | None) -> None:
-    """Steer the swimmer back to the pool's centre (a session of its own)."""
-    x, y, beta = centre_pose(plan.session, plan.overrides)
-    goal = f'{{mode: return, pose: [{x}, {y}, {beta}], tolerance: {RETURN_TOLERANCE}}}'
-    session = load(
-        plan.session,
-        [
-            *plan.overrides,
-            *RETURN_GAIT,
-            f'gait.cycles={RETURN_CYCLES}',
-            'steering.enabled=true',
-            f'steering.goal={goal}',
-            *start_override(pose),
-        ],
-    )
-    if SessionRunner(session, directory, duration=None, echo=False).run() != 0:
-        raise SessionFailure(f'the return to the centre failed; logs in {directory / "logs"}')
-
-
-def run_point(
-    plan: SweepPlan,
-    phase_deg: float,
-    directory: Path,
-    resume: bool,
-    pose: list[float] | None = None,
-):
-    """Run (or, resuming, reuse) the session at one phase (a simulated one from pose);
-    return its recording."""
+def run_point(plan: SweepPlan, phase_deg: float, directory: Path, resume: bool):
+    """Run (or, resuming, reuse) the session at one phase; return its recording."""
     done = directory / DONE
     if not (resume and done.is_file()):
         if directory.exists() and any(directory.iterdir()):
@@ -219,7 +158,6 @@ def run_point(
                 *plan.overrides,
                 plan.override(phase_deg),
                 f'gait.cycles={plan.cycles}',
-                *start_override(pose),
             ],
         )
         if SessionRunner(session, directory, duration=None, echo=False).run() != 0:
@@ -275,29 +213,18 @@ def run_sweep(plan: SweepPlan, out: Path, resume: bool = False, progress: bool =
     out.mkdir(parents=True, exist_ok=True)
     base = load(plan.session, plan.overrides)
     wave = base.gait['family'] == 'travelling_wave'
-    if plan.return_to_centre and base.gait['family'] != 'harmonic_3link':
-        raise ValueError(
-            f"--return-to-centre steers the 3-link's harmonic gait, not {base.gait['family']}"
-        )
     phases = plan.phases_deg()
     points: list[Point] = []
     rows: list[dict] = []
     swimmer = None
     bar = tqdm(phases, desc='sweep', unit='point', disable=not progress, file=sys.stderr)
-    pose = None  # where a simulated swimmer is, when the sessions continue one pool
     for k, phase_deg in enumerate(bar):
         bar.set_postfix_str(f'{plan.over} {phase_deg:.4g} {plan.unit}')
         directory = point_directory(out, phase_deg, plan.over)
         reused = resume and (directory / DONE).is_file()
         if k and plan.rest > 0 and not reused:
             time.sleep(plan.rest)
-        if k and plan.return_to_centre and not reused:
-            leg = out / f'{RETURN_DIR}_{k:03d}'
-            run_return(plan, leg, pose)
-            pose = last_pose(leg) if base.simulated else None
-        rec = run_point(plan, float(phase_deg), directory, resume, pose)
-        if plan.return_to_centre and base.simulated:
-            pose = last_pose(directory)
+        rec = run_point(plan, float(phase_deg), directory, resume)
         swimmer = swimmer or rec.swimmer
         found = cycles(rec.run, rec.boundaries)
         usable = [c for c in found if c.usable]
@@ -556,11 +483,6 @@ def main(argv: list[str] | None = None) -> int:
         '--out', type=Path, help='output directory (default runs/sweep-<date>-<time>)'
     )
     parser.add_argument(
-        '--return-to-centre',
-        action='store_true',
-        help="steer the 3-link back to the pool's centre between points (default: off)",
-    )
-    parser.add_argument(
         '--resume',
         action='store_true',
         help='reuse the points already measured in --out (default: off; needs --out)',
@@ -602,7 +524,6 @@ def main(argv: list[str] | None = None) -> int:
         args.rest,
         args.over,
         args.fit == 'drag',
-        args.return_to_centre,
     )
     try:
         summary = run_sweep(plan, out.resolve(), resume=args.resume, progress=not args.no_progress)
