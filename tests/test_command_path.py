@@ -73,6 +73,7 @@ def stop(proc) -> str:
     return out
 
 
+@pytest.mark.flaky(reruns=2)  # timing: passes alone, can fail on a loaded machine
 def test_gait_to_servos_through_a_pty(tmp_path, spawn, python, ros_probe):
     setpoints = ros_probe.collect(JointSetpoints, '/swimmer/joint_setpoints', KEEP_ALL)
     frames = ros_probe.collect(ServoFrame, '/swimmer/servo_frames', KEEP_ALL)

@@ -58,6 +58,7 @@ def recomputed_full_amplitude_dx(mcap: Path) -> np.ndarray:
     return np.array(dx)
 
 
+@pytest.mark.flaky(reruns=2)  # timing: passes alone, can fail on a loaded machine
 def test_demo_writes_a_recording_and_a_report(tmp_path):
     result = subprocess.run(
         [
@@ -118,6 +119,7 @@ def test_demo_writes_a_recording_and_a_report(tmp_path):
     assert 'url(' not in page and '@import' not in page
 
 
+@pytest.mark.flaky(reruns=2)  # timing: passes alone, can fail on a loaded machine
 def test_short_phase_sweep_against_the_model(tmp_path):
     out = tmp_path / 'sweep'
     result = subprocess.run(

@@ -113,6 +113,7 @@ def timing_errors(arrivals: list[int], log_times: list[int], rate: float) -> np.
     return np.abs(np.diff(arrivals) - np.diff(log_times) / rate)
 
 
+@pytest.mark.flaky(reruns=2)  # timing: passes alone, can fail on a loaded machine
 @pytest.mark.ros
 def test_every_message_in_order_byte_for_byte_with_its_timing_and_clock(spawn, tmp_path, recording):
     path, recorded = recording

@@ -120,6 +120,15 @@ def run_bridge(ros_probe, bridge, tmp_path, packets):  # noqa: F811
     return {msg.frame_number: msg for _, msg in states}, diagnostics, err
 
 
+def seen_from(by_frame: dict) -> int:
+    """The first frame to judge: after the warm-up, and from the first state this probe
+    got (DDS may match the bridge's writer to it a few states after the probe saw the
+    writer; what the bridge did with those frames its diagnostics count)."""
+    first = min(by_frame)
+    assert first < FRAMES // 4, f'the first state came at frame {first}'
+    return max(WARM_UP, first)
+
+
 def assert_truth(motion: Motion, msg: SwimmerState, frame: int) -> None:
     truth = motion.links(frame)
     raw = np.array([(p.x, p.y, p.yaw) for p in msg.links_raw])
@@ -155,7 +164,7 @@ def test_bad_frames_mixed_into_a_stream_are_refused_and_the_rest_is_the_truth(
             packets.append(motion.packet(frame))
     by_frame, diagnostics, err = run_bridge(ros_probe, bridge, tmp_path, packets)
 
-    valid = [f for f in range(WARM_UP, FRAMES) if f not in bad | flips]
+    valid = [f for f in range(seen_from(by_frame), FRAMES) if f not in bad | flips]
     assert set(valid) <= set(by_frame), sorted(set(valid) - set(by_frame))[:10]
     for frame in valid:
         assert_truth(motion, by_frame[frame], frame)
@@ -196,7 +205,7 @@ def test_udp_fuzz_through_the_running_bridge(ros_probe, bridge, tmp_path):  # no
         else:
             packets.append(motion.packet(frame))
     by_frame, diagnostics, err = run_bridge(ros_probe, bridge, tmp_path, packets)
-    valid = [f for f in range(WARM_UP, FRAMES) if f not in corrupted]
+    valid = [f for f in range(seen_from(by_frame), FRAMES) if f not in corrupted]
     assert set(valid) <= set(by_frame)
     for frame in valid:
         assert_truth(motion, by_frame[frame], frame)

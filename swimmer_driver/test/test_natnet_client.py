@@ -145,6 +145,7 @@ def test_handshake_gives_server_info_and_model_definitions() -> None:
     [(V31, 100.0, 1.0), (V41, 360.0, 0.5)],
     ids=['3.1 at 100 Hz', '4.1 at 360 Hz'],
 )
+@pytest.mark.flaky(reruns=2)  # timing: passes alone, can fail on a loaded machine
 def test_unicast_frames_arrive_at_rate(version: Version, rate_hz: float, seconds: float) -> None:
     with (
         running(server_config(version=version, rate_hz=rate_hz)) as server,

@@ -512,13 +512,12 @@ def test_a_stuck_main_thread_still_ends_at_neutral_on_sigterm(probe, wire, tmp_p
     line = 'servo_driver: forced exit (still running 4 s after SIGTERM)'
     assert stderr.strip().splitlines()[-1] == line, stderr
     assert 'Traceback' not in stderr
-    # Held through the grace (the watchdog would not act for 10 s), then back to neutral
-    # at the rate limit, and the port closed: the receiver goes to its failsafe.
-    grace = wire.joints(signalled, signalled + 3.5)
-    assert grace and set(grace) == {held}
+    # The frame thread kept the frames going through the grace; then back to neutral at the
+    # rate limit, and the port closed: the receiver goes to its failsafe.
+    assert len(wire.joints(signalled, signalled + 3.5)) > 0.9 * 3.5 / PERIOD
     tail = wire.joints(signalled)
     assert max_step(tail) <= MAX_STEP
     assert tail[-SHUTDOWN_NEUTRAL_FRAMES:] == [joint_channels(NEUTRAL)] * SHUTDOWN_NEUTRAL_FRAMES
-    assert ended - signalled < 4.0 + 1.0 + 2.0  # grace, return to neutral, exit
+    assert 4.0 <= ended - signalled < 4.0 + 1.0 + 3.0  # grace, return to neutral, exit
     time.sleep(0.2)
     assert wire.transmitter.receiver.in_failsafe

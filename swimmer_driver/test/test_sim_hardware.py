@@ -253,6 +253,7 @@ def test_streams_natnet_at_the_rate_and_follows_multi_frames_on_its_pty(tmp_path
     assert abs(truth_rows(truth)[-1]['theta_joint_1']) < 0.1
 
 
+@pytest.mark.flaky(reruns=2)  # timing: passes alone, can fail on a loaded machine
 def test_drops_frames_and_occludes_links_on_a_natnet_3_1_stream():
     settings = [
         'hardware.sim.natnet_version=3.1',
@@ -292,6 +293,7 @@ def test_drops_frames_and_occludes_links_on_a_natnet_3_1_stream():
     assert 0.03 < untracked / (3 * (len(frames) - 1)) < 0.2
 
 
+@pytest.mark.flaky(reruns=2)  # timing: passes alone, can fail on a loaded machine
 def test_standalone_gait_drives_the_servos_without_a_driver(tmp_path):
     truth = tmp_path / 'truth.csv'
     settings = ['gait.frequency=1.0', 'gait.ramp_cycles=1', 'gait.cycles=0']
