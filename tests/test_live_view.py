@@ -216,6 +216,11 @@ def test_recorded_tf_is_one_tree_from_the_pool_to_every_link(recorded):
             child[t.child_frame_id] = (t.header.frame_id, planar(t.transform))
     measured = [f'{NS}/{name}' for name in LINKS]
     predicted = [f'{NS}/predicted/{name}' for name in LINKS]
+    # The recorder can join /tf between a state's transforms and its prediction's (the model
+    # answers a few ms later): the file's first stamps can hold the predicted chain alone.
+    first = min(stamp for stamp, frames in edges.items() if f'{NS}/body' in frames)
+    edges = {stamp: frames for stamp, frames in edges.items() if stamp >= first}
+    assert len(edges) > 500  # 5 s of states
     with_prediction = 0
     for stamp, frames in edges.items():
         parents = {**static, **{child: parent for child, (parent, _) in frames.items()}}
@@ -232,7 +237,6 @@ def test_recorded_tf_is_one_tree_from_the_pool_to_every_link(recorded):
     # frames node matched it (discovery, while the swimmer still rests) have none. At most
     # the last state or two of the stopping mocap bridge reach the frames node, not the
     # recorder.
-    first = min(edges)
     stamps = {(m.header.stamp.sec, m.header.stamp.nanosec) for _, m in recorded.messages[STATE]}
     stamps = {s for s in stamps if s >= first}
     assert stamps <= set(edges) and len(set(edges) - stamps) <= 2

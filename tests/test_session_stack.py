@@ -166,7 +166,6 @@ def recorded(path: Path, topic: str) -> list:
         return [msg for _, _, _, msg in reader.iter_decoded_messages(topics=[topic])]
 
 
-@pytest.mark.flaky(reruns=2)  # timing: passes alone, can fail on a loaded machine
 def test_replay_into_a_fresh_model_node_reproduces_the_predictions(
     session_run, spawn, tmp_path, ros_probe
 ):
@@ -238,10 +237,20 @@ def test_replay_into_a_fresh_model_node_reproduces_the_predictions(
     def by_stamp(messages):
         return {(m.header.stamp.sec, m.header.stamp.nanosec): m for m in messages}
 
-    live, again = by_stamp(recorded(mcap, f'{NS}/prediction')), by_stamp(received)
-    # The live model's last states waited for a setpoint that never came; the rest match.
+    # The live model also had the idle setpoints published before the recorder matched, so
+    # it predicted the resting swimmer before the first recorded setpoint: a replay cannot.
+    # From that setpoint on, all match but the live model's last states, which waited for a
+    # setpoint that never came.
+    first = recorded(mcap, f'{NS}/joint_setpoints')[0].header.stamp
+    live = {
+        stamp: m
+        for stamp, m in by_stamp(recorded(mcap, f'{NS}/prediction')).items()
+        if stamp >= (first.sec, first.nanosec)
+    }
+    again = by_stamp(received)
     common = sorted(set(live) & set(again))
-    assert len(common) >= len(live) - 25 and len(common) > 0.9 * DURATION * 100
+    # (the gait waits seconds for the recorder, and the duration counts from the nodes up)
+    assert len(common) >= len(live) - 25 and len(common) > 0.75 * DURATION * 100
 
     def poses(m):
         return (m.predicted.x, m.predicted.y, m.predicted_open_loop.x, m.predicted_open_loop.y)

@@ -24,7 +24,6 @@ import time
 from typing import TypeVar
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from rclpy.duration import Duration
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.time import Time
@@ -360,8 +359,6 @@ class ServoDriver(Node):
             if streak == SHUTDOWN_NEUTRAL_FRAMES:
                 break
         self.link.close()
-        if publish:  # the recorder, reliable, has the neutral frames before the process ends
-            self.frame_pub.wait_for_all_acked(Duration(seconds=SHUTDOWN_TIMEOUT))
 
 
 def main() -> None:
