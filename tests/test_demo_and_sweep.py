@@ -16,6 +16,7 @@ from mcap_ros2.decoder import DecoderFactory
 
 from swimmer_model.gaits.families import ThreeLinkHarmonic
 from swimmer_model.physics.geometry import Swimmer
+from swimmer_model.physics.se2 import wrap
 from swimmer_model.physics.simulate import net_motion
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -181,3 +182,45 @@ def test_sweep_help_shows_what_it_does_and_the_defaults():
     for option, default in (('--from', '0'), ('--to', '180'), ('--step', '5'), ('--cycles', '3')):
         assert re.search(rf'{option} \S+\s+.*\(default {default}\)', text), option
     assert 'paper-3link' in text and 'paper-5link' in text and '--resume' in text
+
+
+def test_a_sweep_returns_the_swimmer_to_the_pools_centre_between_points(tmp_path):
+    # In the lab water (drag, servo and mocap errors), set down 45 cm from the centre facing
+    # the far end (-x): the second point must start at the centre, along the pool the way the
+    # swimmer faces (the simulated pool continues from session to session).
+    out = tmp_path / 'sweep'
+    start = [2.45, 0.70, math.pi + 0.1]
+    result = subprocess.run(
+        [
+            sys.executable,
+            '-m',
+            'swimmer_bringup.experiments.sweep',
+            str(CONFIG / 'session_sim_3link.yaml'),
+            *('--from', '60', '--to', '120', '--step', '60', '--cycles', '1'),
+            *('--set', 'hardware.sim.preset=lab', '--set', FAST),
+            *('--set', f'hardware.sim.start_pose={start}'),
+            '--return-to-centre',
+            *('--out', str(out), '--no-progress'),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
+    assert result.returncode == 0, result.stdout + result.stderr
+
+    def poses(directory: Path) -> list[list[float]]:
+        with (directory / 'truth.csv').open() as file:
+            return [[float(r[k]) for k in ('x', 'y', 'beta')] for r in csv.DictReader(file)]
+
+    first, leg = poses(out / 'phase_+060.00'), poses(out / 'return_001')
+    second = poses(out / 'phase_+120.00')
+    assert first[0] == pytest.approx(start, abs=1e-6)
+    assert leg[0] == pytest.approx(first[-1], abs=1e-6) and second[0] == pytest.approx(leg[-1])
+    centre = (4.01 / 2, 1.51 / 2)
+    assert math.dist(first[-1][:2], centre) > 0.25  # the return has a way to go
+    # Within the goal's 10 cm and 10 deg at the last boundary, plus what the ramp out moves
+    # the base link.
+    assert math.dist(second[0][:2], centre) < 0.15
+    assert abs(math.degrees(wrap(second[0][2] - math.pi))) < 15.0
+    summary = json.loads((out / 'sweep.json').read_text())
+    assert summary['returns_to_centre'] == [{'before_phase_deg': 120.0, 'reached': True}]

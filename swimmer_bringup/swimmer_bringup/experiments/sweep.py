@@ -11,6 +11,14 @@ At the end: delta fitted over every usable cycle of the sweep, the model curves 
 delta = 1 and at the fitted delta, and the phase of maximal X (or d) with its
 uncertainty, in sweep.json and sweep.png.
 
+--return-to-centre (3-link) brings the swimmer back to the pool's centre, along the pool's
+long axis the way it faces, between points: a steered session of its own (RETURN_DIR_NNN
+under --out, the steering node's `return` goal with RETURN_GAIT), so a long real sweep
+never needs a person to fish the robot out. A return that does not arrive within
+RETURN_CYCLES is said in one line and in sweep.json, and the point runs where the swimmer
+is (the steering keeps it off the walls). In simulation every session starts where the last
+one left the swimmer (its pool truth), as one pool would.
+
 --over frequency sweeps the gait frequency [Hz] instead, at the session's amplitude and
 phase (the paper's future work: the perfect fluid says X does not depend on it): the
 perfect-fluid model is a flat line, and the model with the links' drag (delta and the scales
@@ -42,6 +50,7 @@ from tqdm import tqdm
 
 from swimmer_bringup.session.description import SessionError, load
 from swimmer_bringup.session.runner import SessionFailure, SessionRunner
+from swimmer_driver.mocap.mapping import load_mocap
 from swimmer_model.analysis import palette
 from swimmer_model.analysis.cycles import Cycle, MeasuredRun, cycles
 from swimmer_model.analysis.drag_fit import drag_model, drag_template, model_against_frequency
@@ -57,6 +66,16 @@ from swimmer_model.physics.dynamics import harmonic_motion
 from swimmer_model.physics.simulate import net_motion
 
 MODEL_CURVE_POINTS = 181
+# The return between points: a gait whose stride stays within the arrival radius (0.6 x the
+# tolerance) in the lab water too (eps 0.78, phi pi/2 at 0.25 Hz: 3-4 cm per cycle there,
+# 3 mm in the perfect fluid), at most RETURN_CYCLES cycles (8 min). Within 10 cm and 10 deg
+# of the centre is all a sweep needs: each point measures from where it starts.
+RETURN_GAIT = ('gait.amplitude=0.78', f'gait.phase={math.pi / 2}', 'gait.frequency=0.25')
+RETURN_CYCLES = 120
+RETURN_TOLERANCE = 0.10  # [m]
+RETURN_HEADING_TOLERANCE = math.radians(10.0)  # [rad]
+RETURN_DIR = 'return'
+RETURN_DONE = 'return: done'  # the steering node's log once the goal is reached
 FREQUENCY_CURVE_POINTS = 25
 DRAG_STEP = (
     0.01  # [s] the drag fit's integration step along the runs (stable up to the scale bounds)
@@ -104,6 +123,7 @@ class SweepPlan:
     rest: float = DEFAULTS['rest']  # [s] between points (the real pool needs the water to settle)
     over: str = 'phase'  # or 'frequency': then start, stop and step are in Hz
     fit_drag: bool = False  # also fit the model with drag (always for a frequency sweep)
+    return_to_centre: bool = False  # steer back to the pool's centre between points
 
     def phases_deg(self) -> np.ndarray:
         """The swept values: phases [deg], or frequencies [Hz] for a frequency sweep."""
@@ -145,8 +165,67 @@ def point_directory(out: Path, phase_deg: float, over: str = 'phase') -> Path:
     return out / (f'phase_{phase_deg:+07.2f}' if over == 'phase' else f'{over}_{phase_deg:07.3f}')
 
 
-def run_point(plan: SweepPlan, phase_deg: float, directory: Path, resume: bool):
-    """Run (or, resuming, reuse) the session at one phase; return its recording."""
+def centre_pose(session: Path, overrides: list[str], beta: float) -> tuple[float, float, float]:
+    """The pool's centre, heading along the pool's long axis the way the swimmer (base-link
+    yaw beta [rad]) faces: turning round would cost more than the sweep needs."""
+    description = load(session, overrides)
+    pool = load_mocap(description.mocap, description.robot_config.swimmer.n_links).pool
+    return (pool.length / 2, pool.width / 2, 0.0 if math.cos(beta) >= 0.0 else math.pi)
+
+
+def last_pose(directory: Path) -> list[float]:
+    """The simulated pool's last base-link pose (x, y, beta) of a session [m, m, rad]."""
+    with (directory / 'truth.csv').open() as file:
+        rows = list(csv.DictReader(file))
+    if not rows:
+        raise SessionFailure(f'{directory / "truth.csv"}: no pool truth to continue from')
+    return [float(rows[-1][key]) for key in ('x', 'y', 'beta')]
+
+
+def last_heading(run: MeasuredRun) -> float:
+    """The last heading the mocap measured validly [rad] (0 when it measured none)."""
+    valid = np.flatnonzero(run.valid)
+    return float(run.pose[valid[-1], 2]) if valid.size else 0.0
+
+
+def start_override(pose: list[float] | None) -> list[str]:
+    """A simulated session's start where the swimmer is (none: the session's own)."""
+    return [] if pose is None else [f'hardware.sim.start_pose=[{", ".join(map(str, pose))}]']
+
+
+def run_return(plan: SweepPlan, directory: Path, pose: list[float] | None, beta: float) -> bool:
+    """Steer the swimmer back to the pool's centre (a session of its own); whether the
+    steering reached it within RETURN_CYCLES."""
+    x, y, heading = centre_pose(plan.session, plan.overrides, beta)
+    goal = (
+        f'{{mode: return, pose: [{x}, {y}, {heading}], tolerance: {RETURN_TOLERANCE}, '
+        f'heading_tolerance: {RETURN_HEADING_TOLERANCE}}}'
+    )
+    session = load(
+        plan.session,
+        [
+            *plan.overrides,
+            *RETURN_GAIT,
+            f'gait.cycles={RETURN_CYCLES}',
+            'steering.enabled=true',
+            f'steering.goal={goal}',
+            *start_override(pose),
+        ],
+    )
+    if SessionRunner(session, directory, duration=None, echo=False).run() != 0:
+        raise SessionFailure(f'the return to the centre failed; logs in {directory / "logs"}')
+    return RETURN_DONE in (directory / 'logs' / 'steering.log').read_text()
+
+
+def run_point(
+    plan: SweepPlan,
+    phase_deg: float,
+    directory: Path,
+    resume: bool,
+    pose: list[float] | None = None,
+):
+    """Run (or, resuming, reuse) the session at one phase (a simulated one from pose);
+    return its recording."""
     done = directory / DONE
     if not (resume and done.is_file()):
         if directory.exists() and any(directory.iterdir()):
@@ -158,6 +237,7 @@ def run_point(plan: SweepPlan, phase_deg: float, directory: Path, resume: bool):
                 *plan.overrides,
                 plan.override(phase_deg),
                 f'gait.cycles={plan.cycles}',
+                *start_override(pose),
             ],
         )
         if SessionRunner(session, directory, duration=None, echo=False).run() != 0:
@@ -213,18 +293,38 @@ def run_sweep(plan: SweepPlan, out: Path, resume: bool = False, progress: bool =
     out.mkdir(parents=True, exist_ok=True)
     base = load(plan.session, plan.overrides)
     wave = base.gait['family'] == 'travelling_wave'
+    if plan.return_to_centre and base.gait['family'] != 'harmonic_3link':
+        raise ValueError(
+            f"--return-to-centre steers the 3-link's harmonic gait, not {base.gait['family']}"
+        )
     phases = plan.phases_deg()
     points: list[Point] = []
     rows: list[dict] = []
     swimmer = None
     bar = tqdm(phases, desc='sweep', unit='point', disable=not progress, file=sys.stderr)
+    pose = None  # where a simulated swimmer is, when the sessions continue one pool
+    returns: list[dict] = []  # each return to the centre: before which point, reached
     for k, phase_deg in enumerate(bar):
         bar.set_postfix_str(f'{plan.over} {phase_deg:.4g} {plan.unit}')
         directory = point_directory(out, phase_deg, plan.over)
         reused = resume and (directory / DONE).is_file()
         if k and plan.rest > 0 and not reused:
             time.sleep(plan.rest)
-        rec = run_point(plan, float(phase_deg), directory, resume)
+        if k and plan.return_to_centre and not reused:
+            leg = out / f'{RETURN_DIR}_{k:03d}'
+            reached = run_return(plan, leg, pose, last_heading(points[-1].run))
+            before = f'before_{plan.over}_{plan.unit.lower()}'
+            returns.append({before: float(phase_deg), 'reached': reached})
+            if not reached:
+                bar.write(
+                    f'sweep: the return before {plan.over} {phase_deg:.4g} {plan.unit} did not '
+                    f'reach the centre in {RETURN_CYCLES} cycles ({leg / "logs"}); the point '
+                    'runs where the swimmer is'
+                )
+            pose = last_pose(leg) if base.simulated else None
+        rec = run_point(plan, float(phase_deg), directory, resume, pose)
+        if plan.return_to_centre and base.simulated:
+            pose = last_pose(directory)
         swimmer = swimmer or rec.swimmer
         found = cycles(rec.run, rec.boundaries)
         usable = [c for c in found if c.usable]
@@ -339,6 +439,7 @@ def run_sweep(plan: SweepPlan, out: Path, resume: bool = False, progress: bool =
         'warnings': list(result.warnings),
         'models': {'perfect_fluid': verdict(result)}
         | ({} if drag is None else {'drag': verdict(drag)}),
+        'returns_to_centre': returns,
         'points': [
             {
                 f'{plan.over}_{plan.unit.lower()}': r[plan.column()],
@@ -483,6 +584,11 @@ def main(argv: list[str] | None = None) -> int:
         '--out', type=Path, help='output directory (default runs/sweep-<date>-<time>)'
     )
     parser.add_argument(
+        '--return-to-centre',
+        action='store_true',
+        help="steer the 3-link back to the pool's centre between points (default: off)",
+    )
+    parser.add_argument(
         '--resume',
         action='store_true',
         help='reuse the points already measured in --out (default: off; needs --out)',
@@ -524,6 +630,7 @@ def main(argv: list[str] | None = None) -> int:
         args.rest,
         args.over,
         args.fit == 'drag',
+        args.return_to_centre,
     )
     try:
         summary = run_sweep(plan, out.resolve(), resume=args.resume, progress=not args.no_progress)
