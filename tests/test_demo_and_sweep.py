@@ -224,3 +224,15 @@ def test_a_sweep_returns_the_swimmer_to_the_pools_centre_between_points(tmp_path
     assert abs(math.degrees(wrap(second[0][2] - math.pi))) < 15.0
     summary = json.loads((out / 'sweep.json').read_text())
     assert summary['returns_to_centre'] == [{'before_phase_deg': 120.0, 'reached': True}]
+    # The lab's Motive flips links by half a turn for 0.2 s (longer than the 0.16 s after
+    # which any yaw is plausible by rate): none is taken, by the joint limits (1.2 + 0.3 rad).
+    flips = re.search(
+        r'flipped_link_frames=(\d+)', (out / 'return_001/logs/sim_hardware.log').read_text()
+    )
+    assert int(flips.group(1)) > 20
+    with open(out / 'return_001' / 'session.mcap', 'rb') as stream:
+        reader = make_reader(stream, decoder_factories=[DecoderFactory()])
+        joints = np.array(
+            [m.joint_angles for *_, m in reader.iter_decoded_messages(topics=['/swimmer/state'])]
+        )
+    assert np.nanmax(np.abs(joints)) < 1.5 and np.isfinite(joints).mean() > 0.9  # flipped: >2

@@ -464,6 +464,43 @@ def test_a_flip_is_untracked_for_its_frames_and_a_lasting_one_is_taken_after_pi_
     assert not state.link_valid[1]
 
 
+LIMITS = (np.array([-1.2, -1.2]), np.array([1.2, 1.2]))  # [rad] the 3-link's joints
+
+
+@pytest.mark.parametrize('flipped', [0, 1, 2])
+def test_a_lasting_flip_is_refused_by_the_joint_limits_for_all_its_frames(flipped):
+    # 0.4 s of one link turned by pi (past pi / max_yaw_rate = 0.16 s, when any yaw is
+    # plausible again): its joints would read about pi - 0.3 rad, beyond the 1.2 rad limits.
+    tracker = SwimmerTracker(3, 1, window=1, max_yaw_rate=20.0, joint_limits=LIMITS)
+    truth = [0.1, 0.4, 0.1]  # link yaws [rad]: joints 0.3 and -0.3 rad
+
+    def frame_of(frame: int, flip: bool):
+        yaws = [y + (math.pi if flip and k == flipped else 0.0) for k, y in enumerate(truth)]
+        return sample_of(frame, [(0.3 * k, 0.0, yaw) for k, yaw in enumerate(yaws)])
+
+    for frame in range(10):
+        tracker.update(frame_of(frame, False))
+    states = [tracker.update(frame_of(frame, True)) for frame in range(10, 50)]
+    assert all(state.link_valid.tolist() == [k != flipped for k in range(3)] for state in states)
+    assert tracker.stats.yaw_jumps == [40 if k == flipped else 0 for k in range(3)]
+    after = tracker.update(frame_of(50, False))  # the flip ends: the next frame is right
+    assert after.link_valid.all()
+    assert after.joint_angles == pytest.approx([0.3, -0.3], abs=1e-12)
+
+
+def test_a_link_first_seen_flipped_is_refused_until_it_agrees_with_its_neighbours():
+    tracker = SwimmerTracker(2, 0, window=1, joint_limits=(np.array([-1.0]), np.array([1.0])))
+    tracker.update(sample_of(0, [(0, 0, 0.2), (0.3, 0, 0.0)], missing=(1,)))
+    flipped = tracker.update(sample_of(1, [(0, 0, 0.2), (0.3, 0, 0.5 + math.pi)]))
+    assert flipped.link_valid.tolist() == [True, False]  # the link without a history
+    good = tracker.update(sample_of(2, [(0, 0, 0.2), (0.3, 0, 0.5)]))
+    assert good.link_valid.all() and good.joint_angles[0] == pytest.approx(0.3)
+    # Within the limits plus the 0.3 rad tolerance a joint is taken as measured (a second
+    # later, so the rate allows the turn).
+    near = tracker.update(sample_of(3, [(0, 0, 0.2), (0.3, 0, 0.2 + 1.25)], time=1.02))
+    assert near.link_valid.all() and near.joint_angles[0] == pytest.approx(1.25)
+
+
 def test_one_accepted_outlier_does_not_make_the_next_good_frame_a_jump():
     tracker = SwimmerTracker(2, 0, window=1, max_yaw_rate=5.0)
     for frame in range(5):
