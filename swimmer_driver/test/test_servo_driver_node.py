@@ -218,9 +218,6 @@ def stop_and_check(proc: subprocess.Popen, probe: Probe, wire: Wire) -> int:
     return published
 
 
-# Once in ~800 loaded runs the probe missed the driver's last frame, published as it exited
-# (waiting for every reader's acknowledgement instead cost up to 1 s at every session stop).
-@pytest.mark.flaky(reruns=2)
 def test_starts_disarmed_then_arm_and_disarm(probe, wire, driver):
     proc = driver(port=wire.port, watchdog_timeout=1.0)
     probe.wait_for_driver()

@@ -24,6 +24,7 @@ import time
 from typing import TypeVar
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rclpy.duration import Duration
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.time import Time
@@ -52,6 +53,9 @@ SOURCE_CHECK_PERIOD = 0.5  # [s] between looks at who publishes setpoints
 WARN_THROTTLE = 1.0  # [s] between repeated warnings about bad setpoints or frames
 SHUTDOWN_NEUTRAL_FRAMES = 5  # consecutive neutral frames written before the port is closed
 SHUTDOWN_TIMEOUT = 1.0  # [s] longest time spent returning to neutral at shutdown
+# [s] longest wait for the readers to acknowledge the last frames (a reader that is already
+# gone never does; a longer wait held every session stop up by it)
+FRAME_DELIVERY_TIMEOUT = 0.1
 STOP_GRACE = 4.0  # [s] after a stop signal, then the emergency stop (the runner kills at 12 s)
 Reply = TypeVar('Reply', SetBool.Response, Trigger.Response)  # a service response
 
@@ -359,6 +363,8 @@ class ServoDriver(Node):
             if streak == SHUTDOWN_NEUTRAL_FRAMES:
                 break
         self.link.close()
+        if publish:  # rmw_fastrtps sends from a background thread: let it deliver them
+            self.frame_pub.wait_for_all_acked(Duration(seconds=FRAME_DELIVERY_TIMEOUT))
 
 
 def main() -> None:
