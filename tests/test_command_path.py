@@ -126,17 +126,17 @@ def test_gait_to_servos_through_a_pty(tmp_path, spawn, python, ros_probe):
     # return to neutral at shutdown included).
     wait_until(lambda: frames and frames[-1].sequence >= published, 'the last frame', TIMEOUT)
     first = frames[0].sequence
+    log_rows = np.loadtxt(log, delimiter=',', skiprows=1, ndmin=2)
+    assert len(log_rows) >= published
 
     # Frame by frame, the wire carries exactly the echo (the log holds the joints' angles
     # the receiver decoded; channel = neutral + counts_per_rad * angle inverts exactly).
     assert [f.sequence for f in frames] == list(range(first, published + 1))
-    rows = np.loadtxt(log, delimiter=',', skiprows=1, ndmin=2)[first - 1 :]
-    published -= first - 1  # frames from here on
-    assert len(rows) >= published
+    rows = log_rows[first - 1 : published]  # the frames the probe has
     joints = CALIBRATION.joints
     n = len(joints)
     wire = np.rint(
-        rows[:published, 1 + n :] * [j.counts_per_rad for j in joints] + [j.neutral for j in joints]
+        rows[:, 1 + n :] * [j.counts_per_rad for j in joints] + [j.neutral for j in joints]
     ).astype(int)
     echo = np.array([[f.channels[j.channel] for j in joints] for f in frames])
     np.testing.assert_array_equal(wire, echo)
@@ -145,8 +145,9 @@ def test_gait_to_servos_through_a_pty(tmp_path, spawn, python, ros_probe):
     armed = [f.armed for f in frames]
     assert armed[0] and armed == sorted(armed, reverse=True)  # armed until the shutdown
 
-    # Frames came at the period, on average within 2 %, as the receiver saw them.
-    arrivals = rows[:published, 0]
+    # Frames came at the period, on average within 2 %, as the receiver saw them: all of
+    # them, from the driver's first (the probe may have matched its publisher late).
+    arrivals = log_rows[:published, 0]
     mean_period = (arrivals[-1] - arrivals[0]) / (published - 1)
     assert abs(mean_period - FRAME_PERIOD) <= PERIOD_TOLERANCE * FRAME_PERIOD
 
@@ -159,7 +160,7 @@ def test_gait_to_servos_through_a_pty(tmp_path, spawn, python, ros_probe):
     times = arrivals + offset
     window = (times >= stamps[0]) & (times <= stamps[-1])
     assert window.sum() >= RUNNING_TIME / FRAME_PERIOD * 0.9
-    angles = rows[:published, 1 : 1 + n][window]
+    angles = log_rows[:published, 1 : 1 + n][window]
     expected = np.column_stack(
         [np.interp(times[window], stamps, reference[:, k]) for k in range(n)]
     )
