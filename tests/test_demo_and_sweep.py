@@ -236,3 +236,60 @@ def test_a_sweep_returns_the_swimmer_to_the_pools_centre_between_points(tmp_path
             [m.joint_angles for *_, m in reader.iter_decoded_messages(topics=['/swimmer/state'])]
         )
     assert np.nanmax(np.abs(joints)) < 1.5 and np.isfinite(joints).mean() > 0.9  # flipped: >2
+
+
+def test_a_return_that_does_not_arrive_is_said_and_the_sweep_goes_on(tmp_path):
+    # The perfect fluid moves the return gait 3 mm per cycle: one cycle cannot bring a
+    # swimmer set down 40 cm from the centre back to it.
+    out = tmp_path / 'sweep'
+    start = [2.405, 0.755, 0.0]
+    result = subprocess.run(
+        [
+            sys.executable,
+            '-m',
+            'swimmer_bringup.experiments.sweep',
+            str(CONFIG / 'session_sim_3link.yaml'),
+            *('--from', '60', '--to', '120', '--step', '60', '--cycles', '1'),
+            *('--set', FAST, '--set', f'hardware.sim.start_pose={start}'),
+            *('--return-to-centre', '--return-cycles', '1'),
+            *('--out', str(out), '--no-progress'),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
+    assert result.returncode == 0, result.stdout + result.stderr
+    said = [line for line in result.stderr.splitlines() if 'did not reach the centre' in line]
+    assert said == [
+        'sweep: the return before phase 120 deg did not reach the centre in 1 gait cycle(s) '
+        f'({out / "return_001" / "logs"}); the point runs where the swimmer is'
+    ]
+    summary = json.loads((out / 'sweep.json').read_text())
+    assert summary['returns_to_centre'] == [{'before_phase_deg': 120.0, 'reached': False}]
+    # The second point is measured from where the return left the swimmer, still far out.
+    with (out / 'phase_+120.00' / 'truth.csv').open() as file:
+        second = next(csv.DictReader(file))
+    assert math.dist((float(second['x']), float(second['y'])), (4.01 / 2, 1.51 / 2)) > 0.3
+    assert [p['phase_deg'] for p in summary['points']] == [60.0, 120.0]
+    assert all(p['cycles'] == 1 for p in summary['points'])
+
+
+def test_return_cycles_needs_the_return_and_a_positive_count():
+    for options, error in (
+        (('--return-cycles', '5'), '--return-cycles needs --return-to-centre'),
+        (('--return-to-centre', '--return-cycles', '0'), 'need --return-cycles >= 1'),
+    ):
+        result = subprocess.run(
+            [
+                sys.executable,
+                '-m',
+                'swimmer_bringup.experiments.sweep',
+                str(CONFIG / 'session_sim_3link.yaml'),
+                *options,
+            ],
+            capture_output=True,
+            text=True,
+            timeout=60,
+        )
+        assert result.returncode == 2 and error in result.stderr, result.stderr
+        assert 'Traceback' not in result.stderr

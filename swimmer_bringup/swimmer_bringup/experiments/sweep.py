@@ -15,9 +15,9 @@ uncertainty, in sweep.json and sweep.png.
 long axis the way it faces, between points: a steered session of its own (RETURN_DIR_NNN
 under --out, the steering node's `return` goal with RETURN_GAIT), so a long real sweep
 never needs a person to fish the robot out. A return that does not arrive within
-RETURN_CYCLES is said in one line and in sweep.json, and the point runs where the swimmer
-is (the steering keeps it off the walls). In simulation every session starts where the last
-one left the swimmer (its pool truth), as one pool would.
+--return-cycles (default RETURN_CYCLES) is said in one line and in sweep.json, and the
+point runs where the swimmer is (the steering keeps it off the walls). In simulation every
+session starts where the last one left the swimmer (its pool truth), as one pool would.
 
 --over frequency sweeps the gait frequency [Hz] instead, at the session's amplitude and
 phase (the paper's future work: the perfect fluid says X does not depend on it): the
@@ -124,6 +124,7 @@ class SweepPlan:
     over: str = 'phase'  # or 'frequency': then start, stop and step are in Hz
     fit_drag: bool = False  # also fit the model with drag (always for a frequency sweep)
     return_to_centre: bool = False  # steer back to the pool's centre between points
+    return_cycles: int = RETURN_CYCLES  # the most a return may take [gait cycles]
 
     def phases_deg(self) -> np.ndarray:
         """The swept values: phases [deg], or frequencies [Hz] for a frequency sweep."""
@@ -195,7 +196,7 @@ def start_override(pose: list[float] | None) -> list[str]:
 
 def run_return(plan: SweepPlan, directory: Path, pose: list[float] | None, beta: float) -> bool:
     """Steer the swimmer back to the pool's centre (a session of its own); whether the
-    steering reached it within RETURN_CYCLES."""
+    steering reached it within plan.return_cycles."""
     x, y, heading = centre_pose(plan.session, plan.overrides, beta)
     goal = (
         f'{{mode: return, pose: [{x}, {y}, {heading}], tolerance: {RETURN_TOLERANCE}, '
@@ -206,7 +207,7 @@ def run_return(plan: SweepPlan, directory: Path, pose: list[float] | None, beta:
         [
             *plan.overrides,
             *RETURN_GAIT,
-            f'gait.cycles={RETURN_CYCLES}',
+            f'gait.cycles={plan.return_cycles}',
             'steering.enabled=true',
             f'steering.goal={goal}',
             *start_override(pose),
@@ -318,8 +319,9 @@ def run_sweep(plan: SweepPlan, out: Path, resume: bool = False, progress: bool =
             if not reached:
                 bar.write(
                     f'sweep: the return before {plan.over} {phase_deg:.4g} {plan.unit} did not '
-                    f'reach the centre in {RETURN_CYCLES} cycles ({leg / "logs"}); the point '
-                    'runs where the swimmer is'
+                    f'reach the centre in {plan.return_cycles} gait cycle(s) ({leg / "logs"}); '
+                    'the point runs where the swimmer is',
+                    file=sys.stderr,
                 )
             pose = last_pose(leg) if base.simulated else None
         rec = run_point(plan, float(phase_deg), directory, resume, pose)
@@ -589,6 +591,12 @@ def main(argv: list[str] | None = None) -> int:
         help="steer the 3-link back to the pool's centre between points (default: off)",
     )
     parser.add_argument(
+        '--return-cycles',
+        type=int,
+        help=f'the most gait cycles a return may take (default {RETURN_CYCLES}; needs '
+        '--return-to-centre)',
+    )
+    parser.add_argument(
         '--resume',
         action='store_true',
         help='reuse the points already measured in --out (default: off; needs --out)',
@@ -617,6 +625,10 @@ def main(argv: list[str] | None = None) -> int:
         parser.error('gait frequencies must be > 0 Hz')
     if values['step'] <= 0 or values['cycles'] < 1 or values['stop'] < values['start']:
         parser.error('need --step > 0, --cycles >= 1 and --to >= --from')
+    if args.return_cycles is not None and not args.return_to_centre:
+        parser.error('--return-cycles needs --return-to-centre')
+    if args.return_cycles is not None and args.return_cycles < 1:
+        parser.error('need --return-cycles >= 1')
     if args.resume and args.out is None:
         parser.error('--resume needs the --out of the sweep to continue')
     out = args.out or Path('runs') / time.strftime('sweep-%Y%m%d-%H%M%S')
@@ -631,6 +643,7 @@ def main(argv: list[str] | None = None) -> int:
         args.over,
         args.fit == 'drag',
         args.return_to_centre,
+        args.return_cycles or RETURN_CYCLES,
     )
     try:
         summary = run_sweep(plan, out.resolve(), resume=args.resume, progress=not args.no_progress)
