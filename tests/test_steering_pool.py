@@ -164,3 +164,32 @@ def test_in_the_lab_pool_the_heading_holds_and_the_rectangle_and_return_are_reac
     assert math.dist(back[-1].pose[:2], START[:2]) < 0.05
     assert abs(math.degrees(se2.wrap(back[-1].pose[2] - START[2]))) < 5.0
     assert min(r.clearance for r in records + back) > 0.10
+
+
+def test_in_the_lab_pool_the_approach_amplitude_lands_what_the_full_stride_steps_over():
+    # The lab demo's course: two waypoints 0.2 m apart, then back to the start within 5 cm
+    # and 5 deg, in 10 minutes (300 cycles at 0.5 Hz). The lab water carries the full gait
+    # 6 cm per cycle, twice the 3 cm arrival circle of a 5 cm tolerance: without the
+    # approach amplitude the swimmer shuttles past the start for the whole 10 minutes.
+    robot = load_robot(CONFIG / 'robot_3link.yaml')
+    settings = lab_pool(robot.swimmer)
+    full = SteeredGait('harmonic_3link', 2, 0.78, math.pi / 2)
+    cycle_map, approach = (
+        CycleMap(robot.swimmer, g, 0.4) for g in (full, replace(full, amplitude=0.4))
+    )
+    start, points = (2.0, 0.68, 0.0), ((2.2, 0.72), (2.0, 0.70))
+    runs = {}
+    for name, slow in (('full', None), ('approach', approach)):
+        controller = SteeringController(cycle_map, FollowWaypoints(points, 0.05, start), POOL, slow)
+        runs[name] = run_steering(controller, FREQUENCY, 300, start, SERVO_OFFSET, settings)
+    assert runs['full'][-1].decision.mode == 'return'  # still on its way after 300 cycles
+    records = runs['approach']
+    assert records[-1].decision.mode == 'return: done' and len(records) < 300
+    for point in points:
+        assert min(math.dist(r.pose[:2], point) for r in records) < 0.05
+    assert math.dist(records[-1].pose[:2], start[:2]) < 0.05
+    assert abs(math.degrees(se2.wrap(records[-1].pose[2] - start[2]))) < 5.0
+    assert min(r.clearance for r in records) > 0.10
+    # Slowed only within three strides of a target (113 of 146 cycles on this short course).
+    amplitudes = [r.decision.gait.amplitude for r in records[:-1]]
+    assert 0 < amplitudes.count(0.4) < len(amplitudes)

@@ -109,3 +109,15 @@ def test_a_session_whose_steering_would_break_the_rate_limit_is_refused_before_i
     assert 'beyond its rate limit' in str(refused.value)
     with pytest.raises(SessionError, match=r'session\.steering\.goal\.points: point 0'):
         load(SESSION, [*steer, 'steering.goal={mode: waypoints, points: [[4.5, 0.7]]}'])
+
+
+def test_an_approach_amplitude_not_below_the_gaits_is_refused_before_it_starts():
+    from swimmer_bringup.session.description import SessionError
+
+    steer = ['steering.enabled=true', 'gait.amplitude=0.78', 'gait.phase=1.5708']
+    load(SESSION, [*steer, 'nodes.steering.approach_amplitude=0.4'])  # the lab demo's: fine
+    with pytest.raises(SessionError) as refused:
+        load(SESSION, [*steer, 'nodes.steering.approach_amplitude=0.78'])
+    assert 'session.nodes.steering.approach_amplitude: 0.78 rad is not below the gait ' in str(
+        refused.value
+    )

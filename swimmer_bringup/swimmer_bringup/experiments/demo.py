@@ -10,9 +10,9 @@ connect Foxglove to the ws:// URL printed at the start. --sweep runs a short pha
 instead. --pool lab runs it in the lab-like simulated pool (drag, walls, floating links,
 imperfect servos and mocap: hardware.sim.preset=lab) instead of the model's own perfect one.
 --steer closes the loop: the steering node swims the 3-link through two waypoints 0.2 m
-apart and back to its start (STEER below), the gait ramping out when it is there (at most
-STEER_CYCLES cycles, under 10 minutes); the report adds steering.png, the course with the
-goal at each cycle.
+apart and back to its start (STEER below; STEER_LAB with --pool lab), the gait ramping out
+when it is there (at most STEER_CYCLES cycles, under 10 minutes); the report adds
+steering.png, the course with the goal at each cycle.
 
 SIGINT (Ctrl-C), SIGTERM and SIGHUP stop the session in order (the robot at neutral); the
 report of what was recorded is still written, and the exit status is 128 + the signal
@@ -20,6 +20,7 @@ report of what was recorded is still written, and the exit status is 128 + the s
 """
 
 import argparse
+import math
 import signal
 import sys
 from datetime import datetime
@@ -43,14 +44,22 @@ VIEW_ON = 'foxglove.enabled=true'
 # within the 6 rad/s rate limit), two waypoints 0.2 m apart and back to the start: the pose
 # at the first full-amplitude cycle boundary, about (2.0, 0.68) (the ramp in bends the body
 # and moves the base link 7.5 cm sideways from where it was set down, (2.0, 0.755)).
-STEER_CYCLES = 420  # a cap: 9.3 minutes at 0.75 Hz; it stops when it is back
-STEER = [
-    'gait.amplitude=0.9',
-    'gait.phase=1.2',
-    'gait.frequency=0.75',
+# In the lab water that gait strides about 10 cm per cycle, past any 5 cm target: there the
+# course is swum with eps 0.78, phi pi/2 at 0.5 Hz (6 cm per cycle), slowing to eps 0.4
+# (1 cm per cycle) within three strides of a target (the steering's approach amplitude).
+STEER_CYCLES = {'perfect': 420, 'lab': 280}  # caps: 9.3 minutes; it stops when it is back
+STEER_COURSE = [
     'steering.enabled=true',
     'steering.goal={mode: waypoints, points: [[2.2, 0.72], [2.0, 0.7]], tolerance: 0.05, '
     'return_to_start: true}',
+]
+STEER = ['gait.amplitude=0.9', 'gait.phase=1.2', 'gait.frequency=0.75', *STEER_COURSE]
+STEER_LAB = [
+    'gait.amplitude=0.78',
+    f'gait.phase={math.pi / 2}',
+    'gait.frequency=0.5',
+    'nodes.steering.approach_amplitude=0.4',
+    *STEER_COURSE,
 ]
 
 
@@ -98,12 +107,13 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(sys.argv[1:] if argv is None else argv)
     if args.steer and args.five_link:
         parser.error('--steer steers the 3-link prototype (its harmonic gait)')
-    cycles = STEER_CYCLES if args.steer and '--cycles' not in (argv or sys.argv) else args.cycles
+    steered = args.steer and '--cycles' not in (argv or sys.argv)
+    cycles = STEER_CYCLES[args.pool] if steered else args.cycles
     name = 'session_sim_5link.yaml' if args.five_link else 'session_sim_3link.yaml'
     args.set = [f'hardware.sim.preset={args.pool}', *args.set]
     run_dir = (args.runs / datetime.now().strftime('%Y%m%d-%H%M%S')).resolve()
     # The live view on (its URL printed as the session starts), unless --set turns it off.
-    steer = STEER if args.steer else []
+    steer = (STEER_LAB if args.pool == 'lab' else STEER) if args.steer else []
     overrides = [VIEW_ON, *steer, *args.set, f'gait.cycles={cycles}']
     session = prepare(config_dir() / name, overrides, args.runs, '--runs', args.check)
     if isinstance(session, int):

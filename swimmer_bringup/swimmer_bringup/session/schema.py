@@ -278,8 +278,15 @@ class SessionSection(Strict):
                 f'{gait.amplitude:g} rad leaves no offset within the joint limits to steer with',
                 f'< {room:g} rad',
             )
+        approach = self.nodes.steering.approach_amplitude
+        if approach >= gait.amplitude:
+            raise refuse(
+                'nodes.steering.approach_amplitude',
+                f'{approach:g} rad is not below the gait amplitude {gait.amplitude:g} rad',
+                f'0 (off) or < {gait.amplitude:g} rad',
+            )
         try:
-            check_steering(gait.spec(), robot, max_offset)
+            check_steering(gait.spec(), robot, max_offset, approach)
         except GaitRefused as error:
             raise refuse(
                 'gait.frequency',

@@ -78,6 +78,15 @@ class SteeringParams(Strict):
         gt=0.0,
         le=1.0,
     )
+    approach_amplitude: float = declared(
+        0.0,
+        'rad',
+        "the gait's amplitude for the last strides to a waypoint or return pose, where the full "
+        "gait's measured stride would step over the arrival circle (the lab water); below the "
+        "gait's amplitude; 0 = always the full amplitude",
+        ge=0.0,
+        le=1.5,
+    )
     pool_length: float = declared(
         4.01, 'm', "the pool's inner length along x, 0 = no walls", ge=0.0, le=100.0
     )

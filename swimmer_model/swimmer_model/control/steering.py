@@ -9,6 +9,13 @@ wrong (a servo's calibration offset turns the swimmer, drag shortens the stride,
 is learned online as a turn bias [rad/cycle] and a stride scale, each an exponential average
 of the measured residual.
 
+Amplitude for speed: where the stride really swum (the measured/model ratio, not capped as the
+prediction's scale is) would step over a target's arrival circle, the last APPROACH_STRIDES
+strides to a waypoint or a return pose run the same gait at a smaller amplitude
+(`approach_map`), so the swimmer lands within the tolerance instead of shuttling past it. In
+the lab water the stride falls steeply with the amplitude (eps 0.78 -> 0.4 at phi pi/2:
+6.2 -> 1.0 cm per cycle at 0.5 Hz); in the perfect fluid it is small enough already.
+
 Headings are directions of travel: the base link's yaw plus the direction of the net
 displacement in the body frame (CycleMap.travel_angle), so swimming backwards (phase
 reversed) travels at beta + pi, roughly. Lengths in metres, angles in radians.
@@ -36,6 +43,7 @@ LANE_LENGTH = 0.3  # [m] distance over which a cross-track error is steered out
 LANE_RUN = 0.3  # [m] past the point before the lane approach reverses
 ARRIVAL_FACTOR = 0.6  # a point counts as reached within this fraction of its tolerance
 FINAL_APPROACH = 0.10  # [m] from a return's target, steer to its heading
+APPROACH_STRIDES = 3.0  # within this many measured strides of a target, the approach gait
 OUTLINE_POINTS = 12  # points per link ellipse in the footprint
 FOOTPRINT_PHASES = 16  # shapes per cycle in the footprint
 
@@ -106,8 +114,10 @@ class SteeringController:
     cycle_map: CycleMap
     goal: Goal
     pool: Pool | None = None
+    approach_map: CycleMap | None = None  # the gait at a smaller amplitude, near targets
     bias: float = 0.0
     stride_scale: float = 1.0
+    stride_ratio: float = 1.0  # measured/model stride, not capped: the stride really swum
     _commands: list[SteeredGait] = field(default_factory=list)  # cycles k-1 and k
     _ended: tuple[SteeredGait, SteeredGait] | None = None  # cycles k-2 and k-1
     _last_pose: np.ndarray | None = None
@@ -133,11 +143,18 @@ class SteeringController:
         self._last_pose = None
 
     # -- prediction -------------------------------------------------------------------------
+    def _map(self, gait: SteeredGait) -> CycleMap:
+        """The table of this gait's amplitude."""
+        approach = self.approach_map
+        if approach is not None and gait.amplitude == approach.gait.amplitude:
+            return approach
+        return self.cycle_map
+
     def _cycle_motion(self, old: SteeredGait, new: SteeredGait) -> np.ndarray:
         """Motion of a cycle that blends from old to new, corrected by what was learned."""
         motion = 0.5 * (
-            self.cycle_map.motion(old.offset, old.direction)
-            + self.cycle_map.motion(new.offset, new.direction)
+            self._map(old).motion(old.offset, old.direction)
+            + self._map(new).motion(new.offset, new.direction)
         )
         return np.array(
             [motion[0] * self.stride_scale, motion[1] * self.stride_scale, motion[2] + self.bias]
@@ -154,6 +171,7 @@ class SteeringController:
         stride = math.hypot(*(model[:2] / self.stride_scale))
         if stride > 1e-6:
             ratio = math.hypot(*measured[:2]) / stride
+            self.stride_ratio += LEARNING_RATE * (ratio - self.stride_ratio)
             self.stride_scale += LEARNING_RATE * (min(max(ratio, 0.2), 5.0) - self.stride_scale)
 
     # -- geometry ---------------------------------------------------------------------------
@@ -233,7 +251,7 @@ class SteeringController:
                     self.set_goal(ReturnTo(tuple(goal.then_return), goal.tolerance))
                     return self._choose(predicted)
                 return None, 'waypoints: done', (), 0.0
-            gait, error = self._lane(predicted, points[self._waypoint], None)
+            gait, error = self._lane(predicted, points[self._waypoint], None, goal.tolerance)
             return gait, f'waypoint {self._waypoint}', tuple(points[self._waypoint]), error
         distance = math.dist(predicted[:2], goal.pose[:2])
         heading_error = se2.wrap(goal.pose[2] - predicted[2])
@@ -242,11 +260,30 @@ class SteeringController:
         ):
             return None, 'return: done', tuple(goal.pose), heading_error
         final = goal.pose[2] if distance < FINAL_APPROACH else None
-        gait, error = self._lane(predicted, goal.pose[:2], final)
+        gait, error = self._lane(predicted, goal.pose[:2], final, goal.tolerance)
         return gait, 'return', tuple(goal.pose), error
 
+    def _lane_map(
+        self, predicted: np.ndarray, point: Sequence[float], tolerance: float
+    ) -> CycleMap:
+        """The approach gait where the full gait's measured stride would step over the
+        arrival circle, within APPROACH_STRIDES of those strides of the point; else the full
+        gait."""
+        stride = self.stride_ratio * math.hypot(*self.cycle_map.motion(0.0)[:2])
+        if (
+            self.approach_map is not None
+            and stride > tolerance * ARRIVAL_FACTOR
+            and math.dist(predicted[:2], point) < APPROACH_STRIDES * stride
+        ):
+            return self.approach_map
+        return self.cycle_map
+
     def _lane(
-        self, predicted: np.ndarray, point: Sequence[float], final_yaw: float | None
+        self,
+        predicted: np.ndarray,
+        point: Sequence[float],
+        final_yaw: float | None,
+        tolerance: float,
     ) -> tuple[SteeredGait, float]:
         """Reach a point along a lane: the line through it parallel to the pool's long axis.
 
@@ -269,8 +306,9 @@ class SteeringController:
         yaw = axis - direction * tilt if final_yaw is None else final_yaw
         error = se2.wrap(yaw - predicted[2])
         want = TURN_GAIN * error - self.bias
-        offset = self.cycle_map.offset_for_turn(want, direction)
-        return replace(self.cycle_map.gait, offset=offset, direction=direction), error
+        cycle_map = self._lane_map(predicted, point, tolerance)
+        offset = cycle_map.offset_for_turn(want, direction)
+        return replace(cycle_map.gait, offset=offset, direction=direction), error
 
     def _candidates(self, allow_reverse: bool) -> list[SteeredGait]:
         directions = (1, -1) if allow_reverse else (self._commands[-1].direction,)
@@ -301,7 +339,8 @@ class SteeringController:
     def _rollout(self, pose: np.ndarray, gait: SteeredGait, cycles: int) -> np.ndarray:
         """Poses (cycles, 3) after each of `cycles` cycles: one blending into gait, then
         straight on in its direction (the controller can always straighten out)."""
-        straight = replace(gait, offset=self.cycle_map.offset_for_turn(-self.bias, gait.direction))
+        turn = self._map(gait).offset_for_turn(-self.bias, gait.direction)
+        straight = replace(gait, offset=turn)
         poses = []
         step = self._cycle_motion(self._commands[-1], gait)
         for cycle in range(cycles):

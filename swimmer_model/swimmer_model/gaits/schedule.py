@@ -421,18 +421,25 @@ def harmonic_params(spec: GaitSpec) -> HarmonicParams:
     return HarmonicParams(*(tuple(a.tolist()) for a in arrays))
 
 
-def check_steering(spec: GaitSpec, robot: RobotConfig, max_offset: float) -> None:
+def check_steering(
+    spec: GaitSpec, robot: RobotConfig, max_offset: float, approach_amplitude: float = 0.0
+) -> None:
     """GaitRefused unless every modulation a steering controller may send for this 3-link gait
-    (offset within +-max_offset [rad], phase of either sign, any change from one cycle to the
-    next, blended over a cycle) keeps within the joint and rate limits."""
+    (offset within +-max_offset [rad], phase of either sign, the gait's amplitude or the
+    approach amplitude [rad] when > 0, any change from one cycle to the next, blended over a
+    cycle) keeps within the joint and rate limits."""
     if spec.family not in MODULATED_FAMILIES:
         raise GaitRefused(
             f'steering modulates {", ".join(MODULATED_FAMILIES)} gaits, not {spec.family}',
             'family',
             ', '.join(MODULATED_FAMILIES),
         )
+    amplitudes = (
+        (spec.amplitude, approach_amplitude) if approach_amplitude > 0 else (spec.amplitude,)
+    )
     extremes = [spec] + [
-        replace(spec, offset=offset, phase=direction * spec.phase)
+        replace(spec, amplitude=amplitude, offset=offset, phase=direction * spec.phase)
+        for amplitude in amplitudes
         for offset in (-max_offset, max_offset)
         for direction in (1, -1)
     ]

@@ -12,6 +12,7 @@ counted. A reached goal ramps the gait out.
 """
 
 import math
+from dataclasses import replace
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Pose2D
@@ -104,24 +105,36 @@ class Steering(Node):
         spec = GaitSpec('harmonic_3link', gait.amplitude, gait.frequency, gait.phase, gait.offset)
         room = min(min(self.robot.upper) - gait.amplitude, -max(self.robot.lower) - gait.amplitude)
         max_offset = min(self.values['max_offset'], room - OFFSET_MARGIN)
+        approach = self.values['approach_amplitude']
         try:
             if max_offset <= 0.0:
                 raise GaitRefused(
                     f'amplitude {gait.amplitude:g} rad leaves no offset within the joint limits'
                 )
-            check_steering(spec, self.robot, max_offset)
+            if approach >= gait.amplitude:
+                raise GaitRefused(
+                    f'approach_amplitude {approach:g} rad is not below the amplitude '
+                    f'{gait.amplitude:g} rad'
+                )
+            check_steering(spec, self.robot, max_offset, approach)
             steered = SteeredGait('harmonic_3link', 2, gait.amplitude, gait.phase, 0.0, 1)
             cycle_map = CycleMap(self.robot.swimmer, steered, max_offset)
+            approach_map = (
+                CycleMap(self.robot.swimmer, replace(steered, amplitude=approach), max_offset)
+                if approach > 0.0
+                else None
+            )
         except (GaitRefused, ValueError) as error:
             self.gait_note = f'gait {msg.gait_id} not steered: {error}'
             self.get_logger().error(self.gait_note)
             return
         # the goal in force once the start pose is known (apply_goal)
-        self.controller = SteeringController(cycle_map, StayInPool(), self.pool)
+        self.controller = SteeringController(cycle_map, StayInPool(), self.pool, approach_map)
         self.gait_note = ''
+        slow = f', amplitude {approach:g} rad near targets' if approach_map else ''
         self.get_logger().info(
             f'steering {msg.gait_id}: offsets within +-{max_offset:.3f} rad, '
-            f'turns up to {math.degrees(cycle_map.turn_range()[1]):.2f} deg per cycle'
+            f'turns up to {math.degrees(cycle_map.turn_range()[1]):.2f} deg per cycle{slow}'
         )
 
     def on_setpoints(self, msg: JointSetpoints) -> None:
