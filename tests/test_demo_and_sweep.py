@@ -27,6 +27,21 @@ AMPLITUDE = SESSION['gait']['amplitude']  # eps of the paper's run
 FAST = 'gait.frequency=0.5'
 
 
+def gait_start(mcap: Path) -> float:
+    """Seconds from the first recorded state or setpoint to the first setpoint of a gait."""
+    first, gait = math.inf, math.inf
+    with open(mcap, 'rb') as stream:
+        reader = make_reader(stream, decoder_factories=[DecoderFactory()])
+        for _, channel, _, msg in reader.iter_decoded_messages(
+            topics=['/swimmer/state', '/swimmer/joint_setpoints']
+        ):
+            t = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+            first = min(first, t)
+            if channel.topic == '/swimmer/joint_setpoints' and msg.gait_id:
+                gait = min(gait, t)
+    return gait - first
+
+
 def recomputed_full_amplitude_dx(mcap: Path) -> np.ndarray:
     """dx per full-amplitude cycle from the recorded states, independently of the project:
     the mcap library's decoder, cycle starts where the unwrapped setpoint phase crosses
@@ -59,7 +74,6 @@ def recomputed_full_amplitude_dx(mcap: Path) -> np.ndarray:
     return np.array(dx)
 
 
-@pytest.mark.flaky(reruns=2)  # timing: passes alone, can fail on a loaded machine
 def test_demo_writes_a_recording_and_a_report(tmp_path):
     result = subprocess.run(
         [
@@ -109,7 +123,10 @@ def test_demo_writes_a_recording_and_a_report(tmp_path):
     with open(report.parent / 'cycles.csv') as f:
         rows = list(csv.DictReader(f))
     assert all(re.fullmatch(r'[a-z0-9_]+ \[[^\]]+\]', name) for name in rows[0]), list(rows[0])
-    assert float(rows[0]['start [s]']) < 5.0  # seconds from the session start
+    # Seconds from the session start (its first state or setpoint) to the ramp in's first
+    # setpoint, however long the gait waited for its subscribers.
+    start = gait_start(run_dir / 'session.mcap')
+    assert float(rows[0]['start [s]']) == pytest.approx(start, abs=0.03)
     for r in (r for r in rows if r['usable [bool]'] == '1'):
         measured, fitted_dx = float(r['measured_dx [m]']), float(r['fitted_dx [m]'])
         assert fitted_dx == pytest.approx(measured, rel=0.02)

@@ -216,9 +216,14 @@ def test_recorded_tf_is_one_tree_from_the_pool_to_every_link(recorded):
             child[t.child_frame_id] = (t.header.frame_id, planar(t.transform))
     measured = [f'{NS}/{name}' for name in LINKS]
     predicted = [f'{NS}/predicted/{name}' for name in LINKS]
-    # The recorder can join /tf between a state's transforms and its prediction's (the model
-    # answers a few ms later): the file's first stamps can hold the predicted chain alone.
-    first = min(stamp for stamp, frames in edges.items() if f'{NS}/body' in frames)
+    # The recorder joins each topic on its own (its graph scan, then the match): the file's
+    # first transforms can come before its first state or after it, and can hold the
+    # predicted chain alone (the model answers a few ms after the state). Compared from where
+    # the file has both.
+    stamps = {(m.header.stamp.sec, m.header.stamp.nanosec) for _, m in recorded.messages[STATE]}
+    first = max(
+        min(stamp for stamp, frames in edges.items() if f'{NS}/body' in frames), min(stamps)
+    )
     edges = {stamp: frames for stamp, frames in edges.items() if stamp >= first}
     assert len(edges) > 500  # 5 s of states
     with_prediction = 0
@@ -232,14 +237,15 @@ def test_recorded_tf_is_one_tree_from_the_pool_to_every_link(recorded):
                 assert path[-1] in parents, f'{frame} is not connected to pool at {stamp}'
                 path.append(parents[path[-1]])
                 assert len(path) <= 4, f'a loop above {frame}'
-    # Every recorded state's stamp from the frames node's first has its transforms (a
+    # Every recorded state's stamp from there to the last transforms has its transforms (a
     # repeated stamp once): data streams are volatile, so states the bridge sent before the
-    # frames node matched it (discovery, while the swimmer still rests) have none. At most
-    # the last state or two of the stopping mocap bridge reach the frames node, not the
-    # recorder.
-    stamps = {(m.header.stamp.sec, m.header.stamp.nanosec) for _, m in recorded.messages[STATE]}
+    # frames node matched it (discovery, while the swimmer still rests) have none. At the
+    # stop, the last state or two can reach the recorder and not the frames node's recorded
+    # transforms, or the other way round.
     stamps = {s for s in stamps if s >= first}
-    assert stamps <= set(edges) and len(set(edges) - stamps) <= 2
+    last = max(edges)
+    assert {s for s in stamps if s <= last} <= set(edges)
+    assert len({s for s in stamps if s > last}) <= 2 and len(set(edges) - stamps) <= 2
     drawn = [stamp for stamp, frames in edges.items() if f'{NS}/predicted/body' in frames]
     predicted_stamps = {
         (m.header.stamp.sec, m.header.stamp.nanosec) for _, m in recorded.messages[PREDICTION]
@@ -282,8 +288,9 @@ def test_recorded_odometry_matches_the_state_and_the_model(recorded):
     assert recorded.types[f'/{NS}/odometry'] == 'nav_msgs/msg/Odometry'
     states = {(m.header.stamp.sec, m.header.stamp.nanosec): m for _, m in recorded.messages[STATE]}
     odometry = recorded.messages[f'/{NS}/odometry']
-    first = min((o.header.stamp.sec, o.header.stamp.nanosec) for _, o in odometry)
-    assert len(odometry) >= len([s for s in states if s >= first]) - 1  # see the TF test
+    first = max(min((o.header.stamp.sec, o.header.stamp.nanosec) for _, o in odometry), min(states))
+    after = [o for _, o in odometry if (o.header.stamp.sec, o.header.stamp.nanosec) >= first]
+    assert len(after) >= len([s for s in states if s >= first]) - 2  # see the TF test
     measured_twist, predicted_twist = {}, {}
     for _, odo in odometry:
         stamp = (odo.header.stamp.sec, odo.header.stamp.nanosec)

@@ -34,7 +34,7 @@ from swimmer_model.config.robot import load_robot
 from swimmer_model.config.schema import ConfigError
 from swimmer_model.ros.node_main import NodeStartError, run
 from swimmer_model.ros.params import ParamSpec, declare
-from swimmer_model.ros.qos import DATA_QOS, SUBSCRIBER_QOS
+from swimmer_model.ros.qos import BACKLOG_QOS, DATA_QOS
 from swimmer_model.ros.raw_take import take_waiting
 from swimmer_model.ros.stamps import seconds_stamp, stamp_seconds
 
@@ -115,12 +115,12 @@ class FramesNode(Node):
         self.latest = {'measured': (-1, 0), 'predicted': (-1, 0)}
         self.inputs = [
             (
-                self.create_subscription(SwimmerState, 'state', self.on_state, SUBSCRIBER_QOS),
+                self.create_subscription(SwimmerState, 'state', self.on_state, BACKLOG_QOS),
                 self.on_state,
             ),
             (
                 self.create_subscription(
-                    ModelPrediction, 'prediction', self.on_prediction, SUBSCRIBER_QOS
+                    ModelPrediction, 'prediction', self.on_prediction, BACKLOG_QOS
                 ),
                 self.on_prediction,
             ),

@@ -34,7 +34,7 @@ from swimmer_model.ros import names
 from swimmer_model.ros.fast_exit import exit_now
 from swimmer_model.ros.node_main import NodeStartError, run
 from swimmer_model.ros.params import declare, param_specs
-from swimmer_model.ros.qos import DATA_QOS, SUBSCRIBER_QOS
+from swimmer_model.ros.qos import BACKLOG_QOS, DATA_QOS
 from swimmer_model.ros.stamps import seconds_stamp, stamp_seconds
 
 PARAMS = param_specs(ModelParams)
@@ -68,9 +68,9 @@ class ModelNode(Node):
         self.pred_pub = self.create_publisher(ModelPrediction, names.PREDICTION, DATA_QOS)
         self.cycle_pub = self.create_publisher(CycleSummary, names.CYCLES, DATA_QOS)
         self.outline_pub = self.create_publisher(MarkerArray, names.OUTLINES, 10)
-        self.create_subscription(SwimmerState, names.STATE, self.on_state, SUBSCRIBER_QOS)
+        self.create_subscription(SwimmerState, names.STATE, self.on_state, BACKLOG_QOS)
         self.create_subscription(
-            JointSetpoints, names.JOINT_SETPOINTS, self.on_setpoints, SUBSCRIBER_QOS
+            JointSetpoints, names.JOINT_SETPOINTS, self.on_setpoints, BACKLOG_QOS
         )
         self.latest: tuple[Prediction, np.ndarray] | None = None
         self.create_timer(EXPIRE_PERIOD, self.on_expire_timer)

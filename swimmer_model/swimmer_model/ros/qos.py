@@ -22,4 +22,15 @@ SUBSCRIBER_QOS = QoSProfile(
     reliability=ReliabilityPolicy.RELIABLE,
     durability=DurabilityPolicy.VOLATILE,
 )
-"""Live subscribers (model, driver): compatible with DATA_QOS."""
+"""Live subscribers that want fresh data (driver, gait generator, steering): compatible with
+DATA_QOS."""
+
+BACKLOG_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=1000,  # 10 s of mocap: a node stalled on a loaded machine catches up, loses nothing
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE,
+)
+"""Subscribers whose every output is recorded (model, frames): with SUBSCRIBER_QOS a stall of
+half a second dropped states (3-60 of 1500 in a demo on a saturated 2-core machine), and
+their predictions and transforms with them. Compatible with DATA_QOS."""
