@@ -25,6 +25,14 @@ SESSION = yaml.safe_load((CONFIG / 'session_sim_3link.yaml').read_text())['sessi
 POOL_DELTA = SESSION['hardware']['sim']['pool_delta']  # the simulated water's
 AMPLITUDE = SESSION['gait']['amplitude']  # eps of the paper's run
 FAST = 'gait.frequency=0.5'
+POOL = yaml.safe_load((CONFIG / 'mocap_3link.yaml').read_text())['mocap']['pool']
+CENTRE = (POOL['length'] / 2, POOL['width'] / 2)  # [m] in the pool frame
+
+
+def sweep(*args: str, timeout: float = 600) -> subprocess.CompletedProcess:
+    """`python -m swimmer_bringup.experiments.sweep ARGS`, its output captured."""
+    command = [sys.executable, '-m', 'swimmer_bringup.experiments.sweep', *args]
+    return subprocess.run(command, capture_output=True, text=True, timeout=timeout)
 
 
 def gait_start(mcap: Path) -> float:
@@ -140,27 +148,10 @@ def test_demo_writes_a_recording_and_a_report(tmp_path):
 @pytest.mark.flaky(reruns=2)  # timing: passes alone, can fail on a loaded machine
 def test_short_phase_sweep_against_the_model(tmp_path):
     out = tmp_path / 'sweep'
-    result = subprocess.run(
-        [
-            sys.executable,
-            '-m',
-            'swimmer_bringup.experiments.sweep',
-            str(CONFIG / 'session_sim_3link.yaml'),
-            '--from',
-            '30',
-            '--to',
-            '150',
-            '--step',
-            '60',
-            '--cycles',
-            '2',
-            '--set',
-            FAST,
-            '--out',
-            str(out),
-        ],
-        capture_output=True,
-        text=True,
+    result = sweep(
+        str(CONFIG / 'session_sim_3link.yaml'),
+        *('--from', '30', '--to', '150', '--step', '60', '--cycles', '2'),
+        *('--set', FAST, '--out', str(out)),
         timeout=300,
     )
     assert result.returncode == 0, result.stdout + result.stderr
@@ -187,12 +178,7 @@ def test_short_phase_sweep_against_the_model(tmp_path):
 
 
 def test_sweep_help_shows_what_it_does_and_the_defaults():
-    result = subprocess.run(
-        [sys.executable, '-m', 'swimmer_bringup.experiments.sweep', '--help'],
-        capture_output=True,
-        text=True,
-        timeout=60,
-    )
+    result = sweep('--help', timeout=60)
     assert result.returncode == 0
     text = result.stdout
     assert text.count('usage:') == 1 and 'sweep.csv is rewritten after' in text
@@ -207,21 +193,13 @@ def test_a_sweep_returns_the_swimmer_to_the_pools_centre_between_points(tmp_path
     # swimmer faces (the simulated pool continues from session to session).
     out = tmp_path / 'sweep'
     start = [2.45, 0.70, math.pi + 0.1]
-    result = subprocess.run(
-        [
-            sys.executable,
-            '-m',
-            'swimmer_bringup.experiments.sweep',
-            str(CONFIG / 'session_sim_3link.yaml'),
-            *('--from', '60', '--to', '120', '--step', '60', '--cycles', '1'),
-            *('--set', 'hardware.sim.preset=lab', '--set', FAST),
-            *('--set', f'hardware.sim.start_pose={start}'),
-            '--return-to-centre',
-            *('--out', str(out), '--no-progress'),
-        ],
-        capture_output=True,
-        text=True,
-        timeout=600,
+    result = sweep(
+        str(CONFIG / 'session_sim_3link.yaml'),
+        *('--from', '60', '--to', '120', '--step', '60', '--cycles', '1'),
+        *('--set', 'hardware.sim.preset=lab', '--set', FAST),
+        *('--set', f'hardware.sim.start_pose={start}'),
+        '--return-to-centre',
+        *('--out', str(out), '--no-progress'),
     )
     assert result.returncode == 0, result.stdout + result.stderr
 
@@ -233,11 +211,10 @@ def test_a_sweep_returns_the_swimmer_to_the_pools_centre_between_points(tmp_path
     second = poses(out / 'phase_+120.00')
     assert first[0] == pytest.approx(start, abs=1e-6)
     assert leg[0] == pytest.approx(first[-1], abs=1e-6) and second[0] == pytest.approx(leg[-1])
-    centre = (4.01 / 2, 1.51 / 2)
-    assert math.dist(first[-1][:2], centre) > 0.25  # the return has a way to go
+    assert math.dist(first[-1][:2], CENTRE) > 0.25  # the return has a way to go
     # Within the goal's 10 cm and 10 deg at the last boundary, plus what the ramp out moves
     # the base link.
-    assert math.dist(second[0][:2], centre) < 0.15
+    assert math.dist(second[0][:2], CENTRE) < 0.15
     assert abs(math.degrees(wrap(second[0][2] - math.pi))) < 15.0
     summary = json.loads((out / 'sweep.json').read_text())
     assert summary['returns_to_centre'] == [{'before_phase_deg': 120.0, 'reached': True}]
@@ -259,21 +236,13 @@ def test_a_return_that_does_not_arrive_is_said_and_the_sweep_goes_on(tmp_path):
     # The perfect fluid moves the return gait 3 mm per cycle: one cycle cannot bring a
     # swimmer set down 40 cm from the centre back to it.
     out = tmp_path / 'sweep'
-    start = [2.405, 0.755, 0.0]
-    result = subprocess.run(
-        [
-            sys.executable,
-            '-m',
-            'swimmer_bringup.experiments.sweep',
-            str(CONFIG / 'session_sim_3link.yaml'),
-            *('--from', '60', '--to', '120', '--step', '60', '--cycles', '1'),
-            *('--set', FAST, '--set', f'hardware.sim.start_pose={start}'),
-            *('--return-to-centre', '--return-cycles', '1'),
-            *('--out', str(out), '--no-progress'),
-        ],
-        capture_output=True,
-        text=True,
-        timeout=600,
+    start = [CENTRE[0] + 0.4, CENTRE[1], 0.0]
+    result = sweep(
+        str(CONFIG / 'session_sim_3link.yaml'),
+        *('--from', '60', '--to', '120', '--step', '60', '--cycles', '1'),
+        *('--set', FAST, '--set', f'hardware.sim.start_pose={start}'),
+        *('--return-to-centre', '--return-cycles', '1'),
+        *('--out', str(out), '--no-progress'),
     )
     assert result.returncode == 0, result.stdout + result.stderr
     said = [line for line in result.stderr.splitlines() if 'did not reach the centre' in line]
@@ -286,7 +255,7 @@ def test_a_return_that_does_not_arrive_is_said_and_the_sweep_goes_on(tmp_path):
     # The second point is measured from where the return left the swimmer, still far out.
     with (out / 'phase_+120.00' / 'truth.csv').open() as file:
         second = next(csv.DictReader(file))
-    assert math.dist((float(second['x']), float(second['y'])), (4.01 / 2, 1.51 / 2)) > 0.3
+    assert math.dist((float(second['x']), float(second['y'])), CENTRE) > 0.3
     assert [p['phase_deg'] for p in summary['points']] == [60.0, 120.0]
     assert all(p['cycles'] == 1 for p in summary['points'])
 
@@ -296,17 +265,6 @@ def test_return_cycles_needs_the_return_and_a_positive_count():
         (('--return-cycles', '5'), '--return-cycles needs --return-to-centre'),
         (('--return-to-centre', '--return-cycles', '0'), 'need --return-cycles >= 1'),
     ):
-        result = subprocess.run(
-            [
-                sys.executable,
-                '-m',
-                'swimmer_bringup.experiments.sweep',
-                str(CONFIG / 'session_sim_3link.yaml'),
-                *options,
-            ],
-            capture_output=True,
-            text=True,
-            timeout=60,
-        )
+        result = sweep(str(CONFIG / 'session_sim_3link.yaml'), *options, timeout=60)
         assert result.returncode == 2 and error in result.stderr, result.stderr
         assert 'Traceback' not in result.stderr
