@@ -158,8 +158,11 @@ def run(duration: float, rate: float, foxglove: bool = False) -> dict:
         if bridge is not None:
             wait_until(lambda: bridge.client.received, 'the bridge to forward', TIMEOUT)
             bridge.begin()
+        # The peer starts once every subscriber has matched (the driver, this listener and,
+        # watched, the bridge): with fewer it may start before this listener matched.
+        subscribers = 2 if bridge is None else 3
         peer = subprocess.run(
-            [sys.executable, str(PEER), str(rate), str(duration), '2'],
+            [sys.executable, str(PEER), str(rate), str(duration), str(subscribers)],
             capture_output=True,
             text=True,
             timeout=duration + TIMEOUT,
@@ -168,7 +171,10 @@ def run(duration: float, rate: float, foxglove: bool = False) -> dict:
             sys.exit(f'setpoint peer failed: {peer.stderr.strip()}')
         sent = int(peer.stdout.split()[-1])
         bridge_figures = bridge.end() if bridge is not None else None
-        wait_until(lambda: len(listener.setpoints) >= sent, f'{sent} setpoints', TIMEOUT)
+        try:
+            wait_until(lambda: len(listener.setpoints) >= sent, f'{sent} setpoints', TIMEOUT)
+        except TimeoutError as error:
+            raise TimeoutError(f'{error} (received {len(listener.setpoints)})') from None
         # Stop while the last setpoints are still fresh: the later frames hold the pose.
         driver.send_signal(signal.SIGINT)
         out, _ = driver.communicate(timeout=TIMEOUT)
