@@ -17,7 +17,7 @@ import pytest
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 
-from swimmer_bringup.session.description import load
+from swimmer_bringup.session.description import SessionError, load
 
 ROOT = Path(__file__).resolve().parents[1]
 INSTALL = ROOT / 'ros_ws' / 'install'
@@ -95,8 +95,6 @@ def test_steering_turns_the_swimmer_to_the_goal_heading_and_keeps_it(steered_run
 
 
 def test_a_session_whose_steering_would_break_the_rate_limit_is_refused_before_it_starts():
-    from swimmer_bringup.session.description import SessionError
-
     steer = ['steering.enabled=true', 'gait.amplitude=0.9', 'gait.phase=1.2']
     load(SESSION, [*steer, 'gait.frequency=0.75'])  # the steered demo's gait: fine
     with pytest.raises(SessionError) as refused:
@@ -112,8 +110,6 @@ def test_a_session_whose_steering_would_break_the_rate_limit_is_refused_before_i
 
 
 def test_an_approach_amplitude_not_below_the_gaits_is_refused_before_it_starts():
-    from swimmer_bringup.session.description import SessionError
-
     steer = ['steering.enabled=true', 'gait.amplitude=0.78', 'gait.phase=1.5708']
     load(SESSION, [*steer, 'nodes.steering.approach_amplitude=0.4'])  # the lab demo's: fine
     with pytest.raises(SessionError) as refused:

@@ -37,14 +37,19 @@ from swimmer_model.config.robot import RobotConfig
 from swimmer_model.config.schema import ConfigError, Strict, declared, refuse
 from swimmer_model.control.goals import parse_goal
 from swimmer_model.control.steering import Pool
-from swimmer_model.gaits.schedule import GaitRefused, check_steering
+from swimmer_model.gaits.schedule import GaitRefused, steering_offset
 
 HARDWARE_KINDS = ('sim', 'real')
 NATNET_COMMAND_PORT = 1510
 NATNET_DATA_PORT = 1511
 MAX_DOMAIN_ID = 101
 MIN_WATCHDOG_SETPOINTS = 3  # the watchdog must outlast this many setpoint periods
-STEERING_OFFSET_MARGIN = 0.01  # [rad], as the steering node keeps (nodes/steering.py)
+STEERING_KEYS = {  # steering_offset's refusals by the session key to change
+    'family': 'gait.family',
+    'amplitude': 'gait.amplitude',
+    'approach_amplitude': 'nodes.steering.approach_amplitude',
+    'frequency': 'gait.frequency',
+}
 REAL_KEYS = (
     'serial_port',
     'natnet_server',
@@ -270,29 +275,15 @@ class SessionSection(Strict):
         gait, robot = self.gait, facts.robot
         if gait.family != 'harmonic_3link':
             raise refuse('steering.enabled', f'steers harmonic_3link gaits, not {gait.family}')
-        room = min(min(robot.upper) - gait.amplitude, -max(robot.lower) - gait.amplitude)
-        max_offset = min(self.nodes.steering.max_offset, room - STEERING_OFFSET_MARGIN)
-        if max_offset <= 0.0:
-            raise refuse(
-                'gait.amplitude',
-                f'{gait.amplitude:g} rad leaves no offset within the joint limits to steer with',
-                f'< {room:g} rad',
-            )
-        approach = self.nodes.steering.approach_amplitude
-        if approach >= gait.amplitude:
-            raise refuse(
-                'nodes.steering.approach_amplitude',
-                f'{approach:g} rad is not below the gait amplitude {gait.amplitude:g} rad',
-                f'0 (off) or < {gait.amplitude:g} rad',
-            )
         try:
-            check_steering(gait.spec(), robot, max_offset, approach)
+            steering_offset(
+                gait.spec(),
+                robot,
+                self.nodes.steering.max_offset,
+                self.nodes.steering.approach_amplitude,
+            )
         except GaitRefused as error:
-            raise refuse(
-                'gait.frequency',
-                f'steering (offsets to +-{max_offset:.3f} rad, reversals): {error}',
-                'a lower frequency or amplitude',
-            ) from None
+            raise refuse(STEERING_KEYS[error.key], str(error), error.allowed) from None
 
 
 class SessionFile(Strict):

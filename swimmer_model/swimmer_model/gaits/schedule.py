@@ -38,6 +38,7 @@ from swimmer_model.gaits.modulated import HarmonicParams, ModulatedHarmonic
 TWO_PI = 2.0 * math.pi
 CHECK_SAMPLES_PER_CYCLE = 256  # samples per cycle when checking a gait against the limits
 MODULATED_FAMILIES = ('harmonic_3link',)  # families the gait generator modulates per cycle
+STEERING_OFFSET_MARGIN = 0.01  # [rad] kept between amplitude + offset and a joint limit
 MAX_STEP = 0.5  # [s]: a longer gap between steps (a stalled clock) is not followed
 MAX_LEAD = 0.25  # [s] the longest servo lag a lead cancels
 RATIO_RANGE = (0.5, 2.0)  # servo amplitude ratios a lead divides by
@@ -449,3 +450,37 @@ def check_steering(
             shape = ModulatedHarmonic(harmonic_params(old), 1.0)
             shape.set_cycle(1, harmonic_params(new))
             check_limits(shape, s, spec.frequency, robot, spec.family)
+
+
+def steering_offset(
+    spec: GaitSpec, robot: RobotConfig, max_offset: float, approach_amplitude: float = 0.0
+) -> float:
+    """The offset range [rad] a steering controller may use for this 3-link gait: max_offset,
+    less what the joint limits leave beside the amplitude. GaitRefused (key `amplitude`,
+    `approach_amplitude` or `frequency`) when no offset is left, when the approach amplitude is
+    not below the gait's, or when a modulation would break the limits (check_steering)."""
+    room = min(min(robot.upper) - spec.amplitude, -max(robot.lower) - spec.amplitude)
+    offset = min(max_offset, room - STEERING_OFFSET_MARGIN)
+    if offset <= 0.0:
+        raise GaitRefused(
+            f'{spec.amplitude:g} rad leaves no offset within the joint limits to steer with',
+            'amplitude',
+            f'< {room:g} rad',
+        )
+    if approach_amplitude >= spec.amplitude:
+        raise GaitRefused(
+            f'{approach_amplitude:g} rad is not below the gait amplitude {spec.amplitude:g} rad',
+            'approach_amplitude',
+            f'0 (off) or < {spec.amplitude:g} rad',
+        )
+    try:
+        check_steering(spec, robot, offset, approach_amplitude)
+    except GaitRefused as error:
+        if error.key == 'family':
+            raise
+        raise GaitRefused(
+            f'steering (offsets to +-{offset:.3f} rad, reversals): {error}',
+            'frequency',
+            'a lower frequency or amplitude',
+        ) from None
+    return offset

@@ -28,7 +28,7 @@ from swimmer_model.config.schema import ConfigError
 from swimmer_model.control.cycle_map import CycleMap, SteeredGait
 from swimmer_model.control.goals import GoalConfig, parse_goal
 from swimmer_model.control.steering import Decision, Pool, StayInPool, SteeringController
-from swimmer_model.gaits.schedule import GaitRefused, GaitSpec, check_steering
+from swimmer_model.gaits.schedule import GaitRefused, GaitSpec, steering_offset
 from swimmer_model.ros import names
 from swimmer_model.ros.fast_exit import exit_now
 from swimmer_model.ros.node_main import NodeStartError, run
@@ -36,7 +36,6 @@ from swimmer_model.ros.params import declare, param_specs
 from swimmer_model.ros.qos import DATA_QOS, SUBSCRIBER_QOS
 
 PARAMS = param_specs(SteeringParams)
-OFFSET_MARGIN = 0.01  # [rad] kept between amplitude + offset and a joint limit
 REFUSED = 'refused: this session does not take steering goals from outside'
 RUNNING = (JointSetpoints.STATE_RUNNING,)
 
@@ -103,20 +102,9 @@ class Steering(Node):
             self.get_logger().warning(self.gait_note)
             return
         spec = GaitSpec('harmonic_3link', gait.amplitude, gait.frequency, gait.phase, gait.offset)
-        room = min(min(self.robot.upper) - gait.amplitude, -max(self.robot.lower) - gait.amplitude)
-        max_offset = min(self.values['max_offset'], room - OFFSET_MARGIN)
         approach = self.values['approach_amplitude']
         try:
-            if max_offset <= 0.0:
-                raise GaitRefused(
-                    f'amplitude {gait.amplitude:g} rad leaves no offset within the joint limits'
-                )
-            if approach >= gait.amplitude:
-                raise GaitRefused(
-                    f'approach_amplitude {approach:g} rad is not below the amplitude '
-                    f'{gait.amplitude:g} rad'
-                )
-            check_steering(spec, self.robot, max_offset, approach)
+            max_offset = steering_offset(spec, self.robot, self.values['max_offset'], approach)
             steered = SteeredGait('harmonic_3link', 2, gait.amplitude, gait.phase, 0.0, 1)
             cycle_map = CycleMap(self.robot.swimmer, steered, max_offset)
             approach_map = (
@@ -125,7 +113,8 @@ class Steering(Node):
                 else None
             )
         except (GaitRefused, ValueError) as error:
-            self.gait_note = f'gait {msg.gait_id} not steered: {error}'
+            why = f'{error.key}: {error}' if isinstance(error, GaitRefused) else str(error)
+            self.gait_note = f'gait {msg.gait_id} not steered: {why}'
             self.get_logger().error(self.gait_note)
             return
         # the goal in force once the start pose is known (apply_goal)
