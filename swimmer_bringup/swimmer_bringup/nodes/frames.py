@@ -35,7 +35,7 @@ from swimmer_model.config.schema import ConfigError
 from swimmer_model.ros.node_main import NodeStartError, run
 from swimmer_model.ros.params import ParamSpec, declare
 from swimmer_model.ros.qos import BACKLOG_QOS, DATA_QOS
-from swimmer_model.ros.raw_take import take_waiting
+from swimmer_model.ros.raw_take import drain
 from swimmer_model.ros.stamps import seconds_stamp, stamp_seconds
 
 PARAMS = (
@@ -51,7 +51,6 @@ LATCHED = QoSProfile(
 # States (and predictions) waiting for their other half: the model holds its first
 # predictions until the gait's first setpoint, then sends them at once (60 s at 100 Hz).
 JOIN_MEMORY = 6000
-DRAIN_ROUNDS, DRAIN_LIMIT = 10, 1000  # at shutdown: rounds over the inputs, messages each
 WALL_WIDTH = 0.02  # [m] drawn width of the wall lines
 WALL_RGBA = (0.2, 0.4, 0.9, 1.0)
 
@@ -213,14 +212,7 @@ class FramesNode(Node):
 
     def shutdown(self) -> None:
         """Handle what DDS still holds (a node behind on a loaded machine), then report."""
-        for _ in range(DRAIN_ROUNDS):
-            taken = 0
-            for subscription, callback in self.inputs:
-                for msg, _ in take_waiting(subscription, DRAIN_LIMIT):
-                    callback(msg)
-                    taken += 1
-            if not taken:
-                break
+        drain(self.inputs)
         print(
             f'frames: {self.counts["states"]} states and {self.counts["predictions"]} '
             f'predictions, {self.counts["repeated stamps"]} with a repeated stamp (no /tf)',

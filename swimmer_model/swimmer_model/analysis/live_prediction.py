@@ -136,6 +136,11 @@ class LivePrediction:
         return results
 
     @property
+    def waiting(self) -> tuple[float, float] | None:
+        """(oldest, newest) stamp [s] of the states waiting for their setpoint; None if none."""
+        return (self._pending[0].t, self._pending[-1].t) if self._pending else None
+
+    @property
     def period(self) -> float:
         """Nominal sample period [s] so far (NaN before two samples)."""
         return float(np.median(self._intervals)) if self._intervals else math.nan

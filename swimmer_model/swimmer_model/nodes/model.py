@@ -13,6 +13,7 @@ from collections import deque
 
 import numpy as np
 from geometry_msgs.msg import Pose2D
+from rclpy.duration import Duration
 from rclpy.node import Node
 from std_msgs.msg import Header
 from swimmer_msgs.msg import CycleSummary, Gait, JointSetpoints, ModelPrediction, SwimmerState
@@ -35,10 +36,14 @@ from swimmer_model.ros.fast_exit import exit_now
 from swimmer_model.ros.node_main import NodeStartError, run
 from swimmer_model.ros.params import declare, param_specs
 from swimmer_model.ros.qos import BACKLOG_QOS, DATA_QOS
+from swimmer_model.ros.raw_take import drain
 from swimmer_model.ros.stamps import seconds_stamp, stamp_seconds
 
 PARAMS = param_specs(ModelParams)
 EXPIRE_PERIOD = 0.1  # [s] between checks for states that wait for setpoints that never come
+SOURCE_WAIT = 1.0  # [s] at the stop, the longest wait for the setpoints the last states need
+SOURCE_POLL = 0.01  # [s] between looks at what has come meanwhile
+DELIVERY_TIMEOUT = 0.1  # [s] longest wait for the readers to acknowledge the last results
 BUSY_WINDOW = 100_000  # processing times kept for the shutdown report
 OUTLINE_THICKNESS = 0.01  # [m] drawn height of a link ellipse
 MEASURED_RGBA = (0.1, 0.7, 0.2, 0.8)
@@ -68,10 +73,16 @@ class ModelNode(Node):
         self.pred_pub = self.create_publisher(ModelPrediction, names.PREDICTION, DATA_QOS)
         self.cycle_pub = self.create_publisher(CycleSummary, names.CYCLES, DATA_QOS)
         self.outline_pub = self.create_publisher(MarkerArray, names.OUTLINES, 10)
-        self.create_subscription(SwimmerState, names.STATE, self.on_state, BACKLOG_QOS)
-        self.create_subscription(
+        self.setpoints = self.create_subscription(
             JointSetpoints, names.JOINT_SETPOINTS, self.on_setpoints, BACKLOG_QOS
         )
+        self.inputs = [
+            (
+                self.create_subscription(SwimmerState, names.STATE, self.on_state, BACKLOG_QOS),
+                self.on_state,
+            ),
+            (self.setpoints, self.on_setpoints),
+        ]
         self.latest: tuple[Prediction, np.ndarray] | None = None
         self.create_timer(EXPIRE_PERIOD, self.on_expire_timer)
         if values['outline_rate'] > 0:
@@ -198,7 +209,29 @@ class ModelNode(Node):
         return marker
 
     def shutdown(self) -> None:
+        """Handle what DDS still holds; then, while the states known at the stop wait for their
+        setpoints and a setpoint publisher is up (a session stops the gait generator with this
+        node: it sends a few more), what comes for up to SOURCE_WAIT; then the rest. Flushed
+        at once, those states would take the last known cycle where a replay of the recording,
+        with the gait's last setpoints, gives the next."""
+        drain(self.inputs)
+        stopped = self.core.waiting
+        deadline = time.monotonic() + SOURCE_WAIT
+        while stopped is not None:
+            waiting = self.core.waiting
+            done = (
+                waiting is None
+                or waiting[0] > stopped[1]
+                or not self.count_publishers(self.setpoints.topic_name)
+                or time.monotonic() > deadline
+            )
+            drain(self.inputs)  # after the look: what came before the publisher left
+            if done:
+                break
+            time.sleep(SOURCE_POLL)
         self.publish(self.core.flush())  # the context is still up: the last states' results
+        for publisher in (self.pred_pub, self.cycle_pub):  # sent from a background thread
+            publisher.wait_for_all_acked(Duration(seconds=DELIVERY_TIMEOUT))
         if self.busy:
             busy = np.array(self.busy) * 1e3
             print(

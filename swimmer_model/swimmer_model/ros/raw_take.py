@@ -5,7 +5,7 @@ what lets a Python node (the recorder, the live bridge) keep up with thousands o
 second; a node that fell behind takes the rest this way before it exits.
 """
 
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator, Sequence
 from typing import Any
 
 from rclpy.subscription import Subscription
@@ -21,3 +21,24 @@ def take_waiting(subscription: Subscription, limit: int) -> Iterator[tuple[Any, 
             if taken is None:
                 return
             yield taken
+
+
+def drain(
+    inputs: Sequence[tuple[Subscription, Callable[[Any], None]]],
+    limit: int = 1000,
+    rounds: int = 10,
+) -> int:
+    """Hand what DDS holds for each subscription to its callback, round after round until a
+    round takes nothing (at most `rounds` of up to `limit` messages each): what a node behind
+    on a loaded machine still has to handle when it stops. The count taken."""
+    total = 0
+    for _ in range(rounds):
+        taken = 0
+        for subscription, callback in inputs:
+            for msg, _ in take_waiting(subscription, limit):
+                callback(msg)
+                taken += 1
+        total += taken
+        if not taken:
+            break
+    return total
