@@ -24,10 +24,10 @@ from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 from rosbags.rosbag2 import Reader as RosbagsReader
 
-from swimmer_bringup.recording.recover import recover
 from swimmer_bringup.session.description import load
 from swimmer_model.analysis.report import analyse, read_recording
 from swimmer_model.recording.reader import recover as recover_entries
+from swimmer_model.recording.recover import recover
 
 ROOT = Path(__file__).resolve().parents[1]
 INSTALL = ROOT / 'ros_ws' / 'install'

@@ -1,8 +1,8 @@
-"""`python -m swimmer_bringup.recover FILE`: see swimmer_bringup.recording.recover."""
+"""`python -m swimmer_bringup.recover FILE`: the command of swimmer_model.recording.recover."""
 
 import sys
 
-from swimmer_bringup.recording.recover import main
+from swimmer_model.recording.recover import main
 
 if __name__ == '__main__':
     sys.exit(main())

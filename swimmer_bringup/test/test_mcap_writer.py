@@ -10,10 +10,10 @@ from mcap_ros2.decoder import DecoderFactory
 from rclpy.serialization import serialize_message
 from swimmer_msgs.msg import JointSetpoints, SwimmerState
 
-from swimmer_bringup.recording.writer import BackgroundWriter, RecordingWriter, WriterOptions
 from swimmer_model.recording.files import part_path
 from swimmer_model.recording.reader import recording_files, recover
 from swimmer_model.recording.schema import MessageDefinitions
+from swimmer_model.recording.writer import BackgroundWriter, RecordingWriter, WriterOptions
 
 MS = 1_000_000
 T0 = 1_700_000_000_000_000_000

@@ -20,9 +20,9 @@ from rclpy.serialization import serialize_message
 from swimmer_msgs.msg import JointSetpoints, SwimmerState
 
 from swimmer_bringup.recording.replay_timing import PlaybackClock, Player
-from swimmer_bringup.recording.writer import RecordingWriter, WriterOptions
 from swimmer_model.recording.reader import recover
 from swimmer_model.recording.schema import MessageDefinitions
+from swimmer_model.recording.writer import RecordingWriter, WriterOptions
 
 PEER = Path(__file__).with_name('mcap_subscribe_peer.py')
 REPLAY = (sys.executable, '-m', 'swimmer_bringup.nodes.replay')

@@ -45,13 +45,13 @@ def write_recording(path: Path, hours: float) -> int:
     from rclpy.serialization import serialize_message
     from swimmer_msgs.msg import JointSetpoints, LinkPose, SwimmerState
 
-    from swimmer_bringup.recording.writer import RecordingWriter, WriterOptions
     from swimmer_model.gaits.families import AmplitudeRamp, ThreeLinkHarmonic
     from swimmer_model.physics import se2
     from swimmer_model.physics.geometry import Swimmer
     from swimmer_model.physics.kinematics import link_poses
     from swimmer_model.physics.simulate import predict_history
     from swimmer_model.recording.schema import MessageDefinitions
+    from swimmer_model.recording.writer import RecordingWriter, WriterOptions
 
     swimmer = Swimmer.prototype_three_link(delta=0.05)
     cycles = int(hours * 3600 * FREQUENCY) - 2

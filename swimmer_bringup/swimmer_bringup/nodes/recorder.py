@@ -41,7 +41,6 @@ from rclpy.topic_endpoint_info import TopicEndpointInfo
 from rclpy.topic_or_service_is_hidden import topic_or_service_is_hidden
 
 from swimmer_bringup.recording.parameters import RecorderParams
-from swimmer_bringup.recording.writer import BackgroundWriter, RecordingWriter, WriterOptions
 from swimmer_model.recording.schema import (
     DefinitionNotFound,
     MessageDefinitions,
@@ -51,6 +50,7 @@ from swimmer_model.recording.schema import (
     message_class,
     offered_qos_yaml,
 )
+from swimmer_model.recording.writer import BackgroundWriter, RecordingWriter, WriterOptions
 from swimmer_model.ros.fast_exit import exit_now
 from swimmer_model.ros.node_main import NodeFailed, NodeStartError, run
 from swimmer_model.ros.params import declare, param_specs

@@ -44,7 +44,6 @@ import yaml
 
 from swimmer_bringup.bringup.rig_io import rig_endpoints
 from swimmer_bringup.preflight import preflight, write_results
-from swimmer_bringup.recording.recover import recover
 from swimmer_bringup.session.description import (
     STOP_ORDER,
     Endpoints,
@@ -55,6 +54,7 @@ from swimmer_bringup.session.description import (
 )
 from swimmer_bringup.session.ros_domain import DomainLease, DomainUnavailable, take_free_domain
 from swimmer_model.recording.reader import RecordingError
+from swimmer_model.recording.recover import recover
 from swimmer_model.ros import names
 from swimmer_model.ros.ready import error_of, ready_line, serving_line
 from swimmer_model.ros.stop_signals import on_stop_signal

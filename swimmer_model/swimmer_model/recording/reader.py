@@ -1,4 +1,4 @@
-"""Offline reading of recordings, no ROS needed: messages, per-topic columns, CSV, recovery.
+"""Offline reading of recordings, no ROS needed: messages, per-topic columns, recovery.
 
 A recording is one MCAP file or the parts NAME_0.mcap, NAME_1.mcap, ... of a split one
 (see mcap_writer). Messages are decoded with mcap-ros2-support from the schemas in the file
@@ -8,11 +8,11 @@ recover(), which keeps every message of its complete chunks.
     python -m swimmer_model.recording.reader FILE                 # topics, counts, rates, metadata
     python -m swimmer_model.recording.reader FILE --csv DIR [--topics T ...]   # one CSV per topic
 
-(installed as the executable mcap_to_csv, with the same arguments).
+(installed as the executable mcap_to_csv, with the same arguments; the CSV files are
+csv_export's, a pandas table per topic is tables').
 """
 
 import argparse
-import csv
 import heapq
 import math
 import struct
@@ -32,6 +32,7 @@ from mcap.records import Channel, Chunk, ChunkIndex, Message, Metadata, Schema
 from mcap.stream_reader import StreamReader, get_chunk_data_stream
 from mcap_ros2.decoder import DecoderFactory
 
+from swimmer_model.recording.csv_export import write_csv
 from swimmer_model.recording.files import part_path
 from swimmer_model.recording.schema import ROS2MSG, parse_offered_qos
 
@@ -409,33 +410,6 @@ def _array(values: list) -> np.ndarray:
     if len(present) == len(values):
         return np.asarray(values)
     return np.array([math.nan if v is None else float(v) for v in values], dtype=np.float64)
-
-
-def csv_name(topic: str) -> str:
-    """The CSV file name of a topic: /swimmer/state -> swimmer.state.csv."""
-    return topic.strip('/').replace('/', '.') + '.csv'
-
-
-def write_csv(tables: dict[str, Columns], directory: str | Path) -> list[Path]:
-    """One CSV per topic in directory (created); return the files written."""
-    directory = Path(directory)
-    directory.mkdir(parents=True, exist_ok=True)
-    written = []
-    for topic, columns in tables.items():
-        path = directory / csv_name(topic)
-        with open(path, 'w', newline='') as stream:
-            writer = csv.writer(stream)
-            writer.writerow(columns)
-            writer.writerows(zip(*(_cells(column) for column in columns.values()), strict=True))
-        written.append(path)
-    return written
-
-
-def _cells(column: np.ndarray) -> list:
-    """Column values for CSV: exact integers and floats (repr round-trips), NaN as empty."""
-    if column.dtype.kind == 'f':
-        return ['' if math.isnan(v) else repr(v) for v in column.tolist()]
-    return column.tolist()
 
 
 def describe(recording: Recording) -> str:

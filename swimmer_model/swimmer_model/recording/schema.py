@@ -20,6 +20,8 @@ from pathlib import Path
 
 import yaml
 
+from swimmer_model.units import NS_PER_S
+
 ROS2MSG = 'ros2msg'
 SEPARATOR = '=' * 80
 PRIMITIVE_TYPES = frozenset(
@@ -162,7 +164,7 @@ def header_stamp_ns(data: bytes) -> int | None:
         return None
     layout = STAMP_LE if data[1] & LITTLE_ENDIAN_FLAG else STAMP_BE
     sec, nanosec = layout.unpack_from(data, STAMP_OFFSET)
-    stamp = sec * 1_000_000_000 + nanosec
+    stamp = sec * NS_PER_S + nanosec
     return stamp if stamp >= 0 else None
 
 
@@ -182,7 +184,7 @@ QOS_KEYS = (
 
 def duration_yaml(nanoseconds: int) -> dict[str, int]:
     """A duration as rosbag2 writes it: {sec, nsec}."""
-    sec, nsec = divmod(int(nanoseconds), 1_000_000_000)
+    sec, nsec = divmod(int(nanoseconds), NS_PER_S)
     return {'sec': sec, 'nsec': nsec}
 
 

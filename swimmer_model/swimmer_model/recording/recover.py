@@ -1,6 +1,8 @@
 """Repair a recording left by a killed recorder into a complete, indexed MCAP.
 
-    python -m swimmer_bringup.recover FILE [--output OUT]     (installed as `recover`)
+    python -m swimmer_model.recording.recover FILE [--output OUT]
+
+(also `python -m swimmer_bringup.recover`, and installed as `recover`).
 
 A recorder killed mid-session (SIGKILL, power loss, a full disk) leaves a file without its
 summary and footer: the project's reader recovers it, but rosbags, mcap's seeking reader and
@@ -22,8 +24,8 @@ from mcap.exceptions import McapError
 from mcap.reader import make_reader
 from mcap.writer import Writer
 
-from swimmer_bringup.recording.writer import COMPRESSIONS, LIBRARY, PROFILE
 from swimmer_model.recording.reader import MAGIC, RecordingError, Scan
+from swimmer_model.recording.writer import COMPRESSIONS, LIBRARY, PROFILE
 
 DAMAGED_SUFFIX = '.damaged'
 RECOVERED_CHUNK = 1024 * 1024  # bytes per chunk of the repaired file

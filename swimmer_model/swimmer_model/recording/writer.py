@@ -3,7 +3,7 @@
 Built on mcap's Writer with its own size-based chunking turned off: this writer closes every
 chunk itself, when its messages reach chunk_size bytes or chunk_duration after it opened,
 and hands it to the operating system at once. So a killed process leaves every closed chunk
-on disk (mcap_reader.recover() reads them back), and close() completes the file with its
+on disk (reader.recover() reads them back), and close() completes the file with its
 summary, statistics and indexes.
 
 Parts: without a split limit the recording is the output path itself (run/session.mcap);
@@ -28,10 +28,11 @@ from mcap.writer import LIBRARY_IDENTIFIER, CompressionType, Writer
 
 from swimmer_model.recording.files import part_path
 from swimmer_model.recording.schema import MessageDefinition
+from swimmer_model.units import NS_PER_S
 
 PROFILE = 'ros2'
 MESSAGE_ENCODING = 'cdr'
-LIBRARY = f'swimmer_bringup; {LIBRARY_IDENTIFIER}'
+LIBRARY = f'swimmer_model; {LIBRARY_IDENTIFIER}'
 COMPRESSIONS = {
     'zstd': CompressionType.ZSTD,
     'lz4': CompressionType.LZ4,
@@ -52,7 +53,7 @@ class WriterOptions:
     """How a recording is chunked, compressed and split."""
 
     chunk_size: int = 256 * 1024  # bytes of message records per chunk
-    chunk_duration: int = 1_000_000_000  # ns a chunk stays open at most (what a kill loses)
+    chunk_duration: int = NS_PER_S  # ns a chunk stays open at most (what a kill loses)
     compression: str = 'zstd'  # one of COMPRESSIONS
     split_size: int = 0  # bytes per part, 0 = no split by size
     split_duration: int = 0  # ns of log time per part, 0 = no split by time
