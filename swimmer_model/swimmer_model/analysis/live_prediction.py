@@ -15,13 +15,16 @@ cycle's end (through a mocap outage, until it ends).
 
 States and setpoints come on two topics whose callbacks may run in either order. A state is
 processed once a setpoint at or after its time has arrived (or SETPOINT_WAIT later without
-one), so its cycle is known: live and replayed runs give the same predictions. Pure Python.
+one), so its cycle is known: live and replayed runs give the same predictions. At the stop
+(`stop`), the states still waiting get the setpoints that come meanwhile before they are
+flushed. Pure Python: times are the messages' stamps, the stop's clock and sleep are given.
 """
 
 from __future__ import annotations
 
 import math
 from collections import deque
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -36,6 +39,8 @@ MAX_GAP = cyc.MAX_GAP
 SETPOINT_WAIT = 0.2  # [s] a state waits at most for the setpoints (or the samples) it needs
 PERIOD_WINDOW = 64  # intervals over which the nominal sample period is the median
 NAN_POSE = np.full(3, math.nan)
+SOURCE_WAIT = 1.0  # [s] at the stop, the longest wait for the setpoints the last states need
+SOURCE_POLL = 0.01  # [s] between looks at what has come meanwhile
 
 
 @dataclass(frozen=True)
@@ -82,6 +87,21 @@ class CycleResult:
 
 
 Result = tuple[Prediction | None, CycleResult | None]
+
+
+def measured_sample(
+    t: float,
+    pose: np.ndarray,
+    theta: np.ndarray,
+    theta_dot: np.ndarray,
+    valid: bool,
+    key: object = None,
+) -> Sample:
+    """A Sample of a state's numbers: valid only if flagged valid and every number is finite."""
+    valid = bool(valid) and bool(
+        np.all(np.isfinite(pose)) and np.all(np.isfinite(theta)) and np.all(np.isfinite(theta_dot))
+    )
+    return Sample(t, pose, theta, theta_dot, valid, key)
 
 
 @dataclass
@@ -134,6 +154,13 @@ class LivePrediction:
         results = self._drain(math.inf)
         results += [(None, c) for c in self._summaries(final=True)]
         return results
+
+    def refusal(self, n_angles: int, n_rates: int) -> str | None:
+        """Why a state with these many joint angles and rates cannot be used; None if it can."""
+        n = self.swimmer.n_joints
+        if n_angles != n or n_rates != n:
+            return f'state with {n_angles} joint angles, the robot has {n}: ignored'
+        return None
 
     @property
     def waiting(self) -> tuple[float, float] | None:
@@ -288,3 +315,40 @@ class LivePrediction:
         kept = [k for k, s in enumerate(self._buffer) if s.valid and s.t <= start]
         if len(kept) > cyc.SIDE:
             del self._buffer[: kept[-cyc.SIDE]]
+
+
+def processing_summary(times: Sequence[float]) -> str:
+    """The shutdown report's line of processing times [s] (at least one): count, p50, p99."""
+    ms = np.asarray(times) * 1e3
+    return (
+        f'{ms.size} states, processing p50 {np.percentile(ms, 50):.3f} ms, '
+        f'p99 {np.percentile(ms, 99):.3f} ms'
+    )
+
+
+def stop(
+    core: LivePrediction,
+    take: Callable[[], object],
+    sources_up: Callable[[], bool],
+    clock: Callable[[], float],
+    sleep: Callable[[float], None],
+    wait: float = SOURCE_WAIT,
+    poll: float = SOURCE_POLL,
+) -> list[Result]:
+    """The results left at the stop. `take` hands what has arrived to the core (a node: what
+    DDS holds); then, while the states known at the stop wait for their setpoints and
+    `sources_up()` (a setpoint publisher is there: a session stops the gait generator with
+    the model, it sends a few more), what comes for up to `wait` [s] on `clock`; then every
+    state is flushed. Flushed at once, those states would take the last known cycle where a
+    replay of the recording, with the gait's last setpoints, gives the next."""
+    take()
+    stopped = core.waiting
+    deadline = clock() + wait
+    while stopped is not None:
+        waiting = core.waiting
+        done = waiting is None or waiting[0] > stopped[1] or not sources_up() or clock() > deadline
+        take()  # after the look: what came before the publisher left
+        if done:
+            break
+        sleep(poll)
+    return core.flush()
