@@ -25,7 +25,8 @@ from mcap_ros2.decoder import DecoderFactory
 from rosbags.rosbag2 import Reader as RosbagsReader
 
 from swimmer_bringup.session.description import load
-from swimmer_model.analysis.report import analyse, read_recording
+from swimmer_model.analysis.run import read_recording
+from swimmer_model.analysis.run_analysis import analyse
 from swimmer_model.recording.reader import recover as recover_entries
 from swimmer_model.recording.recover import recover
 

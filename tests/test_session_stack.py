@@ -147,7 +147,8 @@ def test_recording_carries_the_session_as_run_and_the_robot(session_run):
 
 
 def test_report_from_the_session_recording(session_run, tmp_path):
-    from swimmer_model.analysis.report import read_recording, write_report
+    from swimmer_model.analysis.report import write_report
+    from swimmer_model.analysis.run import read_recording
 
     run_dir, _ = session_run
     summary = write_report(read_recording(run_dir / 'session.mcap'), tmp_path)

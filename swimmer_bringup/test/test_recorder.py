@@ -297,7 +297,7 @@ def test_help_lists_the_parameters():
 
 
 def test_a_standalone_recorder_takes_the_configs_from_the_running_nodes(spawn, tmp_path):
-    from swimmer_model.analysis.report import _swimmer
+    from swimmer_model.analysis.run import recorded_swimmer as _swimmer
 
     model = spawn(
         sys.executable,

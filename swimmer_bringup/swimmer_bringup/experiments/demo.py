@@ -36,7 +36,9 @@ from swimmer_bringup.session.runner import (
     install_stop_handlers,
     say,
 )
-from swimmer_model.analysis.report import ReportError, read_recording, summary_text, write_report
+from swimmer_model.analysis.report import write_report
+from swimmer_model.analysis.report_text import summary_text
+from swimmer_model.analysis.run import ReportError, read_recording
 
 VIEW_ON = 'foxglove.enabled=true'
 # The steered demo: a faster-travelling gait than the paper's run (eps 0.9, phi 1.2 rad at

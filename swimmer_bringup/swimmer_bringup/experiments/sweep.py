@@ -55,7 +55,8 @@ from swimmer_model.analysis import palette
 from swimmer_model.analysis.cycles import Cycle, MeasuredRun, cycles
 from swimmer_model.analysis.drag_fit import drag_model, drag_template, model_against_frequency
 from swimmer_model.analysis.fit import Fit, cycle_noise, fit, perfect_fluid
-from swimmer_model.analysis.report import ReportError, json_ready, read_recording, stats
+from swimmer_model.analysis.run import ReportError, read_recording
+from swimmer_model.analysis.run_analysis import json_ready, stats
 from swimmer_model.gaits.families import (
     ThreeLinkHarmonic,
     TravellingWave,
@@ -328,15 +329,15 @@ def run_sweep(plan: SweepPlan, out: Path, resume: bool = False, progress: bool =
         if plan.return_to_centre and base.simulated:
             pose = last_pose(directory)
         swimmer = swimmer or rec.swimmer
-        found = cycles(rec.run, rec.boundaries)
+        found = cycles(rec.states, rec.boundaries)
         usable = [c for c in found if c.usable]
         point = Point(
             float(phase_deg),
             directory,
             usable,
             len(found) - len(usable),
-            cycle_noise(rec.run),
-            rec.run,
+            cycle_noise(rec.states),
+            rec.states,
         )
         points.append(point)
         values = measure(np.array([c.measured for c in usable]), wave)
