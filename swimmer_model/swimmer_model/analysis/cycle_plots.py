@@ -9,6 +9,7 @@ import numpy as np
 
 from swimmer_model.analysis import palette
 from swimmer_model.analysis.cycles import Cycle, predicted_poses
+from swimmer_model.analysis.report_text import joint_text
 from swimmer_model.analysis.run import Run
 from swimmer_model.analysis.run_analysis import Analysis
 from swimmer_model.physics import se2
@@ -44,7 +45,8 @@ def plot_cycle(axes, run: Run, cycle: Cycle, delta: float) -> None:
 
 
 def plot_joints(ax, run: Run, cycle: Cycle, joints: list[dict]) -> None:
-    """Commanded against measured joint angles over one cycle."""
+    """Commanded against measured joint angles over one cycle; `joints` (summary.json's)
+    written in a box, when given."""
     states, cmd = run.states, run.commands
     inside = (states.t >= cycle.start) & (states.t <= cycle.end) & states.valid
     commanded = (cmd.t >= cycle.start) & (cmd.t <= cycle.end)
@@ -68,10 +70,7 @@ def plot_joints(ax, run: Run, cycle: Cycle, joints: list[dict]) -> None:
                 linestyle=':',
                 label=f'{name} commanded',
             )
-    text = '\n'.join(
-        f'{j["joint"]}: ratio {j["amplitude_ratio"]:.3f}, lag {j["lag_s"] * 1e3:.0f} ms'
-        for j in joints
-    )
+    text = '\n'.join(f'{j["joint"]}: {joint_text(j)}' for j in joints)
     if text:
         ax.text(
             0.02,

@@ -4,9 +4,10 @@
 
 Writes into DIR: cycles.csv (every cycle, usable or not, with its quality; a unit in every
 column name, times in seconds from the session start), summary.json (the run, the usable
-cycles' statistics, the fit and its warnings; fields in the README), cycle.png, path.png,
-steering.png (a steered run), report.png and index.html (self-contained: the images are
-embedded). Needs no ROS.
+cycles' statistics, the fit and its warnings; fields in the README), report.png (the whole
+report on one image), the plot-only figures cycle.png, joints.png, path.png and steering.png
+(a steered run), and index.html (self-contained: the header, the numbers and the symbols as
+text, each once, and the plot-only figures embedded). Needs no ROS.
 
 Only usable cycles (analysis.cycle_boundaries: steady full-amplitude gait; analysis.cycles:
 mocap and prediction valid) enter the means and the fit; the others are listed with why.
@@ -22,6 +23,7 @@ from pathlib import Path
 
 from swimmer_model.analysis.report_figures import (
     cycle_figure,
+    joints_figure,
     path_figure,
     png,
     report_figure,
@@ -32,7 +34,7 @@ from swimmer_model.analysis.report_text import summary_text
 from swimmer_model.analysis.run import ReportError, Run, read_recording
 from swimmer_model.analysis.run_analysis import analyse
 
-DPI = 110  # cycle.png, path.png, steering.png
+DPI = 110  # the plot-only figures
 REPORT_DPI = 90  # report.png
 
 
@@ -41,14 +43,20 @@ def write_report(run: Run, out: Path) -> dict:
     out.mkdir(parents=True, exist_ok=True)
     analysis = analyse(run)
     write_csv(analysis, run.origin, out / 'cycles.csv')
-    (out / 'cycle.png').write_bytes(png(cycle_figure(run, analysis), DPI))
-    (out / 'path.png').write_bytes(png(path_figure(run, analysis), DPI))
+    figures = [
+        ('one cycle: base link measured and modelled', 'cycle.png', cycle_figure(run, analysis)),
+        ('joints over that cycle; dx of every cycle', 'joints.png', joints_figure(run, analysis)),
+        ('path in the pool; base link at each cycle start', 'path.png', path_figure(run, analysis)),
+    ]
     if run.steering:
-        (out / 'steering.png').write_bytes(png(steering_figure(run), DPI))
-    image = png(report_figure(run, analysis), REPORT_DPI)
-    (out / 'report.png').write_bytes(image)
+        figures.append(('the steered course', 'steering.png', steering_figure(run)))
+    shown = []
+    for alt, name, fig in figures:
+        shown.append((alt, png(fig, DPI)))
+        (out / name).write_bytes(shown[-1][1])
+    (out / 'report.png').write_bytes(png(report_figure(run, analysis), REPORT_DPI))
     write_summary(analysis.summary, out / 'summary.json')
-    (out / 'index.html').write_text(page(analysis.summary, image))
+    (out / 'index.html').write_text(page(analysis.summary, shown))
     return analysis.summary
 
 

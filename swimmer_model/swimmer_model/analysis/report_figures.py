@@ -1,6 +1,7 @@
 """The report's figures, laid out from the plots (cycle_plots, path_plots) and the text
-(report_text): cycle.png, path.png, steering.png and report.png, the whole report on one
-image (the run header, the plots, the numbers and the symbols) to use on its own.
+(report_text). report.png is the whole report on one image (the run header, the plots, the
+numbers and the symbols) to use on its own; the others carry plots only: cycle.png, path.png,
+steering.png (a steered run) and the joints figure, which index.html shows beside its text.
 
 Figure objects, not pyplot: no display backend, nothing global.
 """
@@ -29,6 +30,16 @@ def cycle_figure(run: Run, analysis: Analysis) -> Figure:
     """The representative cycle: x, y and yaw, measured and modelled."""
     fig = Figure(figsize=(12, 3.6), layout='constrained')
     plot_cycle(fig.subplots(1, 3), run, analysis.representative(), analysis.delta)
+    return fig
+
+
+def joints_figure(run: Run, analysis: Analysis) -> Figure:
+    """The representative cycle's joint angles beside every cycle's dx (plots only: the
+    ratios and lags are in the page's numbers)."""
+    fig = Figure(figsize=(12, 4.2), layout='constrained')
+    left, right = fig.subplots(1, 2, gridspec_kw={'width_ratios': (2, 1)})
+    plot_joints(left, run, analysis.representative(), [])
+    plot_cycles(right, analysis)
     return fig
 
 

@@ -11,7 +11,7 @@ import json
 import math
 from pathlib import Path
 
-from swimmer_model.analysis.report_text import SYMBOLS, header_text, summary_text
+from swimmer_model.analysis.report_text import SYMBOLS, header_text, summary_rows
 from swimmer_model.analysis.run_analysis import Analysis, json_ready
 
 CSV_COLUMNS = (
@@ -58,20 +58,30 @@ def write_summary(summary: dict, path: Path) -> None:
     path.write_text(json.dumps(json_ready(summary), indent=2, allow_nan=False))
 
 
-def page(s: dict, image: bytes) -> str:
-    """One file: the numbers, the symbols and the figure embedded as a data URI."""
-    data = base64.b64encode(image).decode('ascii')
-    rows = ''.join(
-        f'<tr><td>{html.escape(name)}</td><td>{html.escape(meaning)}</td></tr>'
-        for name, meaning in SYMBOLS
+def page(s: dict, figures: list[tuple[str, bytes]]) -> str:
+    """index.html, one file: the run header, the numbers (a table), the figures (plots only,
+    embedded as data URIs: `figures` as (description, PNG bytes)) and the symbols, each once."""
+    images = ''.join(
+        f'<img alt="{html.escape(alt)}" style="max-width:100%" '
+        f'src="data:image/png;base64,{base64.b64encode(data).decode("ascii")}">'
+        for alt, data in figures
     )
     return (
         '<!doctype html><meta charset="utf-8"><title>swimmer run report</title>'
         '<style>body{font-family:sans-serif;max-width:1100px;margin:auto}'
-        'pre{background:#f4f4f4;padding:8px}td{padding:2px 8px;vertical-align:top}</style>'
+        'pre{background:#f4f4f4;padding:8px}td,th{padding:2px 8px;vertical-align:top}'
+        'th{text-align:left;font-weight:normal;white-space:nowrap}</style>'
         f'<h1>Run report</h1><pre>{html.escape(header_text(s))}</pre>'
-        f'<pre>{html.escape(summary_text(s))}</pre>'
-        f'<img alt="run report figure" style="max-width:100%" src="data:image/png;base64,{data}">'
-        f'<h2>Symbols</h2><table>{rows}</table>'
-        '<p>Beside this page: cycles.csv (every cycle) and summary.json (these numbers).</p>'
+        f'<h2>Numbers</h2><table>{_rows(summary_rows(s))}</table>'
+        f'<h2>Figures</h2>{images}'
+        f'<h2>Symbols</h2><table>{_rows(SYMBOLS)}</table>'
+        '<p>Beside this page: cycles.csv (every cycle), summary.json (these numbers) and '
+        'report.png (this report on one image).</p>'
+    )
+
+
+def _rows(pairs) -> str:
+    return ''.join(
+        f'<tr><th>{html.escape(name)}</th><td>{html.escape(value)}</td></tr>'
+        for name, value in pairs
     )

@@ -73,32 +73,50 @@ def header_text(s: dict) -> str:
     )
 
 
-def summary_text(s: dict) -> str:
-    """The headline numbers, each with its uncertainty."""
+def summary_rows(s: dict) -> list[tuple[str, str]]:
+    """The headline numbers as (quantity, value), each value with its uncertainty."""
     f = s['fitted_delta']
     excluded = ', '.join(f'{c["cycle"]} ({c["reason"]})' for c in s['cycles_excluded'])
-    lines = [
-        f'{s["cycles_used"]} of {s["cycles_total"]} cycles usable; excluded: {excluded or "none"}',
-        f'{s["duration_s"]:.1f} s, {s["samples"]["received"]} mocap states '
-        f'({s["samples"]["invalid"]} invalid)',
-        f'measured dx per cycle:  {measure_text(s["dx_per_cycle_m"])} '
-        f'= {s["dx_per_cycle_m"]["mean"] / s["length_m"]:.4g} L',
-        f'measured d per cycle:   {measure_text(s["d_per_cycle_m"])}',
-        f'measured dyaw per cycle: {measure_text(s["dyaw_per_cycle_rad"], 180 / math.pi, "deg")}',
-        f'model, delta = 1:       dx {measure_text(s["model_delta1"]["dx_per_cycle_m"])}',
-        f'model, fitted delta:    dx {measure_text(s["model_fitted"]["dx_per_cycle_m"])}',
-        f'fitted delta = {uncertain(f["value"], f["stderr"])} (stderr)'
-        + (' AT ITS BOUND' if f['at_bound'] else ''),
-        f'residual rms {s["residual_rms_m"] * 1e3:.2g} mm, noise rms '
-        f'{s["noise_rms_m"] * 1e3:.2g} mm',
+    rows = [
+        ('usable cycles', f'{s["cycles_used"]} of {s["cycles_total"]}'),
+        ('excluded cycles', excluded or 'none'),
+        (
+            'run',
+            f'{s["duration_s"]:.1f} s, {s["samples"]["received"]} mocap states '
+            f'({s["samples"]["invalid"]} invalid)',
+        ),
+        (
+            'measured dx per cycle',
+            f'{measure_text(s["dx_per_cycle_m"])} '
+            f'= {s["dx_per_cycle_m"]["mean"] / s["length_m"]:.4g} L',
+        ),
+        ('measured d per cycle', measure_text(s['d_per_cycle_m'])),
+        (
+            'measured dyaw per cycle',
+            measure_text(s['dyaw_per_cycle_rad'], 180 / math.pi, 'deg'),
+        ),
+        ('model, delta = 1', f'dx {measure_text(s["model_delta1"]["dx_per_cycle_m"])}'),
+        ('model, fitted delta', f'dx {measure_text(s["model_fitted"]["dx_per_cycle_m"])}'),
+        (
+            'fitted delta',
+            f'{uncertain(f["value"], f["stderr"])} (stderr)'
+            + (' AT ITS BOUND' if f['at_bound'] else ''),
+        ),
+        ('residual rms', f'{s["residual_rms_m"] * 1e3:.2g} mm'),
+        ('noise rms', f'{s["noise_rms_m"] * 1e3:.2g} mm'),
     ]
-    for j in s['joints']:
-        lines.append(
-            f'{j["joint"]}: amplitude ratio {j["amplitude_ratio"]:.3f}, '
-            f'lag {j["lag_s"] * 1e3:.0f} ms'
-        )
-    lines += [f'WARNING: {w}' for w in s['warnings']]
-    return '\n'.join(lines)
+    rows += [(j['joint'], joint_text(j)) for j in s['joints']]
+    return rows + [('WARNING', w) for w in s['warnings']]
+
+
+def joint_text(joint: dict) -> str:
+    """A summary.json joints entry: how the joint follows its command."""
+    return f'amplitude ratio {joint["amplitude_ratio"]:.3f}, lag {joint["lag_s"] * 1e3:.0f} ms'
+
+
+def summary_text(s: dict) -> str:
+    """The headline numbers, one "quantity: value" a line, the values aligned."""
+    return '\n'.join(f'{quantity + ":":<24} {value}' for quantity, value in summary_rows(s))
 
 
 def symbols_text() -> str:
