@@ -1,8 +1,7 @@
 """Mocap input from an existing ROS mocap driver: one geometry_msgs/PoseStamped topic per
 rigid body (e.g. /vrpn_client_node/{name}/pose), already in a z-up frame.
 
-Poses are grouped into frames by stamp (pose_sync.PoseFrameAssembler); a frame keeps the
-driver's stamp, which is already ROS time.
+The subscriptions of mocap.pose_topics.PoseTopics, which groups the poses into frames.
 """
 
 from __future__ import annotations
@@ -15,11 +14,10 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.time import Time
 
 from swimmer_driver.mocap.diagnostics import InputCounters
-from swimmer_driver.mocap.planar import planar_pose
 from swimmer_driver.mocap.pose_sync import PoseFrameAssembler
+from swimmer_driver.mocap.pose_topics import PoseTopics
 from swimmer_driver.mocap.tracker import SampleSink
 
-UP_AXIS = 'z'
 # Best effort takes reliable and best-effort publishers alike; the queue rides out an executor
 # stall of half a second at 100 Hz.
 POSE_QOS = QoSProfile(depth=50, reliability=ReliabilityPolicy.BEST_EFFORT)
@@ -31,16 +29,13 @@ class PoseTopicsInput:
     def __init__(
         self,
         node: Node,
-        names: tuple[str, ...],
-        pattern: str,
+        topics: tuple[str, ...],
         assembler: PoseFrameAssembler,
         sink: SampleSink,
     ) -> None:
-        self.topics = tuple(pattern.format(name=name) for name in names)
-        self._assembler = assembler
-        self._sink = sink
-        self.unusable = 0  # poses with a NaN, infinite or out-of-range number
-        for link, topic in enumerate(self.topics):
+        self.core = PoseTopics(topics, assembler, sink)
+        self.topics = topics
+        for link, topic in enumerate(topics):
             node.create_subscription(PoseStamped, topic, partial(self._on_pose, link), POSE_QOS)
 
     def start(self) -> None:
@@ -51,27 +46,13 @@ class PoseTopicsInput:
 
     def status(self) -> dict[str, str]:
         """Input counters for diagnostics."""
-        stats = self._assembler.stats
-        return {
-            'input': 'pose_topics',
-            'topics': ' '.join(self.topics),
-            'incomplete frames': str(stats.incomplete),
-            'late poses': str(stats.late),
-            'unusable poses': str(self.unusable),
-        }
+        return self.core.status()
 
     def counters(self) -> InputCounters:
         """Totals for the bridge's health report: poses that held no usable number."""
-        return InputCounters(rejected=self.unusable)
+        return self.core.counters()
 
     def _on_pose(self, link: int, msg: PoseStamped) -> None:
-        position, orientation = msg.pose.position, msg.pose.orientation
-        pose = planar_pose(
-            (position.x, position.y, position.z),
-            (orientation.x, orientation.y, orientation.z, orientation.w),
-            UP_AXIS,
-        )
-        self.unusable += pose is None
+        p, o = msg.pose.position, msg.pose.orientation
         stamp_ns = Time.from_msg(msg.header.stamp).nanoseconds
-        for sample, frame_stamp_ns in self._assembler.add(link, stamp_ns, pose):
-            self._sink(sample, frame_stamp_ns)
+        self.core.add(link, stamp_ns, (p.x, p.y, p.z), (o.x, o.y, o.z, o.w))
