@@ -1,6 +1,5 @@
-"""The gait_generator node over real DDS: set_gait, live parameters, refusals, setpoints."""
+"""The gait_generator node over real DDS: its service, parameters and topic answer."""
 
-import math
 import sys
 import time
 from pathlib import Path
@@ -58,7 +57,9 @@ def gait(**values) -> Gait:
     return Gait(**base)
 
 
-def test_set_gait_runs_refuses_changes_frequency_and_stops(probe):
+def test_set_gait_and_the_parameters_answer_over_dds_and_the_setpoints_flow_at_the_rate(probe):
+    """What only DDS answers: the service and parameter replies, the topic and its rate (the
+    behaviour behind them: test_gait_command)."""
     setpoints = probe.collect(JointSetpoints, '/swimmer/joint_setpoints', SETPOINTS_QOS)
     refused = set_gait(probe, SetGait.Request(gait=gait(amplitude=1.5)))
     assert not refused.accepted and 'beyond its limits' in refused.message
@@ -67,26 +68,16 @@ def test_set_gait_runs_refuses_changes_frequency_and_stops(probe):
     assert accepted.accepted and accepted.gait_id
     time.sleep(2.5)  # ramp in (1 s at 1 Hz), then running
     mine = [s for s in list(setpoints) if s.gait_id == accepted.gait_id]
-    states = [s.state for s in mine]
-    assert JointSetpoints.STATE_RAMP_IN in states and states[-1] == JointSetpoints.STATE_RUNNING
-    assert max(abs(p) for s in mine for p in s.position) == pytest.approx(0.6, abs=0.01)
+    assert mine[-1].state == JointSetpoints.STATE_RUNNING
+    assert list(mine[-1].name) == ['joint_1', 'joint_2'] and mine[-1].gait.amplitude == 0.6
     stamps = [s.header.stamp.sec + s.header.stamp.nanosec * 1e-9 for s in mine]
     assert (len(stamps) - 1) / (stamps[-1] - stamps[0]) == pytest.approx(RATE, rel=0.05)
 
-    # A live frequency change: accepted, and the phase advances at the new rate from then on.
     result = set_frequency(probe, 0.5)
     assert result.results[0].successful
-    count = len(setpoints)
-    time.sleep(1.0)
-    after = setpoints[count + 5 :]
-    advance = [(b.phase - a.phase) % (2 * math.pi) for a, b in zip(after, after[1:], strict=False)]
-    assert sorted(advance)[len(advance) // 2] == pytest.approx(2 * math.pi * 0.5 / RATE, rel=0.1)
+    probe.wait_until(lambda: setpoints[-1].gait.frequency == 0.5, 'the new frequency')
     too_fast = set_frequency(probe, 3.0)
     assert not too_fast.results[0].successful and 'rate limit' in too_fast.results[0].reason
 
     stopped = set_gait(probe, SetGait.Request(command=SetGait.Request.COMMAND_STOP))
-    assert stopped.accepted
-    time.sleep(6.0)  # to the cycle boundary (up to 2 s at 0.5 Hz) and the 2 s ramp out
-    last = setpoints[-1]
-    assert last.state == JointSetpoints.STATE_IDLE and max(map(abs, last.position)) == 0.0
-    assert JointSetpoints.STATE_RAMP_OUT in {s.state for s in setpoints[count:]}
+    assert stopped.accepted and stopped.message == 'ramping out to the neutral shape'

@@ -12,7 +12,7 @@ neutral pose to the gait's start angles in one setpoint). Pure.
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, replace
 from typing import Any, Literal
 
@@ -145,6 +145,23 @@ def joint_limits(
         own = getattr(robot, name)
         narrowed[name] = own if len(given) == 0 else pick(own, np.asarray(given, dtype=float))
     return replace(robot, **narrowed)
+
+
+LIMIT_PARAMETERS = ('lower', 'upper', 'max_rate')
+PLACEHOLDER = [0.0]  # ROS's stand-in for an empty list parameter: "none given"
+
+
+def parameter_limits(robot: RobotConfig, values: Mapping[str, Sequence[float]]) -> RobotConfig:
+    """The robot with its joint limits narrowed by a node's lower, upper and max_rate
+    parameters (PLACEHOLDER or empty: the robot's own); ValueError when a list has not one
+    value per joint."""
+    limits = {}
+    for key in LIMIT_PARAMETERS:
+        given = [float(v) for v in values[key]]
+        limits[key] = [] if given == PLACEHOLDER else given
+        if limits[key] and len(given) != robot.swimmer.n_joints:
+            raise ValueError(f'{key}: {len(given)} values for {robot.swimmer.n_joints} joints')
+    return joint_limits(robot, **limits)
 
 
 def refusal(error: GaitRefused, source: str, prefix: Loc = ('gait',)) -> ConfigError:

@@ -1,0 +1,95 @@
+"""swimmer_msgs gait messages <-> the gait cores' values, in one place.
+
+Gait <-> a gait mapping (as the session file's `gait:` section) or a GaitSpec; a schedule's
+Setpoint -> JointSetpoints; GaitModulation <-> Modulation. Stamps are integer nanoseconds.
+"""
+
+from swimmer_msgs.msg import Gait, GaitModulation, JointSetpoints
+
+from swimmer_model.config.gait import PER_JOINT
+from swimmer_model.gaits.families import GAIT_FAMILIES
+from swimmer_model.gaits.schedule import GaitSpec, Modulation, Setpoint
+from swimmer_model.ros.stamps import ns_stamp
+
+
+def gait_from_msg(gait: Gait) -> dict:
+    """A swimmer_msgs/Gait as a gait mapping (family by name; an unknown index stays a
+    number, which the schema refuses; empty per-joint lists left out)."""
+    data = {
+        'family': GAIT_FAMILIES[gait.family] if gait.family < len(GAIT_FAMILIES) else gait.family,
+        'amplitude': gait.amplitude,
+        'frequency': gait.frequency,
+        'phase': gait.phase,
+        'offset': gait.offset,
+        'ramp_cycles': gait.ramp_cycles,
+        'cycles': gait.cycles,
+    }
+    for key in PER_JOINT:
+        if len(getattr(gait, key)):
+            data[key] = [float(v) for v in getattr(gait, key)]
+    return data
+
+
+def gait_msg(spec: GaitSpec | None) -> Gait:
+    """The swimmer_msgs/Gait of a GaitSpec (an all-zero one for None: idle)."""
+    if spec is None:
+        return Gait()
+    return Gait(
+        family=GAIT_FAMILIES.index(spec.family),
+        amplitude=float(spec.amplitude),
+        frequency=float(spec.frequency),
+        phase=float(spec.phase),
+        offset=float(spec.offset),
+        amplitudes=[float(v) for v in spec.amplitudes],
+        phases=[float(v) for v in spec.phases],
+        offsets=[float(v) for v in spec.offsets],
+        ramp_cycles=int(spec.ramp_cycles),
+        cycles=int(spec.cycles),
+    )
+
+
+class SetpointMessages:
+    """JointSetpoints of a schedule's setpoints for the joints named; the Gait message built
+    once per gait (and frequency)."""
+
+    def __init__(self, joint_names: list[str]) -> None:
+        self.joint_names = list(joint_names)
+        self._gait: tuple[GaitSpec | None, Gait] | None = None
+
+    def msg(self, point: Setpoint, stamp_ns: int) -> JointSetpoints:
+        msg = JointSetpoints(
+            name=self.joint_names,
+            position=point.position.tolist(),
+            velocity=point.velocity.tolist(),
+            phase=point.phase,
+            cycle=point.cycle,
+            gait_id=point.gait_id,
+            state=int(point.state),
+            gait=self.gait_of(point.spec),
+        )
+        msg.header.stamp = ns_stamp(stamp_ns)
+        return msg
+
+    def gait_of(self, spec: GaitSpec | None) -> Gait:
+        if self._gait is None or self._gait[0] != spec:
+            self._gait = (spec, gait_msg(spec))
+        return self._gait[1]
+
+
+def modulation_from_msg(msg: GaitModulation) -> Modulation:
+    return Modulation(
+        msg.gait_id, int(msg.cycle), msg.amplitude, msg.phase, msg.offset, bool(msg.stop)
+    )
+
+
+def modulation_msg(modulation: Modulation, stamp_ns: int) -> GaitModulation:
+    msg = GaitModulation(
+        gait_id=modulation.gait_id,
+        cycle=modulation.cycle,
+        amplitude=float(modulation.amplitude),
+        phase=float(modulation.phase),
+        offset=float(modulation.offset),
+        stop=modulation.stop,
+    )
+    msg.header.stamp = ns_stamp(stamp_ns)
+    return msg
