@@ -25,7 +25,7 @@ class Analysis:
     """Everything the report shows."""
 
     cycles: list[Cycle]
-    fit: Fit | None
+    fit: Fit
     delta1: dict[int, np.ndarray]  # cycle position -> predicted net at delta = 1
     fitted: dict[int, np.ndarray]  # ... at the fitted delta
     summary: dict
