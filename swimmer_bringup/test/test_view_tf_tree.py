@@ -1,14 +1,12 @@
-"""The viewers' frames core and the live server, without ROS: frame ids and transforms
-against hand-built chains, the twist estimate against a circle, paths, the stamp join, and
-the server's port handling."""
+"""The viewers' frames core (view.tf_tree), without ROS: frame ids and transforms against
+hand-built chains, the twist estimate against a circle, paths, the stamp join."""
 
 import math
-import socket
 
 import numpy as np
 import pytest
 
-from swimmer_bringup.view.frames import (
+from swimmer_bringup.view.tf_tree import (
     PathHistory,
     StampJoin,
     SwimmerFrames,
@@ -16,9 +14,7 @@ from swimmer_bringup.view.frames import (
     frame_prefix,
     wall_outline,
 )
-from swimmer_bringup.view.live_server import LiveServer
 from swimmer_model.physics.geometry import Link, Swimmer
-from swimmer_model.recording.schema import DefinitionNotFound
 
 L0, L1, L2 = 0.175, 0.2, 0.15  # [m] joint offsets, all different so a mix-up shows
 SWIMMER = Swimmer(
@@ -133,21 +129,3 @@ def test_stamp_join_pairs_in_either_order_and_forgets_the_oldest():
 def test_wall_outline_is_closed():
     outline = wall_outline(4.01, 1.51)
     assert outline[0] == outline[-1] and (4.01, 1.51) in outline and len(outline) == 5
-
-
-def test_live_server_takes_a_free_port_when_its_own_is_busy():
-    with socket.socket() as busy:
-        busy.bind(('127.0.0.1', 0))
-        busy.listen()
-        port = busy.getsockname()[1]
-        server = LiveServer(port)
-        try:
-            assert server.port not in (0, port)
-            assert server.note == f'port {port} is in use: serving on {server.port} instead'
-            assert server.url == f'ws://127.0.0.1:{server.port}'
-            with pytest.raises(DefinitionNotFound):
-                server.advertise('/x', 'no_such_pkg/msg/Nothing')
-            server.advertise('/chatter', 'std_msgs/msg/String')
-            assert server.topics == ['/chatter'] and server.watched() == []
-        finally:
-            server.stop()
