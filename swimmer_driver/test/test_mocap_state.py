@@ -57,7 +57,7 @@ def test_link_readings_carry_each_link_with_its_flags_and_marker_error():
     readings = link_readings(state, state.links)
     assert readings[0] == LinkReading(0.0, 0.1, 0.0, True, True, 0.001)
     assert not readings[1].valid and not readings[1].tracked and math.isnan(readings[1].x)
-    assert readings[2].valid and readings[2].mean_error != readings[2].mean_error  # NaN
+    assert readings[2].valid and math.isnan(readings[2].mean_error)  # not reported
     raw = link_readings(state, state.links_raw)
     assert [r.valid for r in raw] == [True, False, True]
 
@@ -158,4 +158,3 @@ def test_pose_topics_hand_over_frames_and_count_unusable_poses():
     assert status['input'] == 'pose_topics' and status['topics'] == '/a /b /c'
     assert status['unusable poses'] == '1' and core.counters() == InputCounters(rejected=1)
     assert set(status) == {'input', 'topics', 'incomplete frames', 'late poses', 'unusable poses'}
-    np.testing.assert_equal(core.unusable, 1)
