@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 from builtin_interfaces.msg import Time
 from rclpy.serialization import serialize_message
-from swimmer_msgs.msg import JointSetpoints, SwimmerState
+from swimmer_msgs.msg import JointSetpoints, SteeringStatus, SwimmerState
 
 from swimmer_model.analysis import report
 from swimmer_model.analysis.report_text import SYMBOLS, header_text, summary_rows, summary_text
@@ -34,7 +34,8 @@ TICK = 0.02  # [s] setpoints
 HOLD = 6  # full-amplitude cycles, between a ramp-in and a ramp-out cycle
 DELTA = 0.05
 EPOCH = 1_800_000_000.0  # [s]
-FIGURES = ('cycle.png', 'joints.png', 'path.png')  # plot-only, in the page
+FIGURES = ('cycle.png', 'joints.png', 'path.png', 'steering.png')  # plot-only, in the page
+WAYPOINT = (2.5, 0.755)  # [m] the steering's goal, at every cycle start
 
 
 def _stamp(t: float) -> Time:
@@ -44,7 +45,8 @@ def _stamp(t: float) -> Time:
 
 @pytest.fixture(scope='module')
 def recorded(tmp_path_factory):
-    """The recording and the true poses of its states (times, poses)."""
+    """The recording and the true poses of its states (times, poses); the steering node's
+    decision at every cycle start aims at WAYPOINT."""
     path = tmp_path_factory.mktemp('run') / 'session.mcap'
     swimmer = Swimmer.prototype_three_link(delta=DELTA)
     gait = AmplitudeRamp(
@@ -61,7 +63,18 @@ def recorded(tmp_path_factory):
     setpoints = writer.add_topic(
         '/swimmer/joint_setpoints', definitions.get('swimmer_msgs/msg/JointSetpoints')
     )
+    steering = writer.add_topic(
+        '/swimmer/steering', definitions.get('swimmer_msgs/msg/SteeringStatus')
+    )
     messages = []
+    for k in range(HOLD + 2):
+        x, y, beta = pose[int(round(k / FREQUENCY * RATE))]
+        msg = SteeringStatus(
+            cycle=k, goal='{waypoints: [[2.5, 0.755]]}', mode='waypoint 1', target=WAYPOINT
+        )
+        msg.pose.x, msg.pose.y, msg.pose.theta = float(x), float(y), float(beta)
+        msg.header.stamp = _stamp(k / FREQUENCY)
+        messages.append((k / FREQUENCY, steering, msg))
     for tick in np.arange(0.0, t[-1], TICK):
         s = 2 * math.pi * FREQUENCY * tick
         cycle = int(s // (2 * math.pi))
@@ -105,7 +118,6 @@ def test_the_report_writes_every_file_and_the_summary_it_returns(written):
     summary, out = written
     for name in ('cycles.csv', 'report.png', 'summary.json', 'index.html', *FIGURES):
         assert (out / name).stat().st_size > 0, name
-    assert not (out / 'steering.png').exists()  # not a steered run
     assert json.loads((out / 'summary.json').read_text()) == json_ready(summary)
 
 
