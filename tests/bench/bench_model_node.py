@@ -26,8 +26,9 @@ from swimmer_msgs.msg import JointSetpoints, SwimmerState
 
 from swimmer_model.config.robot import load_robot
 from swimmer_model.gaits.families import ThreeLinkHarmonic
-from swimmer_model.nodes.model import ModelNode, seconds_stamp
+from swimmer_model.nodes.model import ModelNode
 from swimmer_model.physics.simulate import predict_history
+from swimmer_model.ros.stamps import seconds_stamp
 
 RATE = 100.0  # Hz, the mocap rate
 FREQUENCY = 0.25  # Hz, the paper's 3-link run
