@@ -18,7 +18,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import least_squares
 
-from swimmer_model.analysis.cycles import DeltaPaths, MeasuredRun, ShapePath
+from swimmer_model.analysis.cycles import MeasuredRun, ShapePath
+from swimmer_model.analysis.delta_paths import DeltaPaths
 from swimmer_model.physics.geometry import Swimmer
 
 DELTA_BOUNDS = (1e-3, 1.0)
