@@ -8,7 +8,8 @@ from pathlib import Path
 
 import pytest
 
-from swimmer_bringup.session.description import Endpoints, launch_plan, load
+from swimmer_bringup.session.description import SIM_FILE, Endpoints, launch_plan, load
+from swimmer_driver.sim.configuration import load_sim_setup
 
 ROOT = Path(__file__).resolve().parents[1]
 SHARE = ROOT / 'ros_ws' / 'install' / 'swimmer_bringup' / 'share' / 'swimmer_bringup'
@@ -40,8 +41,8 @@ def test_launch_file_is_installed_and_builds_its_nodes_from_launch_plan():
 
 
 @pytest.mark.parametrize('session', SESSIONS, ids=[s.stem for s in SESSIONS])
-def test_every_node_the_launch_file_would_start_is_installed(session):
-    plan = launch_plan(session)
+def test_every_node_the_launch_file_would_start_is_installed(session, tmp_path):
+    plan = launch_plan(session, directory=tmp_path)
     names = [spec.name for spec in plan.nodes]
     assert names == [spec.name for spec in load(session).node_specs(Endpoints('x', 'y'))]
     for spec in plan.nodes:
@@ -49,6 +50,9 @@ def test_every_node_the_launch_file_would_start_is_installed(session):
         assert exe.is_file() and os.access(exe, os.X_OK), exe
     if load(session).simulated:
         assert executable('swimmer_driver', 'sim_hardware').is_file()
-        assert plan.hardware_command[:2] == ['--session', str(session)]
+        assert plan.hardware_command == ['--config', str(tmp_path / SIM_FILE)]
+        setup = load_sim_setup(tmp_path / SIM_FILE)
+        assert setup.robot.joint_names == load(session).robot_config.joint_names
+        assert setup.settings == load(session).sim_settings
     else:
         assert plan.hardware_command == []

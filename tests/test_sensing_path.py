@@ -13,6 +13,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 from ros_probe import ros_args, wait_until
 from swimmer_msgs.msg import SwimmerState
 
+from swimmer_bringup.session.sim_hardware import resolve_sim_config
 from swimmer_model.physics.se2 import wrap
 from swimmer_model.ros.qos import DATA_QOS
 
@@ -41,19 +42,16 @@ def test_pool_to_swimmer_state_matches_the_truth(ros_probe, spawn, python, tmp_p
     states = ros_probe.collect(SwimmerState, '/swimmer/state', DATA_QOS)
     diagnostics = ros_probe.collect(DiagnosticArray, '/diagnostics', 10)
     truth_csv = tmp_path / 'truth.csv'
+    config = resolve_sim_config(SESSION, list(SIM), tmp_path / 'sim.yaml', serial_tcp_port=0)
     sim = spawn(
         python,
         '-m',
         'swimmer_driver.sim.hardware_main',
-        '--session',
-        str(SESSION),
+        '--config',
+        str(config),
         '--truth',
         str(truth_csv),
-        '--tcp',
-        '0',
         '--gait-standalone',
-        '--set',
-        *SIM,
         stderr=None,
     )
     announced = {}

@@ -16,11 +16,12 @@ from swimmer_bringup.bind import bind
 from swimmer_bringup.bringup.lab import open_lab
 from swimmer_bringup.bringup.rig_io import FrameStreamer, frame_template
 from swimmer_bringup.preflight import preflight, run_preflight
+from swimmer_bringup.session.description import load
+from swimmer_bringup.session.sim_hardware import sim_setup_of
 from swimmer_driver.servo.bind import BindPlan
 from swimmer_driver.servo.calibration import load_calibration
 from swimmer_driver.servo.multi import FRAME_PERIOD
 from swimmer_driver.servo.serial_link import SerialLink
-from swimmer_driver.sim.hardware import load_sim_session
 from swimmer_driver.sim.pool import SimulatedPool
 from swimmer_driver.sim.rig import RigSettings, RigWiring
 from swimmer_driver.sim.servos import ServoBank
@@ -193,7 +194,7 @@ def per_cycle_motion(session_path, overrides, calibration, cycles=4):
     """Net body motion (dx, dy, dbeta) per steady gait cycle of the session's gait sent
     through `calibration` as channel values to the rig (its servos and pool, on a
     simulated clock)."""
-    sim = load_sim_session(session_path, overrides)
+    sim = sim_setup_of(load(session_path, overrides))
     wiring = RigWiring(sim.rig, calibration)
     robot = load_robot(CONFIG / 'robot_3link.yaml')
     errors = wiring.with_backlash(servo_errors(sim.settings, robot.swimmer.n_joints))

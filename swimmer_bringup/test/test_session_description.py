@@ -3,14 +3,21 @@
 from pathlib import Path
 
 import pytest
+import yaml
 
 from swimmer_bringup.session.description import (
+    SIM_FILE,
+    SIM_NATNET_PORT,
+    SIM_SERIAL_TCP_PORT,
     START_ORDER,
     Endpoints,
     SessionError,
     launch_plan,
     load,
 )
+from swimmer_bringup.session.sim_hardware import resolve_sim_config, sim_setup_of
+from swimmer_driver.sim.configuration import load_sim_setup
+from swimmer_model.config.robot import load_robot
 
 CONFIG = Path(__file__).resolve().parents[1] / 'config'
 SESSIONS = sorted(CONFIG.glob('session_*.yaml'))
@@ -134,13 +141,85 @@ def test_unknown_family_node_and_missing_file_are_rejected(tmp_path):
             load(path)
 
 
-def test_launch_plan_uses_the_same_description_with_loopback_sim_endpoints():
-    plan = launch_plan(CONFIG / 'session_sim_3link.yaml', ['gait.amplitude=0.6'])
-    assert plan.hardware_command[:2] == ['--session', str(CONFIG / 'session_sim_3link.yaml')]
-    assert '--set=gait.amplitude=0.6' in plan.hardware_command
+def test_launch_plan_uses_the_same_description_with_loopback_sim_endpoints(tmp_path):
+    plan = launch_plan(CONFIG / 'session_sim_3link.yaml', ['gait.amplitude=0.6'], tmp_path)
+    assert plan.hardware_command == ['--config', str(tmp_path / SIM_FILE)]
+    # The simulated hardware's own file: the overrides applied, the loopback ports.
+    section = load_sim_setup(tmp_path / SIM_FILE)
+    assert section.gait.amplitude == 0.6
+    assert (section.serial_tcp_port, section.natnet_port) == (SIM_SERIAL_TCP_PORT, SIM_NATNET_PORT)
     by_name = {s.name: s for s in plan.nodes}
     assert by_name['servo_driver'].parameters['port'].startswith('socket://127.0.0.1:')
     assert by_name['gait_generator'].parameters['amplitude'] == 0.6
     real = launch_plan(CONFIG / 'session_real_3link.yaml')
     assert real.hardware_command == []
     assert {s.name: s for s in real.nodes}['servo_driver'].parameters['port'] == '/dev/ttyUSB0'
+
+
+def test_the_resolved_description_loads_to_the_same_session(tmp_path):
+    """Every path absolute, every override applied, every default filled: the resolved
+    file is a session file of its own that loads to the same values, from anywhere."""
+    overrides = ['gait.amplitude=0.5', 'hardware.sim.preset=lab', 'hardware.sim.walls.friction=0']
+    session = load(CONFIG / 'session_sim_3link.yaml', overrides)
+    resolved = session.effective()['session']
+    for key in ('robot', 'servos', 'mocap'):
+        assert Path(resolved[key]).is_absolute() and Path(resolved[key]).is_file()
+    assert resolved['gait']['amplitude'] == 0.5
+    sim = resolved['hardware']['sim']
+    assert sim['drag']['enabled'] is True and sim['walls'] == {'enabled': True, 'friction': 0.0}
+    assert resolved['nodes']['gait_generator'] == {'rate': 50.0}  # only what the file sets
+    assert resolved['recording']['split_size_mb'] == 0.0 and resolved['ros']['domain_id'] == 'auto'
+    path = tmp_path / 'elsewhere' / 'session.resolved.yaml'
+    path.parent.mkdir()
+    path.write_text(session.effective_yaml())
+    again = load(path)
+    assert again.effective() == session.effective()
+    moved = session.at(path)
+    assert moved.path == path and moved.text == path.read_text()
+    assert moved.node_specs(ENDPOINTS) != session.node_specs(ENDPOINTS)  # the recorder's file
+    assert [s.parameters for s in moved.node_specs(ENDPOINTS) if s.name != 'recorder'] == [
+        s.parameters for s in session.node_specs(ENDPOINTS) if s.name != 'recorder'
+    ]
+
+
+def test_the_limits_in_force_are_the_tighter_of_robot_and_servos(tmp_path):
+    servos = yaml.safe_load((CONFIG / 'servos_3link.yaml').read_text())
+    joint = servos['servo_calibration']['joints'][0]
+    robot = load_robot(CONFIG / 'robot_3link.yaml')
+    joint['upper'] = float(robot.upper[0]) - 0.1
+    joint['max_rate'] = float(robot.max_rate[0]) + 1.0
+    path = tmp_path / 'servos.yaml'
+    path.write_text(yaml.safe_dump(servos))
+    session = load(CONFIG / 'session_sim_3link.yaml', [f'servos={path}'])
+    first = session.limits[0]
+    assert first.upper == pytest.approx(robot.upper[0] - 0.1)
+    assert first.max_rate == pytest.approx(robot.max_rate[0])
+    assert 'upper from the servos' in first.source and 'max_rate from the robot' in first.source
+    assert session.robot_config.upper[0] == first.upper  # one computation, the same values
+    gait = {s.name: s for s in session.node_specs(ENDPOINTS)}['gait_generator']
+    assert gait.parameters['upper'][0] == first.upper
+
+
+def test_a_simulated_session_resolves_into_the_sim_hardware_file(tmp_path):
+    overrides = ['hardware.sim.mocap_rate=120', 'gait.frequency=0.5']
+    path = resolve_sim_config(
+        CONFIG / 'session_sim_3link.yaml', overrides, tmp_path / 'sim.yaml', serial_tcp_port=0
+    )
+    document = yaml.safe_load(path.read_text())
+    assert list(document) == ['sim_hardware']  # only its own section, no session keys
+    setup = load_sim_setup(path)
+    session = load(CONFIG / 'session_sim_3link.yaml', overrides)
+    assert setup.settings == session.sim_settings and setup.settings.mocap_rate == 120.0
+    assert setup.gait == session.config.gait and setup.serial_tcp_port == 0
+    assert setup.robot.joint_names == session.robot_config.joint_names
+    assert setup.calibration.names == session.calibration.names
+    assert sim_setup_of(session).settings == setup.settings  # in-process: the same setup
+    # Refused by the session loader, in one line naming the session key.
+    with pytest.raises(SessionError) as refused:
+        resolve_sim_config(
+            CONFIG / 'session_sim_3link.yaml', ['hardware.sim.pool_dleta=1'], tmp_path / 'x'
+        )
+    (line,) = str(refused.value).splitlines()
+    assert 'session.hardware.sim.pool_dleta' in line and not (tmp_path / 'x').exists()
+    with pytest.raises(SessionError, match='session.hardware.kind: is not sim'):
+        resolve_sim_config(CONFIG / 'session_real_3link.yaml', [], tmp_path / 'y')

@@ -1,6 +1,8 @@
-"""The simulated-hardware process: its announcement, NatNet on loopback (handshake, model
-definitions, streaming rate, drops and occlusions), MULTI frames on its pty moving the
-servos (seen in the truth CSV and on the wire), the standalone gait, and clean exits."""
+"""The simulated-hardware process: its own configuration file (refused in one line when
+bad), its announcement, NatNet on loopback (handshake, model definitions, streaming rate,
+drops and occlusions), MULTI frames on its pty moving the servos (seen in the truth CSV and
+on the wire), the standalone gait, and clean exits. Each test writes the process's resolved
+`sim_hardware:` file itself: the driver package's format, no session file."""
 
 import csv
 import itertools
@@ -18,6 +20,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import serial
+import yaml
 
 from swimmer_driver.mocap.planar import planar_pose
 from swimmer_driver.natnet.frame import Frame
@@ -31,12 +34,51 @@ from swimmer_driver.servo.multi import BAUDRATE, FRAME_PERIOD, MultiFrame, encod
 from swimmer_driver.sim.markers import FrameDrops
 
 CONFIG = Path(__file__).resolve().parents[2] / 'swimmer_bringup' / 'config'
-SESSION = CONFIG / 'session_sim_3link.yaml'
 CALIBRATION = load_calibration(CONFIG / 'servos_3link.yaml')
 LOOPBACK = '127.0.0.1'
 READY_TIMEOUT = 20.0  # [s] imports and start-up
 EXIT_TIMEOUT = 5.0  # [s] from SIGTERM to exit
-START_POSE = (2.0, 0.755, 0.0)  # the session's start pose [m, m, rad]
+START_POSE = (2.0, 0.755, 0.0)  # the start pose [m, m, rad]: the pool's centre
+EXACT_SERVO = {'neutral': 1024.0, 'counts_per_rad': 587.0, 'sign': 1, 'backlash': 0.0}
+SETTINGS = {  # the 3-link simulated session's pool: the model's water, an exact rig
+    'preset': 'perfect',
+    'pool_delta': 0.05,
+    'natnet_version': '4.1',
+    'mocap_rate': 100.0,
+    'start_pose': list(START_POSE),
+    'rig': {
+        'servos': {
+            'joint_1': {'channel': 0, **EXACT_SERVO},
+            'joint_2': {'channel': 1, **EXACT_SERVO},
+        },
+        'receiver': {'rx_num': 0, 'telemetry': True},
+    },
+}
+GAIT = {  # the paper's run
+    'family': 'harmonic_3link',
+    'amplitude': 0.78,
+    'phase': 0.25,
+    'offset': 0.0,
+    'frequency': 0.25,
+    'ramp_cycles': 1,
+    'cycles': 10,
+}
+
+
+def sim_config(directory: Path, settings=(), gait=(), **section) -> Path:
+    """The process's file in `directory`: the 3-link robot's files, SETTINGS and GAIT with
+    `settings` and `gait` over them, and any other key of the section."""
+    document = {
+        'robot': str(CONFIG / 'robot_3link.yaml'),
+        'servos': str(CONFIG / 'servos_3link.yaml'),
+        'mocap': str(CONFIG / 'mocap_3link.yaml'),
+        'settings': {**SETTINGS, **dict(settings)},
+        'gait': {**GAIT, **dict(gait)},
+        **section,
+    }
+    path = directory / 'sim_hardware.yaml'
+    path.write_text(yaml.safe_dump({'sim_hardware': document}))
+    return path
 
 
 def command(*args: str) -> list[str]:
@@ -46,9 +88,9 @@ def command(*args: str) -> list[str]:
 class SimProcess:
     """sim_hardware as a child process: its announced endpoints, then SIGTERM on exit."""
 
-    def __init__(self, *args: str) -> None:
+    def __init__(self, config: Path, *args: str) -> None:
         self.process = subprocess.Popen(
-            command('--session', str(SESSION), *args),
+            command('--config', str(config), *args),
             stdout=subprocess.PIPE,
             stderr=subprocess.PIPE,
             text=True,
@@ -156,32 +198,43 @@ def quantised(angles) -> np.ndarray:
 def test_help_prints_the_usage_and_exits_0():
     done = subprocess.run(command('--help'), capture_output=True, text=True, timeout=30)
     assert done.returncode == 0
-    assert '--session' in done.stdout and '--gait-standalone' in done.stdout
+    assert '--config' in done.stdout and '--gait-standalone' in done.stdout
 
 
 @pytest.mark.parametrize(
-    'override, message',
+    'change, message',
     [
-        ('hardware.sim.mocap_rate=1000', 'mocap_rate'),
-        ('hardware.sim.natnet_version=2.0', 'natnet_version'),
-        ('hardware.sim.pool_dleta=0.1', 'pool_dleta'),
-        ('robot=missing.yaml', 'missing.yaml'),
+        ({'settings': {**SETTINGS, 'mocap_rate': 1000}}, 'sim_hardware.settings.mocap_rate'),
+        ({'settings': {**SETTINGS, 'natnet_version': '2.0'}}, 'natnet_version'),
+        ({'settings': {**SETTINGS, 'pool_dleta': 0.1}}, 'sim_hardware.settings.pool_dleta'),
+        ({'robot': 'missing.yaml'}, 'missing.yaml'),
+        ({'natnet_port': 70000}, 'sim_hardware.natnet_port'),
     ],
 )
-def test_a_bad_session_is_refused_with_a_clear_message(override, message):
+def test_a_bad_configuration_is_refused_with_a_clear_message(tmp_path, change, message):
     done = subprocess.run(
-        command('--session', str(SESSION), '--set', override),
+        command('--config', str(sim_config(tmp_path, **change))),
         capture_output=True,
         text=True,
         timeout=30,
     )
     assert done.returncode == 2
     assert message in done.stderr and done.stdout == ''
+    assert len(done.stderr.strip().splitlines()) == 1
+
+
+def test_a_session_file_is_not_its_configuration():
+    """The process reads only its own format: a session description is refused."""
+    session = CONFIG / 'session_sim_3link.yaml'
+    done = subprocess.run(command('--config', str(session)), capture_output=True, text=True)
+    assert done.returncode == 2 and done.stdout == ''
+    assert 'sim_hardware: missing' in done.stderr
 
 
 def test_streams_natnet_at_the_rate_and_follows_multi_frames_on_its_pty(tmp_path):
     truth = tmp_path / 'truth.csv'
-    with SimProcess('--truth', str(truth), '--set', 'hardware.sim.mocap_rate=120') as sim:
+    config = sim_config(tmp_path, {'mocap_rate': 120.0})
+    with SimProcess(config, '--truth', str(truth)) as sim:
         assert sim.announced[0].startswith('SERIAL /dev/pts/')
         assert sim.announced[1].startswith(f'NATNET {LOOPBACK} ')
         assert sim.announced[2] == 'READY'
@@ -254,16 +307,16 @@ def test_streams_natnet_at_the_rate_and_follows_multi_frames_on_its_pty(tmp_path
 
 
 @pytest.mark.flaky(reruns=2)  # timing: passes alone, can fail on a loaded machine
-def test_drops_frames_and_occludes_links_on_a_natnet_3_1_stream():
-    settings = [
-        'hardware.sim.natnet_version=3.1',
-        'hardware.sim.mocap_rate=360',
-        'hardware.sim.drop_rate=0.1',
-        'hardware.sim.occlusion_rate=0.1',
-        'hardware.sim.occlusion_duration=0.01',
-        'hardware.sim.marker_noise=0.0005',
-    ]
-    with SimProcess('--set', *settings) as sim:
+def test_drops_frames_and_occludes_links_on_a_natnet_3_1_stream(tmp_path):
+    settings = {
+        'natnet_version': '3.1',
+        'mocap_rate': 360.0,
+        'drop_rate': 0.1,
+        'occlusion_rate': 0.1,
+        'occlusion_duration': 0.01,
+        'marker_noise': 0.0005,
+    }
+    with SimProcess(sim_config(tmp_path, settings)) as sim:
         client = Client(sim.natnet, Version(3, 1))
         try:
             assert client.request(Connect(), ServerInfo).natnet_version == Version(3, 1)
@@ -296,8 +349,8 @@ def test_drops_frames_and_occludes_links_on_a_natnet_3_1_stream():
 @pytest.mark.flaky(reruns=2)  # timing: passes alone, can fail on a loaded machine
 def test_standalone_gait_drives_the_servos_without_a_driver(tmp_path):
     truth = tmp_path / 'truth.csv'
-    settings = ['gait.frequency=1.0', 'gait.ramp_cycles=1', 'gait.cycles=0']
-    with SimProcess('--truth', str(truth), '--gait-standalone', '--set', *settings) as sim:
+    config = sim_config(tmp_path, gait={'frequency': 1.0, 'ramp_cycles': 1, 'cycles': 0})
+    with SimProcess(config, '--truth', str(truth), '--gait-standalone') as sim:
         time.sleep(3.0)  # a 1-cycle ramp in, then the gait at full amplitude
         code, err = sim.terminate()
     assert code == 0 and 'multi_frames=0' in err

@@ -15,9 +15,10 @@ import numpy as np
 
 from swimmer_bringup.bringup.rig_io import FrameStreamer, RigEndpoints, rig_endpoints
 from swimmer_bringup.session.description import Session, load
+from swimmer_bringup.session.sim_hardware import sim_setup_of
 from swimmer_driver.mocap.mapping import MocapMapping, load_mocap
 from swimmer_driver.servo.calibration import Calibration
-from swimmer_driver.sim.hardware import SimHardware, load_sim_session
+from swimmer_driver.sim.hardware import SimHardware
 from swimmer_model.config.robot import RobotConfig
 
 
@@ -61,7 +62,7 @@ def open_lab(
     sim = None
     try:
         if endpoints is None and session.simulated:
-            sim = SimHardware(load_sim_session(session.path, overrides), log=_stderr)
+            sim = SimHardware(sim_setup_of(session), log=_stderr)
             started = sim.start()
             endpoints = rig_endpoints(session, started.serial_port, started.natnet_command_port)
         elif endpoints is None:

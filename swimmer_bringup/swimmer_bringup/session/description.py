@@ -6,11 +6,14 @@ domain id, namespace, whether outside commands are taken). From it come the node
 in order, each with its full parameter set. Pure Python, no ROS.
 """
 
+from __future__ import annotations
+
 import json
 import os
 import re
 import sys
-from dataclasses import dataclass
+import tempfile
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -26,9 +29,10 @@ from swimmer_bringup.session.schema import (
 )
 from swimmer_driver.mocap.mapping import load_mocap
 from swimmer_driver.servo.calibration import Calibration, load_calibration
-from swimmer_driver.sim.schema import SimConfig
-from swimmer_model.config.gait import GaitContext, joint_limits
-from swimmer_model.config.robot import RobotConfig, load_robot
+from swimmer_driver.sim.configuration import write_sim_config
+from swimmer_driver.sim.schema import SimConfig, SimHardwareSection
+from swimmer_model.config.gait import GaitContext
+from swimmer_model.config.robot import RobotConfig, load_robot, tighter_limits
 from swimmer_model.config.schema import ConfigError, Loc, Problem, line_of, validate
 from swimmer_model.config.yaml_file import apply_overrides, read_yaml
 
@@ -203,6 +207,31 @@ class Session:
             natnet_local=hw.natnet_local,
         )
 
+    @property
+    def sim_settings(self) -> SimConfig:
+        """hardware.sim with its preset applied (a simulated session)."""
+        return self.config.hardware.sim or SimConfig()
+
+    def sim_hardware(
+        self, serial_tcp_port: int | None = None, natnet_port: int = 0
+    ) -> SimHardwareSection:
+        """What the simulated hardware runs with, in its own format (swimmer_driver
+        sim/schema.py): the files, hardware.sim, the gait and its ports on 127.0.0.1
+        (serial_tcp_port None: a pty; 0: any free port)."""
+        return SimHardwareSection(
+            robot=str(self.robot),
+            servos=str(self.servos),
+            mocap=str(self.mocap),
+            settings=self.sim_settings,
+            gait=self.config.gait,
+            serial_tcp_port=serial_tcp_port,
+            natnet_port=natnet_port,
+        )
+
+    def at(self, path: Path) -> Session:
+        """The same session, described by the resolved file at `path` (its effective_yaml)."""
+        return replace(self, path=path, text=path.read_text())
+
     def effective(self) -> dict[str, Any]:
         """The description as run: every value (defaults included) after the overrides, with
         absolute file paths; what every process reads and what the recording keeps."""
@@ -211,10 +240,7 @@ class Session:
         data['nodes'] = self.config.nodes.model_dump(mode='json', exclude_unset=True)
         hardware = self.config.hardware
         if self.simulated:
-            data['hardware'] = {
-                'kind': 'sim',
-                'sim': (hardware.sim or SimConfig()).model_dump(mode='json'),
-            }
+            data['hardware'] = {'kind': 'sim', 'sim': self.sim_settings.model_dump(mode='json')}
         else:
             data['hardware'] = hardware.model_dump(mode='json', exclude={'sim'})
         return {'session': data}
@@ -335,7 +361,7 @@ def _load(path: Path, overrides: list[str]) -> Session:
     robot = _sub_file(load_robot, files, 'robot', path, lines)
     calibration = _sub_file(load_calibration, files, 'servos', path, lines)
     mocap = _sub_file(lambda p: load_mocap(p, robot.swimmer.n_links), files, 'mocap', path, lines)
-    limited = joint_limits(robot, calibration.lower, calibration.upper, calibration.max_rate)
+    limited = tighter_limits(robot, calibration.lower, calibration.upper, calibration.max_rate)
     facts = SessionFacts(limited, calibration, mocap)
     context = GaitContext(limited, first.nodes.gait_generator.rate, calibration.bandwidth)
     # hardware.sim.rig is checked against the servo file once that matches the robot (a
@@ -348,7 +374,7 @@ def _load(path: Path, overrides: list[str]) -> Session:
         config=config,
         robot_config=limited,
         calibration=calibration,
-        limits=_limits(robot, calibration),
+        limits=_limits(robot, limited, calibration),
         text=text,
         **files,
     )
@@ -376,13 +402,16 @@ def _sub_file(loader, files: dict[str, Path], key: str, path: Path, lines: dict[
         ) from None
 
 
-def _limits(robot: RobotConfig, calibration: Calibration) -> tuple[Limit, ...]:
-    """Per joint: the tighter of the robot's and the servos' limits, and whose they are."""
+def _limits(
+    robot: RobotConfig, limited: RobotConfig, calibration: Calibration
+) -> tuple[Limit, ...]:
+    """Per joint: the limits in force (`limited`, the tighter of the robot's and the
+    servos'), and whose they are."""
     limits = []
     for j, servo in enumerate(calibration.joints):
         own = (robot.lower[j], robot.upper[j], robot.max_rate[j])
         theirs = (servo.lower, servo.upper, servo.max_rate)
-        chosen = (max(own[0], theirs[0]), min(own[1], theirs[1]), min(own[2], theirs[2]))
+        chosen = (limited.lower[j], limited.upper[j], limited.max_rate[j])
         if own == theirs:
             source = 'robot and servos agree'
         else:
@@ -455,6 +484,7 @@ def _recording_parameters(config: SessionSection, path: Path | None) -> dict[str
 
 SIM_SERIAL_TCP_PORT = 5761  # loopback TCP port of the simulated transmitter under launch
 SIM_NATNET_PORT = 1510  # loopback NatNet command port of the simulated pool under launch
+SIM_FILE = 'sim_hardware.yaml'  # the simulated hardware's resolved file
 
 
 @dataclass(frozen=True)
@@ -466,8 +496,11 @@ class LaunchPlan:
     namespace: str = '/'  # every node runs under it (ROS_DOMAIN_ID is the launcher's)
 
 
-def launch_plan(path: str | Path, overrides: list[str] | None = None) -> LaunchPlan:
-    """The launch file's view of a session: fixed loopback endpoints for the simulation."""
+def launch_plan(
+    path: str | Path, overrides: list[str] | None = None, directory: Path | None = None
+) -> LaunchPlan:
+    """The launch file's view of a session: fixed loopback endpoints for the simulation,
+    whose resolved file is written into `directory` (default: a new temporary one)."""
     session = load(path, overrides)
     if not session.simulated:
         return LaunchPlan([], session.node_specs(session.real_endpoints()), session.namespace)
@@ -477,16 +510,11 @@ def launch_plan(path: str | Path, overrides: list[str] | None = None) -> LaunchP
         natnet_command_port=SIM_NATNET_PORT,
         natnet_local='127.0.0.1',
     )
-    command = [
-        '--session',
-        str(session.path),
-        '--tcp',
-        str(SIM_SERIAL_TCP_PORT),
-        '--natnet-port',
-        str(SIM_NATNET_PORT),
-        *[f'--set={o}' for o in overrides or []],
-    ]
-    return LaunchPlan(command, session.node_specs(endpoints), session.namespace)
+    directory = directory or Path(tempfile.mkdtemp(prefix='swimmer-launch-'))
+    config = write_sim_config(
+        session.sim_hardware(SIM_SERIAL_TCP_PORT, SIM_NATNET_PORT), directory / SIM_FILE
+    )
+    return LaunchPlan(['--config', str(config)], session.node_specs(endpoints), session.namespace)
 
 
 def ros_name(text: str) -> str:

@@ -42,17 +42,18 @@ from typing import IO
 
 import yaml
 
-from swimmer_bringup.bringup.rig_io import rig_endpoints
 from swimmer_bringup.preflight import preflight, write_results
 from swimmer_bringup.session.description import (
+    SIM_FILE,
     STOP_ORDER,
     Endpoints,
     NodeSpec,
     Session,
-    load,
     prepare,
 )
+from swimmer_bringup.session.endpoints import rig_endpoints
 from swimmer_bringup.session.ros_domain import DomainLease, DomainUnavailable, take_free_domain
+from swimmer_driver.sim.configuration import write_sim_config
 from swimmer_model.recording.reader import RecordingError
 from swimmer_model.recording.recover import recover
 from swimmer_model.ros import names
@@ -71,9 +72,9 @@ GAIT_ENDED = re.compile(r'\]: ended (\S+)')  # and when it ended (e.g. stopped b
 DROPPED = re.compile(r', DROPPED (\d+)$')  # the recorder's count line of a topic that lost some
 # Recorded from their first message on: the gait starts only once the recorder has them.
 RECORDED_BEFORE_GAIT = (names.SERVO_FRAMES, names.STATE)
-DRIVER_DONE = re.compile(r'servo_driver: published \d+ messages')  # its shutdown's last line
 DELIVERY_TIME = 0.05  # s for the driver's last published frames to reach the recorder
 PR_SET_PDEATHSIG = 1  # linux/prctl.h
+RESOLVED_FILE = 'session.resolved.yaml'  # the description as run, in the run directory
 
 
 class SessionFailure(RuntimeError):
@@ -213,8 +214,8 @@ class SessionRunner:
         try:
             check_run_folder(self.run_dir)
             self._take_domain()
-            # Everyone (simulated hardware, recorder metadata) reads the description as run.
-            self.session = load(self._write_effective_session())
+            # Every process reads the description as run, resolved once (or its own part).
+            self.session = self.session.at(self._write_resolved_session())
             say(
                 f'session: {self.session.name}, run {self.run_id}, '
                 f'ROS_DOMAIN_ID={self.domain.domain_id}, namespace {self.session.namespace}, '
@@ -265,10 +266,10 @@ class SessionRunner:
             self.domain = DomainLease(wanted, None)
         self.env['ROS_DOMAIN_ID'] = str(self.domain.domain_id)
 
-    def _write_effective_session(self) -> Path:
+    def _write_resolved_session(self) -> Path:
         """The description as run (overrides applied, defaults filled in, absolute config
         paths); its path."""
-        path = self.run_dir / 'session.yaml'
+        path = self.run_dir / RESOLVED_FILE
         path.write_text(self.session.effective_yaml())
         return path
 
@@ -294,12 +295,15 @@ class SessionRunner:
         if not self.session.simulated:
             return self.session.real_endpoints()
         exe = find_executable(*SIM_EXECUTABLE)
+        params = self.run_dir / 'params'
+        params.mkdir(exist_ok=True)
+        config = write_sim_config(self.session.sim_hardware(), params / SIM_FILE)
         sim = self._spawn(
             'sim_hardware',
             [
                 str(exe),
-                '--session',
-                str(self.session.path),
+                '--config',
+                str(config),
                 '--truth',
                 str(self.run_dir / 'truth.csv'),
                 '--wire',
@@ -462,16 +466,12 @@ class SessionRunner:
         return failures
 
     def _wait_for_neutral(self) -> None:
-        """Until the driver printed its last line (neutral frames sent, port closed) or ended."""
+        """Until the driver ended (its shutdown sends and publishes the neutral frames and
+        closes the port before it exits), at most STOP_GRACE[0]."""
         driver = self.children.get('servo_driver')
-        deadline = time.monotonic() + STOP_GRACE[0]
-        while (
-            driver is not None
-            and driver.proc.poll() is None
-            and not any(DRIVER_DONE.match(line) for line in driver.lines)
-            and time.monotonic() < deadline
-        ):
-            time.sleep(POLL_PERIOD / 10)
+        if driver is not None:
+            with contextlib.suppress(subprocess.TimeoutExpired):
+                driver.proc.wait(timeout=STOP_GRACE[0])
         time.sleep(DELIVERY_TIME)  # its last frames reach the recorder
 
     def _check_recording(self, recorder: Managed) -> list[str]:

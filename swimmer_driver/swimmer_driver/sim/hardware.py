@@ -4,15 +4,12 @@
 127.0.0.1), the pool driven by the servos' true angles, and a Motive-like NatNet server on
 127.0.0.1 (unicast) streaming the rigid bodies the pool's Motive view fits from its markers,
 one pool step per mocap frame. Optionally it writes the ground truth CSV, and drives the
-servos from the session's gait itself (`gait_standalone`) for a pool without a driver.
+servos from its setup's gait itself (`gait_standalone`) for a pool without a driver.
 
-`load_sim_session` reads what it needs from a session description (swimmer_bringup's
-session YAML): session.robot/servos/mocap (relative to the session file) and
-session.hardware.sim, after `key.sub=value` overrides of the session mapping (YAML values).
-The servos, the receiver and Motive run on the rig's truth (session.hardware.sim.rig,
-`sim.rig`), not on the calibration file the driver reads; the pool's servo imperfections
-(hardware.sim.servos) act on top of the rig's servos. No ROS. The settings, their presets and
-effects: sim/schema.py and sim/settings.py.
+It runs from a `SimSetup` (sim/configuration.py: its own resolved file). The servos, the
+receiver and Motive run on the rig's truth (`settings.rig`), not on the calibration file the
+driver reads; the pool's servo imperfections (`settings.servos`) act on top of the rig's
+servos. No ROS. The settings, their presets and effects: sim/schema.py and sim/settings.py.
 """
 
 from __future__ import annotations
@@ -21,109 +18,27 @@ import random
 import sys
 import threading
 import time
-from collections.abc import Callable, Iterable, Sequence
-from dataclasses import dataclass
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import NamedTuple
 
-from swimmer_driver.mocap.mapping import load_mocap
 from swimmer_driver.natnet.frame import RigidBody
 from swimmer_driver.natnet.server import NatNetServer, ServerConfig
 from swimmer_driver.natnet.version import Version
-from swimmer_driver.servo.calibration import Calibration, load_calibration
+from swimmer_driver.servo.calibration import Calibration
 from swimmer_driver.servo.multi import FRAME_PERIOD
-from swimmer_driver.sim.markers import FrameDrops, MocapBody, MotiveSettings, MotiveView
+from swimmer_driver.sim.configuration import SimSetup, config_error
+from swimmer_driver.sim.markers import FrameDrops, MotiveSettings, MotiveView
 from swimmer_driver.sim.pool import SimulatedPool, TruthRecorder
-from swimmer_driver.sim.rig import RigSettings, RigWiring
-from swimmer_driver.sim.schema import SimConfig, SimSessionView
+from swimmer_driver.sim.rig import RigWiring
 from swimmer_driver.sim.servos import ServoBank
 from swimmer_driver.sim.settings import pool_settings, servo_errors
 from swimmer_driver.sim.transmitter import LOOPBACK, SimTransmitter
-from swimmer_model.config.gait import GaitConfig
-from swimmer_model.config.pool import LAB_POOL, PoolGeometry
-from swimmer_model.config.robot import RobotConfig, load_robot
-from swimmer_model.config.schema import ConfigError, Problem, validate
-from swimmer_model.config.yaml_file import apply_overrides, read_yaml
 from swimmer_model.gaits.schedule import GaitRefused, GaitSchedule
 
 
 def _stderr(line: str) -> None:
     print(line, file=sys.stderr, flush=True)
-
-
-@dataclass(frozen=True)
-class SimSession:
-    """What the simulated hardware takes from a session description."""
-
-    path: Path
-    robot: RobotConfig
-    calibration: Calibration
-    bodies: tuple[MocapBody, ...]
-    up_axis: str
-    settings: SimConfig
-    gait: GaitConfig
-    pool: PoolGeometry = LAB_POOL  # the mocap configuration's pool
-
-    @property
-    def rig(self) -> RigSettings:
-        """The rig's truth (hardware.sim.rig)."""
-        return self.settings.rig
-
-
-def load_sim_session(path: str | Path, overrides: Iterable[str] = ()) -> SimSession:
-    """Read a session description and its robot, servo and mocap files for the simulation;
-    ConfigError (one line per problem) if any of them is bad."""
-    path = Path(path).resolve()
-    document, lines, _ = read_yaml(path, 'a session YAML file')
-    sources = apply_overrides(document, ('session',), overrides)
-    session = validate(SimSessionView, document, str(path), lines, sources).session
-    robot = load_robot(path.parent / session.robot)
-    calibration = load_calibration(path.parent / session.servos)
-    mocap_file = path.parent / session.mocap
-    mapping = load_mocap(mocap_file, robot.swimmer.n_links)
-    if calibration.names != robot.joint_names:
-        raise ConfigError(
-            [
-                Problem(
-                    str(path),
-                    None,
-                    'session.servos',
-                    f'servo calibration joints {calibration.names} differ '
-                    f"from the robot's joints {robot.joint_names}",
-                )
-            ]
-        )
-    # again, with the rules that need the calibration (the rig's wiring)
-    context = {'calibration': calibration}
-    session = validate(SimSessionView, document, str(path), lines, sources, context).session
-    bodies = []
-    for entry in mapping.entries:
-        if entry.name is None or entry.id is None:
-            raise ConfigError(
-                [
-                    Problem(
-                        str(mocap_file),
-                        None,
-                        'mocap.rigid_bodies',
-                        f'{entry}: the simulated Motive needs both a name and an id',
-                    )
-                ]
-            )
-        bodies.append(MocapBody(entry.link, entry.name, entry.id))
-    settings = session.hardware.sim
-    rig = settings.rig
-    if rig.rigid_bodies is not None:
-        bodies = [MocapBody(body.link, body.name, body.id) for body in rig.rigid_bodies]
-    return SimSession(
-        path,
-        robot,
-        calibration,
-        tuple(bodies),
-        rig.motive_up_axis or mapping.up_axis,
-        settings,
-        session.gait,
-        mapping.pool,
-    )
 
 
 class StandaloneGait:
@@ -202,30 +117,30 @@ class SimEndpoints(NamedTuple):
 
 
 class SimHardware:
-    """Transmitter + servos, pool and NatNet server of one session; start() / stop()."""
+    """Transmitter + servos, pool and NatNet server of one setup; start() / stop()."""
 
     def __init__(
         self,
-        session: SimSession,
+        setup: SimSetup,
         *,
         truth_csv: str | Path | None = None,
         wire_csv: str | Path | None = None,
-        tcp_port: int | None = None,
-        natnet_port: int = 0,
         gait_standalone: bool = False,
         clock: Callable[[], float] = time.monotonic,
         log: Callable[[str], None] = _stderr,
     ) -> None:
-        settings = session.settings
-        self.session = session
-        swimmer = session.robot.swimmer
-        self._wire = WireLog(wire_csv, session.calibration) if wire_csv is not None else None
-        self.wiring = RigWiring(session.rig, session.calibration)
-        receiver = session.rig.receiver
+        settings = setup.settings
+        self.setup = setup
+        swimmer = setup.robot.swimmer
+        self._wire = WireLog(wire_csv, setup.calibration) if wire_csv is not None else None
+        self.wiring = RigWiring(setup.rig, setup.calibration)
+        receiver = setup.rig.receiver
         self.transmitter = SimTransmitter(
             self.wiring,
-            tcp_port=tcp_port,
-            servo_errors=self.wiring.with_backlash(servo_errors(settings, swimmer.n_joints)),
+            tcp_port=setup.serial_tcp_port,
+            servo_errors=self.wiring.with_backlash(
+                servo_errors(settings, swimmer.n_joints, setup.source)
+            ),
             clock=clock,
             on_frame=self._wire.record if self._wire is not None else None,
             rx_num=receiver.rx_num,
@@ -236,18 +151,18 @@ class SimHardware:
             self.transmitter.servos.angles,
             clock(),
             settings.start_pose,
-            pool_settings(settings, swimmer, session.pool),
+            pool_settings(settings, swimmer, setup.pool),
             log,
         )
         self.view = MotiveView(
             self.pool.swimmer,
-            session.bodies,
+            setup.bodies,
             settings.mocap_rate,
             MotiveSettings(
                 settings.marker_noise,
                 settings.occlusion_rate,
                 settings.occlusion_duration,
-                session.up_axis,
+                setup.up_axis,
                 settings.flip_rate,
                 settings.flip_duration,
             ),
@@ -258,21 +173,21 @@ class SimHardware:
             version=Version.parse(settings.natnet_version),
             rate_hz=settings.mocap_rate,
             address=LOOPBACK,
-            command_port=natnet_port,
+            command_port=setup.natnet_port,
             multicast=False,
             dropped_frames=FrameDrops(settings.drop_rate, settings.seed),
         )
         self._gait = None
         if gait_standalone:
-            schedule = GaitSchedule(session.robot)
+            if setup.gait is None:
+                raise config_error(setup.source, 'gait', 'missing: --gait-standalone runs it')
+            schedule = GaitSchedule(setup.robot)
             try:
-                schedule.start(session.gait.spec())
+                schedule.start(setup.gait.spec())
             except GaitRefused as error:
-                raise ConfigError(
-                    [Problem(str(session.path), None, f'session.gait.{error.key}', str(error))]
-                ) from None
+                raise config_error(setup.source, f'gait.{error.key}', str(error)) from None
             self._gait = StandaloneGait(
-                schedule, session.calibration, self.wiring, self.transmitter.servos, clock
+                schedule, setup.calibration, self.wiring, self.transmitter.servos, clock
             )
         self._truth_csv = truth_csv
         self._truth: TruthRecorder | None = None
@@ -289,7 +204,7 @@ class SimHardware:
             if self._truth_csv is not None:
                 self._truth = TruthRecorder(
                     self._truth_csv,
-                    self.session.calibration.names,
+                    self.setup.calibration.names,
                     [link.name for link in self.pool.swimmer.links],
                     self.pool.state.t,
                 )
@@ -312,7 +227,7 @@ class SimHardware:
         bodies = self.view.observe(state.link_poses)
         if self._truth is not None:
             self._truth.record(state, frame_number, timestamp)
-        jitter = self.session.settings.latency_jitter
+        jitter = self.setup.settings.latency_jitter
         if jitter > 0.0:  # Motive's processing time varies: the frame leaves later
             time.sleep(min(abs(self._jitter.gauss(0.0, jitter)), 0.5 / self._server_config.rate_hz))
         return bodies

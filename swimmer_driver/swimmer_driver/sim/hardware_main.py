@@ -1,14 +1,15 @@
 """sim_hardware: the simulated pool lab (RF module, servos, pool, Motive) as one process.
 
-    sim_hardware --session FILE [--truth CSV] [--wire CSV] [--tcp PORT] [--natnet-port PORT]
-                 [--set key.sub=value ...] [--gait-standalone]
+    sim_hardware --config FILE [--truth CSV] [--wire CSV] [--gait-standalone]
 
-Prints, one per line and flushed: `SERIAL <url>` (the pty's path, or socket://127.0.0.1:PORT),
-`NATNET 127.0.0.1 <command port>`, then `READY`. Runs until SIGINT, SIGTERM or SIGHUP; then
-it keeps receiving until the driver's frames have stopped for QUIET_TIME (at most
-QUIET_LIMIT), so a driver stopped at the same moment still lands its neutral frames, prints
-its counters on stderr and exits 0. Exit status 2: bad arguments or session; 1: a failure while
-running.
+FILE is its own resolved configuration (`sim_hardware:`, sim/schema.py SimHardwareFile: the
+robot, servo and mocap files, the pool settings and the rig, the gait, the ports), written by
+whoever starts it (the session runner, from the session description). Prints, one per line
+and flushed: `SERIAL <url>` (the pty's path, or socket://127.0.0.1:PORT), `NATNET 127.0.0.1
+<command port>`, then `READY`. Runs until SIGINT, SIGTERM or SIGHUP; then it keeps receiving
+until the driver's frames have stopped for QUIET_TIME (at most QUIET_LIMIT), so a driver
+stopped at the same moment still lands its neutral frames, prints its counters on stderr and
+exits 0. Exit status 2: bad arguments or configuration; 1: a failure while running.
 """
 
 from __future__ import annotations
@@ -21,7 +22,8 @@ import time
 from collections.abc import Sequence
 from pathlib import Path
 
-from swimmer_driver.sim.hardware import SimHardware, load_sim_session
+from swimmer_driver.sim.configuration import load_sim_setup
+from swimmer_driver.sim.hardware import SimHardware
 from swimmer_model.config.schema import ConfigError
 from swimmer_model.ros.fast_exit import exit_now
 from swimmer_model.ros.stop_signals import on_stop_signal
@@ -33,53 +35,27 @@ QUIET_TIME = 0.15  # [s] without a servo frame: the driver has let go of the por
 QUIET_LIMIT = 2.0  # [s] longest wait for that after a stop request
 
 
-def _port(text: str) -> int:
-    port = int(text)
-    if not 0 <= port <= 65535:
-        raise argparse.ArgumentTypeError(f'port must be 0..65535, got {port}')
-    return port
-
-
 def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(
         prog='sim_hardware',
         description=__doc__.split('\n\n')[0],
-        epilog="The session's hardware.sim keys (swimmer_driver doc/pool.md): preset (perfect "
-        'or lab), pool_delta, natnet_version, mocap_rate, marker_noise, occlusion_rate, '
+        epilog="The settings' keys (swimmer_driver doc/pool.md): preset (perfect or lab), "
+        'pool_delta, natnet_version, mocap_rate, marker_noise, occlusion_rate, '
         'occlusion_duration, drop_rate, flip_rate, flip_duration, latency_jitter, current, '
         'start_pose, seed, step, the effects drag, immersion, walls, servos, and rig (the real '
         'wiring, servos, receiver and Motive: sim/rig.py).',
     )
-    parser.add_argument('--session', required=True, type=Path, help='session description YAML')
+    parser.add_argument(
+        '--config', required=True, type=Path, help='its resolved configuration YAML'
+    )
     parser.add_argument('--truth', type=Path, metavar='CSV', help='write the ground truth here')
     parser.add_argument(
         '--wire', type=Path, metavar='CSV', help='write every servo frame received, decoded'
     )
     parser.add_argument(
-        '--tcp',
-        type=_port,
-        metavar='PORT',
-        help='serve the servo port on 127.0.0.1:PORT (0: any free port) instead of a pty',
-    )
-    parser.add_argument(
-        '--natnet-port',
-        type=_port,
-        default=0,
-        metavar='PORT',
-        help='NatNet command port on 127.0.0.1 (default: any free port)',
-    )
-    parser.add_argument(
-        '--set',
-        action='extend',
-        nargs='+',
-        default=[],
-        metavar='KEY=VALUE',
-        help='override a key of the session, e.g. hardware.sim.pool_delta=1.0',
-    )
-    parser.add_argument(
         '--gait-standalone',
         action='store_true',
-        help="drive the servos from the session's gait instead of MULTI frames",
+        help="drive the servos from the configuration's gait instead of MULTI frames",
     )
     return parser.parse_args(argv)
 
@@ -90,11 +66,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     on_stop_signal(lambda _sig: stop.set())
     try:
         hardware = SimHardware(
-            load_sim_session(args.session, args.set),
+            load_sim_setup(args.config),
             truth_csv=args.truth,
             wire_csv=args.wire,
-            tcp_port=args.tcp,
-            natnet_port=args.natnet_port,
             gait_standalone=args.gait_standalone,
         )
     except ConfigError as error:  # one line per problem, naming file and key

@@ -1,13 +1,19 @@
-"""The simulated pool's settings (a session's `hardware.sim:` section), declared once.
+"""The simulated hardware's configuration, declared once: its pool settings and its own file.
 
-`SimConfig` is what the session check validates and what the simulated hardware runs with;
-`SimSessionView` is the part of a session file the simulated hardware reads by itself (the
-files, hardware.sim and the gait; the session check has validated the rest). Pure.
+`SimConfig` is the pool's settings (a session's `hardware.sim:` section, which the session
+check validates); `SimHardwareFile` is the file the simulated hardware runs from, resolved by
+whoever starts it (the session runner writes it into the run directory):
 
-    hardware:
-      sim:
+    sim_hardware:
+      robot: /abs/robot.yaml   # the robot, the servo calibration and the mocap mapping
+      servos: /abs/servos.yaml
+      mocap: /abs/mocap.yaml
+      settings:                # SimConfig
         preset: lab            # perfect (the model's own pool, the default) or lab
         drag: {enabled: false} # any key given here overrides the preset's value
+      gait: {...}              # GaitConfig, for --gait-standalone
+      serial_tcp_port: null    # the servo port on 127.0.0.1:PORT (0: any), null: a pty
+      natnet_port: 0           # NatNet command port on 127.0.0.1 (0: any)
 
 `perfect` is the pool the model predicts with: every effect off. `lab` turns every effect on
 at the magnitudes estimated for the paper's prototypes (swimmer_driver/doc/pool.md derives
@@ -22,7 +28,7 @@ import copy
 from collections.abc import Mapping
 from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, ValidationInfo, model_validator
+from pydantic import BeforeValidator, Field, ValidationInfo, model_validator
 
 from swimmer_driver.natnet.server import DEFAULT_RATE_HZ, MAX_RATE_HZ
 from swimmer_driver.natnet.version import SUPPORTED_VERSIONS
@@ -188,23 +194,25 @@ def _merged(base: Mapping[str, Any], override: Mapping[str, Any]) -> dict[str, A
     return result
 
 
-class _Lenient(BaseModel):
-    model_config = ConfigDict(extra='ignore', strict=True, frozen=True)
+class SimHardwareSection(Strict):
+    """sim_hardware: everything the simulated hardware runs with, resolved (absolute paths)."""
+
+    robot: str = Field(min_length=1, description='robot YAML (absolute path)')
+    servos: str = Field(
+        min_length=1, description="servo calibration YAML (absolute path): the driver's view"
+    )
+    mocap: str = Field(min_length=1, description='mocap YAML (absolute path)')
+    settings: SimConfig = Field(default_factory=SimConfig)
+    gait: GaitConfig | None = Field(None, description='the gait of --gait-standalone')
+    serial_tcp_port: int | None = declared(
+        None, '', 'servo port on 127.0.0.1 (0: any free port), null: a pty', ge=0, le=65535
+    )
+    natnet_port: int = declared(
+        0, '', 'NatNet command port on 127.0.0.1 (0: any free port)', ge=0, le=65535
+    )
 
 
-class _SimHardware(_Lenient):
-    sim: SimConfig = Field(default_factory=SimConfig)
+class SimHardwareFile(Strict):
+    """The simulated hardware's file."""
 
-
-class _SimSession(_Lenient):
-    robot: str = Field(min_length=1)
-    servos: str = Field(min_length=1)
-    mocap: str = Field(min_length=1)
-    hardware: _SimHardware = Field(default_factory=_SimHardware)
-    gait: GaitConfig
-
-
-class SimSessionView(_Lenient):
-    """What the simulated hardware reads of a session file."""
-
-    session: _SimSession
+    sim_hardware: SimHardwareSection

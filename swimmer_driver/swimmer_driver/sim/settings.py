@@ -9,11 +9,11 @@ import math
 
 import numpy as np
 
+from swimmer_driver.sim.configuration import config_error
 from swimmer_driver.sim.pool import PoolSettings
 from swimmer_driver.sim.schema import SimConfig
 from swimmer_driver.sim.servos import ServoErrors
 from swimmer_model.config.pool import PoolGeometry
-from swimmer_model.config.schema import ConfigError, Problem
 from swimmer_model.physics.drag import WATER_KINEMATIC_VISCOSITY, DragCoefficients, LinkResistance
 from swimmer_model.physics.geometry import Swimmer
 
@@ -61,9 +61,9 @@ def pool_settings(config: SimConfig, swimmer: Swimmer, pool: PoolGeometry) -> Po
     )
 
 
-def servo_errors(config: SimConfig, n_servos: int, source: str = 'session') -> ServoErrors:
-    """Per-servo imperfections (none unless servos.enabled); ConfigError if listed offsets or
-    scales are not one per servo."""
+def servo_errors(config: SimConfig, n_servos: int, source: str = '<memory>') -> ServoErrors:
+    """Per-servo imperfections (none unless servos.enabled); ConfigError naming `source`'s
+    sim_hardware.settings.servos key if listed offsets or scales are not one per servo."""
     if not config.servos.enabled:
         return ServoErrors.none(n_servos)
     servos = config.servos
@@ -72,16 +72,11 @@ def servo_errors(config: SimConfig, n_servos: int, source: str = 'session') -> S
     scales = servos.scales or list(1.0 + rng.normal(0.0, servos.scale_std, n_servos))
     for name, values in (('offsets', offsets), ('scales', scales)):
         if len(values) != n_servos:
-            raise ConfigError(
-                [
-                    Problem(
-                        source,
-                        None,
-                        f'session.hardware.sim.servos.{name}',
-                        f'{len(values)} values for {n_servos} servos',
-                        'one value per servo',
-                    )
-                ]
+            raise config_error(
+                source,
+                f'settings.servos.{name}',
+                f'{len(values)} values for {n_servos} servos',
+                'one value per servo',
             )
     max_rate = None if servos.max_rate is None else (servos.max_rate,) * n_servos
     return ServoErrors(tuple(offsets), tuple(scales), (servos.backlash,) * n_servos, max_rate)

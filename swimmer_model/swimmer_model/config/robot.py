@@ -7,7 +7,8 @@ offsets [m], the body-frame link, the added-mass factor delta, and each joint's 
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from collections.abc import Sequence
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -96,6 +97,26 @@ class RobotConfig:
     @property
     def link_names(self) -> tuple[str, ...]:
         return tuple(link.name for link in self.swimmer.links)
+
+
+def tighter_limits(
+    robot: RobotConfig,
+    lower: Sequence[float] = (),
+    upper: Sequence[float] = (),
+    max_rate: Sequence[float] = (),
+) -> RobotConfig:
+    """The robot with each joint's limits narrowed to the given ones (e.g. the servos'): per
+    joint the tighter of the two is in force; an empty sequence keeps the robot's. The one
+    place the robot's and the servos' limits are combined."""
+    narrowed = {}
+    for name, given, pick in (
+        ('lower', lower, np.maximum),
+        ('upper', upper, np.minimum),
+        ('max_rate', max_rate, np.minimum),
+    ):
+        own = getattr(robot, name)
+        narrowed[name] = own if len(given) == 0 else pick(own, np.asarray(given, dtype=float))
+    return replace(robot, **narrowed)
 
 
 def robot_config(section: RobotSection, source: str = '<memory>') -> RobotConfig:
