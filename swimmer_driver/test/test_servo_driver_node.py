@@ -1,5 +1,8 @@
-"""servo_driver as a real process: disarmed, arming, watchdog, clamping, drops, a port that
-goes away, shutdown, frame header parameters, start errors.
+"""servo_driver as a real process: disarmed, arming, clamping, drops, a port that goes away,
+shutdown, frame header parameters, start errors. What the cores decide without DDS (the
+watchdog's timing and its return to neutral, the frame pump's deadlines, the neutral streak,
+bind frames, the source gate, the diagnostics values and health) is tested with a fake clock
+in test_frame_pump.py, test_servo_driver.py and test_source_gate.py.
 
 Each test runs the node in its own process over DDS against an in-process simulated
 transmitter on a real pty (or on 127.0.0.1 for the port test), which records every frame it
@@ -246,41 +249,6 @@ def test_starts_disarmed_then_arm_and_disarm(probe, wire, driver):
     assert wire.joints(disarmed_at)[-1] == joint_channels(NEUTRAL)
     assert not probe.frames[-1].armed
     assert probe.diagnostics_where(lambda v: v['armed'] == 'False', 'disarmed')['drops'] == '0'
-    stop_and_check(proc, probe, wire)
-
-
-def test_watchdog_holds_the_pose_then_returns_to_neutral(probe, wire, driver):
-    timeout = 0.3
-    proc = driver(port=wire.port, watchdog_timeout=timeout, arm_on_start=True)
-    probe.wait_for_driver()
-    held = pose(0.4, -0.4)
-    last = probe.stream([0.4, -0.4], 0.5)
-    time.sleep(timeout + 0.5)
-    values = probe.diagnostics_where(lambda v: v['watchdog_trips'] == '1', 'a watchdog trip')
-    assert values['level'] == DiagnosticStatus.WARN
-    assert values['message'] == 'armed, no fresh setpoints: neutral'
-    # Judged on the driver's write stamps: the pty reader here shares a GIL with the probe.
-    after = [
-        (f.header.stamp.sec + f.header.stamp.nanosec * 1e-9 - last, joint_channels(f.channels))
-        for f in list(probe.frames)
-    ]
-    after = [(t, c) for t, c in after if t > 0]
-    first_change = next(t for t, c in after if c != held)
-    assert all(c == held for t, c in after if t < timeout)
-    assert timeout <= first_change <= timeout + 10 * PERIOD  # a loaded machine may be late
-    back = next(t for t, c in after if c == joint_channels(NEUTRAL))
-    assert max_step([c for _, c in after]) <= MAX_STEP  # back to neutral rate-limited
-    assert all(c == joint_channels(NEUTRAL) for t, c in after if t >= back)
-
-    resumed_at, since = time.time(), len(probe.diagnostics)
-    probe.stream([0.4, -0.4], 1.2)  # fresh setpoints are followed again
-    assert wire.joints(resumed_at)[-1] == held
-    assert (
-        probe.diagnostics_where(
-            lambda v: v['message'] == 'armed, following setpoints', 'following again', since
-        )['watchdog_trips']
-        == '1'
-    )
     stop_and_check(proc, probe, wire)
 
 

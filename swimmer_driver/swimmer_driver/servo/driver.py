@@ -1,0 +1,152 @@
+"""The servo driver without ROS: its parts built from the node's parameter values, and what
+it does with a setpoint, an arm request and a bind request.
+
+The parts: the calibration and the frame header (`neutral_frame`), the `ServoDriverCore`,
+the `SerialLink`, the `FramePump` that writes the core's frames, the `SourceGate` and the
+diagnostics (`DriverStatus`). The servo_driver node declares the parameters, builds a
+`Driver` from their values and converts messages to and from these calls. Pure.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Mapping, Sequence
+from typing import Any, NamedTuple
+
+from swimmer_driver.servo.bind import BindOutcome
+from swimmer_driver.servo.calibration import load_calibration
+from swimmer_driver.servo.core import FailsafePose, ServoDriverCore
+from swimmer_driver.servo.driver_status import DriverStatus
+from swimmer_driver.servo.frame_pump import CoreFrames, FramePump, WrittenFrame
+from swimmer_driver.servo.parameters import neutral_frame
+from swimmer_driver.servo.serial_link import SerialLink
+from swimmer_driver.servo.source_gate import SourceGate
+
+Report = Callable[[str], None]
+
+
+class Reply(NamedTuple):
+    """A service's answer, and the line to log ('' for none; a warning when `warn`)."""
+
+    success: bool
+    message: str
+    log: str = ''
+    warn: bool = False
+
+
+def outside_refusal(what: str, call: str) -> Reply:
+    """A `what` request from outside the session (allow_external_commands false) refused."""
+    message = (
+        f'refused: this session does not take {what} requests from outside '
+        '(ros.allow_external_commands)'
+    )
+    return Reply(False, message, f'{call} {message}', warn=True)
+
+
+class Driver:
+    """One servo driver from its parameter `values` (ValueError, one line, for values that
+    cannot work, a port that does not open included). `on_written` gets every frame the
+    pump wrote; `warn` the link's reports; `error` each frame refused by the limits."""
+
+    def __init__(
+        self,
+        values: Mapping[str, Any],
+        namespace: str,
+        on_written: Callable[[WrittenFrame], None],
+        warn: Report,
+        error: Report,
+        clock: Callable[[], float] = time.monotonic,
+    ) -> None:
+        for name in ('calibration', 'port'):
+            if not values[name]:
+                raise ValueError(f'parameter {name} is required')
+        self.values = values
+        self.calibration = load_calibration(values['calibration'])
+        self.template = neutral_frame(self.calibration, values)
+        highest = max(j.channel for j in self.calibration.joints)
+        if highest >= values['dsm_channels']:
+            raise ValueError(
+                f'{self.calibration.source}: channel {highest} needs dsm_channels >= {highest + 1}'
+            )
+        self.names = list(self.calibration.names)
+        self.neutral = self.calibration.neutral_channels()
+        self.core = ServoDriverCore(
+            self.calibration,
+            watchdog_timeout=values['watchdog_timeout'],
+            frame_period=values['frame_period'],
+            clock=clock,
+            failsafe=FailsafePose(values['failsafe_pose']),
+            failsafe_timeout=values['failsafe_timeout'],
+        )
+        self.link = SerialLink(values['port'], clock=clock, report=warn)
+        if not self.link.open():
+            raise ValueError(f'cannot open port {self.link.url}: {self.link.last_error}')
+        self.pump = FramePump(
+            self.link,
+            CoreFrames(self.core, self.template),
+            limits=self.calibration.channel_limits(),
+            period=values['frame_period'],
+            clock=clock,
+            on_written=on_written,
+            report=error,
+        )
+        self.link.on_input = self.pump.binds.receive
+        self.gate = SourceGate(values['gait_source'], values['setpoint_publisher'], namespace)
+        self.status = DriverStatus(
+            self.core, self.link, self.pump, self.gate, values['watchdog_timeout'], clock
+        )
+        if values['arm_on_start']:
+            self.core.arm()
+        self._clock = clock
+
+    def take_setpoint(
+        self,
+        names: Sequence[str],
+        gait_id: str,
+        publishers: int,
+        positions: Sequence[float],
+        age: float,
+        velocities: Sequence[float] = (),
+    ) -> str | None:
+        """Hand a setpoint `age` [s] old (negative: ahead of its time) to the core, unless
+        it names other joints or the gate refuses it; a warning line, or None."""
+        if names and list(names) != self.names:
+            self.status.requests.dropped_names += 1
+            return f'setpoint dropped: joints {list(names)} are not {self.names}'
+        refused = self.gate.refusal(gait_id, publishers)
+        if refused is not None:
+            self.core.refuse(refused)
+            return f'setpoint refused: {refused.value} (gait id {gait_id!r})'
+        result = self.core.submit(positions, self._clock() - age, velocities)
+        if not result.accepted:
+            return f'setpoint dropped: {result.reason.value}'
+        if result.clamped:
+            return f'setpoint clamped to the joint limits ({result.clamped} joints)'
+        return None
+
+    def arm(self, on: bool) -> Reply:
+        if not self.values['allow_external_commands']:
+            self.status.requests.refused_arm += 1
+            return outside_refusal('arm', f'arm({on})')
+        (self.core.arm if on else self.core.disarm)()
+        message = 'armed' if on else 'disarmed: returning to neutral'
+        return Reply(True, message, message)
+
+    def bind(self) -> Reply:
+        """Bind the receiver (blocking for the bind window; disarmed only)."""
+        if not self.values['allow_external_commands']:
+            self.status.requests.refused_bind += 1
+            return outside_refusal('bind', 'bind')
+        if self.core.armed:
+            return Reply(False, 'armed: disarm (arm false) first')
+        if self.pump.binds.active:
+            return Reply(False, 'a bind is already running')
+        done = self.pump.bind(self.template)
+        message = done.message if done is not None else 'bind did not finish'
+        success = done is not None and done.outcome is BindOutcome.ANSWERED
+        return Reply(success, message, f'bind: {message}')
+
+    def return_to_neutral(self, abandon: Callable[[], bool] = lambda: False) -> bool:
+        """Disarm and send the rate-limited frames back to neutral; close the port."""
+        self.core.disarm()
+        return self.pump.return_to_neutral(self.neutral, abandon=abandon)
