@@ -26,7 +26,7 @@ import numpy as np
 from swimmer_bringup.bringup.lab import Lab, open_lab, ramp, session_parser
 from swimmer_bringup.bringup.rig_io import FrameStreamer, MocapMonitor, frame_template, joint_angles
 from swimmer_bringup.session.description import EXIT_CONFIG
-from swimmer_driver.servo.bind import BindOutcome, BindPlan, BindSequence
+from swimmer_driver.servo.bind import BindOutcome, BindPlan
 from swimmer_driver.servo.serial_link import SerialLink
 from swimmer_model.config.schema import ConfigError
 
@@ -82,18 +82,17 @@ def bind(lab: Lab, plan: BindPlan, rx_num: int | None = None, log: Log = _print)
     if not link.open():
         log(f'bind: cannot open {link.url}: {link.last_error}')
         return False
-    sequence = BindSequence(template, plan, time.monotonic())
-    streamer = FrameStreamer(link, template, on_telemetry=sequence.receive)
+    streamer = FrameStreamer(link, template, bind_plan=plan)
     try:
         log(
             f'bind: sending bind frames for {plan.window:g} s (RX number {template.rx_num}); '
             'the receiver must be in bind mode'
         )
-        sequence.start = streamer.set_frames(sequence.frame)
         streamer.start()
-        time.sleep(plan.window + plan.listen)
-        while streamer.running and sequence.frame(time.monotonic()) is not None:
-            time.sleep(0.05)
+        sequence = streamer.bind(template)
+        if sequence is None:
+            log('bind: bind did not finish')
+            return False
         log(f'bind: {sequence.message}')
         if sequence.outcome is BindOutcome.NO_TELEMETRY:
             return test_motion(lab, streamer, log)

@@ -3,12 +3,13 @@
 Bind, preflight and calibrate run before any node (the servo driver must not hold the port),
 so they drive the module and read Motive themselves:
 
-- `FrameStreamer` writes a frame every period on its own thread from a channel profile (a
-  function of the time since it was set), logs each frame that went out with its send time,
-  and passes the module's telemetry to a callback;
-- `MocapMonitor` receives NatNet frames on its own thread and keeps, per frame, each link's
-  rigid body in the pool frame (position, yaw, tilt from the vertical, tracking, mean marker
-  error), stamped with the receive time on the same monotonic clock.
+- `FrameStreamer` sends frames from a channel profile (a function of the time since it was
+  set) through the servo driver's `FramePump` (same deadlines, same bind frames), and logs
+  each frame that went out with its send time;
+- `MocapMonitor` receives NatNet frames through the mocap bridge's input (`NatNetInput`: its
+  frame checks, its stamps from Motive's frame times, its conversion to link poses) and
+  keeps, per frame, each link's rigid body in the pool frame (position, yaw, tilt from the
+  vertical, tracking, mean marker error), stamped on the same monotonic clock.
 
 `rig_endpoints` says where both are for a session: its real hardware, or a simulated lab.
 """
@@ -25,19 +26,23 @@ import numpy as np
 
 from swimmer_bringup.session.description import Session
 from swimmer_driver.mocap.mapping import MocapMapping
-from swimmer_driver.mocap.planar import planar_pose, to_pool_frame
+from swimmer_driver.mocap.natnet_input import FrameConverter, NatNetInput
+from swimmer_driver.mocap.planar import to_pool_frame
+from swimmer_driver.mocap.tracker import NS_PER_S, MocapSample
 from swimmer_driver.natnet.client import ClientConfig, NatNetClient
+from swimmer_driver.natnet.frame import Frame
 from swimmer_driver.natnet.messages import ServerInfo
+from swimmer_driver.natnet.model_def import ModelDefinitions
+from swimmer_driver.servo.bind import BindPlan, BindRequests, BindSequence
 from swimmer_driver.servo.calibration import Calibration
-from swimmer_driver.servo.multi import FRAME_PERIOD, MultiFrame, encode_frame
+from swimmer_driver.servo.frame_pump import FramePump
+from swimmer_driver.servo.multi import FRAME_PERIOD, MultiFrame
 from swimmer_driver.servo.parameters import neutral_frame
-from swimmer_driver.servo.serial_link import FrameScheduler, SerialLink
-from swimmer_driver.servo.telemetry import Telemetry, TelemetryDecoder
+from swimmer_driver.servo.serial_link import SerialLink
 from swimmer_model.physics.se2 import wrap
 
 Profile = Callable[[float], Sequence[int]]
 """Seconds since the profile was set -> the 16 channel values to send."""
-POLL_TIMEOUT = 0.05  # [s] longest wait of the mocap thread for a frame
 
 
 @dataclass(frozen=True)
@@ -72,8 +77,35 @@ def frame_template(session: Session, calibration: Calibration) -> MultiFrame:
     return neutral_frame(calibration, session.config.nodes.servo_driver.model_dump())
 
 
+class ProfileFrames:
+    """A `FrameSource` of the template's header with the channels of a profile, a function
+    of the time since it was set (held at the template's channels until one is)."""
+
+    def __init__(self, template: MultiFrame, clock: Callable[[], float]) -> None:
+        self.template = template
+        self._clock = clock
+        self._lock = threading.Lock()
+        self._profile: Profile = lambda _: template.channels
+        self._since = clock()
+
+    def set(self, profile: Profile) -> float:
+        """Send `profile` from now on; returns its start time [s on the clock]."""
+        with self._lock:
+            self._profile, self._since = profile, self._clock()
+            return self._since
+
+    def frame_at(self, now: float) -> tuple[MultiFrame, None]:
+        with self._lock:
+            return self.template.with_channels(tuple(self._profile(now - self._since))), None
+
+    def written(self, ok: bool, now: float) -> None:
+        """Nothing to learn: a profile does not depend on what went out."""
+
+
 class FrameStreamer:
-    """MULTI frames every `period` from a profile, on a thread; start() / stop()."""
+    """MULTI frames every `period` from a profile through a `FramePump` on its thread
+    (binds as the servo driver binds); start() / stop(). `sent` logs each frame that went
+    out: (send time [s, monotonic], channels)."""
 
     def __init__(
         self,
@@ -81,53 +113,37 @@ class FrameStreamer:
         template: MultiFrame,
         limits: Sequence[tuple[int, int]] | None = None,
         period: float = FRAME_PERIOD,
-        on_telemetry: Callable[[list[Telemetry]], None] | None = None,
+        bind_plan: BindPlan | None = None,
     ) -> None:
         self.link = link
         self.template = template
-        self.limits = limits
-        self.period = period
         self.sent: list[tuple[float, tuple[int, ...]]] = []
-        self.refused = 0
-        self.telemetry: list[Telemetry] = []
-        self._on_telemetry = on_telemetry
-        self._decoder = TelemetryDecoder()
-        link.on_input = self._input
-        self._lock = threading.Lock()
-        self._profile: Profile = lambda _: template.channels
-        self._frame_of: Callable[[float], MultiFrame | None] | None = None
-        self._since = time.monotonic()
-        self._stop = threading.Event()
-        self._thread = threading.Thread(target=self._run, name='bringup-frames', daemon=True)
+        self.profile = ProfileFrames(template, time.monotonic)
+        self.pump = FramePump(
+            link,
+            self.profile,
+            limits=limits,
+            period=period,
+            binds=BindRequests(bind_plan or BindPlan()),
+            on_written=lambda w: self.sent.append((w.time, w.frame.channels)),
+        )
+        link.on_input = self.pump.binds.receive
 
-    def _input(self, data: bytes) -> None:
-        messages = self._decoder.feed(data)
-        if messages:
-            self.telemetry.extend(messages)
-            if self._on_telemetry is not None:
-                self._on_telemetry(messages)
+    @property
+    def refused(self) -> int:
+        """Frames outside the limits, never sent."""
+        return self.pump.refused
 
     def start(self) -> None:
-        self._thread.start()
+        self.pump.start()
 
     @property
     def running(self) -> bool:
-        return self._thread.is_alive()
+        return self.pump.running
 
     def set_profile(self, profile: Profile) -> float:
         """Send `profile` from now on; returns its start time [s, monotonic]."""
-        with self._lock:
-            self._profile, self._frame_of = profile, None
-            self._since = time.monotonic()
-            return self._since
-
-    def set_frames(self, frame_of: Callable[[float], MultiFrame | None]) -> float:
-        """Send whole frames (bind bit and all) from `frame_of(now)` until it returns None,
-        then the template; returns the start time."""
-        with self._lock:
-            self._frame_of = frame_of
-            self._since = time.monotonic()
-            return self._since
+        return self.profile.set(profile)
 
     def hold(self, channels: Sequence[int]) -> float:
         return self.set_profile(lambda _: tuple(channels))
@@ -140,34 +156,13 @@ class FrameStreamer:
         self.hold(last)
         return start
 
-    def _next(self, now: float) -> MultiFrame:
-        with self._lock:
-            if self._frame_of is not None:
-                frame = self._frame_of(now)
-                if frame is not None:
-                    return frame
-                self._frame_of = None
-                self._profile = lambda _: self.template.channels
-            return self.template.with_channels(tuple(self._profile(now - self._since)))
-
-    def _run(self) -> None:
-        scheduler = FrameScheduler(self.period)
-        while not self._stop.is_set():
-            scheduler.wait()
-            now = time.monotonic()
-            frame = self._next(now)
-            try:
-                data = encode_frame(frame, self.limits)
-            except ValueError:  # outside the limits: never sent
-                self.refused += 1
-                continue
-            if self.link.write(data, now):
-                self.sent.append((now, frame.channels))
+    def bind(self, template: MultiFrame) -> BindSequence | None:
+        """Bind frames with `template`'s header for the plan's window, then its normal frames
+        for the listen time (blocking; the streamer must run); the finished bind or None."""
+        return self.pump.bind(template)
 
     def stop(self) -> None:
-        self._stop.set()
-        if self._thread.is_alive():
-            self._thread.join()
+        self.pump.stop()
 
     def channel_history(self, channel: int, since: float = -math.inf) -> np.ndarray:
         """(K, 2) send times [s] and values of one channel, frames sent after `since`."""
@@ -189,8 +184,8 @@ class BodySample:
 
 @dataclass(frozen=True)
 class MocapRecord:
-    """One frame: receive time [s, monotonic], frame number, each link's body (None: not
-    streamed)."""
+    """One frame: its stamp [s, monotonic; Motive's frame time on this clock, never later
+    than the receipt], frame number, Motive's time, each link's body (None: not streamed)."""
 
     t: float
     frame_number: int
@@ -208,16 +203,32 @@ def _tilt(orientation: Sequence[float], up_axis: str) -> float:
     return math.acos(max(-1.0, min(1.0, zz)))
 
 
+class _KeepingConverter(FrameConverter):
+    """The mocap bridge's conversion, keeping the frame it converted last: the preflight
+    also looks at the rigid bodies in 3-D (height, tilt) and at the untracked ones."""
+
+    frame: Frame | None = None
+
+    def convert(self, frame: Frame, clock_frequency_hz: int = 0) -> MocapSample | None:
+        self.frame = frame
+        return super().convert(frame, clock_frequency_hz)
+
+
 class MocapMonitor:
-    """NatNet frames as per-link records, on a thread; connect(), start(), stop()."""
+    """NatNet frames as per-link records through the mocap bridge's input (its frame checks,
+    stamps and conversion), on its thread; connect(), start(), stop()."""
 
     def __init__(self, config: ClientConfig, mapping: MocapMapping, n_links: int) -> None:
-        self.client = NatNetClient(config)
         self.mapping = mapping
         self.n_links = n_links
         self.records: list[MocapRecord] = []
-        self._stop = threading.Event()
-        self._thread = threading.Thread(target=self._run, name='bringup-mocap', daemon=True)
+        self._converter = _KeepingConverter(mapping, n_links)
+        self.input = NatNetInput(config, self._converter, self._take, time.monotonic_ns)
+        self._resolved: tuple[ModelDefinitions | None, dict[int, int]] | None = None
+
+    @property
+    def client(self) -> NatNetClient:
+        return self.input.client
 
     def connect(self, timeout: float) -> ServerInfo:
         """Handshake with Motive; TimeoutError when it does not answer, OSError for sockets."""
@@ -230,37 +241,37 @@ class MocapMonitor:
         return definitions.rigid_body_ids() if definitions is not None else {}
 
     def start(self) -> None:
-        self._thread.start()
+        self.input.start()
 
     def stop(self) -> None:
-        self._stop.set()
-        if self._thread.is_alive():
-            self._thread.join()
-        self.client.close()
+        self.input.stop()
 
-    def _run(self) -> None:
-        while not self._stop.is_set():
-            frames = self.client.poll(POLL_TIMEOUT)
-            now = time.monotonic()
-            link_of_id = self.mapping.resolve(self.defined or None).link_of_id
-            for frame in frames:
-                links: list[BodySample | None] = [None] * self.n_links
-                for body in frame.rigid_bodies:
-                    link = link_of_id.get(body.id)
-                    if link is None:
-                        continue
-                    pose = planar_pose(body.position, body.orientation, self.mapping.up_axis)
-                    position = to_pool_frame(body.position, self.mapping.up_axis)
-                    links[link] = BodySample(
-                        tuple(map(float, position)),
-                        pose.yaw if pose is not None else math.nan,
-                        _tilt(body.orientation, self.mapping.up_axis),
-                        bool(body.tracking_valid and pose is not None),
-                        float(body.mean_error),
-                    )
-                self.records.append(
-                    MocapRecord(now, frame.frame_number, frame.timestamp, tuple(links))
-                )
+    def _link_of_id(self) -> dict[int, int]:
+        definitions = self.client.model_definitions
+        if self._resolved is None or self._resolved[0] is not definitions:
+            resolution = self.mapping.resolve(self.defined or None)
+            self._resolved = (definitions, resolution.link_of_id)
+        return self._resolved[1]
+
+    def _take(self, sample: MocapSample, stamp_ns: int) -> None:
+        """One checked, converted frame (on the input's thread): a record at its stamp."""
+        links: list[BodySample | None] = [None] * self.n_links
+        link_of_id = self._link_of_id()
+        up = self.mapping.up_axis
+        for body in self._converter.frame.rigid_bodies:
+            link = link_of_id.get(body.id)
+            if link is None:
+                continue
+            pose = sample.links[link]
+            links[link] = BodySample(
+                tuple(map(float, to_pool_frame(body.position, up))),
+                pose.yaw if pose is not None else math.nan,
+                _tilt(body.orientation, up),
+                pose is not None,
+                float(sample.mean_errors[link]),
+            )
+        record = MocapRecord(stamp_ns / NS_PER_S, sample.frame_number, sample.time, tuple(links))
+        self.records.append(record)
 
     def since(self, t: float) -> list[MocapRecord]:
         return [r for r in list(self.records) if r.t >= t]
