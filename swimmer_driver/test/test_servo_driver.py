@@ -3,6 +3,7 @@ start errors, setpoints dropped by joint names or refused by the gate and counte
 the arm and bind requests and their refusals, the diagnostics values and health."""
 
 import math
+import re
 from pathlib import Path
 
 import pytest
@@ -32,12 +33,7 @@ def driver(clock=None, **values) -> Driver:
         'watchdog_timeout': 1.0,
         **values,
     }
-    lines: list[str] = []
-    made = Driver(
-        params, '/swimmer', lambda _: None, lines.append, lines.append, clock or FakeClock()
-    )
-    made.lines = lines
-    return made
+    return Driver(params, '/swimmer', lambda _: None, print, print, clock or FakeClock())
 
 
 def test_start_errors_are_value_errors_of_one_line(tmp_path):
@@ -45,9 +41,13 @@ def test_start_errors_are_value_errors_of_one_line(tmp_path):
         driver(port='')
     far = tmp_path / 'servos.yaml'
     far.write_text(CALIBRATION_PATH.read_text().replace('channel: 1,', 'channel: 5,'))
-    with pytest.raises(ValueError, match=f'^{far}: channel 5 needs dsm_channels >= 6$'):
+    with pytest.raises(
+        ValueError, match=f'^{re.escape(str(far))}: channel 5 needs dsm_channels >= 6$'
+    ):
         driver(calibration=str(far), dsm_channels=4)
-    with pytest.raises(ValueError, match=f'^cannot open port {tmp_path / "no_tty"}: '):
+    with pytest.raises(
+        ValueError, match=f'^cannot open port {re.escape(str(tmp_path / "no_tty"))}: '
+    ):
         driver(port=str(tmp_path / 'no_tty'))
 
 
