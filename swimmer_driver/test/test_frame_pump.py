@@ -83,6 +83,7 @@ class Rig:
     def __init__(self, watchdog_timeout: float = TIMEOUT, plan: BindPlan | None = None) -> None:
         self.time = FakeTime()
         self.link = FakeLink()
+        self.watchdog_timeout = watchdog_timeout
         self.core = ServoDriverCore(
             CALIBRATION, watchdog_timeout=watchdog_timeout, frame_period=PERIOD, clock=self.time
         )
@@ -104,6 +105,7 @@ class Rig:
         while self.time.t < end - 1e-9:
             if setpoint is not None:
                 self.core.submit(setpoint, self.time.t)
+                self.last_stamp = self.time.t
             out.append(self.pump.step())
         return out
 
@@ -114,7 +116,7 @@ class Rig:
             foreign=set(),
             armed=self.core.armed,
             setpoint_age=self.core.setpoint_age(),
-            watchdog_timeout=self.core._watchdog.timeout,
+            watchdog_timeout=self.watchdog_timeout,
         )
 
 
@@ -150,9 +152,8 @@ def test_each_frame_carries_the_trajectory_at_its_own_transmit_time():
             (3 * elapsed, -3 * elapsed), abs=1e-9
         )
         assert joints(written.frame.channels) == joints(written.command.channels)
-    assert {w.time - t0 for w in rig.written[1:]} != {
-        k * PERIOD for k in range(1, len(rig.written))
-    }  # the transmit times, not the deadlines
+    late = [w.time - t0 for w in rig.written[1:]]  # the transmit times, not the deadlines
+    assert late == pytest.approx([k * PERIOD + 0.002 for k in range(1, len(rig.written))])
 
 
 def test_watchdog_holds_the_pose_then_returns_to_neutral_rate_limited():
@@ -161,7 +162,7 @@ def test_watchdog_holds_the_pose_then_returns_to_neutral_rate_limited():
     held = pose(0.4, -0.4)
     rig.run(0.5, [0.4, -0.4])
     assert joints(rig.link.frames[-1][1].channels) == held
-    last = rig.core._setpoint_stamp
+    last = rig.last_stamp
     rig.run(TIMEOUT + 0.5)
     assert rig.core.counters.watchdog_trips == 1
     assert rig.health() == (Level.WARN, 'armed, no fresh setpoints: neutral')
