@@ -572,3 +572,78 @@ def test_health_reports_tracking_quality_and_input_failures():
     now[0] = 2.0
     stopped = health.report(tracker.stats, {}, InputCounters(2, 0, receiving=False))
     assert stopped.level == ERROR and stopped.message == 'mocap input stopped'
+
+
+PROTOTYPE = Swimmer.prototype_three_link()  # joint offsets l = 0.175 m, base link 1
+
+
+def chain_sample(frame: int, yaws, missing=(), flip=(), shift=None) -> MocapSample:
+    """The prototype's links at the given link yaws, placed by its geometry (joints where
+    both links put them); links in `flip` turned by pi about their centres, `shift` (link,
+    dx) moves one link's centre."""
+    yaws = np.asarray(yaws, dtype=float)
+    base = np.array([1.0, 0.5, yaws[1]])
+    poses = se2.compose(base, link_poses(PROTOTYPE, np.diff(yaws)))
+    for k in flip:
+        poses[k, 2] += math.pi
+    if shift is not None:
+        poses[shift[0], 0] += shift[1]
+    return sample_of(frame, [tuple(pose) for pose in poses], missing=missing)
+
+
+@pytest.mark.parametrize('geometry', [False, True], ids=['limits', 'limits and geometry'])
+@pytest.mark.parametrize('flipped', [0, 2])
+def test_a_lasting_end_link_flip_is_refused_while_its_only_neighbour_drops_out(flipped, geometry):
+    # An end link flipped for 40 frames (past pi / max_yaw_rate) while its only neighbour
+    # is missing for one frame: with no neighbour to check against, the flipped link has
+    # only its own last accepted yaw, which it is pi from; when the neighbour is back, the
+    # joint the neighbour shares with the third link confirms the neighbour.
+    geometry = {'joint_offsets': PROTOTYPE.l} if geometry else {}
+    tracker = SwimmerTracker(3, 1, 1, 20.0, LIMITS, **geometry)
+    truth = [0.1, 0.4, 0.1]
+    for frame in range(10):
+        tracker.update(chain_sample(frame, truth))
+    wrong = 0
+    for frame in range(10, 50):
+        dropout = frame in (30, 41, 42)  # once alone, then two frames in a row
+        state = tracker.update(chain_sample(frame, truth, (1,) if dropout else (), (flipped,)))
+        expected = [k != flipped and not (dropout and k == 1) for k in range(3)]
+        wrong += state.link_valid.tolist() != expected
+    assert wrong == 0
+    assert tracker.stats.yaw_jumps == [40 if k == flipped else 0 for k in range(3)]
+    after = tracker.update(chain_sample(50, truth))
+    assert after.link_valid.all()
+    assert after.joint_angles == pytest.approx([0.3, -0.3], abs=1e-12)
+
+
+def test_a_link_re_acquired_alone_is_checked_against_its_last_accepted_yaw():
+    tracker = SwimmerTracker(3, 1, 1, 20.0, LIMITS, PROTOTYPE.l)
+    truth = [0.1, 0.4, 0.1]
+    for frame in range(5):
+        tracker.update(chain_sample(frame, truth))
+    # Links 1 and 2 are lost for a second; link 2 comes back alone, first flipped (refused
+    # however long ago it was last seen), then right (taken: a quarter turn at most).
+    for frame in range(5, 105):
+        tracker.update(chain_sample(frame, truth, missing=(1, 2)))
+    alone = tracker.update(chain_sample(105, truth, missing=(1,), flip=(2,)))
+    assert alone.link_valid.tolist() == [True, False, False]
+    alone = tracker.update(chain_sample(106, truth, missing=(1,)))
+    assert alone.link_valid.tolist() == [True, False, True]
+    back = tracker.update(chain_sample(107, truth))
+    assert back.link_valid.all() and back.joint_angles == pytest.approx([0.3, -0.3])
+
+
+def test_a_link_whose_pose_does_not_meet_its_neighbours_joints_is_refused():
+    # The right yaw but the centre 0.2 m off: its joints are not where its neighbours put
+    # them (by more than half the 0.175 m offset), so it is refused; 5 cm off is fit error.
+    tracker = SwimmerTracker(3, 1, 1, 20.0, LIMITS, PROTOTYPE.l)
+    truth = [0.1, 0.4, -0.2]
+    for frame in range(5):
+        assert tracker.update(chain_sample(frame, truth)).link_valid.all()
+    for link in range(3):
+        state = tracker.update(chain_sample(5 + 2 * link, truth, shift=(link, 0.2)))
+        assert state.link_valid.tolist() == [k != link for k in range(3)], link
+        state = tracker.update(chain_sample(6 + 2 * link, truth, shift=(link, 0.05)))
+        assert state.link_valid.all(), link
+    with pytest.raises(ValueError, match='2 joint offsets for 3 links'):
+        SwimmerTracker(3, 1, 1, 20.0, LIMITS, np.array([0.1, 0.1]))

@@ -21,14 +21,20 @@ from swimmer_driver.mocap.pose_sync import PoseFrameAssembler
 from swimmer_driver.mocap.pose_topics import PoseTopics, topic_names
 from swimmer_driver.mocap.tracker import MocapSample, SwimmerTracker
 from swimmer_model.config.robot import load_robot
+from swimmer_model.physics import se2
+from swimmer_model.physics.kinematics import link_poses
 
 CONFIG = Path(__file__).resolve().parents[2] / 'swimmer_bringup' / 'config'
 ROBOT = load_robot(CONFIG / 'robot_3link.yaml')
 JOINTS = ('joint_1', 'joint_2')
 
 
+# The robot's links at yaws 0, 0.2 and 0.4 rad, where its geometry puts them.
+CHAIN = se2.compose(np.array([0.35, 0.1, 0.2]), link_poses(ROBOT.swimmer, [0.2, 0.2]))
+
+
 def sample(frame: int, links=None) -> MocapSample:
-    links = links or tuple(PlanarPose(0.3 * k, 0.1, 0.2 * k) for k in range(3))
+    links = links or tuple(PlanarPose(*pose) for pose in CHAIN.tolist())
     return MocapSample(frame, frame / 100, links, 0.004, (0.001, 0.002, math.nan))
 
 

@@ -12,12 +12,10 @@ A link whose yaw moves further between frames than `max_yaw_rate` allows (plus
 YAW_TOLERANCE for noise) is flagged untracked for that frame and not integrated: Motive flips
 a symmetric marker set by 180 degrees now and then. The yaw is compared with the last two
 accepted values, so one implausible but accepted outlier cannot make the next good frame
-look like a jump; after a gap of pi / max_yaw_rate any yaw is plausible again. So a flip
-that lasts longer than that (or comes back after an occlusion) is also checked against the
-chain: given the joints' limits, a link whose yaw puts a joint beyond its limit (plus
-JOINT_TOLERANCE) is refused the same way. Of the joint's two links the one blamed is the one
-that moved more since its last accepted yaw (a flipped link moved by about pi), or the one
-without a history.
+look like a jump; after a gap of pi / max_yaw_rate any yaw is plausible again. So every link
+is also checked against the chain (chain_check.ChainCheck): the joint position both
+neighbours' poses imply (given the joint offsets) and the joint limits, whichever neighbour
+is measured, or with none its own last accepted yaw; a flip, however long, passes neither.
 
 Link poses and joint angles are smoothed with a causal moving average
 (smoothing.FrameWindow); the body pose is the base link's, its velocity is expressed in the
@@ -33,6 +31,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from swimmer_driver.mocap.chain_check import ChainCheck, LinkCandidate
 from swimmer_driver.mocap.planar import PlanarPose, unwrap
 from swimmer_driver.mocap.smoothing import FrameWindow
 from swimmer_model.physics.se2 import wrap
@@ -42,7 +41,6 @@ log = logging.getLogger(__name__)
 LINK_CHANNELS = 3  # x, y, yaw
 DEFAULT_MAX_YAW_RATE = 20.0  # [rad/s] no link of a servo-driven swimmer turns faster
 YAW_TOLERANCE = 0.2  # [rad] allowed beyond max_yaw_rate between two frames (noise, fit)
-JOINT_TOLERANCE = 0.3  # [rad] a joint may read beyond its limit (servo overshoot, fit)
 NS_PER_S = 1_000_000_000  # stamps are integer nanoseconds of ROS time
 
 
@@ -97,7 +95,7 @@ class TrackerStats:
     restarts: int = 0  # frame number or time went backwards: history cleared
     untracked: list[int] = field(default_factory=list)  # frames each link was untracked
     yaw_jumps: list[int] = field(default_factory=list)  # frames each link's yaw jumped (or
-    #                                                   put a joint beyond its limits)
+    #                                                   did not fit the chain)
 
 
 class SwimmerTracker:
@@ -110,8 +108,11 @@ class SwimmerTracker:
         window: int,
         max_yaw_rate: float = DEFAULT_MAX_YAW_RATE,
         joint_limits: tuple[np.ndarray, np.ndarray] | None = None,
+        joint_offsets: np.ndarray | None = None,
     ) -> None:
-        """joint_limits: (lower, upper) per joint [rad]; None checks no joint."""
+        """joint_limits: (lower, upper) per joint [rad], None checks no joint's angle;
+        joint_offsets: per link its centre-to-joint offset l [m], None checks no joint's
+        position."""
         if not 0 <= base_link < n_links:
             raise ValueError(f'base link {base_link} outside [0, {n_links - 1}]')
         if not max_yaw_rate > 0.0:
@@ -124,6 +125,7 @@ class SwimmerTracker:
         self.lower, self.upper = (np.asarray(v, dtype=float) for v in joint_limits)
         if self.lower.shape != (n_links - 1,) or self.upper.shape != (n_links - 1,):
             raise ValueError(f'joint limits for {self.lower.size} joints, not {n_links - 1}')
+        self._chain = ChainCheck(self.lower, self.upper, joint_offsets)
         self.stats = TrackerStats(untracked=[0] * n_links, yaw_jumps=[0] * n_links)
         self._window = FrameWindow(LINK_CHANNELS * n_links + n_links - 1, window)
         # Per link, its last two accepted (continuous yaw [rad], time [s]), newest last.
@@ -143,24 +145,26 @@ class SwimmerTracker:
         raw = np.full((n, LINK_CHANNELS), np.nan)
         reported = np.array([_usable(pose) for pose in sample.links])
         tracked = reported.copy()
-        candidates: dict[int, tuple[float, float, list[tuple[float, float]]]] = {}
+        candidates: dict[int, LinkCandidate] = {}
+        histories: dict[int, list[tuple[float, float]]] = {}
         for k, pose in enumerate(sample.links):
             if not reported[k]:
                 self.stats.untracked[k] += 1
                 continue
-            candidate = self._plausible_yaw(k, pose.yaw, sample.time)
-            if candidate is not None:
-                candidates[k] = candidate
-        beyond = self._beyond_joint_limits(candidates)
-        for k, pose in enumerate(sample.links):
+            plausible = self._plausible_yaw(k, pose.yaw, sample.time)
+            if plausible is not None:
+                yaw, moved, histories[k] = plausible
+                candidates[k] = LinkCandidate(pose.x, pose.y, yaw, moved)
+        refused = self._chain.refused(candidates)
+        for k in range(n):
             if not reported[k]:
                 continue
-            if k not in candidates or k in beyond:
+            if k not in candidates or k in refused:
                 self.stats.yaw_jumps[k] += 1
                 tracked[k] = False
                 continue
-            yaw, _, self._yaws[k] = candidates[k]
-            raw[k] = pose.x, pose.y, yaw
+            candidate, self._yaws[k] = candidates[k], histories[k]
+            raw[k] = candidate.x, candidate.y, candidate.yaw
         theta = np.full(n - 1, np.nan)
         for j, angle in enumerate(wrap(raw[1:, 2] - raw[:-1, 2]).tolist()):
             # Smoothed on a series continuous since the joint was last re-anchored (at each
@@ -191,24 +195,6 @@ class SwimmerTracker:
             if moved <= min(self.max_yaw_rate * (time - then) + YAW_TOLERANCE, math.pi):
                 return continuous, moved, [history[index], (continuous, time)]
         return None
-
-    def _beyond_joint_limits(
-        self, candidates: dict[int, tuple[float, float, list[tuple[float, float]]]]
-    ) -> set[int]:
-        """The links to refuse because a joint they form would be beyond its limits."""
-        blamed: set[int] = set()
-        for j in range(self.n_links - 1):
-            if j not in candidates or j + 1 not in candidates:
-                continue
-            angle = wrap(candidates[j + 1][0] - candidates[j][0])
-            if self.lower[j] - JOINT_TOLERANCE <= angle <= self.upper[j] + JOINT_TOLERANCE:
-                continue
-            moved_j, moved_next = candidates[j][1], candidates[j + 1][1]
-            if moved_j >= moved_next:
-                blamed.add(j)
-            if moved_next >= moved_j:
-                blamed.add(j + 1)
-        return blamed
 
     def _check_order(self, sample: MocapSample) -> None:
         if self._last is not None:

@@ -7,10 +7,10 @@ Publishes swimmer_msgs/SwimmerState on state, sensor_msgs/JointState on joint_st
 relative to the node's namespace), and diagnostics on /diagnostics.
 
 No frame can stop or poison it: NatNet frames with a bad wire value are dropped and counted
-by reason (mocap.frame_check), a link whose yaw jumps beyond max_yaw_rate or puts a joint
-beyond the robot's limits (a flipped marker set) is untracked for that frame, a frame whose
-handling fails is counted and logged (mocap.bridge), and a failure of the input path is
-reported at ERROR on /diagnostics while the input restarts by itself.
+by reason (mocap.frame_check), a link whose yaw jumps beyond max_yaw_rate or does not fit
+its neighbours (joint positions and limits: a flipped marker set) is untracked for that
+frame, a frame whose handling fails is counted and logged (mocap.bridge), and a failure of
+the input path is reported at ERROR on /diagnostics while the input restarts by itself.
 """
 
 import logging
