@@ -21,6 +21,8 @@ RATE = 6.0  # [rad/s] max_rate of both joints in servos_3link.yaml
 COUNTS_PER_RAD = 587.0
 MAX_STEP = math.ceil(RATE * 2 * PERIOD * COUNTS_PER_RAD)  # counts: a late frame's bound
 TIMEOUT = 0.3  # [s] the watchdog
+ONE_STEP = math.ceil(RATE * PERIOD * COUNTS_PER_RAD)  # counts: 39, one frame's rate limit
+FAILSAFE = 0.1  # [s] the receiver's failsafe timeout, the core's default
 
 
 CALIBRATION = load_calibration(
@@ -61,6 +63,34 @@ class FakeLink:
         self.closed = True
 
 
+class ReceiverLink(FakeLink):
+    """A link that goes down (`ok` false), with the receiver behind it: the receiver holds
+    the last frame it got, and its failsafe (neutral) once none came for FAILSAFE [s].
+    `jumps` keeps, for each frame it got, the largest step [counts] from what it held then;
+    a failing write blocks for `stall` [s] (a stuck port's write timeout)."""
+
+    def __init__(self, time: FakeTime) -> None:
+        super().__init__()
+        self.time = time
+        self.stall = 0.0
+        self.jumps: list[int] = []
+
+    def held(self, now: float) -> tuple[int, ...]:
+        if not self.frames or now - self.frames[-1][0] >= FAILSAFE:
+            return joints(NEUTRAL)
+        return joints(self.frames[-1][1].channels)
+
+    def write(self, frame: bytes, now: float | None = None) -> bool:
+        if not self.ok:
+            self.time.t += self.stall
+            return False
+        held = self.held(now)
+        super().write(frame, now)
+        got = joints(self.frames[-1][1].channels)
+        self.jumps.append(max(abs(a - b) for a, b in zip(got, held, strict=True)))
+        return True
+
+
 def joints(channels):
     return tuple(channels[j.channel] for j in CALIBRATION.joints)
 
@@ -82,7 +112,7 @@ class Rig:
 
     def __init__(self, watchdog_timeout: float = TIMEOUT, plan: BindPlan | None = None) -> None:
         self.time = FakeTime()
-        self.link = FakeLink()
+        self.link = ReceiverLink(self.time)
         self.watchdog_timeout = watchdog_timeout
         self.core = ServoDriverCore(
             CALIBRATION, watchdog_timeout=watchdog_timeout, frame_period=PERIOD, clock=self.time
@@ -289,3 +319,57 @@ def test_a_frame_outside_the_limits_is_refused_and_a_failed_write_is_not_echoed(
     rig.link.ok = False
     assert rig.pump.step() is None
     assert not rig.written and rig.core.counters.write_errors == 1
+
+
+TARGET = [0.6, -0.6]
+
+
+def link_lost_then_back(rig: Rig) -> None:
+    """The port gone for 0.3 s (the receiver at its failsafe), the first frame back late."""
+    rig.link.ok = False
+    rig.run(0.3, TARGET)
+    rig.link.ok = True
+    rig.time.late = 0.7 * PERIOD  # the reopen, a busy machine
+    rig.run(PERIOD, TARGET)
+
+
+def port_stuck_then_back(rig: Rig) -> None:
+    """One write blocked for the write timeout and failed, the port reopened at once."""
+    rig.link.ok, rig.link.stall = False, 0.1
+    rig.run(PERIOD, TARGET)
+    rig.link.ok = True
+
+
+def frames_stalled_past_the_failsafe(rig: Rig) -> None:
+    """No frame for 0.3 s (the frame thread did not run): the receiver's failsafe tripped."""
+    rig.time.t += 0.3
+
+
+def setpoint_watchdog_tripped(rig: Rig) -> None:
+    """The setpoints stopped: to neutral at the rate limit, then they came back."""
+    rig.run(TIMEOUT + 0.3)
+
+
+@pytest.mark.parametrize(
+    'fault',
+    [
+        link_lost_then_back,
+        port_stuck_then_back,
+        frames_stalled_past_the_failsafe,
+        setpoint_watchdog_tripped,
+    ],
+)
+def test_after_a_fault_the_frames_ramp_from_what_the_receiver_holds(fault):
+    rig = Rig()
+    rig.core.arm()
+    rig.run(0.5, TARGET)
+    assert joints(rig.link.frames[-1][1].channels) == pose(*TARGET)
+    got = len(rig.link.jumps)
+    fault(rig)
+    rig.time.late = 0.0
+    rig.run(0.6, TARGET)
+    # Every frame the receiver got is within one frame's rate limit of what it held, the
+    # first after the fault included, and the ramp reaches the setpoint again.
+    assert max(rig.link.jumps) <= ONE_STEP
+    assert max(rig.link.jumps[got:]) > 0  # it did ramp (from neutral)
+    assert joints(rig.link.frames[-1][1].channels) == pose(*TARGET)

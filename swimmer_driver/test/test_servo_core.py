@@ -5,7 +5,7 @@ import math
 import pytest
 
 from swimmer_driver.servo.calibration import calibration_from_mapping
-from swimmer_driver.servo.core import DropReason, ServoDriverCore
+from swimmer_driver.servo.core import EXTRAPOLATION_LIMIT, DropReason, ServoDriverCore
 from swimmer_driver.servo.watchdog import SetpointWatchdog
 
 PERIOD = 0.011
@@ -332,3 +332,18 @@ def test_extrapolation_stops_then_holds_and_a_stopped_stream_plans_nothing(core,
     for i in range(8):
         command = core.next_frame(0.5 + i * PERIOD)
     assert command.commanded_angles == pytest.approx((0.3, 0.3))  # not on the way from 0.05
+
+
+def test_setpoint_rates_beyond_the_joint_rate_limits_are_clamped_and_counted(core, clock):
+    core.next_frame(0.0)
+    core.arm()
+    # 1e6 rad/s at 0.3 rad: the rate is clamped to the joint's 6 rad/s, the position kept.
+    result = core.submit([0.3, 0.0], 0.0, [1e6, -7.0])
+    assert (result.accepted, result.clamped, result.rates_clamped) == (True, 0, 2)
+    assert core.submit([0.3, 0.0], 0.0, [RATE, -RATE]).rates_clamped == 0  # at the limit
+    assert core.counters.rate_clamps == 2 and core.counters.as_dict()['rate_clamps'] == 2
+    # Carried at the joint's rate, not to the joint limit, for EXTRAPOLATION_LIMIT.
+    angles = [core.next_frame(PERIOD * k).commanded_angles for k in range(1, 18)]  # 0.187 s
+    carried = RATE * EXTRAPOLATION_LIMIT
+    assert max(a[0] for a in angles) == pytest.approx(0.3 + carried)
+    assert min(a[1] for a in angles) == pytest.approx(-carried)

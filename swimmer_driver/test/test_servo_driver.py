@@ -107,6 +107,17 @@ def test_setpoints_dropped_clamped_and_counted():
     assert values['drops'] == len(bad) + 1
 
 
+def test_setpoint_rates_beyond_the_rate_limits_are_clamped_said_and_counted():
+    clock = FakeClock()
+    d = driver(clock, arm_on_start=True)
+    assert d.take_setpoint(JOINTS, '', 1, [0.3, 0.0], 0.0, [1e6, 0.0]) == (
+        'setpoint rates clamped to the joint rate limits (1 joints)'
+    )
+    assert d.take_setpoint(JOINTS, '', 1, [0.3, 0.0], 0.0, [6.0, -6.0]) is None
+    clock.t += 1.0
+    assert d.status.values()['rate_clamps'] == 1
+
+
 def test_the_gate_refuses_other_sources_and_the_core_counts_them():
     clock = FakeClock()
     d = driver(clock, gait_source='run-1')

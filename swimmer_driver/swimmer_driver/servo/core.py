@@ -5,7 +5,8 @@ A plain class with an injected clock, driven by the servo_driver node (or a test
 - `submit(positions, stamp, velocities)` takes joint setpoints [rad] for the time `stamp`
   (and, optionally, the joint rates there [rad/s]). Non-finite or wrong-length setpoints
   are dropped, setpoints older than the watchdog timeout or older than the last accepted
-  one are dropped, out-of-range angles are clamped; all of it is counted.
+  one are dropped, out-of-range angles are clamped to the joint limits and rates beyond a
+  joint's max rate to that rate; all of it is counted.
 - Time-stamped commands: the setpoints are samples of the commanded trajectory, and each
   frame carries that trajectory at the frame's own time, not the last value received.
   Between two samples it is interpolated (cubic Hermite with their rates, linear without);
@@ -22,8 +23,10 @@ A plain class with an injected clock, driven by the servo_driver node (or a test
   not go out moved nothing: the commanded pose goes back to the pose last written. When no
   frame has gone out for longer than the receiver's failsafe timeout (port lost, frame loop
   stalled), the receiver holds its failsafe pose (neutral, or the last frame with a `hold`
-  failsafe), and the next frames ramp from that pose, so no frame on the wire ever steps
-  further than the rate limit from what the servos hold.
+  failsafe), and the next frames ramp from that pose. The first frame after frames that did
+  not reach the receiver moves at most one frame period's worth of rate limit, however late
+  it is, so no frame on the wire ever steps further than one frame's rate limit from what
+  the servos hold.
 
 Setpoint stamps and frame times are seconds on the core's clock.
 """
@@ -57,8 +60,8 @@ LOOKAHEAD_LIMIT = 0.5
 """Seconds ahead of now a setpoint's stamp may place it; further is taken as this far (a
 clock error, not a plan)."""
 MAX_STEP_PERIODS = 2.0
-"""A frame after a stall moves at most this many frame periods' worth of rate limit, so a
-late frame never becomes one big step."""
+"""A late frame moves at most this many frame periods' worth of rate limit, so a stall never
+becomes one big step (the first frame after frames that did not go out: one period)."""
 
 
 class FailsafePose(enum.StrEnum):
@@ -87,6 +90,7 @@ class DriverCounters:
     write_errors: int = 0
     setpoints: int = 0
     clamps: int = 0
+    rate_clamps: int = 0  # joint rates beyond the joint's max rate, clamped to it
     watchdog_trips: int = 0
     failsafe_restarts: int = 0  # ramps restarted from the failsafe pose after a frame gap
     drops: Counter[DropReason] = field(default_factory=Counter)
@@ -98,6 +102,7 @@ class DriverCounters:
             'write_errors': self.write_errors,
             'setpoints': self.setpoints,
             'clamps': self.clamps,
+            'rate_clamps': self.rate_clamps,
             'watchdog_trips': self.watchdog_trips,
             'failsafe_restarts': self.failsafe_restarts,
             'drops': sum(self.drops.values()),
@@ -107,11 +112,13 @@ class DriverCounters:
 
 
 class SubmitResult(NamedTuple):
-    """Outcome of one `submit`: accepted or the drop reason, and how many joints were clamped."""
+    """Outcome of one `submit`: accepted or the drop reason, and how many joints' angles and
+    rates were clamped."""
 
     accepted: bool
     clamped: int
     reason: DropReason | None
+    rates_clamped: int = 0
 
 
 class FrameCommand(NamedTuple):
@@ -178,6 +185,7 @@ class ServoDriverCore:
         self._last_frame: float | None = None
         self._held = np.zeros(n)  # the pose of the last frame that reached the port
         self._last_write: float | None = None  # when it did
+        self._resuming = False  # frames did not reach the receiver: the next moves one period
         self._armed = False
 
     @property
@@ -230,13 +238,16 @@ class ServoDriverCore:
                 return self._drop(DropReason.STALE)
             limited = np.clip(values, self._lower, self._upper)
             clamped = int(np.count_nonzero(limited != values))
+            bounded = np.clip(rates, -self._max_rate, self._max_rate) if rates.size else None
+            rates_clamped = 0 if bounded is None else int(np.count_nonzero(bounded != rates))
             self.counters.clamps += clamped
+            self.counters.rate_clamps += rates_clamped
             self.counters.setpoints += 1
-            self._trajectory.append(_Sample(stamp, limited, rates if rates.size else None))
+            self._trajectory.append(_Sample(stamp, limited, bounded))
             self._prune(now)
             self._setpoint_stamp = stamp
             self._watchdog.feed(min(stamp, now))  # a future stamp buys no time
-            return SubmitResult(True, clamped, None)
+            return SubmitResult(True, clamped, None, rates_clamped)
 
     def _target(self, now: float) -> np.ndarray:
         """The commanded trajectory at `now`, within the joint limits."""
@@ -281,7 +292,8 @@ class ServoDriverCore:
             following = self._armed and not expired and bool(self._trajectory)
             target = self._target(now) if following else self._neutral
             elapsed = 0.0 if self._last_frame is None else now - self._last_frame
-            step = self._max_rate * min(elapsed, MAX_STEP_PERIODS * self.frame_period)
+            periods = 1.0 if self._resuming else MAX_STEP_PERIODS
+            step = self._max_rate * min(elapsed, periods * self.frame_period)
             self._commanded = self._commanded + np.clip(target - self._commanded, -step, step)
             self._last_frame = now
             self.counters.frames += 1
@@ -297,6 +309,7 @@ class ServoDriverCore:
             self.counters.failsafe_restarts += 1
         self._commanded = self._held.copy()
         self._last_write = None  # until the next frame goes out, the receiver holds _held
+        self._resuming = True
 
     def record_write(self, ok: bool, now: float | None = None) -> None:
         """Whether the last frame from `next_frame` reached the port (at `now`, default the
@@ -308,3 +321,4 @@ class ServoDriverCore:
             else:
                 self.counters.write_errors += 1
                 self._commanded = self._held.copy()
+            self._resuming = not ok

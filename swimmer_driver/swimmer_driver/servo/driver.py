@@ -122,6 +122,10 @@ class Driver:
             return f'setpoint dropped: {result.reason.value}'
         if result.clamped:
             return f'setpoint clamped to the joint limits ({result.clamped} joints)'
+        if result.rates_clamped:
+            return (
+                f'setpoint rates clamped to the joint rate limits ({result.rates_clamped} joints)'
+            )
         return None
 
     def arm(self, on: bool) -> Reply:
