@@ -2,14 +2,15 @@
 the autostart wait, modulations and the servo lag lead. No DDS, no sleeps."""
 
 import math
+from array import array
 from pathlib import Path
 
-import numpy as np
 import pytest
 
 from swimmer_model.config.gait import GaitConfig, parameter_limits
 from swimmer_model.config.parameters import GaitGeneratorParams
 from swimmer_model.config.robot import load_robot
+from swimmer_model.config.schema import ConfigError
 from swimmer_model.config.servo_lag import ServoLag, load_servo_lag, save_servo_lag
 from swimmer_model.gaits.command import REFUSED, Command, GaitCommands, gait_from_values
 from swimmer_model.gaits.schedule import GaitState, Modulation
@@ -154,7 +155,7 @@ def test_the_autostart_gait_waits_for_its_subscribers():
     started = clock.run(0.5)
     assert log.said('started harmonic_3link-1')
     assert started[-1].gait_id == 'harmonic_3link-1' and commands.pending_start is None
-    with pytest.raises(Exception, match='amplitude'):
+    with pytest.raises(ConfigError, match='amplitude'):
         core(autostart=True, **{**GAIT, 'amplitude': 1.5})  # refused before it starts
 
 
@@ -168,7 +169,7 @@ def test_an_explicit_gait_replaces_the_autostart_one():
 def test_gait_values_keep_the_per_joint_lists_for_the_harmonic_family_only():
     assert 'amplitudes' not in gait_from_values(values())
     harmonic = gait_from_values(
-        values(family='harmonic', amplitudes=np.array([0.1, 0.2]), phases=[0, 1])
+        values(family='harmonic', amplitudes=array('d', [0.1, 0.2]), phases=[0, 1])
     )
     assert harmonic['amplitudes'] == [0.1, 0.2] and harmonic['phases'] == [0.0, 1.0]
 
