@@ -373,3 +373,23 @@ def test_after_a_fault_the_frames_ramp_from_what_the_receiver_holds(fault):
     assert max(rig.link.jumps) <= ONE_STEP
     assert max(rig.link.jumps[got:]) > 0  # it did ramp (from neutral)
     assert joints(rig.link.frames[-1][1].channels) == pose(*TARGET)
+
+
+def test_the_frame_thread_raises_its_priority_and_says_once_what_it_was_granted():
+    time, link, release = FakeTime(), FakeLink(), threading.Event()
+    said = []
+    pump = FramePump(
+        link,
+        CoreFrames(ServoDriverCore(CALIBRATION, clock=time), TEMPLATE),
+        clock=time,
+        sleep=lambda _: release.wait(),  # one frame, then the thread waits for the test
+        announce=lambda line: said.append((line, threading.current_thread().name)),
+    )
+    pump.start()
+    while not link.frames:
+        release.wait(0.001)
+    pump.stop(0.0)
+    release.set()
+    pump.stop()
+    assert pump.priority is not None  # whatever the system granted, and no failure
+    assert said == [(f'frame thread: {pump.priority}', 'servo-frames')]

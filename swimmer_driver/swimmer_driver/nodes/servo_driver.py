@@ -1,10 +1,9 @@
 """servo_driver node: joint setpoints in, MULTI frames to the RF module on a fixed period.
 
-A thin shell over `servo.driver.Driver` (core, serial link, frame pump, source gate,
-diagnostics): joint_setpoints (relative to the node's namespace) in, each frame the pump
-wrote out on servo_frames, the arm and bind services (when allow_external_commands; bind
-only disarmed), /diagnostics every second. Starts disarmed (neutral) unless arm_on_start; at
-shutdown, and in the emergency stop, rate-limited frames back to neutral.
+A thin shell over `servo.driver.Driver`: joint_setpoints (relative to the node's namespace)
+in, each frame the pump wrote out on servo_frames, the arm and bind services (when
+allow_external_commands; bind only disarmed), /diagnostics every second. Starts disarmed
+unless arm_on_start; at shutdown, and in the emergency stop, rate-limited frames to neutral.
 """
 
 from __future__ import annotations
@@ -19,7 +18,7 @@ from rclpy.node import Node
 from std_srvs.srv import SetBool, Trigger
 from swimmer_msgs.msg import JointSetpoints, ServoFrame
 
-from swimmer_driver.nodes.servo_messages import frame_message, status_message
+from swimmer_driver.nodes.servo_messages import diagnostics_message, frame_message
 from swimmer_driver.servo.driver import Driver, Reply
 from swimmer_driver.servo.frame_pump import WrittenFrame
 from swimmer_driver.servo.parameters import ServoDriverParams
@@ -56,6 +55,7 @@ class ServoDriver(Node):
                 on_written=self.publish,
                 warn=log.warning,
                 error=lambda line: log.error(line, throttle_duration_sec=WARN_THROTTLE),
+                info=log.info,
             )
         except ValueError as error:
             raise NodeStartError(error) from None
@@ -70,10 +70,8 @@ class ServoDriver(Node):
         self.create_timer(DIAGNOSTICS_PERIOD, self.on_diagnostics)
         if self.values['gait_source']:
             self.create_timer(SOURCE_CHECK_PERIOD, self.check_publishers)
-        d, period = self.driver, self.values['frame_period']
-        state = 'armed' if d.core.armed else 'disarmed'
-        log.info(f'{state}, {len(d.names)} joints on {d.link.url}, a frame every {period} s')
-        d.pump.start()
+        log.info(self.driver.describe())
+        self.driver.pump.start()
 
     def on_setpoints(self, msg: JointSetpoints) -> None:
         age = (self.get_clock().now().nanoseconds - stamp_ns(msg.header.stamp)) * 1e-9
@@ -106,24 +104,20 @@ class ServoDriver(Node):
         return self.answer(self.driver.bind(), response)
 
     def on_diagnostics(self) -> None:
-        status = self.driver.status
+        status, url = self.driver.status, self.driver.link.url
         values = status.values()
         if (warning := status.trip_warning()) is not None:
             self.get_logger().warning(warning)
         name = f'{self.get_fully_qualified_name()}: {DIAGNOSTICS_WHAT}'
-        diagnostic = status_message(name, *status.health(), self.driver.link.url, values)
-        array = DiagnosticArray(status=[diagnostic])
-        array.header.stamp = self.get_clock().now().to_msg()
-        self.diag_pub.publish(array)
+        stamp = self.get_clock().now().to_msg()
+        self.diag_pub.publish(diagnostics_message(stamp, name, *status.health(), url, values))
 
     def publish(self, written: WrittenFrame) -> None:
         """Echo a frame the pump wrote (not a bind frame, none after the emergency stop)."""
         if written.command is None or self.emergency.is_set():
             return
-        msg = frame_message(
-            written.command, self.driver.names, self.driver.link.counters.frames_written
-        )
-        msg.header.stamp = self.get_clock().now().to_msg()
+        sequence, stamp = self.driver.link.counters.frames_written, self.get_clock().now().to_msg()
+        msg = frame_message(stamp, written.command, self.driver.names, sequence)
         try:
             self.frame_pub.publish(msg)
         except _rclpy.RCLError:  # the context is shutting down; shutdown() takes over the port
@@ -136,9 +130,8 @@ class ServoDriver(Node):
         self.driver.return_to_neutral(abandon=self.emergency.is_set)
         if not self.emergency.is_set():  # rmw_fastrtps sends from a background thread
             self.frame_pub.wait_for_all_acked(Duration(seconds=FRAME_DELIVERY_TIMEOUT))
-        print(
-            f'servo_driver: published {self.published} messages on {self.frame_topic}', flush=True
-        )
+        line = f'servo_driver: published {self.published} messages on {self.frame_topic}'
+        print(line, flush=True)
 
     def emergency_stop(self) -> None:
         """The last resort when the process did not stop (node_main's signal thread): the

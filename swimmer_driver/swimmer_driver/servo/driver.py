@@ -46,7 +46,8 @@ def outside_refusal(what: str, call: str) -> Reply:
 class Driver:
     """One servo driver from its parameter `values` (ValueError, one line, for values that
     cannot work, a port that does not open included). `on_written` gets every frame the
-    pump wrote; `warn` the link's reports; `error` each frame refused by the limits."""
+    pump wrote; `warn` the link's reports; `error` each frame refused by the limits; `info`
+    the frame thread's priority."""
 
     def __init__(
         self,
@@ -56,6 +57,7 @@ class Driver:
         warn: Report,
         error: Report,
         clock: Callable[[], float] = time.monotonic,
+        info: Report = lambda _: None,
     ) -> None:
         for name in ('calibration', 'port'):
             if not values[name]:
@@ -89,6 +91,7 @@ class Driver:
             clock=clock,
             on_written=on_written,
             report=error,
+            announce=info,
         )
         self.link.on_input = self.pump.binds.receive
         self.gate = SourceGate(values['gait_source'], values['setpoint_publisher'], namespace)
@@ -98,6 +101,12 @@ class Driver:
         if values['arm_on_start']:
             self.core.arm()
         self._clock = clock
+
+    def describe(self) -> str:
+        """The start line: armed or not, the joints, the port and the frame period."""
+        state = 'armed' if self.core.armed else 'disarmed'
+        period = self.values['frame_period']
+        return f'{state}, {len(self.names)} joints on {self.link.url}, a frame every {period} s'
 
     def take_setpoint(
         self,

@@ -13,7 +13,9 @@ Used by the servo driver node and by the bring-up tools, so both send frames the
   neutral frames went out, or the timeout, then closes the link.
 
 `step()` is one deadline and one frame: a test steps the pump with a fake clock whose sleep
-advances it; `start()` runs the steps on a thread of its own. Times are seconds on `clock`.
+advances it; `start()` runs the steps on a thread of its own, which first raises its own
+scheduling priority as far as permitted (`thread_priority.raise_thread_priority`, said in
+one `announce` line) and then does nothing but frames. Times are seconds on `clock`.
 """
 
 from __future__ import annotations
@@ -28,6 +30,7 @@ from swimmer_driver.servo.bind import BindRequests, BindSequence
 from swimmer_driver.servo.core import FrameCommand, ServoDriverCore
 from swimmer_driver.servo.multi import FRAME_PERIOD, MultiFrame, MultiFrameError, encode_frame
 from swimmer_driver.servo.serial_link import FrameScheduler
+from swimmer_model.thread_priority import Granted, raise_thread_priority
 
 NEUTRAL_STREAK = 5
 """Consecutive neutral frames written before the port is closed at the end."""
@@ -83,7 +86,8 @@ class FramePump:
 
     `limits` are the channel limits every frame is checked against before it is encoded (a
     frame outside them is never sent: counted in `refused` and reported); `link` input (the
-    module's telemetry) goes to the binds.
+    module's telemetry) goes to the binds. `announce` gets the one line saying the priority
+    the thread was granted (`priority`, None before the thread started).
     """
 
     def __init__(
@@ -98,6 +102,7 @@ class FramePump:
         sleep: Callable[[float], None] = time.sleep,
         on_written: Callable[[WrittenFrame], None] = lambda _: None,
         report: Callable[[str], None] = lambda _: None,
+        announce: Callable[[str], None] = lambda _: None,
     ) -> None:
         self.link = link
         self.source = source
@@ -107,6 +112,8 @@ class FramePump:
         self.clock = clock
         self.on_written = on_written
         self.report = report
+        self.announce = announce
+        self.priority: Granted | None = None
         self.refused = 0
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, name='servo-frames', daemon=True)
@@ -160,6 +167,8 @@ class FramePump:
         return written
 
     def _run(self) -> None:
+        self.priority = raise_thread_priority()
+        self.announce(f'frame thread: {self.priority}')
         while True:
             self.deadlines.wait()
             if self._stop.is_set():
