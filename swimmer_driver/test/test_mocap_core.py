@@ -9,7 +9,12 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from swimmer_driver.mocap.diagnostics import ERROR, OK, WARN, BridgeHealth, InputCounters
-from swimmer_driver.mocap.frame_check import OUT_OF_SEQUENCE, TIMESTAMP_NOT_FINITE, FrameCheck
+from swimmer_driver.mocap.frame_check import (
+    OUT_OF_SEQUENCE,
+    RESTART_FRAMES,
+    TIMESTAMP_NOT_FINITE,
+    FrameCheck,
+)
 from swimmer_driver.mocap.mapping import load_mocap, mapping_from_dict
 from swimmer_driver.mocap.natnet_input import FrameClock, FrameConverter
 from swimmer_driver.mocap.planar import PlanarPose, planar_pose, unwrap, yaw_quaternion
@@ -540,7 +545,7 @@ def test_non_finite_numbers_never_enter_the_tracker():
     assert planar_pose((1e9, 0, 0), (0.0, 0.0, 0.0, 1.0), 'z') is None
 
 
-def test_a_restart_costs_one_frame_and_a_stray_frame_only_itself():
+def test_a_restart_costs_its_first_frames_and_a_stray_frame_only_itself():
     check = FrameCheck()
     frames = [Frame(n, timestamp=n / 100) for n in range(100, 110)]
     assert [check.check(f) for f in frames] == [''] * 10
@@ -549,10 +554,13 @@ def test_a_restart_costs_one_frame_and_a_stray_frame_only_itself():
     assert check.check(Frame(111, timestamp=1.1101)) == ''  # 1 % of a period off: kept
     assert check.check(Frame(112, timestamp=1.125)) == OUT_OF_SEQUENCE  # half a period off
     assert check.check(Frame(0, timestamp=0.0)) == OUT_OF_SEQUENCE  # Motive restarted...
-    assert check.check(Frame(1, timestamp=0.01)) == ''  # ...and the stream goes on from there
-    assert check.restarts == 1 and check.dropped == {OUT_OF_SEQUENCE: 3}
-    assert check.check(Frame(2, timestamp=math.nan)) == TIMESTAMP_NOT_FINITE
-    assert check.check(Frame(3, timestamp=0.03)) == ''
+    restart = [check.check(Frame(n, timestamp=n / 100)) for n in range(1, RESTART_FRAMES + 1)]
+    assert restart == [OUT_OF_SEQUENCE] * (RESTART_FRAMES - 1) + ['']  # ...believed once
+    #                                                     RESTART_FRAMES frames continue it
+    assert check.restarts == 1 and check.dropped == {OUT_OF_SEQUENCE: 2 + RESTART_FRAMES}
+    n = RESTART_FRAMES + 1
+    assert check.check(Frame(n, timestamp=math.nan)) == TIMESTAMP_NOT_FINITE
+    assert check.check(Frame(n + 1, timestamp=(n + 1) / 100)) == ''
 
 
 def test_health_reports_tracking_quality_and_input_failures():
@@ -647,3 +655,39 @@ def test_a_link_whose_pose_does_not_meet_its_neighbours_joints_is_refused():
         assert state.link_valid.all(), link
     with pytest.raises(ValueError, match='2 joint offsets for 3 links'):
         SwimmerTracker(3, 1, 1, 20.0, LIMITS, np.array([0.1, 0.1]))
+
+
+def test_two_stray_frames_in_sequence_are_no_restart():
+    # Two corrupt or replayed frames that continue each other (a stale pair, a pair with the
+    # same flipped bit in the frame number) are not a new stream: the stream goes on.
+    for strays in (
+        [Frame(104, timestamp=1.04), Frame(105, timestamp=1.05)],  # replayed
+        [Frame(n + (1 << 20), timestamp=n / 100) for n in (110, 111)],  # same bit flipped
+        [Frame(110, timestamp=700.0), Frame(111, timestamp=700.01)],  # both times corrupt
+    ):
+        check = FrameCheck()
+        assert [check.check(Frame(n, timestamp=n / 100)) for n in range(100, 110)] == [''] * 10
+        assert [check.check(frame) for frame in strays] == [OUT_OF_SEQUENCE] * 2
+        assert check.check(Frame(112, timestamp=1.12)) == ''
+        assert check.restarts == 0 and check.dropped == {OUT_OF_SEQUENCE: 2}
+
+
+def test_a_new_stream_is_believed_only_once_frames_in_a_row_continue_it():
+    check = FrameCheck()
+    for n in range(100, 110):
+        check.check(Frame(n, timestamp=n / 100))
+    # Motive restarted: its first frames are dropped until RESTART_FRAMES of them follow
+    # each other; a stray frame meanwhile costs only itself, not the sequence under way.
+    new = [Frame(n, timestamp=n / 100) for n in range(RESTART_FRAMES + 2)]
+    assert [check.check(frame) for frame in new[:2]] == [OUT_OF_SEQUENCE] * 2
+    assert check.check(Frame(3, timestamp=5_000.0)) == OUT_OF_SEQUENCE
+    results = [check.check(frame) for frame in new[2:]]
+    assert results == [OUT_OF_SEQUENCE] * (RESTART_FRAMES - 2) + ['', '']
+    assert check.restarts == 1 and check.dropped == {OUT_OF_SEQUENCE: RESTART_FRAMES + 1}
+    # A sequence whose times do not advance with its numbers is none.
+    check = FrameCheck()
+    for n in range(100, 110):
+        check.check(Frame(n, timestamp=n / 100))
+    uneven = [Frame(n, timestamp=0.01 * n * n) for n in range(1, 3 * RESTART_FRAMES)]
+    assert {check.check(frame) for frame in uneven} == {OUT_OF_SEQUENCE}
+    assert check.restarts == 0

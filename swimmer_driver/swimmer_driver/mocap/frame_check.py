@@ -9,8 +9,10 @@ NaN timestamps, infinite quaternions or frame numbers from nowhere. `FrameCheck`
 - a frame out of sequence: Motive's frame numbers and times advance together (time step =
   frame step x frame period, within PERIOD_TOLERANCE; Motive's agree to 1e-13 s), so a
   frame whose number or time does not continue the stream is dropped. A real restart (a new
-  take, Motive restarted, the rate changed) is a frame out of sequence that the next frame
-  continues: it costs one frame;
+  take, Motive restarted, the rate changed) is a new sequence that RESTART_FRAMES frames in
+  a row continue (numbers and times advancing together) with no frame of the old stream
+  among them: its frames are dropped until then, so corrupt or replayed frames that happen
+  to continue each other are never taken for a new stream;
 - a tracked rigid body whose position is not finite or beyond MAX_POSITION m from the
   origin, whose orientation is not finite or not a unit quaternion (within
   QUATERNION_NORM_RANGE), or whose mean marker error is not finite or outside
@@ -38,6 +40,7 @@ MAX_PERIOD = 1.0  # [s] the longest frame period of a stream (1 Hz)
 MAX_POSITION_SQUARED = MAX_POSITION * MAX_POSITION
 NORM_SQUARED_RANGE = tuple(norm * norm for norm in QUATERNION_NORM_RANGE)
 PERIOD_TOLERANCE = 0.02  # a time step may differ from frames x period by this many periods
+RESTART_FRAMES = 5  # frames in a row of a new sequence before it is believed (50 ms at 100 Hz)
 
 TIMESTAMP_NOT_FINITE = 'timestamp not finite'
 TIMESTAMP_OUT_OF_RANGE = 'timestamp out of range'
@@ -74,10 +77,11 @@ class FrameCheck:
 
     def __init__(self) -> None:
         self.dropped: Counter[str] = Counter()
-        self.restarts = 0  # streams restarted (a new sequence continued by its next frame)
+        self.restarts = 0  # streams restarted (a new sequence continued RESTART_FRAMES times)
         self._anchor: _Point | None = None
         self._last: _Point | None = None
-        self._candidate: _Point | None = None
+        self._candidate: list[_Point] = []  # a new sequence under way, oldest first
+        self._misses = 0  # frames in a row that continued neither stream (0 or 1)
 
     def check(self, frame: Frame) -> str:
         """'' if the frame may be used, else why not (and it is counted)."""
@@ -92,28 +96,35 @@ class FrameCheck:
 
     def _sequence_problem(self, frame: Frame) -> str:
         point = _Point(frame.frame_number, frame.timestamp)
-        if self._anchor is None or self._continues(point):
+        if self._anchor is None or _continues(self._anchor, self._last, point):
             self._anchor = self._anchor or point
-            self._last, self._candidate = point, None
+            self._last, self._candidate, self._misses = point, [], 0
             return ''
         candidate = self._candidate
-        if candidate is not None and _follows(candidate, point):
-            self.restarts += 1
-            self._anchor, self._last, self._candidate = candidate, point, None
-            return ''
-        self._candidate = point
-        return OUT_OF_SEQUENCE
+        if candidate and _continues(candidate[0], candidate[-1], point):
+            candidate.append(point)
+            self._misses = 0
+        elif self._misses or len(candidate) < 2:  # one stray does not end a new sequence
+            self._candidate, self._misses = [point], 0
+        else:
+            self._misses = 1
+        if len(self._candidate) <= RESTART_FRAMES:
+            return OUT_OF_SEQUENCE
+        self.restarts += 1
+        self._anchor, self._last, self._candidate = self._candidate[0], point, []
+        return ''
 
-    def _continues(self, point: _Point) -> bool:
-        """Whether `point` continues the accepted stream."""
-        anchor, last = self._anchor, self._last
-        if not _follows(last, point):
-            return False
-        if last.frame_number == anchor.frame_number:
-            return True  # the second frame: no period yet
-        period = (last.time - anchor.time) / (last.frame_number - anchor.frame_number)
-        predicted = anchor.time + (point.frame_number - anchor.frame_number) * period
-        return abs(point.time - predicted) <= PERIOD_TOLERANCE * period
+
+def _continues(anchor: _Point, last: _Point, point: _Point) -> bool:
+    """Whether `point` continues the sequence from `anchor` to `last`: it follows `last`
+    and falls where the line from the anchor through `last` predicts."""
+    if not _follows(last, point):
+        return False
+    if last.frame_number == anchor.frame_number:
+        return True  # the second frame: no period yet
+    period = (last.time - anchor.time) / (last.frame_number - anchor.frame_number)
+    predicted = anchor.time + (point.frame_number - anchor.frame_number) * period
+    return abs(point.time - predicted) <= PERIOD_TOLERANCE * period
 
 
 def _follows(previous: _Point, point: _Point) -> bool:
