@@ -166,6 +166,26 @@ def test_an_explicit_gait_replaces_the_autostart_one():
     assert Clock(commands).run(0.1)[-1].gait_id == 'harmonic_3link-1'
 
 
+def test_stop_wins_over_a_pending_switch_and_the_autostart_gait():
+    commands, _ = core()
+    clock = Clock(commands)
+    first = commands.set_gait(Command.SET, GAIT).gait_id
+    clock.run(2.5)
+    switch = commands.set_gait(Command.SET, {**GAIT, 'amplitude': 0.9}).gait_id
+    clock.run(1.0)
+    stopped = commands.set_gait(Command.STOP, {})
+    assert stopped.accepted and stopped.message == 'ramping out to the neutral shape'
+    points = clock.run(10.0)
+    assert switch not in {p.gait_id for p in points} and points[-1].gait_id == ''
+    assert {p.gait_id for p in points} == {first, ''}
+    assert max(abs(v) for p in points for v in p.position) <= 0.6 + 1e-9
+
+    waiting, _ = core(autostart=True, autostart_subscribers=2, **GAIT)
+    assert waiting.set_gait(Command.STOP, {}).accepted
+    clock = Clock(waiting, subscribers=2)
+    assert {p.state for p in clock.run(3.0)} == {GaitState.IDLE}
+
+
 def test_gait_values_keep_the_per_joint_lists_for_the_harmonic_family_only():
     assert 'amplitudes' not in gait_from_values(values())
     harmonic = gait_from_values(

@@ -185,8 +185,9 @@ class GaitCommands:
                 gait_id = self.schedule.start(self.checked(gait, 'set_gait'))
                 self.pending_start = None
                 message = f'{gait_id} accepted'
-            elif command == Command.STOP:
+            elif command == Command.STOP:  # wins over a pending switch and the autostart
                 self.schedule.stop()
+                self.pending_start = None
                 message = 'ramping out to the neutral shape'
             elif command in (Command.PAUSE, Command.RESUME):
                 self.schedule.pause(command == Command.PAUSE)

@@ -4,7 +4,9 @@ The schedule keeps its own gait phase s [rad] and advances it by 2*pi*f*dt each 
 frequency change keeps the phase (and the joint angles) continuous. The shape is a library
 gait at unit angular frequency wrapped in an `AmplitudeRamp`, evaluated at s: ramps in and
 out last whole cycles whatever the frequency. A new gait while one runs waits until the
-current one has ramped out to the neutral shape, so the joints never jump.
+current one has ramped out to the neutral shape, so the joints never jump. A stop always
+wins: whatever runs, waits, is paused or modulated, it ramps out to the neutral shape from
+the next cycle boundary (or sooner, if a ramp out is due sooner) and nothing follows it.
 
 A running 3-link harmonic gait can be modulated per cycle (`modulate`: amplitude, phase and
 offset from a given cycle on, the steering controller's output): the shape becomes a
@@ -247,17 +249,26 @@ class GaitSchedule:
         if self._active is None:
             self._active = entry
         else:
+            self._ramp_out(self._active, self._active.s)
             self._pending = entry
-            self.stop()
         return entry.gait_id
 
     def stop(self) -> None:
-        """Ramp out to the neutral shape from the next whole-cycle boundary."""
-        active = self._active
-        if active is not None and not active.stopping:
-            active.gait = active.gait.stopped_at(active.s)
-            active.stopping = True
-            active.paused = False
+        """Ramp out to the neutral shape from the next whole-cycle boundary (or sooner, when
+        a ramp out is under way or due), paused or not; a pending gait is dropped. STOP always
+        wins: nothing runs after it but a new start."""
+        self._pending = None
+        if self._active is not None:
+            self._ramp_out(self._active, self._active.s)
+
+    @staticmethod
+    def _ramp_out(active: _Active, s: float) -> None:
+        """Ramp active out from the first cycle boundary at or after phase s [rad], unless
+        its ramp out ends sooner already; a pause is lifted, so the ramp out runs."""
+        stopped = active.gait.stopped_at(s)
+        if stopped.duration < active.gait.duration:
+            active.gait = stopped
+        active.stopping, active.paused = True, False
 
     def modulate(self, modulation: Modulation) -> GaitSpec:
         """Run the active gait with the modulation's parameters from its cycle on (blended
@@ -300,10 +311,8 @@ class GaitSchedule:
                 'cycle',
                 f'>= {last}',
             )
-        if modulation.stop:
-            if not active.stopping:  # the ramp out begins at the modulation's cycle
-                active.gait = active.gait.stopped_at(TWO_PI * modulation.cycle)
-                active.stopping, active.paused = True, False
+        if modulation.stop:  # the ramp out begins at the modulation's cycle, or sooner
+            self._ramp_out(active, TWO_PI * modulation.cycle)
             return active.spec_of(current)
         if modulation.amplitude < 0.0:
             raise GaitRefused(
