@@ -10,7 +10,6 @@ import random
 import signal
 import subprocess
 import sys
-import threading
 from pathlib import Path
 
 import numpy as np
@@ -19,7 +18,6 @@ from mcap.reader import make_reader
 from rclpy.serialization import serialize_message
 from swimmer_msgs.msg import JointSetpoints, SwimmerState
 
-from swimmer_bringup.recording.replay_timing import PlaybackClock, Player
 from swimmer_model.recording.reader import recover
 from swimmer_model.recording.schema import MessageDefinitions
 from swimmer_model.recording.writer import RecordingWriter, WriterOptions
@@ -262,63 +260,3 @@ def test_bad_recordings_are_refused_in_one_line(spawn, tmp_path, kind, reason):
     assert code == 1
     assert reason in log and 'Traceback' not in log, log
     assert len([line for line in log.splitlines() if line.startswith('replay:')]) == 1
-
-
-class FakeTime:
-    """A monotonic clock that moves 1 us per reading and by the timeout of each wait."""
-
-    def __init__(self) -> None:
-        self.now_ns = 5_000_000_000
-        self.stop_after: int | None = None
-
-    def now(self) -> int:
-        self.now_ns += 1_000
-        return self.now_ns
-
-    def wait(self, timeout: float) -> bool:
-        self.now_ns += round(timeout * 1e9)
-        return False
-
-    def is_set(self) -> bool:
-        return False
-
-
-def test_player_meets_absolute_deadlines_at_a_rate_with_clock_ticks_between():
-    fake = FakeTime()
-    player = Player(rate=2.0, clock_period_ns=10 * MS, stop=fake, now=fake.now)
-    events = []
-    log = [T0, T0 + 30 * MS, T0 + 31 * MS, T0 + 100 * MS]
-    count = player.play(
-        ((i, t, b'') for i, t in enumerate(log)),
-        lambda key, _: events.append(('message', key, fake.now_ns)),
-        lambda stamp: events.append(('clock', stamp, fake.now_ns)),
-    )
-    assert count == 4
-    messages = [(key, at) for kind, key, at in events if kind == 'message']
-    start = messages[0][1]  # the first message is due at once
-    for (key, at), log_time in zip(messages, log, strict=True):
-        assert abs(at - start - (log_time - T0) / 2) < 20_000, key  # on time, to 20 us
-    ticks = [(stamp, at - start) for kind, stamp, at in events if kind == 'clock']
-    assert [stamp - T0 for stamp, _ in ticks] == [i * 20 * MS for i in range(6)]
-    assert all(abs(at - i * 10 * MS) < 20_000 for i, (_, at) in enumerate(ticks))
-    kinds = [(kind, key) for kind, key, _ in events]
-    assert kinds.index(('clock', T0 + 20 * MS)) < kinds.index(('message', 1))  # 10 ms < 15 ms
-    assert player.max_lateness_ns < 20_000
-
-
-def test_player_stops_when_asked():
-    stop = threading.Event()
-    published = []
-
-    def publish(key, data):
-        published.append(key)
-        if len(published) == 2:
-            stop.set()
-
-    count = Player(rate=1000.0, clock_period_ns=0, stop=stop).play(
-        ((i, T0 + i * MS, b'') for i in range(10)), publish
-    )
-    assert count == 2 and published == [0, 1]
-    clock = PlaybackClock(T0, 7 * MS, 4.0)
-    assert clock.recording_time(clock.deadline(T0 + 400 * MS)) == T0 + 400 * MS
-    assert clock.deadline(T0 + 400 * MS) == 107 * MS

@@ -1,74 +1,33 @@
 """Replay node: republishes a recording's messages with their recorded timing, and /clock.
 
 Messages go out as the recorded CDR bytes, in log-time order, each at its recorded offset
-from the first divided by rate (replay_timing), on the recorded topics or their remapped
-names, with a QoS adapted to the recorded publishers. /clock (rosgraph_msgs/Clock) carries
-the recording time, so nodes with use_sim_time follow the recording. It exits when done,
-unless loop is set. A file left by a killed recorder replays its complete chunks. With
-foxglove:=true the same messages go to a Foxglove WebSocket server too (view.live_server),
-with the recording's time as the server's time: `replay: serving ws://HOST:PORT`.
+from the first divided by rate (recording.replay_timing), on the topics and with the QoS of
+recording.replay_plan; /clock carries the recording time (for use_sim_time). Exits when done
+unless loop is set; a killed recorder's file replays its complete chunks. foxglove:=true serves
+the messages on Foxglove too, on the recording's time: `replay: serving ws://HOST:PORT`.
 """
 
-import sys
 import threading
-import time
 from collections import Counter
 
 from rclpy.duration import Duration
 from rclpy.node import Node
-from rclpy.publisher import Publisher
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 
-from swimmer_bringup.recording.replay_timing import Player
+from swimmer_bringup.recording.replay_parameters import ReplayParams
+from swimmer_bringup.recording.replay_plan import CLOCK_TOPIC, PlanError, plan
+from swimmer_bringup.recording.replay_timing import Playback
 from swimmer_bringup.view.live_server import LiveServer, LiveServerError
 from swimmer_model.recording.reader import Recording, RecordingError
-from swimmer_model.recording.schema import DefinitionNotFound, adapted_qos, message_class
 from swimmer_model.ros.fast_exit import exit_now
 from swimmer_model.ros.node_main import NodeStartError, run
-from swimmer_model.ros.params import ParamSpec, declare
+from swimmer_model.ros.params import declare, param_specs
 from swimmer_model.ros.ready import serving_line
+from swimmer_model.units import NS_PER_S
 
 DESCRIPTION = __doc__.split('\n\n')[0]
-PARAMS = (
-    ParamSpec(
-        'file', '', 'recording to replay: an .mcap file or the name of a split one', read_only=True
-    ),
-    ParamSpec('rate', 1.0, 'playback speed factor', 0.01, 1000.0, read_only=True),
-    ParamSpec('loop', False, 'start over at the end, until stopped', read_only=True),
-    ParamSpec('start_offset', 0.0, 's into the recording to start at', 0.0, 1e9, read_only=True),
-    ParamSpec('topics', [''], "recorded topics to replay, [''] = all", read_only=True),
-    ParamSpec(
-        'remap',
-        [''],
-        "FROM:=TO renames of replayed topics, e.g. ['/a:=/replayed/a']",
-        read_only=True,
-    ),
-    ParamSpec(
-        'clock_frequency', 100.0, 'Hz of /clock, 0 = no /clock', 0.0, 10000.0, read_only=True
-    ),
-    ParamSpec(
-        'wait_for_subscribers',
-        0,
-        'before starting, wait until every replayed topic has this many subscribers',
-        0,
-        1000,
-        read_only=True,
-    ),
-    ParamSpec(
-        'delay',
-        0.0,
-        's to wait before the first message (after the subscribers)',
-        0.0,
-        3600.0,
-        read_only=True,
-    ),
-    ParamSpec('qos_depth', 1000, 'publisher queue depth per topic', 1, 100000, read_only=True),
-    ParamSpec('foxglove', False, 'serve the replayed topics to Foxglove too', read_only=True),
-    ParamSpec('foxglove_port', 8765, 'WebSocket port, 0 = any free port', 0, 65535, read_only=True),
-)
-CLOCK_TOPIC = '/clock'
-NS_PER_S = 1_000_000_000
+PARAMS = param_specs(ReplayParams)
 ACK_TIMEOUT = 5.0  # s for subscribers to acknowledge the last messages before exiting
 SUBSCRIBER_POLL = 0.05  # s between checks for subscribers
 
@@ -83,17 +42,21 @@ class Replay(Node):
             raise NodeStartError('no recording given: set file:=PATH')
         try:
             self._recording = Recording(p['file'])
-            first = self._recording.start_time()
-        except RecordingError as error:
+            self._plan = plan(self._recording, p, self.get_logger())
+        except (RecordingError, PlanError) as error:
             raise NodeStartError(str(error)) from None
-        if first is None:
-            raise NodeStartError(f'{p["file"]}: no messages')
-        if not self._recording.complete:
-            self.get_logger().warning(
-                f'{p["file"]}: no summary (the recorder was killed?): replaying its complete chunks'
+        self._outputs = {
+            out.topic: self.create_publisher(
+                out.msg_type,
+                out.name,
+                QoSProfile(
+                    depth=p['qos_depth'],
+                    reliability=ReliabilityPolicy[out.reliability.upper()],
+                    durability=DurabilityPolicy[out.durability.upper()],
+                ),
             )
-        self._start_time = first + round(p['start_offset'] * NS_PER_S)
-        self._outputs = self._make_publishers(self._topics(), _remapping(p['remap']))
+            for out in self._plan.outputs
+        }
         self._clock_out = (
             self.create_publisher(Clock, CLOCK_TOPIC, 10) if p['clock_frequency'] > 0 else None
         )
@@ -113,94 +76,35 @@ class Replay(Node):
             raise NodeStartError(str(error)) from None
         if live.note:
             self.get_logger().warning(live.note)
-        for topic, publisher in self._outputs.items():
-            live.advertise(publisher.topic_name, self._recording.topics[topic].type_name)
+        for out in self._plan.outputs:
+            live.advertise(out.name, out.type_name)
         print(serving_line(self.get_name(), live.url), flush=True)
         return live
 
-    def _topics(self) -> list[str]:
-        """The recorded topics to replay (the recorded /clock not, when publishing our own)."""
-        recorded = self._recording.topics
-        asked = [topic for topic in self._params['topics'] if topic]
-        missing = [topic for topic in asked if topic not in recorded]
-        if missing:
-            raise NodeStartError(f'not in the recording: {", ".join(missing)}')
-        topics = asked or sorted(recorded)
-        if self._params['clock_frequency'] > 0 and CLOCK_TOPIC in topics:
-            self.get_logger().info('not replaying the recorded /clock: publishing our own')
-            topics.remove(CLOCK_TOPIC)
-        if not topics:
-            raise NodeStartError('no topics to replay')
-        return topics
-
-    def _make_publishers(self, topics: list[str], remap: dict[str, str]) -> dict[str, Publisher]:
-        recorded = self._recording.topics
-        classes, unknown = {}, []
-        for topic in topics:
-            try:
-                classes[topic] = message_class(recorded[topic].type_name)
-            except (ImportError, AttributeError, DefinitionNotFound):
-                unknown.append(f'{topic} [{recorded[topic].type_name or "no type"}]')
-        if unknown:
-            raise NodeStartError(
-                f'message types not installed: {", ".join(unknown)} '
-                '(leave them out with topics:=[...])'
-            )
-        publishers = {}
-        for topic in topics:
-            reliability, durability = adapted_qos(recorded[topic].offered_qos)
-            qos = QoSProfile(
-                depth=self._params['qos_depth'],
-                reliability=ReliabilityPolicy[reliability.upper()],
-                durability=DurabilityPolicy[durability.upper()],
-            )
-            publishers[topic] = self.create_publisher(classes[topic], remap.get(topic, topic), qos)
-        return publishers
-
     def _play(self) -> None:
         """The playing thread: play, then have the executor end the node."""
+        p = self._params
+        playback = Playback(p['rate'], p['clock_frequency'], p['loop'], self._stop)
+        wanted = p['wait_for_subscribers']
+        if wanted:
+            self.get_logger().info(f'waiting for {wanted} subscriber(s) on every topic')
+
+        def ready() -> bool:
+            return all(out.get_subscription_count() >= wanted for out in self._outputs.values())
+
         try:
-            self._play_all()
+            if playback.start(ready, p['delay'], SUBSCRIBER_POLL):
+                clock = self._publish_clock if self._clock_out else None
+                summary = playback.play(
+                    lambda: self._plan.messages(self._recording), self._publish, clock
+                )
+                print(f'{self.get_name()}: {summary}', flush=True)
+                for publisher in self._outputs.values():
+                    if not self._stop.is_set():
+                        publisher.wait_for_all_acked(Duration(seconds=ACK_TIMEOUT))
         except RecordingError as error:
             self._failure = str(error)
         self._done.trigger()
-
-    def _play_all(self) -> None:
-        p = self._params
-        if not self._wait_for_subscribers() or self._stop.wait(p['delay']):
-            return
-        period = round(NS_PER_S / p['clock_frequency']) if self._clock_out else 0
-        player = Player(p['rate'], period, self._stop)
-        started, count, passes = time.monotonic(), 0, 0
-        while not self._stop.is_set() and (passes == 0 or p['loop']):
-            count += player.play(
-                self._messages(), self._publish, self._publish_clock if self._clock_out else None
-            )
-            passes += 1
-        print(
-            f'{self.get_name()}: replayed {count} messages ({passes} passes) in '
-            f'{time.monotonic() - started:.3f} s at rate {p["rate"]}, the latest '
-            f'{player.max_lateness_ns * 1e-6:.3f} ms after its time',
-            flush=True,
-        )
-        for publisher in self._outputs.values():
-            if not self._stop.is_set():
-                publisher.wait_for_all_acked(Duration(seconds=ACK_TIMEOUT))
-
-    def _wait_for_subscribers(self) -> bool:
-        wanted = self._params['wait_for_subscribers']
-        if wanted:
-            self.get_logger().info(f'waiting for {wanted} subscriber(s) on every topic')
-        while not all(
-            publisher.get_subscription_count() >= wanted for publisher in self._outputs.values()
-        ):
-            if self._stop.wait(SUBSCRIBER_POLL):
-                return False
-        return True
-
-    def _messages(self):
-        for _, channel, message in self._recording.messages(list(self._outputs), self._start_time):
-            yield (channel.topic, message.log_time), message.log_time, message.data
 
     def _publish(self, key: tuple[str, int], data: bytes) -> None:
         topic, log_time = key
@@ -232,20 +136,9 @@ class Replay(Node):
         for topic, publisher in sorted(self._outputs.items()):
             print(
                 f'{self.get_name()}: published {self.published[topic]} messages on '
-                f'{publisher.topic_name}'
+                f'{publisher.topic_name}',
+                flush=True,
             )
-        sys.stdout.flush()
-
-
-def _remapping(items: list[str]) -> dict[str, str]:
-    """FROM:=TO items as a dict."""
-    remap = {}
-    for item in filter(None, items):
-        source, separator, target = item.partition(':=')
-        if not (separator and source and target):
-            raise NodeStartError(f'remap: {item!r} is not FROM:=TO')
-        remap[source] = target
-    return remap
 
 
 def main() -> None:

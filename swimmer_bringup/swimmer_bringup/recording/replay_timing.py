@@ -3,21 +3,30 @@
 Message k is due at wall_origin + (log_time_k - log_origin) / rate. The player sleeps to
 each absolute deadline (never a relative delay, so errors do not accumulate) and busy-waits
 the last BUSY_WAIT_NS, where a sleep could overshoot. /clock ticks are scheduled the same way
-between messages and carry the recording time of their instant.
+between messages and carry the recording time of their instant. A Playback makes the passes
+(one, or until stopped with loop) after the subscribers are there and a delay.
 
-Pure: no rclpy.
+Pure: no rclpy; the monotonic clock and the stop event (its wait() is the sleep) are injected.
 """
 
-import threading
 import time
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
-from typing import TypeVar
+from typing import Protocol, TypeVar
+
+from swimmer_model.units import NS_PER_S
 
 BUSY_WAIT_NS = 1_000_000  # the end of each wait spent spinning instead of sleeping
-NS_PER_S = 1e9
 
 Key = TypeVar('Key')
+
+
+class Stop(Protocol):
+    """A threading.Event, or a test's fake: wait(timeout) True once set."""
+
+    def wait(self, timeout: float) -> bool: ...
+
+    def is_set(self) -> bool: ...
 
 
 @dataclass(frozen=True)
@@ -44,7 +53,7 @@ class Player:
         self,
         rate: float,
         clock_period_ns: int,
-        stop: threading.Event,
+        stop: Stop,
         now: Callable[[], int] = time.monotonic_ns,
     ) -> None:
         if rate <= 0:
@@ -94,3 +103,47 @@ class Player:
         while self._now() < deadline:
             pass
         return not self._stop.is_set()
+
+
+class Playback:
+    """A replay's passes over the recording, each timed by a Player, and what they took."""
+
+    def __init__(
+        self,
+        rate: float,
+        clock_frequency: float,
+        loop: bool,
+        stop: Stop,
+        now: Callable[[], int] = time.monotonic_ns,
+    ) -> None:
+        self._rate = rate
+        self._period = round(NS_PER_S / clock_frequency) if clock_frequency > 0 else 0
+        self._loop = loop
+        self._stop = stop
+        self._now = now
+
+    def start(self, ready: Callable[[], bool], delay: float, poll: float) -> bool:
+        """Wait until ready() (checked every poll s), then delay s; False if stopped."""
+        while not ready():
+            if self._stop.wait(poll):
+                return False
+        return not self._stop.wait(delay)
+
+    def play(
+        self,
+        messages: Callable[[], Iterable[tuple[Key, int, bytes]]],
+        publish: Callable[[Key, bytes], None],
+        publish_clock: Callable[[int], None] | None = None,
+    ) -> str:
+        """Play messages() once, or again and again with loop until stopped; the summary
+        (messages, passes, time taken, the worst lateness)."""
+        player = Player(self._rate, self._period if publish_clock else 0, self._stop, self._now)
+        started, count, passes = self._now(), 0, 0
+        while not self._stop.is_set() and (passes == 0 or self._loop):
+            count += player.play(messages(), publish, publish_clock)
+            passes += 1
+        return (
+            f'replayed {count} messages ({passes} passes) in '
+            f'{(self._now() - started) / NS_PER_S:.3f} s at rate {self._rate}, the latest '
+            f'{player.max_lateness_ns * 1e-6:.3f} ms after its time'
+        )
