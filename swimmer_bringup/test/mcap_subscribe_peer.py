@@ -21,6 +21,7 @@ from rclpy.signals import SignalHandlerOptions
 from rosgraph_msgs.msg import Clock
 
 from swimmer_model.recording.schema import message_class
+from swimmer_model.units import NS_PER_S
 
 
 class Receiver(Node):
@@ -47,7 +48,7 @@ class Receiver(Node):
         return keep
 
     def _on_clock(self, message: Clock, info: dict) -> None:
-        stamp = message.clock.sec * 1_000_000_000 + message.clock.nanosec
+        stamp = message.clock.sec * NS_PER_S + message.clock.nanosec
         self.clock.append([info['received_timestamp'], stamp])
 
 

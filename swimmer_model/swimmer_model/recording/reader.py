@@ -35,6 +35,7 @@ from mcap_ros2.decoder import DecoderFactory
 from swimmer_model.recording.csv_export import write_csv
 from swimmer_model.recording.files import part_path
 from swimmer_model.recording.schema import ROS2MSG, parse_offered_qos
+from swimmer_model.units import NS_PER_S
 
 MAGIC = b'\x89MCAP0\r\n'
 # What reading the unfinished end of a killed file raises: a short read, a record cut in the
@@ -423,7 +424,7 @@ def describe(recording: Recording) -> str:
         times.setdefault(channel.topic, []).append(message.log_time)
     for topic, info in sorted(recording.topics.items()):
         stamps = times.get(topic, [])
-        span = (stamps[-1] - stamps[0]) * 1e-9 if len(stamps) > 1 else 0.0
+        span = (stamps[-1] - stamps[0]) / NS_PER_S if len(stamps) > 1 else 0.0
         rate = f'{(len(stamps) - 1) / span:9.2f} Hz' if span > 0 else ' ' * 12
         lines.append(f'  {topic:40s} {info.type_name:40s} {len(stamps):8d} {rate}')
     lines.append(f'metadata: {", ".join(sorted(recording.metadata)) or "none"}')
