@@ -127,3 +127,24 @@ def test_types_not_installed_are_named_and_an_empty_recording_refused(tmp_path):
 
 def test_remapping_pairs():
     assert remapping(['/a:=/b', '', '/c:=/d/e']) == {'/a': '/b', '/c': '/d/e'}
+
+
+def test_the_replay_parameters_names_defaults_and_ranges():
+    from swimmer_bringup.recording.replay_parameters import ReplayParams
+    from swimmer_model.ros.params import param_specs
+
+    specs = {s.name: (s.default, s.low, s.high, s.read_only) for s in param_specs(ReplayParams)}
+    assert specs == {
+        'file': ('', None, None, True),
+        'rate': (1.0, 0.01, 1000.0, True),
+        'loop': (False, None, None, True),
+        'start_offset': (0.0, 0.0, 1e9, True),
+        'topics': ([''], None, None, True),
+        'remap': ([''], None, None, True),
+        'clock_frequency': (100.0, 0.0, 10000.0, True),
+        'wait_for_subscribers': (0, 0, 1000, True),
+        'delay': (0.0, 0.0, 3600.0, True),
+        'qos_depth': (1000, 1, 100000, True),
+        'foxglove': (False, None, None, True),
+        'foxglove_port': (8765, 0, 65535, True),
+    }

@@ -14,12 +14,16 @@ class ReplayParams(Strict):
     )
     rate: float = declared(1.0, '', 'playback speed factor', ge=0.01, le=1000.0)
     loop: bool = Field(False, description='start over at the end, until stopped')
-    start_offset: float = declared(0.0, 's', 'into the recording to start at', ge=0.0, le=1e9)
+    start_offset: float = declared(
+        0.0, 's', 'where to start, from the first message', ge=0.0, le=1e9
+    )
     topics: list[str] = Field([''], description="recorded topics to replay, [''] = all")
     remap: list[str] = Field(
         [''], description="FROM:=TO renames of replayed topics, e.g. ['/a:=/replayed/a']"
     )
-    clock_frequency: float = declared(100.0, 'Hz', 'of /clock, 0 = no /clock', ge=0.0, le=10000.0)
+    clock_frequency: float = declared(
+        100.0, 'Hz', 'rate of /clock, 0 = no /clock', ge=0.0, le=10000.0
+    )
     wait_for_subscribers: int = declared(
         0,
         '',
@@ -28,7 +32,7 @@ class ReplayParams(Strict):
         le=1000,
     )
     delay: float = declared(
-        0.0, 's', 'to wait before the first message (after the subscribers)', ge=0.0, le=3600.0
+        0.0, 's', 'wait before the first message (after the subscribers)', ge=0.0, le=3600.0
     )
     qos_depth: int = declared(1000, '', 'publisher queue depth per topic', ge=1, le=100000)
     foxglove: bool = Field(False, description='serve the replayed topics to Foxglove too')
