@@ -2,6 +2,7 @@
 
 import logging
 import math
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -16,11 +17,17 @@ from swimmer_driver.mocap.frame_check import (
     FrameCheck,
 )
 from swimmer_driver.mocap.mapping import load_mocap, mapping_from_dict
-from swimmer_driver.mocap.natnet_input import FrameClock, FrameConverter
+from swimmer_driver.mocap.natnet_input import (
+    STALE_FRAMES,
+    FrameClock,
+    FrameConverter,
+    NatNetInput,
+)
 from swimmer_driver.mocap.planar import PlanarPose, planar_pose, unwrap, yaw_quaternion
 from swimmer_driver.mocap.pose_sync import PoseFrameAssembler
 from swimmer_driver.mocap.smoothing import FrameWindow
-from swimmer_driver.mocap.tracker import MocapSample, SwimmerTracker
+from swimmer_driver.mocap.tracker import MocapSample, SwimmerTracker, TrackerStats
+from swimmer_driver.natnet.client import ClientConfig
 from swimmer_driver.natnet.frame import Frame, RigidBody
 from swimmer_driver.natnet.model_def import ModelDefinitions, RigidBodyDescription
 from swimmer_model.config.schema import ConfigError
@@ -210,6 +217,42 @@ def test_frames_map_by_name_unknown_bodies_are_reported_once(caplog):
     )
     sample = converter.convert(Frame(8, rigid_bodies=(body(21, -0.4), body(11, 0.5))))
     assert sample.links[0].yaw == pytest.approx(-0.4) and converter.unknown_ids == {11}
+
+
+def test_stale_or_inconsistent_model_definitions_are_an_error_and_asked_for_again():
+    mapping = mapping_of(
+        {'link': 0, 'name': 'head'}, {'link': 1, 'name': 'mid'}, {'link': 2, 'name': 'tail'}
+    )
+    natnet = NatNetInput(ClientConfig(), FrameConverter(mapping, 3), lambda s, n: None, int)
+    refreshed = []
+    natnet.client.refresh_definitions = refreshed.append
+    health = BridgeHealth(('head', 'mid', 'tail'))
+    bodies = (body(1), body(2), body(3))
+
+    def feed(definitions, frames, bodies=bodies):
+        for n in frames:
+            natnet.handle([Frame(n, rigid_bodies=bodies, timestamp=n / 100)], n, definitions, 0)
+        counters = replace(natnet.counters(), receiving=True)  # no thread started here
+        return health.report(TrackerStats(), natnet.status(), counters)
+
+    names = ('head', 'mid', 'tail')
+    good = ModelDefinitions(tuple(RigidBodyDescription(n, i + 1) for i, n in enumerate(names)))
+    assert feed(good, range(3)).message == 'no mocap frames'  # (no states recorded here)
+    assert natnet.counters().definitions_problem == ''
+    # A set that lacks a name of the mapping: its link can never be tracked.
+    partial = ModelDefinitions(good.descriptions[:2])
+    report = feed(partial, range(3, 5))
+    assert report.level == ERROR
+    assert report.message == 'model definitions define no rigid body named tail'
+    assert dict(report.values)['model definitions'] == report.message
+    # Frames that go on streaming a rigid body the set does not define: stale, asked again.
+    report = feed(good, range(5, 5 + STALE_FRAMES), (*bodies, body(7)))
+    assert report.message == 'model definitions stale: the frames stream rigid bodies 7 undefined'
+    assert report.level == ERROR and refreshed == [report.message]
+    assert feed(good, [20]).message != report.message  # the stream agrees again
+    # A set the client refused as inconsistent is the input's problem too.
+    natnet.client.definitions_problem = 'model definitions refused: rigid body id 1 twice'
+    assert natnet.counters().definitions_problem == natnet.client.definitions_problem
 
 
 def test_unusable_poses_are_counted_and_latency_comes_from_the_tick_stamps():

@@ -18,6 +18,7 @@ from swimmer_driver.natnet import (
     EchoRequest,
     EchoResponse,
     Frame,
+    ModelDefinitions,
     NatNetClient,
     NatNetServer,
     Request,
@@ -210,6 +211,54 @@ def test_changed_model_list_is_fetched_again() -> None:
         assert client.model_definitions.rigid_body_names()[4] == 'link4'
         assert sum(frame.tracked_models_changed for frame in frames) == 1
         assert client.state is ClientState.STREAMING and client.stats.reconnects == 0
+
+
+@pytest.mark.parametrize('multicast', [False, True], ids=['unicast', 'multicast'])
+def test_model_definitions_are_taken_only_as_answers_on_the_command_channel(
+    multicast: bool,
+) -> None:
+    # A decodable but wrong set (a corrupt datagram, another sender on the data path, a
+    # stale answer) is never adopted: not from another port of the server's address, not
+    # on the multicast data socket, not from the command port itself unasked.
+    wrong = encode_packet(ModelDefinitions((RigidBodyDescription('wand', 99),)), V41)
+    port = multicast_port_or_skip() if multicast else 0
+    config = server_config(version=V41, multicast=multicast, data_port=port)
+    with running(config) as server, client_for(server) as client:
+        client.connect(timeout=2.0)
+        first = client.model_definitions
+        ignored = client.stats.ignored
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as rogue:
+            rogue.bind((LOCALHOST, 0))
+            rogue.setsockopt(socket.IPPROTO_IP, socket.IP_MULTICAST_IF, socket.inet_aton(LOCALHOST))
+            if multicast:
+                rogue.sendto(wrong, (DEFAULT_MULTICAST_GROUP, port))
+            else:
+                (client_address,) = server.clients
+                rogue.sendto(wrong, client_address)
+                server._command.sendto(wrong, client_address)
+        frames = receive(client, 0.3)
+        assert client.model_definitions is first and len(frames) > 10
+        assert client.stats.ignored >= ignored + (1 if multicast else 2)
+        assert client.state is ClientState.STREAMING and client.stats.reconnects == 0
+
+
+def test_an_inconsistent_model_definitions_set_is_refused_and_the_one_in_use_kept() -> None:
+    with running(server_config(version=V41)) as server, client_for(server) as client:
+        client.connect(timeout=2.0)
+        first = client.model_definitions
+        server.set_rigid_bodies([RigidBodyDescription('link1', 1), RigidBodyDescription('x', 1)])
+        receive(client, 0.3)
+        assert client.model_definitions is first
+        assert client.stats.definitions_refused >= 2  # asked again, refused again
+        assert client.definitions_problem == (
+            'model definitions refused: rigid body id 1 defined twice'
+        )
+        assert client.state is ClientState.DESCRIBING
+        server.set_rigid_bodies([*LINKS, RigidBodyDescription('link4', 4)])
+        receive(client, until=lambda got: client.model_definitions is not first)
+        receive(client, 0.2)  # the frame saying the models changed is answered too
+        assert client.model_definitions.rigid_body_names()[4] == 'link4'
+        assert client.definitions_problem == '' and client.state is ClientState.STREAMING
 
 
 def test_malformed_datagrams_are_counted_never_raised() -> None:

@@ -1,6 +1,7 @@
 """The mocap bridge's health over each diagnostics period: rate, losses, latency, per-link
 tracking quality (mean marker error, frames untracked, yaw jumps refused), frames dropped by
-the input's checks, and input failures (ERROR: the input path failed and was restarted).
+the input's checks, input failures (ERROR: the input path failed and was restarted) and the
+input's model definitions (ERROR when stale or inconsistent).
 
 `record` is called from the thread that publishes states, `report` from the diagnostics
 timer; a lock keeps the interval's numbers consistent between them.
@@ -24,12 +25,13 @@ MS_PER_S = 1000.0
 
 @dataclass(frozen=True)
 class InputCounters:
-    """Totals an input reports: frames it dropped as bad, failures of its path, and whether
-    it is still receiving."""
+    """Totals an input reports: frames it dropped as bad, failures of its path, whether it
+    is still receiving, and what is wrong with its model definitions ('' if nothing)."""
 
     rejected: int = 0
     failures: int = 0
     receiving: bool = True
+    definitions_problem: str = ''
 
 
 @dataclass(frozen=True)
@@ -139,6 +141,8 @@ class BridgeHealth:
             return HealthReport(ERROR, 'mocap input stopped', values)
         if failures:
             return HealthReport(ERROR, f'mocap input failed {failures} times: restarted', values)
+        if counters.definitions_problem:
+            return HealthReport(ERROR, counters.definitions_problem, values)
         if not states:
             return HealthReport(ERROR, 'no mocap frames', values)
         if invalid or dropped or rejected:

@@ -7,8 +7,11 @@ before any number of it reaches the clock or the tracker. Whatever fails in the 
 (a socket, the client, a bug) is caught: the failure is counted and kept for diagnostics
 (ERROR), and the input restarts with a new client after RESTART_DELAY.
 `FrameConverter` maps rigid bodies to links through the mocap mapping, re-resolving names
-whenever the server sends new model definitions (a mapping that names rigid bodies waits for
-the first ones); rigid bodies of no link are reported once each and ignored.
+whenever the client adopts new model definitions (a mapping that names rigid bodies waits for
+the first ones); rigid bodies of no link are reported once each and ignored. Definitions that
+do not define a name of the mapping, or that are stale (STALE_FRAMES checked frames in a row
+stream a rigid body they do not define: the definitions are asked for again), are a problem
+the input reports (ERROR on /diagnostics), as is a set the client refused as inconsistent.
 """
 
 from __future__ import annotations
@@ -32,6 +35,7 @@ log = logging.getLogger(__name__)
 MAX_LATENCY = 10.0  # [s] a tick-stamp latency beyond this is corrupt, reported as 0
 POLL_TIMEOUT = 0.1  # [s] longest wait for a frame before checking for stop
 RESTART_DELAY = 0.5  # [s] after an input failure, before the input starts again
+STALE_FRAMES = 10  # frames in a row with rigid bodies the definitions lack: they are stale
 
 
 class FrameConverter:
@@ -46,6 +50,8 @@ class FrameConverter:
         self._needs_names = any(entry.name for entry in mapping.entries)
         self._definitions: ModelDefinitions | None = None
         self._link_of_id = self._resolve(None)
+        self._undefined: set[int] = set()  # streamed ids the definitions lack, this run
+        self._undefined_frames = 0  # checked frames in a row streaming such ids
 
     def set_definitions(self, definitions: ModelDefinitions | None) -> None:
         """Adopt the server's model definitions (names -> ids), when they are new."""
@@ -53,6 +59,26 @@ class FrameConverter:
             self._definitions = definitions
             self._link_of_id = self._resolve(definitions.rigid_body_ids())
             self.unknown_ids.clear()
+            self._undefined, self._undefined_frames = set(), 0
+
+    @property
+    def stale(self) -> bool:
+        """Whether the frames have streamed rigid bodies the definitions lack for
+        STALE_FRAMES frames in a row."""
+        return self._undefined_frames >= STALE_FRAMES
+
+    def definitions_problem(self) -> str:
+        """What is wrong with the definitions in use ('' if nothing, or none yet)."""
+        if self._definitions is None:
+            return ''
+        defined = self._definitions.rigid_body_ids()
+        missing = [e.name for e in self.mapping.entries if e.name and e.name not in defined]
+        if missing:
+            return f'model definitions define no rigid body named {", ".join(missing)}'
+        if self.stale:
+            ids = ' '.join(map(str, sorted(self._undefined)))
+            return f'model definitions stale: the frames stream rigid bodies {ids} undefined'
+        return ''
 
     def _resolve(self, defined: dict[str, int] | None) -> dict[int, int]:
         resolution = self.mapping.resolve(defined)
@@ -66,6 +92,7 @@ class FrameConverter:
         if self._needs_names and self._definitions is None:
             self.early += 1
             return None
+        self._note_undefined(frame)
         links: list[PlanarPose | None] = [None] * self.n_links
         errors = [math.nan] * self.n_links
         for body in frame.rigid_bodies:
@@ -92,6 +119,17 @@ class FrameConverter:
             _system_latency(frame, clock_frequency_hz),
             tuple(errors),
         )
+
+    def _note_undefined(self, frame: Frame) -> None:
+        if self._definitions is None:
+            return
+        defined = self._definitions.rigid_body_names()
+        undefined = {body.id for body in frame.rigid_bodies if body.id not in defined}
+        if undefined:
+            self._undefined |= undefined
+            self._undefined_frames += 1
+        else:
+            self._undefined, self._undefined_frames = set(), 0
 
 
 class FrameClock:
@@ -193,6 +231,7 @@ class NatNetInput:
             'unknown rigid bodies': ' '.join(map(str, sorted(self.converter.unknown_ids))),
             'unusable poses': str(self.converter.unusable),
             'frames before model definitions': str(self.converter.early),
+            'model definitions': self._definitions_problem() or 'consistent',
             'unhandled frames': str(self.sink_errors),
             'frames dropped by check': str(self.check.dropped_total),
             **{f'dropped: {reason}': str(count) for reason, count in sorted(dropped.items())},
@@ -206,7 +245,10 @@ class NatNetInput:
     def counters(self) -> InputCounters:
         """Totals for the bridge's health report."""
         rejected = self.check.dropped_total + self.client.stats.decode_errors
-        return InputCounters(rejected, self.failures, self.running)
+        return InputCounters(rejected, self.failures, self.running, self._definitions_problem())
+
+    def _definitions_problem(self) -> str:
+        return self.client.definitions_problem or self.converter.definitions_problem()
 
     @property
     def running(self) -> bool:
@@ -248,6 +290,8 @@ class NatNetInput:
         for frame, stamp_ns in zip(good, stamps, strict=True):
             try:
                 sample = self.converter.convert(frame, clock_frequency_hz)
+                if self.converter.stale:
+                    self.client.refresh_definitions(self.converter.definitions_problem())
                 if sample is not None:
                     self._sink(sample, stamp_ns)
             except Exception as error:  # keep receiving: one bad frame must not end input

@@ -13,9 +13,13 @@ client sends keep-alives. The server's answer decides: when Motive announces a d
 group or data port than configured, the client follows it and says so at WARN (and why no
 frames can arrive, when it cannot follow).
 
-Trust: server info and model definitions are taken only from the server's address, server
-info only as the answer to a connect request, and only well-formed (a bitstream this codec
-knows, a clock frequency, a multicast group and port when multicast). A server streaming a
+Trust: server info and model definitions are taken only from the command channel (from the
+server's command port to the socket the client sends its requests from), server info only as the
+answer to a connect request and only well-formed (a bitstream this codec knows, a clock
+frequency, a multicast group and port when multicast), model definitions only as the answer
+to a model request and only a consistent set (`ModelDefinitions.problem`): anything else is
+ignored and counted, an inconsistent set is refused (`definitions_problem`) and asked for
+again, and the set in use is kept until a consistent one replaces it. A server streaming a
 bitstream this client cannot decode is refused with one ERROR line naming the version
 (state `refused`; it asks again every `refused_retry` seconds).
 """
@@ -111,6 +115,7 @@ class ClientStats:
     ignored: int = 0  # datagrams not used: foreign senders, frames before any server info
     handshakes: int = 0  # server infos adopted
     refused: int = 0  # server infos refused: malformed, or a bitstream this codec cannot read
+    definitions_refused: int = 0  # model definitions answered that were inconsistent
     reconnects: int = 0  # handshakes restarted after the stream stopped, broke or restarted
     socket_errors: int = 0
     last_error: str = ''
@@ -124,6 +129,7 @@ class NatNetClient:
         self.stats = ClientStats()
         self.server_info: ServerInfo | None = None
         self.model_definitions: ModelDefinitions | None = None
+        self.definitions_problem = ''  # why the last model definitions answered were refused
         self.state = ClientState.CLOSED
         self._command: socket.socket | None = None
         self._data: socket.socket | None = None
@@ -242,7 +248,7 @@ class NatNetClient:
     def _drain(self, sock: socket.socket) -> None:
         for _ in range(MAX_PACKETS_PER_DRAIN):
             try:
-                data, (ip, _port) = sock.recvfrom(MAX_DATAGRAM)
+                data, (ip, port) = sock.recvfrom(MAX_DATAGRAM)
             except BlockingIOError:
                 return
             except OSError as err:
@@ -253,11 +259,14 @@ class NatNetClient:
             if sock is self._command and not from_server:
                 self.stats.ignored += 1
             else:
-                self._handle(data, from_server)
+                command = sock is self._command and port == self.config.command_port
+                self._handle(data, from_server, command)
             if sock is not self._command and sock is not self._data:
                 return  # the data socket was replaced while draining it
 
-    def _handle(self, data: bytes, from_server: bool = True) -> None:
+    def _handle(self, data: bytes, from_server: bool = True, command: bool = True) -> None:
+        """One datagram from the server's address or not; `command`: it came from the
+        server's command port to the command socket, the channel that answers requests."""
         is_frame = peek_message_id(data) == MessageId.FRAME_OF_DATA
         if not is_frame and not from_server:
             # Multicast frames may come from any of the server's interfaces; what configures
@@ -280,6 +289,9 @@ class NatNetClient:
                 ):
                     self._begin_handshake(f'{self._consecutive_errors} frames failed to decode')
             return
+        if not (is_frame or command):  # configuring, but not on the channel that answers
+            self.stats.ignored += 1
+            return
         self._dispatch(message)
 
     def _dispatch(self, message: Message) -> None:
@@ -288,13 +300,33 @@ class NatNetClient:
             self._on_frame(message, now)
         elif isinstance(message, ServerInfo) and self.state in _ASKING:
             self._on_server_info(message, now)
-        elif isinstance(message, ModelDefinitions) and self.state is not ClientState.CONNECTING:
-            self.model_definitions = message
-            if self.state is ClientState.DESCRIBING:
-                self.state = ClientState.STREAMING
-                log.info('NatNet streaming: %d rigid bodies defined', len(message.rigid_bodies))
+        elif isinstance(message, ModelDefinitions) and self.state is ClientState.DESCRIBING:
+            self._on_definitions(message)
         else:
             self.stats.ignored += 1
+
+    def _on_definitions(self, definitions: ModelDefinitions) -> None:
+        """The answer to a model request: adopted when consistent, else refused (and asked
+        for again by the retry timer), the set in use kept."""
+        problem = definitions.problem()
+        if problem:
+            message = f'model definitions refused: {problem}'
+            if message != self.definitions_problem:
+                log.error('NatNet %s (asking again)', message)
+            self.definitions_problem = message
+            self._error('definitions_refused', message)
+            return
+        self.model_definitions, self.definitions_problem = definitions, ''
+        self.state = ClientState.STREAMING
+        log.info('NatNet streaming: %d rigid bodies defined', len(definitions.rigid_bodies))
+
+    def refresh_definitions(self, reason: str) -> None:
+        """Ask the server for its model definitions again (when streaming), e.g. because the
+        frames stream rigid bodies the definitions in use do not define."""
+        if self.state is ClientState.STREAMING:
+            log.warning('NatNet model definitions requested again: %s', reason)
+            self.state = ClientState.DESCRIBING
+            self._request(RequestModelDef(), time.monotonic())
 
     def _on_server_info(self, info: ServerInfo, now: float) -> None:
         try:

@@ -385,6 +385,22 @@ class ModelDefinitions(Message):
         """Rigid body name -> id."""
         return {body.name: body.id for body in self.rigid_bodies}
 
+    def problem(self) -> str:
+        """What makes the set inconsistent ('' if nothing): a rigid body without a printable
+        name or with a negative id, or two rigid bodies sharing a name or an id. A corrupt
+        datagram can decode as a set; names must map to ids one to one."""
+        bodies = self.rigid_bodies
+        for body in bodies:
+            if not body.name or not body.name.isprintable():
+                return f'rigid body id {body.id} has the name {body.name!r}'
+            if body.id < 0:
+                return f'rigid body {body.name!r} has the id {body.id}'
+        for what, values in (('name', [b.name for b in bodies]), ('id', [b.id for b in bodies])):
+            repeated = sorted({v for v in values if values.count(v) > 1}, key=str)
+            if repeated:
+                return f'rigid body {what} {repeated[0]!r} defined twice'
+        return ''
+
     @classmethod
     def read(cls, buf: ParseBuffer, version: Version) -> ModelDefinitions:
         layout = layout_of(version)
