@@ -28,7 +28,7 @@ from swimmer_driver.sim.servos import ServoBank
 from swimmer_driver.sim.settings import pool_settings, servo_errors
 from swimmer_model.config.robot import load_robot
 from swimmer_model.config.schema import validate
-from swimmer_model.gaits.schedule import GaitSchedule
+from swimmer_model.gait_generator.schedule import GaitSchedule
 from swimmer_model.physics import se2
 
 CONFIG = Path(__file__).resolve().parents[1] / 'config'

@@ -12,8 +12,8 @@ from swimmer_model.config.parameters import GaitGeneratorParams
 from swimmer_model.config.robot import load_robot
 from swimmer_model.config.schema import ConfigError
 from swimmer_model.config.servo_lag import ServoLag, load_servo_lag, save_servo_lag
-from swimmer_model.gaits.command import REFUSED, Command, GaitCommands, gait_from_values
-from swimmer_model.gaits.schedule import GaitState, Modulation
+from swimmer_model.gait_generator.command import REFUSED, Command, GaitCommands, gait_from_values
+from swimmer_model.gaits.values import GaitState, Modulation
 
 ROBOT = Path(__file__).resolve().parents[2] / 'swimmer_bringup' / 'config' / 'robot_3link.yaml'
 RATE = 100.0  # Hz, the setpoint rate under test

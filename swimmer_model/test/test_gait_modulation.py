@@ -7,15 +7,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from swimmer_model.config.gait_limits import check_steering
 from swimmer_model.config.robot import load_robot
-from swimmer_model.gaits.schedule import (
-    GaitRefused,
-    GaitSchedule,
-    GaitSpec,
-    GaitState,
-    Modulation,
-    check_steering,
-)
+from swimmer_model.gait_generator.schedule import GaitSchedule
+from swimmer_model.gaits.values import GaitRefused, GaitSpec, GaitState, Modulation
 
 CONFIG = Path(__file__).resolve().parents[2] / 'swimmer_bringup' / 'config'
 RATE = 50.0  # Hz, the generator's default tick

@@ -8,7 +8,8 @@ import pytest
 
 from swimmer_model.config.robot import load_robot
 from swimmer_model.config.schema import ConfigError
-from swimmer_model.gaits.schedule import GaitRefused, GaitSchedule, GaitSpec, GaitState
+from swimmer_model.gait_generator.schedule import GaitSchedule
+from swimmer_model.gaits.values import GaitRefused, GaitSpec, GaitState
 
 CONFIG = Path(__file__).resolve().parents[2] / 'swimmer_bringup' / 'config'
 RATE = 50.0  # Hz, the generator's default tick

@@ -12,8 +12,9 @@ from swimmer_model.config.robot import load_robot
 from swimmer_model.config.schema import ConfigError
 from swimmer_model.config.servo_lag import ServoLag, load_servo_lag, save_servo_lag
 from swimmer_model.control.lag import CycleResponses
+from swimmer_model.gait_generator.schedule import GaitSchedule
 from swimmer_model.gaits.families import AmplitudeRamp, ThreeLinkHarmonic
-from swimmer_model.gaits.schedule import GaitRefused, GaitSchedule, GaitSpec, GaitState, Lead
+from swimmer_model.gaits.values import GaitRefused, GaitSpec, GaitState, Lead
 
 ROBOT = load_robot(
     Path(__file__).resolve().parents[2] / 'swimmer_bringup' / 'config' / 'robot_3link.yaml'

@@ -11,14 +11,8 @@ import numpy as np
 import pytest
 
 from swimmer_model.config.robot import load_robot
-from swimmer_model.gaits.schedule import (
-    GaitRefused,
-    GaitSchedule,
-    GaitSpec,
-    GaitState,
-    Modulation,
-    Setpoint,
-)
+from swimmer_model.gait_generator.schedule import GaitSchedule
+from swimmer_model.gaits.values import GaitRefused, GaitSpec, GaitState, Modulation, Setpoint
 
 ROBOT = Path(__file__).resolve().parents[2] / 'swimmer_bringup' / 'config' / 'robot_3link.yaml'
 RATE = 50.0  # [Hz] the generator's default tick

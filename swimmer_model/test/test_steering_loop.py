@@ -9,7 +9,7 @@ from swimmer_model.config.robot import load_robot
 from swimmer_model.control.goals import parse_goal
 from swimmer_model.control.steering import Pool
 from swimmer_model.control.steering_loop import REFUSED, STOPPED, Level, SteeringLoop
-from swimmer_model.gaits.schedule import GaitState
+from swimmer_model.gaits.values import GaitState
 
 ROBOT = Path(__file__).resolve().parents[2] / 'swimmer_bringup' / 'config' / 'robot_3link.yaml'
 S = 1_000_000_000  # [ns]

@@ -32,12 +32,13 @@ from swimmer_driver.servo.calibration import Calibration
 from swimmer_driver.servo.parameters import ServoDriverParams
 from swimmer_driver.sim.schema import SimConfig
 from swimmer_model.config.gait import MIN_SETPOINTS_PER_CYCLE, GaitConfig
+from swimmer_model.config.gait_limits import steering_offset
 from swimmer_model.config.parameters import GaitGeneratorParams, ModelParams, SteeringParams
 from swimmer_model.config.robot import RobotConfig
 from swimmer_model.config.schema import ConfigError, Strict, declared, refuse
 from swimmer_model.control.goals import parse_goal
 from swimmer_model.control.steering import Pool
-from swimmer_model.gaits.schedule import GaitRefused, steering_offset
+from swimmer_model.gaits.values import GaitRefused
 
 HARDWARE_KINDS = ('sim', 'real')
 NATNET_COMMAND_PORT = 1510

@@ -34,7 +34,8 @@ from swimmer_driver.sim.rig import RigWiring
 from swimmer_driver.sim.servos import ServoBank
 from swimmer_driver.sim.settings import pool_settings, servo_errors
 from swimmer_driver.sim.transmitter import LOOPBACK, SimTransmitter
-from swimmer_model.gaits.schedule import GaitRefused, GaitSchedule
+from swimmer_model.gait_generator.schedule import GaitSchedule
+from swimmer_model.gaits.values import GaitRefused
 
 
 def _stderr(line: str) -> None:

@@ -19,6 +19,7 @@ from typing import Any, Literal
 import numpy as np
 from pydantic import ValidationInfo, model_validator
 
+from swimmer_model.config.gait_limits import check_feasible
 from swimmer_model.config.robot import MAX_JOINT_ANGLE, RobotConfig
 from swimmer_model.config.schema import (
     ConfigError,
@@ -31,7 +32,7 @@ from swimmer_model.config.schema import (
     validate,
 )
 from swimmer_model.gaits.families import GAIT_FAMILIES
-from swimmer_model.gaits.schedule import GaitRefused, GaitSpec, check_feasible
+from swimmer_model.gaits.values import GaitRefused, GaitSpec
 
 MAX_FREQUENCY = 5.0  # [Hz]
 MIN_SETPOINTS_PER_CYCLE = 10  # setpoints per gait cycle: fewer and the stream aliases the gait

@@ -19,19 +19,14 @@ from dataclasses import dataclass, replace
 from enum import IntEnum
 from typing import Any
 
+from swimmer_model.config.gait_limits import steering_offset
 from swimmer_model.config.robot import RobotConfig
 from swimmer_model.config.schema import ConfigError
 from swimmer_model.control.cycle_map import CycleMap, SteeredGait
 from swimmer_model.control.goals import GoalConfig, parse_goal
 from swimmer_model.control.log import Log
 from swimmer_model.control.steering import Decision, Pool, StayInPool, SteeringController
-from swimmer_model.gaits.schedule import (
-    GaitRefused,
-    GaitSpec,
-    GaitState,
-    Modulation,
-    steering_offset,
-)
+from swimmer_model.gaits.values import GaitRefused, GaitSpec, GaitState, Modulation
 from swimmer_model.units import NS_PER_S
 
 REFUSED = 'refused: this session does not take steering goals from outside'

@@ -11,7 +11,7 @@ another gait, not finite, beyond the limits). With lag_compensation it measures 
 response each whole running cycle (the state's raw joint angles against its own commands)
 and leads the commands to cancel it (gaits.lead), the estimate kept in servo_lag_file for
 the next session; a lead beyond the limits is refused in one line. Follows ROS time, so it
-runs under use_sim_time. The behaviour is swimmer_model.gaits.command's; this node connects
+runs under use_sim_time. The behaviour is swimmer_model.gait_generator.command's; this node connects
 it to its parameters, topics, service and timer.
 """
 
@@ -27,7 +27,7 @@ from swimmer_model.config.gait import GaitConfig, parameter_limits
 from swimmer_model.config.parameters import GaitGeneratorParams
 from swimmer_model.config.robot import load_robot
 from swimmer_model.config.schema import ConfigError
-from swimmer_model.gaits.command import GaitCommands
+from swimmer_model.gait_generator.command import GaitCommands
 from swimmer_model.gaits.families import GAIT_FAMILIES
 from swimmer_model.ros import names
 from swimmer_model.ros.fast_exit import exit_now

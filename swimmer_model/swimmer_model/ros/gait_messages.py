@@ -8,7 +8,7 @@ from swimmer_msgs.msg import Gait, GaitModulation, JointSetpoints
 
 from swimmer_model.config.gait import PER_JOINT
 from swimmer_model.gaits.families import GAIT_FAMILIES
-from swimmer_model.gaits.schedule import GaitSpec, Modulation, Setpoint
+from swimmer_model.gaits.values import GaitSpec, Modulation, Setpoint
 from swimmer_model.ros.stamps import ns_stamp
 
 

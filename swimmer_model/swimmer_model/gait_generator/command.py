@@ -33,15 +33,8 @@ from swimmer_model.config.schema import ConfigError, Problem
 from swimmer_model.config.servo_lag import ServoLag, load_servo_lag, save_servo_lag
 from swimmer_model.control.lag import CycleResponses
 from swimmer_model.control.log import Log
-from swimmer_model.gaits.schedule import (
-    GaitRefused,
-    GaitSchedule,
-    GaitSpec,
-    GaitState,
-    Lead,
-    Modulation,
-    Setpoint,
-)
+from swimmer_model.gait_generator.schedule import GaitSchedule
+from swimmer_model.gaits.values import GaitRefused, GaitSpec, GaitState, Lead, Modulation, Setpoint
 from swimmer_model.physics.se2 import wrap
 
 GAIT_KEYS = tuple(GaitConfig.model_fields)

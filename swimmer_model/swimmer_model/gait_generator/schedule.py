@@ -21,174 +21,28 @@ from __future__ import annotations
 import copy
 import math
 from dataclasses import dataclass, field, replace
-from enum import IntEnum
 
 import numpy as np
 
+from swimmer_model.config.gait_limits import CHECK_SAMPLES_PER_CYCLE, check_feasible, check_limits
 from swimmer_model.config.robot import RobotConfig
-from swimmer_model.gaits.families import (
-    GAIT_FAMILIES,
-    AmplitudeRamp,
-    Gait,
-    HarmonicGait,
-    ThreeLinkHarmonic,
-    TravellingWave,
+from swimmer_model.gaits.families import AmplitudeRamp
+from swimmer_model.gaits.modulated import ModulatedHarmonic
+from swimmer_model.gaits.values import (
+    MODULATED_FAMILIES,
+    TWO_PI,
+    GaitRefused,
+    GaitSpec,
+    GaitState,
+    Lead,
+    Modulation,
+    Setpoint,
+    harmonic_params,
 )
-from swimmer_model.gaits.lead import LedGait, centers
-from swimmer_model.gaits.modulated import HarmonicParams, ModulatedHarmonic
 
-TWO_PI = 2.0 * math.pi
-CHECK_SAMPLES_PER_CYCLE = 256  # samples per cycle when checking a gait against the limits
-MODULATED_FAMILIES = ('harmonic_3link',)  # families the gait generator modulates per cycle
-STEERING_OFFSET_MARGIN = 0.01  # [rad] kept between amplitude + offset and a joint limit
 MAX_STEP = 0.5  # [s]: a longer gap between steps (a stalled clock) is not followed
 MAX_LEAD = 0.25  # [s] the longest servo lag a lead cancels
 RATIO_RANGE = (0.5, 2.0)  # servo amplitude ratios a lead divides by
-
-
-class GaitState(IntEnum):
-    """Matches the STATE_ constants of swimmer_msgs/JointSetpoints."""
-
-    IDLE = 0
-    RAMP_IN = 1
-    RUNNING = 2
-    RAMP_OUT = 3
-    PAUSED = 4
-
-
-class GaitRefused(ValueError):
-    """A gait the robot cannot follow; the message says why, `key` which gait field to change
-    and `allowed` what would do."""
-
-    def __init__(self, message: str, key: str = '', allowed: str = '') -> None:
-        super().__init__(message)
-        self.key = key
-        self.allowed = allowed
-
-
-@dataclass(frozen=True)
-class GaitSpec:
-    """A gait as the ROS interface describes it (swimmer_msgs/Gait, parameters)."""
-
-    family: str
-    amplitude: float = 0.0
-    frequency: float = 0.25  # [Hz]
-    phase: float = 0.0  # [rad]
-    offset: float = 0.0  # [rad]
-    amplitudes: tuple[float, ...] = ()
-    phases: tuple[float, ...] = ()
-    offsets: tuple[float, ...] = ()
-    ramp_cycles: int = 1
-    cycles: int = 0  # at full amplitude; 0 = until stopped
-
-    def shape(self, n_joints: int) -> Gait:
-        """The periodic shape at unit angular frequency (period 2*pi in s)."""
-        if self.family == 'harmonic_3link':
-            if n_joints != 2:
-                raise GaitRefused(
-                    f'the 3-link harmonic gait needs 2 joints, the robot has {n_joints}',
-                    'family',
-                    'travelling_wave or harmonic',
-                )
-            return ThreeLinkHarmonic(self.amplitude, self.phase, self.offset)
-        if self.family == 'travelling_wave':
-            return TravellingWave(n_joints, self.amplitude, self.phase)
-        if self.family == 'harmonic':
-            if not (len(self.amplitudes) == len(self.phases) == n_joints):
-                raise GaitRefused(
-                    f'the harmonic gait needs {n_joints} amplitudes and phases',
-                    'amplitudes',
-                    f'{n_joints} amplitudes and {n_joints} phases',
-                )
-            offsets = self.offsets or (0.0,) * n_joints
-            return HarmonicGait(self.amplitudes, self.phases, offsets)
-        raise GaitRefused(f'unknown gait family {self.family!r}', 'family', str(GAIT_FAMILIES))
-
-    def ramped(self, n_joints: int) -> AmplitudeRamp:
-        hold = self.cycles if self.cycles > 0 else None
-        return AmplitudeRamp(self.shape(n_joints), self.ramp_cycles, hold)
-
-
-@dataclass(frozen=True)
-class Lead:
-    """The servos' response the command cancels: per joint the lag [s] and the amplitude
-    ratio (measured / commanded swing), as control.lag estimates them."""
-
-    lag: tuple[float, ...]
-    ratio: tuple[float, ...]
-
-    def led(self, gait: Gait, frequency: float) -> LedGait:
-        """The command for gait (unit angular frequency) at frequency [Hz]."""
-        shift = TWO_PI * frequency * np.asarray(self.lag)
-        return LedGait(gait, shift, 1.0 / np.asarray(self.ratio), centers(gait))
-
-
-def check_feasible(spec: GaitSpec, robot: RobotConfig, lead: Lead | None = None) -> AmplitudeRamp:
-    """The ramped gait if the robot's joint and rate limits allow it (as led, with a
-    lead), else GaitRefused."""
-    if not (math.isfinite(spec.frequency) and spec.frequency > 0):
-        raise GaitRefused(f'frequency must be positive and finite, got {spec.frequency}')
-    if spec.ramp_cycles < 0 or spec.cycles < 0:
-        raise GaitRefused('ramp_cycles and cycles must be non-negative')
-    try:
-        gait = spec.ramped(robot.swimmer.n_joints)
-    except ValueError as error:
-        raise GaitRefused(str(error)) from None
-    # Ramp in, one cycle at full amplitude, ramp out: every angle and rate the gait reaches.
-    sample = AmplitudeRamp(gait.gait, gait.ramp_cycles, 1, gait.neutral)
-    cycles = 2 * spec.ramp_cycles + 1
-    s = np.linspace(0.0, TWO_PI * cycles, CHECK_SAMPLES_PER_CYCLE * cycles, endpoint=False)
-    check_limits(sample, s, spec.frequency, robot, spec.family)
-    if lead is not None:
-        check_limits(lead.led(sample, spec.frequency), s, spec.frequency, robot, spec.family)
-    return gait
-
-
-def check_limits(gait: Gait, s: np.ndarray, frequency: float, robot: RobotConfig, family: str):
-    """GaitRefused unless the gait (at unit angular frequency, sampled at phases s [rad]) stays
-    within every joint's angle limits and, at `frequency` [Hz], its rate limit."""
-    theta = gait.theta(s)
-    rate = np.abs(gait.theta_dot(s)) * TWO_PI * frequency
-    for j, name in enumerate(robot.joint_names):
-        low, high = theta[:, j].min(), theta[:, j].max()
-        if low < robot.lower[j] or high > robot.upper[j]:
-            raise GaitRefused(
-                f'{name} would reach [{low:.3f}, {high:.3f}] rad, beyond its limits',
-                'amplitudes' if family == 'harmonic' else 'amplitude',
-                f'{name} within [{robot.lower[j]:.3f}, {robot.upper[j]:.3f}] rad '
-                '(amplitude and offset together)',
-            )
-        if rate[:, j].max() > robot.max_rate[j]:
-            raise GaitRefused(
-                f'{name} would move at {rate[:, j].max():.2f} rad/s, beyond its rate limit',
-                'frequency',
-                f'a peak rate 2 pi f amplitude of {name} <= {robot.max_rate[j]:.2f} rad/s',
-            )
-
-
-@dataclass(frozen=True)
-class Setpoint:
-    """One step of the schedule: what the gait generator publishes."""
-
-    position: np.ndarray  # [rad]
-    velocity: np.ndarray  # [rad/s]
-    phase: float  # [rad] in [0, 2*pi)
-    cycle: int
-    state: GaitState
-    gait_id: str
-    spec: GaitSpec | None = None  # the active gait, None when idle
-
-
-@dataclass(frozen=True)
-class Modulation:
-    """Parameters of a 3-link harmonic gait from `cycle` on (swimmer_msgs/GaitModulation)."""
-
-    gait_id: str
-    cycle: int
-    amplitude: float  # [rad]
-    phase: float  # [rad]
-    offset: float  # [rad]
-    stop: bool = False  # ramp out to the neutral shape from `cycle` instead
 
 
 @dataclass
@@ -421,75 +275,3 @@ class GaitSchedule:
         if cycles >= end - ramp:
             return GaitState.RAMP_OUT
         return GaitState.RUNNING
-
-
-def harmonic_params(spec: GaitSpec) -> HarmonicParams:
-    """A 3-link harmonic gait's per-joint (amplitudes, phases, offsets), as ThreeLinkHarmonic
-    evaluates it."""
-    shape = ThreeLinkHarmonic(spec.amplitude, spec.phase, spec.offset)
-    arrays = (shape.amplitudes, shape.phases, shape.offsets)
-    return HarmonicParams(*(tuple(a.tolist()) for a in arrays))
-
-
-def check_steering(
-    spec: GaitSpec, robot: RobotConfig, max_offset: float, approach_amplitude: float = 0.0
-) -> None:
-    """GaitRefused unless every modulation a steering controller may send for this 3-link gait
-    (offset within +-max_offset [rad], phase of either sign, the gait's amplitude or the
-    approach amplitude [rad] when > 0, any change from one cycle to the next, blended over a
-    cycle) keeps within the joint and rate limits."""
-    if spec.family not in MODULATED_FAMILIES:
-        raise GaitRefused(
-            f'steering modulates {", ".join(MODULATED_FAMILIES)} gaits, not {spec.family}',
-            'family',
-            ', '.join(MODULATED_FAMILIES),
-        )
-    amplitudes = (
-        (spec.amplitude, approach_amplitude) if approach_amplitude > 0 else (spec.amplitude,)
-    )
-    extremes = [spec] + [
-        replace(spec, amplitude=amplitude, offset=offset, phase=direction * spec.phase)
-        for amplitude in amplitudes
-        for offset in (-max_offset, max_offset)
-        for direction in (1, -1)
-    ]
-    s = np.linspace(TWO_PI, 2 * TWO_PI, CHECK_SAMPLES_PER_CYCLE, endpoint=False)
-    for old in extremes:
-        for new in extremes:
-            shape = ModulatedHarmonic(harmonic_params(old), 1.0)
-            shape.set_cycle(1, harmonic_params(new))
-            check_limits(shape, s, spec.frequency, robot, spec.family)
-
-
-def steering_offset(
-    spec: GaitSpec, robot: RobotConfig, max_offset: float, approach_amplitude: float = 0.0
-) -> float:
-    """The offset range [rad] a steering controller may use for this 3-link gait: max_offset,
-    less what the joint limits leave beside the amplitude. GaitRefused (key `amplitude`,
-    `approach_amplitude` or `frequency`) when no offset is left, when the approach amplitude is
-    not below the gait's, or when a modulation would break the limits (check_steering)."""
-    room = min(min(robot.upper) - spec.amplitude, -max(robot.lower) - spec.amplitude)
-    offset = min(max_offset, room - STEERING_OFFSET_MARGIN)
-    if offset <= 0.0:
-        raise GaitRefused(
-            f'{spec.amplitude:g} rad leaves no offset within the joint limits to steer with',
-            'amplitude',
-            f'< {room:g} rad',
-        )
-    if approach_amplitude >= spec.amplitude:
-        raise GaitRefused(
-            f'{approach_amplitude:g} rad is not below the gait amplitude {spec.amplitude:g} rad',
-            'approach_amplitude',
-            f'0 (off) or < {spec.amplitude:g} rad',
-        )
-    try:
-        check_steering(spec, robot, offset, approach_amplitude)
-    except GaitRefused as error:
-        if error.key == 'family':
-            raise
-        raise GaitRefused(
-            f'steering (offsets to +-{offset:.3f} rad, reversals): {error}',
-            'frequency',
-            'a lower frequency or amplitude',
-        ) from None
-    return offset
