@@ -244,8 +244,9 @@ def test_return_to_neutral_is_rate_limited_ends_with_the_neutral_streak_and_clos
     assert tail[-NEUTRAL_STREAK:] == [joints(NEUTRAL)] * NEUTRAL_STREAK
     assert joints(NEUTRAL) not in tail[:-NEUTRAL_STREAK]
     assert rig.link.closed
-    # Every frame of the return went to the sink too (the node publishes them).
+    # Every frame of the return went to the sink too (the node publishes them), numbered.
     assert [joints(w.frame.channels) for w in rig.written] == frames
+    assert [w.sequence for w in rig.written] == list(range(1, len(frames) + 1))
 
 
 def test_return_to_neutral_gives_up_after_its_timeout_and_still_closes():

@@ -1,9 +1,8 @@
 """servo_driver node: joint setpoints in, MULTI frames to the RF module on a fixed period.
 
 A thin shell over `servo.driver.Driver`: joint_setpoints (relative to the node's namespace)
-in, each frame the pump wrote out on servo_frames, the arm and bind services (when
-allow_external_commands; bind only disarmed), /diagnostics every second. Starts disarmed
-unless arm_on_start; at shutdown, and in the emergency stop, rate-limited frames to neutral.
+in, each frame written out on servo_frames, the arm and bind services (allow_external_commands;
+bind disarmed only), /diagnostics every second. Rate-limited frames to neutral at the end.
 """
 
 from __future__ import annotations
@@ -70,8 +69,7 @@ class ServoDriver(Node):
         self.create_timer(DIAGNOSTICS_PERIOD, self.on_diagnostics)
         if self.values['gait_source']:
             self.create_timer(SOURCE_CHECK_PERIOD, self.check_publishers)
-        log.info(self.driver.describe())
-        self.driver.pump.start()
+        self.driver.start()
 
     def on_setpoints(self, msg: JointSetpoints) -> None:
         age = (self.get_clock().now().nanoseconds - stamp_ns(msg.header.stamp)) * 1e-9
@@ -113,11 +111,13 @@ class ServoDriver(Node):
         self.diag_pub.publish(diagnostics_message(stamp, name, *status.health(), url, values))
 
     def publish(self, written: WrittenFrame) -> None:
-        """Echo a frame the pump wrote (not a bind frame, none after the emergency stop)."""
+        """Echo a frame the pump wrote, stamped with its transmit time (on the driver's echo
+        thread; not a bind frame, none after the emergency stop)."""
         if written.command is None or self.emergency.is_set():
             return
-        sequence, stamp = self.driver.link.counters.frames_written, self.get_clock().now().to_msg()
-        msg = frame_message(stamp, written.command, self.driver.names, sequence)
+        since = Duration(seconds=self.driver.clock() - written.time)
+        stamp = (self.get_clock().now() - since).to_msg()
+        msg = frame_message(stamp, written.command, self.driver.names, written.sequence)
         try:
             self.frame_pub.publish(msg)
         except _rclpy.RCLError:  # the context is shutting down; shutdown() takes over the port

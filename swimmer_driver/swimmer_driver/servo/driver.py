@@ -2,9 +2,11 @@
 it does with a setpoint, an arm request and a bind request.
 
 The parts: the calibration and the frame header (`neutral_frame`), the `ServoDriverCore`,
-the `SerialLink`, the `FramePump` that writes the core's frames, the `SourceGate` and the
-diagnostics (`DriverStatus`). The servo_driver node declares the parameters, builds a
-`Driver` from their values and converts messages to and from these calls. Pure.
+the `SerialLink`, the `FramePump` that writes the core's frames (on its thread, nothing
+else), the `Handover` that gives each frame written to `on_written` on a thread of its own,
+the `SourceGate` and the diagnostics (`DriverStatus`). The servo_driver node declares the
+parameters, builds a `Driver` from their values and converts messages to and from these
+calls. Pure.
 """
 
 from __future__ import annotations
@@ -18,11 +20,14 @@ from swimmer_driver.servo.calibration import load_calibration
 from swimmer_driver.servo.core import FailsafePose, ServoDriverCore
 from swimmer_driver.servo.driver_status import DriverStatus
 from swimmer_driver.servo.frame_pump import CoreFrames, FramePump, WrittenFrame
+from swimmer_driver.servo.handover import Handover
 from swimmer_driver.servo.parameters import neutral_frame
 from swimmer_driver.servo.serial_link import SerialLink
 from swimmer_driver.servo.source_gate import SourceGate
 
 Report = Callable[[str], None]
+ECHO_TIMEOUT = 1.0
+"""[s] longest wait at the end for the frames written to be handed over."""
 
 
 class Reply(NamedTuple):
@@ -46,8 +51,9 @@ def outside_refusal(what: str, call: str) -> Reply:
 class Driver:
     """One servo driver from its parameter `values` (ValueError, one line, for values that
     cannot work, a port that does not open included). `on_written` gets every frame the
-    pump wrote; `warn` the link's reports; `error` each frame refused by the limits; `info`
-    the frame thread's priority."""
+    pump wrote, on the echo thread (`echo`); `warn` the link's reports; `error` each frame
+    refused by the limits and each echo failure; `info` the start line and the frame
+    thread's priority."""
 
     def __init__(
         self,
@@ -83,13 +89,14 @@ class Driver:
         self.link = SerialLink(values['port'], clock=clock, report=warn)
         if not self.link.open():
             raise ValueError(f'cannot open port {self.link.url}: {self.link.last_error}')
+        self.echo: Handover[WrittenFrame] = Handover(on_written, name='servo-echo', report=error)
         self.pump = FramePump(
             self.link,
             CoreFrames(self.core, self.template),
             limits=self.calibration.channel_limits(),
             period=values['frame_period'],
             clock=clock,
-            on_written=on_written,
+            on_written=self.echo.put,
             report=error,
             announce=info,
         )
@@ -100,13 +107,17 @@ class Driver:
         )
         if values['arm_on_start']:
             self.core.arm()
-        self._clock = clock
+        self.clock = clock
+        self.info = info
 
-    def describe(self) -> str:
-        """The start line: armed or not, the joints, the port and the frame period."""
+    def start(self) -> None:
+        """Say the start line (armed or not, the joints, the port, the frame period), then
+        start the echo thread and the frame pump's thread."""
         state = 'armed' if self.core.armed else 'disarmed'
         period = self.values['frame_period']
-        return f'{state}, {len(self.names)} joints on {self.link.url}, a frame every {period} s'
+        self.info(f'{state}, {len(self.names)} joints on {self.link.url}, a frame every {period} s')
+        self.echo.start()
+        self.pump.start()
 
     def take_setpoint(
         self,
@@ -126,7 +137,7 @@ class Driver:
         if refused is not None:
             self.core.refuse(refused)
             return f'setpoint refused: {refused.value} (gait id {gait_id!r})'
-        result = self.core.submit(positions, self._clock() - age, velocities)
+        result = self.core.submit(positions, self.clock() - age, velocities)
         if not result.accepted:
             return f'setpoint dropped: {result.reason.value}'
         if result.clamped:
@@ -160,6 +171,9 @@ class Driver:
         return Reply(success, message, f'bind: {message}')
 
     def return_to_neutral(self, abandon: Callable[[], bool] = lambda: False) -> bool:
-        """Disarm and send the rate-limited frames back to neutral; close the port."""
+        """Disarm and send the rate-limited frames back to neutral; close the port; hand
+        over the frames written (for at most ECHO_TIMEOUT)."""
         self.core.disarm()
-        return self.pump.return_to_neutral(self.neutral, abandon=abandon)
+        done = self.pump.return_to_neutral(self.neutral, abandon=abandon)
+        self.echo.stop(ECHO_TIMEOUT)
+        return done

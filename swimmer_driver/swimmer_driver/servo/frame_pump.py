@@ -8,7 +8,8 @@ Used by the servo driver node and by the bring-up tools, so both send frames the
   driver's `CoreFrames`: the core's commanded trajectory at that time), and learns whether
   it went out;
 - while a bind runs (`BindRequests`), the bind sequence's frames go out instead;
-- every frame written is handed to `on_written` (the node publishes it, a tool logs it);
+- every frame written is handed to `on_written` (the servo driver hands it to the thread
+  that publishes it, a tool logs it), with its number among the frames written;
 - `return_to_neutral` stops the thread and sends frames until NEUTRAL_STREAK consecutive
   neutral frames went out, or the timeout, then closes the link.
 
@@ -49,12 +50,14 @@ class FrameLink(Protocol):
 
 
 class WrittenFrame(NamedTuple):
-    """A frame that went out: its transmit time [s on the pump's clock], the frame, and the
-    core's command it carries (None: a bind frame, or a frame not made by a core)."""
+    """A frame that went out: its transmit time [s on the pump's clock], the frame, the
+    core's command it carries (None: a bind frame, or a frame not made by a core), and its
+    number among the frames the pump wrote (from 1)."""
 
     time: float
     frame: MultiFrame
     command: FrameCommand | None
+    sequence: int
 
 
 class FrameSource(Protocol):
@@ -115,6 +118,7 @@ class FramePump:
         self.announce = announce
         self.priority: Granted | None = None
         self.refused = 0
+        self.frames_written = 0
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, name='servo-frames', daemon=True)
 
@@ -162,7 +166,8 @@ class FramePump:
         self.source.written(ok, self.clock())
         if not ok:
             return None
-        written = WrittenFrame(now, frame, command)
+        self.frames_written += 1
+        written = WrittenFrame(now, frame, command, self.frames_written)
         self.on_written(written)
         return written
 
