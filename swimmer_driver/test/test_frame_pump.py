@@ -4,6 +4,7 @@ return to neutral with its neutral streak, bind frames for the bind window, the 
 stop. No sleeps, no DDS."""
 
 import math
+import sys
 import threading
 from pathlib import Path
 
@@ -376,7 +377,8 @@ def test_after_a_fault_the_frames_ramp_from_what_the_receiver_holds(fault):
     assert joints(rig.link.frames[-1][1].channels) == pose(*TARGET)
 
 
-def test_the_frame_thread_raises_its_priority_and_says_once_what_it_was_granted():
+def test_the_frame_thread_raises_its_priority_and_says_once_what_it_was_granted(monkeypatch):
+    monkeypatch.setattr(sys, 'setswitchinterval', lambda _: None)  # the process's, not ours
     time, link, release = FakeTime(), FakeLink(), threading.Event()
     said = []
     pump = FramePump(

@@ -5,32 +5,41 @@ mocap input): a real-time policy (SCHED_FIFO, else SCHED_RR) at the highest prio
 granted, else the lowest nice value the user may set (per thread on Linux), else nothing.
 It never fails: what was not permitted is skipped, and the result says what was granted,
 for one log line. Linux semantics; elsewhere the calls that do not exist are skipped.
+
+A Python thread that the kernel wakes on time still needs the GIL, and another thread holds
+it for up to the interpreter's switch interval (5 ms by default) before handing it over: the
+switch interval is shortened to GIL_SWITCH_INTERVAL too (process-wide, never lengthened).
 """
 
 from __future__ import annotations
 
 import os
 import resource
+import sys
 import threading
 from typing import NamedTuple
 
 NICE_LOWEST = -20
 """The lowest nice value there is."""
+GIL_SWITCH_INTERVAL = 0.0005
+"""[s] the longest another thread keeps the GIL from a thread that wants it."""
 
 
 class Granted(NamedTuple):
-    """What a thread got: a policy name ('SCHED_FIFO', 'SCHED_RR', 'nice' or 'unchanged')
-    and its level (the real-time priority, or the nice value)."""
+    """What a thread got: a policy name ('SCHED_FIFO', 'SCHED_RR', 'nice' or 'unchanged'),
+    its level (the real-time priority, or the nice value) and the GIL switch interval [s]."""
 
     policy: str
     level: int
+    switch_interval: float = GIL_SWITCH_INTERVAL
 
     def __str__(self) -> str:
+        gil = f', GIL switch interval {self.switch_interval * 1e3:.3g} ms'
         if self.policy == 'nice':
-            return f'nice {self.level} (no real-time policy permitted)'
+            return f'nice {self.level} (no real-time policy permitted){gil}'
         if self.policy == 'unchanged':
-            return f'priority unchanged at nice {self.level} (nothing higher permitted)'
-        return f'{self.policy} priority {self.level}'
+            return f'priority unchanged at nice {self.level} (nothing higher permitted){gil}'
+        return f'{self.policy} priority {self.level}{gil}'
 
 
 def _real_time_priorities(policy: int) -> list[int]:
@@ -72,12 +81,12 @@ def _lowest_nice(thread_id: int) -> Granted:
 def raise_thread_priority(thread_id: int | None = None) -> Granted:
     """Raise the scheduling priority of the thread `thread_id` (a native thread id; default
     the calling thread) as far as permitted: real-time first, else the lowest nice. Threads
-    it starts later inherit it. Never raises for a refusal; returns what was granted."""
+    it starts later inherit it; the GIL switch interval becomes at most GIL_SWITCH_INTERVAL.
+    Never raises for a refusal; returns what was granted."""
     if thread_id is None:
         thread_id = threading.get_native_id()
+    sys.setswitchinterval(min(sys.getswitchinterval(), GIL_SWITCH_INTERVAL))
     granted = _real_time(thread_id)
-    if granted is not None:
-        return granted
-    if not hasattr(os, 'setpriority'):
-        return Granted('unchanged', 0)
-    return _lowest_nice(thread_id)
+    if granted is None:
+        granted = _lowest_nice(thread_id) if hasattr(os, 'setpriority') else Granted('unchanged', 0)
+    return granted._replace(switch_interval=sys.getswitchinterval())

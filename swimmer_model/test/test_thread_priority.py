@@ -2,9 +2,20 @@
 fails the caller. Each grant is made on a throwaway thread, never the test's own."""
 
 import os
+import sys
 import threading
 
-from swimmer_model.thread_priority import Granted, raise_thread_priority
+import pytest
+
+from swimmer_model.thread_priority import GIL_SWITCH_INTERVAL, Granted, raise_thread_priority
+
+
+@pytest.fixture(autouse=True)
+def switch_interval():
+    """The interpreter's switch interval as it was, after each test."""
+    before = sys.getswitchinterval()
+    yield
+    sys.setswitchinterval(before)
 
 
 def on_a_thread(call):
@@ -31,7 +42,9 @@ def test_the_calling_thread_gets_what_the_system_grants_and_the_result_says_it()
     if granted.policy in ('SCHED_FIFO', 'SCHED_RR'):
         assert policy == getattr(os, granted.policy)
         assert 1 <= granted.level <= os.sched_get_priority_max(policy)
-        assert str(granted) == f'{granted.policy} priority {granted.level}'
+        assert str(granted) == (
+            f'{granted.policy} priority {granted.level}, GIL switch interval 0.5 ms'
+        )
     else:
         assert policy == os.SCHED_OTHER and nice == granted.level
 
@@ -73,7 +86,7 @@ def test_no_real_time_policy_permitted_gives_the_lowest_nice_permitted(monkeypat
     assert granted == Granted('nice', -5)
     assert len(set_to) == 1 and set_to[0][::2] == (os.PRIO_PROCESS, -5)
     assert set_to[0][1] != threading.get_native_id()  # the calling thread's, not this one's
-    assert str(granted) == 'nice -5 (no real-time policy permitted)'
+    assert str(granted) == 'nice -5 (no real-time policy permitted), GIL switch interval 0.5 ms'
 
 
 def test_nothing_permitted_leaves_the_thread_as_it_was_and_says_so(monkeypatch):
@@ -81,4 +94,16 @@ def test_nothing_permitted_leaves_the_thread_as_it_was_and_says_so(monkeypatch):
     monkeypatch.setattr(os, 'setpriority', refuse)
     granted, policy, nice = on_a_thread(raise_thread_priority)
     assert granted == Granted('unchanged', nice) and policy == os.SCHED_OTHER
-    assert str(granted) == f'priority unchanged at nice {nice} (nothing higher permitted)'
+    assert str(granted) == (
+        f'priority unchanged at nice {nice} (nothing higher permitted), GIL switch interval 0.5 ms'
+    )
+
+
+def test_the_gil_switch_interval_is_shortened_never_lengthened():
+    sys.setswitchinterval(0.005)  # the interpreter's default
+    granted, _, _ = on_a_thread(raise_thread_priority)
+    assert sys.getswitchinterval() == pytest.approx(GIL_SWITCH_INTERVAL, abs=2e-6)
+    assert granted.switch_interval == pytest.approx(GIL_SWITCH_INTERVAL, abs=2e-6)
+    sys.setswitchinterval(0.0001)  # shorter already: kept
+    granted, _, _ = on_a_thread(raise_thread_priority)
+    assert granted.switch_interval == pytest.approx(0.0001, abs=2e-6) == sys.getswitchinterval()
