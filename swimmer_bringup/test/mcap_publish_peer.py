@@ -6,8 +6,9 @@ publishes for DURATION seconds PREFIX/state (SwimmerState, 100 Hz), PREFIX/setpo
 (JointSetpoints, 50 Hz) and, from LATE_AFTER seconds on (if given), PREFIX/late (LinkPose, a
 custom type without header, 20 Hz) on a publisher created only then. Each topic waits for a
 subscriber before its first message, so every message sent is one the recorder could have
-kept. Message i of each topic is message(topic, i). Then prints the counts sent as one JSON
-line and idles, keeping its publishers, until SIGINT.
+kept; the seconds count from the first two subscriptions. Message i of each topic is
+message(topic, i). Then prints the counts sent as one JSON line and idles, keeping its
+publishers, until SIGINT.
 """
 
 import json
@@ -58,17 +59,28 @@ def main() -> int:
     node = Node('mcap_publish_peer')
     qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
     types = {'state': SwimmerState, 'setpoints': JointSetpoints, 'late': LinkPose}
-    publishers, first = {}, {}
     sent = dict.fromkeys(RATES if late_after is not None else ('state', 'setpoints'), 0)
+    publishers: dict = {}
+
+    def join(topic: str) -> bool:
+        publishers[topic] = node.create_publisher(types[topic], f'{prefix}/{topic}', qos)
+        if wait_for_subscriber(publishers[topic]):
+            return True
+        print(f'no subscriber on {prefix}/{topic}', file=sys.stderr, flush=True)
+        return False
+
+    # DURATION and LATE_AFTER count from the recorder's first subscriptions: on a loaded
+    # machine it can take longer than DURATION to join.
+    if not all(join(topic) for topic in ('state', 'setpoints')):
+        return 2
     start = time.monotonic()
+    first = dict.fromkeys(publishers, 0.0)
     while (now := time.monotonic() - start) < duration:
         for topic in sent:
-            if topic not in publishers and (topic != 'late' or now >= late_after):
-                publishers[topic] = node.create_publisher(types[topic], f'{prefix}/{topic}', qos)
-                if not wait_for_subscriber(publishers[topic]):
-                    print(f'no subscriber on {prefix}/{topic}', file=sys.stderr, flush=True)
+            if topic not in publishers and now >= late_after:
+                if not join(topic):
                     return 2
-                first[topic] = time.monotonic() - start
+                first[topic] = now = time.monotonic() - start
             if topic in publishers:
                 due = int((now - first[topic]) * RATES[topic]) + 1
                 while sent[topic] < due:

@@ -23,6 +23,13 @@ def params(**values) -> dict:
     return {**RecorderParams().model_dump(), **values}
 
 
+class Lines(list):
+    """A logger that keeps its info lines."""
+
+    def info(self, text: str) -> None:
+        self.append(text)
+
+
 class FakeClock:
     """Monotonic seconds that move by what each question to a node took."""
 
@@ -66,7 +73,7 @@ def test_metadata_holds_the_configs_given_and_the_runs_identity(tmp_path):
     metadata = metadata_records(
         params(session_file=str(session), robot_config=str(ROBOT), run_id='r1'),
         lambda *question: asked.append(question) or '',
-        print,
+        Lines(),
         '/swimmer',
         63,
     )
@@ -87,14 +94,14 @@ def test_metadata_holds_the_configs_given_and_the_runs_identity(tmp_path):
 def test_a_standalone_recorder_takes_the_configs_from_the_running_nodes():
     clock = FakeClock()
     answers = {('mocap_bridge', 'robot_config'): '/robots/five.yaml'}
-    asked, logged = [], []
+    asked, logged = [], Lines()
 
     def ask(node: str, parameter: str, timeout: float) -> str:
         asked.append((node, parameter, timeout))
         clock.now += 0.4  # each question takes 0.4 s
         return answers.get((node, parameter), '')
 
-    files = config_files(params(config_wait=1.0), ask, logged.append, clock)
+    files = config_files(params(config_wait=1.0), ask, logged, clock)
     assert files == {'robot': '/robots/five.yaml'}
     assert 'servos' not in files and 'session' not in files  # no such node running
     # the model is asked first, then the mocap bridge; one deadline for all questions
@@ -105,5 +112,5 @@ def test_a_standalone_recorder_takes_the_configs_from_the_running_nodes():
         ('mocap_bridge', 'mocap_config', 0.0),
     ]
     assert logged == ["metadata 'robot': /robots/five.yaml (from the running nodes)"]
-    assert config_files(params(config_wait=0.0), ask, logged.append, clock) == {}
+    assert config_files(params(config_wait=0.0), ask, logged, clock) == {}
     assert len(asked) == 4  # config_wait 0: nobody asked

@@ -49,7 +49,7 @@ class Recorder(Node):
             metadata = setup.metadata_records(
                 p,
                 self._ask,
-                self.get_logger().info,
+                self.get_logger(),
                 self.get_namespace(),
                 self.context.get_domain_id(),
             )

@@ -16,6 +16,7 @@ from pathlib import Path
 
 import yaml
 
+from swimmer_model.control.log import Log
 from swimmer_model.recording.writer import WriterOptions
 from swimmer_model.units import BYTES_PER_MB, NS_PER_S
 
@@ -53,7 +54,7 @@ def writer_options(p: Mapping) -> WriterOptions:
 
 
 def config_files(
-    p: Mapping, ask: Ask, log: Callable[[str], None], clock: Callable[[], float] = time.monotonic
+    p: Mapping, ask: Ask, log: Log, clock: Callable[[], float] = time.monotonic
 ) -> dict[str, str]:
     """Metadata name -> config file: the parameters, else the running nodes' own (each node
     asked while config_wait seconds from the first question last)."""
@@ -71,7 +72,7 @@ def config_files(
             for node, parameter in CONFIG_SOURCES[name]:
                 path = ask(node, parameter, max(deadline - clock(), 0.0))
                 if path:
-                    log(f'metadata {name!r}: {path} (from the running nodes)')
+                    log.info(f'metadata {name!r}: {path} (from the running nodes)')
                     files[name] = path
                     break
     return {name: path for name, path in files.items() if path}
@@ -108,7 +109,7 @@ def run_metadata(
 
 
 def metadata_records(
-    p: Mapping, ask: Ask, log: Callable[[str], None], namespace: str, domain_id: int
+    p: Mapping, ask: Ask, log: Log, namespace: str, domain_id: int
 ) -> dict[str, dict[str, str]]:
     """Every metadata record of a recording: the configs, then 'run'."""
     metadata = {name: config_metadata(path) for name, path in config_files(p, ask, log).items()}
