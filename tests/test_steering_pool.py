@@ -18,7 +18,7 @@ from swimmer_driver.sim.settings import pool_settings
 from swimmer_driver.sim.steering_run import run_steering
 from swimmer_model.config.pool import LAB_POOL
 from swimmer_model.config.robot import load_robot
-from swimmer_model.control.cycle_map import CycleMap, SteeredGait
+from swimmer_model.control.cycle_map import CycleMap, SteeringCommand
 from swimmer_model.control.steering import (
     Decision,
     FollowWaypoints,
@@ -29,7 +29,7 @@ from swimmer_model.control.steering import (
     SteeringController,
 )
 from swimmer_model.gaits.families import ThreeLinkHarmonic
-from swimmer_model.gaits.modulated import HarmonicParams, ModulatedHarmonic
+from swimmer_model.gaits.modulated import HarmonicCoefficients, ModulatedHarmonic
 from swimmer_model.physics import se2
 from swimmer_model.physics.simulate import net_motion
 
@@ -45,7 +45,7 @@ START = (2.0, 0.755, 0.0)
 @pytest.fixture(scope='module')
 def cycle_map():
     robot = load_robot(CONFIG / 'robot_3link.yaml')
-    return CycleMap(robot.swimmer, SteeredGait('harmonic_3link', 2, 0.78, math.pi / 2), 0.4)
+    return CycleMap(robot.swimmer, SteeringCommand('harmonic_3link', 2, 0.78, math.pi / 2), 0.4)
 
 
 class OpenLoop:
@@ -75,8 +75,8 @@ def test_cycle_map_matches_the_model_and_reverses_with_the_phase(cycle_map):
 
 
 def test_modulated_gait_is_continuous_and_ends_each_blend_on_the_new_gait():
-    start = HarmonicParams((0.78, 0.78), (-0.4, 0.4), (0.0, 0.0))
-    new = HarmonicParams((0.78, 0.78), (0.4, -0.4), (0.3, 0.3))
+    start = HarmonicCoefficients((0.78, 0.78), (-0.4, 0.4), (0.0, 0.0))
+    new = HarmonicCoefficients((0.78, 0.78), (0.4, -0.4), (0.3, 0.3))
     gait = ModulatedHarmonic(start, 2 * math.pi)
     gait.set_cycle(1, new)
     t = np.linspace(0.0, 3.0, 30001)
@@ -173,7 +173,7 @@ def test_in_the_lab_pool_the_approach_amplitude_lands_what_the_full_stride_steps
     # approach amplitude the swimmer shuttles past the start for the whole 10 minutes.
     robot = load_robot(CONFIG / 'robot_3link.yaml')
     settings = lab_pool(robot.swimmer)
-    full = SteeredGait('harmonic_3link', 2, 0.78, math.pi / 2)
+    full = SteeringCommand('harmonic_3link', 2, 0.78, math.pi / 2)
     cycle_map, approach = (
         CycleMap(robot.swimmer, g, 0.4) for g in (full, replace(full, amplitude=0.4))
     )

@@ -10,6 +10,8 @@ import pytest
 from swimmer_model.config.gait_limits import check_steering
 from swimmer_model.config.robot import load_robot
 from swimmer_model.gait_generator.schedule import GaitSchedule
+from swimmer_model.gaits.families import ThreeLinkHarmonic
+from swimmer_model.gaits.modulated import HarmonicCoefficients, ModulatedHarmonic
 from swimmer_model.gaits.values import GaitRefused, GaitSpec, GaitState, Modulation
 
 CONFIG = Path(__file__).resolve().parents[2] / 'swimmer_bringup' / 'config'
@@ -118,3 +120,15 @@ def test_stop_ramps_out_from_its_cycle_then_idle(robot):
     idle = [t for t, p in zip(times, points, strict=True) if p.state == GaitState.IDLE]
     assert idle[0] == pytest.approx(4 / FREQUENCY, abs=1.5 / RATE)  # after cycle 3's ramp
     assert np.max(np.abs(points[-1].position)) == 0.0
+
+
+def test_a_gaits_coefficients_are_the_3link_shapes_and_only_its():
+    spec = GaitSpec('harmonic_3link', amplitude=0.78, phase=1.2, offset=0.1)
+    coefficients = spec.coefficients()
+    assert coefficients == HarmonicCoefficients((0.78, 0.78), (-0.6, 0.6), (0.1, 0.1))
+    shape = ThreeLinkHarmonic(0.78, 1.2, 0.1)
+    s = np.linspace(0.0, 2 * math.pi, 17)
+    modulated = ModulatedHarmonic(coefficients, 1.0)
+    np.testing.assert_allclose(modulated.theta(s), shape.theta(s), atol=1e-12)
+    with pytest.raises(GaitRefused, match='travelling_wave'):
+        GaitSpec('travelling_wave', amplitude=0.3, phase=1.0).coefficients()

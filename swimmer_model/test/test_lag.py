@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from swimmer_model.control.lag import LagEstimator, LeadRefused, harmonic_response, lead
-from swimmer_model.gaits.modulated import HarmonicParams
+from swimmer_model.gaits.modulated import HarmonicCoefficients
 
 OMEGA = 2 * math.pi * 0.5  # [rad/s]
 
@@ -31,7 +31,7 @@ def test_response_recovers_delay_and_gain_of_a_delayed_scaled_signal():
 
 
 def test_lead_advances_the_phase_and_refuses_what_the_servos_cannot_follow():
-    params = HarmonicParams((0.78, 0.78), (-0.7, 0.7), (0.0, 0.0))
+    params = HarmonicCoefficients((0.78, 0.78), (-0.7, 0.7), (0.0, 0.0))
     response = harmonic_response(
         np.arange(0.0, 2.0, 0.01),
         np.cos(OMEGA * np.arange(0.0, 2.0, 0.01))[:, None] * [1, 1],

@@ -2,6 +2,7 @@
 a missing pose, a new gait and a goal from outside do, and what it reports. No DDS."""
 
 import math
+from dataclasses import replace
 from pathlib import Path
 
 from swimmer_model.config.parameters import SteeringParams
@@ -9,11 +10,11 @@ from swimmer_model.config.robot import load_robot
 from swimmer_model.control.goals import parse_goal
 from swimmer_model.control.steering import Pool
 from swimmer_model.control.steering_loop import REFUSED, STOPPED, Level, SteeringLoop
-from swimmer_model.gaits.values import GaitState
+from swimmer_model.gaits.values import GaitSpec, GaitState
 
 ROBOT = Path(__file__).resolve().parents[2] / 'swimmer_bringup' / 'config' / 'robot_3link.yaml'
 S = 1_000_000_000  # [ns]
-GAIT = {'family': 'harmonic_3link', 'amplitude': 0.78, 'frequency': 0.5, 'phase': 1.2, 'offset': 0}
+GAIT = GaitSpec('harmonic_3link', amplitude=0.78, frequency=0.5, phase=1.2, offset=0.0)
 RUNNING, RAMP_IN = int(GaitState.RUNNING), int(GaitState.RAMP_IN)
 POOL = Pool(4.01, 1.51, 0.10)
 START = (2.0, 0.755, 0.0)
@@ -106,7 +107,7 @@ def test_only_running_cycles_of_a_steerable_gait_are_steered():
     steering, log = loop()
     running(steering)
     assert boundary(steering, 1, state=RAMP_IN).status is None and steering.pending is None
-    wave = {**GAIT, 'family': 'travelling_wave'}
+    wave = replace(GAIT, family='travelling_wave')
     steering.setpoints('run/travelling_wave-2', 0, RAMP_IN, 0, wave, 0)
     assert steering.controller is None
     assert log.lines[-1] == (
@@ -115,9 +116,13 @@ def test_only_running_cycles_of_a_steerable_gait_are_steered():
     )
     boundary(steering, 1)
     assert steering.pending is None
+    steering.setpoints('run/other-3', 0, RAMP_IN, 0, None, 0)  # a family the message lacks
+    assert steering.controller is None
+    assert steering.gait_note == 'gait run/other-3 is not a 3-link harmonic gait: not steered'
+    steering.setpoints('run/travelling_wave-2', 0, RAMP_IN, 0, wave, 0)
     health = steering.health()
     assert health.level == Level.WARN and health.message == steering.gait_note
-    too_big = {**GAIT, 'amplitude': 1.195}
+    too_big = replace(GAIT, amplitude=1.195)
     steering.setpoints('run/harmonic_3link-3', 0, RAMP_IN, 0, too_big, 0)
     assert steering.controller is None
     assert steering.gait_note.startswith('gait run/harmonic_3link-3 not steered: amplitude: ')

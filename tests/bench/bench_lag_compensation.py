@@ -16,7 +16,7 @@ import numpy as np
 
 from swimmer_driver.servo.multi import FRAME_PERIOD
 from swimmer_driver.sim.servos import HS5685MH, ServoBank
-from swimmer_model.control.cycle_map import SteeredGait
+from swimmer_model.control.cycle_map import SteeringCommand
 from swimmer_model.control.lag import LagEstimator, harmonic_response, lead
 
 MOCAP_RATE = 100.0  # [Hz]
@@ -43,7 +43,7 @@ def run(command, intended, period: float, cycles: int) -> tuple[np.ndarray, np.n
 def figures(frequency: float, amplitude: float) -> tuple[float, float, np.ndarray]:
     omega = 2.0 * math.pi * frequency
     period = 1.0 / frequency
-    params = SteeredGait('harmonic_3link', 2, amplitude, math.pi / 2).params()
+    params = SteeringCommand('harmonic_3link', 2, amplitude, math.pi / 2).params()
     amps, phases, offsets = params.arrays()
 
     def gait(p):

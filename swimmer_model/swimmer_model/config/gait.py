@@ -43,7 +43,8 @@ PER_JOINT = ('amplitudes', 'phases', 'offsets')
 
 
 class GaitConfig(Strict):
-    """A gait as the session file, the parameters and swimmer_msgs/Gait describe it."""
+    """A gait as the session file, the parameters and swimmer_msgs/Gait describe it: the
+    input, validated by these rules; what passes is used as its GaitSpec (`spec`)."""
 
     family: Literal[GAIT_FAMILIES] = declared(description='gait family', dynamic=True)
     amplitude: float = declared(0.0, 'rad', 'eps or A', ge=0.0, le=MAX_JOINT_ANGLE, dynamic=True)
@@ -94,7 +95,7 @@ class GaitConfig(Strict):
         return self
 
     def spec(self) -> GaitSpec:
-        """The gait as the schedule runs it."""
+        """The validated gait's value, as the schedule, steering and the messages use it."""
         values = self.model_dump()
         return GaitSpec(**{k: tuple(v) if k in PER_JOINT else v for k, v in values.items()})
 
@@ -178,7 +179,8 @@ def check_gait(
     lines: Mapping[Loc, int] | None = None,
     prefix: Loc = ('gait',),
 ) -> GaitSpec:
-    """data checked as a gait for context; ConfigError in the words the session file gets."""
+    """data (a raw gait mapping) checked as a gait for context: its GaitSpec, or ConfigError
+    in the words the session file gets."""
     return validate(
         GaitConfig, data, source, lines, context={'gait': context}, prefix=prefix
     ).spec()

@@ -18,7 +18,6 @@ from swimmer_model.gaits.values import (
     GaitRefused,
     GaitSpec,
     Lead,
-    harmonic_params,
 )
 
 CHECK_SAMPLES_PER_CYCLE = 256  # samples per cycle when checking a gait against the limits
@@ -93,8 +92,8 @@ def check_steering(
     s = np.linspace(TWO_PI, 2 * TWO_PI, CHECK_SAMPLES_PER_CYCLE, endpoint=False)
     for old in extremes:
         for new in extremes:
-            shape = ModulatedHarmonic(harmonic_params(old), 1.0)
-            shape.set_cycle(1, harmonic_params(new))
+            shape = ModulatedHarmonic(old.coefficients(), 1.0)
+            shape.set_cycle(1, new.coefficients())
             check_limits(shape, s, spec.frequency, robot, spec.family)
 
 

@@ -20,7 +20,8 @@ from swimmer_model.gaits.families import (
     three_link_parameters,
     travelling_wave_parameters,
 )
-from swimmer_model.gaits.modulated import HarmonicParams
+from swimmer_model.gaits.modulated import HarmonicCoefficients
+from swimmer_model.gaits.values import GaitSpec
 from swimmer_model.physics.batch import net_motion_harmonic
 from swimmer_model.physics.geometry import Swimmer
 
@@ -29,9 +30,10 @@ OFFSET_SAMPLES = 41  # table points over [-max_offset, max_offset]
 
 
 @dataclass(frozen=True)
-class SteeredGait:
-    """A gait of a steerable family: amplitude and phase [rad], offset gamma [rad] on every
-    joint, direction +1 (the phase as given) or -1 (the phase reversed)."""
+class SteeringCommand:
+    """The steering controller's command for a cycle of a steerable gait: amplitude and phase
+    [rad], offset gamma [rad] on every joint, direction +1 (the phase as given) or -1 (the
+    phase reversed); the frequency and the ramps are the gait's, not the command's."""
 
     family: str
     n_joints: int
@@ -40,7 +42,13 @@ class SteeredGait:
     offset: float = 0.0
     direction: int = 1
 
-    def params(self) -> HarmonicParams:
+    @classmethod
+    def of(cls, spec: GaitSpec, n_joints: int) -> SteeringCommand:
+        """The gait's amplitude and phase, straight (offset 0) and forward: where the
+        controller starts from; the offsets and directions are its own choice."""
+        return cls(spec.family, n_joints, spec.amplitude, spec.phase)
+
+    def params(self) -> HarmonicCoefficients:
         phase = self.phase * self.direction
         if self.family == 'harmonic_3link':
             amps, phases, _ = three_link_parameters(self.amplitude, phase)
@@ -49,7 +57,9 @@ class SteeredGait:
         else:
             raise GaitError(f'steering needs one of {STEERABLE_FAMILIES}, got {self.family!r}')
         offsets = np.full(self.n_joints, self.offset)
-        return HarmonicParams(tuple(amps.tolist()), tuple(phases.tolist()), tuple(offsets.tolist()))
+        return HarmonicCoefficients(
+            tuple(amps.tolist()), tuple(phases.tolist()), tuple(offsets.tolist())
+        )
 
 
 class CycleMap:
@@ -58,7 +68,7 @@ class CycleMap:
     max_offset [rad] bounds the offset (the joint limits minus the amplitude, say).
     """
 
-    def __init__(self, swimmer: Swimmer, gait: SteeredGait, max_offset: float) -> None:
+    def __init__(self, swimmer: Swimmer, gait: SteeringCommand, max_offset: float) -> None:
         if not (math.isfinite(max_offset) and max_offset > 0.0):
             raise GaitError(f'max_offset must be positive, got {max_offset}')
         self.swimmer, self.gait, self.max_offset = swimmer, gait, float(max_offset)
@@ -67,7 +77,7 @@ class CycleMap:
 
     def _tabulate(self, direction: int) -> np.ndarray:
         params = [
-            SteeredGait(**{**self.gait.__dict__, 'offset': g, 'direction': direction}).params()
+            SteeringCommand(**{**self.gait.__dict__, 'offset': g, 'direction': direction}).params()
             for g in self.offsets
         ]
         amps, phases, offsets = (np.array([p.arrays()[i] for p in params]) for i in range(3))

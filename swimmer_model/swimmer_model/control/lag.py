@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import ArrayLike
 
-from swimmer_model.gaits.modulated import HarmonicParams
+from swimmer_model.gaits.modulated import HarmonicCoefficients
 
 LEARNING_RATE = 0.3  # weight of the newest window in the running estimate
 MIN_RATIO = 0.5  # a joint answering with less than half the commanded swing is a fault
@@ -75,13 +75,13 @@ class LagEstimator:
 
 
 def lead(
-    params: HarmonicParams,
+    params: HarmonicCoefficients,
     omega: float,
     response: Response,
     lower: ArrayLike,
     upper: ArrayLike,
     max_rate: ArrayLike,
-) -> HarmonicParams:
+) -> HarmonicCoefficients:
     """The command whose servo response is the gait `params` at omega [rad/s]: phases
     advanced by omega * lag, amplitudes divided by the ratio; LeadRefused if that command
     leaves the joint limits [rad] or rates [rad/s]."""
@@ -101,7 +101,9 @@ def lead(
                 f'joint {j + 1}: the led command would move at {rate[j]:.2f} rad/s, beyond '
                 f'{np.asarray(max_rate)[j]:.2f} rad/s: the servos cannot follow this gait'
             )
-    return HarmonicParams(tuple(led_amps.tolist()), tuple(led_phases.tolist()), params.offsets)
+    return HarmonicCoefficients(
+        tuple(led_amps.tolist()), tuple(led_phases.tolist()), params.offsets
+    )
 
 
 MIN_FILL = 0.8  # of a cycle's expected mocap samples, for its window to count

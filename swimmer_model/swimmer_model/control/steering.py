@@ -29,7 +29,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from swimmer_model.control.cycle_map import CycleMap, SteeredGait
+from swimmer_model.control.cycle_map import CycleMap, SteeringCommand
 from swimmer_model.physics import se2
 from swimmer_model.physics.kinematics import link_poses
 
@@ -91,10 +91,10 @@ Goal = HoldHeading | StayInPool | FollowWaypoints | ReturnTo
 
 @dataclass(frozen=True)
 class Decision:
-    """What the controller chose at a cycle boundary: the gait (None: stop), why, and where
-    it aims (the target point or heading, for the record)."""
+    """What the controller chose at a cycle boundary: the next cycle's command (None: stop),
+    why, and where it aims (the target point or heading, for the record)."""
 
-    gait: SteeredGait | None
+    gait: SteeringCommand | None
     mode: str
     target: tuple[float, ...]
     heading_error: float  # [rad]
@@ -118,8 +118,8 @@ class SteeringController:
     bias: float = 0.0
     stride_scale: float = 1.0
     stride_ratio: float = 1.0  # measured/model stride, not capped: the stride really swum
-    _commands: list[SteeredGait] = field(default_factory=list)  # cycles k-1 and k
-    _ended: tuple[SteeredGait, SteeredGait] | None = None  # cycles k-2 and k-1
+    _commands: list[SteeringCommand] = field(default_factory=list)  # cycles k-1 and k
+    _ended: tuple[SteeringCommand, SteeringCommand] | None = None  # cycles k-2 and k-1
     _last_pose: np.ndarray | None = None
     _waypoint: int = 0
     _lane_direction: int = 0  # travel direction of the lane approach, 0 not yet chosen
@@ -143,14 +143,14 @@ class SteeringController:
         self._last_pose = None
 
     # -- prediction -------------------------------------------------------------------------
-    def _map(self, gait: SteeredGait) -> CycleMap:
+    def _map(self, gait: SteeringCommand) -> CycleMap:
         """The table of this gait's amplitude."""
         approach = self.approach_map
         if approach is not None and gait.amplitude == approach.gait.amplitude:
             return approach
         return self.cycle_map
 
-    def _cycle_motion(self, old: SteeredGait, new: SteeredGait) -> np.ndarray:
+    def _cycle_motion(self, old: SteeringCommand, new: SteeringCommand) -> np.ndarray:
         """Motion of a cycle that blends from old to new, corrected by what was learned."""
         motion = 0.5 * (
             self._map(old).motion(old.offset, old.direction)
@@ -204,7 +204,7 @@ class SteeringController:
 
     def _turn_gait(
         self, predicted: np.ndarray, heading: float, direction: int, gain: float = TURN_GAIN
-    ) -> tuple[SteeredGait, float]:
+    ) -> tuple[SteeringCommand, float]:
         error = se2.wrap(heading - self._travel(predicted[2], direction))
         want = gain * error - self.bias
         offset = self.cycle_map.offset_for_turn(want, direction)
@@ -232,7 +232,7 @@ class SteeringController:
 
     def _choose(
         self, predicted: np.ndarray
-    ) -> tuple[SteeredGait | None, str, tuple[float, ...], float]:
+    ) -> tuple[SteeringCommand | None, str, tuple[float, ...], float]:
         goal = self.goal
         if isinstance(goal, HoldHeading):
             direction = self._commands[-1].direction
@@ -284,7 +284,7 @@ class SteeringController:
         point: Sequence[float],
         final_yaw: float | None,
         tolerance: float,
-    ) -> tuple[SteeredGait, float]:
+    ) -> tuple[SteeringCommand, float]:
         """Reach a point along a lane: the line through it parallel to the pool's long axis.
 
         In a pool barely wider than the swimmer is long it cannot turn across the pool near
@@ -310,7 +310,7 @@ class SteeringController:
         offset = cycle_map.offset_for_turn(want, direction)
         return replace(cycle_map.gait, offset=offset, direction=direction), error
 
-    def _candidates(self, allow_reverse: bool) -> list[SteeredGait]:
+    def _candidates(self, allow_reverse: bool) -> list[SteeringCommand]:
         directions = (1, -1) if allow_reverse else (self._commands[-1].direction,)
         return [
             replace(self.cycle_map.gait, offset=float(g), direction=d)
@@ -320,7 +320,7 @@ class SteeringController:
             )
         ]
 
-    def _search(self, predicted: np.ndarray, cost, allow_reverse: bool) -> SteeredGait:
+    def _search(self, predicted: np.ndarray, cost, allow_reverse: bool) -> SteeringCommand:
         """The lowest-cost candidate whose rollout stays clear of the walls (else the one
         that stays clearest)."""
         best, best_cost, safest, safest_clearance = None, math.inf, None, -math.inf
@@ -336,7 +336,7 @@ class SteeringController:
                 best, best_cost = gait, value
         return best if best is not None else safest
 
-    def _rollout(self, pose: np.ndarray, gait: SteeredGait, cycles: int) -> np.ndarray:
+    def _rollout(self, pose: np.ndarray, gait: SteeringCommand, cycles: int) -> np.ndarray:
         """Poses (cycles, 3) after each of `cycles` cycles: one blending into gait, then
         straight on in its direction (the controller can always straighten out)."""
         turn = self._map(gait).offset_for_turn(-self.bias, gait.direction)
@@ -349,7 +349,9 @@ class SteeringController:
             step = self._cycle_motion(gait if cycle == 0 else straight, straight)
         return np.array(poses)
 
-    def _patrol(self, predicted: np.ndarray) -> tuple[SteeredGait, str, tuple[float, ...], float]:
+    def _patrol(
+        self, predicted: np.ndarray
+    ) -> tuple[SteeringCommand, str, tuple[float, ...], float]:
         direction = self._commands[-1].direction
         travel = self._travel(predicted[2], direction)
         heading = 0.0 if math.cos(travel) >= 0.0 else math.pi  # along the long axis
@@ -361,8 +363,8 @@ class SteeringController:
         return gait, 'stay in pool', (heading,), error
 
     def _guard(
-        self, predicted: np.ndarray, gait: SteeredGait, mode: str
-    ) -> tuple[SteeredGait, str]:
+        self, predicted: np.ndarray, gait: SteeringCommand, mode: str
+    ) -> tuple[SteeringCommand, str]:
         """Keep the chosen gait unless its rollout brings the footprint within the margin of
         a wall; then the candidate nearest to it in turn that stays clear."""
         poses = self._rollout(predicted, gait, LOOKAHEAD_CYCLES)
@@ -370,7 +372,7 @@ class SteeringController:
             return gait, mode
         wanted = self._cycle_motion(gait, gait)
 
-        def cost(candidate: SteeredGait, _poses: np.ndarray) -> float:
+        def cost(candidate: SteeringCommand, _poses: np.ndarray) -> float:
             turn = self._cycle_motion(candidate, candidate)
             travel = se2.wrap(
                 self._travel(0.0, candidate.direction) - self._travel(0.0, gait.direction)

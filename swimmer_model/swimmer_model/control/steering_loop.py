@@ -22,7 +22,7 @@ from typing import Any
 from swimmer_model.config.gait_limits import steering_offset
 from swimmer_model.config.robot import RobotConfig
 from swimmer_model.config.schema import ConfigError
-from swimmer_model.control.cycle_map import CycleMap, SteeredGait
+from swimmer_model.control.cycle_map import CycleMap, SteeringCommand
 from swimmer_model.control.goals import GoalConfig, parse_goal
 from swimmer_model.control.log import Log
 from swimmer_model.control.steering import Decision, Pool, StayInPool, SteeringController
@@ -110,7 +110,7 @@ class SteeringLoop:
         return self.goal_config.text() if self.goal_config else ''
 
     # -- the gait ---------------------------------------------------------------------------
-    def _setup(self, gait_id: str, cycle: int, gait: Mapping[str, Any]) -> None:
+    def _setup(self, gait_id: str, cycle: int, spec: GaitSpec | None) -> None:
         """A new gait on the setpoints: a controller for it, or the reason it is not steered."""
         self.gait_id, self.controller, self.pending, self.stopped = gait_id, None, None, False
         self.start_pose = None
@@ -118,15 +118,13 @@ class SteeringLoop:
         if not gait_id:
             self.gait_note = 'idle'
             return
-        if gait['family'] != 'harmonic_3link':
+        if spec is None or spec.family != 'harmonic_3link':
             self.gait_note = f'gait {gait_id} is not a 3-link harmonic gait: not steered'
             self.log.warning(self.gait_note)
             return
-        amplitude, phase = gait['amplitude'], gait['phase']
-        spec = GaitSpec('harmonic_3link', amplitude, gait['frequency'], phase, gait['offset'])
         try:
             max_offset = steering_offset(spec, self.robot, self.max_offset, self.approach)
-            steered = SteeredGait('harmonic_3link', 2, amplitude, phase, 0.0, 1)
+            steered = SteeringCommand.of(spec, self.robot.swimmer.n_joints)
             cycle_map = CycleMap(self.robot.swimmer, steered, max_offset)
             approach_map = (
                 CycleMap(self.robot.swimmer, replace(steered, amplitude=self.approach), max_offset)
@@ -148,11 +146,12 @@ class SteeringLoop:
         )
 
     def setpoints(
-        self, gait_id: str, cycle: int, state: int, stamp: int, gait: Mapping[str, Any], now: int
+        self, gait_id: str, cycle: int, state: int, stamp: int, spec: GaitSpec | None, now: int
     ) -> Output:
-        """A setpoint (its gait as a gait mapping, stamp [ns]) at time now [ns]."""
+        """A setpoint (its gait, None for a family the message does not name; stamp [ns]) at
+        time now [ns]."""
         if gait_id != self.gait_id:
-            self._setup(gait_id, cycle, gait)
+            self._setup(gait_id, cycle, spec)
             return NOTHING
         if cycle == self.cycle:
             return NOTHING

@@ -37,7 +37,6 @@ from swimmer_model.gaits.values import (
     Lead,
     Modulation,
     Setpoint,
-    harmonic_params,
 )
 
 MAX_STEP = 0.5  # [s]: a longer gap between steps (a stalled clock) is not followed
@@ -177,9 +176,9 @@ class GaitSchedule:
         trial = (
             copy.deepcopy(shape)
             if isinstance(shape, ModulatedHarmonic)
-            else ModulatedHarmonic(harmonic_params(active.spec_of(current)), 1.0)
+            else ModulatedHarmonic(active.spec_of(current).coefficients(), 1.0)
         )
-        trial.set_cycle(modulation.cycle, harmonic_params(spec))
+        trial.set_cycle(modulation.cycle, spec.coefficients())
         ramp = active.gait
         ramped = AmplitudeRamp(trial, ramp.ramp_cycles, ramp.hold_cycles, ramp.neutral)
         # The blend cycle and the first cycle at the new parameters, as they will be commanded.

@@ -25,8 +25,9 @@ TWO_PI = 2.0 * math.pi
 
 
 @dataclass(frozen=True)
-class HarmonicParams:
-    """theta_k = offsets_k + amplitudes_k * cos(omega t + phases_k) [rad], per joint."""
+class HarmonicCoefficients:
+    """A harmonic gait's per-joint coefficients, evaluated (not a gait's description, which
+    is a GaitSpec): theta_k = offsets_k + amplitudes_k * cos(omega t + phases_k) [rad]."""
 
     amplitudes: tuple[float, ...]
     phases: tuple[float, ...]
@@ -51,23 +52,23 @@ class ModulatedHarmonic(Gait):
     `initial`. Time t = 0 is the start of cycle 0.
     """
 
-    def __init__(self, initial: HarmonicParams, omega: float) -> None:
+    def __init__(self, initial: HarmonicCoefficients, omega: float) -> None:
         if not (math.isfinite(omega) and omega > 0.0):
             raise GaitError(f'omega must be positive, got {omega}')
         self.omega = float(omega)
         self.period = TWO_PI / self.omega
         self.n_joints = len(initial.amplitudes)
         self._cycles: list[int] = [-1]
-        self._params: list[HarmonicParams] = [self._checked(initial)]
+        self._params: list[HarmonicCoefficients] = [self._checked(initial)]
         self._stacked: list[np.ndarray] = [np.stack(initial.arrays())]  # (3, N) per entry
 
-    def _checked(self, params: HarmonicParams) -> HarmonicParams:
+    def _checked(self, params: HarmonicCoefficients) -> HarmonicCoefficients:
         arrays = params.arrays()
         if any(a.shape != (self.n_joints,) or not np.all(np.isfinite(a)) for a in arrays):
             raise GaitError(f'gait parameters must be {self.n_joints} finite values each')
         return params
 
-    def set_cycle(self, cycle: int, params: HarmonicParams) -> None:
+    def set_cycle(self, cycle: int, params: HarmonicCoefficients) -> None:
         """Parameters for cycle `cycle` onwards; only the last cycle set or a later one."""
         if cycle < self._cycles[-1]:
             raise GaitError(f'cycle {cycle} is before the last one set ({self._cycles[-1]})')
@@ -83,7 +84,7 @@ class ModulatedHarmonic(Gait):
     def _index(self, cycle: int) -> int:
         return max(bisect.bisect_right(self._cycles, cycle) - 1, 0)
 
-    def params(self, cycle: int) -> HarmonicParams:
+    def params(self, cycle: int) -> HarmonicCoefficients:
         """The parameters cycle `cycle` ends with."""
         return self._params[self._index(cycle)]
 

@@ -19,7 +19,7 @@ from swimmer_model.gaits.families import (
     TravellingWave,
 )
 from swimmer_model.gaits.lead import LedGait, centers
-from swimmer_model.gaits.modulated import HarmonicParams
+from swimmer_model.gaits.modulated import HarmonicCoefficients
 
 MODULATED_FAMILIES = ('harmonic_3link',)  # families the gait generator modulates per cycle
 
@@ -46,7 +46,8 @@ class GaitRefused(ValueError):
 
 @dataclass(frozen=True)
 class GaitSpec:
-    """A gait as the ROS interface describes it (swimmer_msgs/Gait, parameters)."""
+    """A gait that has crossed validation (config.gait.GaitConfig and its rules): the one gait
+    value after that, for the schedule, the limit checks, steering and swimmer_msgs/Gait."""
 
     family: str
     amplitude: float = 0.0
@@ -81,6 +82,17 @@ class GaitSpec:
             offsets = self.offsets or (0.0,) * n_joints
             return HarmonicGait(self.amplitudes, self.phases, offsets)
         raise GaitRefused(f'unknown gait family {self.family!r}', 'family', str(GAIT_FAMILIES))
+
+    def coefficients(self) -> HarmonicCoefficients:
+        """A 3-link harmonic gait's per-joint (amplitudes, phases, offsets), as
+        ThreeLinkHarmonic evaluates them."""
+        if self.family != 'harmonic_3link':
+            raise GaitRefused(
+                f'coefficients of 3-link harmonic gaits only, not {self.family}', 'family'
+            )
+        shape = ThreeLinkHarmonic(self.amplitude, self.phase, self.offset)
+        arrays = (shape.amplitudes, shape.phases, shape.offsets)
+        return HarmonicCoefficients(*(tuple(a.tolist()) for a in arrays))
 
     def ramped(self, n_joints: int) -> AmplitudeRamp:
         hold = self.cycles if self.cycles > 0 else None
@@ -124,11 +136,3 @@ class Modulation:
     phase: float  # [rad]
     offset: float  # [rad]
     stop: bool = False  # ramp out to the neutral shape from `cycle` instead
-
-
-def harmonic_params(spec: GaitSpec) -> HarmonicParams:
-    """A 3-link harmonic gait's per-joint (amplitudes, phases, offsets), as ThreeLinkHarmonic
-    evaluates it."""
-    shape = ThreeLinkHarmonic(spec.amplitude, spec.phase, spec.offset)
-    arrays = (shape.amplitudes, shape.phases, shape.offsets)
-    return HarmonicParams(*(tuple(a.tolist()) for a in arrays))

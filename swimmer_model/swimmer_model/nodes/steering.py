@@ -26,7 +26,7 @@ from swimmer_model.control.steering import Pool
 from swimmer_model.control.steering_loop import Output, SteeringLoop
 from swimmer_model.ros import names
 from swimmer_model.ros.fast_exit import exit_now
-from swimmer_model.ros.gait_messages import gait_from_msg, modulation_msg
+from swimmer_model.ros.gait_messages import modulation_msg, spec_from_msg
 from swimmer_model.ros.node_main import NodeStartError, run
 from swimmer_model.ros.params import declare, param_specs
 from swimmer_model.ros.qos import DATA_QOS, SUBSCRIBER_QOS
@@ -78,8 +78,8 @@ class Steering(Node):
             self.status_pub.publish(status_msg(out.status))
 
     def on_setpoints(self, msg: JointSetpoints) -> None:
-        stamp, gait = stamp_ns(msg.header.stamp), gait_from_msg(msg.gait)
-        self.send(self.loop.setpoints(msg.gait_id, msg.cycle, msg.state, stamp, gait, self.now()))
+        stamp, spec = stamp_ns(msg.header.stamp), spec_from_msg(msg.gait)
+        self.send(self.loop.setpoints(msg.gait_id, msg.cycle, msg.state, stamp, spec, self.now()))
 
     def on_state(self, msg: SwimmerState) -> None:
         pose = (msg.body_pose.x, msg.body_pose.y, msg.body_pose.theta)

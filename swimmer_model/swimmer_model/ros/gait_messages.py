@@ -1,7 +1,9 @@
 """swimmer_msgs gait messages <-> the gait cores' values, in one place.
 
-Gait <-> a gait mapping (as the session file's `gait:` section) or a GaitSpec; a schedule's
-Setpoint -> JointSetpoints; GaitModulation <-> Modulation. Stamps are integer nanoseconds.
+Gait -> a gait mapping (as the session file's `gait:` section), the raw input a set_gait
+request's gait is checked from; Gait <-> GaitSpec, a gait that was checked (the setpoints');
+a schedule's Setpoint -> JointSetpoints; GaitModulation <-> Modulation. Stamps are integer
+nanoseconds.
 """
 
 from swimmer_msgs.msg import Gait, GaitModulation, JointSetpoints
@@ -28,6 +30,25 @@ def gait_from_msg(gait: Gait) -> dict:
         if len(getattr(gait, key)):
             data[key] = [float(v) for v in getattr(gait, key)]
     return data
+
+
+def spec_from_msg(gait: Gait) -> GaitSpec | None:
+    """The GaitSpec a swimmer_msgs/Gait of the setpoints carries (None: a family index this
+    side does not know)."""
+    if gait.family >= len(GAIT_FAMILIES):
+        return None
+    return GaitSpec(
+        GAIT_FAMILIES[gait.family],
+        float(gait.amplitude),
+        float(gait.frequency),
+        float(gait.phase),
+        float(gait.offset),
+        tuple(float(v) for v in gait.amplitudes),
+        tuple(float(v) for v in gait.phases),
+        tuple(float(v) for v in gait.offsets),
+        int(gait.ramp_cycles),
+        int(gait.cycles),
+    )
 
 
 def gait_msg(spec: GaitSpec | None) -> Gait:
