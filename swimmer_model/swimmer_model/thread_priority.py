@@ -42,22 +42,24 @@ class Granted(NamedTuple):
         return f'{self.policy} priority {self.level}{gil}'
 
 
-def _real_time_priorities(policy: int) -> list[int]:
-    """The priorities to try for `policy`, highest first: its maximum (privileged users
-    may take it), then the user's RLIMIT_RTPRIO if that is lower."""
+def _real_time_priorities(policy: int, highest: int | None) -> list[int]:
+    """The priorities to try for `policy`, highest first: its maximum or `highest`
+    (privileged users may take it), then the user's RLIMIT_RTPRIO if that is lower."""
     top = os.sched_get_priority_max(policy)
+    top = top if highest is None else min(top, highest)
     soft, _ = resource.getrlimit(resource.RLIMIT_RTPRIO)
     limited = top if soft == resource.RLIM_INFINITY else min(top, soft)
     return [p for p in dict.fromkeys((top, limited)) if p >= os.sched_get_priority_min(policy)]
 
 
-def _real_time(thread_id: int) -> Granted | None:
-    """SCHED_FIFO, else SCHED_RR, at the highest priority granted; None if neither is."""
+def _real_time(thread_id: int, highest: int | None) -> Granted | None:
+    """SCHED_FIFO, else SCHED_RR, at the highest priority granted (at most `highest`);
+    None if neither is."""
     if not hasattr(os, 'sched_setscheduler'):
         return None
     for name in ('SCHED_FIFO', 'SCHED_RR'):
         policy = getattr(os, name)
-        for priority in _real_time_priorities(policy):
+        for priority in _real_time_priorities(policy, highest):
             try:
                 os.sched_setscheduler(thread_id, policy, os.sched_param(priority))
             except OSError:  # PermissionError: not this user's to take
@@ -78,15 +80,16 @@ def _lowest_nice(thread_id: int) -> Granted:
     return Granted('unchanged', current)
 
 
-def raise_thread_priority(thread_id: int | None = None) -> Granted:
+def raise_thread_priority(thread_id: int | None = None, *, highest: int | None = None) -> Granted:
     """Raise the scheduling priority of the thread `thread_id` (a native thread id; default
-    the calling thread) as far as permitted: real-time first, else the lowest nice. Threads
-    it starts later inherit it; the GIL switch interval becomes at most GIL_SWITCH_INTERVAL.
-    Never raises for a refusal; returns what was granted."""
+    the calling thread) as far as permitted: real-time first (at most priority `highest`;
+    None: the policy's maximum), else the lowest nice. Threads it starts later inherit it;
+    the GIL switch interval becomes at most GIL_SWITCH_INTERVAL. Never raises for a
+    refusal; returns what was granted."""
     if thread_id is None:
         thread_id = threading.get_native_id()
     sys.setswitchinterval(min(sys.getswitchinterval(), GIL_SWITCH_INTERVAL))
-    granted = _real_time(thread_id)
+    granted = _real_time(thread_id, highest)
     if granted is None:
         granted = _lowest_nice(thread_id) if hasattr(os, 'setpriority') else Granted('unchanged', 0)
     return granted._replace(switch_interval=sys.getswitchinterval())

@@ -49,6 +49,12 @@ def test_the_calling_thread_gets_what_the_system_grants_and_the_result_says_it()
         assert policy == os.SCHED_OTHER and nice == granted.level
 
 
+def test_a_real_time_priority_capped_for_threads_that_share_the_gil():
+    granted, policy, _ = on_a_thread(lambda _tid: raise_thread_priority(highest=1))
+    if granted.policy in ('SCHED_FIFO', 'SCHED_RR'):
+        assert granted.level == 1 and policy == getattr(os, granted.policy)
+
+
 def test_another_thread_by_its_native_id():
     started, done = threading.Event(), threading.Event()
     ids = []

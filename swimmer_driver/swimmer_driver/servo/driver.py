@@ -24,10 +24,14 @@ from swimmer_driver.servo.handover import Handover
 from swimmer_driver.servo.parameters import neutral_frame
 from swimmer_driver.servo.serial_link import SerialLink
 from swimmer_driver.servo.source_gate import SourceGate
+from swimmer_model.thread_priority import raise_thread_priority
 
 Report = Callable[[str], None]
 ECHO_TIMEOUT = 1.0
 """[s] longest wait at the end for the frames written to be handed over."""
+GIL_SHARER_PRIORITY = 1
+"""The real-time priority (at most; the lowest there is) of the driver's threads that share
+the GIL with the frame pump's: above other work, below the pump."""
 
 
 class Reply(NamedTuple):
@@ -111,11 +115,20 @@ class Driver:
         self.info = info
 
     def start(self) -> None:
-        """Say the start line (armed or not, the joints, the port, the frame period), then
-        start the echo thread and the frame pump's thread."""
+        """Raise the calling thread (the node's executor thread) to GIL_SHARER_PRIORITY, say
+        the start line (armed or not, the joints, the port, the frame period, that grant),
+        then start the echo thread (which inherits it) and the frame pump's thread.
+
+        The pump's thread wakes on time at its own (highest) priority but needs the GIL: a
+        thread of this process holding it and descheduled by other work would stall it (the
+        wire's frame period p99 17-19 ms beside load, 11.6 ms with this)."""
+        shared = raise_thread_priority(highest=GIL_SHARER_PRIORITY)
         state = 'armed' if self.core.armed else 'disarmed'
         period = self.values['frame_period']
-        self.info(f'{state}, {len(self.names)} joints on {self.link.url}, a frame every {period} s')
+        self.info(
+            f'{state}, {len(self.names)} joints on {self.link.url}, a frame every {period} s; '
+            f'executor and echo threads: {shared}'
+        )
         self.echo.start()
         self.pump.start()
 
