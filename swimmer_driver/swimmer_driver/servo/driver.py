@@ -121,7 +121,7 @@ class Driver:
 
         The pump's thread wakes on time at its own (highest) priority but needs the GIL: a
         thread of this process holding it and descheduled by other work would stall it (the
-        wire's frame period p99 17-19 ms beside load, 11.6 ms with this)."""
+        driver's write period p99 17-19 ms beside load, 11.6 ms with this)."""
         shared = raise_thread_priority(highest=GIL_SHARER_PRIORITY)
         state = 'armed' if self.core.armed else 'disarmed'
         period = self.values['frame_period']
