@@ -1,1 +1,2 @@
-"""The MCAP writer and replay timing. Pure."""
+"""The recorder's and replay's cores: parameters, topic bookkeeping, file and metadata setup, replay
+plan and timing. Pure."""
