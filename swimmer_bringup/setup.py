@@ -33,7 +33,7 @@ setup(
             'bind = swimmer_bringup.bind:main',
             'preflight = swimmer_bringup.preflight:main',
             'calibrate = swimmer_bringup.calibrate:main',
-            'recover = swimmer_bringup.recording.recover:main',
+            'recover = swimmer_model.recording.recover:main',
         ],
     },
 )
