@@ -1,0 +1,1 @@
+"""Who may command a session's robot: the session's command key and the tags it signs. Pure."""
