@@ -24,7 +24,7 @@ from collections.abc import Callable, Sequence
 import numpy as np
 
 from swimmer_bringup.bringup.lab import Lab, open_lab, ramp, session_parser
-from swimmer_bringup.bringup.rig_io import FrameStreamer, MocapMonitor, frame_template, joint_angles
+from swimmer_bringup.bringup.rig_io import FrameStreamer, MocapMonitor, joint_angles
 from swimmer_bringup.session.description import EXIT_CONFIG
 from swimmer_driver.servo.bind import BindOutcome, BindPlan
 from swimmer_driver.servo.serial_link import SerialLink
@@ -75,7 +75,7 @@ def test_motion(lab: Lab, streamer: FrameStreamer, log: Log) -> bool:
 
 def bind(lab: Lab, plan: BindPlan, rx_num: int | None = None, log: Log = _print) -> bool:
     """Run the bind against the lab; whether the receiver is bound. Ends at neutral."""
-    template = frame_template(lab.session, lab.calibration)
+    template = lab.frame_template()
     if rx_num is not None:
         template = dataclasses.replace(template, rx_num=rx_num)
     link = SerialLink(lab.endpoints.serial_port, report=lambda _: None)

@@ -27,7 +27,7 @@ from pathlib import Path
 import yaml
 
 from swimmer_bringup.bringup.lab import Lab, open_lab, session_parser
-from swimmer_bringup.bringup.rig_io import FrameStreamer, MocapMonitor, frame_template, joint_angles
+from swimmer_bringup.bringup.rig_io import FrameStreamer, MocapMonitor, joint_angles
 from swimmer_bringup.session.description import EXIT_CONFIG
 from swimmer_driver.servo.calibration import (
     ROOT_KEY,
@@ -62,7 +62,7 @@ def measure(lab: Lab, plan: CalibrationPlan, log: Log = _print) -> list[ServoFit
     link = SerialLink(lab.endpoints.serial_port, report=lambda _: None)
     if not link.open():
         raise OSError(f'cannot open {link.url}: {link.last_error}')
-    streamer = FrameStreamer(link, frame_template(lab.session, calibration))
+    streamer = FrameStreamer(link, lab.frame_template())
     monitor = MocapMonitor(lab.endpoints.natnet, lab.mapping, lab.robot.swimmer.n_links)
     fits = []
     try:

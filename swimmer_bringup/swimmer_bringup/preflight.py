@@ -1,6 +1,7 @@
 """preflight: check the rig before a run, each check ok or one line saying what to do.
 
     python -m swimmer_bringup.preflight SESSION [--set key.sub=value ...] [--output YAML]
+                                        [--serial URL --natnet-port PORT]
 
 In order, each needing the ones before: the serial port opens and frames go out; Motive
 answers at the expected NatNet version and rate; every rigid body of the mocap file is
@@ -11,8 +12,10 @@ moves its own joint angle the right way by about the step and no other joint. Th
 ends at neutral whatever happens. Exit status 0 when every check passed, 1 when one
 failed (or the simulated lab could not start), 2 for a configuration error (the session or
 its files, one line per problem). A simulated session runs against its simulated lab,
-started here. The session runner runs this first with `session.preflight.run_first` (or
---preflight) and stores the results in the recording's metadata. No ROS.
+started here, unless --serial and --natnet-port name one already running. The session
+runner runs this first, as a process against its own hardware, with
+`session.preflight.run_first` (or --preflight), reads the --output file
+(swimmer_bringup.session.preflight_results) and stores it in the recording's metadata. No ROS.
 """
 
 from __future__ import annotations
@@ -23,10 +26,8 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 
 import numpy as np
-import yaml
 
 from swimmer_bringup.bringup.checks import (
-    CheckResult,
     JointStep,
     check_bodies,
     check_joints,
@@ -37,16 +38,11 @@ from swimmer_bringup.bringup.checks import (
     skipped,
 )
 from swimmer_bringup.bringup.lab import Lab, open_lab, ramp, session_parser
-from swimmer_bringup.bringup.rig_io import (
-    FrameStreamer,
-    MocapMonitor,
-    RigEndpoints,
-    frame_template,
-    joint_angles,
-    link_poses,
-)
-from swimmer_bringup.bringup.settings import PreflightSettings
+from swimmer_bringup.bringup.rig_io import FrameStreamer, MocapMonitor, joint_angles, link_poses
 from swimmer_bringup.session.description import EXIT_CONFIG
+from swimmer_bringup.session.endpoints import RigEndpoints, sim_rig_endpoints
+from swimmer_bringup.session.preflight_results import CheckResult, write_results
+from swimmer_bringup.session.preflight_settings import PreflightSettings
 from swimmer_driver.servo.serial_link import SerialLink
 from swimmer_model.config.schema import ConfigError
 
@@ -103,8 +99,7 @@ def run_preflight(lab: Lab, settings: PreflightSettings, log: Log = _print) -> l
     session, endpoints = lab.session, lab.endpoints
     names = list(lab.calibration.names)
     link = SerialLink(endpoints.serial_port, report=lambda _: None)
-    template = frame_template(session, lab.calibration)
-    streamer = FrameStreamer(link, template, lab.calibration.channel_limits())
+    streamer = FrameStreamer(link, lab.frame_template(), lab.calibration.channel_limits())
     monitor = MocapMonitor(endpoints.natnet, lab.mapping, lab.robot.swimmer.n_links)
     later = ('natnet', 'rigid bodies', 'up axis', 'outline', 'joints')
     try:
@@ -160,27 +155,6 @@ def run_preflight(lab: Lab, settings: PreflightSettings, log: Log = _print) -> l
         monitor.stop()
 
 
-def results_metadata(results: Sequence[CheckResult]) -> dict[str, str]:
-    """The results as a flat string mapping (an MCAP metadata record)."""
-    status = {True: 'ok', False: 'FAIL', None: 'skip'}
-    return {r.name: f'{status[r.ok]}: {r.line}' for r in results} | {
-        'passed': str(all(r.ok for r in results)).lower()
-    }
-
-
-def write_results(path: Path, results: Sequence[CheckResult]) -> None:
-    """The results as YAML, written whole (a temporary file renamed into place)."""
-    document = {
-        'preflight': [
-            {'check': r.name, 'ok': r.ok, 'line': r.line, 'figures': dict(r.figures)}
-            for r in results
-        ]
-    }
-    temporary = path.with_name(f'.{path.name}.tmp')
-    temporary.write_text(yaml.safe_dump(document, sort_keys=False))
-    temporary.replace(path)
-
-
 def preflight(
     path: Path,
     overrides: Sequence[str] = (),
@@ -195,9 +169,14 @@ def preflight(
 def main(argv: Sequence[str] | None = None) -> int:
     parser = session_parser('preflight', __doc__)
     parser.add_argument('--output', type=Path, help='write the results here (YAML)')
+    parser.add_argument('--serial', metavar='URL', help="a running simulated lab's serial URL")
+    parser.add_argument('--natnet-port', type=int, metavar='PORT', help='and its NatNet port')
     args = parser.parse_args(argv)
+    if (args.serial is None) != (args.natnet_port is None):
+        parser.error('--serial and --natnet-port go together')
+    running = None if args.serial is None else sim_rig_endpoints(args.serial, args.natnet_port)
     try:
-        results = preflight(args.session, args.set)
+        results = preflight(args.session, args.set, running)
     except ConfigError as error:
         print(error, file=sys.stderr)
         return EXIT_CONFIG

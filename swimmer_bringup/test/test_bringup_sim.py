@@ -14,9 +14,10 @@ import yaml
 
 from swimmer_bringup.bind import bind
 from swimmer_bringup.bringup.lab import open_lab
-from swimmer_bringup.bringup.rig_io import FrameStreamer, frame_template
+from swimmer_bringup.bringup.rig_io import FrameStreamer
 from swimmer_bringup.preflight import preflight, run_preflight
 from swimmer_bringup.session.description import load
+from swimmer_bringup.session.preflight_results import first_failure, read_results
 from swimmer_bringup.session.sim_hardware import sim_setup_of
 from swimmer_driver.servo.bind import BindPlan
 from swimmer_driver.servo.calibration import load_calibration
@@ -148,6 +149,27 @@ def test_preflight_cli_exits_non_zero_and_leaves_the_robot_at_neutral(tmp_path):
     assert [c['check'] for c in written if c['ok'] is False] == ['joints']
 
 
+def test_preflight_cli_against_a_running_simulated_lab(tmp_path):
+    """--serial and --natnet-port: the checks run against that lab (here a faulty one: the
+    session's own lab would pass), none is started; the one without the other is refused."""
+    output = tmp_path / 'preflight.yaml'
+    command = [sys.executable, '-m', 'swimmer_bringup.preflight', str(SIM_3)]
+    with open_lab(SIM_3, FAULTS['sign-flipped servo'][0]) as lab:
+        running = ['--serial', lab.endpoints.serial_port]
+        running += ['--natnet-port', str(lab.endpoints.natnet.command_port)]
+        done = subprocess.run(
+            [*command, '--output', str(output), *running],
+            capture_output=True,
+            text=True,
+            timeout=120,
+        )
+    assert done.returncode == 1, done.stdout + done.stderr
+    failure = first_failure(read_results(output))
+    assert failure.name == 'joints' and failure.line.startswith('joint_2 moved'), done.stdout
+    half = subprocess.run([*command, *running[:2]], capture_output=True, text=True, timeout=60)
+    assert half.returncode == 2 and '--serial and --natnet-port go together' in half.stderr
+
+
 def test_binding_makes_an_unbound_receiver_follow():
     unbound = 'hardware.sim.rig.receiver={rx_num: null, telemetry: true}'
     with open_lab(SIM_3, [unbound]) as lab:
@@ -159,7 +181,7 @@ def test_binding_makes_an_unbound_receiver_follow():
         assert receiver.rx_num == 0 and 'answered' in ' '.join(lines)
         link = SerialLink(lab.endpoints.serial_port)
         assert link.open()
-        streamer = FrameStreamer(link, frame_template(lab.session, lab.calibration))
+        streamer = FrameStreamer(link, lab.frame_template())
         streamer.start()
         streamer.hold(lab.calibration.angles_to_channels([0.2, -0.1]).channels)
         time.sleep(0.5)

@@ -8,31 +8,18 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
 from swimmer_bringup.bringup.rig_io import MocapRecord
-from swimmer_bringup.bringup.settings import PreflightSettings
+from swimmer_bringup.session.preflight_results import CheckResult
+from swimmer_bringup.session.preflight_settings import PreflightSettings
 from swimmer_driver.mocap.mapping import MocapMapping
 from swimmer_driver.natnet.version import Version
 from swimmer_driver.sim.pool import wall_contacts
 from swimmer_model.config.pool import PoolGeometry
 from swimmer_model.physics.geometry import Swimmer
-
-
-@dataclass(frozen=True)
-class CheckResult:
-    """One check: its name, whether it passed (None: skipped), one line, and figures."""
-
-    name: str
-    ok: bool | None
-    line: str
-    figures: Mapping[str, float | str] = field(default_factory=dict)
-
-    def __str__(self) -> str:
-        status = {True: 'ok  ', False: 'FAIL', None: 'skip'}[self.ok]
-        return f'{status} {self.name}: {self.line}'
 
 
 def skipped(name: str, why: str) -> CheckResult:

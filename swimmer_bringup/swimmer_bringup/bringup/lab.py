@@ -13,11 +13,14 @@ from pathlib import Path
 
 import numpy as np
 
-from swimmer_bringup.bringup.rig_io import FrameStreamer, RigEndpoints, rig_endpoints
+from swimmer_bringup.bringup.rig_io import FrameStreamer
 from swimmer_bringup.session.description import Session, load
+from swimmer_bringup.session.endpoints import RigEndpoints, rig_endpoints
 from swimmer_bringup.session.sim_hardware import sim_setup_of
 from swimmer_driver.mocap.mapping import MocapMapping, load_mocap
 from swimmer_driver.servo.calibration import Calibration
+from swimmer_driver.servo.multi import MultiFrame
+from swimmer_driver.servo.parameters import neutral_frame
 from swimmer_driver.sim.hardware import SimHardware
 from swimmer_model.config.robot import RobotConfig
 
@@ -32,6 +35,11 @@ class Lab:
     mapping: MocapMapping
     endpoints: RigEndpoints
     sim: SimHardware | None = None
+
+    def frame_template(self) -> MultiFrame:
+        """The frame the servo driver of this session would send at neutral (its node
+        parameters: sub-protocol, RX number, channel count, power)."""
+        return neutral_frame(self.calibration, self.session.config.nodes.servo_driver.model_dump())
 
 
 def session_parser(prog: str, doc: str) -> argparse.ArgumentParser:

@@ -11,7 +11,8 @@ so they drive the module and read Motive themselves:
   keeps, per frame, each link's rigid body in the pool frame (position, yaw, tilt from the
   vertical, tracking, mean marker error), stamped on the same monotonic clock.
 
-`rig_endpoints` says where both are for a session: its real hardware, or a simulated lab.
+Where both are for a session (its real hardware or a simulated lab) is
+`swimmer_bringup.session.endpoints`.
 """
 
 from __future__ import annotations
@@ -24,7 +25,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from swimmer_bringup.session.description import Session
 from swimmer_driver.mocap.mapping import MocapMapping
 from swimmer_driver.mocap.natnet_input import FrameConverter, NatNetInput
 from swimmer_driver.mocap.planar import to_pool_frame
@@ -34,47 +34,13 @@ from swimmer_driver.natnet.frame import Frame
 from swimmer_driver.natnet.messages import ServerInfo
 from swimmer_driver.natnet.model_def import ModelDefinitions
 from swimmer_driver.servo.bind import BindPlan, BindRequests, BindSequence
-from swimmer_driver.servo.calibration import Calibration
 from swimmer_driver.servo.frame_pump import FramePump
 from swimmer_driver.servo.multi import FRAME_PERIOD, MultiFrame
-from swimmer_driver.servo.parameters import neutral_frame
 from swimmer_driver.servo.serial_link import SerialLink
 from swimmer_model.physics.se2 import wrap
 
 Profile = Callable[[float], Sequence[int]]
 """Seconds since the profile was set -> the 16 channel values to send."""
-
-
-@dataclass(frozen=True)
-class RigEndpoints:
-    serial_port: str
-    natnet: ClientConfig
-
-
-def rig_endpoints(session: Session, sim_serial: str = '', sim_natnet_port: int = 0) -> RigEndpoints:
-    """The real hardware's endpoints, or the simulated lab's (its serial URL, NatNet port)."""
-    if session.simulated:
-        return RigEndpoints(
-            sim_serial,
-            ClientConfig('127.0.0.1', sim_natnet_port, multicast=False, local_address='127.0.0.1'),
-        )
-    real = session.real_endpoints()
-    multicast = bool(real.natnet_multicast)
-    config = ClientConfig(
-        real.natnet_server,
-        real.natnet_command_port,
-        real.natnet_data_port,
-        multicast=multicast,
-        **({'multicast_group': real.natnet_multicast} if multicast else {}),
-        local_address=real.natnet_local,
-    )
-    return RigEndpoints(real.serial_port, config)
-
-
-def frame_template(session: Session, calibration: Calibration) -> MultiFrame:
-    """The frame the servo driver of this session would send at neutral (its node
-    parameters: sub-protocol, RX number, channel count, power)."""
-    return neutral_frame(calibration, session.config.nodes.servo_driver.model_dump())
 
 
 class ProfileFrames:

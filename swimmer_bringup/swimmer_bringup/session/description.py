@@ -19,7 +19,7 @@ from typing import Any
 
 import yaml
 
-from swimmer_bringup.bringup.settings import PreflightSettings
+from swimmer_bringup.session.preflight_settings import PreflightSettings
 from swimmer_bringup.session.schema import (
     NATNET_COMMAND_PORT,
     NATNET_DATA_PORT,
@@ -361,12 +361,15 @@ def _load(path: Path, overrides: list[str]) -> Session:
     robot = _sub_file(load_robot, files, 'robot', path, lines)
     calibration = _sub_file(load_calibration, files, 'servos', path, lines)
     mocap = _sub_file(lambda p: load_mocap(p, robot.swimmer.n_links), files, 'mocap', path, lines)
-    limited = tighter_limits(robot, calibration.lower, calibration.upper, calibration.max_rate)
+    # The servos narrow the robot's limits, and hardware.sim.rig is checked against them,
+    # only once they name the robot's joints (a mismatch is refused by SessionSection,
+    # naming session.servos)
+    wired = calibration if calibration.names == robot.joint_names else None
+    limited = robot
+    if wired is not None:
+        limited = tighter_limits(robot, wired.lower, wired.upper, wired.max_rate)
     facts = SessionFacts(limited, calibration, mocap)
     context = GaitContext(limited, first.nodes.gait_generator.rate, calibration.bandwidth)
-    # hardware.sim.rig is checked against the servo file once that matches the robot (a
-    # mismatch is refused by SessionSection, naming session.servos)
-    wired = calibration if calibration.names == robot.joint_names else None
     rules = {'gait': context, 'facts': facts, 'calibration': wired}
     config = validate(SessionFile, document, source, lines, sources, rules).session
     return Session(

@@ -18,13 +18,17 @@ class RigEndpoints:
     natnet: ClientConfig
 
 
+def sim_rig_endpoints(serial: str, natnet_port: int) -> RigEndpoints:
+    """A simulated lab's endpoints on loopback: its serial URL and NatNet command port."""
+    return RigEndpoints(
+        serial, ClientConfig('127.0.0.1', natnet_port, multicast=False, local_address='127.0.0.1')
+    )
+
+
 def rig_endpoints(session: Session, sim_serial: str = '', sim_natnet_port: int = 0) -> RigEndpoints:
     """The real hardware's endpoints, or the simulated lab's (its serial URL, NatNet port)."""
     if session.simulated:
-        return RigEndpoints(
-            sim_serial,
-            ClientConfig('127.0.0.1', sim_natnet_port, multicast=False, local_address='127.0.0.1'),
-        )
+        return sim_rig_endpoints(sim_serial, sim_natnet_port)
     real = session.real_endpoints()
     multicast = bool(real.natnet_multicast)
     config = ClientConfig(

@@ -9,9 +9,10 @@ every node under the robot's namespace, and its driver follows only its own gait
 is in the gait ids). The runner checks the run folder before anything moves, starts the
 simulated hardware when the session's hardware is `sim`, then every node from its installed
 executable with a generated parameter file, and collects their logs under the run folder.
-With --preflight or session.preflight.run_first it runs the preflight checks against the
-session's own hardware before any node starts: a failed check stops the session, and the
-results go into the recording's metadata.
+With --preflight or session.preflight.run_first it runs the preflight checks
+(swimmer_bringup.preflight, a process of its own) against the session's own hardware before
+any node starts: a failed check stops the session, and the results (preflight.yaml in the
+run folder, its output in preflight.log) go into the recording's metadata.
 
 It stops the whole session in order on SIGINT, SIGTERM or SIGHUP, at the end of the duration
 or of the gait (counted from the gait's actual start), when a node dies, or when the run
@@ -42,7 +43,6 @@ from typing import IO
 
 import yaml
 
-from swimmer_bringup.preflight import preflight, write_results
 from swimmer_bringup.session.description import (
     SIM_FILE,
     STOP_ORDER,
@@ -51,7 +51,7 @@ from swimmer_bringup.session.description import (
     Session,
     prepare,
 )
-from swimmer_bringup.session.endpoints import rig_endpoints
+from swimmer_bringup.session.preflight_results import first_failure, read_results
 from swimmer_bringup.session.ros_domain import DomainLease, DomainUnavailable, take_free_domain
 from swimmer_driver.sim.configuration import write_sim_config
 from swimmer_model.recording.reader import RecordingError
@@ -75,6 +75,8 @@ RECORDED_BEFORE_GAIT = (names.SERVO_FRAMES, names.STATE)
 DELIVERY_TIME = 0.05  # s for the driver's last published frames to reach the recorder
 PR_SET_PDEATHSIG = 1  # linux/prctl.h
 RESOLVED_FILE = 'session.resolved.yaml'  # the description as run, in the run directory
+PREFLIGHT = (sys.executable, '-m', 'swimmer_bringup.preflight')  # the tool, as a process
+PREFLIGHT_FILES = ('preflight.yaml', 'preflight.log')  # its results and output, in the run dir
 
 
 class SessionFailure(RuntimeError):
@@ -273,8 +275,13 @@ class SessionRunner:
         path.write_text(self.session.effective_yaml())
         return path
 
-    def _spawn(self, name: str, command: list[str]) -> Managed:
-        log = open(self.run_dir / 'logs' / f'{name}.log', 'w')  # noqa: SIM115 closed in _stop_all
+    def _spawn(
+        self, name: str, command: list[str], log_path: Path | None = None, echo: bool = False
+    ) -> Managed:
+        """Start a supervised child; its output to `log_path` (default logs/<name>.log) and
+        to the terminal unless --quiet (always with `echo`)."""
+        log_path = log_path or self.run_dir / 'logs' / f'{name}.log'
+        log = open(log_path, 'w')  # noqa: SIM115 closed in _stop_all
         proc = subprocess.Popen(
             command,
             stdout=subprocess.PIPE,
@@ -286,7 +293,7 @@ class SessionRunner:
             preexec_fn=die_with_parent,
             env=self.env,
         )
-        managed = Managed(name, proc, log, self.echo, self.stop_requested)
+        managed = Managed(name, proc, log, self.echo or echo, self.stop_requested)
         self.children[name] = managed
         managed.start_pump()
         return managed
@@ -325,19 +332,28 @@ class SessionRunner:
             raise SessionFailure(f'sim_hardware announced no endpoints: {values}') from None
 
     def _run_preflight(self, endpoints: Endpoints) -> Path:
-        """The preflight against the started hardware; its results file. SessionFailure
-        naming the first failed check."""
-        sim = self.session.simulated
-        rig = rig_endpoints(
-            self.session, endpoints.serial_port if sim else '', endpoints.natnet_command_port
-        )
-        results = preflight(self.session.path, (), rig, lambda line: say(f'[preflight] {line}'))
-        path = self.run_dir / 'preflight.yaml'
-        write_results(path, results)
-        failed = [r for r in results if r.ok is False]
-        if failed:
-            raise SessionFailure(f'preflight: {failed[0].name}: {failed[0].line}')
-        return path
+        """The preflight, a supervised process like every other, against the started
+        hardware (its lines always shown: they say what to do); its results file.
+        SessionFailure naming the first failed check, or how the preflight ended."""
+        results, log = (self.run_dir / name for name in PREFLIGHT_FILES)
+        command = [*PREFLIGHT, str(self.session.path), '--output', str(results)]
+        if self.session.simulated:
+            port = str(endpoints.natnet_command_port)
+            command += ['--serial', endpoints.serial_port, '--natnet-port', port]
+        preflight = self._spawn('preflight', command, log, echo=True)
+        while preflight.proc.poll() is None:
+            if self.stop_requested.wait(POLL_PERIOD):
+                raise SessionFailure(self._why_stopped() or 'stopped during the preflight')
+        preflight.close()
+        del self.children[preflight.name]  # over: not one of the session's processes
+        if preflight.log_error:
+            raise SessionFailure(preflight.log_error)
+        failed = first_failure(read_results(results)) if results.exists() else None
+        if failed is not None:
+            raise SessionFailure(f'preflight: {failed.name}: {failed.line}')
+        if preflight.proc.returncode != 0:
+            raise SessionFailure(preflight.why())
+        return results
 
     def _start_node(self, spec: NodeSpec) -> None:
         params = self.run_dir / 'params' / f'{spec.name}.yaml'

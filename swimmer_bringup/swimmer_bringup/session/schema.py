@@ -9,7 +9,7 @@
       ros: RosSection                 # domain id, namespace, external commands
       foxglove: FoxgloveSection       # the live viewer's WebSocket
       steering: SteeringSection       # the steering node and its goal (off by default)
-      preflight: PreflightSettings    # swimmer_bringup.bringup.settings: the rig checks
+      preflight: PreflightSettings    # swimmer_bringup.session.preflight_settings: the rig checks
 
 A new section is a `Strict` model (swimmer_model.config.schema) in its own module and one
 field of `SessionSection`; its defaults make older session files stay valid. Rules that
@@ -19,13 +19,14 @@ context carries `facts` (a `SessionFacts`), in the session loader's second pass.
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass
 from typing import Annotated, Any, Literal
 
 from pydantic import Field, ValidationInfo, model_validator
 
-from swimmer_bringup.bringup.settings import PreflightSettings
 from swimmer_bringup.recording.parameters import RecorderParams
+from swimmer_bringup.session.preflight_settings import PreflightSettings
 from swimmer_driver.mocap.mapping import MocapMapping
 from swimmer_driver.mocap.parameters import MocapBridgeParams
 from swimmer_driver.servo.calibration import Calibration
@@ -44,6 +45,9 @@ HARDWARE_KINDS = ('sim', 'real')
 NATNET_COMMAND_PORT = 1510
 NATNET_DATA_PORT = 1511
 MAX_DOMAIN_ID = 101
+ROS_TOKEN = r'[A-Za-z_][A-Za-z0-9_]*'
+ROS_NAMESPACE = re.compile(rf'/?{ROS_TOKEN}(?:/{ROS_TOKEN})*')  # rmw_validate_namespace's rules
+MAX_NAMESPACE_LENGTH = 245  # rmw's RMW_NAMESPACE_MAX_LENGTH, with the leading '/'
 MIN_WATCHDOG_SETPOINTS = 3  # the watchdog must outlast this many setpoint periods
 STEERING_KEYS = {  # steering_offset's refusals by the session key to change
     'family': 'gait.family',
@@ -172,6 +176,21 @@ class RosSection(Strict):
     allow_external_commands: bool = Field(
         False, description='accept set_gait and arm from outside the session'
     )
+
+    @model_validator(mode='after')
+    def _ros_namespace(self) -> RosSection:
+        name = self.namespace
+        if name is not None and not (
+            ROS_NAMESPACE.fullmatch(name) and len(name.lstrip('/')) < MAX_NAMESPACE_LENGTH
+        ):
+            raise refuse(
+                'namespace',
+                f'{name!r} is not a ROS namespace',
+                "names of letters, digits and '_' (not starting with a digit) joined by '/', "
+                f"an optional leading '/', no trailing '/', under {MAX_NAMESPACE_LENGTH} "
+                'characters, e.g. swimmer or lab/swimmer_2',
+            )
+        return self
 
 
 class FoxgloveSection(Strict):
