@@ -234,6 +234,10 @@ CASES = {
         [],
         'mocap.rigid_bodies',
     ),
+    'servos-of-another-robot': ({}, ['servos=servos_5link.yaml'], [], 'session.servos'),
+    'ros-namespace-space': ({}, ["ros.namespace='my robot/x'"], [], 'session.ros.namespace'),
+    'ros-namespace-slashes': ({}, ['ros.namespace=lab//swimmer/'], [], 'session.ros.namespace'),
+    'ros-namespace-digit': ({}, ['ros.namespace=lab/2nd'], [], 'session.ros.namespace'),
     'joints-for-links': (
         {'robot': ('    - {name: joint_2, lower', '#    - {name: joint_2, lower')},
         [],

@@ -23,13 +23,20 @@ import argparse
 import math
 import signal
 import sys
+from dataclasses import replace
 from datetime import datetime
 from pathlib import Path
 
 from ament_index_python.packages import get_package_share_directory
 
+from swimmer_bringup.experiments.session_options import (
+    SessionOption,
+    in_force,
+    set_by,
+    with_options,
+)
 from swimmer_bringup.experiments.sweep import SweepPlan, run_sweep
-from swimmer_bringup.session.description import prepare
+from swimmer_bringup.session.description import EXIT_CONFIG, prepare
 from swimmer_bringup.session.runner import (
     SessionFailure,
     SessionRunner,
@@ -39,8 +46,11 @@ from swimmer_bringup.session.runner import (
 from swimmer_model.analysis.report import write_report
 from swimmer_model.analysis.report_text import summary_text
 from swimmer_model.analysis.run import ReportError, read_recording
+from swimmer_model.config.schema import ConfigError, Problem
 
 VIEW_ON = 'foxglove.enabled=true'
+CYCLES = 10  # the demo's gait cycles (--cycles)
+SWEEP_CYCLES = 2  # cycles per point of --sweep, unless --cycles or --set gait.cycles
 # The steered demo: a faster-travelling gait than the paper's run (eps 0.9, phi 1.2 rad at
 # 0.75 Hz, 3.4 mm per cycle in the delta = 0.05 pool; reversals and offsets up to 0.29 rad
 # within the 6 rad/s rate limit), two waypoints 0.2 m apart and back to the start: the pose
@@ -69,6 +79,30 @@ def config_dir() -> Path:
     return Path(get_package_share_directory('swimmer_bringup')) / 'config'
 
 
+def session_options(args: argparse.Namespace) -> tuple[SessionOption, SessionOption]:
+    """--pool and --cycles as session options, each with the value in force (a --set of
+    its key wins over the option's default; ConfigError if it disagrees with the option
+    given, or for --cycles under 1)."""
+    if args.cycles is not None and args.cycles < 1:
+        raise ConfigError(
+            [
+                Problem(
+                    f'--cycles {args.cycles}',
+                    None,
+                    'session.gait.cycles',
+                    'the demo runs a whole number of cycles (0 would never end)',
+                    'an integer >= 1',
+                )
+            ]
+        )
+    pool = SessionOption('--pool', 'hardware.sim.preset', args.pool or 'perfect', bool(args.pool))
+    pool = replace(pool, value=in_force(pool, args.set))
+    default = STEER_CYCLES.get(pool.value, STEER_CYCLES['perfect']) if args.steer else CYCLES
+    given = args.cycles is not None
+    cycles = SessionOption('--cycles', 'gait.cycles', args.cycles if given else default, given)
+    return pool, replace(cycles, value=in_force(cycles, args.set))
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         prog='ros_ws/swimmer demo',
@@ -76,11 +110,12 @@ def main(argv: list[str] | None = None) -> int:
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     parser.add_argument('--five-link', action='store_true', help='the 5-link travelling wave')
-    parser.add_argument('--cycles', type=int, default=10, help='gait cycles (default 10)')
+    parser.add_argument(
+        '--cycles', type=int, help=f'gait cycles (default {CYCLES}; >= 1: 0 would never end)'
+    )
     parser.add_argument(
         '--pool',
         choices=('perfect', 'lab'),
-        default='perfect',
         help="the simulated pool's preset (default perfect: the model's own fluid)",
     )
     parser.add_argument(
@@ -109,14 +144,16 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(sys.argv[1:] if argv is None else argv)
     if args.steer and args.five_link:
         parser.error('--steer steers the 3-link prototype (its harmonic gait)')
-    steered = args.steer and '--cycles' not in (argv or sys.argv)
-    cycles = STEER_CYCLES[args.pool] if steered else args.cycles
+    try:
+        pool, cycles = session_options(args)
+    except ConfigError as error:
+        print(error, file=sys.stderr)
+        return EXIT_CONFIG
     name = 'session_sim_5link.yaml' if args.five_link else 'session_sim_3link.yaml'
-    args.set = [f'hardware.sim.preset={args.pool}', *args.set]
     run_dir = (args.runs / datetime.now().strftime('%Y%m%d-%H%M%S')).resolve()
     # The live view on (its URL printed as the session starts), unless --set turns it off.
-    steer = (STEER_LAB if args.pool == 'lab' else STEER) if args.steer else []
-    overrides = [VIEW_ON, *steer, *args.set, f'gait.cycles={cycles}']
+    steer = (STEER_LAB if pool.value == 'lab' else STEER) if args.steer else []
+    overrides = [VIEW_ON, *steer, *with_options(args.set, [pool, cycles])]
     session = prepare(config_dir() / name, overrides, args.runs, '--runs', args.check)
     if isinstance(session, int):
         return session
@@ -125,8 +162,8 @@ def main(argv: list[str] | None = None) -> int:
         if args.sweep:
             plan = SweepPlan(
                 session=config_dir() / name,
-                overrides=args.set,
-                cycles=2,
+                overrides=with_options(args.set, [pool]),
+                cycles=cycles.value if cycles.given or set_by(args.set, cycles) else SWEEP_CYCLES,
                 start_deg=15.0 if not args.five_link else -90.0,
                 stop_deg=165.0 if not args.five_link else -15.0,
                 step_deg=30.0,

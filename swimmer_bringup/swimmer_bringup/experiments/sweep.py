@@ -48,7 +48,13 @@ from ament_index_python.packages import get_package_share_directory
 from matplotlib.figure import Figure
 from tqdm import tqdm
 
-from swimmer_bringup.session.description import SessionError, load
+from swimmer_bringup.experiments.session_options import (
+    UNDECIDED,
+    SessionOption,
+    decided,
+    in_force,
+)
+from swimmer_bringup.session.description import EXIT_CONFIG, SessionError, load
 from swimmer_bringup.session.runner import SessionFailure, SessionRunner
 from swimmer_driver.mocap.mapping import load_mocap
 from swimmer_model.analysis import palette
@@ -57,6 +63,7 @@ from swimmer_model.analysis.drag_fit import drag_model, drag_template, model_aga
 from swimmer_model.analysis.fit import Fit, cycle_noise, fit, perfect_fluid
 from swimmer_model.analysis.run import ReportError, read_recording
 from swimmer_model.analysis.run_analysis import json_ready, stats
+from swimmer_model.config.schema import ConfigError, Problem
 from swimmer_model.gaits.families import (
     ThreeLinkHarmonic,
     TravellingWave,
@@ -526,6 +533,37 @@ def plot(path, phases, rows, curve_x, full, fitted, drag_curve, summary, plan) -
     fig.savefig(path, dpi=110)
 
 
+def cycles_in_force(session: Path, args: argparse.Namespace, cycles: int) -> int:
+    """The cycles per point: --cycles (or the preset's, or the default) unless a --set of
+    gait.cycles decides them. Every --set is checked with the session first, whatever the
+    sweep sets on top; ConfigError when --cycles and a --set disagree, when a --set sets
+    the swept key (each point sets it) or gives under one cycle (a point would never end)."""
+    load(session, args.set)
+    option = SessionOption('--cycles', 'gait.cycles', cycles, args.cycles is not None)
+    swept = SWEPT[args.over][1]
+    value, item = decided(args.set, swept)
+    if value is not UNDECIDED:
+        problem = f'is what the sweep varies (--over {args.over})'
+        raise ConfigError(
+            [Problem(f'--set {item}', None, f'session.{swept}', problem, '--from, --to, --step')]
+        )
+    value = in_force(option, args.set)
+    if value < 1:
+        _, item = decided(args.set, option.key)
+        raise ConfigError(
+            [
+                Problem(
+                    f'--set {item}',
+                    None,
+                    'session.gait.cycles',
+                    f'{value} cycles per point (0 would never end)',
+                    'an integer >= 1',
+                )
+            ]
+        )
+    return value
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         prog='python -m swimmer_bringup.experiments.sweep',
@@ -626,6 +664,11 @@ def main(argv: list[str] | None = None) -> int:
         parser.error('gait frequencies must be > 0 Hz')
     if values['step'] <= 0 or values['cycles'] < 1 or values['stop'] < values['start']:
         parser.error('need --step > 0, --cycles >= 1 and --to >= --from')
+    try:
+        values['cycles'] = cycles_in_force(session, args, values['cycles'])
+    except ConfigError as error:
+        print(error, file=sys.stderr)
+        return EXIT_CONFIG
     if args.return_cycles is not None and not args.return_to_centre:
         parser.error('--return-cycles needs --return-to-centre')
     if args.return_cycles is not None and args.return_cycles < 1:
