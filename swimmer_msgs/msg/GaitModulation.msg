@@ -11,3 +11,5 @@ float64 amplitude           # eps [rad]
 float64 phase               # phi [rad]; a reversed sign reverses the direction of travel
 float64 offset              # gamma [rad] on both joints: bends the mean shape, turns
 bool stop                   # ramp out to the neutral shape from this cycle instead
+uint8[] tag                 # HMAC-SHA256 of the fields above under the session's command key
+                            # (swimmer_model.trust); empty outside a session

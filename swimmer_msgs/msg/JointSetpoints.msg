@@ -15,3 +15,5 @@ uint8 STATE_RUNNING = 2     # full amplitude
 uint8 STATE_RAMP_OUT = 3    # amplitude ramping out towards the neutral shape
 uint8 STATE_PAUSED = 4      # shape held, phase frozen
 Gait gait                   # the active gait's parameters (family 0 and amplitude 0 when idle)
+uint8[] tag                 # HMAC-SHA256 of the fields that move the servos under the session's
+                            # command key (swimmer_model.trust); empty outside a session
