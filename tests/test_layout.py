@@ -129,3 +129,47 @@ def test_ruff_check_and_format_clean():
         [*ruff, 'format', '--check', '--no-cache', str(ROOT)], capture_output=True, text=True
     )
     assert fmt.returncode == 0, fmt.stdout + fmt.stderr
+
+
+# Inside each package, its folders (and top-level modules) from the lowest to the highest: a
+# module imports only from its own folder or a lower one, so the folders form no circle.
+FOLDER_ORDER = {
+    'swimmer_model': (
+        'units', 'thread_priority', 'trust', 'gaits', 'physics', 'config', 'control',
+        'gait_generator', 'recording', 'theory', 'ros', 'analysis', 'nodes', 'cli', '__main__',
+    ),
+    'swimmer_driver': ('natnet', 'servo', 'mocap', 'sim', 'nodes'),
+    'swimmer_bringup': (
+        'recording', 'view', 'session', 'bringup', 'experiments', 'nodes',
+        'preflight', 'calibrate', 'bind', 'recover',
+    ),
+}  # fmt: skip
+
+
+def folder_of(module: str) -> str | None:
+    """The folder (or top-level module) of a package module; None for the package itself."""
+    parts = module.split('.')
+    return parts[1] if len(parts) > 1 else None
+
+
+def test_every_folder_has_its_place_in_the_order():
+    modules = project_modules()
+    found = {(m.split('.')[0], f) for m in modules if (f := folder_of(m)) is not None}
+    missing = sorted(f'{p}.{f}' for p, f in found if f not in FOLDER_ORDER[p])
+    assert not missing, f'folders without a place in FOLDER_ORDER: {missing}'
+
+
+def test_no_folder_imports_a_higher_one():
+    wrong = []
+    for module, edges in import_graph().items():
+        package, folder = module.split('.')[0], folder_of(module)
+        if folder is None:
+            continue
+        order = FOLDER_ORDER[package]
+        for imported in edges:
+            target = folder_of(imported)
+            if imported.split('.')[0] != package or target is None:
+                continue
+            if order.index(target) > order.index(folder):
+                wrong.append(f'{module} ({folder}) imports {imported} ({target})')
+    assert not wrong, 'imports from a higher folder:\n' + '\n'.join(sorted(wrong))
