@@ -628,7 +628,7 @@ def test_health_reports_tracking_quality_and_input_failures():
 PROTOTYPE = Swimmer.prototype_three_link()  # joint offsets l = 0.175 m, base link 1
 
 
-def chain_sample(frame: int, yaws, missing=(), flip=(), shift=None) -> MocapSample:
+def chain_sample(frame: int, yaws, missing=(), flip=(), shift=None, time=None) -> MocapSample:
     """The prototype's links at the given link yaws, placed by its geometry (joints where
     both links put them); links in `flip` turned by pi about their centres, `shift` (link,
     dx) moves one link's centre."""
@@ -639,7 +639,7 @@ def chain_sample(frame: int, yaws, missing=(), flip=(), shift=None) -> MocapSamp
         poses[k, 2] += math.pi
     if shift is not None:
         poses[shift[0], 0] += shift[1]
-    return sample_of(frame, [tuple(pose) for pose in poses], missing=missing)
+    return sample_of(frame, [tuple(pose) for pose in poses], time, missing)
 
 
 @pytest.mark.parametrize('geometry', [False, True], ids=['limits', 'limits and geometry'])
@@ -667,13 +667,26 @@ def test_a_lasting_end_link_flip_is_refused_while_its_only_neighbour_drops_out(f
     assert after.joint_angles == pytest.approx([0.3, -0.3], abs=1e-12)
 
 
+def test_a_link_whose_centre_moves_faster_than_a_link_can_is_refused():
+    tracker = SwimmerTracker(3, 1, 1, 20.0, LIMITS, PROTOTYPE.l)
+    truth = [0.1, 0.4, 0.1]
+    for frame in range(5):
+        tracker.update(chain_sample(frame, truth))
+    # Link 2 alone (no neighbour to check its position against) 8 cm away from where it was
+    # 10 and 20 ms before (beyond 2 m/s plus 2 cm): refused; 1 cm away is taken.
+    jumped = tracker.update(chain_sample(5, truth, missing=(1,), shift=(2, 0.08)))
+    assert jumped.link_valid.tolist() == [True, False, False]
+    near = tracker.update(chain_sample(6, truth, missing=(1,), shift=(2, 0.01)))
+    assert near.link_valid.tolist() == [True, False, True]
+
+
 def test_a_link_re_acquired_alone_is_checked_against_its_last_accepted_yaw():
     tracker = SwimmerTracker(3, 1, 1, 20.0, LIMITS, PROTOTYPE.l)
     truth = [0.1, 0.4, 0.1]
     for frame in range(5):
         tracker.update(chain_sample(frame, truth))
     # Links 1 and 2 are lost for a second; link 2 comes back alone, first flipped (refused
-    # however long ago it was last seen), then right (taken: a quarter turn at most).
+    # however long ago it was last seen), then right (taken: 0.25 rad at most).
     for frame in range(5, 105):
         tracker.update(chain_sample(frame, truth, missing=(1, 2)))
     alone = tracker.update(chain_sample(105, truth, missing=(1,), flip=(2,)))
@@ -686,15 +699,17 @@ def test_a_link_re_acquired_alone_is_checked_against_its_last_accepted_yaw():
 
 def test_a_link_whose_pose_does_not_meet_its_neighbours_joints_is_refused():
     # The right yaw but the centre 0.2 m off: its joints are not where its neighbours put
-    # them (by more than half the 0.175 m offset), so it is refused; 5 cm off is fit error.
+    # them (by more than a quarter of the 0.175 m offset), so it is refused, however slowly
+    # it got there (a frame a second); 3 cm off is fit error.
     tracker = SwimmerTracker(3, 1, 1, 20.0, LIMITS, PROTOTYPE.l)
     truth = [0.1, 0.4, -0.2]
     for frame in range(5):
-        assert tracker.update(chain_sample(frame, truth)).link_valid.all()
+        assert tracker.update(chain_sample(frame, truth, time=frame)).link_valid.all()
     for link in range(3):
-        state = tracker.update(chain_sample(5 + 2 * link, truth, shift=(link, 0.2)))
+        frame = 5 + 2 * link
+        state = tracker.update(chain_sample(frame, truth, shift=(link, 0.2), time=frame))
         assert state.link_valid.tolist() == [k != link for k in range(3)], link
-        state = tracker.update(chain_sample(6 + 2 * link, truth, shift=(link, 0.05)))
+        state = tracker.update(chain_sample(frame + 1, truth, shift=(link, 0.03), time=frame + 1))
         assert state.link_valid.all(), link
     with pytest.raises(ValueError, match='2 joint offsets for 3 links'):
         SwimmerTracker(3, 1, 1, 20.0, LIMITS, np.array([0.1, 0.1]))

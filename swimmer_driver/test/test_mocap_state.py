@@ -29,12 +29,16 @@ ROBOT = load_robot(CONFIG / 'robot_3link.yaml')
 JOINTS = ('joint_1', 'joint_2')
 
 
-# The robot's links at yaws 0, 0.2 and 0.4 rad, where its geometry puts them.
-CHAIN = se2.compose(np.array([0.35, 0.1, 0.2]), link_poses(ROBOT.swimmer, [0.2, 0.2]))
+# The robot's links at yaws 0, 0.2 and 0.4 rad where its geometry puts them, for the core
+# (which checks the links' joints against the robot's).
+CHAIN = tuple(
+    PlanarPose(*pose)
+    for pose in se2.compose(np.array([0.35, 0.1, 0.2]), link_poses(ROBOT.swimmer, [0.2, 0.2]))
+)
 
 
 def sample(frame: int, links=None) -> MocapSample:
-    links = links or tuple(PlanarPose(*pose) for pose in CHAIN.tolist())
+    links = links or tuple(PlanarPose(0.3 * k, 0.1, 0.2 * k) for k in range(3))
     return MocapSample(frame, frame / 100, links, 0.004, (0.001, 0.002, math.nan))
 
 
@@ -94,7 +98,7 @@ def test_a_sample_is_published_counted_and_aged_on_the_node_clock():
     clocks, published = FakeClocks(), []
     core = BridgeCore(ROBOT, 1, 20.0, clocks.now_ns, clocks.now_s)
     stamp_ns = clocks.ns - 3_000_000  # published 3 ms after its stamp
-    assert core.handle(sample(1), stamp_ns, published.append) is None
+    assert core.handle(sample(1, CHAIN), stamp_ns, published.append) is None
     assert core.published == 1 and core.unhandled == 0 and published[0].frame_number == 1
     clocks.s += 0.5
     report = dict(core.report({'input': 'natnet'}, InputCounters()).values)
@@ -110,7 +114,7 @@ def test_a_sample_that_fails_is_counted_described_and_not_raised():
     def broken(state) -> None:
         raise RuntimeError('publisher gone')
 
-    assert core.handle(sample(7), 0, broken) == (
+    assert core.handle(sample(7, CHAIN), 0, broken) == (
         'frame 7 not handled: RuntimeError: publisher gone'
     )
     short = MocapSample(8, 0.08, (None, None))
@@ -122,7 +126,7 @@ def test_a_sample_that_fails_is_counted_described_and_not_raised():
     report = core.report({}, InputCounters())
     assert report.level == ERROR and report.message == 'no mocap frames'
     assert dict(report.values)['unhandled samples'] == '2'
-    assert core.handle(sample(8), 0, lambda state: None) is None  # frame 7 was tracked
+    assert core.handle(sample(8, CHAIN), 0, lambda state: None) is None  # 7 was tracked
     assert core.report({}, InputCounters()).level == OK
 
 

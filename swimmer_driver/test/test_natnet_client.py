@@ -261,6 +261,16 @@ def test_an_inconsistent_model_definitions_set_is_refused_and_the_one_in_use_kep
         assert client.definitions_problem == '' and client.state is ClientState.STREAMING
 
 
+def test_frame_numbers_from_nowhere_that_continue_each_other_do_not_restart_the_handshake():
+    with running(server_config(version=V41)) as server, client_for(server) as client:
+        client.connect(timeout=2.0)
+        receive(client, until=lambda got: len(got) >= 5)
+        for number in (3, 4):  # back, and in sequence: a replayed pair, not a restart
+            client._on_frame(Frame(number), time.monotonic())
+        frames = receive(client, 0.3)
+    assert len(frames) > 10 and client.stats.reconnects == 0
+
+
 def test_malformed_datagrams_are_counted_never_raised() -> None:
     # a burst of 20 bad frames in a row would (rightly) look like a version change
     with (

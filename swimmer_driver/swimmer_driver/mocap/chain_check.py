@@ -29,8 +29,10 @@ import numpy as np
 from swimmer_model.physics.se2 import wrap
 
 JOINT_TOLERANCE = 0.3  # [rad] a joint may read beyond its limit (servo overshoot, fit)
-GAP_FRACTION = 0.5  # of the shorter joint offset: how far apart both links may put a joint
-LONE_TURN = math.pi / 2  # [rad] the most a link checked by no neighbour may have turned
+GAP_FRACTION = 0.25  # of the shorter joint offset: how far apart both links may put a joint
+LONE_TURN = GAP_FRACTION  # [rad] the most a link checked by no neighbour may have turned
+#                          (turned by that about its centre, its joint moves by that part
+#                          of its offset: what the joint check allows)
 
 
 @dataclass(frozen=True)

@@ -28,7 +28,7 @@ import math
 from collections import Counter
 from dataclasses import dataclass
 
-from swimmer_driver.natnet.client import MAX_FRAME_GAP
+from swimmer_driver.natnet.client import MAX_FRAME_GAP, RESTART_FRAMES
 from swimmer_driver.natnet.frame import Frame
 
 MAX_TIMESTAMP = 1e7  # [s] Motive's time since start: 115 days
@@ -40,7 +40,6 @@ MAX_PERIOD = 1.0  # [s] the longest frame period of a stream (1 Hz)
 MAX_POSITION_SQUARED = MAX_POSITION * MAX_POSITION
 NORM_SQUARED_RANGE = tuple(norm * norm for norm in QUATERNION_NORM_RANGE)
 PERIOD_TOLERANCE = 0.02  # a time step may differ from frames x period by this many periods
-RESTART_FRAMES = 5  # frames in a row of a new sequence before it is believed (50 ms at 100 Hz)
 
 TIMESTAMP_NOT_FINITE = 'timestamp not finite'
 TIMESTAMP_OUT_OF_RANGE = 'timestamp out of range'

@@ -12,7 +12,9 @@ A link whose yaw moves further between frames than `max_yaw_rate` allows (plus
 YAW_TOLERANCE for noise) is flagged untracked for that frame and not integrated: Motive flips
 a symmetric marker set by 180 degrees now and then. The yaw is compared with the last two
 accepted values, so one implausible but accepted outlier cannot make the next good frame
-look like a jump; after a gap of pi / max_yaw_rate any yaw is plausible again. So every link
+look like a jump; after a gap of pi / max_yaw_rate any yaw is plausible again. A link whose
+centre moved further than MAX_LINK_SPEED allows (plus SHIFT_TOLERANCE) since both its last
+two accepted positions is refused the same way (a corrupt position). So every link
 is also checked against the chain (chain_check.ChainCheck): the joint position both
 neighbours' poses imply (given the joint offsets) and the joint limits, whichever neighbour
 is measured, or with none its own last accepted yaw; a flip, however long, passes neither.
@@ -41,6 +43,8 @@ log = logging.getLogger(__name__)
 LINK_CHANNELS = 3  # x, y, yaw
 DEFAULT_MAX_YAW_RATE = 20.0  # [rad/s] no link of a servo-driven swimmer turns faster
 YAW_TOLERANCE = 0.2  # [rad] allowed beyond max_yaw_rate between two frames (noise, fit)
+MAX_LINK_SPEED = 2.0  # [m/s] no link centre of a servo-driven swimmer moves faster
+SHIFT_TOLERANCE = 0.02  # [m] allowed beyond MAX_LINK_SPEED between two frames (noise, fit)
 NS_PER_S = 1_000_000_000  # stamps are integer nanoseconds of ROS time
 
 
@@ -130,6 +134,8 @@ class SwimmerTracker:
         self._window = FrameWindow(LINK_CHANNELS * n_links + n_links - 1, window)
         # Per link, its last two accepted (continuous yaw [rad], time [s]), newest last.
         self._yaws: list[list[tuple[float, float]]] = [[] for _ in range(n_links)]
+        # Per link, its last two accepted positions (x, y [m], time [s]), newest last.
+        self._positions: list[list[tuple[float, float, float]]] = [[] for _ in range(n_links)]
         self._theta: list[float | None] = [None] * (n_links - 1)  # continuous joint angles
         self._last: tuple[int, float] | None = None
 
@@ -152,7 +158,7 @@ class SwimmerTracker:
                 self.stats.untracked[k] += 1
                 continue
             plausible = self._plausible_yaw(k, pose.yaw, sample.time)
-            if plausible is not None:
+            if plausible is not None and self._plausible_position(k, pose, sample.time):
                 yaw, moved, histories[k] = plausible
                 candidates[k] = LinkCandidate(pose.x, pose.y, yaw, moved)
         refused = self._chain.refused(candidates)
@@ -164,6 +170,7 @@ class SwimmerTracker:
                 tracked[k] = False
                 continue
             candidate, self._yaws[k] = candidates[k], histories[k]
+            self._positions[k] = [*self._positions[k][-1:], (candidate.x, candidate.y, sample.time)]
             raw[k] = candidate.x, candidate.y, candidate.yaw
         theta = np.full(n - 1, np.nan)
         for j, angle in enumerate(wrap(raw[1:, 2] - raw[:-1, 2]).tolist()):
@@ -178,6 +185,16 @@ class SwimmerTracker:
         self._window.push(sample.frame_number, sample.time, np.concatenate([raw.ravel(), theta]))
         self.stats.frames += 1
         return self._state(sample, tracked, reported, raw)
+
+    def _plausible_position(self, link: int, pose: PlanarPose, time: float) -> bool:
+        """Whether the link is no further from one of its last two accepted positions than
+        MAX_LINK_SPEED (plus SHIFT_TOLERANCE) allows (true without one): like the yaw, one
+        accepted outlier cannot make the next good position look like a jump."""
+        history = self._positions[link]
+        return not history or any(
+            math.hypot(pose.x - x, pose.y - y) <= MAX_LINK_SPEED * (time - then) + SHIFT_TOLERANCE
+            for x, y, then in history
+        )
 
     def _plausible_yaw(
         self, link: int, yaw: float, time: float
@@ -211,6 +228,7 @@ class SwimmerTracker:
                 self.stats.restarts += 1
                 self._window.clear()
                 self._yaws = [[] for _ in range(self.n_links)]
+                self._positions = [[] for _ in range(self.n_links)]
                 self._theta = [None] * (self.n_links - 1)
             else:
                 self.stats.dropped_frames += sample.frame_number - last_frame - 1

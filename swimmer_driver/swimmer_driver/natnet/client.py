@@ -3,9 +3,10 @@
 Drive it from one thread: `connect()` once (optional: `poll()` handshakes by itself), then
 `poll(timeout)` in a loop. The client re-handshakes by itself when frames stop for
 `frame_timeout`, when `max_decode_errors` frames in a row fail to decode (the server changed
-its bitstream), or when frame numbers go backwards (the server restarted); frames are always
-decoded with the NatNet version the server last announced. Malformed datagrams are counted
-in `stats` and logged, never raised.
+its bitstream), or when frame numbers go backwards (the server restarted: a new sequence,
+believed once RESTART_FRAMES frames in a row continue it); frames are always decoded with the
+NatNet version the server last announced. Malformed datagrams are counted in `stats` and
+logged, never raised.
 
 Multicast: frames arrive on a data socket bound to `data_port` and joined to the group.
 Unicast: the server sends frames to the command socket the client connected from, and the
@@ -65,6 +66,7 @@ CLIENT_NAME = 'swimmer_driver'
 CLIENT_NATNET_VERSION = NEWEST_VERSION  # the newest bitstream this client decodes
 MAX_PACKETS_PER_DRAIN = 1000  # bound the work of one poll under a flood
 MAX_FRAME_GAP = 100_000  # frames a stream may skip and still be the same stream
+RESTART_FRAMES = 5  # frames in a row that continue a new sequence before it is believed
 
 
 class ClientState(enum.Enum):
@@ -140,7 +142,7 @@ class NatNetClient:
         self._last_frame_time = 0.0
         self._last_frame_number: int | None = None
         self._consecutive_errors = 0
-        self._jumped_to: int | None = None  # a frame number off the sequence, until the next
+        self._jump: tuple[int, int] | None = None  # a new sequence: (last number, frames)
         self._refused_version: Version | None = None
         self._multicast = config.multicast  # the mode, group and port followed (the server's)
         self._group = config.multicast_group
@@ -415,15 +417,18 @@ class NatNetClient:
         if last is None or last < number <= last + MAX_FRAME_GAP:
             if last is not None:
                 self.stats.dropped_frames += number - last - 1
-            self._last_frame_number, self._jumped_to = number, None
+            self._last_frame_number, self._jump = number, None
         else:
             # A frame number that does not continue the stream is a new sequence only when
-            # the next frame continues it: one corrupt number must not restart the handshake.
-            jumped_to, self._jumped_to = self._jumped_to, number
-            if jumped_to is not None and jumped_to < number <= jumped_to + MAX_FRAME_GAP:
-                self._jumped_to = None
+            # RESTART_FRAMES frames in a row continue it: corrupt numbers, even two that
+            # continue each other, must not restart the handshake.
+            jump = self._jump
+            frames = jump[1] + 1 if jump and jump[0] < number <= jump[0] + MAX_FRAME_GAP else 1
+            self._jump = number, frames
+            if frames > RESTART_FRAMES:
+                self._jump = None
                 if number < last:
-                    self._begin_handshake(f'frame number went back from {last} to {jumped_to}')
+                    self._begin_handshake(f'frame number went back from {last} to {number}')
                 self._last_frame_number = number
         if frame.tracked_models_changed and self.state is ClientState.STREAMING:
             self.state = ClientState.DESCRIBING
@@ -438,7 +443,7 @@ class NatNetClient:
             log.warning('NatNet handshake again: %s', reason)
         self.state = ClientState.CONNECTING
         self._last_frame_number = None
-        self._jumped_to = None
+        self._jump = None
         self._request(_connect_message(self.config.bitstream_version), time.monotonic())
 
     def _run_timers(self, now: float) -> None:
