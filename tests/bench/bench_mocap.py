@@ -38,6 +38,8 @@ sys.path[:0] = SOURCES  # benchmark the working tree's code, installed or not
 
 import numpy as np  # noqa: E402
 
+from swimmer_model.units import NS_PER_S  # noqa: E402
+
 CONFIG = ROOT / 'swimmer_bringup' / 'config'
 RATES = (100.0, 360.0)  # [Hz]
 WARM_UP = 2.0  # [s] after the first state, before measuring
@@ -45,7 +47,6 @@ DRAIN = 1.0  # [s] after the measured window, for the last states to arrive
 TARGET_P99 = 2e-3  # [s] at 100 Hz
 KEEP_UP = 0.99  # states received per frame sent, at least
 SUBSCRIBER_DEPTH = 10_000  # [messages]
-NS_PER_S = 1e9
 MS_PER_NS = 1e-6
 
 

@@ -8,7 +8,7 @@ from typing import Any, Protocol, TypeVar
 
 from builtin_interfaces.msg import Time
 
-NS_PER_S = 1_000_000_000
+from swimmer_model.units import NS_PER_S
 
 
 class StampLike(Protocol):
