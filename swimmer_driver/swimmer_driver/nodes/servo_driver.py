@@ -5,8 +5,6 @@ in, each frame written out on servo_frames, the arm and bind services (allow_ext
 bind disarmed only), /diagnostics every second. Rate-limited frames to neutral at the end.
 """
 
-from __future__ import annotations
-
 import threading
 from typing import TypeVar
 
@@ -21,6 +19,7 @@ from swimmer_driver.nodes.servo_messages import diagnostics_message, frame_messa
 from swimmer_driver.servo.driver import Driver, Reply
 from swimmer_driver.servo.frame_pump import WrittenFrame
 from swimmer_driver.servo.parameters import ServoDriverParams
+from swimmer_driver.servo.source_gate import Signature
 from swimmer_model.ros import names
 from swimmer_model.ros.fast_exit import exit_now
 from swimmer_model.ros.node_main import NodeStartError, run
@@ -67,15 +66,16 @@ class ServoDriver(Node):
         self.create_service(SetBool, names.ARM, self.on_arm)
         self.create_service(Trigger, names.BIND, self.on_bind)
         self.create_timer(DIAGNOSTICS_PERIOD, self.on_diagnostics)
-        if self.values['gait_source']:
+        if self.values['gait_source'] or self.values['command_key_file']:
             self.create_timer(SOURCE_CHECK_PERIOD, self.check_publishers)
         self.driver.start()
 
     def on_setpoints(self, msg: JointSetpoints) -> None:
-        age = (self.get_clock().now().nanoseconds - stamp_ns(msg.header.stamp)) * 1e-9
-        publishers = self.setpoint_sub.get_publisher_count()
+        stamp, publishers = stamp_ns(msg.header.stamp), self.setpoint_sub.get_publisher_count()
+        age = (self.get_clock().now().nanoseconds - stamp) * 1e-9
+        signed = Signature(stamp, msg.cycle, msg.state, bytes(msg.tag))
         warning = self.driver.take_setpoint(
-            msg.name, msg.gait_id, publishers, msg.position, age, msg.velocity
+            msg.name, msg.gait_id, publishers, msg.position, age, msg.velocity, signed
         )
         if warning is not None:
             self.get_logger().warning(warning, throttle_duration_sec=WARN_THROTTLE)

@@ -80,6 +80,7 @@ class DropReason(enum.StrEnum):
     OUT_OF_ORDER = 'out_of_order'
     FOREIGN_GAIT = 'foreign_gait'  # a gait id that is not this session's
     FOREIGN_PUBLISHER = 'foreign_publisher'  # an idle setpoint while an outsider publishes
+    UNSIGNED = 'unsigned'  # no tag of the session's command key
 
 
 @dataclass

@@ -23,8 +23,9 @@ from swimmer_driver.servo.frame_pump import CoreFrames, FramePump, WrittenFrame
 from swimmer_driver.servo.handover import Handover
 from swimmer_driver.servo.parameters import neutral_frame
 from swimmer_driver.servo.serial_link import SerialLink
-from swimmer_driver.servo.source_gate import SourceGate
+from swimmer_driver.servo.source_gate import UNSIGNED, Signature, SourceGate
 from swimmer_model.thread_priority import raise_thread_priority
+from swimmer_model.trust.command_key import signer_from_file
 
 Report = Callable[[str], None]
 ECHO_TIMEOUT = 1.0
@@ -105,7 +106,12 @@ class Driver:
             announce=info,
         )
         self.link.on_input = self.pump.binds.receive
-        self.gate = SourceGate(values['gait_source'], values['setpoint_publisher'], namespace)
+        self.gate = SourceGate(
+            values['gait_source'],
+            values['setpoint_publisher'],
+            namespace,
+            signer_from_file(values['command_key_file']),
+        )
         self.status = DriverStatus(
             self.core, self.link, self.pump, self.gate, values['watchdog_timeout'], clock
         )
@@ -140,16 +146,18 @@ class Driver:
         positions: Sequence[float],
         age: float,
         velocities: Sequence[float] = (),
+        signature: Signature = UNSIGNED,
     ) -> str | None:
         """Hand a setpoint `age` [s] old (negative: ahead of its time) to the core, unless
-        it names other joints or the gate refuses it; a warning line, or None."""
+        it names other joints or the gate refuses it (`signature`: its other signed fields
+        and its tag); a warning line, or None."""
         if names and list(names) != self.names:
             self.status.requests.dropped_names += 1
             return f'setpoint dropped: joints {list(names)} are not {self.names}'
-        refused = self.gate.refusal(gait_id, publishers)
+        refused = self.gate.refusal(gait_id, publishers, names, positions, velocities, signature)
         if refused is not None:
             self.core.refuse(refused)
-            return f'setpoint refused: {refused.value} (gait id {gait_id!r})'
+            return self.gate.refusal_line(refused, gait_id)
         result = self.core.submit(positions, self.clock() - age, velocities)
         if not result.accepted:
             return f'setpoint dropped: {result.reason.value}'

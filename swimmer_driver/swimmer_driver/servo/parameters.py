@@ -72,6 +72,11 @@ class ServoDriverParams(Strict):
         description="with gait_source: the node name (in this node's namespace) of the one "
         'setpoint source',
     )
+    command_key_file: str = Field(
+        '',
+        description="the session's command key file (owner-only; swimmer_model.trust): follow "
+        "only setpoints signed with it, whatever their gait id ('' = none: gait_source decides)",
+    )
     failsafe_pose: Literal['neutral', 'hold'] = Field(
         FailsafePose.NEUTRAL.value,
         description="what the receiver holds when frames stop: 'neutral' or 'hold' (the last)",

@@ -58,6 +58,12 @@ def load_key(path: str | Path) -> bytes:
     return key
 
 
+def signer_from_file(path: str | Path) -> CommandSigner | None:
+    """The signer of the key in `path`, None for '' (no key: nothing signed or checked);
+    CommandKeyError as load_key."""
+    return CommandSigner(load_key(path)) if str(path) else None
+
+
 def _text(value: str) -> bytes:
     data = value.encode()
     return struct.pack('<I', len(data)) + data
