@@ -12,8 +12,16 @@ from swimmer_model.config.parameters import GaitGeneratorParams
 from swimmer_model.config.robot import load_robot
 from swimmer_model.config.schema import ConfigError
 from swimmer_model.config.servo_lag import ServoLag, load_servo_lag, save_servo_lag
-from swimmer_model.gait_generator.command import REFUSED, Command, GaitCommands, gait_from_values
+from swimmer_model.control.steering_loop import Level
+from swimmer_model.gait_generator.command import (
+    REFUSED,
+    Command,
+    GaitCommands,
+    gait_from_values,
+    modulation_tag,
+)
 from swimmer_model.gaits.values import GaitState, Modulation
+from swimmer_model.trust.command_key import CommandSigner, create_key, load_key
 
 ROBOT = Path(__file__).resolve().parents[2] / 'swimmer_bringup' / 'config' / 'robot_3link.yaml'
 RATE = 100.0  # Hz, the setpoint rate under test
@@ -267,3 +275,64 @@ def test_a_servo_lag_file_of_other_joints_or_beyond_the_limits(tmp_path):
     assert commands.lag_refused == 1 and commands.schedule.lead is None
     assert log.lines[-1][0] == 'warning'
     assert log.lines[-1][1].startswith(f'servo lag lead refused (from {path}): lags [0.5, 0.0] s')
+
+
+def signed_core(tmp_path, **changes) -> tuple[GaitCommands, Lines, CommandSigner]:
+    """The session's gait generator: its gait at autostart, no outside commands, a key."""
+    key = create_key(tmp_path / 'command.key')
+    given = {**GAIT, 'frequency': 0.5, 'amplitude': 0.78, 'autostart': True}
+    commands, log = core(
+        allow_external_commands=False, command_key_file=str(key), **given, **changes
+    )
+    return commands, log, CommandSigner(load_key(key))
+
+
+@pytest.mark.parametrize('outsider', ['unsigned', 'another_key'])
+def test_with_a_key_only_modulations_signed_with_it_are_applied(tmp_path, outsider):
+    commands, log, session = signed_core(tmp_path)
+    clock = Clock(commands)
+    clock.run(2.5)  # in cycle 1
+    gait_id = commands.last_gait_id
+    other = CommandSigner(load_key(create_key(tmp_path / 'other.key')))
+    for stamp_ns, modulation in enumerate(
+        [Modulation(gait_id, 2, 0.78, 1.0, 0.3), Modulation(gait_id, 2, 0.0, 0.0, 0.0, stop=True)]
+    ):
+        tag = b'' if outsider == 'unsigned' else modulation_tag(other, modulation, stamp_ns)
+        commands.modulate(modulation, stamp_ns, tag)
+    running = clock.run(4.0)  # cycles 2 and 3: the outsider's offset and stop never applied
+    assert {p.state for p in running} == {GaitState.RUNNING}
+    assert {p.spec.offset for p in running} == {0.0}
+    peak = max(abs(v) for p in running for v in p.position)
+    assert peak == pytest.approx(0.78, abs=0.02)  # still the gait
+    assert (commands.modulations, commands.refused_modulations) == (0, 2)
+    refusals = log.said('not signed by the session')
+    assert refusals == [
+        'modulation refused: not signed by the session; further ones only counted '
+        '(refused_modulations)'
+    ]  # once
+    health = commands.health()
+    assert health.level == Level.WARN and health.values['unsigned_modulations'] == 2
+    assert health.message == 'refusing modulations not signed by the session (2 so far)'
+    # Its steering's modulation, signed with the session's key, is applied.
+    mine = Modulation(gait_id, commands.schedule.step(clock.t).cycle + 1, 0.78, 1.0, 0.1)
+    commands.modulate(mine, 7, modulation_tag(session, mine, 7))
+    assert commands.modulations == 1
+    assert {p.spec.offset for p in clock.run(4.0)[-50:]} == {0.1}
+    # A copy of it with a field changed is refused.
+    copied = Modulation(gait_id, mine.cycle + 2, 0.78, 1.0, 0.3)
+    commands.modulate(copied, 7, modulation_tag(session, mine, 7))
+    assert commands.refused_modulations == 3
+
+
+def test_without_a_key_modulations_are_taken_as_before_and_a_bad_key_is_refused(tmp_path):
+    commands, _ = core()
+    assert commands.health().level == Level.OK
+    gait_id = commands.set_gait(Command.SET, {**GAIT, 'frequency': 0.5}).gait_id
+    Clock(commands).run(2.5)
+    commands.modulate(Modulation(gait_id, 2, 0.6, 1.0, 0.1))
+    assert commands.modulations == 1
+    shared = tmp_path / 'shared.key'
+    shared.write_text('00' * 32)
+    shared.chmod(0o644)
+    with pytest.raises(ValueError, match='the command key is readable by others'):
+        core(command_key_file=str(shared))

@@ -49,6 +49,11 @@ class GaitGeneratorParams(Strict):
     servo_lag_file: str = Field(
         '', description='servo lag file of this robot: read at start, written at the end'
     )
+    command_key_file: str = Field(
+        '',
+        description="the session's command key file (owner-only, swimmer_model.trust): sign "
+        "the setpoints, take only modulations signed with it ('' = none: nothing checked)",
+    )
 
 
 class ModelParams(Strict):
@@ -115,4 +120,9 @@ class SteeringParams(Strict):
     diagnostics_period: float = declared(1.0, 's', 'period of /diagnostics', gt=0.0, le=60.0)
     allow_external_commands: bool = Field(
         True, description='accept set_steering_goal requests (a session: its ros setting)'
+    )
+    command_key_file: str = Field(
+        '',
+        description="the session's command key file (owner-only, swimmer_model.trust): sign "
+        "the modulations ('' = none: unsigned)",
     )

@@ -4,7 +4,11 @@ the modulations and the servo lag lead do to its GaitSchedule, and what it says 
 A set_gait command sets, stops, pauses or resumes; a gait parameter change is a new gait,
 but a frequency alone changes live (the phase continuous). Outside commands are refused
 when the session does not allow them. The autostart gait waits until enough subscribers
-have matched. Modulations are applied or refused in one line and counted. With lag
+have matched. Modulations are applied or refused in one line and counted; with the
+session's command key (swimmer_model.trust) only those its steering signed are applied (the
+others refused, said the first time, then counted; an outsider cannot be told apart by
+rclpy, which gives no publisher per message, so every refusal counts against "not signed by
+the session"). With lag
 compensation each whole running cycle's servo response (control.lag) leads the commands,
 and the estimate is kept in the servo lag file for the next session. Pure: times are
 seconds of the caller's clock (ROS time in the node), passed in; messages are the node's.
@@ -33,13 +37,16 @@ from swimmer_model.config.schema import ConfigError, Problem
 from swimmer_model.config.servo_lag import ServoLag, load_servo_lag, save_servo_lag
 from swimmer_model.control.lag import CycleResponses
 from swimmer_model.control.log import Log
+from swimmer_model.control.steering_loop import Health, Level
 from swimmer_model.gait_generator.schedule import GaitSchedule
 from swimmer_model.gaits.values import GaitRefused, GaitSpec, GaitState, Lead, Modulation, Setpoint
 from swimmer_model.physics.se2 import wrap
+from swimmer_model.trust.command_key import CommandSigner, signer_from_file
 
 GAIT_KEYS = tuple(GaitConfig.model_fields)
 PREFIX = {'set_gait': ('gait',), 'parameters': ()}  # key paths of the errors: gait.frequency
 REFUSED = 'refused: this session does not take gait commands from outside'
+UNSIGNED = 'not signed by the session'
 WAITING_LOG_PERIOD = 5.0  # [s] between the lines saying the autostart gait waits
 
 
@@ -50,6 +57,14 @@ class Command(IntEnum):
     STOP = 1
     PAUSE = 2
     RESUME = 3
+
+
+def modulation_tag(signer: CommandSigner, modulation: Modulation, stamp_ns: int) -> bytes:
+    """The tag of a modulation stamped `stamp_ns` under `signer`'s key."""
+    m = modulation
+    return signer.modulation_tag(
+        stamp_ns, m.gait_id, m.cycle, m.amplitude, m.phase, m.offset, bool(m.stop)
+    )
 
 
 @dataclass(frozen=True)
@@ -76,7 +91,8 @@ class GaitCommands:
     """The gait generator's behaviour on its parameter values (GaitGeneratorParams and the
     gait's GaitConfig keys), the robot with the limits in force and a log.
 
-    ConfigError from the constructor: the autostart gait is refused."""
+    ConfigError from the constructor: the autostart gait is refused; CommandKeyError (a
+    ValueError): the command key file cannot be used."""
 
     def __init__(self, robot: RobotConfig, values: Mapping[str, Any], log: Log) -> None:
         self.robot = robot
@@ -85,7 +101,9 @@ class GaitCommands:
         bandwidth = values['servo_bandwidth'] or None
         self.context = GaitContext(robot, values['rate'], bandwidth)
         self.schedule = GaitSchedule(robot, source=values['source'])
+        self.signer = signer_from_file(values['command_key_file'])
         self.refused_commands = self.modulations = self.refused_modulations = 0
+        self.unsigned_modulations = 0
         self.published = 0
         self.last_gait_id = ''
         self.pending_start: GaitSpec | None = None
@@ -197,8 +215,20 @@ class GaitCommands:
         self.log.info(f'set_gait: {reply.message}')
         return reply
 
-    def modulate(self, modulation: Modulation) -> None:
-        """A per-cycle modulation of the running gait: applied, or refused in one line."""
+    def modulate(self, modulation: Modulation, stamp_ns: int = 0, tag: bytes = b'') -> None:
+        """A per-cycle modulation of the running gait, stamped `stamp_ns` with its `tag`:
+        applied, or refused in one line (with a key, unsigned ones said the first time)."""
+        if self.signer is not None and not self.signer.matches(
+            tag, modulation_tag(self.signer, modulation, stamp_ns)
+        ):
+            self.refused_modulations += 1
+            self.unsigned_modulations += 1
+            if self.unsigned_modulations == 1:
+                self.log.warning(
+                    f'modulation refused: {UNSIGNED}; further ones only counted '
+                    '(refused_modulations)'
+                )
+            return
         try:
             spec = self.schedule.modulate(modulation)
         except GaitRefused as error:
@@ -275,6 +305,20 @@ class GaitCommands:
         except OSError as error:
             return f'gait_generator: servo lag not saved to {path}: {error}'
         return f'gait_generator: servo lag of {estimator.windows} cycles saved to {path}'
+
+    def health(self) -> Health:
+        """The /diagnostics status: WARN while modulations not signed by the session came."""
+        values = {
+            'published': self.published,
+            'refused_commands': self.refused_commands,
+            'modulations': self.modulations,
+            'refused_modulations': self.refused_modulations,
+            'unsigned_modulations': self.unsigned_modulations,
+        }
+        if self.unsigned_modulations:
+            message = f'refusing modulations {UNSIGNED} ({self.unsigned_modulations} so far)'
+            return Health(Level.WARN, message, values)
+        return Health(Level.OK, 'publishing setpoints', values)
 
     def summary(self, topic: str) -> str:
         """The last line: what was published on topic, refused and applied."""

@@ -7,7 +7,9 @@ session that does not allow external commands (allow_external_commands false), s
 requests and gait parameter changes from outside are refused. A running 3-link harmonic gait
 takes per-cycle modulations on gait_modulation (the steering node's): applied at their
 cycle's start and blended over it, or refused with one line and counted (a past cycle,
-another gait, not finite, beyond the limits). With lag_compensation it measures the servos'
+another gait, not finite, beyond the limits); with command_key_file (the session's key) it
+signs its setpoints and applies only modulations signed with that key, the others refused
+(said once, counted, WARN on /diagnostics). With lag_compensation it measures the servos'
 response each whole running cycle (the state's raw joint angles against its own commands)
 and leads the commands to cancel it (gaits.lead), the estimate kept in servo_lag_file for
 the next session; a lead beyond the limits is refused in one line. Follows ROS time, so it
@@ -17,6 +19,7 @@ it to its parameters, topics, service and timer.
 
 import math
 
+from diagnostic_msgs.msg import DiagnosticArray
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -35,10 +38,12 @@ from swimmer_model.ros.gait_messages import SetpointMessages, gait_from_msg, mod
 from swimmer_model.ros.node_main import NodeStartError, run
 from swimmer_model.ros.params import declare, param_specs
 from swimmer_model.ros.qos import DATA_QOS, SUBSCRIBER_QOS
-from swimmer_model.ros.stamps import stamp_seconds
+from swimmer_model.ros.stamps import stamp_ns, stamp_seconds
+from swimmer_model.ros.steering_messages import diagnostics_msg
 
 PARAMS = param_specs(GaitGeneratorParams) + param_specs(GaitConfig, {'family': GAIT_FAMILIES[0]})
 TOPIC = names.JOINT_SETPOINTS
+DIAGNOSTICS_PERIOD = 1.0  # [s]
 
 
 class GaitGenerator(Node):
@@ -55,13 +60,13 @@ class GaitGenerator(Node):
             self.core = GaitCommands(self.robot, values, self.get_logger())
         except ConfigError as error:
             raise NodeStartError(f'gait refused: {error}') from None
-        self.messages = SetpointMessages(self.robot.joint_names)
+        except ValueError as error:  # the command key file
+            raise NodeStartError(error) from None
+        self.messages = SetpointMessages(self.robot.joint_names, self.core.signer)
         self.pub = self.create_publisher(JointSetpoints, TOPIC, DATA_QOS)
+        self.diagnostics = self.create_publisher(DiagnosticArray, names.DIAGNOSTICS, 10)
         self.create_subscription(
-            GaitModulation,
-            names.GAIT_MODULATION,
-            lambda msg: self.core.modulate(modulation_from_msg(msg)),
-            SUBSCRIBER_QOS,
+            GaitModulation, names.GAIT_MODULATION, self.on_modulation, SUBSCRIBER_QOS
         )
         self.create_service(SetGait, names.SET_GAIT, self.on_set_gait)
         self.add_on_set_parameters_callback(self.on_parameters)
@@ -72,6 +77,15 @@ class GaitGenerator(Node):
         if self.core.lag is not None:
             self.create_subscription(SwimmerState, names.STATE, self.on_state, SUBSCRIBER_QOS)
         self.create_timer(1.0 / values['rate'], self.on_timer)
+        self.create_timer(DIAGNOSTICS_PERIOD, self.publish_diagnostics)
+
+    def on_modulation(self, msg: GaitModulation) -> None:
+        self.core.modulate(modulation_from_msg(msg), stamp_ns(msg.header.stamp), bytes(msg.tag))
+
+    def publish_diagnostics(self) -> None:
+        health, now = self.core.health(), self.get_clock().now().nanoseconds
+        name = self.get_fully_qualified_name()
+        self.diagnostics.publish(diagnostics_msg(health, name, self.core.last_gait_id, now))
 
     def on_state(self, msg: SwimmerState) -> None:
         yaws = [link.yaw if link.valid else math.nan for link in msg.links_raw]

@@ -8,7 +8,8 @@ decision goes out on steering (SteeringStatus) every cycle, its health on /diagn
 goal comes from the `goal` parameter and can be replaced while swimming with the
 set_steering_goal service; a bad goal is refused in one line and the current one kept. With
 no valid pose within state_timeout of a boundary (mocap lost) the gait is held, said and
-counted. A reached goal ramps the gait out. The behaviour is
+counted. A reached goal ramps the gait out. With command_key_file (the session's key) its
+modulations are signed, so the gait generator can tell them from an outsider's. The behaviour is
 swimmer_model.control.steering_loop's; this node connects it to its topics and timers.
 """
 
@@ -32,6 +33,7 @@ from swimmer_model.ros.params import declare, param_specs
 from swimmer_model.ros.qos import DATA_QOS, SUBSCRIBER_QOS
 from swimmer_model.ros.stamps import stamp_ns
 from swimmer_model.ros.steering_messages import diagnostics_msg, status_msg
+from swimmer_model.trust.command_key import signer_from_file
 
 PARAMS = param_specs(SteeringParams)
 
@@ -44,6 +46,7 @@ class Steering(Node):
         values = declare(self, PARAMS)
         try:
             robot = parameter_limits(load_robot(values['robot_config']), values)
+            self.signer = signer_from_file(values['command_key_file'])
         except (ConfigError, ValueError) as error:
             raise NodeStartError(error) from None
         length, width = values['pool_length'], values['pool_width']
@@ -73,7 +76,7 @@ class Steering(Node):
     def send(self, out: Output) -> None:
         """The core's output: the modulation (stamped as it goes), then the status."""
         if out.modulation is not None:
-            self.mod_pub.publish(modulation_msg(out.modulation, self.now()))
+            self.mod_pub.publish(modulation_msg(out.modulation, self.now(), self.signer))
         if out.status is not None:
             self.status_pub.publish(status_msg(out.status))
 

@@ -3,15 +3,18 @@
 Gait -> a gait mapping (as the session file's `gait:` section), the raw input a set_gait
 request's gait is checked from; Gait <-> GaitSpec, a gait that was checked (the setpoints');
 a schedule's Setpoint -> JointSetpoints; GaitModulation <-> Modulation. Stamps are integer
-nanoseconds.
+nanoseconds. With the session's command key (swimmer_model.trust) the JointSetpoints and
+GaitModulation built here carry its tag over the fields they are checked on.
 """
 
 from swimmer_msgs.msg import Gait, GaitModulation, JointSetpoints
 
 from swimmer_model.config.gait import PER_JOINT
+from swimmer_model.gait_generator.command import modulation_tag
 from swimmer_model.gaits.families import GAIT_FAMILIES
 from swimmer_model.gaits.values import GaitSpec, Modulation, Setpoint
 from swimmer_model.ros.stamps import ns_stamp
+from swimmer_model.trust.command_key import CommandSigner
 
 
 def gait_from_msg(gait: Gait) -> dict:
@@ -70,11 +73,12 @@ def gait_msg(spec: GaitSpec | None) -> Gait:
 
 
 class SetpointMessages:
-    """JointSetpoints of a schedule's setpoints for the joints named; the Gait message built
-    once per gait (and frequency)."""
+    """JointSetpoints of a schedule's setpoints for the joints named, signed by `signer`
+    (None: untagged); the Gait message built once per gait (and frequency)."""
 
-    def __init__(self, joint_names: list[str]) -> None:
+    def __init__(self, joint_names: list[str], signer: CommandSigner | None = None) -> None:
         self.joint_names = list(joint_names)
+        self.signer = signer
         self._gait: tuple[GaitSpec | None, Gait] | None = None
 
     def msg(self, point: Setpoint, stamp_ns: int) -> JointSetpoints:
@@ -89,6 +93,9 @@ class SetpointMessages:
             gait=self.gait_of(point.spec),
         )
         msg.header.stamp = ns_stamp(stamp_ns)
+        if self.signer is not None:
+            fields = (msg.name, msg.position, msg.velocity, msg.gait_id, msg.cycle, msg.state)
+            msg.tag = list(self.signer.setpoint_tag(stamp_ns, *fields))
         return msg
 
     def gait_of(self, spec: GaitSpec | None) -> Gait:
@@ -103,7 +110,10 @@ def modulation_from_msg(msg: GaitModulation) -> Modulation:
     )
 
 
-def modulation_msg(modulation: Modulation, stamp_ns: int) -> GaitModulation:
+def modulation_msg(
+    modulation: Modulation, stamp_ns: int, signer: CommandSigner | None = None
+) -> GaitModulation:
+    """The GaitModulation of `modulation` stamped `stamp_ns`, tagged by `signer` if given."""
     msg = GaitModulation(
         gait_id=modulation.gait_id,
         cycle=modulation.cycle,
@@ -113,4 +123,6 @@ def modulation_msg(modulation: Modulation, stamp_ns: int) -> GaitModulation:
         stop=modulation.stop,
     )
     msg.header.stamp = ns_stamp(stamp_ns)
+    if signer is not None:
+        msg.tag = list(modulation_tag(signer, modulation_from_msg(msg), stamp_ns))
     return msg
