@@ -9,6 +9,7 @@ import itertools
 import math
 import os
 import queue
+import shutil
 import signal
 import socket
 import subprocess
@@ -361,3 +362,41 @@ def test_standalone_gait_drives_the_servos_without_a_driver(tmp_path):
     harmonic = (theta[last] * np.exp(-2j * math.pi * t[last])[:, None]).mean(axis=0)
     np.testing.assert_allclose(2 * np.abs(harmonic), 0.78, atol=0.03)  # eps, less servo lag
     assert np.angle(harmonic[1] / harmonic[0]) == pytest.approx(0.25, abs=0.02)  # phi
+
+
+@pytest.fixture
+def small_disk(tmp_path):
+    """A 32 kB tmpfs of the test's own (root only), unmounted afterwards."""
+    disk = tmp_path / 'disk'
+    disk.mkdir()
+    mounted = subprocess.run(
+        ['mount', '-t', 'tmpfs', '-o', 'size=32k', 'tmpfs', str(disk)],
+        capture_output=True,
+        text=True,
+        check=False,
+    )
+    if mounted.returncode != 0:
+        pytest.skip(f'cannot mount a small tmpfs here: {mounted.stderr.strip()}')
+    try:
+        yield disk
+    finally:
+        subprocess.run(['umount', '-l', str(disk)], check=True)
+
+
+def test_a_full_disk_is_one_line_and_exit_1_while_the_frames_go_on(tmp_path, small_disk):
+    config = sim_config(tmp_path, gait={'frequency': 1.0, 'cycles': 0})
+    truth, wire = small_disk / 'truth.csv', small_disk / 'wire.csv'
+    with SimProcess(config, '--truth', str(truth), '--wire', str(wire), '--gait-standalone') as sim:
+        deadline = time.monotonic() + 30.0
+        while shutil.disk_usage(small_disk).free > 0 and time.monotonic() < deadline:
+            time.sleep(0.2)  # about 20 kB of truth a second
+        time.sleep(1.0)  # frames past the full disk
+        code, err = sim.terminate()
+    assert code == 1, err
+    assert 'Traceback' not in err, err
+    refused = [line for line in err.splitlines() if 'No space left on device' in line]
+    assert refused == [
+        f'sim_hardware: cannot write {truth}: No space left on device; its rows stop there'
+    ], err
+    counters = err.splitlines()[-1]  # the frames went on: none lost to the pose source
+    assert 'pose_errors=0' in counters and int(counters.split('natnet_frames=')[1].split()[0]) > 0

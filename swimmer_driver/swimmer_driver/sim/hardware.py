@@ -31,6 +31,7 @@ from swimmer_driver.sim.configuration import SimSetup, config_error
 from swimmer_driver.sim.markers import FrameDrops, MotiveSettings, MotiveView
 from swimmer_driver.sim.pool import SimulatedPool, TruthRecorder
 from swimmer_driver.sim.rig import RigWiring
+from swimmer_driver.sim.row_file import RowFile, raise_error
 from swimmer_driver.sim.servos import ServoBank
 from swimmer_driver.sim.settings import pool_settings, servo_errors
 from swimmer_driver.sim.transmitter import LOOPBACK, SimTransmitter
@@ -93,20 +94,24 @@ class StandaloneGait:
 class WireLog:
     """Every frame the simulated receiver followed, decoded to joint angles, one CSV row
     each (`t` [s, monotonic clock], then one column per joint [rad]), flushed per row so a
-    killed process leaves all of it: what a test reads as "the wire"."""
+    killed process leaves all of it: what a test reads as "the wire". A write the disk
+    refuses goes to `on_error` once and ends the file (sim/row_file.py)."""
 
-    def __init__(self, path: str | Path, calibration: Calibration) -> None:
+    def __init__(
+        self,
+        path: str | Path,
+        calibration: Calibration,
+        on_error: Callable[[Path, OSError], None] = raise_error,
+    ) -> None:
         self._calibration = calibration
-        self._file = open(path, 'w')  # noqa: SIM115 closed in close()
-        self._file.write(','.join(['t', *calibration.names]) + '\n')
+        self.file = RowFile(path, ['t', *calibration.names], on_error, lineterminator='\n')
 
     def record(self, frame, now: float) -> None:
         angles = self._calibration.channels_to_angles(frame.channels)
-        self._file.write(','.join([f'{now:.6f}', *(f'{a:.6f}' for a in angles)]) + '\n')
-        self._file.flush()
+        self.file.write([f'{now:.6f}', *(f'{a:.6f}' for a in angles)])
 
     def close(self) -> None:
-        self._file.close()
+        self.file.close()
 
 
 class SimEndpoints(NamedTuple):
@@ -133,7 +138,11 @@ class SimHardware:
         settings = setup.settings
         self.setup = setup
         swimmer = setup.robot.swimmer
-        self._wire = WireLog(wire_csv, setup.calibration) if wire_csv is not None else None
+        self.write_error: str | None = None  # the first file the disk refused, and why
+        self._log = log
+        self._refusal = threading.Lock()  # the truth and the wire fail on their own threads
+        wire = None if wire_csv is None else WireLog(wire_csv, setup.calibration, self._refused)
+        self._wire = wire
         self.wiring = RigWiring(setup.rig, setup.calibration)
         receiver = setup.rig.receiver
         self.transmitter = SimTransmitter(
@@ -208,6 +217,7 @@ class SimHardware:
                     self.setup.calibration.names,
                     [link.name for link in self.pool.swimmer.links],
                     self.pool.state.t,
+                    self._refused,
                 )
             self.server = NatNetServer(self.view.descriptions(), self._frame, self._server_config)
             self.server.start()
@@ -217,6 +227,14 @@ class SimHardware:
             self.stop()
             raise
         return SimEndpoints(serial_port, LOOPBACK, self.server.command_port)
+
+    def _refused(self, path: Path, error: OSError) -> None:
+        """A file the disk refused: said in one line, for the first only; the frames go on."""
+        with self._refusal:
+            if self.write_error is not None:
+                return
+            self.write_error = f'{path}: {error.strerror or error}'
+        self._log(f'sim_hardware: cannot write {self.write_error}; its rows stop there')
 
     def _frame(self, frame_number: int, timestamp: float) -> Sequence[RigidBody]:
         """The NatNet server's pose source: advance the pool to the frame, observe it."""

@@ -9,7 +9,8 @@ and flushed: `SERIAL <url>` (the pty's path, or socket://127.0.0.1:PORT), `NATNE
 <command port>`, then `READY`. Runs until SIGINT, SIGTERM or SIGHUP; then it keeps receiving
 until the driver's frames have stopped for QUIET_TIME (at most QUIET_LIMIT), so a driver
 stopped at the same moment still lands its neutral frames, prints its counters on stderr and
-exits 0. Exit status 2: bad arguments or configuration; 1: a failure while running.
+exits 0. Exit status 2: bad arguments or configuration; 1: a failure while running,
+a file the disk refused included (said in one line; the frames go on, its rows stop).
 """
 
 from __future__ import annotations
@@ -91,7 +92,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         _wait_for_quiet_wire(hardware)
     finally:
         stopped = _stop(hardware)
-    return 0 if stopped else EXIT_FAILURE
+    return 0 if stopped and hardware.write_error is None else EXIT_FAILURE
 
 
 def _wait_for_quiet_wire(hardware: SimHardware) -> None:

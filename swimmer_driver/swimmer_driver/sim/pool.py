@@ -22,7 +22,6 @@ CSV, flushed row by row. Lengths in metres, angles in radians, times in seconds.
 
 from __future__ import annotations
 
-import csv
 import math
 import sys
 from collections.abc import Callable, Sequence
@@ -32,6 +31,7 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import ArrayLike
 
+from swimmer_driver.sim.row_file import RowFile, raise_error
 from swimmer_model.config.pool import LAB_POOL
 from swimmer_model.physics import se2
 from swimmer_model.physics.drag import LinkResistance
@@ -324,6 +324,7 @@ class TruthRecorder:
     """Ground truth CSV, one row per mocap frame, flushed per row (a killed process keeps
     what it wrote). Columns: t [s since t0], frame, motive_time [s], x, y, beta (base link,
     beta unwrapped), theta_<joint>..., <link>_x, <link>_y, <link>_beta..., wall_contact (0/1).
+    A write the disk refuses goes to `on_error` once and ends the file (sim/row_file.py).
     """
 
     def __init__(
@@ -332,35 +333,31 @@ class TruthRecorder:
         joint_names: Sequence[str],
         link_names: Sequence[str],
         t0: float = 0.0,
+        on_error: Callable[[Path, OSError], None] = raise_error,
     ) -> None:
         self._t0 = t0
         self._n_joints, self._n_links = len(joint_names), len(link_names)
-        # Open for the recorder's lifetime, closed by close().
-        self._file = open(path, 'w', newline='', encoding='utf-8')  # noqa: SIM115
-        self._writer = csv.writer(self._file)
-        self._writer.writerow(
+        header = (
             ['t', 'frame', 'motive_time', 'x', 'y', 'beta']
             + [f'theta_{name}' for name in joint_names]
             + [f'{name}_{axis}' for name in link_names for axis in ('x', 'y', 'beta')]
             + ['wall_contact']
         )
-        self._file.flush()
+        self.file = RowFile(path, header, on_error)
 
     def record(self, state: PoolState, frame_number: int, motive_time: float) -> None:
         """One row for the truth `state` streamed as `frame_number` at `motive_time` [s]."""
         if state.theta.size != self._n_joints or state.link_poses.shape[0] != self._n_links:
             raise ValueError("state does not match the recorder's joints and links")
         values = [*state.pose, *state.theta, *state.link_poses.reshape(-1)]
-        self._writer.writerow(
+        self.file.write(
             [f'{state.t - self._t0:.6f}', frame_number, f'{motive_time:.6f}']
             + [f'{v:.9g}' for v in values]
             + [int(state.wall_contact)]
         )
-        self._file.flush()
 
     def close(self) -> None:
-        if not self._file.closed:
-            self._file.close()
+        self.file.close()
 
     def __enter__(self) -> TruthRecorder:
         return self
