@@ -202,6 +202,20 @@ CASES = {
         [],
         'session.nodes.gait_generator.robot_config',
     ),
+    # the external-command policy is session.ros.allow_external_commands, nowhere under nodes:
+    **{
+        f'policy-{node}-{key}': ({}, [f'nodes.{node}.{key}={value}'], [], f'nodes.{node}.{key}')
+        for node, key, value in (
+            ('servo_driver', 'allow_external_commands', 'true'),
+            ('servo_driver', 'gait_source', "''"),
+            ('servo_driver', 'command_key_file', "''"),
+            ('gait_generator', 'allow_external_commands', 'true'),
+            ('gait_generator', 'source', 'console'),
+            ('gait_generator', 'command_key_file', '/tmp/other.key'),
+            ('steering', 'allow_external_commands', 'true'),
+            ('steering', 'command_key_file', "''"),
+        )
+    },
     'real-key-in-sim': ({}, ['hardware.serial_port=/dev/ttyUSB0'], [], 'hardware.serial_port'),
     # names, channels and counts across files
     'joint-names-differ': (
@@ -311,6 +325,8 @@ def test_bad_input_is_one_line_exit_2_nothing_started_nothing_written(tmp_path, 
     assert elapsed < DEADLINE, f'{case}: {elapsed:.2f} s'
     assert len(lines) == 1, result.stderr
     assert key in lines[0], lines[0]
+    if case.startswith('policy-'):  # says where the policy is set
+        assert 'session.ros.allow_external_commands' in lines[0], lines[0]
     assert 'Traceback' not in result.stderr and result.stdout == ''
     assert not runs.exists()
     assert snapshot(tmp_path) == before

@@ -7,7 +7,10 @@ The nodes and their parameters come from the same description the session runner
 (swimmer_bringup.session.description). With hardware `sim`, the simulated hardware is
 started too, on fixed loopback endpoints (SIM_SERIAL_TCP_PORT, SIM_NATNET_PORT), since a
 launch file cannot wait for it to announce a pseudo-terminal. Every node runs under the
-session's namespace (session.ros.namespace), in the launcher's ROS_DOMAIN_ID.
+session's namespace (session.ros.namespace), in the launcher's ROS_DOMAIN_ID. Each launch
+makes a new command key (owner-only, in a new temporary folder, by launch_plan): the gait
+generator and the steering sign their commands with it, and the driver and the gait
+generator take only what it signed, so nobody else on that domain commands the robot.
 """
 
 from pathlib import Path

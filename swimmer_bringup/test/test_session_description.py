@@ -1,11 +1,13 @@
 """The session description: loading, overrides, validation, and the nodes it starts."""
 
+import stat
 from pathlib import Path
 
 import pytest
 import yaml
 
 from swimmer_bringup.session.description import (
+    COMMAND_KEY_FILE,
     SIM_FILE,
     SIM_NATNET_PORT,
     SIM_SERIAL_TCP_PORT,
@@ -18,6 +20,7 @@ from swimmer_bringup.session.description import (
 from swimmer_bringup.session.sim_hardware import resolve_sim_config, sim_setup_of
 from swimmer_driver.sim.configuration import load_sim_setup
 from swimmer_model.config.robot import load_robot
+from swimmer_model.trust.command_key import load_key
 
 CONFIG = Path(__file__).resolve().parents[1] / 'config'
 SESSIONS = sorted(CONFIG.glob('session_*.yaml'))
@@ -43,6 +46,29 @@ def test_sim_3link_is_the_papers_run_and_lasts_its_cycles():
     assert session.gait['amplitude'] == 0.78 and session.gait['phase'] == 0.25
     # 10 cycles plus one ramp-in and one ramp-out cycle at 0.25 Hz.
     assert session.gait_duration() == pytest.approx(12 / 0.25)
+
+
+def test_the_runs_command_key_goes_to_the_nodes_that_sign_or_check_commands():
+    session = load(CONFIG / 'session_sim_3link.yaml', ['steering.enabled=true'])
+    key = Path('/tmp/run/command.key')
+    specs = {s.name: s.parameters for s in session.node_specs(ENDPOINTS, command_key=key)}
+    signing = {n for n, p in specs.items() if p.get('command_key_file') == str(key)}
+    assert signing == {'gait_generator', 'steering', 'servo_driver'}
+    unkeyed = {s.name: s.parameters for s in session.node_specs(ENDPOINTS)}
+    assert {p.get('command_key_file') for p in unkeyed.values()} == {None, ''}
+
+
+@pytest.mark.parametrize('name', ['session_sim_3link.yaml', 'session_real_3link.yaml'])
+def test_each_launch_makes_its_own_private_command_key_for_its_nodes(tmp_path, name):
+    plan = launch_plan(CONFIG / name, directory=tmp_path)
+    key = tmp_path / COMMAND_KEY_FILE
+    assert stat.S_IMODE(key.stat().st_mode) == 0o600
+    given = {s.name: s.parameters.get('command_key_file') for s in plan.nodes}
+    assert given['gait_generator'] == given['servo_driver'] == str(key)
+    again = tmp_path / 'again'
+    again.mkdir()
+    launch_plan(CONFIG / name, directory=again)
+    assert load_key(again / COMMAND_KEY_FILE) != load_key(key)
 
 
 def test_node_specs_in_start_order_with_derived_parameters():

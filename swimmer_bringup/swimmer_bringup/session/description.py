@@ -35,6 +35,7 @@ from swimmer_model.config.gait import GaitContext
 from swimmer_model.config.robot import RobotConfig, load_robot, tighter_limits
 from swimmer_model.config.schema import ConfigError, Loc, Problem, line_of, validate
 from swimmer_model.config.yaml_file import apply_overrides, read_yaml
+from swimmer_model.trust.command_key import create_key
 
 # Start order: the recorder (and the live view) first so they are listening before anything
 # publishes; then the consumers, the driver, and the gait last. Stopping runs STOP_ORDER.
@@ -259,9 +260,10 @@ class Session:
         lines.append(f'# nodes: {", ".join(self.enabled_nodes)}')
         return '\n'.join(lines)
 
-    def _steering_parameters(self, external: bool) -> dict[str, Any]:
+    def _steering_parameters(self, external: bool, key: dict[str, str]) -> dict[str, Any]:
         """The steering node's parameters: its goal as JSON text, the pool's walls from the
-        mocap file, the joint limits in force ({} when the steering is off)."""
+        mocap file, the joint limits in force, the command `key` file ({} when the steering
+        is off)."""
         if not self.config.steering.enabled:
             return {}
         pool = load_mocap(self.mocap, self.robot_config.swimmer.n_links).pool
@@ -275,6 +277,7 @@ class Session:
             'upper': [limit.upper for limit in self.limits],
             'max_rate': [limit.max_rate for limit in self.limits],
             'allow_external_commands': external,
+            **key,
         }
 
     def node_specs(
@@ -283,11 +286,15 @@ class Session:
         recording_path: Path | None = None,
         run_id: str = '',
         preflight_file: Path | None = None,
+        command_key: Path | None = None,
     ) -> list[NodeSpec]:
         """Every node to start, in start order, with its complete parameters. With a run id,
-        the gait ids carry it and the driver follows only them (one setpoint source); the
+        the gait ids carry it and the driver follows only them (one setpoint source); with
+        the run's `command_key` file, the gait generator signs its setpoints and the steering
+        its modulations, and the driver and the gait generator take only what is signed; the
         recorder stores `preflight_file`, the preflight's results, when given."""
         external = bool(self.ros['allow_external_commands'])
+        key = {'command_key_file': str(command_key) if command_key else ''}
         derived = {
             'gait_generator': {
                 'robot_config': str(self.robot),
@@ -299,6 +306,7 @@ class Session:
                 'servo_bandwidth': self.calibration.bandwidth,
                 'source': run_id,
                 'allow_external_commands': external,
+                **key,
                 **_gait_parameters(self.config),
             },
             'servo_driver': {
@@ -306,6 +314,7 @@ class Session:
                 'calibration': str(self.servos),
                 'gait_source': run_id,
                 'allow_external_commands': external,
+                **key,
             },
             'mocap_bridge': {
                 'mocap_config': str(self.mocap),
@@ -317,7 +326,7 @@ class Session:
                 'local_address': endpoints.natnet_local,
             },
             'model': {'robot_config': str(self.robot)},
-            'steering': self._steering_parameters(external),
+            'steering': self._steering_parameters(external, key),
             'frames': {'robot_config': str(self.robot), 'mocap_config': str(self.mocap)},
             'foxglove_bridge': {'port': self.config.foxglove.port, 'session_name': self.name},
             'recorder': {
@@ -488,6 +497,7 @@ def _recording_parameters(config: SessionSection, path: Path | None) -> dict[str
 SIM_SERIAL_TCP_PORT = 5761  # loopback TCP port of the simulated transmitter under launch
 SIM_NATNET_PORT = 1510  # loopback NatNet command port of the simulated pool under launch
 SIM_FILE = 'sim_hardware.yaml'  # the simulated hardware's resolved file
+COMMAND_KEY_FILE = 'command.key'  # a run's command key (owner-only), in its folder
 
 
 @dataclass(frozen=True)
@@ -503,21 +513,25 @@ def launch_plan(
     path: str | Path, overrides: list[str] | None = None, directory: Path | None = None
 ) -> LaunchPlan:
     """The launch file's view of a session: fixed loopback endpoints for the simulation,
-    whose resolved file is written into `directory` (default: a new temporary one)."""
+    whose resolved file is written into `directory` (default: a new temporary one), with a
+    new command key there (COMMAND_KEY_FILE) that the nodes sign and check commands with."""
     session = load(path, overrides)
+    directory = directory or Path(tempfile.mkdtemp(prefix='swimmer-launch-'))
+    key = create_key(directory / COMMAND_KEY_FILE)
     if not session.simulated:
-        return LaunchPlan([], session.node_specs(session.real_endpoints()), session.namespace)
+        nodes = session.node_specs(session.real_endpoints(), command_key=key)
+        return LaunchPlan([], nodes, session.namespace)
     endpoints = Endpoints(
         serial_port=f'socket://127.0.0.1:{SIM_SERIAL_TCP_PORT}',
         natnet_server='127.0.0.1',
         natnet_command_port=SIM_NATNET_PORT,
         natnet_local='127.0.0.1',
     )
-    directory = directory or Path(tempfile.mkdtemp(prefix='swimmer-launch-'))
     config = write_sim_config(
         session.sim_hardware(SIM_SERIAL_TCP_PORT, SIM_NATNET_PORT), directory / SIM_FILE
     )
-    return LaunchPlan(['--config', str(config)], session.node_specs(endpoints), session.namespace)
+    nodes = session.node_specs(endpoints, command_key=key)
+    return LaunchPlan(['--config', str(config)], nodes, session.namespace)
 
 
 def ros_name(text: str) -> str:

@@ -5,10 +5,13 @@
 
 A session is a sealed unit. It runs in a ROS graph of its own (a simulated session takes a
 free ROS_DOMAIN_ID by itself, a real one takes session.ros.domain_id or ROS_DOMAIN_ID) with
-every node under the robot's namespace, and its driver follows only its own gait (the run id
-is in the gait ids). The runner checks the run folder before anything moves, starts the
-simulated hardware when the session's hardware is `sim`, then every node from its installed
-executable with a generated parameter file, and collects their logs under the run folder.
+every node under the robot's namespace, and only the session commands its robot: the runner
+makes a command key for each run (command.key in the run folder, owner-only), its gait
+generator and steering sign their setpoints and modulations with it, and its driver and gait
+generator take nothing else (the run id is in the gait ids too). The runner checks the run
+folder before anything moves, starts the simulated hardware when the session's hardware is
+`sim`, then every node from its installed executable with a generated parameter file, and
+collects their logs under the run folder.
 With --preflight or session.preflight.run_first it runs the preflight checks
 (swimmer_bringup.preflight, a process of its own) against the session's own hardware before
 any node starts: a failed check stops the session, and the results (preflight.yaml in the
@@ -44,6 +47,7 @@ from typing import IO
 import yaml
 
 from swimmer_bringup.session.description import (
+    COMMAND_KEY_FILE,
     SIM_FILE,
     STOP_ORDER,
     Endpoints,
@@ -59,6 +63,7 @@ from swimmer_model.recording.recover import recover
 from swimmer_model.ros import names
 from swimmer_model.ros.ready import error_of, ready_line, serving_line
 from swimmer_model.ros.stop_signals import on_stop_signal
+from swimmer_model.trust.command_key import CommandKeyError, create_key
 
 SIM_EXECUTABLE = ('swimmer_driver', 'sim_hardware')
 SIM_READY_TIMEOUT = 30.0  # s for the simulated hardware to report its endpoints
@@ -226,7 +231,8 @@ class SessionRunner:
             endpoints = self._start_hardware()
             recording = self.run_dir / 'session.mcap'
             checks = self._run_preflight(endpoints) if self.preflight else None
-            for spec in self.session.node_specs(endpoints, recording, self.run_id, checks):
+            key = self._command_key()
+            for spec in self.session.node_specs(endpoints, recording, self.run_id, checks, key):
                 if spec.name == 'gait_generator':
                     self._wait_for_recorder()
                 self._start_node(spec)
@@ -246,6 +252,17 @@ class SessionRunner:
         how = f' (stopped by {signal.Signals(self.stop_signal).name})' if self.stop_signal else ''
         say(f'session: done{how}, run directory {self.run_dir}')
         return 0
+
+    def _command_key(self) -> Path:
+        """A new command key for this run, readable by its owner only: the nodes that read
+        it sign their setpoints and modulations, the driver and the gait generator take only
+        those (swimmer_model.trust), so nobody else on the domain can command the robot."""
+        path = self.run_dir / COMMAND_KEY_FILE
+        try:
+            path.unlink(missing_ok=True)  # a run folder used again: never an old key
+            return create_key(path)
+        except CommandKeyError as error:
+            raise SessionFailure(str(error)) from None
 
     def _take_domain(self) -> None:
         wanted = self.session.ros['domain_id']

@@ -96,8 +96,14 @@ class HardwareSection(Strict):
         return self
 
 
+POLICY = 'session.ros.allow_external_commands'  # who may command the robot: set there only
+RUN_ID = f'the run id (the external-command policy is {POLICY})'
+RUN_KEY = f'the command key made for each run (the external-command policy is {POLICY})'
 DERIVED = {  # node parameters the session sets itself, and from what
     'gait_generator': {
+        'source': RUN_ID,
+        'allow_external_commands': POLICY,
+        'command_key_file': RUN_KEY,
         'robot_config': 'session.robot',
         'autostart': 'the session',
         'autostart_subscribers': 'the nodes started',
@@ -106,7 +112,13 @@ DERIVED = {  # node parameters the session sets itself, and from what
         'max_rate': 'the robot and servo files',
         'servo_bandwidth': 'session.servos',
     },
-    'servo_driver': {'port': 'session.hardware', 'calibration': 'session.servos'},
+    'servo_driver': {
+        'port': 'session.hardware',
+        'calibration': 'session.servos',
+        'gait_source': RUN_ID,
+        'allow_external_commands': POLICY,
+        'command_key_file': RUN_KEY,
+    },
     'mocap_bridge': {
         'mocap_config': 'session.mocap',
         'robot_config': 'session.robot',
@@ -125,6 +137,8 @@ DERIVED = {  # node parameters the session sets itself, and from what
         'lower': 'the robot and servo files',
         'upper': 'the robot and servo files',
         'max_rate': 'the robot and servo files',
+        'allow_external_commands': POLICY,
+        'command_key_file': RUN_KEY,
     },
     'recorder': {
         'session_file': 'the session',
