@@ -628,10 +628,12 @@ def test_health_reports_tracking_quality_and_input_failures():
 PROTOTYPE = Swimmer.prototype_three_link()  # joint offsets l = 0.175 m, base link 1
 
 
-def chain_sample(frame: int, yaws, missing=(), flip=(), shift=None, time=None) -> MocapSample:
+def chain_sample(
+    frame: int, yaws, missing=(), flip=(), shift=None, time=None, turn=None
+) -> MocapSample:
     """The prototype's links at the given link yaws, placed by its geometry (joints where
     both links put them); links in `flip` turned by pi about their centres, `shift` (link,
-    dx) moves one link's centre."""
+    dx) moves one link's centre, `turn` (link, dyaw) turns one about its centre."""
     yaws = np.asarray(yaws, dtype=float)
     base = np.array([1.0, 0.5, yaws[1]])
     poses = se2.compose(base, link_poses(PROTOTYPE, np.diff(yaws)))
@@ -639,6 +641,8 @@ def chain_sample(frame: int, yaws, missing=(), flip=(), shift=None, time=None) -
         poses[k, 2] += math.pi
     if shift is not None:
         poses[shift[0], 0] += shift[1]
+    if turn is not None:
+        poses[turn[0], 2] += turn[1]
     return sample_of(frame, [tuple(pose) for pose in poses], time, missing)
 
 
@@ -678,6 +682,21 @@ def test_a_link_whose_centre_moves_faster_than_a_link_can_is_refused():
     assert jumped.link_valid.tolist() == [True, False, False]
     near = tracker.update(chain_sample(6, truth, missing=(1,), shift=(2, 0.01)))
     assert near.link_valid.tolist() == [True, False, True]
+
+
+def test_a_joint_that_moves_faster_than_its_servo_can_is_refused():
+    tracker = SwimmerTracker(3, 1, 1, 20.0, LIMITS, PROTOTYPE.l, np.array([6.0, 6.0]))
+    truth = [0.1, 0.4, 0.1]
+    for frame in range(5):
+        tracker.update(chain_sample(frame, truth))
+    # The middle link turned by 0.23 rad about its centre in 10 ms: within the yaw rate, its
+    # joints 4 cm from its neighbours' (within a quarter of 0.175 m), but both joints moved
+    # by 0.23 rad, beyond 6 rad/s x 10 ms + 0.15 rad: it is the one refused.
+    turned = tracker.update(chain_sample(5, truth, turn=(1, 0.23)))
+    assert turned.link_valid.tolist() == [True, False, True]
+    slow = tracker.update(chain_sample(6, truth, turn=(1, 0.1)))  # 0.1 rad: within the rate
+    assert slow.link_valid.all()
+    assert slow.joint_angles == pytest.approx([0.4, -0.4])
 
 
 def test_a_link_re_acquired_alone_is_checked_against_its_last_accepted_yaw():

@@ -1,10 +1,10 @@
 """The mocap bridge's core: each input sample tracked into the values the bridge publishes,
 and its health report over each diagnostics period.
 
-A sample is tracked (tracker.SwimmerTracker, checked against the robot's joint limits and
-joint offsets) and handed to the node's publish callback; a
-sample whose tracking or publishing raises is counted and described, never raised, so one
-frame cannot stop the input that delivered it. The age of a state at publish is the node
+A sample is tracked (tracker.SwimmerTracker, checked against the robot's joint limits,
+joint offsets and joint rates) and handed to the node's publish callback; a sample whose
+tracking or publishing raises is counted and described, never raised, so one frame cannot
+stop the input that delivered it. The age of a state at publish is the node
 clock (given, integer nanoseconds) minus the sample's stamp. Pure Python: the node turns
 these values into messages.
 """
@@ -128,6 +128,7 @@ class BridgeCore:
             max_yaw_rate,
             (robot.lower, robot.upper),
             swimmer.l,
+            robot.max_rate,
         )
         self.health = BridgeHealth(robot.link_names, health_clock)
         self._clock_ns = clock_ns

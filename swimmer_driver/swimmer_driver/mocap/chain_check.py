@@ -7,7 +7,10 @@ plausible again. What a flipped (or otherwise wrong) link cannot match is its ne
   imply where the joint is, p_j = r_j + l_j e(beta_j) = r_{j+1} - l_{j+1} e(beta_{j+1})
   (swimmer_model/doc/model.md, l the joint offsets). A link turned by pi about its centre
   puts its end 2 l away; the two may differ by at most GAP_FRACTION of the shorter offset;
-- the joint's limits (plus JOINT_TOLERANCE for servo overshoot and fit).
+- the joint's limits (plus JOINT_TOLERANCE for servo overshoot and fit);
+- the joint's rate: since the joint was last measured it may have moved by at most its
+  max_rate (the servo's) times the time since, plus JOINT_RATE_TOLERANCE (two links each
+  off by what the checks above allow can add up to twice that in their joint).
 
 A joint that passes both confirms its two links. Of a joint that fails, the link blamed is the
 one its other joint does not confirm, else the one in more failed joints (a middle link off
@@ -29,6 +32,7 @@ import numpy as np
 from swimmer_model.physics.se2 import wrap
 
 JOINT_TOLERANCE = 0.3  # [rad] a joint may read beyond its limit (servo overshoot, fit)
+JOINT_RATE_TOLERANCE = 0.15  # [rad] a joint may move beyond its max_rate (noise, fit)
 GAP_FRACTION = 0.25  # of the shorter joint offset: how far apart both links may put a joint
 LONE_TURN = GAP_FRACTION  # [rad] the most a link checked by no neighbour may have turned
 #                          (turned by that about its centre, its joint moves by that part
@@ -46,26 +50,39 @@ class LinkCandidate:
     moved: float
 
 
+JointHistory = dict[int, tuple[float, float]]
+"""Per joint, its angle [rad] and the time [s] of the last frame that measured it."""
+
+
 class ChainCheck:
-    """The chain's limits (lower, upper per joint [rad]) and joint offsets l [m] (None:
-    no geometry check)."""
+    """The chain's limits (lower, upper per joint [rad]), joint offsets l [m] (None: no
+    geometry check) and joint max rates [rad/s] (None: no rate check)."""
 
     def __init__(
-        self, lower: np.ndarray, upper: np.ndarray, offsets: np.ndarray | None = None
+        self,
+        lower: np.ndarray,
+        upper: np.ndarray,
+        offsets: np.ndarray | None = None,
+        max_rates: np.ndarray | None = None,
     ) -> None:
         self.n_links = lower.size + 1
         self.lower, self.upper = lower, upper
+        self.max_rates = None if max_rates is None else np.asarray(max_rates, dtype=float)
         self.offsets = None if offsets is None else np.asarray(offsets, dtype=float)
         if self.offsets is not None and self.offsets.shape != (self.n_links,):
             raise ValueError(f'{self.offsets.size} joint offsets for {self.n_links} links')
 
-    def refused(self, candidates: dict[int, LinkCandidate]) -> set[int]:
-        """The links of `candidates` (link -> its candidate) to refuse this frame."""
+    def refused(
+        self, candidates: dict[int, LinkCandidate], joints: JointHistory, time: float
+    ) -> set[int]:
+        """The links of `candidates` (link -> its candidate) to refuse in the frame at
+        `time` [s], given the joints' last measured angles."""
         failed = [
             j
             for j in range(self.n_links - 1)
             if j in candidates and j + 1 in candidates
             if not self._joint_holds(j, candidates[j], candidates[j + 1])
+            or not self._joint_rate_holds(j, candidates[j], candidates[j + 1], joints, time)
         ]
         confirmed = {
             link
@@ -93,6 +110,15 @@ class ChainCheck:
         """Whether the link has neighbours in the chain but none measured this frame."""
         neighbours = [k for k in (link - 1, link + 1) if 0 <= k < self.n_links]
         return bool(neighbours) and not any(k in candidates for k in neighbours)
+
+    def _joint_rate_holds(
+        self, j: int, back: LinkCandidate, front: LinkCandidate, joints: JointHistory, time: float
+    ) -> bool:
+        if self.max_rates is None or j not in joints:
+            return True
+        angle, then = joints[j]
+        reach = self.max_rates[j] * (time - then) + JOINT_RATE_TOLERANCE
+        return abs(wrap(front.yaw - back.yaw - angle)) <= reach
 
     def _joint_holds(self, j: int, back: LinkCandidate, front: LinkCandidate) -> bool:
         angle = wrap(front.yaw - back.yaw)

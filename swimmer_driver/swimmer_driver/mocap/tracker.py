@@ -33,7 +33,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from swimmer_driver.mocap.chain_check import ChainCheck, LinkCandidate
+from swimmer_driver.mocap.chain_check import ChainCheck, JointHistory, LinkCandidate
 from swimmer_driver.mocap.planar import PlanarPose, unwrap
 from swimmer_driver.mocap.smoothing import FrameWindow
 from swimmer_model.physics.se2 import wrap
@@ -113,10 +113,11 @@ class SwimmerTracker:
         max_yaw_rate: float = DEFAULT_MAX_YAW_RATE,
         joint_limits: tuple[np.ndarray, np.ndarray] | None = None,
         joint_offsets: np.ndarray | None = None,
+        joint_max_rates: np.ndarray | None = None,
     ) -> None:
         """joint_limits: (lower, upper) per joint [rad], None checks no joint's angle;
         joint_offsets: per link its centre-to-joint offset l [m], None checks no joint's
-        position."""
+        position; joint_max_rates: per joint [rad/s], None checks no joint's rate."""
         if not 0 <= base_link < n_links:
             raise ValueError(f'base link {base_link} outside [0, {n_links - 1}]')
         if not max_yaw_rate > 0.0:
@@ -129,7 +130,7 @@ class SwimmerTracker:
         self.lower, self.upper = (np.asarray(v, dtype=float) for v in joint_limits)
         if self.lower.shape != (n_links - 1,) or self.upper.shape != (n_links - 1,):
             raise ValueError(f'joint limits for {self.lower.size} joints, not {n_links - 1}')
-        self._chain = ChainCheck(self.lower, self.upper, joint_offsets)
+        self._chain = ChainCheck(self.lower, self.upper, joint_offsets, joint_max_rates)
         self.stats = TrackerStats(untracked=[0] * n_links, yaw_jumps=[0] * n_links)
         self._window = FrameWindow(LINK_CHANNELS * n_links + n_links - 1, window)
         # Per link, its last two accepted (continuous yaw [rad], time [s]), newest last.
@@ -137,6 +138,7 @@ class SwimmerTracker:
         # Per link, its last two accepted positions (x, y [m], time [s]), newest last.
         self._positions: list[list[tuple[float, float, float]]] = [[] for _ in range(n_links)]
         self._theta: list[float | None] = [None] * (n_links - 1)  # continuous joint angles
+        self._joints: JointHistory = {}  # per joint its last measured angle and time
         self._last: tuple[int, float] | None = None
 
     def update(self, sample: MocapSample) -> TrackedState:
@@ -161,7 +163,7 @@ class SwimmerTracker:
             if plausible is not None and self._plausible_position(k, pose, sample.time):
                 yaw, moved, histories[k] = plausible
                 candidates[k] = LinkCandidate(pose.x, pose.y, yaw, moved)
-        refused = self._chain.refused(candidates)
+        refused = self._chain.refused(candidates, self._joints, sample.time)
         for k in range(n):
             if not reported[k]:
                 continue
@@ -179,6 +181,7 @@ class SwimmerTracker:
             if not math.isfinite(angle):
                 self._theta[j] = None
                 continue
+            self._joints[j] = angle, sample.time
             previous = self._theta[j]
             self._theta[j] = angle if previous is None else unwrap(previous, angle)
             theta[j] = self._theta[j]
@@ -229,6 +232,7 @@ class SwimmerTracker:
                 self._window.clear()
                 self._yaws = [[] for _ in range(self.n_links)]
                 self._positions = [[] for _ in range(self.n_links)]
+                self._joints = {}
                 self._theta = [None] * (self.n_links - 1)
             else:
                 self.stats.dropped_frames += sample.frame_number - last_frame - 1
