@@ -11,6 +11,7 @@ import os
 import re
 import resource
 import signal
+import stat
 import subprocess
 import sys
 import time
@@ -185,6 +186,63 @@ def test_an_outsider_in_the_same_domain_moves_nothing(tmp_path):
     # The report of that recording leaves the outsider's setpoints out.
     fitted = analyse(read_recording(recording)).summary['fitted_delta']['value']
     assert fitted == pytest.approx(POOL_DELTA, rel=0.1)
+
+
+def test_an_outsider_with_the_sessions_gait_id_and_its_modulations_moves_nothing(tmp_path):
+    """An intruder that copies the session's gait id and stamps its setpoints 0.4 s ahead
+    (the session's own would then look out of order), and sends modulations (an offset of
+    0.3 rad, a stop), in a session with allow_external_commands false: no frame follows it,
+    the session's gait runs unchanged to its end."""
+    run_dir = tmp_path / 'run'
+    proc = session(run_dir, SIM3, '--cycles', '3', '--set', FAST)
+    first = proc.stdout.readline()
+    domain = DOMAIN.search(first)
+    assert domain, first
+    wait_for_gait(run_dir, proc)
+    log = (run_dir / 'logs' / 'gait_generator.log').read_text()
+    gait_id = re.search(r'\]: started (\S+)', log).group(1)
+    assert stat.S_IMODE((run_dir / 'command.key').stat().st_mode) == 0o600
+    intruder = subprocess.run(
+        [sys.executable, str(INTRUDER), load(SIM3).namespace, '4.0', gait_id],
+        env={**os.environ, 'ROS_DOMAIN_ID': domain.group(1)},
+        capture_output=True,
+        text=True,
+        timeout=90,
+    )
+    assert intruder.returncode == 0, intruder.stdout + intruder.stderr
+    out, err = proc.communicate(timeout=240)
+    assert proc.returncode == 0, first + out + err
+    answers = json.loads(intruder.stdout.splitlines()[-1])
+    assert answers['sent'] > 100 and answers['modulations'] > 10, answers
+    for call in ('disarm', 'stop', 'arm'):
+        assert answers[call]['ok'] is False and 'refused' in answers[call]['message'], answers
+    frames = wire(run_dir)
+    # The outsider's 1.1 rad pose never reached the wire, nor its 0.3 rad offset: the gait's
+    # amplitude bounds it.
+    assert np.abs(frames[:, 1:]).max() <= AMPLITUDE + 0.02
+    driver_log = (run_dir / 'logs' / 'servo_driver.log').read_text()
+    assert '/intruder publishes on ' in driver_log
+    assert driver_log.count('setpoint refused: not signed by the session') == 1
+    gait_log = (run_dir / 'logs' / 'gait_generator.log').read_text()
+    assert gait_log.count('modulation refused: not signed by the session') == 1
+    assert 'stop from cycle' not in gait_log
+    recording = run_dir / 'session.mcap'
+    messages = topics_and_messages(recording)
+    ns = load(SIM3).namespace
+    # Every setpoint of the session's (the intruder's hold its pose) kept the gait's offset.
+    own = [m for m in messages[f'{ns}/joint_setpoints'] if list(m.position) != [1.1, -1.1]]
+    assert own and {m.gait.offset for m in own if m.gait_id} == {0.0}
+    assert all(len(m.tag) == 32 for m in own)
+    # The driver took every one of the session's setpoints: none out of order.
+    statuses = [
+        s for d in messages['/diagnostics'] for s in d.status if f'{ns}/servo_driver' in s.name
+    ]
+    counts = {v.key: v.value for v in statuses[-1].values}
+    assert counts['drops_out_of_order'] == '0' and int(counts['drops_unsigned']) > 50, counts
+    # The gait ran to its end (the outsider's stops were refused): ramp in, 3 cycles, ramp out.
+    assert len(messages[f'{ns}/cycles']) >= 4
+    # (The report cannot tell these copies from the session's setpoints: it reads the gait
+    # ids, not the tags; the outsider of the test above uses a gait id of its own.)
 
 
 # --- signals to the runner and to the demo ----------------------------------------------------
