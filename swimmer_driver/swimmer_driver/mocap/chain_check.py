@@ -12,10 +12,10 @@ plausible again. What a flipped (or otherwise wrong) link cannot match is its ne
   max_rate (the servo's) times the time since, plus JOINT_RATE_TOLERANCE (two links each
   off by what the checks above allow can add up to twice that in their joint).
 
-A joint that passes both confirms its two links. Of a joint that fails, the link blamed is the
-one its other joint does not confirm, else the one in more failed joints (a middle link off
-fails both of its joints), else the one that moved more since its last accepted yaw (a
-flipped link moved by about pi), or the one without a history.
+A joint that passes all three confirms its two links. Of a joint that fails, the link blamed
+is the one its other joint does not confirm, else the one in more failed joints (a middle
+link off fails both of its joints), else the one that moved more since its last accepted yaw
+(a flipped link moved by about pi), or the one without a history.
 A link with neighbours in the chain but none measured in this frame (they are missing or
 moved implausibly) has only its own history: it may have turned at most LONE_TURN since its
 last accepted yaw, whatever time has passed, so a flip is never re-acquired alone.
