@@ -55,6 +55,7 @@ from swimmer_bringup.session.description import (
     Session,
     prepare,
 )
+from swimmer_bringup.session.loopback_dds import loopback_environment
 from swimmer_bringup.session.preflight_results import first_failure, read_results
 from swimmer_bringup.session.ros_domain import DomainLease, DomainUnavailable, take_free_domain
 from swimmer_driver.sim.configuration import write_sim_config
@@ -223,6 +224,7 @@ class SessionRunner:
             self._take_domain()
             # Every process reads the description as run, resolved once (or its own part).
             self.session = self.session.at(self._write_resolved_session())
+            self._child_environment()
             say(
                 f'session: {self.session.name}, run {self.run_id}, '
                 f'ROS_DOMAIN_ID={self.domain.domain_id}, namespace {self.session.namespace}, '
@@ -263,6 +265,12 @@ class SessionRunner:
             return create_key(path)
         except CommandKeyError as error:
             raise SessionFailure(str(error)) from None
+
+    def _child_environment(self) -> None:
+        """What the children run with on top of the runner's environment and the domain: a
+        simulated session's DDS on the loopback interface only (session.loopback_dds)."""
+        if self.session.simulated:
+            self.env.update(loopback_environment(self.run_dir, self.env))
 
     def _take_domain(self) -> None:
         wanted = self.session.ros['domain_id']
