@@ -20,9 +20,10 @@ import numpy as np
 
 from swimmer_driver.mocap.diagnostics import BridgeHealth, HealthReport, InputCounters
 from swimmer_driver.mocap.planar import yaw_quaternion
-from swimmer_driver.mocap.tracker import NS_PER_S, MocapSample, SwimmerTracker, TrackedState
+from swimmer_driver.mocap.tracker import MocapSample, SwimmerTracker, TrackedState
 from swimmer_driver.natnet.client import ClientConfig
 from swimmer_model.config.robot import RobotConfig
+from swimmer_model.units import NS_PER_S
 
 Publish = Callable[[TrackedState], None]
 

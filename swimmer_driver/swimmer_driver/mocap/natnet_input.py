@@ -25,10 +25,11 @@ from swimmer_driver.mocap.diagnostics import InputCounters
 from swimmer_driver.mocap.frame_check import FrameCheck
 from swimmer_driver.mocap.mapping import MocapMapping
 from swimmer_driver.mocap.planar import PlanarPose, planar_pose
-from swimmer_driver.mocap.tracker import NS_PER_S, MocapSample, SampleSink
+from swimmer_driver.mocap.tracker import MocapSample, SampleSink
 from swimmer_driver.natnet.client import ClientConfig, NatNetClient
 from swimmer_driver.natnet.frame import Frame
 from swimmer_driver.natnet.model_def import ModelDefinitions
+from swimmer_model.units import NS_PER_S
 
 log = logging.getLogger(__name__)
 

@@ -11,7 +11,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from swimmer_driver.mocap.planar import PlanarPose
-from swimmer_driver.mocap.tracker import NS_PER_S, MocapSample
+from swimmer_driver.mocap.tracker import MocapSample
+from swimmer_model.units import NS_PER_S
 
 
 @dataclass

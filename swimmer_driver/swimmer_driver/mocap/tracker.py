@@ -37,6 +37,7 @@ from swimmer_driver.mocap.chain_check import ChainCheck, JointHistory, LinkCandi
 from swimmer_driver.mocap.planar import PlanarPose, unwrap
 from swimmer_driver.mocap.smoothing import FrameWindow
 from swimmer_model.physics.se2 import wrap
+from swimmer_model.units import NS_PER_S as NS_PER_S  # re-exported for bringup.rig_io
 
 log = logging.getLogger(__name__)
 
@@ -45,7 +46,6 @@ DEFAULT_MAX_YAW_RATE = 20.0  # [rad/s] no link of a servo-driven swimmer turns f
 YAW_TOLERANCE = 0.2  # [rad] allowed beyond max_yaw_rate between two frames (noise, fit)
 MAX_LINK_SPEED = 2.0  # [m/s] no link centre of a servo-driven swimmer moves faster
 SHIFT_TOLERANCE = 0.02  # [m] allowed beyond MAX_LINK_SPEED between two frames (noise, fit)
-NS_PER_S = 1_000_000_000  # stamps are integer nanoseconds of ROS time
 
 
 @dataclass(frozen=True)
