@@ -414,7 +414,7 @@ def test_frame_header_follows_the_parameters(probe, driver):
         wire.transmitter.stop()
 
 
-@pytest.mark.parametrize('problem', ['calibration', 'port', 'sub_protocol'])
+@pytest.mark.parametrize('problem', ['calibration', 'port', 'sub_protocol', 'command_key'])
 def test_start_errors_are_one_line(tmp_path, driver, problem):
     if problem == 'calibration':
         bad = tmp_path / 'servos.yaml'
@@ -428,6 +428,12 @@ def test_start_errors_are_one_line(tmp_path, driver, problem):
     elif problem == 'port':
         proc = driver(port=str(tmp_path / 'no_such_tty'))
         expected = f'servo_driver: error: cannot open port {tmp_path / "no_such_tty"}: '
+    elif problem == 'command_key':
+        shared = tmp_path / 'command.key'
+        shared.write_text('00' * 32)
+        shared.chmod(0o644)
+        proc = driver(port='/dev/null', command_key_file=str(shared))
+        expected = f'servo_driver: error: {shared}: the command key is readable by others'
     else:
         proc = driver(port='/dev/null', sub_protocol='DSMX_3F')
         expected = "servo_driver: error: unknown DSM sub-protocol 'DSMX_3F'; valid: DSM2_1F, "

@@ -74,6 +74,7 @@ class Driver:
             if not values[name]:
                 raise ValueError(f'parameter {name} is required')
         self.values = values
+        signer = signer_from_file(values['command_key_file'])  # before the port opens
         self.calibration = load_calibration(values['calibration'])
         self.template = neutral_frame(self.calibration, values)
         highest = max(j.channel for j in self.calibration.joints)
@@ -110,7 +111,7 @@ class Driver:
             values['gait_source'],
             values['setpoint_publisher'],
             namespace,
-            signer_from_file(values['command_key_file']),
+            signer,
         )
         self.status = DriverStatus(
             self.core, self.link, self.pump, self.gate, values['watchdog_timeout'], clock
