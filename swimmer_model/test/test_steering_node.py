@@ -8,6 +8,11 @@ from ros_probe import ros_args
 from swimmer_msgs.msg import Gait, GaitModulation, JointSetpoints, SteeringStatus, SwimmerState
 from swimmer_msgs.srv import SetSteeringGoal
 
+from swimmer_model.gait_generator.command import modulation_tag
+from swimmer_model.ros.gait_messages import modulation_from_msg
+from swimmer_model.ros.stamps import stamp_ns
+from swimmer_model.trust.command_key import CommandSigner, create_key, load_key
+
 ROBOT = Path(__file__).resolve().parents[2] / 'swimmer_bringup' / 'config' / 'robot_3link.yaml'
 TIMEOUT = 30.0  # s, discovery on a loaded 2-core machine
 GAIT_ID = 'test/harmonic_3link-1'
@@ -29,14 +34,15 @@ def state(sec: int, nanosec: int) -> SwimmerState:
     return msg
 
 
-def test_a_boundary_and_a_pose_give_a_modulation_and_a_status(spawn, ros_probe):
+def test_a_boundary_and_a_pose_give_a_modulation_and_a_status(spawn, ros_probe, tmp_path):
     from diagnostic_msgs.msg import DiagnosticArray
 
+    key = create_key(tmp_path / 'command.key')
     spawn(
         sys.executable,
         '-m',
         'swimmer_model.nodes.steering',
-        *ros_args(f'robot_config:={ROBOT}', 'diagnostics_period:=0.2'),
+        *ros_args(f'robot_config:={ROBOT}', 'diagnostics_period:=0.2', f'command_key_file:={key}'),
     )
     modulations = ros_probe.collect(GaitModulation, '/swimmer/gait_modulation')
     status = ros_probe.collect(SteeringStatus, '/swimmer/steering')
@@ -60,6 +66,11 @@ def test_a_boundary_and_a_pose_give_a_modulation_and_a_status(spawn, ros_probe):
     ros_probe.wait_until(lambda: modulations and status, 'the modulation and status', TIMEOUT)
     assert modulations[0].gait_id == GAIT_ID and modulations[0].cycle == 2
     assert modulations[0].header.stamp.sec > 0  # stamped as it was sent
+    signed = modulations[0]  # with the session's key
+    expected = modulation_tag(
+        CommandSigner(load_key(key)), modulation_from_msg(signed), stamp_ns(signed.header.stamp)
+    )
+    assert bytes(signed.tag) == expected
     decision = status[0]
     assert (decision.gait_id, decision.cycle, decision.target_cycle) == (GAIT_ID, 1, 2)
     assert (decision.header.stamp.sec, decision.header.stamp.nanosec) == (BOUNDARY, 50_000_000)
