@@ -28,7 +28,7 @@ import numpy as np
 from swimmer_driver.mocap.mapping import MocapMapping
 from swimmer_driver.mocap.natnet_input import FrameConverter, NatNetInput
 from swimmer_driver.mocap.planar import to_pool_frame
-from swimmer_driver.mocap.tracker import NS_PER_S, MocapSample
+from swimmer_driver.mocap.tracker import MocapSample
 from swimmer_driver.natnet.client import ClientConfig, NatNetClient
 from swimmer_driver.natnet.frame import Frame
 from swimmer_driver.natnet.messages import ServerInfo
@@ -38,6 +38,7 @@ from swimmer_driver.servo.frame_pump import FramePump
 from swimmer_driver.servo.multi import FRAME_PERIOD, MultiFrame
 from swimmer_driver.servo.serial_link import SerialLink
 from swimmer_model.physics.se2 import wrap
+from swimmer_model.units import NS_PER_S
 
 Profile = Callable[[float], Sequence[int]]
 """Seconds since the profile was set -> the 16 channel values to send."""

@@ -37,7 +37,6 @@ from swimmer_driver.mocap.chain_check import ChainCheck, JointHistory, LinkCandi
 from swimmer_driver.mocap.planar import PlanarPose, unwrap
 from swimmer_driver.mocap.smoothing import FrameWindow
 from swimmer_model.physics.se2 import wrap
-from swimmer_model.units import NS_PER_S as NS_PER_S  # re-exported for bringup.rig_io
 
 log = logging.getLogger(__name__)
 
