@@ -1,13 +1,21 @@
 """The simulated hardware's CSV writer on a disk that refuses: one report, no more rows,
-nothing raised from the frame threads; and the rows it writes before that, flushed."""
+nothing raised from the frame threads; and the rows it writes before that, flushed. Its
+writers (the truth, the wire, the servos' history) on /dev/full: the same."""
 
 import errno
 import io
 from pathlib import Path
 
+import numpy as np
 import pytest
 
+from swimmer_driver.servo.calibration import load_calibration
+from swimmer_driver.sim.hardware import WireLog
+from swimmer_driver.sim.pool import PoolState, TruthRecorder
 from swimmer_driver.sim.row_file import RowFile
+from swimmer_driver.sim.servos import ServoBank
+
+CONFIG = Path(__file__).resolve().parents[2] / 'swimmer_bringup' / 'config'
 
 
 class FullDisk(io.StringIO):
@@ -69,3 +77,32 @@ def test_without_a_handler_the_refusal_is_raised_to_the_writer():
         rows.write([1])
     assert refused.value.errno == errno.ENOSPC
     assert rows.write([2]) is False  # the file is over; later rows are dropped, not raised
+
+
+FULL = Path('/dev/full')  # every flush: ENOSPC
+
+
+@pytest.mark.skipif(not FULL.exists(), reason='no /dev/full on this system')
+def test_the_simulated_hardwares_writers_on_a_full_disk_report_once_and_go_on():
+    reports = []
+
+    def refused(path, error):
+        reports.append((path, error.errno))
+
+    truth = TruthRecorder(FULL, ['joint_1', 'joint_2'], ['a', 'b', 'c'], on_error=refused)
+    state = PoolState(1.0, np.zeros(3), np.zeros(2), np.zeros((3, 3)), ())
+    for frame in range(5):
+        truth.record(state, frame, frame / 100.0)
+    truth.close()
+    calibration = load_calibration(CONFIG / 'servos_3link.yaml')
+    wire = WireLog(FULL, calibration, on_error=refused)
+    frame = calibration.angles_to_channels([0.1, -0.1])
+    for k in range(5):
+        wire.record(frame, k / 100.0)
+    wire.close()
+    bank = ServoBank(('a', 'b'), history_csv=FULL, on_history_error=refused, clock=lambda: 0.0)
+    for k in range(5):
+        bank.command([0.1 * k, 0.0], t=k / 100.0)
+    bank.close()
+    assert reports == [(FULL, errno.ENOSPC)] * 3  # once each, nothing raised
+    assert truth.file.dropped == 5 and wire.file.dropped == 5

@@ -19,7 +19,6 @@ pool's thread; all access is locked. Times are seconds on the injected clock.
 from __future__ import annotations
 
 import bisect
-import csv
 import math
 import threading
 import time
@@ -30,6 +29,8 @@ from pathlib import Path
 from typing import NamedTuple
 
 import numpy as np
+
+from swimmer_driver.sim.row_file import RowFile, raise_error
 
 HS5685MH_SECONDS_PER_60_DEG = 0.17
 """Hitec HS-5685MH no-load speed, about 0.17 s per 60 degrees."""
@@ -143,7 +144,8 @@ class ServoBank:
     """A set of servos (one per joint) commanded together.
 
     errors: per-servo imperfections (default: none). history_csv: optional path; each
-    command appends a row t, angle_<name>..., command_<name>... (output angles).
+    command appends a row t, angle_<name>..., command_<name>... (output angles); a write the
+    disk refuses goes to `on_history_error` once and ends the file (sim/row_file.py).
     """
 
     def __init__(
@@ -155,6 +157,7 @@ class ServoBank:
         clock: Callable[[], float] = time.monotonic,
         initial: Sequence[float] | None = None,
         history_csv: str | Path | None = None,
+        on_history_error: Callable[[Path, OSError], None] = raise_error,
     ) -> None:
         self.names = tuple(names)
         self.params = params
@@ -174,18 +177,12 @@ class ServoBank:
         self._lock = threading.Lock()
         self._segments: deque[_Segment] = deque(maxlen=HISTORY_SEGMENTS)
         self._segments.append(_Segment(clock(), start, start.copy(), start.copy(), start.copy()))
-        self._log_file = None
-        self._log = None
+        self._log: RowFile | None = None
         if history_csv is not None:
-            # Open for the bank's lifetime (closed by close()); line-buffered so the log can be
-            # read while it grows and a killed process leaves whole rows.
-            self._log_file = open(  # noqa: SIM115
-                history_csv, 'w', newline='', encoding='utf-8', buffering=1
-            )
-            self._log = csv.writer(self._log_file)
-            self._log.writerow(
+            header = (
                 ['t'] + [f'angle_{n}' for n in self.names] + [f'command_{n}' for n in self.names]
             )
+            self._log = RowFile(history_csv, header, on_history_error)
 
     def command(self, commands: Sequence[float], t: float | None = None) -> None:
         """New commanded angles [rad] from time `t` (default now; never before the last)."""
@@ -200,7 +197,7 @@ class ServoBank:
             targets = self._scale * values + self._offset
             self._segments.append(_Segment(t, motor, targets, output, values))
             if self._log is not None:
-                self._log.writerow([f'{t:.6f}'] + [f'{a:.6f}' for a in (*output, *values)])
+                self._log.write([f'{t:.6f}'] + [f'{a:.6f}' for a in (*output, *values)])
 
     def _motion(self, segment: _Segment, t: float) -> tuple[np.ndarray, np.ndarray]:
         """Motor and output angles at t within a segment: the motor's path is monotone, so
@@ -230,6 +227,6 @@ class ServoBank:
     def close(self) -> None:
         """Flush and close the history CSV, if any."""
         with self._lock:
-            if self._log_file is not None:
-                self._log_file.close()
-                self._log_file = self._log = None
+            if self._log is not None:
+                self._log.close()
+                self._log = None

@@ -49,6 +49,7 @@ from swimmer_driver.servo.telemetry import (
     encode_telemetry,
     status_payload,
 )
+from swimmer_driver.sim.row_file import raise_error
 from swimmer_driver.sim.servos import HS5685MH, ServoBank, ServoErrors, ServoParams
 
 FAILSAFE_TIMEOUT = 0.1
@@ -230,6 +231,7 @@ class SimTransmitter:
         history_csv: str | Path | None = None,
         on_frame: FrameCallback | None = None,
         telemetry: bool = False,
+        on_history_error: Callable[[Path, OSError], None] = raise_error,
     ) -> None:
         self.servos = ServoBank(
             calibration.names,
@@ -237,6 +239,7 @@ class SimTransmitter:
             errors=servo_errors,
             clock=clock,
             history_csv=history_csv,
+            on_history_error=on_history_error,
         )
         self.receiver = SimReceiver(
             calibration,

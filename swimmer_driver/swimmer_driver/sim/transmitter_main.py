@@ -4,7 +4,7 @@
 
 Prints `PORT <path or socket:// URL>` as its first line of stdout, serves until SIGINT or
 SIGTERM, then prints its counters to stderr and exits 0. Exit status 2: bad arguments or
-calibration.
+calibration; 1: the --log file was refused by the disk (said in one line; the servos go on).
 """
 
 from __future__ import annotations
@@ -91,6 +91,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         return EXIT_USAGE
     stop = threading.Event()
     on_stop_signal(lambda _sig: stop.set())
+    refused: list[str] = []  # the --log file the disk refused: said once, exit 1 at the end
+
+    def history_refused(path: Path, error: OSError) -> None:
+        refused.append(f'{path}: {error.strerror or error}')
+        print(f'transmitter: cannot write {refused[0]}; its rows stop there', file=sys.stderr)
+
     transmitter = SimTransmitter(
         calibration,
         tcp_port=args.tcp,
@@ -98,6 +104,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         servo_params=args.servo_params,
         sub_protocol=args.sub_protocol,
         history_csv=args.log,
+        on_history_error=history_refused,
     )
     port = transmitter.start()
     try:
@@ -118,7 +125,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         f'skipped_bytes={receiver.decoder.skipped_bytes}',
         file=sys.stderr,
     )
-    return 0
+    return 1 if refused else 0
 
 
 if __name__ == '__main__':
