@@ -2,6 +2,9 @@
 
 import logging
 import math
+import os
+import sys
+import threading
 from dataclasses import replace
 from pathlib import Path
 
@@ -768,3 +771,36 @@ def test_a_new_stream_is_believed_only_once_frames_in_a_row_continue_it():
     uneven = [Frame(n, timestamp=0.01 * n * n) for n in range(1, 3 * RESTART_FRAMES)]
     assert {check.check(frame) for frame in uneven} == {OUT_OF_SEQUENCE}
     assert check.restarts == 0
+
+
+def test_the_natnet_input_thread_raises_its_priority_and_says_once_what_it_got(caplog, monkeypatch):
+    monkeypatch.setattr(sys, 'setswitchinterval', lambda _: None)  # the process's, not ours
+    mapping = mapping_of(
+        {'link': 0, 'name': 'head'}, {'link': 1, 'name': 'mid'}, {'link': 2, 'name': 'tail'}
+    )
+    natnet = NatNetInput(ClientConfig(), FrameConverter(mapping, 3), lambda s, n: None, int)
+    polled = threading.Event()
+    seen = {}
+
+    def poll(timeout: float) -> list:
+        seen['thread'] = threading.get_native_id()
+        seen['policy'] = os.sched_getscheduler(0)
+        seen['nice'] = os.getpriority(os.PRIO_PROCESS, seen['thread'])
+        polled.set()
+        polled.wait(0.01)
+        return []
+
+    natnet.client.open = lambda: None
+    natnet.client.poll = poll
+    natnet.client.close = lambda: None
+    with caplog.at_level(logging.INFO, logger='swimmer_driver.mocap.natnet_input'):
+        natnet.start()
+        assert polled.wait(5.0)
+        natnet.stop()
+    said = [r.getMessage() for r in caplog.records if 'NatNet input thread' in r.getMessage()]
+    assert len(said) == 1, said
+    realtime = seen['policy'] in (os.SCHED_FIFO, os.SCHED_RR)
+    # what it says is what the thread got: a real-time policy, or a nice value
+    assert ('SCHED_' in said[0]) == realtime
+    if not realtime:
+        assert f'nice {seen["nice"]}' in said[0] or 'unchanged' in said[0]

@@ -29,6 +29,7 @@ from swimmer_driver.mocap.tracker import MocapSample, SampleSink
 from swimmer_driver.natnet.client import ClientConfig, NatNetClient
 from swimmer_driver.natnet.frame import Frame
 from swimmer_driver.natnet.model_def import ModelDefinitions
+from swimmer_model.thread_priority import raise_thread_priority
 from swimmer_model.units import NS_PER_S
 
 log = logging.getLogger(__name__)
@@ -257,6 +258,8 @@ class NatNetInput:
         return self._thread.is_alive()
 
     def _receive(self) -> None:
+        # the frames' cadence matters beside other work: said once, what was granted
+        log.info('NatNet input thread: %s', raise_thread_priority())
         while not self._stop.is_set():
             try:
                 self._receive_once()
