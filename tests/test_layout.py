@@ -135,8 +135,9 @@ def test_ruff_check_and_format_clean():
 # module imports only from its own folder or a lower one, so the folders form no circle.
 FOLDER_ORDER = {
     'swimmer_model': (
-        'units', 'thread_priority', 'trust', 'gaits', 'physics', 'config', 'control',
-        'gait_generator', 'recording', 'theory', 'ros', 'analysis', 'nodes', 'cli', '__main__',
+        'units', 'thread_priority', 'trust', 'supervisor_lines', 'gaits', 'physics', 'config',
+        'control', 'gait_generator', 'recording', 'theory', 'ros', 'analysis', 'nodes', 'cli',
+        '__main__',
     ),
     'swimmer_driver': ('natnet', 'servo', 'mocap', 'sim', 'nodes'),
     'swimmer_bringup': (

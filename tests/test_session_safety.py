@@ -59,7 +59,7 @@ def session(run_dir: Path, file: Path, *args: str, **popen) -> subprocess.Popen:
 def wait_for_gait(run_dir: Path, proc: subprocess.Popen) -> None:
     log = run_dir / 'logs' / 'gait_generator.log'
     deadline = time.monotonic() + START_TIMEOUT
-    while not (log.exists() and ']: started ' in log.read_text()):
+    while not (log.exists() and 'gait_generator: status gait_started ' in log.read_text()):
         assert proc.poll() is None, proc.communicate()
         assert time.monotonic() < deadline, 'the gait never started'
         time.sleep(0.1)

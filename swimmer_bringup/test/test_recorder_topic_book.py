@@ -13,6 +13,7 @@ import pytest
 
 from swimmer_bringup.recording.topic_book import Graph, Subscribe, TopicBook, qos_offer
 from swimmer_model.recording.schema import DefinitionNotFound, MessageDefinitions
+from swimmer_model.supervisor_lines import DROPPED, RECORDING, statuses
 
 RELIABLE = {'reliability': 'reliable', 'durability': 'volatile'}
 BEST_EFFORT = {'reliability': 'best_effort', 'durability': 'volatile'}
@@ -269,6 +270,7 @@ def test_close_completes_the_file_and_says_what_was_kept_per_topic(book):
         'recorder: /a: received 0, written 0',
         'recorder: /b: received 2, written 2',
         'recorder: recorded 2 messages on 2 topics to run/session.mcap',
+        'recorder: status dropped 0',
     ]
     assert book.writer.closed
     book.writer.dropped[book.topics['/a'].channel_id] = 4
@@ -276,6 +278,22 @@ def test_close_completes_the_file_and_says_what_was_kept_per_topic(book):
     lines = book.close('recorder')
     assert lines[0] == 'recorder: /a: received 0, written 0, DROPPED 4'
     assert lines[2] == 'recorder: recording incomplete: disk full'
+    # what the session runner reads of it: the messages lost over every topic
+    assert statuses('recorder', lines, DROPPED) == ['4']
+
+
+def test_each_topic_joined_is_said_to_the_supervisor_once(book):
+    said = []
+    book.on_status = lambda event, value: said.append((event, value))
+    fake = FakeGraph()
+    fake.types = {'/a': ['test_msgs/msg/Plain'], '/b': ['test_msgs/msg/Plain']}
+    fake.offers = {'/a': [RELIABLE], '/b': []}  # /b has no publisher yet: not joined
+    book.scan(fake.graph())
+    book.scan(fake.graph())
+    assert said == [(RECORDING, '/a')]
+    fake.offers['/b'] = [RELIABLE]
+    book.scan(fake.graph())
+    assert said == [(RECORDING, '/a'), (RECORDING, '/b')]
 
 
 def test_a_publishers_qos_profile_as_rosbag2_writes_it():

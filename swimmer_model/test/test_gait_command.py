@@ -21,6 +21,7 @@ from swimmer_model.gait_generator.command import (
     modulation_tag,
 )
 from swimmer_model.gaits.values import GaitState, Modulation
+from swimmer_model.supervisor_lines import GAIT_ENDED, GAIT_STARTED
 from swimmer_model.trust.command_key import CommandSigner, create_key, load_key
 
 ROBOT = Path(__file__).resolve().parents[2] / 'swimmer_bringup' / 'config' / 'robot_3link.yaml'
@@ -165,6 +166,21 @@ def test_the_autostart_gait_waits_for_its_subscribers():
     assert started[-1].gait_id == 'harmonic_3link-1' and commands.pending_start is None
     with pytest.raises(ConfigError, match='amplitude'):
         core(autostart=True, **{**GAIT, 'amplitude': 1.5})  # refused before it starts
+
+
+def test_the_supervisor_is_told_when_a_gait_starts_and_when_it_ends():
+    # the session runner times the session from these, not from log text
+    commands, _ = core(autostart=True, autostart_subscribers=1, **{**GAIT, 'cycles': 1})
+    said = []
+    commands.on_status = lambda event, value: said.append((event, value))
+    clock = Clock(commands, subscribers=0)
+    clock.run(1.0)
+    assert said == []  # waiting for its subscribers: nothing started
+    clock.subscribers = 1
+    points = clock.run(8.0)  # a ramp in, one cycle and a ramp out at 1 Hz
+    gait_id = next(p.gait_id for p in points if p.gait_id)
+    assert points[-1].state == GaitState.IDLE and not points[-1].gait_id
+    assert said == [(GAIT_STARTED, gait_id), (GAIT_ENDED, gait_id)]
 
 
 def test_an_explicit_gait_replaces_the_autostart_one():

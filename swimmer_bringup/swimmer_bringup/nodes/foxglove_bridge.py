@@ -27,7 +27,7 @@ from swimmer_model.recording.schema import message_class
 from swimmer_model.ros.node_main import NodeStartError, run
 from swimmer_model.ros.params import ParamSpec, declare
 from swimmer_model.ros.raw_take import take_waiting
-from swimmer_model.ros.ready import serving_line
+from swimmer_model.supervisor_lines import serving_line
 
 DESCRIPTION = __doc__.split('\n\n')[0]
 PARAMS = (

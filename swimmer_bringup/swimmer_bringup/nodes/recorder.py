@@ -3,8 +3,7 @@
 The graph is scanned every discovery_period; recording.topic_book says which topics to join
 and with which QoS (a deep queue each). A subscription callback takes everything DDS already
 holds for its topic and queues it for the writer thread (BackgroundWriter), so compression
-and the disk never hold up reception. Configs and the run's identity go in as metadata
-(recording.recorder_setup).
+and the disk never hold up reception. Configs and run identity: metadata (recorder_setup).
 
 SIGINT or SIGTERM: everything received is written and the file completed (summary, indexes).
 A failed write (disk full) ends the node at once with one line naming the file and exit code
@@ -29,6 +28,7 @@ from swimmer_model.ros.fast_exit import exit_now
 from swimmer_model.ros.node_main import NodeFailed, NodeStartError, run
 from swimmer_model.ros.params import declare, param_specs
 from swimmer_model.ros.raw_take import take_waiting
+from swimmer_model.supervisor_lines import status_printer
 
 DESCRIPTION = __doc__.split('\n\n')[0]
 PARAMS = param_specs(RecorderParams)
@@ -59,7 +59,8 @@ class Recorder(Node):
         except OSError as error:
             raise NodeStartError(f'cannot record to {error.filename}: {error.strerror}') from None
         self._writer = BackgroundWriter(writer)
-        self._book = TopicBook(self._writer, wanted, topic_or_service_is_hidden, self.get_logger())
+        hidden, say = topic_or_service_is_hidden, status_printer('recorder')
+        self._book = TopicBook(self._writer, wanted, hidden, self.get_logger(), on_status=say)
         self._graph = Graph(self.get_topic_names_and_types, self._offers, self.count_publishers)
         self._by_topic = {}
         self._diagnostics = self.create_publisher(DiagnosticArray, '/diagnostics', 10)

@@ -23,7 +23,7 @@ from swimmer_model.recording.reader import Recording, RecordingError
 from swimmer_model.ros.fast_exit import exit_now
 from swimmer_model.ros.node_main import NodeStartError, run
 from swimmer_model.ros.params import declare, param_specs
-from swimmer_model.ros.ready import serving_line
+from swimmer_model.supervisor_lines import serving_line
 from swimmer_model.units import NS_PER_S
 
 DESCRIPTION = __doc__.split('\n\n')[0]

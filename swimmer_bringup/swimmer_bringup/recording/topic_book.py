@@ -30,6 +30,7 @@ from swimmer_model.recording.schema import (
     offered_qos_yaml,
 )
 from swimmer_model.recording.writer import BackgroundWriter
+from swimmer_model.supervisor_lines import DROPPED, RECORDING, status_line
 
 
 @dataclass(frozen=True)
@@ -83,6 +84,8 @@ class TopicBook:
     definitions: MessageDefinitions = field(default_factory=MessageDefinitions)
     installed: Callable[[str], type] = message_class
     now_ns: Callable[[], int] = time.time_ns  # receipt time when DDS gives none
+    # the supervisor's status events (swimmer_model.supervisor_lines): a topic joined
+    on_status: Callable[[str, str], None] = lambda event, value: None
     topics: dict[str, _Topic] = field(default_factory=dict, init=False)
     _refused: set[str] = field(default_factory=set, init=False)
     _error_reported: bool = field(default=False, init=False)
@@ -118,6 +121,7 @@ class TopicBook:
         channel_id = self.writer.add_topic(name, definition, offered_qos_yaml(offers))
         self.topics[name] = _Topic(channel_id, definition.header_first, msg_type, reliability)
         self.log.info(f'recording {name} [{types[0]}] ({reliability}, {durability})')
+        self.on_status(RECORDING, name)
         return [Subscribe(name, msg_type, reliability, durability)]
 
     def _adapt(self, name: str, graph: Graph) -> list[Subscribe]:
@@ -207,6 +211,7 @@ class TopicBook:
             f'{node_name}: recorded {sum(writer.written.values())} messages on '
             f'{len(self.topics)} topics to {", ".join(str(p) for p in writer.paths)}'
         )
+        lines.append(status_line(node_name, DROPPED, sum(writer.dropped.values())))
         return lines
 
 

@@ -31,7 +31,6 @@ import argparse
 import contextlib
 import ctypes
 import os
-import re
 import secrets
 import shutil
 import signal
@@ -39,6 +38,7 @@ import subprocess
 import sys
 import threading
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from datetime import datetime
 from pathlib import Path
@@ -62,8 +62,18 @@ from swimmer_driver.sim.configuration import write_sim_config
 from swimmer_model.recording.reader import RecordingError
 from swimmer_model.recording.recover import recover
 from swimmer_model.ros import names
-from swimmer_model.ros.ready import error_of, ready_line, serving_line
 from swimmer_model.ros.stop_signals import on_stop_signal
+from swimmer_model.supervisor_lines import (
+    DROPPED,
+    GAIT_ENDED,
+    GAIT_STARTED,
+    RECORDING,
+    error_of,
+    ready_line,
+    serving_line,
+    status_of,
+    statuses,
+)
 from swimmer_model.trust.command_key import CommandKeyError, create_key
 
 SIM_EXECUTABLE = ('swimmer_driver', 'sim_hardware')
@@ -73,9 +83,6 @@ STOP_GRACE = (8.0, 4.0)  # s after SIGINT, then after SIGTERM, before SIGKILL
 GAIT_END_MARGIN = 2.0  # s after the gait's ramp-out before the session stops
 POLL_PERIOD = 0.1  # s between liveness checks
 MIN_FREE_BYTES = 200 * 2**20  # a run folder with less free space is refused before the start
-GAIT_STARTED = re.compile(r'\]: started (\S+)')  # gait_generator's log line at the gait start
-GAIT_ENDED = re.compile(r'\]: ended (\S+)')  # and when it ended (e.g. stopped by the steering)
-DROPPED = re.compile(r', DROPPED (\d+)$')  # the recorder's count line of a topic that lost some
 # Recorded from their first message on: the gait starts only once the recorder has them.
 RECORDED_BEFORE_GAIT = (names.SERVO_FRAMES, names.STATE)
 DELIVERY_TIME = 0.05  # s for the driver's last published frames to reach the recorder
@@ -147,8 +154,7 @@ class Managed:
     lines: list[str] = field(default_factory=list)
     thread: threading.Thread | None = None
     log_error: str | None = None
-    started: float | None = None  # the gait generator: when its gait started [monotonic s]
-    ended: float | None = None  # and when it ended [monotonic s]
+    events: dict[str, float] = field(default_factory=dict)  # status event -> first [monotonic s]
 
     def start_pump(self) -> None:
         self.thread = threading.Thread(target=self._pump, daemon=True)
@@ -157,6 +163,9 @@ class Managed:
     def _pump(self) -> None:
         for line in self.proc.stdout:
             self.lines.append(line)
+            status = status_of(self.name, line)
+            if status is not None:  # when the process said it (supervisor_lines' status lines)
+                self.events.setdefault(status[0], time.monotonic())
             if self.log_error is None:
                 try:
                     self.log.write(line)
@@ -412,14 +421,21 @@ class SessionRunner:
         for name in RECORDED_BEFORE_GAIT:
             topic = names.resolve(name, self.session.namespace)
             if recorder is not None and (not wanted or topic in wanted):
-                self._wait_for(recorder, f'recording {topic} ', NODE_READY_TIMEOUT, anywhere=True)
+                self._wait_for_status(recorder, RECORDING, topic, NODE_READY_TIMEOUT)
 
-    def _wait_for(self, child: Managed, line: str, timeout: float, anywhere: bool = False) -> None:
-        """Until `child` printed a line starting with `line` (containing it, `anywhere`)."""
+    def _wait_for(self, child: Managed, line: str, timeout: float) -> None:
+        """Until `child` printed a line starting with `line`."""
+        self._wait_until(child, lambda: any(text.startswith(line) for text in child.lines), timeout)
+
+    def _wait_for_status(self, child: Managed, event: str, value: str, timeout: float) -> None:
+        """Until `child` said the status event `event` with `value`."""
+        self._wait_until(child, lambda: value in statuses(child.name, child.lines, event), timeout)
+
+    def _wait_until(self, child: Managed, done: Callable[[], bool], timeout: float) -> None:
+        """Until done() while `child` runs; SessionFailure when it dies, at the timeout, or
+        on a stop."""
         deadline = time.monotonic() + timeout
-        while not any(
-            (line in text) if anywhere else text.startswith(line) for text in child.lines
-        ):
+        while not done():
             if child.proc.poll() is not None:
                 child.close()
                 raise SessionFailure(f'{child.why()} (while starting)')
@@ -434,25 +450,10 @@ class SessionRunner:
         errors = [c.log_error for c in self.children.values() if c.log_error]
         return errors[0] if errors else None
 
-    def _gait_started(self) -> float | None:
-        """When the gait generator logged its gait's start (monotonic time), if it has."""
+    def _gait_event(self, event: str) -> float | None:
+        """When the gait generator said `event` (GAIT_STARTED, GAIT_ENDED), if it has."""
         gait = self.children.get('gait_generator')
-        if (
-            gait is not None
-            and gait.started is None
-            and any(GAIT_STARTED.search(line) for line in gait.lines)
-        ):
-            gait.started = time.monotonic()
-        return None if gait is None else gait.started
-
-    def _gait_ended(self) -> float | None:
-        """When the gait generator logged its gait's end (monotonic time), if it has."""
-        gait = self.children.get('gait_generator')
-        if gait is None:
-            return None
-        if gait.ended is None and any(GAIT_ENDED.search(line) for line in gait.lines):
-            gait.ended = time.monotonic()
-        return gait.ended
+        return None if gait is None else gait.events.get(event)
 
     def _supervise(self) -> str | None:
         """Wait for the end, a stop signal or a death; return why it failed, or None.
@@ -467,7 +468,7 @@ class SessionRunner:
             now = time.monotonic()
             if self.duration is not None and now - start >= self.duration:
                 return None
-            gait_start = self._gait_started()
+            gait_start = self._gait_event(GAIT_STARTED)
             has_gait = 'gait_generator' in self.children
             if has_gait and gait_start is None and now - start > NODE_READY_TIMEOUT:
                 return f'the gait did not start within {NODE_READY_TIMEOUT} s of the nodes'
@@ -478,7 +479,7 @@ class SessionRunner:
                 and now - gait_start >= gait_duration + GAIT_END_MARGIN
             ):
                 return None
-            ended = self._gait_ended() if 'steering' in self.children else None
+            ended = self._gait_event(GAIT_ENDED) if 'steering' in self.children else None
             if self.duration is None and ended is not None and now - ended >= GAIT_END_MARGIN:
                 return None  # the steering reached its goal and stopped the gait
             self.stop_requested.wait(POLL_PERIOD)
@@ -518,9 +519,7 @@ class SessionRunner:
     def _check_recording(self, recorder: Managed) -> list[str]:
         """What the recording lost; a file left by a recorder that died is repaired."""
         failures = []
-        lost = sum(
-            int(m.group(1)) for line in recorder.lines if (m := DROPPED.search(line.strip()))
-        )
+        lost = sum(int(value) for value in statuses(recorder.name, recorder.lines, DROPPED))
         if lost:
             failures.append(f'the recording lost {lost} messages (logs/recorder.log)')
         path = self.run_dir / 'session.mcap'

@@ -41,6 +41,7 @@ from swimmer_model.control.steering_loop import Health, Level
 from swimmer_model.gait_generator.schedule import GaitSchedule
 from swimmer_model.gaits.values import GaitRefused, GaitSpec, GaitState, Lead, Modulation, Setpoint
 from swimmer_model.physics.se2 import wrap
+from swimmer_model.supervisor_lines import GAIT_ENDED, GAIT_STARTED
 from swimmer_model.trust.command_key import CommandSigner, signer_from_file
 
 GAIT_KEYS = tuple(GaitConfig.model_fields)
@@ -94,10 +95,19 @@ class GaitCommands:
     ConfigError from the constructor: the autostart gait is refused; CommandKeyError (a
     ValueError): the command key file cannot be used."""
 
-    def __init__(self, robot: RobotConfig, values: Mapping[str, Any], log: Log) -> None:
+    def __init__(
+        self,
+        robot: RobotConfig,
+        values: Mapping[str, Any],
+        log: Log,
+        on_status: Callable[[str, str], None] = lambda event, value: None,
+    ) -> None:
+        """on_status: the supervisor's status events (swimmer_model.supervisor_lines), a gait's
+        start and end."""
         self.robot = robot
         self.values = dict(values)
         self.log = log
+        self.on_status = on_status
         bandwidth = values['servo_bandwidth'] or None
         self.context = GaitContext(robot, values['rate'], bandwidth)
         self.schedule = GaitSchedule(robot, source=values['source'])
@@ -144,6 +154,7 @@ class GaitCommands:
         if point.gait_id != self.last_gait_id:
             if self.last_gait_id and not point.gait_id:
                 self.log.info(f'ended {self.last_gait_id}')
+                self.on_status(GAIT_ENDED, self.last_gait_id)
             self.last_gait_id = point.gait_id
         return point
 
@@ -157,6 +168,7 @@ class GaitCommands:
         gait_id = self.schedule.start(self.pending_start)
         self.pending_start = None
         self.log.info(f'started {gait_id}')
+        self.on_status(GAIT_STARTED, gait_id)
 
     # -- commands ---------------------------------------------------------------------------
     def set_parameters(self, changed: Mapping[str, Any]) -> str | None:

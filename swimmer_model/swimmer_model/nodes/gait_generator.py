@@ -40,6 +40,7 @@ from swimmer_model.ros.params import declare, param_specs
 from swimmer_model.ros.qos import DATA_QOS, SUBSCRIBER_QOS
 from swimmer_model.ros.stamps import stamp_ns, stamp_seconds
 from swimmer_model.ros.steering_messages import diagnostics_msg
+from swimmer_model.supervisor_lines import status_printer
 
 PARAMS = param_specs(GaitGeneratorParams) + param_specs(GaitConfig, {'family': GAIT_FAMILIES[0]})
 TOPIC = names.JOINT_SETPOINTS
@@ -57,7 +58,8 @@ class GaitGenerator(Node):
         except (ConfigError, ValueError) as error:
             raise NodeStartError(error) from None
         try:
-            self.core = GaitCommands(self.robot, values, self.get_logger())
+            say = status_printer('gait_generator')
+            self.core = GaitCommands(self.robot, values, self.get_logger(), say)
         except ConfigError as error:
             raise NodeStartError(f'gait refused: {error}') from None
         except ValueError as error:  # the command key file

@@ -30,8 +30,8 @@ from rclpy.utilities import remove_ros_args
 
 from swimmer_model.ros.fast_exit import exit_now
 from swimmer_model.ros.params import ParamSpec, help_text
-from swimmer_model.ros.ready import error_line, ready_line
 from swimmer_model.ros.stop_signals import on_stop_signal
+from swimmer_model.supervisor_lines import error_line, ready_line
 
 SPIN_PERIOD = 0.1  # [s] longest wait in the spin loop before the stop flag is looked at
 STOP_GRACE = 10.0  # [s] from the first stop signal to a forced exit, by default
