@@ -16,10 +16,10 @@ from swimmer_driver.sim.pool import PoolSettings
 from swimmer_driver.sim.schema import SimConfig
 from swimmer_driver.sim.settings import pool_settings
 from swimmer_driver.sim.steering_run import run_steering
-from swimmer_model.config.pool import LAB_POOL
+from swimmer_model.config.pool_geometry import LAB_POOL
 from swimmer_model.config.robot import load_robot
 from swimmer_model.control.cycle_map import CycleMap, SteeringCommand
-from swimmer_model.control.steering import (
+from swimmer_model.control.steering_controller import (
     Decision,
     FollowWaypoints,
     HoldHeading,

@@ -99,7 +99,7 @@ def test_tf2_msgs_is_importable_with_the_standard_definition():
             'exec',
             'python',
             '-c',
-            'from swimmer_model.recording.schema import MessageDefinitions;'
+            'from swimmer_model.recording.message_schemas import MessageDefinitions;'
             'from tf2_msgs.msg import TFMessage;'
             'print(TFMessage.__module__);'
             "print(MessageDefinitions().get('tf2_msgs/msg/TFMessage').text.splitlines()[0])",

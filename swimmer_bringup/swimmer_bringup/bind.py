@@ -26,7 +26,7 @@ import numpy as np
 from swimmer_bringup.bringup.lab import Lab, open_lab, ramp, session_parser
 from swimmer_bringup.bringup.rig_io import FrameStreamer, MocapMonitor, joint_angles
 from swimmer_bringup.session.description import EXIT_CONFIG
-from swimmer_driver.servo.bind import BindOutcome, BindPlan
+from swimmer_driver.servo.bind_sequence import BindOutcome, BindPlan
 from swimmer_driver.servo.serial_link import SerialLink
 from swimmer_model.config.schema import ConfigError
 

@@ -20,7 +20,7 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 from rosgraph_msgs.msg import Clock
 
-from swimmer_model.recording.schema import message_class
+from swimmer_model.recording.message_schemas import message_class
 from swimmer_model.units import NS_PER_S
 
 

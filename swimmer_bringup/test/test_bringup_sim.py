@@ -19,7 +19,7 @@ from swimmer_bringup.preflight import preflight, run_preflight
 from swimmer_bringup.session.description import load
 from swimmer_bringup.session.preflight_results import first_failure, read_results
 from swimmer_bringup.session.sim_hardware import sim_setup_of
-from swimmer_driver.servo.bind import BindPlan
+from swimmer_driver.servo.bind_sequence import BindPlan
 from swimmer_driver.servo.calibration import load_calibration
 from swimmer_driver.servo.multi import FRAME_PERIOD
 from swimmer_driver.servo.serial_link import SerialLink

@@ -11,8 +11,8 @@ from mcap.reader import make_reader
 from rclpy.serialization import serialize_message
 from swimmer_msgs.msg import LinkPose, SwimmerState
 
+from swimmer_model.recording.message_schemas import MessageDefinitions
 from swimmer_model.recording.reader import Recording, RecordingError, read_topics, recover
-from swimmer_model.recording.schema import MessageDefinitions
 from swimmer_model.recording.writer import RecordingWriter, WriterOptions
 
 MS = 1_000_000

@@ -8,7 +8,7 @@ from mcap_ros2._dynamic import generate_dynamic
 from rclpy.serialization import serialize_message
 from swimmer_msgs.msg import Gait, LinkPose, SwimmerState
 
-from swimmer_model.recording.schema import (
+from swimmer_model.recording.message_schemas import (
     SEPARATOR,
     DefinitionNotFound,
     MessageDefinitions,

@@ -11,8 +11,8 @@ from rclpy.serialization import serialize_message
 from swimmer_msgs.msg import JointSetpoints, SwimmerState
 
 from swimmer_model.recording.files import part_path
+from swimmer_model.recording.message_schemas import MessageDefinitions
 from swimmer_model.recording.reader import recording_files, recover
-from swimmer_model.recording.schema import MessageDefinitions
 from swimmer_model.recording.writer import BackgroundWriter, RecordingWriter, WriterOptions
 
 MS = 1_000_000

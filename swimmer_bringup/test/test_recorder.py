@@ -18,8 +18,8 @@ from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 from rosbags.rosbag2 import Reader as RosbagsReader
 
+from swimmer_model.recording.message_schemas import MessageDefinitions, parse_offered_qos
 from swimmer_model.recording.reader import MAGIC, Recording, read_topics, recording_files, recover
-from swimmer_model.recording.schema import MessageDefinitions, parse_offered_qos
 
 pytestmark = pytest.mark.ros
 

@@ -12,7 +12,7 @@ from types import SimpleNamespace
 import pytest
 
 from swimmer_bringup.recording.topic_book import Graph, Subscribe, TopicBook, qos_offer
-from swimmer_model.recording.schema import DefinitionNotFound, MessageDefinitions
+from swimmer_model.recording.message_schemas import DefinitionNotFound, MessageDefinitions
 from swimmer_model.supervisor_lines import DROPPED, RECORDING, statuses
 
 RELIABLE = {'reliability': 'reliable', 'durability': 'volatile'}

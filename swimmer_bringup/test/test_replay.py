@@ -18,8 +18,8 @@ from mcap.reader import make_reader
 from rclpy.serialization import serialize_message
 from swimmer_msgs.msg import JointSetpoints, SwimmerState
 
+from swimmer_model.recording.message_schemas import MessageDefinitions
 from swimmer_model.recording.reader import recover
-from swimmer_model.recording.schema import MessageDefinitions
 from swimmer_model.recording.writer import RecordingWriter, WriterOptions
 
 PEER = Path(__file__).with_name('mcap_subscribe_peer.py')

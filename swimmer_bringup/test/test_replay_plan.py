@@ -4,8 +4,8 @@ refusals. No DDS."""
 import pytest
 
 from swimmer_bringup.recording.replay_plan import PlanError, plan, remapping
+from swimmer_model.recording.message_schemas import ROS2MSG, MessageDefinition
 from swimmer_model.recording.reader import Recording
-from swimmer_model.recording.schema import ROS2MSG, MessageDefinition
 from swimmer_model.recording.writer import RecordingWriter, WriterOptions
 
 T0 = 1_700_000_000_000_000_000

@@ -15,7 +15,7 @@ from swimmer_bringup.view.topic_watch import (
     TopicWatch,
     reader_qos,
 )
-from swimmer_model.recording.schema import DefinitionNotFound
+from swimmer_model.recording.message_schemas import DefinitionNotFound
 
 LIVE = Offer(transient_local=False, depth=10, best_effort=False)
 LATCHED = Offer(transient_local=True, depth=1, best_effort=False)

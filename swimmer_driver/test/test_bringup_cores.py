@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from swimmer_driver.servo.bind import BindOutcome, BindPlan, BindRequests, BindSequence
+from swimmer_driver.servo.bind_sequence import BindOutcome, BindPlan, BindRequests, BindSequence
 from swimmer_driver.servo.calibration import Calibration, JointCalibration
 from swimmer_driver.servo.calibration_fit import (
     CalibrationPlan,

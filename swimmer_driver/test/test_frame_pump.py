@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pytest
 
-from swimmer_driver.servo.bind import BindOutcome, BindPlan, BindRequests
+from swimmer_driver.servo.bind_sequence import BindOutcome, BindPlan, BindRequests
 from swimmer_driver.servo.calibration import load_calibration
 from swimmer_driver.servo.core import ServoDriverCore
 from swimmer_driver.servo.driver_status import Level, health

@@ -27,7 +27,7 @@ from swimmer_driver.sim.pool import (
 from swimmer_driver.sim.schema import SimConfig
 from swimmer_driver.sim.servos import ServoBank
 from swimmer_driver.sim.settings import pool_settings, servo_errors
-from swimmer_model.config.pool import LAB_POOL
+from swimmer_model.config.pool_geometry import LAB_POOL
 from swimmer_model.gaits.families import ThreeLinkHarmonic, TravellingWave
 from swimmer_model.physics import se2
 from swimmer_model.physics.drag import LinkResistance

@@ -8,7 +8,7 @@ import pytest
 from swimmer_driver.mocap.mapping import mapping_from_dict
 from swimmer_driver.sim.schema import PRESETS, SimConfig
 from swimmer_driver.sim.settings import pool_settings, servo_errors
-from swimmer_model.config.pool import LAB_POOL
+from swimmer_model.config.pool_geometry import LAB_POOL
 from swimmer_model.config.schema import ConfigError, validate
 from swimmer_model.physics.geometry import Swimmer
 

@@ -10,8 +10,8 @@ import struct
 import numpy as np
 import pytest
 
+from swimmer_model.recording.message_schemas import ROS2MSG, MessageDefinition
 from swimmer_model.recording.reader import RecordingError
-from swimmer_model.recording.schema import ROS2MSG, MessageDefinition
 from swimmer_model.recording.tables import topic_frame, topic_frames
 from swimmer_model.recording.writer import RecordingWriter, WriterOptions
 

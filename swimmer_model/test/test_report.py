@@ -24,7 +24,7 @@ from swimmer_model.analysis.run_analysis import json_ready
 from swimmer_model.gaits.families import AmplitudeRamp, ThreeLinkHarmonic
 from swimmer_model.physics.geometry import Swimmer
 from swimmer_model.physics.simulate import predict_history
-from swimmer_model.recording.schema import MessageDefinitions
+from swimmer_model.recording.message_schemas import MessageDefinitions
 from swimmer_model.recording.writer import RecordingWriter, WriterOptions
 
 CONFIG = Path(__file__).resolve().parents[2] / 'swimmer_bringup' / 'config'

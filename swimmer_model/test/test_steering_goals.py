@@ -7,7 +7,7 @@ import pytest
 
 from swimmer_model.config.schema import ConfigError
 from swimmer_model.control.goals import parse_goal
-from swimmer_model.control.steering import FollowWaypoints, HoldHeading, Pool, ReturnTo
+from swimmer_model.control.steering_controller import FollowWaypoints, HoldHeading, Pool, ReturnTo
 
 POOL = Pool(4.01, 1.51, 0.10)  # the lab pool less a 10 cm margin from its walls
 START = (2.0, 0.755, 0.0)

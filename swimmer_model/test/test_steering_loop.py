@@ -8,7 +8,7 @@ from pathlib import Path
 from swimmer_model.config.parameters import SteeringParams
 from swimmer_model.config.robot import load_robot
 from swimmer_model.control.goals import parse_goal
-from swimmer_model.control.steering import Pool
+from swimmer_model.control.steering_controller import Pool
 from swimmer_model.control.steering_loop import REFUSED, STOPPED, Level, SteeringLoop
 from swimmer_model.gaits.values import GaitSpec, GaitState
 

@@ -9,7 +9,7 @@ from mcap.records import Schema
 from rclpy.serialization import serialize_message
 from swimmer_msgs.msg import Gait, JointSetpoints, SwimmerState
 
-from swimmer_model.recording.schema import MessageDefinitions
+from swimmer_model.recording.message_schemas import MessageDefinitions
 from swimmer_model.recording.swimmer_cdr import fast_decoder
 
 DEFINITIONS = MessageDefinitions()

@@ -28,7 +28,7 @@ from swimmer_driver.sim.pool import SimulatedPool
 from swimmer_driver.sim.schema import SimConfig
 from swimmer_driver.sim.servos import ServoBank
 from swimmer_driver.sim.settings import pool_settings, servo_errors
-from swimmer_model.config.pool import LAB_POOL
+from swimmer_model.config.pool_geometry import LAB_POOL
 from swimmer_model.gaits.families import ThreeLinkHarmonic, TravellingWave, three_link_parameters
 from swimmer_model.physics.dynamics import harmonic_motion
 from swimmer_model.physics.geometry import Swimmer

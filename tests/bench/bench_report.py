@@ -50,7 +50,7 @@ def write_recording(path: Path, hours: float) -> int:
     from swimmer_model.physics.geometry import Swimmer
     from swimmer_model.physics.kinematics import link_poses
     from swimmer_model.physics.simulate import predict_history
-    from swimmer_model.recording.schema import MessageDefinitions
+    from swimmer_model.recording.message_schemas import MessageDefinitions
     from swimmer_model.recording.writer import RecordingWriter, WriterOptions
 
     swimmer = Swimmer.prototype_three_link(delta=0.05)

@@ -18,7 +18,7 @@ from swimmer_bringup.session.preflight_settings import PreflightSettings
 from swimmer_driver.mocap.mapping import MocapMapping
 from swimmer_driver.natnet.version import Version
 from swimmer_driver.sim.pool import wall_contacts
-from swimmer_model.config.pool import PoolGeometry
+from swimmer_model.config.pool_geometry import PoolGeometry
 from swimmer_model.physics.geometry import Swimmer
 
 

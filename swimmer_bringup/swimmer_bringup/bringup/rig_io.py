@@ -33,7 +33,7 @@ from swimmer_driver.natnet.client import ClientConfig, NatNetClient
 from swimmer_driver.natnet.frame import Frame
 from swimmer_driver.natnet.messages import ServerInfo
 from swimmer_driver.natnet.model_def import ModelDefinitions
-from swimmer_driver.servo.bind import BindPlan, BindRequests, BindSequence
+from swimmer_driver.servo.bind_sequence import BindPlan, BindRequests, BindSequence
 from swimmer_driver.servo.frame_pump import FramePump
 from swimmer_driver.servo.multi import FRAME_PERIOD, MultiFrame
 from swimmer_driver.servo.serial_link import SerialLink

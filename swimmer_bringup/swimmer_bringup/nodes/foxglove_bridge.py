@@ -23,7 +23,7 @@ from rclpy.topic_or_service_is_hidden import topic_or_service_is_hidden
 from swimmer_bringup.nodes.reader_qos import offers, qos_profile
 from swimmer_bringup.view.live_server import LiveServer, LiveServerError
 from swimmer_bringup.view.topic_watch import Offer, TopicWatch
-from swimmer_model.recording.schema import message_class
+from swimmer_model.recording.message_schemas import message_class
 from swimmer_model.ros.node_main import NodeStartError, run
 from swimmer_model.ros.params import ParamSpec, declare
 from swimmer_model.ros.raw_take import take_waiting

@@ -12,8 +12,8 @@ from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass
 
 from swimmer_model.control.log import Log
+from swimmer_model.recording.message_schemas import DefinitionNotFound, adapted_qos, message_class
 from swimmer_model.recording.reader import Recording
-from swimmer_model.recording.schema import DefinitionNotFound, adapted_qos, message_class
 from swimmer_model.units import NS_PER_S
 
 CLOCK_TOPIC = '/clock'

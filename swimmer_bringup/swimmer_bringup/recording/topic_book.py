@@ -19,7 +19,7 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 
 from swimmer_model.control.log import Log
-from swimmer_model.recording.schema import (
+from swimmer_model.recording.message_schemas import (
     QOS_KEYS,
     DefinitionNotFound,
     MessageDefinitions,

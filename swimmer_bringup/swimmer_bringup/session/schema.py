@@ -38,7 +38,7 @@ from swimmer_model.config.parameters import GaitGeneratorParams, ModelParams, St
 from swimmer_model.config.robot import RobotConfig
 from swimmer_model.config.schema import ConfigError, Strict, declared, refuse
 from swimmer_model.control.goals import parse_goal
-from swimmer_model.control.steering import Pool
+from swimmer_model.control.steering_controller import Pool
 from swimmer_model.gaits.values import GaitRefused
 
 HARDWARE_KINDS = ('sim', 'real')

@@ -2,7 +2,7 @@
 
 Wraps the foxglove-sdk server (protocol foxglove.websocket.v1) for the live bridge and for
 replay: a channel per topic whose schema is the complete ros2msg definition that the
-recordings carry (swimmer_model.recording.schema), and messages passed through as the CDR
+recordings carry (swimmer_model.recording.message_schemas), and messages passed through as the CDR
 bytes received, never decoded. The server tells which topics a client watches, so the
 bridge subscribes to a ROS topic only while someone looks at it. A slow client loses its
 oldest messages (the SDK's per-client backlog); nothing here ever waits for a client.
@@ -18,7 +18,7 @@ from collections.abc import Callable
 import foxglove
 from foxglove.websocket import Capability, ChannelView, Client
 
-from swimmer_model.recording.schema import ROS2MSG, MessageDefinitions
+from swimmer_model.recording.message_schemas import ROS2MSG, MessageDefinitions
 
 CDR = 'cdr'
 BACKLOG = 4096  # messages buffered per client before its oldest are dropped (~4 s of all)

@@ -14,7 +14,7 @@ from __future__ import annotations
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
 
-from swimmer_model.recording.schema import DefinitionNotFound
+from swimmer_model.recording.message_schemas import DefinitionNotFound
 
 LATCHED_DEPTH = 10  # a transient-local publisher this shallow holds state, not a data stream
 LIVE_DEPTH = 1000  # messages a subscription holds between two takes (10 s of mocap)

@@ -24,7 +24,7 @@ from typing import Any, Literal
 
 from pydantic import Field, ValidationInfo, model_validator
 
-from swimmer_model.config.pool import LAB_POOL, PoolGeometry
+from swimmer_model.config.pool_geometry import LAB_POOL, PoolGeometry
 from swimmer_model.config.schema import Strict, declared, refuse, validate
 from swimmer_model.config.yaml_file import load_model
 

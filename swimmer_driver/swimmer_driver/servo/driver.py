@@ -15,7 +15,7 @@ import time
 from collections.abc import Callable, Mapping, Sequence
 from typing import Any, NamedTuple
 
-from swimmer_driver.servo.bind import BindOutcome
+from swimmer_driver.servo.bind_sequence import BindOutcome
 from swimmer_driver.servo.calibration import load_calibration
 from swimmer_driver.servo.core import FailsafePose, ServoDriverCore
 from swimmer_driver.servo.driver_status import DriverStatus

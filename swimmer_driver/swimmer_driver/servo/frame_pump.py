@@ -27,7 +27,7 @@ import time
 from collections.abc import Callable, Sequence
 from typing import NamedTuple, Protocol
 
-from swimmer_driver.servo.bind import BindRequests, BindSequence
+from swimmer_driver.servo.bind_sequence import BindRequests, BindSequence
 from swimmer_driver.servo.core import FrameCommand, ServoDriverCore
 from swimmer_driver.servo.multi import FRAME_PERIOD, MultiFrame, MultiFrameError, encode_frame
 from swimmer_driver.servo.serial_link import FrameScheduler

@@ -21,7 +21,7 @@ from swimmer_driver.sim.markers import MocapBody
 from swimmer_driver.sim.rig import RigSettings
 from swimmer_driver.sim.schema import SimConfig, SimHardwareFile, SimHardwareSection
 from swimmer_model.config.gait import GaitConfig
-from swimmer_model.config.pool import LAB_POOL, PoolGeometry
+from swimmer_model.config.pool_geometry import LAB_POOL, PoolGeometry
 from swimmer_model.config.robot import RobotConfig, load_robot
 from swimmer_model.config.schema import ConfigError, Problem, validate
 from swimmer_model.config.yaml_file import read_yaml

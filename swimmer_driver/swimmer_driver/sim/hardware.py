@@ -43,7 +43,7 @@ def _stderr(line: str) -> None:
     print(line, file=sys.stderr, flush=True)
 
 
-class StandaloneGait:
+class StandaloneGaitRunner:
     """Commands the servos from a gait schedule every `period` [s], quantised to MULTI
     channel values through the calibration, as frames from the servo driver would be, and
     turned into shaft angles by the rig's real servos (`wiring`)."""
@@ -196,7 +196,7 @@ class SimHardware:
                 schedule.start(setup.gait.spec())
             except GaitRefused as error:
                 raise config_error(setup.source, f'gait.{error.key}', str(error)) from None
-            self._gait = StandaloneGait(
+            self._gait = StandaloneGaitRunner(
                 schedule, setup.calibration, self.wiring, self.transmitter.servos, clock
             )
         self._truth_csv = truth_csv

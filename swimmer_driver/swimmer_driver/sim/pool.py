@@ -14,7 +14,7 @@ differences). Effects the model leaves out, each switchable (doc/pool.md):
   with Coulomb friction along it (it slides); contacts are counted;
 - current [m/s]: a uniform flow in the pool frame, which carries the swimmer along with it.
 
-The pool knows its walls (the lab's pool, swimmer_model.config.pool: length x width, pool
+The pool knows its walls (the lab's pool, swimmer_model.config.pool_geometry: length x width, pool
 frame z-up, origin at a corner, x along the long side) and reports each new contact of a
 link's ellipse with a wall once, on stderr. `TruthRecorder` writes the ground truth to a
 CSV, flushed row by row. Lengths in metres, angles in radians, times in seconds.
@@ -32,7 +32,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from swimmer_driver.sim.row_file import RowFile, raise_error
-from swimmer_model.config.pool import LAB_POOL
+from swimmer_model.config.pool_geometry import LAB_POOL
 from swimmer_model.physics import se2
 from swimmer_model.physics.drag import LinkResistance
 from swimmer_model.physics.dynamics import (

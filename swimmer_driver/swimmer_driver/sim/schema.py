@@ -36,7 +36,7 @@ from swimmer_driver.sim.markers import DEFAULT_FLIP_DURATION, DEFAULT_OCCLUSION_
 from swimmer_driver.sim.pool import DEFAULT_POOL_DELTA, DEFAULT_STEP
 from swimmer_driver.sim.rig import RigSettings
 from swimmer_model.config.gait import GaitConfig
-from swimmer_model.config.pool import LAB_POOL
+from swimmer_model.config.pool_geometry import LAB_POOL
 from swimmer_model.config.schema import Strict, declared, refuse
 from swimmer_model.physics.drag import NORMAL_DRAG_COEFFICIENT, TANGENTIAL_DRAG_COEFFICIENT
 

@@ -13,7 +13,7 @@ from swimmer_driver.sim.configuration import config_error
 from swimmer_driver.sim.pool import PoolSettings
 from swimmer_driver.sim.schema import SimConfig
 from swimmer_driver.sim.servos import ServoErrors
-from swimmer_model.config.pool import PoolGeometry
+from swimmer_model.config.pool_geometry import PoolGeometry
 from swimmer_model.physics.drag import WATER_KINEMATIC_VISCOSITY, DragCoefficients, LinkResistance
 from swimmer_model.physics.geometry import Swimmer
 

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from swimmer_driver.sim.pool import PoolSettings, SimulatedPool, wall_penetration
-from swimmer_model.control.steering import Decision, SteeringController
+from swimmer_model.control.steering_controller import Decision, SteeringController
 from swimmer_model.gaits.modulated import ModulatedHarmonic
 
 

@@ -24,7 +24,7 @@ from swimmer_model.analysis.run_messages import (
     TOPICS,
     row,
 )
-from swimmer_model.config.pool import LAB_POOL, PoolGeometry
+from swimmer_model.config.pool_geometry import LAB_POOL, PoolGeometry
 from swimmer_model.config.robot import load_robot, robot_from_text
 from swimmer_model.config.schema import ConfigError
 from swimmer_model.physics.geometry import Swimmer

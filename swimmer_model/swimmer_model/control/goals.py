@@ -23,7 +23,7 @@ import yaml
 from pydantic import ValidationInfo, model_validator
 
 from swimmer_model.config.schema import ConfigError, Problem, Strict, declared, refuse, validate
-from swimmer_model.control.steering import (
+from swimmer_model.control.steering_controller import (
     FollowWaypoints,
     Goal,
     HoldHeading,
@@ -45,7 +45,7 @@ REQUIRED_OF = {'heading': {'heading'}, 'waypoints': {'points'}, 'return': {'pose
 
 
 class GoalConfig(Strict):
-    """A steering goal (swimmer_model.control.steering) as text describes it."""
+    """A steering goal (swimmer_model.control.steering_controller) as text describes it."""
 
     mode: Literal[GOAL_MODES]
     heading: float = declared(

@@ -25,7 +25,7 @@ from swimmer_model.config.schema import ConfigError
 from swimmer_model.control.cycle_map import CycleMap, SteeringCommand
 from swimmer_model.control.goals import GoalConfig, parse_goal
 from swimmer_model.control.log import Log
-from swimmer_model.control.steering import Decision, Pool, StayInPool, SteeringController
+from swimmer_model.control.steering_controller import Decision, Pool, StayInPool, SteeringController
 from swimmer_model.gaits.values import GaitRefused, GaitSpec, GaitState, Modulation
 from swimmer_model.units import NS_PER_S
 

@@ -2,7 +2,7 @@
 
 At each cycle boundary (the setpoints' cycle index steps) it takes the first valid measured
 base-link pose at or after the boundary plus the servos' lag (servo_lag), asks the pure
-SteeringController (swimmer_model.control.steering) for the gait of the cycle after the one
+SteeringController (control.steering_controller) for the gait of the cycle after the one
 starting, and publishes it on gait_modulation (the gait generator blends to it over that cycle). Its
 decision goes out on steering (SteeringStatus) every cycle, its health on /diagnostics. The
 goal comes from the `goal` parameter and can be replaced while swimming with the
@@ -23,7 +23,7 @@ from swimmer_model.config.parameters import SteeringParams
 from swimmer_model.config.robot import load_robot
 from swimmer_model.config.schema import ConfigError
 from swimmer_model.control.goals import parse_goal
-from swimmer_model.control.steering import Pool
+from swimmer_model.control.steering_controller import Pool
 from swimmer_model.control.steering_loop import Output, SteeringLoop
 from swimmer_model.ros import names
 from swimmer_model.ros.fast_exit import exit_now

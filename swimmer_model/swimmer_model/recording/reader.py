@@ -34,7 +34,7 @@ from mcap_ros2.decoder import DecoderFactory
 
 from swimmer_model.recording.csv_export import write_csv
 from swimmer_model.recording.files import part_path
-from swimmer_model.recording.schema import ROS2MSG, parse_offered_qos
+from swimmer_model.recording.message_schemas import ROS2MSG, parse_offered_qos
 from swimmer_model.units import NS_PER_S
 
 MAGIC = b'\x89MCAP0\r\n'

@@ -16,7 +16,7 @@ from types import SimpleNamespace
 
 from mcap.records import Schema
 
-from swimmer_model.recording.schema import SEPARATOR
+from swimmer_model.recording.message_schemas import SEPARATOR
 
 ORIGIN = 4  # CDR alignment is counted from the end of the encapsulation header
 STATE_FIELDS = (

@@ -27,7 +27,7 @@ from typing import BinaryIO
 from mcap.writer import LIBRARY_IDENTIFIER, CompressionType, Writer
 
 from swimmer_model.recording.files import part_path
-from swimmer_model.recording.schema import MessageDefinition
+from swimmer_model.recording.message_schemas import MessageDefinition
 from swimmer_model.units import NS_PER_S
 
 PROFILE = 'ros2'
