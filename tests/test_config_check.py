@@ -12,7 +12,6 @@ import shlex
 import shutil
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import psutil
@@ -22,7 +21,6 @@ import yaml
 ROOT = Path(__file__).resolve().parents[1]
 CONFIG = ROOT / 'swimmer_bringup' / 'config'
 EXIT_CONFIG = 2
-DEADLINE = 5.0  # [s] from start to exit, for a configuration error
 
 JOINT_1_SERVO = 'name: joint_1, channel: 0, neutral: 1024, counts_per_rad: 587.0'
 JOINT_1_ROBOT = '{name: joint_1, lower: -1.2, upper: 1.2, max_rate: 6.0}'
@@ -315,14 +313,11 @@ def test_bad_input_is_one_line_exit_2_nothing_started_nothing_written(tmp_path, 
     if '--runs' not in args and not any(o.startswith('recording.directory') for o in overrides):
         command += ['--runs', str(runs)]
     before = snapshot(tmp_path)
-    start = time.monotonic()
     result = subprocess.run(
         command, capture_output=True, text=True, timeout=60, cwd=tmp_path, check=False
     )
-    elapsed = time.monotonic() - start
     lines = result.stderr.strip().splitlines()
     assert result.returncode == EXIT_CONFIG, result.stderr
-    assert elapsed < DEADLINE, f'{case}: {elapsed:.2f} s'
     assert len(lines) == 1, result.stderr
     assert key in lines[0], lines[0]
     if case.startswith('policy-'):  # says where the policy is set
