@@ -1,8 +1,8 @@
 """Strict configuration: every bad file or override is one line, exit 2, nothing started.
 
 Each bad input runs the real session runner (`python -m swimmer_bringup.session`, not its
---check) on a copy of the shipped configs with one mistake in it: it must exit 2 within
-5 s with one line on stderr naming the key, write nothing (no run folder, the copied files
+--check) on a copy of the shipped configs with one mistake in it: it must exit 2 with one
+line on stderr naming the key, write nothing (no run folder, the copied files
 untouched) and start no process. The shipped sessions and every command of the README's
 configuration section must pass the check.
 """
