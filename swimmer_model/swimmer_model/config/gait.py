@@ -13,14 +13,13 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from typing import Any, Literal
 
-import numpy as np
 from pydantic import ValidationInfo, model_validator
 
 from swimmer_model.config.gait_limits import check_feasible
-from swimmer_model.config.robot import MAX_JOINT_ANGLE, RobotConfig
+from swimmer_model.config.robot import MAX_JOINT_ANGLE, RobotConfig, tighter_limits
 from swimmer_model.config.schema import (
     ConfigError,
     Loc,
@@ -133,22 +132,6 @@ class GaitContext:
             raise refuse(error.key, str(error), error.allowed) from None
 
 
-def joint_limits(
-    robot: RobotConfig, lower: Any = (), upper: Any = (), max_rate: Any = ()
-) -> RobotConfig:
-    """The robot with each joint's limits narrowed to the given ones (empty: the robot's);
-    the tighter one is in force."""
-    narrowed = {}
-    for name, given, pick in (
-        ('lower', lower, np.maximum),
-        ('upper', upper, np.minimum),
-        ('max_rate', max_rate, np.minimum),
-    ):
-        own = getattr(robot, name)
-        narrowed[name] = own if len(given) == 0 else pick(own, np.asarray(given, dtype=float))
-    return replace(robot, **narrowed)
-
-
 LIMIT_PARAMETERS = ('lower', 'upper', 'max_rate')
 PLACEHOLDER = [0.0]  # ROS's stand-in for an empty list parameter: "none given"
 
@@ -163,7 +146,7 @@ def parameter_limits(robot: RobotConfig, values: Mapping[str, Sequence[float]]) 
         limits[key] = [] if given == PLACEHOLDER else given
         if limits[key] and len(given) != robot.swimmer.n_joints:
             raise ValueError(f'{key}: {len(given)} values for {robot.swimmer.n_joints} joints')
-    return joint_limits(robot, **limits)
+    return tighter_limits(robot, **limits)
 
 
 def refusal(error: GaitRefused, source: str, prefix: Loc = ('gait',)) -> ConfigError:
