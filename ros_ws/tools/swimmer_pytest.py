@@ -71,3 +71,17 @@ def ros_probe(request: pytest.FixtureRequest) -> Iterator[RosProbe]:
     probe = RosProbe(f'probe_{os.getpid()}_{request.node.name.split("[")[0]}'[:200])
     yield probe
     probe.close()
+
+
+class LogLines:
+    """A log for the pure cores' tests (the Log protocol): keeps its lines as (level, text)."""
+
+    def __init__(self) -> None:
+        self.lines: list[tuple[str, str]] = []
+
+    def __getattr__(self, level: str) -> Callable[[str], None]:
+        return lambda message: self.lines.append((level, message))
+
+    def said(self, words: str) -> list[str]:
+        """Every line that contains `words`."""
+        return [text for _, text in self.lines if words in text]

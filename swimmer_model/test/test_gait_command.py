@@ -6,6 +6,7 @@ from array import array
 from pathlib import Path
 
 import pytest
+from swimmer_pytest import LogLines as Lines
 
 from swimmer_model.config.gait import GaitConfig, parameter_limits
 from swimmer_model.config.parameters import GaitGeneratorParams
@@ -35,19 +36,6 @@ GAIT = {
     'ramp_cycles': 1,
     'cycles': 0,
 }
-
-
-class Lines:
-    """A log that keeps its lines as (level, text)."""
-
-    def __init__(self) -> None:
-        self.lines: list[tuple[str, str]] = []
-
-    def __getattr__(self, level: str):
-        return lambda message: self.lines.append((level, message))
-
-    def said(self, words: str) -> list[str]:
-        return [text for _, text in self.lines if words in text]
 
 
 def values(**changes) -> dict:

@@ -5,6 +5,8 @@ import math
 from dataclasses import replace
 from pathlib import Path
 
+from swimmer_pytest import LogLines as Lines
+
 from swimmer_model.config.parameters import SteeringParams
 from swimmer_model.config.robot import load_robot
 from swimmer_model.control.goals import parse_goal
@@ -18,17 +20,6 @@ GAIT = GaitSpec('harmonic_3link', amplitude=0.78, frequency=0.5, phase=1.2, offs
 RUNNING, RAMP_IN = int(GaitState.RUNNING), int(GaitState.RAMP_IN)
 POOL = Pool(4.01, 1.51, 0.10)
 START = (2.0, 0.755, 0.0)
-
-
-class Lines:
-    def __init__(self) -> None:
-        self.lines: list[tuple[str, str]] = []
-
-    def __getattr__(self, level: str):
-        return lambda message: self.lines.append((level, message))
-
-    def said(self, words: str) -> list[str]:
-        return [text for _, text in self.lines if words in text]
 
 
 def loop(goal=None, **changes) -> tuple[SteeringLoop, Lines]:
