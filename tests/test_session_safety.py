@@ -153,16 +153,12 @@ def test_two_sessions_have_their_own_domain_and_record_only_their_robot(two_sess
         assert summary['cycles_used'] >= 1
 
 
-def test_an_outsider_in_the_same_domain_moves_nothing(tmp_path):
-    run_dir = tmp_path / 'run'
-    proc = session(run_dir, SIM3, '--cycles', '3', '--set', FAST)
-    first = proc.stdout.readline()
-    domain = DOMAIN.search(first)
-    assert domain, first
-    wait_for_gait(run_dir, proc)
+def intrude(proc: subprocess.Popen, first: str, domain: str, *args: str) -> dict:
+    """Run the intruder peer in the session's domain while the session runs on to its end;
+    what the intruder says it did (the session must still end well)."""
     intruder = subprocess.run(
-        [sys.executable, str(INTRUDER), load(SIM3).namespace, '3.0'],
-        env={**os.environ, 'ROS_DOMAIN_ID': domain.group(1)},
+        [sys.executable, str(INTRUDER), load(SIM3).namespace, *args],
+        env={**os.environ, 'ROS_DOMAIN_ID': domain},
         capture_output=True,
         text=True,
         timeout=90,
@@ -170,7 +166,17 @@ def test_an_outsider_in_the_same_domain_moves_nothing(tmp_path):
     assert intruder.returncode == 0, intruder.stdout + intruder.stderr
     out, err = proc.communicate(timeout=240)
     assert proc.returncode == 0, first + out + err
-    answers = json.loads(intruder.stdout.splitlines()[-1])
+    return json.loads(intruder.stdout.splitlines()[-1])
+
+
+def test_an_outsider_in_the_same_domain_moves_nothing(tmp_path):
+    run_dir = tmp_path / 'run'
+    proc = session(run_dir, SIM3, '--cycles', '3', '--set', FAST)
+    first = proc.stdout.readline()
+    domain = DOMAIN.search(first)
+    assert domain, first
+    wait_for_gait(run_dir, proc)
+    answers = intrude(proc, first, domain.group(1), '3.0')
     assert answers['sent'] > 100
     for call in ('disarm', 'stop', 'arm'):
         assert answers[call]['ok'] is False and 'refused' in answers[call]['message'], answers
@@ -202,17 +208,7 @@ def test_an_outsider_with_the_sessions_gait_id_and_its_modulations_moves_nothing
     log = (run_dir / 'logs' / 'gait_generator.log').read_text()
     gait_id = re.search(r'\]: started (\S+)', log).group(1)
     assert stat.S_IMODE((run_dir / 'command.key').stat().st_mode) == 0o600
-    intruder = subprocess.run(
-        [sys.executable, str(INTRUDER), load(SIM3).namespace, '4.0', gait_id],
-        env={**os.environ, 'ROS_DOMAIN_ID': domain.group(1)},
-        capture_output=True,
-        text=True,
-        timeout=90,
-    )
-    assert intruder.returncode == 0, intruder.stdout + intruder.stderr
-    out, err = proc.communicate(timeout=240)
-    assert proc.returncode == 0, first + out + err
-    answers = json.loads(intruder.stdout.splitlines()[-1])
+    answers = intrude(proc, first, domain.group(1), '4.0', gait_id)
     assert answers['sent'] > 100 and answers['modulations'] > 10, answers
     for call in ('disarm', 'stop', 'arm'):
         assert answers[call]['ok'] is False and 'refused' in answers[call]['message'], answers

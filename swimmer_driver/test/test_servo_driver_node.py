@@ -276,26 +276,11 @@ def test_clamps_and_drops_are_counted_and_change_nothing(probe, wire, driver):
     values = probe.diagnostics_where(
         lambda v: int(v['drops']) + int(v['setpoints']) == probe.sent, 'every setpoint counted'
     )
+    # every setpoint crossed DDS and was counted; which were dropped and why, per reason, is
+    # the core's (test_servo_driver.py::test_setpoints_dropped_clamped_and_counted)
     setpoints = int(values['setpoints'])
     assert setpoints == probe.sent - len(bad) - 1
-    assert {
-        k: int(values[k])
-        for k in (
-            'drops_non_finite',
-            'drops_wrong_length',
-            'drops_joint_names',
-            'drops_stale',
-            'drops_out_of_order',
-            'clamps',
-        )
-    } == {
-        'drops_non_finite': 7,
-        'drops_wrong_length': 4,
-        'drops_joint_names': 3,
-        'drops_stale': 1,
-        'drops_out_of_order': 2,
-        'clamps': setpoints,
-    }
+    assert int(values['drops']) == 7 + 4 + 3 + 1 + 2 and int(values['clamps']) == setpoints
     assert set(wire.joints(bad_start, last)) == {clamped}  # the bad ones moved nothing
     every = wire.joints()
     assert max(c[0] for c in every) == 1728 and min(c[1] for c in every) == 730
