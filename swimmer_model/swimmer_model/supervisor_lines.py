@@ -16,6 +16,7 @@ GAIT_STARTED = 'gait_started'  # the gait generator, value: the gait id
 GAIT_ENDED = 'gait_ended'  # the gait generator, value: the gait id that ended
 DROPPED = 'dropped'  # the recorder at its shutdown, value: messages lost over every topic
 RECORDING = 'recording'  # the recorder, value: a topic it joined
+GOAL_REACHED = 'goal_reached'  # the steering node, value: its decision ('return: done')
 
 
 def ready_line(prog: str) -> str:

@@ -13,6 +13,7 @@ from swimmer_model.control.goals import parse_goal
 from swimmer_model.control.steering_controller import Pool
 from swimmer_model.control.steering_loop import REFUSED, STOPPED, Level, SteeringLoop
 from swimmer_model.gaits.values import GaitSpec, GaitState
+from swimmer_model.supervisor_lines import GOAL_REACHED
 
 ROBOT = Path(__file__).resolve().parents[2] / 'swimmer_bringup' / 'config' / 'robot_3link.yaml'
 S = 1_000_000_000  # [ns]
@@ -125,9 +126,13 @@ def test_only_running_cycles_of_a_steerable_gait_are_steered():
 
 def test_a_reached_goal_ramps_the_gait_out_and_refuses_new_goals():
     steering, log = loop(goal='{mode: return_to_start}', allow_external_commands=True)
+    said = []
+    steering.on_status = lambda event, value: said.append((event, value))
     running(steering)
     boundary(steering, 1)
+    assert said == []
     out = steering.state(True, 2 * S + 50_000_000, START)  # at the start: reached
+    assert said == [(GOAL_REACHED, 'return: done')]  # what the sweep's return waits for
     assert out.modulation.stop and out.modulation.cycle == 2
     assert (out.modulation.amplitude, out.modulation.phase, out.modulation.offset) == (0, 0, 0)
     assert steering.stopped and log.said('cycle 1: return: done; ramping the gait out')

@@ -24,7 +24,6 @@ import math
 import signal
 import sys
 from dataclasses import replace
-from datetime import datetime
 from pathlib import Path
 
 from ament_index_python.packages import get_package_share_directory
@@ -37,6 +36,7 @@ from swimmer_bringup.experiments.session_options import (
 )
 from swimmer_bringup.experiments.sweep import SweepPlan, run_sweep
 from swimmer_bringup.session.description import EXIT_CONFIG, prepare
+from swimmer_bringup.session.run_folder import run_folder_name
 from swimmer_bringup.session.runner import (
     SessionFailure,
     SessionRunner,
@@ -150,7 +150,7 @@ def main(argv: list[str] | None = None) -> int:
         print(error, file=sys.stderr)
         return EXIT_CONFIG
     name = 'session_sim_5link.yaml' if args.five_link else 'session_sim_3link.yaml'
-    run_dir = (args.runs / datetime.now().strftime('%Y%m%d-%H%M%S')).resolve()
+    run_dir = (args.runs / run_folder_name('demo')).resolve()
     # The live view on (its URL printed as the session starts), unless --set turns it off.
     steer = (STEER_LAB if pool.value == 'lab' else STEER) if args.steer else []
     overrides = [VIEW_ON, *steer, *with_options(args.set, [pool, cycles])]

@@ -55,6 +55,7 @@ from swimmer_bringup.experiments.session_options import (
     in_force,
 )
 from swimmer_bringup.session.description import EXIT_CONFIG, SessionError, load
+from swimmer_bringup.session.run_folder import run_folder_name
 from swimmer_bringup.session.runner import SessionFailure, SessionRunner
 from swimmer_driver.mocap.mapping import load_mocap
 from swimmer_model.analysis import palette
@@ -72,6 +73,7 @@ from swimmer_model.gaits.families import (
 )
 from swimmer_model.physics.dynamics import harmonic_motion
 from swimmer_model.physics.simulate import net_motion
+from swimmer_model.supervisor_lines import GOAL_REACHED, statuses
 
 MODEL_CURVE_POINTS = 181
 # The return between points: a gait whose stride stays within the arrival radius (0.6 x the
@@ -83,7 +85,6 @@ RETURN_CYCLES = 120
 RETURN_TOLERANCE = 0.10  # [m]
 RETURN_HEADING_TOLERANCE = math.radians(10.0)  # [rad]
 RETURN_DIR = 'return'
-RETURN_DONE = 'return: done'  # the steering node's log once the goal is reached
 FREQUENCY_CURVE_POINTS = 25
 DRAG_STEP = (
     0.01  # [s] the drag fit's integration step along the runs (stable up to the scale bounds)
@@ -223,7 +224,8 @@ def run_return(plan: SweepPlan, directory: Path, pose: list[float] | None, beta:
     )
     if SessionRunner(session, directory, duration=None, echo=False).run() != 0:
         raise SessionFailure(f'the return to the centre failed; logs in {directory / "logs"}')
-    return RETURN_DONE in (directory / 'logs' / 'steering.log').read_text()
+    lines = (directory / 'logs' / 'steering.log').read_text().splitlines()
+    return any(v.startswith('return') for v in statuses('steering', lines, GOAL_REACHED))
 
 
 def run_point(
@@ -675,7 +677,7 @@ def main(argv: list[str] | None = None) -> int:
         parser.error('need --return-cycles >= 1')
     if args.resume and args.out is None:
         parser.error('--resume needs the --out of the sweep to continue')
-    out = args.out or Path('runs') / time.strftime('sweep-%Y%m%d-%H%M%S')
+    out = args.out or Path('runs') / run_folder_name('sweep')
     plan = SweepPlan(
         session,
         args.set,

@@ -40,7 +40,6 @@ import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from datetime import datetime
 from pathlib import Path
 from typing import IO
 
@@ -58,6 +57,11 @@ from swimmer_bringup.session.description import (
 from swimmer_bringup.session.loopback_dds import loopback_environment
 from swimmer_bringup.session.preflight_results import first_failure, read_results
 from swimmer_bringup.session.ros_domain import DomainLease, DomainUnavailable, take_free_domain
+from swimmer_bringup.session.run_folder import (
+    RunFolderTaken,
+    claim_run_folder,
+    run_folder_name,
+)
 from swimmer_driver.sim.configuration import write_sim_config
 from swimmer_model.recording.reader import RecordingError
 from swimmer_model.recording.recover import recover
@@ -122,14 +126,18 @@ def die_with_parent() -> None:
         os.kill(os.getpid(), signal.SIGTERM)
 
 
-def check_run_folder(run_dir: Path) -> None:
-    """Refuse a run folder that cannot be created, written, or is nearly full."""
+def open_run_folder(run_dir: Path, run_id: str) -> None:
+    """Claim the run folder for this run (session.run_folder); refuse one that is another
+    run's or holds anything, cannot be created or written, or is nearly full."""
     try:
-        (run_dir / 'logs').mkdir(parents=True, exist_ok=True)
+        claim_run_folder(run_dir, run_id)
+        (run_dir / 'logs').mkdir()
         probe = run_dir / '.write_probe'
         probe.write_bytes(b'\0' * 4096)
         probe.unlink()
         free = shutil.disk_usage(run_dir).free
+    except RunFolderTaken as error:
+        raise SessionFailure(str(error)) from None
     except OSError as error:
         raise SessionFailure(f'{error.filename or run_dir}: {error.strerror or error}') from None
     if free < MIN_FREE_BYTES:
@@ -229,7 +237,7 @@ class SessionRunner:
     def run(self) -> int:
         failure = None
         try:
-            check_run_folder(self.run_dir)
+            open_run_folder(self.run_dir, self.run_id)
             self._take_domain()
             # Every process reads the description as run, resolved once (or its own part).
             self.session = self.session.at(self._write_resolved_session())
@@ -270,8 +278,7 @@ class SessionRunner:
         those (swimmer_model.trust), so nobody else on the domain can command the robot."""
         path = self.run_dir / COMMAND_KEY_FILE
         try:
-            path.unlink(missing_ok=True)  # a run folder used again: never an old key
-            return create_key(path)
+            return create_key(path)  # in a run folder of this run's own: never an old key
         except CommandKeyError as error:
             raise SessionFailure(str(error)) from None
 
@@ -614,9 +621,8 @@ def main(argv: list[str] | None = None) -> int:
     session = prepare(args.file, overrides, args.run_dir or args.runs, option, args.check)
     if isinstance(session, int):
         return session
-    stamp = datetime.now().strftime('%Y%m%d-%H%M%S')
     runs = args.runs or Path(session.config.recording.directory)
-    run_dir = args.run_dir or runs / f'{session.name}-{stamp}'
+    run_dir = args.run_dir or runs / run_folder_name(session.name)
     runner = SessionRunner(
         session, run_dir.resolve(), args.duration, echo=not args.quiet, preflight=args.preflight
     )

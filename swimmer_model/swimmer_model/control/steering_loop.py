@@ -14,7 +14,7 @@ boundary counts), passed in.
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, replace
 from enum import IntEnum
 from typing import Any
@@ -27,6 +27,7 @@ from swimmer_model.control.goals import GoalConfig, parse_goal
 from swimmer_model.control.log import Log
 from swimmer_model.control.steering_controller import Decision, Pool, StayInPool, SteeringController
 from swimmer_model.gaits.values import GaitRefused, GaitSpec, GaitState, Modulation
+from swimmer_model.supervisor_lines import GOAL_REACHED
 from swimmer_model.units import NS_PER_S
 
 REFUSED = 'refused: this session does not take steering goals from outside'
@@ -89,8 +90,11 @@ class SteeringLoop:
         goal_config: GoalConfig | None,
         values: Mapping[str, Any],
         log: Log,
+        on_status: Callable[[str, str], None] = lambda event, value: None,
     ) -> None:
+        """on_status: the supervisor's status events (supervisor_lines): a goal reached."""
         self.robot, self.pool, self.goal_config, self.log = robot, pool, goal_config, log
+        self.on_status = on_status
         self.max_offset = values['max_offset']
         self.approach = values['approach_amplitude']
         self.lag = round(values['servo_lag'] * NS_PER_S)  # [ns]
@@ -217,6 +221,7 @@ class SteeringLoop:
             modulation = Modulation(self.gait_id, cycle + 1, 0.0, 0.0, 0.0, stop=True)
             self.stopped = True
             self.log.info(f'cycle {cycle}: {decision.mode}; ramping the gait out')
+            self.on_status(GOAL_REACHED, decision.mode)
         else:
             gait = decision.gait
             modulation = Modulation(

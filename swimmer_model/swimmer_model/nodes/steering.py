@@ -33,6 +33,7 @@ from swimmer_model.ros.params import declare, param_specs
 from swimmer_model.ros.qos import DATA_QOS, SUBSCRIBER_QOS
 from swimmer_model.ros.stamps import stamp_ns
 from swimmer_model.ros.steering_messages import diagnostics_msg, status_msg
+from swimmer_model.supervisor_lines import status_printer
 from swimmer_model.trust.command_key import signer_from_file
 
 PARAMS = param_specs(SteeringParams)
@@ -57,7 +58,8 @@ class Steering(Node):
                 goal = parse_goal(values['goal'], 'goal', pool)
             except ConfigError as error:
                 raise NodeStartError(f'goal refused: {error}') from None
-        self.loop = SteeringLoop(robot, pool, goal, values, self.get_logger())
+        say = status_printer('steering')
+        self.loop = SteeringLoop(robot, pool, goal, values, self.get_logger(), say)
         self.mod_pub = self.create_publisher(GaitModulation, names.GAIT_MODULATION, DATA_QOS)
         self.status_pub = self.create_publisher(SteeringStatus, names.STEERING, DATA_QOS)
         self.diagnostics = self.create_publisher(DiagnosticArray, names.DIAGNOSTICS, 10)
