@@ -18,7 +18,7 @@ from swimmer_model.analysis.cycle_boundaries import (
     CycleBoundaries,
 )
 from swimmer_model.analysis.fit import CycleModel, Parameter, cycle_noise, fit, perfect_fluid
-from swimmer_model.analysis.live_prediction import LivePrediction, Sample
+from swimmer_model.analysis.live_prediction import LivePrediction, MeasuredState
 from swimmer_model.gaits.families import ThreeLinkHarmonic
 from swimmer_model.physics.geometry import Swimmer
 from swimmer_model.physics.simulate import net_motion, predict_history
@@ -90,7 +90,9 @@ def live(run: cyc.MeasuredRun, points):
             results += core.add_setpoint(*points[k])
             k += 1
         results += core.add_state(
-            Sample(run.t[i], run.pose[i], run.theta[i], run.theta_dot[i], bool(run.valid[i]), i)
+            MeasuredState(
+                run.t[i], run.pose[i], run.theta[i], run.theta_dot[i], bool(run.valid[i]), i
+            )
         )
     results += core.flush()
     return [p for p, _ in results if p is not None], [c for _, c in results if c is not None]
@@ -240,7 +242,7 @@ def test_states_wait_for_their_setpoints_so_callback_order_does_not_matter():
     def feed(states_first: bool):
         core, out, k = LivePrediction(POOL), [], 0
         for i in range(run.t.size):
-            sample = Sample(run.t[i], run.pose[i], run.theta[i], run.theta_dot[i], True, i)
+            sample = MeasuredState(run.t[i], run.pose[i], run.theta[i], run.theta_dot[i], True, i)
             due = []
             while k < len(points) and points[k][0] <= run.t[i]:
                 due.append(points[k])
@@ -264,9 +266,9 @@ def test_states_wait_for_their_setpoints_so_callback_order_does_not_matter():
 def test_a_repeated_stamp_still_gets_a_prediction_and_is_not_integrated():
     core = LivePrediction(POOL)
     theta = np.array([0.1, -0.1])
-    core.update(Sample(0.0, np.zeros(3), theta, np.zeros(2), True))
-    [(first, _)] = core.update(Sample(0.01, np.zeros(3), theta + 0.01, np.ones(2), True))
-    [(again, _)] = core.update(Sample(0.01, np.zeros(3), theta + 0.05, np.ones(2), True))
+    core.update(MeasuredState(0.0, np.zeros(3), theta, np.zeros(2), True))
+    [(first, _)] = core.update(MeasuredState(0.01, np.zeros(3), theta + 0.01, np.ones(2), True))
+    [(again, _)] = core.update(MeasuredState(0.01, np.zeros(3), theta + 0.05, np.ones(2), True))
     np.testing.assert_array_equal(first.predicted, again.predicted)
 
 

@@ -15,8 +15,8 @@ from swimmer_model.analysis.live_prediction import (
     SOURCE_POLL,
     SOURCE_WAIT,
     LivePrediction,
-    Sample,
-    measured_sample,
+    MeasuredState,
+    measured_state,
     processing_summary,
     stop,
 )
@@ -60,8 +60,10 @@ def add_setpoint(core: LivePrediction, t: float) -> list:
     return core.add_setpoint(t, phase, cycle_of(t), 'stop-1', 2, None, FREQUENCY)
 
 
-def state(t: float) -> Sample:
-    return Sample(t, np.array([2.0, 0.75, 0.0]), GAIT.theta(t), GAIT.theta_dot(t), True, key=t)
+def state(t: float) -> MeasuredState:
+    return MeasuredState(
+        t, np.array([2.0, 0.75, 0.0]), GAIT.theta(t), GAIT.theta_dot(t), True, key=t
+    )
 
 
 def fed_up_to_the_boundary() -> tuple[LivePrediction, dict[float, int]]:
@@ -143,14 +145,14 @@ def test_nothing_waiting_is_one_take_and_the_flush():
 
 def test_a_sample_is_valid_only_when_flagged_and_every_number_is_finite():
     pose, theta, rates = np.zeros(3), np.zeros(2), np.zeros(2)
-    assert measured_sample(1.0, pose, theta, rates, True, 'k').valid
-    assert measured_sample(1.0, pose, theta, rates, True, 'k').key == 'k'
-    assert not measured_sample(1.0, pose, theta, rates, False).valid
+    assert measured_state(1.0, pose, theta, rates, True, 'k').valid
+    assert measured_state(1.0, pose, theta, rates, True, 'k').key == 'k'
+    assert not measured_state(1.0, pose, theta, rates, False).valid
     for bad in (np.array([0.0, math.nan, 0.0]), np.array([math.inf, 0.0])):
         args = [pose, theta, rates]
         args[0 if bad.size == 3 else 1] = bad
-        assert not measured_sample(1.0, *args, True).valid
-    assert not measured_sample(1.0, pose, theta, np.array([0.0, math.nan]), True).valid
+        assert not measured_state(1.0, *args, True).valid
+    assert not measured_state(1.0, pose, theta, np.array([0.0, math.nan]), True).valid
 
 
 def test_a_state_of_another_robot_is_refused_with_its_reason():
@@ -163,7 +165,9 @@ def test_a_state_of_another_robot_is_refused_with_its_reason():
 def test_outlines_are_the_links_on_the_measured_and_the_valid_predicted_pose():
     core, theta = LivePrediction(SWIMMER), np.array([0.3, -0.5])
     add_setpoint(core, 0.0)
-    (prediction, _), *_ = core.add_state(Sample(0.0, np.array([1.0, 2.0, 0.4]), theta, theta, True))
+    (prediction, _), *_ = core.add_state(
+        MeasuredState(0.0, np.array([1.0, 2.0, 0.4]), theta, theta, True)
+    )
     prediction = type(prediction)(**{**vars(prediction), 'predicted': np.array([1.5, 2.0, 1.0])})
     shown = outlines(SWIMMER, prediction, theta)
     assert [(e.ns, e.index) for e in shown] == [

@@ -44,8 +44,8 @@ SOURCE_POLL = 0.01  # [s] between looks at what has come meanwhile
 
 
 @dataclass(frozen=True)
-class Sample:
-    """One measured swimmer state."""
+class MeasuredState:
+    """One measured swimmer state as the model takes it (a row of cycles.MeasuredRun)."""
 
     t: float  # [s]
     pose: np.ndarray  # measured body pose (x, y, beta) [m, m, rad]
@@ -89,19 +89,19 @@ class CycleResult:
 Result = tuple[Prediction | None, CycleResult | None]
 
 
-def measured_sample(
+def measured_state(
     t: float,
     pose: np.ndarray,
     theta: np.ndarray,
     theta_dot: np.ndarray,
     valid: bool,
     key: object = None,
-) -> Sample:
-    """A Sample of a state's numbers: valid only if flagged valid and every number is finite."""
+) -> MeasuredState:
+    """The MeasuredState of a state's numbers: valid only if flagged valid and all finite."""
     valid = bool(valid) and bool(
         np.all(np.isfinite(pose)) and np.all(np.isfinite(theta)) and np.all(np.isfinite(theta_dot))
     )
-    return Sample(t, pose, theta, theta_dot, valid, key)
+    return MeasuredState(t, pose, theta, theta_dot, valid, key)
 
 
 @dataclass
@@ -115,12 +115,12 @@ class LivePrediction:
     _anchor: float = math.nan  # [s] the open-loop prediction's last anchoring
     _cycle_key: tuple[int, str] | None = None
     _cycle_ok: bool = False  # the cycle prediction holds (no too long gap since its anchor)
-    _last_valid: Sample | None = None
-    _recent: deque[Sample] = field(default_factory=lambda: deque(maxlen=cyc.SIDE))
+    _last_valid: MeasuredState | None = None
+    _recent: deque[MeasuredState] = field(default_factory=lambda: deque(maxlen=cyc.SIDE))
     _intervals: deque[float] = field(default_factory=lambda: deque(maxlen=PERIOD_WINDOW))
     _last_t: float | None = None
-    _pending: deque[Sample] = field(default_factory=deque)
-    _buffer: list[Sample] = field(default_factory=list)  # processed, for the cycle summaries
+    _pending: deque[MeasuredState] = field(default_factory=deque)
+    _buffer: list[MeasuredState] = field(default_factory=list)  # processed, for the cycle summaries
     _next_summary: int = 0  # position in boundaries.cycles of the next cycle to summarise
     _setpoint_time: float = -math.inf
 
@@ -139,7 +139,7 @@ class LivePrediction:
         self._setpoint_time = max(self._setpoint_time, stamp)
         return self._drain(-math.inf)
 
-    def add_state(self, sample: Sample) -> list[Result]:
+    def add_state(self, sample: MeasuredState) -> list[Result]:
         """A measured state arrived: the results of every state that can now be processed."""
         self._pending.append(sample)
         return self._drain(-math.inf)
@@ -189,7 +189,7 @@ class LivePrediction:
             return after >= cyc.SIDE - 1 or waited
         return True
 
-    def _after_gap(self, sample: Sample) -> bool:
+    def _after_gap(self, sample: MeasuredState) -> bool:
         last = self._last_valid
         return (
             sample.valid
@@ -197,7 +197,7 @@ class LivePrediction:
             and cyc.GAP_FACTOR * self.period < sample.t - last.t <= MAX_GAP
         )
 
-    def update(self, sample: Sample) -> list[Result]:
+    def update(self, sample: MeasuredState) -> list[Result]:
         """Process one sample: its prediction, and the summaries of the cycles it finished."""
         if self._last_t is not None and sample.t > self._last_t:
             self._intervals.append(sample.t - self._last_t)
@@ -212,7 +212,7 @@ class LivePrediction:
         prediction = self._held(sample, info)
         return [(prediction, None)] + [(None, c) for c in self._summaries()]
 
-    def _advance(self, sample: Sample, info: CycleInfo | None) -> None:
+    def _advance(self, sample: MeasuredState, info: CycleInfo | None) -> None:
         """Integrate both predictions to this valid sample; re-anchor where they must."""
         last = self._last_valid
         key = info.key if info is not None else None
@@ -238,7 +238,7 @@ class LivePrediction:
         self._last_valid = sample
         self._recent.append(sample)
 
-    def _bridge(self, last: Sample, sample: Sample) -> np.ndarray:
+    def _bridge(self, last: MeasuredState, sample: MeasuredState) -> np.ndarray:
         """The body-frame displacement from last to sample along the cubic through the valid
         samples on both sides of the gap (those after it still pending)."""
         after = [s for s in self._pending if s.valid][: cyc.SIDE - 1]
@@ -259,7 +259,7 @@ class LivePrediction:
             total = se2.compose(total, step)
         return total
 
-    def _held(self, sample: Sample, info: CycleInfo | None = None) -> Prediction:
+    def _held(self, sample: MeasuredState, info: CycleInfo | None = None) -> Prediction:
         started = self._open_loop is not None
         ok = started and self._cycle_ok and sample.valid
         return Prediction(

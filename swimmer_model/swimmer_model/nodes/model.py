@@ -95,7 +95,7 @@ class ModelNode(Node):
         pose = np.array([msg.body_pose.x, msg.body_pose.y, msg.body_pose.theta])
         theta, rates = np.asarray(msg.joint_angles), np.asarray(msg.joint_rates)
         t = stamp_seconds(msg.header.stamp)
-        sample = live.measured_sample(t, pose, theta, rates, msg.valid, key=(msg.header, theta))
+        sample = live.measured_state(t, pose, theta, rates, msg.valid, key=(msg.header, theta))
         self.publish(self.core.add_state(sample))
         self.busy.append(time.perf_counter() - started)
 
