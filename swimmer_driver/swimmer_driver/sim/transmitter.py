@@ -51,6 +51,7 @@ from swimmer_driver.servo.telemetry import (
 )
 from swimmer_driver.sim.row_file import raise_error
 from swimmer_driver.sim.servos import HS5685MH, ServoBank, ServoErrors, ServoParams
+from swimmer_model.thread_priority import raise_thread_priority
 
 FAILSAFE_TIMEOUT = 0.1
 """Seconds without a frame before the receiver goes to failsafe."""
@@ -335,6 +336,9 @@ class SimTransmitter:
             self._client = None
 
     def _run(self) -> None:
+        # The module it stands in for reads every frame as it comes, whatever the PC does
+        # beside: its reader gets the priority the system grants (light work, no physics).
+        raise_thread_priority()
         try:
             while not self._stop.is_set():
                 for key, _ in self._selector.select(timeout=POLL_INTERVAL):
