@@ -55,6 +55,7 @@ from swimmer_driver.natnet.sockets import (
     udp_socket,
 )
 from swimmer_driver.natnet.version import SUPPORTED_VERSIONS, Version
+from swimmer_model.thread_priority import raise_thread_priority
 
 log = logging.getLogger(__name__)
 
@@ -279,6 +280,9 @@ class NatNetServer:
         return None
 
     def _stream(self) -> None:
+        # Motive streams on its own machine whatever the control PC does: the simulated one
+        # gets the priority the system grants, or a busy stack would make its frames late.
+        raise_thread_priority()
         config = self.config
         period_ns = TICKS_PER_SECOND / config.rate_hz
         max_lag_ns = config.max_lag * TICKS_PER_SECOND
