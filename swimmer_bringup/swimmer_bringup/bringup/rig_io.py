@@ -32,7 +32,6 @@ from swimmer_driver.mocap.tracker import MocapSample
 from swimmer_driver.natnet.client import ClientConfig, NatNetClient
 from swimmer_driver.natnet.frame import Frame
 from swimmer_driver.natnet.messages import ServerInfo
-from swimmer_driver.natnet.model_def import ModelDefinitions
 from swimmer_driver.servo.bind_sequence import BindPlan, BindRequests, BindSequence
 from swimmer_driver.servo.frame_pump import FramePump
 from swimmer_driver.servo.multi import FRAME_PERIOD, MultiFrame
@@ -191,7 +190,6 @@ class MocapMonitor:
         self.records: list[MocapRecord] = []
         self._converter = _KeepingConverter(mapping, n_links)
         self.input = NatNetInput(config, self._converter, self._take, time.monotonic_ns)
-        self._resolved: tuple[ModelDefinitions | None, dict[int, int]] | None = None
 
     @property
     def client(self) -> NatNetClient:
@@ -213,17 +211,10 @@ class MocapMonitor:
     def stop(self) -> None:
         self.input.stop()
 
-    def _link_of_id(self) -> dict[int, int]:
-        definitions = self.client.model_definitions
-        if self._resolved is None or self._resolved[0] is not definitions:
-            resolution = self.mapping.resolve(self.defined or None)
-            self._resolved = (definitions, resolution.link_of_id)
-        return self._resolved[1]
-
     def _take(self, sample: MocapSample, stamp_ns: int) -> None:
         """One checked, converted frame (on the input's thread): a record at its stamp."""
         links: list[BodySample | None] = [None] * self.n_links
-        link_of_id = self._link_of_id()
+        link_of_id = self._converter.link_of_id  # the conversion's own resolution
         up = self.mapping.up_axis
         for body in self._converter.frame.rigid_bodies:
             link = link_of_id.get(body.id)

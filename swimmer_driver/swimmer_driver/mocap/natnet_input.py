@@ -64,6 +64,11 @@ class FrameConverter:
             self._undefined, self._undefined_frames = set(), 0
 
     @property
+    def link_of_id(self) -> dict[int, int]:
+        """Rigid body id -> link, as resolved from the definitions in use."""
+        return self._link_of_id
+
+    @property
     def stale(self) -> bool:
         """Whether the frames have streamed rigid bodies the definitions lack for
         STALE_FRAMES frames in a row."""
