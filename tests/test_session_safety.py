@@ -30,6 +30,8 @@ from swimmer_model.analysis.run import read_recording
 from swimmer_model.analysis.run_analysis import analyse
 from swimmer_model.recording.reader import recover as recover_entries
 from swimmer_model.recording.recover import recover
+from swimmer_model.supervisor_lines import GAIT_STARTED
+from swimmer_model.supervisor_lines import statuses as said_by
 
 ROOT = Path(__file__).resolve().parents[1]
 INSTALL = ROOT / 'ros_ws' / 'install'
@@ -169,6 +171,16 @@ def intrude(proc: subprocess.Popen, first: str, domain: str, *args: str) -> dict
     return json.loads(intruder.stdout.splitlines()[-1])
 
 
+def refused_and_off_the_wire(answers: dict, run_dir: Path) -> None:
+    """The intruder's disarm, stop and arm calls were refused, its 1.1 rad pose never reached
+    the wire (the gait's amplitude bounds it) and the driver named it."""
+    for call in ('disarm', 'stop', 'arm'):
+        assert answers[call]['ok'] is False and 'refused' in answers[call]['message'], answers
+    assert np.abs(wire(run_dir)[:, 1:]).max() <= AMPLITUDE + 0.02
+    log = (run_dir / 'logs' / 'servo_driver.log').read_text()
+    assert '/intruder publishes on ' in log
+
+
 def test_an_outsider_in_the_same_domain_moves_nothing(tmp_path):
     run_dir = tmp_path / 'run'
     proc = session(run_dir, SIM3, '--cycles', '3', '--set', FAST)
@@ -178,13 +190,7 @@ def test_an_outsider_in_the_same_domain_moves_nothing(tmp_path):
     wait_for_gait(run_dir, proc)
     answers = intrude(proc, first, domain.group(1), '3.0')
     assert answers['sent'] > 100
-    for call in ('disarm', 'stop', 'arm'):
-        assert answers[call]['ok'] is False and 'refused' in answers[call]['message'], answers
-    frames = wire(run_dir)
-    # The outsider's 1.1 rad pose never reached the wire: the gait's amplitude bounds it.
-    assert np.abs(frames[:, 1:]).max() <= AMPLITUDE + 0.02
-    log = (run_dir / 'logs' / 'servo_driver.log').read_text()
-    assert '/intruder publishes on ' in log
+    refused_and_off_the_wire(answers, run_dir)
     # The gait ran to its end (the outsider's stop was refused): ramp in, 3 cycles, ramp out.
     recording = run_dir / 'session.mcap'
     cycles = topics_and_messages(recording)[f'{load(SIM3).namespace}/cycles']
@@ -206,18 +212,12 @@ def test_an_outsider_with_the_sessions_gait_id_and_its_modulations_moves_nothing
     assert domain, first
     wait_for_gait(run_dir, proc)
     log = (run_dir / 'logs' / 'gait_generator.log').read_text()
-    gait_id = re.search(r'\]: started (\S+)', log).group(1)
+    [gait_id] = said_by('gait_generator', log.splitlines(), GAIT_STARTED)
     assert stat.S_IMODE((run_dir / 'command.key').stat().st_mode) == 0o600
     answers = intrude(proc, first, domain.group(1), '4.0', gait_id)
     assert answers['sent'] > 100 and answers['modulations'] > 10, answers
-    for call in ('disarm', 'stop', 'arm'):
-        assert answers[call]['ok'] is False and 'refused' in answers[call]['message'], answers
-    frames = wire(run_dir)
-    # The outsider's 1.1 rad pose never reached the wire, nor its 0.3 rad offset: the gait's
-    # amplitude bounds it.
-    assert np.abs(frames[:, 1:]).max() <= AMPLITUDE + 0.02
+    refused_and_off_the_wire(answers, run_dir)  # nor its 0.3 rad offset
     driver_log = (run_dir / 'logs' / 'servo_driver.log').read_text()
-    assert '/intruder publishes on ' in driver_log
     assert driver_log.count('setpoint refused: not signed by the session') == 1
     gait_log = (run_dir / 'logs' / 'gait_generator.log').read_text()
     assert gait_log.count('modulation refused: not signed by the session') == 1
